@@ -1,0 +1,133 @@
+"""Flattening of units into struct-of-arrays form for the compiled kernels.
+
+Every unit becomes a contiguous run of segments (a point is a segment of zero
+length); every filled polygon becomes a *part* whose ring segments are a
+contiguous sub-run, used for the point-in-polygon test. Coordinates are stored
+relative to ``origin`` (the centre of the field's bounds) so that projected
+coordinates of any size (UTM: x ~ 5e5, y ~ 4e6) keep full precision.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from skyroute.field.unit import Unit
+
+__all__ = ["FlatField", "flatten"]
+
+
+@dataclass(frozen=True, eq=False)
+class FlatField:
+    """Struct-of-arrays view of a list of units (coordinates relative to ``origin``)."""
+
+    origin: NDArray[np.float64]  # (2,) [m]
+    seg: NDArray[np.float64]  # (S, 4) x1, y1, x2, y2 [m]
+    seg_unit: NDArray[np.int64]  # (S,)
+    unit_seg: NDArray[np.int64]  # (U + 1,) offsets into seg
+    ainv: NDArray[np.float64]  # (U, 3) a, b, c of A^-1 = [[a, b], [b, c]]
+    part_seg: NDArray[np.int64]  # (P, 2) segment range [start, end) of each filled polygon
+    part_unit: NDArray[np.int64]  # (P,)
+    part_bbox: NDArray[np.float64]  # (P, 4) xmin, ymin, xmax, ymax [m]
+    unit_part: NDArray[np.int64]  # (U + 1,) offsets into part arrays
+    unit_bbox: NDArray[np.float64]  # (U, 4)
+
+    @property
+    def n_units(self) -> int:
+        return int(self.ainv.shape[0])
+
+
+def _ring_segments(coords: NDArray[np.float64]) -> NDArray[np.float64]:
+    c = np.asarray(coords, dtype=np.float64)[:, :2]
+    if len(c) < 2:
+        return np.empty((0, 4))
+    return np.hstack([c[:-1], c[1:]])
+
+
+def _pieces(geom: shapely.Geometry) -> list[tuple[NDArray[np.float64], bool]]:
+    """(segments, is_filled_polygon) for each simple piece of ``geom``."""
+    kind = geom.geom_type
+    if kind == "Point":
+        x, y = geom.coords[0][:2]
+        return [(np.array([[x, y, x, y]], dtype=np.float64), False)]
+    if kind == "LineString":
+        segs = _ring_segments(np.asarray(geom.coords))
+        if len(segs) == 0:
+            x, y = geom.coords[0][:2]
+            segs = np.array([[x, y, x, y]], dtype=np.float64)
+        return [(segs, False)]
+    if kind == "LinearRing":
+        return [(_ring_segments(np.asarray(geom.coords)), False)]
+    if kind == "Polygon":
+        rings = [geom.exterior, *geom.interiors]
+        segs = np.vstack([_ring_segments(np.asarray(r.coords)) for r in rings])
+        return [(segs, True)]
+    out: list[tuple[NDArray[np.float64], bool]] = []
+    for sub in getattr(geom, "geoms", ()):
+        if not sub.is_empty:
+            out.extend(_pieces(sub))
+    return out
+
+
+def flatten(units: Sequence[Unit], origin: NDArray[np.float64]) -> FlatField:
+    """Flatten ``units`` into a :class:`FlatField` with coordinates relative to ``origin``."""
+    seg_chunks: list[NDArray[np.float64]] = []
+    seg_unit: list[NDArray[np.int64]] = []
+    unit_seg = [0]
+    part_seg: list[tuple[int, int]] = []
+    part_unit: list[int] = []
+    unit_part = [0]
+    ainv = np.empty((len(units), 3))
+    n_seg = 0
+    ox, oy = float(origin[0]), float(origin[1])
+    shift = np.array([ox, oy, ox, oy])
+    for u, unit in enumerate(units):
+        inv = np.linalg.inv(unit.repulsion)
+        ainv[u] = (inv[0, 0], 0.5 * (inv[0, 1] + inv[1, 0]), inv[1, 1])
+        for segs, filled in _pieces(unit.geometry):
+            segs = segs - shift
+            if filled:
+                part_seg.append((n_seg, n_seg + len(segs)))
+                part_unit.append(u)
+            seg_chunks.append(segs)
+            seg_unit.append(np.full(len(segs), u, dtype=np.int64))
+            n_seg += len(segs)
+        unit_seg.append(n_seg)
+        unit_part.append(len(part_seg))
+    seg = np.vstack(seg_chunks) if seg_chunks else np.empty((0, 4))
+    ps = np.array(part_seg, dtype=np.int64).reshape(-1, 2)
+    pb = np.empty((len(ps), 4))
+    for p, (s0, s1) in enumerate(ps):
+        s = seg[s0:s1]
+        pb[p] = (
+            min(s[:, 0].min(), s[:, 2].min()),
+            min(s[:, 1].min(), s[:, 3].min()),
+            max(s[:, 0].max(), s[:, 2].max()),
+            max(s[:, 1].max(), s[:, 3].max()),
+        )
+    ub = np.empty((len(units), 4))
+    offs = np.array(unit_seg, dtype=np.int64)
+    for u in range(len(units)):
+        s = seg[offs[u] : offs[u + 1]]
+        ub[u] = (
+            min(s[:, 0].min(), s[:, 2].min()),
+            min(s[:, 1].min(), s[:, 3].min()),
+            max(s[:, 0].max(), s[:, 2].max()),
+            max(s[:, 1].max(), s[:, 3].max()),
+        )
+    return FlatField(
+        origin=np.array([ox, oy]),
+        seg=np.ascontiguousarray(seg),
+        seg_unit=np.concatenate(seg_unit) if seg_unit else np.empty(0, dtype=np.int64),
+        unit_seg=offs,
+        ainv=ainv,
+        part_seg=ps,
+        part_unit=np.array(part_unit, dtype=np.int64),
+        part_bbox=pb,
+        unit_part=np.array(unit_part, dtype=np.int64),
+        unit_bbox=ub,
+    )

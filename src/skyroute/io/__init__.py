@@ -1,0 +1,1 @@
+"""Map and route formats: RGeoJSON, GeoJSON, OpenStreetMap files, route exports."""
