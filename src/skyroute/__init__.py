@@ -16,12 +16,20 @@ from skyroute._errors import (
     NoRouteError,
     SkyrouteError,
 )
+from skyroute.decomposition import DEFAULT_ZONES, Decomposition, decompose, grid
 from skyroute.field import DEFAULT_TOLERANCE, RiskField, Unit, synthetic_city
+from skyroute.planner import Planner
+from skyroute.route import Route, RouteMetrics, evaluate_route, route_collides
 
 __version__ = "0.1.0"
 
 __all__ = [
     "DEFAULT_TOLERANCE",
+    "DEFAULT_ZONES",
+    "Decomposition",
+    "Planner",
+    "Route",
+    "RouteMetrics",
     "InvalidInputError",
     "MapDataError",
     "MissingDependencyError",
@@ -30,6 +38,10 @@ __all__ = [
     "SkyrouteError",
     "Unit",
     "__version__",
+    "decompose",
+    "evaluate_route",
+    "grid",
+    "route_collides",
     "synthetic_city",
 ]
 
