@@ -50,9 +50,7 @@ def _validate_zones(zones: Sequence[float]) -> tuple[float, ...]:
     if not z:
         raise InvalidInputError("zones must hold at least one boundary, got none")
     if any(not (0.0 < v < 1.0) for v in z) or any(a <= b for a, b in zip(z, z[1:], strict=False)):
-        raise InvalidInputError(
-            f"zones must be risk levels in (0, 1), strictly descending, got {zones!r}"
-        )
+        raise InvalidInputError(f"zones must be risk levels in (0, 1), strictly descending, got {zones!r}")
     return z
 
 
@@ -171,7 +169,9 @@ class Decomposition:
             f"sizes {self.sizes.min():.3g}-{self.sizes.max():.3g} m)"
         )
 
-    def cell_of(self, xy: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    def cell_of(
+        self, xy: NDArray[np.float64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
         """Finest-grid cell of each point, and whether it lies inside the root square."""
         n = 1 << self.depth
         fx = (xy[:, 0] - self.origin[0]) / self.unit_m
@@ -288,10 +288,13 @@ def load_with_attachments(path: str | Path) -> tuple[Decomposition, dict[str, st
         except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, OSError) as exc:
             raise InvalidInputError(f"{where}: corrupted header ({exc})") from exc
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-            raise InvalidInputError(f"{where}: not a skyroute decomposition file (format is not {FORMAT_NAME!r})")
+            raise InvalidInputError(
+                f"{where}: not a skyroute decomposition file (format is not {FORMAT_NAME!r})"
+            )
         if header.get("version") != FORMAT_VERSION:
             raise InvalidInputError(
-                f"{where}: unsupported format version {header.get('version')!r} (this skyroute reads {FORMAT_VERSION})"
+                f"{where}: unsupported format version {header.get('version')!r} "
+                f"(this skyroute reads {FORMAT_VERSION})"
             )
         arrays: dict[str, NDArray[Any]] = {}
         for name in _ARRAYS:
@@ -454,7 +457,10 @@ def _build(
                 pair_off = np.concatenate([[0], np.cumsum(counts[keep])])
                 ix, iy = ix[keep], iy[keep]
         centers = np.column_stack(
-            [ox - flat.origin[0] + (ix + 0.5 * span) * unit, oy - flat.origin[1] + (iy + 0.5 * span) * unit]
+            [
+                ox - flat.origin[0] + (ix + 0.5 * span) * unit,
+                oy - flat.origin[1] + (iy + 0.5 * span) * unit,
+            ]
         )
         cell_zone, pair_zone = classify_level(
             centers, n, pair_off, pair_unit, flat.seg, flat.unit_seg, flat.ainv, w,

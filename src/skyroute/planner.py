@@ -6,7 +6,6 @@ All coordinates are the decomposition's local metric coordinates [m].
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Iterable, Sequence
 from typing import Literal
@@ -96,7 +95,9 @@ class Planner:
         return self._scale
 
     # -- endpoints --------------------------------------------------------------
-    def _endpoint(self, value: ArrayLike, name: str, snap_m: float | None) -> tuple[NDArray[np.float64], int, float]:
+    def _endpoint(
+        self, value: ArrayLike, name: str, snap_m: float | None
+    ) -> tuple[NDArray[np.float64], int, float]:
         dec = self.decomposition
         p = _point(value, name)
         xmin, ymin, xmax, ymax = dec.extent
@@ -236,5 +237,3 @@ class Planner:
 
     def __repr__(self) -> str:
         return f"Planner({len(self.decomposition)} leaves, {self.adjacency.n_edges} edges)"
-
-

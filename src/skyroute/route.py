@@ -154,7 +154,7 @@ def route_collides(waypoints: ArrayLike, field: RiskField) -> bool:
     through a point unit collides.
     """
     w = _as_waypoints(waypoints)
-    geoms, tree = _geometries(field)
+    _, tree = _geometries(field)
     line = shapely.LineString(w) if len(w) > 1 else shapely.Point(w[0])
     hits = tree.query(line, predicate="intersects")
     return bool(len(hits))

@@ -42,9 +42,7 @@ def resolve_cost(cost: CostModel | None, upper_risk: NDArray[np.float64]) -> NDA
     if s.shape != np.shape(upper_risk):
         raise InvalidInputError(f"cost must return one value per leaf, got shape {s.shape}")
     if not np.all(np.isfinite(s)) or (s < 1.0).any():
-        raise InvalidInputError(
-            f"cost must return finite values >= 1, got min {np.nanmin(s)!r}"
-        )
+        raise InvalidInputError(f"cost must return finite values >= 1, got min {np.nanmin(s)!r}")
     return s
 
 

@@ -135,12 +135,12 @@ def _arrays(dec: Decomposition):  # type: ignore[no-untyped-def]
 
 
 def _to_units(dec: Decomposition, xy: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.column_stack(
-        [(xy[:, 0] - dec.origin[0]) / dec.unit_m, (xy[:, 1] - dec.origin[1]) / dec.unit_m]
-    )
+    return np.column_stack([(xy[:, 0] - dec.origin[0]) / dec.unit_m, (xy[:, 1] - dec.origin[1]) / dec.unit_m])
 
 
-def segment_allowed(dec: Decomposition, a: NDArray[np.float64], b: NDArray[np.float64], min_zone: int) -> bool:
+def segment_allowed(
+    dec: Decomposition, a: NDArray[np.float64], b: NDArray[np.float64], min_zone: int
+) -> bool:
     """Whether segment a->b [m] crosses only leaves with zone >= ``min_zone`` (and > 0)."""
     u = _to_units(dec, np.array([a, b], dtype=np.float64))
     return bool(_segment_allowed(u[0, 0], u[0, 1], u[1, 0], u[1, 1], int(min_zone), *_arrays(dec)))

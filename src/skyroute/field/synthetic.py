@@ -39,7 +39,14 @@ def _building(rng: np.random.Generator, x0: float, y0: float, w: float, h: float
         fw, fh = rng.uniform(0.7, 1.0) * w, rng.uniform(0.7, 1.0) * h
         tw, th = rng.uniform(0.3, 0.5) * fw, rng.uniform(0.3, 0.5) * fh
         ax, ay = cx - fw / 2, cy - fh / 2
-        pts = [(ax, ay), (ax + fw, ay), (ax + fw, ay + th), (ax + tw, ay + th), (ax + tw, ay + fh), (ax, ay + fh)]
+        pts = [
+            (ax, ay),
+            (ax + fw, ay),
+            (ax + fw, ay + th),
+            (ax + tw, ay + th),
+            (ax + tw, ay + fh),
+            (ax, ay + fh),
+        ]
         poly = shapely.Polygon(pts)
         k = int(rng.integers(4))
         return shapely.affinity.rotate(poly, 90 * k, origin=(cx, cy)) if w == h else poly

@@ -153,7 +153,7 @@ class Unit:
     @property
     def inverse_repulsion(self) -> NDArray[np.float64]:
         """``A^-1`` [1/m^2]."""
-        return np.linalg.inv(self.repulsion)
+        return np.asarray(np.linalg.inv(self.repulsion), dtype=np.float64)
 
     def __repr__(self) -> str:
         a = self.repulsion
