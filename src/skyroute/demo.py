@@ -1,0 +1,140 @@
+"""The main job on the embedded default map: a handful of drone deliveries over central Helsinki.
+
+Used by ``skyroute demo``. Everything runs offline from the map bundled in the
+package (© OpenStreetMap contributors, ODbL 1.0; see ``skyroute/data/NOTICE.md``).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import skyroute
+from skyroute._errors import MissingDependencyError
+from skyroute.city import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
+
+__all__ = ["DEMO_MIN_CELL_M", "Delivery", "delivery_points", "run_demo"]
+
+log = logging.getLogger(__name__)
+
+DEMO_MIN_CELL_M = 2.0
+"""Smallest cell [m] of the demo's decomposition."""
+
+
+@dataclass(frozen=True)
+class Delivery:
+    """One planned delivery of the demo (local metres and its metrics)."""
+
+    name: str
+    route: skyroute.Route
+    metrics: skyroute.RouteMetrics
+    collides: bool
+
+
+def delivery_points(
+    city: CityMap, n: int, *, seed: int, min_separation_m: float = 250.0
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """A depot near the map centre and ``n`` seeded customer points in free air [m]."""
+    rng = np.random.default_rng(seed)
+    r = city.radius_m or 0.5 * min(city.extent[2] - city.extent[0], city.extent[3] - city.extent[1])
+    field = city.field
+    # depot: the free point closest to the centre
+    ring = rng.uniform(-0.15 * r, 0.15 * r, (4000, 2))
+    ok = np.asarray(field.risk(ring)) <= 0.2
+    cand = ring[ok]
+    depot = cand[np.argmin(np.hypot(*cand.T))]
+    customers: list[np.ndarray] = []
+    while len(customers) < n:
+        ang = rng.uniform(0, 2 * np.pi, 2000)
+        rad = r * 0.92 * np.sqrt(rng.uniform(0.1, 1.0, 2000))
+        pts = np.column_stack([rad * np.cos(ang), rad * np.sin(ang)])
+        pts = pts[(np.asarray(field.risk(pts)) <= 0.2) & (np.hypot(*(pts - depot).T) >= min_separation_m)]
+        for p in pts:
+            if len(customers) < n and all(np.hypot(*(p - c)) >= 100.0 for c in customers):
+                customers.append(p)
+    return depot, customers
+
+
+def run_demo(
+    out_dir: Path,
+    *,
+    deliveries: int = 6,
+    seed: int = 0,
+    quiet: bool = False,
+    progress: Any = None,
+    echo: Callable[[str], None] = print,
+) -> list[Delivery]:
+    """Plan deliveries on the embedded map and write routes and a figure into ``out_dir``.
+
+    Writes ``routes.geojson`` (all routes, lon/lat), ``delivery-<i>.plan``
+    (QGroundControl missions) and ``deliveries.png`` (needs the ``viz`` extra).
+    ``echo`` receives the human-readable table (the CLI passes ``print``).
+    """
+    from skyroute.io.route_export import write_route, write_routes
+
+    t0 = time.perf_counter()
+    city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
+    levels = progress.levels("decomposing") if progress is not None else None
+    dec = skyroute.decompose(city.field, min_cell_m=DEMO_MIN_CELL_M, progress=levels)
+    planner = skyroute.Planner(dec)
+    t_build = time.perf_counter() - t0
+    depot, customers = delivery_points(city, deliveries, seed=seed)
+    results: list[Delivery] = []
+    for i, c in enumerate(customers, start=1):
+        route = planner.plan(depot, c)
+        metrics = skyroute.evaluate_route(route.waypoints, city.field)
+        results.append(Delivery(f"delivery-{i}", route, metrics, skyroute.route_collides(route.waypoints, city.field)))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    exported = []
+    for d in results:
+        props = {
+            "length_m": round(d.metrics.length_m, 3),
+            "peak_risk": round(d.metrics.peak_risk, 6),
+            "cumulative_risk": round(d.metrics.cumulative_risk, 4),
+            "min_clearance_m": round(d.metrics.min_clearance_m, 3),
+            "altitude_m": DEFAULT_MAP_ALTITUDE_M,
+            "bound": dec.bound,
+            "min_cell_m": DEMO_MIN_CELL_M,
+            "planner": f"skyroute {skyroute.__version__}",
+        }
+        lonlat = city.to_lonlat(d.route.waypoints)
+        exported.append({"name": d.name, "waypoints_lonlat": lonlat, "altitude_m": DEFAULT_MAP_ALTITUDE_M,
+                         "properties": props})  # fmt: skip
+        write_route(out_dir / f"{d.name}.plan", lonlat, altitude_m=DEFAULT_MAP_ALTITUDE_M)
+    write_routes(out_dir / "routes.geojson", exported)
+    figure = out_dir / "deliveries.png"
+    try:
+        from skyroute.viz import save_route_figure
+
+        save_route_figure(city, [d.route.waypoints for d in results], figure, decomposition=dec,
+                          labels=[d.name for d in results])  # fmt: skip
+    except (ImportError, MissingDependencyError) as exc:
+        log.warning("figure skipped: %s", exc)
+        figure = None  # type: ignore[assignment]
+    if not quiet:
+        s = city.summary()
+        echo(
+            f"Central Helsinki at {DEFAULT_MAP_ALTITUDE_M:g} m: {s.get('blocking', '?')} of "
+            f"{s.get('buildings', '?')} buildings block the flight level "
+            f"(radius {DEFAULT_MAP_RADIUS_M:g} m). © OpenStreetMap contributors"
+        )
+        st = dec.stats()
+        echo(f"decomposition: {st['leaves']} leaves (cells {st['min_leaf_m']:.2f}-{st['max_leaf_m']:.0f} m), "
+             f"map + decomposition + graph in {t_build:.2f} s\n")  # fmt: skip
+        echo(f"{'route':<12} {'length [m]':>10} {'peak risk':>10} {'cum. risk':>10} {'time [ms]':>10} {'clear [m]':>10}")
+        for d in results:
+            echo(
+                f"{d.name:<12} {d.metrics.length_m:>10.1f} {d.metrics.peak_risk:>10.3f} "
+                f"{d.metrics.cumulative_risk:>10.2f} {d.route.time_s * 1e3:>10.2f} {d.metrics.min_clearance_m:>10.2f}"
+            )
+        n_bad = sum(d.collides for d in results)
+        echo(f"\ncollisions with buildings: {n_bad} of {len(results)} routes")
+        echo(f"wrote {out_dir / 'routes.geojson'}, {len(results)} QGroundControl .plan files"
+             + (f" and {figure}" if figure else " (no figure: pip install 'skyroute[viz]')"))  # fmt: skip
+    return results
