@@ -1,0 +1,504 @@
+"""Building footprint files: format detection, GeoJSON reading and writing.
+
+A building file is read into :class:`BuildingRecords`: footprints as shapely
+(Multi)Polygons in WGS84 (lon, lat) [degrees], with their ids and raw tags,
+before any projection, repair or clipping (those happen in
+:func:`skyroute.city.load_city`).
+
+Formats are detected from the content, not the file name (:func:`sniff_format`):
+
+- ``"geojson"``: a GeoJSON FeatureCollection (or Feature) of building
+  footprints in WGS84, as in the shared city files;
+- ``"rgeojson"``: the paper's RGeoJSON, already in local metres, recognised by
+  the ``repulsion`` member of its geometries (read by :mod:`skyroute.io.rgeojson`);
+- ``"overpass-json"``: an Overpass API JSON response (``out geom`` or ids
+  plus separate node elements; read by :mod:`skyroute.io.osm`);
+- ``"osm-xml"``: OpenStreetMap XML, plain, bzip2 or gzip compressed;
+- ``"osm-pbf"``: OpenStreetMap PBF.
+"""
+
+from __future__ import annotations
+
+import bz2
+import gzip
+import json
+import logging
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from skyroute._errors import InvalidInputError
+from skyroute.io._atomic import atomic_write_text
+
+__all__ = [
+    "FORMATS",
+    "BuildingRecords",
+    "read_buildings",
+    "read_geojson_buildings",
+    "sniff_format",
+    "write_buildings_geojson",
+]
+
+log = logging.getLogger(__name__)
+
+FORMATS = ("geojson", "rgeojson", "overpass-json", "osm-xml", "osm-pbf")
+"""Map file formats that :func:`sniff_format` recognises."""
+
+EXPECTED = (
+    "expected GeoJSON building footprints in WGS84 or RGeoJSON (.geojson / .json), "
+    "Overpass API JSON (.json), OpenStreetMap XML (.osm, .osm.bz2, .osm.gz) or PBF (.osm.pbf)"
+)
+
+_HEAD_BYTES = 8192
+_POLYGONAL = ("Polygon", "MultiPolygon")
+_GEOMETRY_TYPES = (
+    "Point",
+    "MultiPoint",
+    "LineString",
+    "MultiLineString",
+    "Polygon",
+    "MultiPolygon",
+    "GeometryCollection",
+)
+
+
+@dataclass(frozen=True, eq=False)
+class BuildingRecords:
+    """Building footprints as read from a file, in WGS84 (lon, lat) [degrees].
+
+    Attributes
+    ----------
+    geometries
+        (B,) object array of shapely Polygon / MultiPolygon footprints
+        [degrees]; not yet repaired (some may be invalid).
+    ids
+        (B,) source ids (``"way/123"``, ``"relation/45"``, a feature id) or None.
+    tags
+        (B,) the raw tags / feature properties of each building (read-only).
+    format
+        One of :data:`FORMATS`.
+    metadata
+        Top-level members of the file (GeoJSON ``name``, ``center_lonlat``,
+        ``attribution``, ...), read-only.
+    skipped
+        Number of elements skipped: not polygonal, unclosed, or with missing nodes.
+    """
+
+    geometries: NDArray[np.object_]
+    ids: Sequence[str | None]
+    tags: Sequence[Mapping[str, Any]]
+    format: str
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+    skipped: int = 0
+
+    def __post_init__(self) -> None:
+        geoms = np.asarray(self.geometries, dtype=object)
+        if geoms.ndim != 1 or not (len(geoms) == len(self.ids) == len(self.tags)):
+            raise InvalidInputError(
+                f"geometries, ids and tags must have one entry per building, got "
+                f"{geoms.shape}, {len(self.ids)} and {len(self.tags)}"
+            )
+        geoms = geoms.copy()
+        geoms.setflags(write=False)
+        object.__setattr__(self, "geometries", geoms)
+        object.__setattr__(self, "ids", tuple(self.ids))
+        object.__setattr__(self, "tags", tuple(MappingProxyType(dict(t)) for t in self.tags))
+        object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
+
+    def __len__(self) -> int:
+        return len(self.geometries)
+
+
+def is_building(tags: Mapping[str, Any]) -> bool:
+    """True for OSM tags that make a building or a building part (``building=no`` does not)."""
+    for key in ("building", "building:part"):
+        value = tags.get(key)
+        if value is not None and value != "no":
+            return True
+    return False
+
+
+# -- format detection -------------------------------------------------------------
+def _read_head(path: Path) -> tuple[bytes, str | None]:
+    """The first bytes of ``path`` after decompression, and the compression found."""
+    with open(path, "rb") as fh:
+        raw = fh.read(_HEAD_BYTES)
+    try:
+        if raw.startswith(b"BZh"):
+            with bz2.open(path, "rb") as fh:
+                return fh.read(_HEAD_BYTES), "bz2"
+        if raw.startswith(b"\x1f\x8b"):
+            with gzip.open(path, "rb") as fh:
+                return fh.read(_HEAD_BYTES), "gz"
+    except (OSError, EOFError, ValueError) as exc:
+        raise InvalidInputError(f"{path}: could not decompress the file ({exc}); {EXPECTED}") from exc
+    return raw, None
+
+
+def _is_pbf(head: bytes) -> bool:
+    # A PBF file is a sequence of (4-byte big-endian length, BlobHeader, Blob); the first
+    # BlobHeader's field 1 (tag 0x0a) is the string "OSMHeader".
+    if len(head) < 16:
+        return False
+    size = int.from_bytes(head[:4], "big")
+    return 0 < size < 64 * 1024 and head[4] == 0x0A and b"OSMHeader" in head[4 : 4 + 16]
+
+
+def _load_json(path: Path, compression: str | None) -> Any:
+    opener: Any = {"bz2": bz2.open, "gz": gzip.open}.get(compression or "", open)
+    try:
+        with opener(path, "rb") as fh:
+            return json.load(fh)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(f"{path}: not valid JSON ({exc}); {EXPECTED}") from exc
+
+
+def _has_repulsion(data: Any) -> bool:
+    """True when some geometry object of a GeoJSON document carries ``repulsion``."""
+    stack = [data]
+    while stack:
+        obj = stack.pop()
+        if isinstance(obj, Mapping):
+            kind = obj.get("type")
+            if kind in (*_GEOMETRY_TYPES, "Rectangle") and "repulsion" in obj:
+                return True
+            if kind == "FeatureCollection":
+                stack.extend(obj.get("features") or [])
+            elif kind == "Feature":
+                stack.append(obj.get("geometry"))
+            elif kind == "GeometryCollection":
+                stack.extend(obj.get("geometries") or [])
+    return False
+
+
+def _json_format(data: Any) -> str | None:
+    if not isinstance(data, Mapping):
+        return None
+    if isinstance(data.get("elements"), list):
+        return "overpass-json"
+    if data.get("type") in ("FeatureCollection", "Feature", *_GEOMETRY_TYPES):
+        return "rgeojson" if _has_repulsion(data) else "geojson"
+    return None
+
+
+def _sniff(path: str | os.PathLike[str]) -> tuple[str, str | None, Any]:
+    """(format, compression, parsed JSON or None) of a map file."""
+    p = Path(path)
+    if not p.exists():
+        raise InvalidInputError(f"map file not found: {str(p)!r}")
+    if not p.is_file():
+        raise InvalidInputError(f"map path is not a file: {str(p)!r}")
+    head, compression = _read_head(p)
+    if not head.strip():
+        raise InvalidInputError(f"{p}: the file is empty; {EXPECTED}")
+    if compression is None and _is_pbf(head):
+        return "osm-pbf", None, None
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    if text.startswith(b"<"):
+        if b"<osm" in text and b"<osmChange" not in text:
+            return "osm-xml", compression, None
+        raise InvalidInputError(f"{p}: an XML file, but not OpenStreetMap XML (no <osm> root); {EXPECTED}")
+    if text.startswith((b"{", b"[")):
+        data = _load_json(p, compression)
+        fmt = _json_format(data)
+        if fmt is None:
+            keys = sorted(data)[:10] if isinstance(data, Mapping) else type(data).__name__
+            raise InvalidInputError(
+                f"{p}: JSON, but neither GeoJSON (a 'type' member) nor an Overpass response "
+                f"(an 'elements' list); found {keys}; {EXPECTED}"
+            )
+        return fmt, compression, data
+    raise InvalidInputError(f"{p}: unrecognised file format (first bytes {head[:16]!r}); {EXPECTED}")
+
+
+def sniff_format(path: str | os.PathLike[str]) -> str:
+    """The format of a map file, from its content (the name is not used).
+
+    Parameters
+    ----------
+    path
+        A map file (plain, or bzip2 / gzip compressed).
+
+    Returns
+    -------
+    str
+        One of :data:`FORMATS`.
+
+    Raises
+    ------
+    InvalidInputError
+        If the file is missing, empty, or in none of the known formats; the
+        message names the file and the formats expected.
+    """
+    return _sniff(path)[0]
+
+
+def read_buildings(path: str | os.PathLike[str]) -> BuildingRecords:
+    """Read the building footprints of a geographic map file (any format but RGeoJSON).
+
+    Parameters
+    ----------
+    path
+        A GeoJSON, Overpass JSON, OSM XML (``.osm``, ``.osm.bz2``, ``.osm.gz``)
+        or PBF file; the format is detected from the content.
+
+    Returns
+    -------
+    BuildingRecords
+        Footprints in WGS84 (lon, lat) [degrees] with their ids and tags.
+
+    Raises
+    ------
+    InvalidInputError
+        If the file is missing, unreadable, malformed (with the feature index),
+        or RGeoJSON (metric; read it with :func:`skyroute.io.rgeojson.read_rgeojson`).
+    """
+    fmt, compression, data = _sniff(path)
+    return _read_sniffed(Path(path), fmt, compression, data)
+
+
+def _read_sniffed(path: Path, fmt: str, compression: str | None, data: Any) -> BuildingRecords:
+    from skyroute.io import osm
+
+    if fmt == "geojson":
+        return read_geojson_buildings(data, source=str(path))
+    if fmt == "overpass-json":
+        return osm.read_overpass_json(data, source=str(path))
+    if fmt in ("osm-xml", "osm-pbf"):
+        return osm.read_osm(path, compression=compression, fmt=fmt)
+    raise InvalidInputError(
+        f"{path}: {fmt} holds no geographic building footprints; "
+        "RGeoJSON is read with skyroute.io.rgeojson.read_rgeojson"
+    )
+
+
+# -- GeoJSON ----------------------------------------------------------------------
+def _ring(coords: Any) -> NDArray[np.float64]:
+    arr = np.asarray(coords, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] < 2:
+        raise ValueError(f"a ring must be a list of [lon, lat] positions, got shape {arr.shape}")
+    return arr[:, :2]
+
+
+def _polygon(coords: Any) -> shapely.Polygon:
+    if not isinstance(coords, Sequence) or isinstance(coords, str) or not coords:
+        raise ValueError("a Polygon needs a list of rings")
+    return shapely.Polygon(_ring(coords[0]), [_ring(r) for r in coords[1:]])
+
+
+def geojson_geometry(geometry: Mapping[str, Any]) -> shapely.Geometry:
+    """A shapely geometry from a GeoJSON geometry mapping (2D; Z dropped).
+
+    Polygons and multipolygons are built directly from their coordinate arrays
+    (faster than :func:`shapely.geometry.shape`); other types go through shapely.
+
+    Raises
+    ------
+    ValueError
+        If the mapping is not a valid GeoJSON geometry.
+    """
+    kind = geometry.get("type")
+    coords = geometry.get("coordinates")
+    if kind == "Polygon":
+        return _polygon(coords)
+    if kind == "MultiPolygon":
+        if not isinstance(coords, Sequence) or isinstance(coords, str):
+            raise ValueError("a MultiPolygon needs a list of polygons")
+        return shapely.MultiPolygon([_polygon(c) for c in coords])
+    if kind not in _GEOMETRY_TYPES:
+        raise ValueError(f"unknown geometry type {kind!r}")
+    geom = shapely.from_geojson(json.dumps(geometry))
+    return shapely.force_2d(geom)
+
+
+def _feature_list(data: Any, source: str) -> list[Any]:
+    if not isinstance(data, Mapping):
+        raise InvalidInputError(f"{source}: GeoJSON must be an object, got {type(data).__name__}")
+    kind = data.get("type")
+    if kind == "FeatureCollection":
+        features = data.get("features")
+        if not isinstance(features, list):
+            raise InvalidInputError(f"{source}: a FeatureCollection needs a 'features' list")
+        return features
+    if kind == "Feature":
+        return [data]
+    if kind in _GEOMETRY_TYPES:
+        return [{"type": "Feature", "geometry": data, "properties": {}}]
+    raise InvalidInputError(f"{source}: not GeoJSON (type {kind!r}); {EXPECTED}")
+
+
+def check_lonlat(geometries: NDArray[np.object_], source: str, indices: Sequence[int]) -> None:
+    """Raise if any geometry has coordinates outside lon [-180, 180], lat [-90, 90]."""
+    if len(geometries) == 0:
+        return
+    b = shapely.bounds(geometries)
+    bad = ~np.isfinite(b).all(axis=1)
+    bad |= (b[:, 0] < -180) | (b[:, 2] > 180) | (b[:, 1] < -90) | (b[:, 3] > 90)
+    if bad.any():
+        rows = np.flatnonzero(bad)
+        problems = [
+            f"feature {indices[i]}: bounds {tuple(round(float(v), 3) for v in b[i])} are not "
+            "(lon, lat) degrees"
+            for i in rows[:20]
+        ]
+        raise InvalidInputError(
+            f"{source}: {len(rows)} feature(s) have coordinates outside WGS84 lon/lat; "
+            "building files must be in (lon, lat) order (metric maps must be RGeoJSON, "
+            "with a 'repulsion' member on each geometry)",
+            problems=problems,
+        )
+
+
+def read_geojson_buildings(data: Mapping[str, Any], *, source: str = "<GeoJSON>") -> BuildingRecords:
+    """Building footprints from a GeoJSON document in WGS84 (lon, lat).
+
+    Parameters
+    ----------
+    data
+        A parsed FeatureCollection (or a single Feature / geometry). Polygon and
+        MultiPolygon features are buildings; features without geometry or with
+        other geometry types are skipped (counted in ``skipped``). A property
+        ``building`` equal to ``"no"`` also skips a feature.
+    source
+        Name of the input, for messages.
+
+    Returns
+    -------
+    BuildingRecords
+        With ``format="geojson"``; ids from the ``osm_id`` property, else the
+        feature ``id``, else the ``id`` or ``source_id`` property; metadata from the top-level members
+        other than ``type`` and ``features``.
+
+    Raises
+    ------
+    InvalidInputError
+        Listing every malformed feature by index, or if coordinates are not lon/lat.
+    """
+    features = _feature_list(data, source)
+    geoms: list[shapely.Geometry] = []
+    ids: list[str | None] = []
+    tags: list[Mapping[str, Any]] = []
+    index: list[int] = []
+    problems: list[str] = []
+    skipped: dict[str, int] = {}
+    for i, feat in enumerate(features):
+        if not isinstance(feat, Mapping) or feat.get("type") not in ("Feature", None):
+            problems.append(f"feature {i}: not a GeoJSON Feature ({str(feat)[:60]!r})")
+            continue
+        props = feat.get("properties") or {}
+        if not isinstance(props, Mapping):
+            problems.append(f"feature {i}: properties must be an object, got {props!r}")
+            continue
+        geometry = feat.get("geometry")
+        kind = geometry.get("type") if isinstance(geometry, Mapping) else None
+        if kind not in _POLYGONAL or props.get("building") == "no":
+            reason = "building=no" if kind in _POLYGONAL else str(kind or "no geometry")
+            skipped[reason] = skipped.get(reason, 0) + 1
+            continue
+        try:
+            geom = geojson_geometry(geometry)  # type: ignore[arg-type]
+        except (ValueError, TypeError, shapely.errors.GEOSException) as exc:
+            problems.append(f"feature {i}: bad {kind} coordinates ({exc})")
+            continue
+        fid = next(
+            (v for v in (props.get("osm_id"), feat.get("id"), props.get("id"),
+                         props.get("source_id")) if v is not None),
+            None,
+        )  # fmt: skip
+        geoms.append(geom)
+        ids.append(None if fid is None else str(fid))
+        tags.append(props)
+        index.append(i)
+    if problems:
+        raise InvalidInputError(f"{source}: {len(problems)} malformed feature(s)", problems=problems)
+    arr = np.empty(len(geoms), dtype=object)
+    arr[:] = geoms
+    check_lonlat(arr, source, index)
+    if skipped:
+        log.info("%s: skipped %d non-building features (%s)", source, sum(skipped.values()), skipped)
+    members = {k: v for k, v in data.items() if k not in ("type", "features")}
+    return BuildingRecords(arr, ids, tags, "geojson", members, sum(skipped.values()))
+
+
+# -- GeoJSON writing --------------------------------------------------------------
+def _ring_coords(ring: shapely.LinearRing, decimals: int) -> list[list[float]]:
+    return np.round(shapely.get_coordinates(ring), decimals).tolist()  # type: ignore[no-any-return]
+
+
+def _polygon_coords(poly: shapely.Polygon, decimals: int) -> list[list[list[float]]]:
+    return [_ring_coords(poly.exterior, decimals)] + [_ring_coords(r, decimals) for r in poly.interiors]
+
+
+def geometry_to_geojson(geom: shapely.Geometry, *, decimals: int = 7) -> dict[str, Any]:
+    """A GeoJSON mapping of a (Multi)Polygon with rounded coordinates (RFC 7946 orientation)."""
+    geom = shapely.orient_polygons(geom)
+    if geom.geom_type == "Polygon":
+        return {"type": "Polygon", "coordinates": _polygon_coords(geom, decimals)}
+    if geom.geom_type == "MultiPolygon":
+        return {
+            "type": "MultiPolygon",
+            "coordinates": [_polygon_coords(p, decimals) for p in geom.geoms],
+        }
+    return json.loads(shapely.to_geojson(geom))  # type: ignore[no-any-return]
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def write_buildings_geojson(
+    path: str | os.PathLike[str],
+    geometries: Iterable[shapely.Geometry],
+    properties: Iterable[Mapping[str, Any]],
+    *,
+    members: Mapping[str, Any] | None = None,
+    decimals: int = 7,
+) -> Path:
+    """Write building footprints as a GeoJSON FeatureCollection, atomically.
+
+    Parameters
+    ----------
+    path
+        Output file.
+    geometries
+        Footprints in WGS84 (lon, lat) [degrees].
+    properties
+        One mapping per footprint (non-finite floats are written as null).
+    members
+        Top-level members written before ``features`` (``name``,
+        ``center_lonlat``, ``attribution``, ...).
+    decimals
+        Coordinates are rounded to this many decimals (7 is about 1 cm).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
+    features = [
+        {
+            "type": "Feature",
+            "properties": {k: _clean(v) for k, v in props.items()},
+            "geometry": geometry_to_geojson(geom, decimals=decimals),
+        }
+        for geom, props in zip(geometries, properties, strict=True)
+    ]
+    doc: dict[str, Any] = {"type": "FeatureCollection"}
+    doc.update(members or {})
+    doc["features"] = features
+    text = json.dumps(doc, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+    out = Path(path)
+    atomic_write_text(out, text + "\n")
+    return out
