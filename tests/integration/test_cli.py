@@ -199,8 +199,8 @@ def test_no_route_exit_code(tmp_path, capsys):
         [lon0 + e, lat0 + e / 2],
         [lon0 + e, lat0 - e / 2],
     ]
-    feat = {"type": "Feature", "properties": {"height": 60},
-            "geometry": {"type": "Polygon", "coordinates": [outer + outer[:1], inner + inner[:1]]}}  # fmt: skip
+    geometry = {"type": "Polygon", "coordinates": [outer + outer[:1], inner + inner[:1]]}
+    feat = {"type": "Feature", "properties": {"height": 60}, "geometry": geometry}
     path = tmp_path / "ring.geojson"
     path.write_text(json.dumps({"type": "FeatureCollection", "features": [feat]}))
     code, _, err = run(capsys, "plan", str(path), "--altitude", "30", "--from", f"{lat0},{lon0}",
