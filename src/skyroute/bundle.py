@@ -10,9 +10,10 @@ summary). No pickle.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +42,7 @@ class Bundle:
     band_m: float | None = None
     radius_m: float | None = None
     source: str = ""
-    summary: dict[str, Any] = field(default_factory=dict)
+    summary: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def to_local(self, lonlat: ArrayLike) -> NDArray[np.float64]:
         """(lon, lat) WGS84 -> local (x, y) [m]."""
@@ -121,8 +122,11 @@ def load_bundle(path: str | Path) -> Bundle:
         extent = tuple(float(v) for v in meta["extent"])
     except (ValueError, KeyError, TypeError) as exc:
         raise InvalidInputError(f"{path}: corrupted map.json ({exc})") from exc
-    field = read_rgeojson(json.loads(att["field.rgeojson"]))
-    field = field.replace(extent=extent)  # type: ignore[arg-type]
+    try:
+        doc = json.loads(att["field.rgeojson"])
+    except ValueError as exc:
+        raise InvalidInputError(f"{path}: corrupted field.rgeojson ({exc})") from exc
+    field = read_rgeojson(doc).replace(extent=extent)  # type: ignore[arg-type]
     return Bundle(
         field=field,
         decomposition=dec,

@@ -35,7 +35,11 @@ log = logging.getLogger("skyroute")
 EXIT_OK, EXIT_ERROR, EXIT_INPUT, EXIT_NO_ROUTE = 0, 1, 2, 3
 
 # subcommands implemented in their own modules: name -> module with add_parser(sub) and run(args)
-_PLUGINS = {"bench": "skyroute.bench.command", "render": "skyroute.viz.command", "view": "skyroute.viz.command"}
+_PLUGINS = {
+    "bench": "skyroute.bench.command",
+    "render": "skyroute.viz.command",
+    "view": "skyroute.viz.command",
+}
 
 
 class _Progress:
@@ -116,7 +120,9 @@ def _add_map_options(p: argparse.ArgumentParser, *, altitude_required: bool) -> 
     p.add_argument("--center", help="clip the map to a circle around LAT,LON (with --radius)")
     p.add_argument("--radius", type=_positive("--radius"), help="clip radius [m]")
     p.add_argument("--restrictions", help="GeoJSON (lon, lat) of no-fly polygons")
-    p.add_argument("--repulsion", type=_positive("--repulsion"), default=20.0, help="repulsion a of A = a I [m^2]")
+    p.add_argument(
+        "--repulsion", type=_positive("--repulsion"), default=20.0, help="repulsion a of A = a I [m^2]"
+    )
     p.add_argument("--min-cell", type=_positive("--min-cell"), default=3.0, help="smallest cell side [m]")
     p.add_argument("--bound", choices=("exact", "paper"), default="exact", help="cell risk bound")
 
@@ -144,13 +150,15 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radius", type=_positive("--radius"))
 
     p = sub.add_parser("plan", parents=[common], help="plan a route on a map or a saved build")
-    p.add_argument("map", metavar="MAP", help="building map (GeoJSON, .osm, .osm.bz2, .osm.pbf, Overpass JSON), "
+    p.add_argument("map", metavar="MAP", help="building map (GeoJSON, .osm, .osm.bz2, .osm.pbf, Overpass), "
                    "RGeoJSON field, or a file saved by `skyroute build`")  # fmt: skip
     _add_map_options(p, altitude_required=False)
     p.add_argument("--from", dest="start", required=True, metavar="LAT,LON")
     p.add_argument("--to", dest="goal", required=True, metavar="LAT,LON")
     p.add_argument("--via", action="append", default=[], metavar="LAT,LON")
-    p.add_argument("--snap", type=float, default=None, help="move endpoints in obstacle cells up to this far [m]")
+    p.add_argument(
+        "--snap", type=float, default=None, help="move endpoints in obstacle cells up to this far [m]"
+    )
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
     p.add_argument("-o", "--output", help="write the route here")
     p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"), help="default: from -o's extension")
@@ -160,7 +168,9 @@ def _build_parser() -> argparse.ArgumentParser:
     _add_map_options(p, altitude_required=True)
     p.add_argument("-o", "--output", required=True, help="output file (.skyroute)")
 
-    p = sub.add_parser("fetch", parents=[common], help="download OpenStreetMap buildings (needs skyroute[fetch])")
+    p = sub.add_parser(
+        "fetch", parents=[common], help="download OpenStreetMap buildings (needs skyroute[fetch])"
+    )
     p.add_argument("--point", required=True, metavar="LAT,LON")
     p.add_argument("--radius", type=_positive("--radius"), required=True, help="[m]")
     p.add_argument("-o", "--output", required=True)
@@ -308,7 +318,10 @@ def cmd_build(args: argparse.Namespace, progress: _Progress) -> int:
     bundle.save_bundle(args.output, city, dec)
     if not args.quiet:
         st = dec.stats()
-        print(f"saved {args.output}: {st['leaves']} leaves (bound {dec.bound}, min cell {st['min_leaf_m']:.2f} m)")
+        print(
+            f"saved {args.output}: {st['leaves']} leaves "
+            f"(bound {dec.bound}, min cell {st['min_leaf_m']:.2f} m)"
+        )
     return EXIT_OK
 
 

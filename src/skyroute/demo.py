@@ -89,7 +89,9 @@ def run_demo(
     for i, c in enumerate(customers, start=1):
         route = planner.plan(depot, c)
         metrics = skyroute.evaluate_route(route.waypoints, city.field)
-        results.append(Delivery(f"delivery-{i}", route, metrics, skyroute.route_collides(route.waypoints, city.field)))
+        results.append(
+            Delivery(f"delivery-{i}", route, metrics, skyroute.route_collides(route.waypoints, city.field))
+        )
     out_dir.mkdir(parents=True, exist_ok=True)
     exported = []
     for d in results:
@@ -127,11 +129,15 @@ def run_demo(
         st = dec.stats()
         echo(f"decomposition: {st['leaves']} leaves (cells {st['min_leaf_m']:.2f}-{st['max_leaf_m']:.0f} m), "
              f"map + decomposition + graph in {t_build:.2f} s\n")  # fmt: skip
-        echo(f"{'route':<12} {'length [m]':>10} {'peak risk':>10} {'cum. risk':>10} {'time [ms]':>10} {'clear [m]':>10}")
+        echo(
+            f"{'route':<12} {'length [m]':>10} {'peak risk':>10} {'cum. risk':>10} "
+            f"{'time [ms]':>10} {'clear [m]':>10}"
+        )
         for d in results:
             echo(
                 f"{d.name:<12} {d.metrics.length_m:>10.1f} {d.metrics.peak_risk:>10.3f} "
-                f"{d.metrics.cumulative_risk:>10.2f} {d.route.time_s * 1e3:>10.2f} {d.metrics.min_clearance_m:>10.2f}"
+                f"{d.metrics.cumulative_risk:>10.2f} {d.route.time_s * 1e3:>10.2f} "
+                f"{d.metrics.min_clearance_m:>10.2f}"
             )
         n_bad = sum(d.collides for d in results)
         echo(f"\ncollisions with buildings: {n_bad} of {len(results)} routes")
