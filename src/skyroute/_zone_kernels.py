@@ -31,6 +31,10 @@ from skyroute.field._kernels import point_in_part, segment_d2
 
 __all__ = ["classify_level"]
 
+_EPS_M = 1e-7
+"""A cell closer than this [m] to a unit's geometry counts as touching it (zone 0), so that
+rounding never lets a free cell's closed square graze a building."""
+
 
 @njit(cache=True, inline="always")
 def _pt_seg_d2(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
@@ -121,7 +125,7 @@ def _unit_exact_zone(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, thr
         y1 = seg[k, 1]
         x2 = seg[k, 2]
         y2 = seg[k, 3]
-        if _seg_hits_box(x1, y1, x2, y2, xmin, ymin, xmax, ymax):
+        if _seg_hits_box(x1, y1, x2, y2, xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M):
             return 0
         a1 = w00 * x1 + w01 * y1
         b1 = w01 * x1 + w11 * y1
