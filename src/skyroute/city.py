@@ -442,11 +442,13 @@ def _clip(geoms: NDArray[np.object_], radius_m: float) -> tuple[NDArray[np.objec
 def simplify_outward(geoms: Any, tolerance_m: float) -> Any:
     """Simplified footprints that always contain the originals.
 
-    Douglas-Peucker (topology preserving) with ``tolerance_m`` [m]; where the
-    result cuts into the original it is grown by ``tolerance_m`` with mitred
-    joins (the original lies within ``tolerance_m`` of the simplified outline),
-    and where even that misses a sliver the original is unioned in. A result
-    with no fewer vertices than the original is replaced by the original.
+    Douglas-Peucker (topology preserving) with ``tolerance_m`` [m]. Where the
+    result cuts into the original, it is grown outward (mitred joins) by the
+    largest distance of an original vertex outside it; if that still misses a
+    sliver, by ``tolerance_m`` (the original lies within ``tolerance_m`` of
+    the simplified outline); and if even that fails, the original is unioned
+    in. A result with no fewer vertices than the original is replaced by the
+    original, so the output never has more vertices than the input.
 
     Parameters
     ----------
@@ -459,17 +461,33 @@ def simplify_outward(geoms: Any, tolerance_m: float) -> Any:
     -------
     shapely.Geometry or numpy.ndarray
         Same shape as ``geoms``; each result covers its original and lies within
-        about ``2 * tolerance_m`` of it.
+        about ``2 * tolerance_m`` of it (it grows a footprint by at most that).
+
+    Examples
+    --------
+    >>> import shapely
+    >>> ring = shapely.Point(0, 0).buffer(20.0, quad_segs=32)     # 129 vertices
+    >>> simple = simplify_outward(ring, 1.0)
+    >>> simple.covers(ring), bool(shapely.get_num_coordinates(simple) < 40)
+    (True, True)
     """
     arr = np.asarray(geoms, dtype=object)
     flat = arr.reshape(-1)
     out = shapely.simplify(flat, tolerance_m, preserve_topology=True)
-    bad = ~shapely.covers(out, flat)
-    if bad.any():
-        grown = shapely.buffer(out[bad], tolerance_m, join_style="mitre", mitre_limit=2.0)
-        still = ~shapely.covers(grown, flat[bad])
-        if still.any():
-            grown[still] = shapely.union(grown[still], flat[bad][still])
+    bad = np.flatnonzero(~shapely.covers(out, flat))
+    if len(bad):
+        orig, simp = flat[bad], out[bad]
+        coords, which = shapely.get_coordinates(orig, return_index=True)
+        dist = shapely.distance(shapely.points(coords), simp[which])
+        need = np.zeros(len(bad))
+        np.maximum.at(need, which, dist)
+        grown = shapely.buffer(simp, need * (1 + 1e-9) + 1e-9, join_style="mitre", mitre_limit=2.0)
+        miss = ~shapely.covers(grown, orig)
+        if miss.any():
+            grown[miss] = shapely.buffer(simp[miss], tolerance_m, join_style="mitre", mitre_limit=2.0)
+            miss = ~shapely.covers(grown, orig)
+            if miss.any():
+                grown[miss] = shapely.union(grown[miss], orig[miss])
         out[bad] = grown
     worse = shapely.get_num_coordinates(out) >= shapely.get_num_coordinates(flat)
     out[worse] = flat[worse]

@@ -77,7 +77,8 @@ def read_osm(
     BuildingRecords
         Footprints in WGS84 (lon, lat) [degrees]; ids ``"way/<id>"`` and
         ``"relation/<id>"``; tags as read. ``skipped`` counts building ways that
-        are not closed and building multipolygons osmium could not assemble.
+        are not closed, and buildings osmium could not assemble (missing
+        nodes or relation members, broken rings).
 
     Raises
     ------
@@ -95,8 +96,7 @@ def read_osm(
     geoms: list[str] = []
     ids: list[str] = []
     tags: list[dict[str, str]] = []
-    open_ways = 0
-    relations = 0
+    open_ways = closed_ways = relations = 0
     factory = osmium.geom.WKBFactory()
     try:
         processor = (
@@ -120,8 +120,11 @@ def read_osm(
                 ids.append(f"{kind}/{obj.orig_id()}")
                 tags.append(otags)
             elif obj.is_way():
-                if not obj.is_closed() and is_building({t.k: t.v for t in obj.tags}):
-                    open_ways += 1
+                if is_building({t.k: t.v for t in obj.tags}):
+                    if obj.is_closed():
+                        closed_ways += 1
+                    else:
+                        open_ways += 1
             elif obj.is_relation():
                 if obj.tags.get("type") == "multipolygon" and is_building({t.k: t.v for t in obj.tags}):
                     relations += 1
@@ -131,10 +134,11 @@ def read_osm(
     arr[:] = shapely.from_wkb(geoms) if geoms else []
     arr = _single_parts(arr)
     from_relations = sum(1 for i in ids if i.startswith("relation/"))
-    failed = max(relations - from_relations, 0)
+    failed = max(relations - from_relations, 0) + max(closed_ways - (len(ids) - from_relations), 0)
     if open_ways or failed:
         log.info(
-            "%s: skipped %d unclosed building ways and %d unassembled building multipolygons",
+            "%s: skipped %d unclosed building ways and %d buildings osmium could not assemble "
+            "(missing nodes or members, broken rings)",
             p, open_ways, failed,
         )  # fmt: skip
     return BuildingRecords(arr, ids, tags, fmt, {}, open_ways + failed)
