@@ -59,6 +59,8 @@ def _value(row: Any, key: str) -> Any:
         return None
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return None
+    if type(value).__name__ in ("NAType", "NaTType"):  # pandas missing values
+        return None
     return value
 
 
