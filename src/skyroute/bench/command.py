@@ -122,7 +122,7 @@ def run(args: argparse.Namespace, progress: Any) -> int:
         if args.maps:
             raise InvalidInputError("give either MAP files or --queries-file, not both")
         loaded = scenarios.load_queries(args.queries_file)
-        pairs = [(spec, q) for spec, q in loaded]
+        pairs: list[tuple[scenarios.MapSpec, Any]] = [(spec, q) for spec, q in loaded]
     else:
         if args.maps:
             specs = [scenarios.spec_for(m, altitude_m=args.altitude, radius_m=args.radius) for m in args.maps]

@@ -128,6 +128,7 @@ def spec_for(
     if not p.is_file():
         raise InvalidInputError(f"map file {str(p)!r} does not exist")
     stem = p.name.split(".")[0]
+    rad: float | None
     if p.resolve() == default_map_path().resolve():
         alt, rad = DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M
     elif stem in PAPER_AREAS:
