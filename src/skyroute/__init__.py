@@ -16,18 +16,32 @@ from skyroute._errors import (
     NoRouteError,
     SkyrouteError,
 )
+from skyroute.city import (
+    DEFAULT_MAP_ALTITUDE_M,
+    DEFAULT_MAP_RADIUS_M,
+    BuildingTable,
+    CityMap,
+    default_map_path,
+    load_city,
+)
 from skyroute.decomposition import DEFAULT_ZONES, Decomposition, decompose, grid
 from skyroute.field import DEFAULT_TOLERANCE, RiskField, Unit, synthetic_city
 from skyroute.planner import Planner
+from skyroute.projection import LocalProjection
 from skyroute.route import Route, RouteMetrics, evaluate_route, route_collides
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DEFAULT_MAP_ALTITUDE_M",
+    "DEFAULT_MAP_RADIUS_M",
     "DEFAULT_TOLERANCE",
     "DEFAULT_ZONES",
+    "BuildingTable",
+    "CityMap",
     "Decomposition",
     "InvalidInputError",
+    "LocalProjection",
     "MapDataError",
     "MissingDependencyError",
     "NoRouteError",
@@ -39,8 +53,10 @@ __all__ = [
     "Unit",
     "__version__",
     "decompose",
+    "default_map_path",
     "evaluate_route",
     "grid",
+    "load_city",
     "route_collides",
     "synthetic_city",
 ]

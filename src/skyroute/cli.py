@@ -370,7 +370,7 @@ def cmd_fetch(args: argparse.Namespace, progress: _Progress) -> int:
     from skyroute.io.fetch import fetch_buildings
 
     lon, lat = parse_latlon(args.point, what="--point")
-    fetch_buildings(lat, lon, args.radius, args.output)
+    fetch_buildings((lon, lat), args.radius, args.output)
     if not args.quiet:
         print(f"wrote {args.output}")
     return EXIT_OK

@@ -275,7 +275,7 @@ def test_fetch_without_osmnx_names_the_extra(monkeypatch, tmp_path):
 
     monkeypatch.setitem(sys.modules, "osmnx", None)  # makes `import osmnx` raise ImportError
     with pytest.raises(MissingDependencyError) as info:
-        fetch_buildings(60.17, 24.94, 300.0, tmp_path / "out.geojson")
+        fetch_buildings((24.94, 60.17), 300.0, tmp_path / "out.geojson")
     assert "skyroute[fetch]" in str(info.value) and info.value.extra == "fetch"
     assert not (tmp_path / "out.geojson").exists()
 
@@ -285,9 +285,9 @@ def test_fetch_validates_before_importing(monkeypatch, tmp_path):
 
     monkeypatch.setitem(sys.modules, "osmnx", None)
     with pytest.raises(InvalidInputError, match="radius_m"):
-        fetch_buildings(60.17, 24.94, -1.0, tmp_path / "out.geojson")
+        fetch_buildings((24.94, 60.17), -1.0, tmp_path / "out.geojson")
     with pytest.raises(InvalidInputError, match="lat"):
-        fetch_buildings(160.17, 24.94, 100.0, tmp_path / "out.geojson")
+        fetch_buildings((24.94, 160.17), 100.0, tmp_path / "out.geojson")
 
 
 def _fake_osmnx(behaviour):
@@ -306,7 +306,7 @@ def test_fetch_without_network_says_so(monkeypatch, tmp_path):
 
     monkeypatch.setitem(sys.modules, "osmnx", _fake_osmnx(offline))
     with pytest.raises(SkyrouteError, match="no network"):
-        fetch_buildings(60.17, 24.94, 300.0, tmp_path / "out.geojson")
+        fetch_buildings((24.94, 60.17), 300.0, tmp_path / "out.geojson")
     assert not (tmp_path / "out.geojson").exists()
 
 
@@ -340,7 +340,7 @@ def test_fetch_writes_the_shared_layout(monkeypatch, tmp_path):
         )
 
     monkeypatch.setitem(sys.modules, "osmnx", _fake_osmnx(features))
-    out = fetch_buildings(CENTER[1], CENTER[0], 100.0, tmp_path / "fetched.geojson")
+    out = fetch_buildings((CENTER[0], CENTER[1]), 100.0, tmp_path / "fetched.geojson")
     assert calls["center"] == (CENTER[1], CENTER[0]) and calls["dist"] == 100.0
     doc = json.loads(out.read_text(encoding="utf-8"))
     assert doc["center_lonlat"] == list(CENTER) and "OpenStreetMap" in doc["attribution"]
@@ -363,4 +363,4 @@ def test_fetch_with_no_buildings_is_a_map_error(monkeypatch, tmp_path):
 
     monkeypatch.setitem(sys.modules, "osmnx", _fake_osmnx(nothing))
     with pytest.raises(MapDataError, match="no buildings"):
-        fetch_buildings(0.0, 0.0, 100.0, tmp_path / "x.geojson")
+        fetch_buildings((0.0, 0.0), 100.0, tmp_path / "x.geojson")

@@ -72,8 +72,7 @@ def _osm_id(index: Any) -> str | None:
 
 
 def fetch_buildings(
-    lat: float,
-    lon: float,
+    center: tuple[float, float],
     radius_m: float,
     path: str | os.PathLike[str],
     *,
@@ -92,9 +91,9 @@ def fetch_buildings(
 
     Parameters
     ----------
-    lat, lon
-        Centre [degrees, WGS84]. Note the order: latitude first, as osmnx and
-        the CLI's ``--point LAT,LON`` take it.
+    center
+        Centre (lon, lat) [degrees, WGS84], in the same order as every other
+        skyroute Python API (the CLI's ``--point`` takes ``LAT,LON``).
     radius_m
         Radius [m] (> 0).
     path
@@ -118,6 +117,10 @@ def fetch_buildings(
     MapDataError
         If OpenStreetMap has no buildings there.
     """
+    try:
+        lon, lat = center
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"center must be a (lon, lat) pair, got {center!r}") from exc
     problems = []
     for name, value, limit in (("lat", lat, 90.0), ("lon", lon, 180.0)):
         if isinstance(value, bool) or not isinstance(value, int | float) or not abs(value) <= limit:
