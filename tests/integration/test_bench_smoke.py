@@ -1,0 +1,63 @@
+"""`skyroute bench` end to end on a small piece of the embedded map."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from skyroute import cli
+from skyroute.bench.runner import ALL_PLANNERS, available_planners
+from skyroute.city import default_map_path
+
+
+@pytest.fixture(scope="module")
+def bench_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bench")
+    args = ["bench", str(default_map_path()), "--radius", "250", "--queries", "3"]
+    code = cli.main([*args, "--rrt-time", "0.2", "--apf-time", "2", "-o", str(out), "--quiet"])
+    assert code == 0
+    return out
+
+
+def test_outputs_exist_and_parse(bench_dir: Path) -> None:
+    for name in ("queries.json", "results.csv", "summary.json", "table.md"):
+        assert (bench_dir / name).is_file(), name
+    assert not (bench_dir / "results.csv.partial").exists()
+    summary = json.loads((bench_dir / "summary.json").read_text())
+    queries = json.loads((bench_dir / "queries.json").read_text())
+    assert len(queries["maps"]) == 1
+    q = queries["maps"][0]["queries"]
+    assert len(q) == 3
+    assert {"start_xy", "goal_xy", "start_lonlat", "goal_lonlat"} <= set(q[0])
+    assert "adaptive" in summary["overall"]
+    assert "| planner | success |" in (bench_dir / "table.md").read_text()
+
+
+def test_three_rows_per_planner_and_adaptive_succeeds(bench_dir: Path) -> None:
+    with open(bench_dir / "results.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    expected, _ = available_planners(ALL_PLANNERS)
+    counts = {p: sum(r["planner"] == p for r in rows) for p in expected}
+    assert counts == dict.fromkeys(expected, 3)
+    adaptive = [r for r in rows if r["planner"] == "adaptive"]
+    assert all(r["success"] == "True" for r in adaptive)
+    for r in adaptive:
+        assert float(r["length_m"]) >= 200.0  # queries are at least 200 m apart
+        assert float(r["peak_risk"]) < 1.0
+
+
+def test_queries_file_reproduces_the_queries(bench_dir: Path, tmp_path: Path) -> None:
+    code = cli.main(["bench", "--queries-file", str(bench_dir / "queries.json"), "--planners", "adaptive",
+                     "-o", str(tmp_path), "--quiet"])  # fmt: skip
+    assert code == 0
+    a = json.loads((bench_dir / "queries.json").read_text())["maps"][0]["queries"]
+    b = json.loads((tmp_path / "queries.json").read_text())["maps"][0]["queries"]
+    assert [x["start_xy"] for x in a] == [x["start_xy"] for x in b]
+
+
+def test_bad_planner_is_invalid_input(tmp_path: Path) -> None:
+    code = cli.main(["bench", str(default_map_path()), "--planners", "nope", "-o", str(tmp_path), "--quiet"])
+    assert code == 2
