@@ -113,7 +113,7 @@ def paper_style(*, columns: int = 1, height_in: float | None = None) -> Iterator
     >>> from skyroute.viz import paper_style, plot_field
     >>> with paper_style():
     ...     ax = plot_field(skyroute.synthetic_city(n_buildings=5, seed=0), resolution=50)
-    >>> [round(v, 2) for v in ax.figure.get_size_inches()]
+    >>> ax.figure.get_size_inches().round(2).tolist()
     [3.5, 2.8]
     """
     if columns not in (1, 2):
@@ -381,8 +381,8 @@ def plot_field(
     >>> import skyroute
     >>> field = skyroute.synthetic_city(n_buildings=5, seed=0)
     >>> ax = plot_field(field, resolution=64)
-    >>> ax.images[0].get_array().shape
-    (64, 64)
+    >>> max(ax.images[0].get_array().shape)  # samples along the longer side
+    64
     """
     f = _field_of(field)
     if (
