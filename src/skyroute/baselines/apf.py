@@ -28,6 +28,7 @@ import math
 import time
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
@@ -151,6 +152,11 @@ class MAPF:
         self.max_steps = int(max_steps)
         self.progress_m = _positive("progress_m", progress_m)
         self.stall_radius_m = _positive("stall_radius_m", stall_radius_m)
+        geoms = [u.geometry for u in field.units]
+        self._tree = shapely.STRtree(geoms)
+        # Euclidean radius beyond which a unit's Mahalanobis distance exceeds rho0
+        lam = max((float(np.linalg.eigvalsh(u.repulsion).max()) for u in field.units), default=0.0)
+        self._reach_m = self.rho0 * math.sqrt(lam) * (1 + 1e-9) + 1e-9
         self._ainv = (
             np.array([u.inverse_repulsion for u in field.units], dtype=np.float64)
             if len(field)
@@ -166,8 +172,12 @@ class MAPF:
         f_att = self.k_att * diff if rho_g <= self.d_star_m else self.k_att * self.d_star_m * diff / rho_g
         if not len(self.field):
             return f_att, math.inf
-        # the fast (grid-indexed) risk first: outside the influence zone no unit acts
-        if float(self.field.risk(xy)) < self.influence_risk:
+        # cheap pre-filter: no unit geometry within the largest Euclidean influence
+        # radius means no unit acts (rho >= rho0 everywhere there)
+        near = self._tree.query(
+            shapely.Point(float(xy[0]), float(xy[1])), predicate="dwithin", distance=self._reach_m
+        )
+        if not len(near) or float(self.field.risk(xy)) < self.influence_risk:
             return f_att, math.inf
         xbar = np.asarray(self.field.repulsion(xy), dtype=np.float64)
         unit = int(self.field.nearest_unit(xy))
