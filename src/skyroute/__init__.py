@@ -26,6 +26,8 @@ from skyroute.city import (
 )
 from skyroute.decomposition import DEFAULT_ZONES, Decomposition, decompose, grid
 from skyroute.field import DEFAULT_TOLERANCE, RiskField, Unit, synthetic_city
+from skyroute.io.geojson import read_geojson
+from skyroute.io.rgeojson import read_rgeojson, write_rgeojson
 from skyroute.planner import Planner
 from skyroute.projection import LocalProjection
 from skyroute.route import Route, RouteMetrics, evaluate_route, route_collides
@@ -57,8 +59,11 @@ __all__ = [
     "evaluate_route",
     "grid",
     "load_city",
+    "read_geojson",
+    "read_rgeojson",
     "route_collides",
     "synthetic_city",
+    "write_rgeojson",
 ]
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
