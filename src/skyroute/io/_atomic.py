@@ -25,12 +25,12 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w", **kwargs: Any) -
     try:
         # mkstemp creates the file 0600; give it the mode a plain open() would (or the old file's)
         try:
-            mode = os.stat(target).st_mode & 0o7777
+            file_mode = os.stat(target).st_mode & 0o7777
         except OSError:
             umask = os.umask(0)
             os.umask(umask)
-            mode = 0o666 & ~umask
-        os.chmod(tmp, mode)
+            file_mode = 0o666 & ~umask
+        os.chmod(tmp, file_mode)
         with os.fdopen(fd, mode, **kwargs) as fh:
             yield fh
             fh.flush()
