@@ -484,7 +484,7 @@ def plot_decomposition(
         coll = PolyCollection(
             _cell_vertices(dec),  # type: ignore[arg-type]
             facecolors=face,
-            edgecolors=[to_rgba(edge_color)],
+            edgecolors=np.where((zones == 0)[:, None], np.zeros((1, 4)), np.array([to_rgba(edge_color)])),
             linewidths=edge_width,
             zorder=1,
         )
@@ -624,6 +624,14 @@ def _north_arrow(ax: Axes) -> None:
     )
 
 
+def _decimals(values: NDArray[np.float64]) -> int:
+    """Fewest decimals (<= 6) that print every value exactly."""
+    for nd in range(7):
+        if np.allclose(np.round(values, nd), values, rtol=0.0, atol=1e-9):
+            return nd
+    return 6
+
+
 def _lonlat_ticks(ax: Axes, geo: Any, extent: tuple[float, float, float, float]) -> None:
     """Label the axes with lon/lat of the map's centre lines (x: lon along y = centre; y: lat)."""
     x0, y0, x1, y1 = extent
@@ -637,14 +645,12 @@ def _lonlat_ticks(ax: Axes, geo: Any, extent: tuple[float, float, float, float])
     lon_c = float(np.asarray(geo.to_lonlat(np.array([xc, yc])))[0])
     if len(lon_ticks):
         xs = np.asarray(geo.to_local(np.column_stack([lon_ticks, np.full(len(lon_ticks), lat_c)])))[:, 0]
-        step = np.diff(lon_ticks).min() if len(lon_ticks) > 1 else 0.01
-        nd = max(0, -math.floor(math.log10(step) + 1e-9))
+        nd = _decimals(lon_ticks)
         ax.xaxis.set_major_locator(FixedLocator(xs.tolist()))
         ax.set_xticklabels([f"{abs(v):.{nd}f}°{'E' if v >= 0 else 'W'}" for v in lon_ticks])
     if len(lat_ticks):
         ys = np.asarray(geo.to_local(np.column_stack([np.full(len(lat_ticks), lon_c), lat_ticks])))[:, 1]
-        step = np.diff(lat_ticks).min() if len(lat_ticks) > 1 else 0.01
-        nd = max(0, -math.floor(math.log10(step) + 1e-9))
+        nd = _decimals(lat_ticks)
         ax.yaxis.set_major_locator(FixedLocator(ys.tolist()))
         ax.set_yticklabels([f"{abs(v):.{nd}f}°{'N' if v >= 0 else 'S'}" for v in lat_ticks])
     ax.set_xlabel("longitude")
@@ -757,9 +763,7 @@ def plot_routes(
         _north_arrow(ax)
     if legend and arrays:
         previous = ax.get_legend()
-        if previous is not None:  # keep e.g. the zone legend of plot_decomposition
-            ax.add_artist(previous)
-        ax.legend(
+        leg = ax.legend(
             handles=handles,
             loc="upper left",
             fontsize="small",
@@ -767,10 +771,21 @@ def plot_routes(
             framealpha=0.85,
             edgecolor="none",
         )
+        if previous is not None:  # keep e.g. the zone legend of plot_decomposition as the axes' legend
+            ax.add_artist(leg)
+            ax.legend_ = previous
     return ax
 
 
 # -- files ----------------------------------------------------------------------------------
+def _default_mode(path: str | os.PathLike[str]) -> None:
+    """Give a file made by mkstemp (0600) the usual permissions (0666 minus the umask)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    with contextlib.suppress(OSError):
+        os.chmod(path, 0o666 & ~mask)
+
+
 def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float | None = None) -> Path:
     """Write ``fig`` to ``path`` as PNG, SVG or PDF (by extension), atomically.
 
@@ -810,6 +825,7 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float | None 
         raise InvalidInputError(f"{target}: the folder {folder} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=folder)
     os.close(fd)
+    _default_mode(tmp)
     metadata: dict[str, Any] = {
         "png": {"Software": None},
         "svg": {"Date": None},
