@@ -36,9 +36,9 @@ EXIT_OK, EXIT_ERROR, EXIT_INPUT, EXIT_NO_ROUTE = 0, 1, 2, 3
 
 # subcommands implemented in their own modules: name -> module with add_parser(sub) and run(args)
 _PLUGINS = {
-    "bench": "skyroute.bench.command",
-    "render": "skyroute.viz.command",
-    "view": "skyroute.viz.command",
+    "bench": ("skyroute.bench.command", "viz", "skyroute bench"),
+    "render": ("skyroute.viz.command", "viz", "skyroute render"),
+    "view": ("skyroute.viz.command", "viz", "skyroute view"),
 }
 
 
@@ -175,13 +175,24 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radius", type=_positive("--radius"), required=True, help="[m]")
     p.add_argument("-o", "--output", required=True)
 
-    for name, module in _PLUGINS.items():
+    for name, (module, extra, purpose) in _PLUGINS.items():
         try:
             mod = importlib.import_module(module)
-        except ImportError:
+        except ImportError as exc:  # an optional extra is missing: say which one when used
+            missing = getattr(exc, "package", None) or getattr(exc, "name", None) or "matplotlib"
+            p = sub.add_parser(name, parents=[common], help=f"(needs skyroute[{extra}])")
+            p.add_argument("rest", nargs=argparse.REMAINDER)
+            p.set_defaults(run=_missing_extra(str(missing), extra, purpose))
             continue
         mod.add_parser(sub, name, common)
     return ap
+
+
+def _missing_extra(package: str, extra: str, purpose: str) -> Callable[[argparse.Namespace, _Progress], int]:
+    def run(args: argparse.Namespace, progress: _Progress) -> int:
+        raise MissingDependencyError(package, extra, purpose)
+
+    return run
 
 
 # -- map loading ----------------------------------------------------------------

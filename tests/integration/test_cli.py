@@ -208,3 +208,23 @@ def test_no_route_exit_code(tmp_path, capsys):
                        "--radius", "400")  # fmt: skip
     assert code == 3, err
     assert "no route" in err
+
+
+def test_missing_viz_extra_is_named(capsys, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_matplotlib(name, *args, **kwargs):
+        if name == "matplotlib" or name.startswith("matplotlib.") or name.startswith("skyroute.viz"):
+            raise ImportError(f"No module named {name!r}", name=name)
+        return real_import(name, *args, **kwargs)
+
+    import sys
+
+    for mod in [m for m in sys.modules if m.startswith("skyroute.viz") or m.startswith("skyroute.bench")]:
+        monkeypatch.delitem(sys.modules, mod)
+    monkeypatch.setattr(builtins, "__import__", no_matplotlib)
+    code, _, err = run(capsys, "render", MAP, "-o", "x.png")
+    assert code == 2
+    assert "skyroute[viz]" in err
