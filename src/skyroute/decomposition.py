@@ -14,6 +14,7 @@ import logging
 import math
 import time
 import zipfile
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +41,9 @@ Bound = Literal["exact", "paper"]
 FORMAT_NAME = "skyroute-decomposition"
 FORMAT_VERSION = 1
 _ARRAYS = ("ix", "iy", "level", "zones")
+# what zipfile raises on a damaged member: bad CRC, broken deflate stream, cut-off data,
+# flag bits or a compression method it does not support (encrypted, patched data, ...)
+_ZIP_ERRORS = (zipfile.BadZipFile, OSError, EOFError, zlib.error, NotImplementedError, RuntimeError)
 
 
 def _validate_zones(zones: Sequence[float]) -> tuple[float, ...]:
@@ -278,14 +282,14 @@ def load_with_attachments(path: str | Path) -> tuple[Decomposition, dict[str, st
         zf = zipfile.ZipFile(p)
     except FileNotFoundError as exc:
         raise InvalidInputError(f"{where}: no such file") from exc
-    except (zipfile.BadZipFile, OSError) as exc:
+    except (ValueError, *_ZIP_ERRORS) as exc:
         raise InvalidInputError(f"{where}: not a skyroute decomposition file ({exc})") from exc
     with zf:
         try:
             header = json.loads(zf.read("header.json").decode("utf-8"))
         except KeyError as exc:
             raise InvalidInputError(f"{where}: not a skyroute decomposition file (no header.json)") from exc
-        except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, OSError) as exc:
+        except (ValueError, UnicodeDecodeError, *_ZIP_ERRORS) as exc:
             raise InvalidInputError(f"{where}: corrupted header ({exc})") from exc
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
             raise InvalidInputError(
@@ -302,13 +306,16 @@ def load_with_attachments(path: str | Path) -> tuple[Decomposition, dict[str, st
                 arrays[name] = np.load(io.BytesIO(zf.read(f"{name}.npy")), allow_pickle=False)
             except KeyError as exc:
                 raise InvalidInputError(f"{where}: corrupted file, array {name!r} is missing") from exc
-            except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+            except (ValueError, *_ZIP_ERRORS) as exc:
                 raise InvalidInputError(f"{where}: corrupted array {name!r} ({exc})") from exc
         attachments: dict[str, str] = {}
-        for name in header.get("attachments", []):
+        names = header.get("attachments", [])
+        if not isinstance(names, list):
+            raise InvalidInputError(f"{where}: corrupted header (attachments is not a list: {names!r})")
+        for name in names:
             try:
                 attachments[str(name)] = zf.read(f"attachments/{name}").decode("utf-8")
-            except (KeyError, UnicodeDecodeError, zipfile.BadZipFile, OSError) as exc:
+            except (KeyError, UnicodeDecodeError, *_ZIP_ERRORS) as exc:
                 raise InvalidInputError(f"{where}: corrupted attachment {name!r} ({exc})") from exc
     try:
         dec = _from_parts(header, arrays)
@@ -339,7 +346,8 @@ def _from_parts(header: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> Deco
         raise ValueError("zones out of range")
     span = np.int64(1) << (depth - level)
     side = np.int64(1) << depth
-    if n and ((ix < 0).any() or (iy < 0).any() or (ix + span > side).any() or (iy + span > side).any()):
+    # compared as ix > side - span: ix + span could overflow int64 for a corrupted ix
+    if n and ((ix < 0).any() or (iy < 0).any() or (ix > side - span).any() or (iy > side - span).any()):
         raise ValueError("leaves outside the root square")
     if n and ((ix % span).any() or (iy % span).any()):
         raise ValueError("leaves not aligned to the quadtree")

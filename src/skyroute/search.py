@@ -41,8 +41,13 @@ def resolve_cost(cost: CostModel | None, upper_risk: NDArray[np.float64]) -> NDA
         s = np.full(len(upper_risk), float(s))
     if s.shape != np.shape(upper_risk):
         raise InvalidInputError(f"cost must return one value per leaf, got shape {s.shape}")
-    if not np.all(np.isfinite(s)) or (s < 1.0).any():
-        raise InvalidInputError(f"cost must return finite values >= 1, got min {np.nanmin(s)!r}")
+    bad = ~(np.isfinite(s) & (s >= 1.0))  # NaN fails both tests
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InvalidInputError(
+            f"cost must return finite values >= 1, got {float(s[i])!r} for leaf {i} "
+            f"(upper risk {float(upper_risk[i])!r})"
+        )
     return s
 
 

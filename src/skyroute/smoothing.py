@@ -135,7 +135,18 @@ def _arrays(dec: Decomposition):  # type: ignore[no-untyped-def]
 
 
 def _to_units(dec: Decomposition, xy: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.column_stack([(xy[:, 0] - dec.origin[0]) / dec.unit_m, (xy[:, 1] - dec.origin[1]) / dec.unit_m])
+    """Points [m] in finest-grid units; a point on a leaf edge lands exactly on the lattice line.
+
+    A leaf edge (or a transition point on it) given in metres comes back from
+    ``(x - origin) / unit`` a few ulps off its integer, and the walk would then
+    start in the leaf on the wrong side of the edge. Values within the rounding
+    error of the conversion are put on the line.
+    """
+    origin = np.asarray(dec.origin, dtype=np.float64)
+    u = (xy - origin) / dec.unit_m
+    tol = 8.0 * np.finfo(np.float64).eps * ((np.abs(xy) + np.abs(origin)) / dec.unit_m + np.abs(u))
+    r = np.round(u)
+    return np.where(np.abs(u - r) <= tol, r, u)
 
 
 def segment_allowed(

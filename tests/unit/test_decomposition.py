@@ -1,0 +1,540 @@
+"""Tests of skyroute.decomposition: tiling, Algorithm 1 invariants, grid(), save/load."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import zipfile
+
+import numpy as np
+import pytest
+import shapely
+
+from helpers_bounds import leaf_boxes, leaves_meeting_geometry
+from skyroute import (
+    Decomposition,
+    InvalidInputError,
+    RiskField,
+    Unit,
+    decompose,
+    grid,
+    synthetic_city,
+)
+
+
+@pytest.fixture(scope="module")
+def town() -> RiskField:
+    return synthetic_city(size_m=300.0, n_buildings=12, seed=3)
+
+
+@pytest.fixture(scope="module")
+def room() -> RiskField:
+    """A 40 m x 30 m room: four walls (a closed LineString) and a pillar, A = 4 I."""
+    walls = shapely.LineString([(0, 0), (40, 0), (40, 30), (0, 30), (0, 0)])
+    pillar = shapely.box(18, 12, 22, 18)
+    return RiskField([Unit(walls, 4.0), Unit(pillar, 4.0)], extent=(0.0, 0.0, 40.0, 30.0))
+
+
+@pytest.fixture(scope="module")
+def town_dec(town) -> Decomposition:
+    return decompose(town, min_cell_m=2.0, max_cell_m=64.0)
+
+
+def _brute_locate(boxes: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """(N, L) closed-square containment of every point in every leaf."""
+    x, y = pts[:, 0:1], pts[:, 1:2]
+    return (x >= boxes[:, 0]) & (x <= boxes[:, 2]) & (y >= boxes[:, 1]) & (y <= boxes[:, 3])
+
+
+# -- tiling --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bound", ["exact", "paper"])
+def test_quadtree_leaves_tile_the_root_square(town, bound):
+    dec = decompose(town, min_cell_m=2.0, bound=bound)
+    # in finest units the areas are integers: the sum is exact
+    assert int((dec.span**2).sum()) == 4**dec.depth
+    assert float((dec.sizes**2).sum()) == pytest.approx(dec.root_size**2, rel=1e-12)
+    # Morton order with disjoint ranges: together with the area, an exact tiling
+    codes = dec._codes
+    assert (np.diff(codes) > 0).all()
+    assert (codes[:-1] + dec.span[:-1] ** 2 <= codes[1:]).all()
+    assert codes[0] == 0 and codes[-1] + dec.span[-1] ** 2 == 4**dec.depth
+    # the root square holds the extent
+    xmin, ymin, xmax, ymax = dec.extent
+    ox, oy = dec.origin
+    assert ox <= xmin and oy <= ymin
+    assert ox + dec.root_size >= xmax and oy + dec.root_size >= ymax
+
+
+def test_every_point_of_the_root_square_is_in_exactly_one_leaf(town_dec):
+    dec = town_dec
+    rng = np.random.default_rng(0)
+    ox, oy = dec.origin
+    pts = np.column_stack([ox, oy]) + rng.uniform(0, dec.root_size, size=(20_000, 2))
+    leaf = dec.locate(pts)
+    assert (leaf >= 0).all()
+    boxes = leaf_boxes(dec)
+    b = boxes[leaf]
+    assert ((pts >= b[:, :2]) & (pts <= b[:, 2:])).all()
+    # brute force on a subset: exactly one half-open square holds each generic point
+    sub = pts[:400]
+    x, y = sub[:, 0:1], sub[:, 1:2]
+    half_open = (x >= boxes[:, 0]) & (x < boxes[:, 2]) & (y >= boxes[:, 1]) & (y < boxes[:, 3])
+    assert (half_open.sum(axis=1) == 1).all()
+    assert np.array_equal(np.argmax(half_open, axis=1), leaf[:400])
+
+
+def test_locate_on_edges_corners_and_outside(town_dec):
+    dec = town_dec
+    boxes = leaf_boxes(dec)
+    rng = np.random.default_rng(1)
+    pick = rng.choice(len(dec), 300, replace=False)
+    corners = np.vstack([boxes[pick][:, [0, 1]], boxes[pick][:, [2, 3]], boxes[pick][:, [0, 3]]])
+    leaf = dec.locate(corners)
+    assert (leaf >= 0).all()
+    closed = _brute_locate(boxes, corners)
+    assert closed[np.arange(len(corners)), leaf].all()
+    # (the tie rule on shared edges is exact only on a dyadic lattice: see the next test)
+    ox, oy = dec.origin
+    r = dec.root_size
+    top_right = dec.locate(np.array([[ox + r, oy + r], [ox + r, oy + 0.5 * r], [ox, oy + r]]))
+    assert (top_right >= 0).all()
+    outside = np.array(
+        [[ox - 1e-9, oy], [ox, oy - 1e-9], [ox + r + 1e-6, oy], [ox, oy + r + 1e-6], [1e9, 1e9]]
+    )
+    assert (dec.locate(outside) == -1).all()
+    assert dec.locate(np.array([np.nan, 0.0])) == -1
+    assert isinstance(dec.locate((ox + 1.0, oy + 1.0)), int | np.integer)
+
+
+def test_locate_puts_shared_edges_in_the_leaf_above_right(room):
+    dec = decompose(room, min_cell_m=0.5, extent=(0.0, 0.0, 64.0, 64.0))
+    assert dec.origin == (0.0, 0.0) and dec.unit_m == 0.5
+    boxes = leaf_boxes(dec)
+    # lower-left corner and a point on the bottom and left edges: the leaf itself
+    assert np.array_equal(dec.locate(boxes[:, [0, 1]]), np.arange(len(dec)))
+    mid = 0.5 * (boxes[:, :2] + boxes[:, 2:])
+    assert np.array_equal(dec.locate(np.column_stack([mid[:, 0], boxes[:, 1]])), np.arange(len(dec)))
+    assert np.array_equal(dec.locate(np.column_stack([boxes[:, 0], mid[:, 1]])), np.arange(len(dec)))
+    # top-right corner: the leaf itself only on the root's top-right corner
+    tr = dec.locate(boxes[:, [2, 3]])
+    on_root = (boxes[:, 2] == 64.0) & (boxes[:, 3] == 64.0)
+    assert (tr[on_root] == np.flatnonzero(on_root)).all()
+    assert (tr[~on_root] != np.flatnonzero(~on_root)).all()
+
+
+def test_grid_tiles_its_cells_and_covers_the_extent(room):
+    cell = 1.5
+    g = grid(room, cell_m=cell)
+    assert g.kind == "grid"
+    assert np.all(g.sizes == cell)
+    xmin, ymin, xmax, ymax = g.extent
+    nx, ny = math.ceil((xmax - xmin) / cell), math.ceil((ymax - ymin) / cell)
+    assert len(g) == nx * ny
+    assert float((g.sizes**2).sum()) == pytest.approx(nx * ny * cell**2, rel=1e-12)
+    boxes = leaf_boxes(g)
+    assert boxes[:, 0].min() == xmin and boxes[:, 1].min() == ymin
+    assert boxes[:, 2].max() >= xmax and boxes[:, 3].max() >= ymax
+    assert boxes[:, 2].max() - cell < xmax and boxes[:, 3].max() - cell < ymax
+    # no two cells overlap: distinct lower-left corners on one lattice
+    assert len({(int(i), int(j)) for i, j in zip(g.ix, g.iy, strict=True)}) == len(g)
+    rng = np.random.default_rng(2)
+    pts = np.column_stack([rng.uniform(xmin, xmax, 10_000), rng.uniform(ymin, ymax, 10_000)])
+    leaf = g.locate(pts)
+    assert (leaf >= 0).all()
+    b = boxes[leaf]
+    assert ((pts >= b[:, :2]) & (pts <= b[:, 2:])).all()
+    # inside the root square but beyond the kept cells: -1
+    beyond = np.array([[xmin + 1.0, boxes[:, 3].max() + 0.5], [boxes[:, 2].max() + 0.5, ymin + 1]])
+    assert (g.locate(beyond) == -1).all()
+
+
+# -- Algorithm 1 invariants ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bound", ["exact", "paper"])
+@pytest.mark.parametrize(("min_cell", "max_cell"), [(2.0, math.inf), (1.0, 16.0), (3.0, 3.0)])
+def test_leaf_sizes_follow_algorithm_1(town, bound, min_cell, max_cell):
+    dec = decompose(town, min_cell_m=min_cell, max_cell_m=max_cell, bound=bound)
+    assert dec.sizes.max() <= max_cell or dec.sizes.max() <= min_cell
+    finest = dec.root_size / 2**dec.depth
+    assert min_cell / 2 < finest <= min_cell
+    big = dec.sizes > min_cell
+    assert (dec.zones[big] == dec.safest_zone).all()
+    # every zone is in range, and upper risk is the top of the zone's range
+    assert dec.zones.min() >= 0 and dec.zones.max() <= dec.safest_zone
+    top = np.array([1.0, 1.0, *dec.zone_bounds])
+    assert np.array_equal(dec.upper_risk, top[dec.zones])
+
+
+def test_custom_zone_bounds(town):
+    dec = decompose(town, min_cell_m=2.0, zones=(0.5, 0.1))
+    assert dec.n_zones == 4 and dec.safest_zone == 3
+    assert set(np.unique(dec.zones)) <= {0, 1, 2, 3}
+    assert np.array_equal(dec.upper_risk, np.array([1.0, 1.0, 0.5, 0.1])[dec.zones])
+
+
+def test_stats_agree_with_the_arrays(town_dec):
+    st = town_dec.stats()
+    assert st["leaves"] == len(town_dec)
+    assert sum(st["leaves_per_zone"].values()) == len(town_dec)
+    for z, n in st["leaves_per_zone"].items():
+        assert n == int((town_dec.zones == z).sum())
+    assert st["total_area_m2"] == pytest.approx(town_dec.root_size**2, rel=1e-12)
+    blocked = float((town_dec.sizes[town_dec.zones == 0] ** 2).sum())
+    assert st["blocked_area_m2"] == pytest.approx(blocked)
+    assert st["min_leaf_m"] == town_dec.sizes.min() and st["max_leaf_m"] == town_dec.sizes.max()
+
+
+def test_arrays_are_read_only(town_dec):
+    for name in ("ix", "iy", "level", "zones", "centers", "sizes", "upper_risk"):
+        arr = getattr(town_dec, name)
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0
+
+
+def test_progress_is_reported(town):
+    calls = []
+    decompose(town, min_cell_m=2.0, progress=lambda done, total: calls.append((done, total)))
+    assert calls and all(t == calls[0][1] for _, t in calls)
+    assert [d for d, _ in calls] == list(range(1, len(calls) + 1))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"min_cell_m": 0.0}, "min_cell_m must be > 0"),
+        ({"min_cell_m": -5.0}, "min_cell_m must be > 0"),
+        ({"min_cell_m": math.nan}, "min_cell_m must be > 0"),
+        ({"min_cell_m": 4.0, "max_cell_m": 2.0}, "max_cell_m must be >= min_cell_m"),
+        ({"min_cell_m": 2.0, "zones": (0.2, 0.6)}, "strictly descending"),
+        ({"min_cell_m": 2.0, "zones": (0.8, 0.8)}, "strictly descending"),
+        ({"min_cell_m": 2.0, "zones": (1.2, 0.5)}, r"in \(0, 1\)"),
+        ({"min_cell_m": 2.0, "zones": ()}, "at least one"),
+        ({"min_cell_m": 2.0, "zones": "abc"}, "zones"),
+        ({"min_cell_m": 2.0, "bound": "loose"}, "bound must be"),
+        ({"min_cell_m": 2.0, "extent": (0, 0, -1, 10)}, "extent"),
+        ({"min_cell_m": 2.0, "extent": (0, 0, 10)}, "extent"),
+        ({"min_cell_m": 2.0, "extent": (0, 0, math.inf, 10)}, "extent"),
+        ({"min_cell_m": 1e-9}, "too small"),
+    ],
+)
+def test_decompose_rejects_bad_input(town, kwargs, match):
+    with pytest.raises(InvalidInputError, match=match):
+        decompose(town, **kwargs)
+
+
+def test_grid_and_decompose_reject_a_non_field():
+    with pytest.raises(InvalidInputError, match="RiskField"):
+        decompose([shapely.box(0, 0, 1, 1)], min_cell_m=1.0)
+    with pytest.raises(InvalidInputError, match="RiskField"):
+        grid(None, cell_m=1.0)
+
+
+@pytest.mark.parametrize("cell", [0.0, -1.0, math.inf, math.nan])
+def test_grid_rejects_bad_cell_size(room, cell):
+    with pytest.raises(InvalidInputError, match="cell_m must be > 0"):
+        grid(room, cell_m=cell)
+
+
+# -- grid() vs decompose() ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bound", ["exact", "paper"])
+def test_grid_zones_agree_with_quadtree_at_the_same_resolution(bound):
+    # a square extent of cell * 2**k: grid cells and finest quadtree leaves share one lattice
+    units = [
+        Unit(shapely.box(10.3, 12.1, 21.7, 19.9), 20.0),
+        Unit(shapely.LineString([(35.2, 8.4), (50.9, 30.3), (44.1, 55.5)]), 8.0),
+        Unit(shapely.Point(20.5, 47.25), 30.0),
+    ]
+    field = RiskField(units)
+    ext = (0.0, 0.0, 64.0, 64.0)
+    g = grid(field, cell_m=1.0, extent=ext, bound=bound)
+    q = decompose(field, min_cell_m=1.0, extent=ext, bound=bound)
+    assert len(g) == 64 * 64
+    assert q.unit_m == g.unit_m == 1.0 and q.origin == g.origin
+    finest = q.span == 1
+    at = g.locate(q.centers[finest])
+    assert np.array_equal(g.zones[at], q.zones[finest])
+    # a larger quadtree leaf is in the safest zone; for the exact bound, so are its grid cells
+    if bound == "exact":
+        cell_leaf = q.locate(g.centers)
+        coarse = q.span[cell_leaf] > 1
+        assert (g.zones[coarse] == g.safest_zone).all()
+
+
+def test_grid_zone0_cells_are_exactly_the_cells_meeting_geometry(room):
+    g = grid(room, cell_m=0.75)
+    meets = leaves_meeting_geometry(g, room)
+    assert meets.any()
+    assert np.array_equal(g.zones == 0, meets)
+
+
+# -- save / load ------------------------------------------------------------------------
+
+
+def _assert_same(a: Decomposition, b: Decomposition) -> None:
+    for name in ("ix", "iy", "level", "zones", "centers", "sizes", "upper_risk", "span"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert np.array_equal(x, y), name
+        assert x.dtype == y.dtype, name
+    for name in (
+        "origin",
+        "root_size",
+        "depth",
+        "extent",
+        "zone_bounds",
+        "bound",
+        "kind",
+        "min_cell_m",
+        "max_cell_m",
+        "build_s",
+        "metadata",
+    ):
+        assert getattr(a, name) == getattr(b, name), name
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda f: decompose(f, min_cell_m=2.0),
+        lambda f: decompose(f, min_cell_m=1.0, max_cell_m=8.0, bound="paper", zones=(0.7, 0.3)),
+        lambda f: grid(f, cell_m=1.5),
+    ],
+)
+def test_save_load_is_the_identity(room, tmp_path, make):
+    dec = make(room)
+    path = tmp_path / "dec.npz"
+    dec.save(path)
+    back = Decomposition.load(path)
+    _assert_same(dec, back)
+    # str path too, and saving the loaded copy gives the same content
+    back.save(str(tmp_path / "again.npz"))
+    _assert_same(dec, Decomposition.load(str(tmp_path / "again.npz")))
+
+
+def test_save_load_keeps_metadata_and_attachments(room, tmp_path):
+    from skyroute.decomposition import load_with_attachments
+
+    dec = decompose(room, min_cell_m=2.0)
+    dec = Decomposition(
+        origin=dec.origin, root_size=dec.root_size, depth=dec.depth, ix=dec.ix, iy=dec.iy,
+        level=dec.level, zones=dec.zones, extent=dec.extent, zone_bounds=dec.zone_bounds,
+        bound=dec.bound, kind=dec.kind, metadata={"city": "room", "n": 3},
+    )  # fmt: skip
+    dec.save(tmp_path / "d.npz", attachments={"map.rgeojson": '{"type": "x", "é": 1}'})
+    back, att = load_with_attachments(tmp_path / "d.npz")
+    _assert_same(dec, back)
+    assert att == {"map.rgeojson": '{"type": "x", "é": 1}'}
+
+
+@pytest.fixture(scope="module")
+def small_dec(room) -> Decomposition:
+    return decompose(room, min_cell_m=5.0)
+
+
+@pytest.fixture()
+def saved(small_dec, tmp_path):
+    path = tmp_path / "good.npz"
+    small_dec.save(path)
+    return path
+
+
+def _members(path) -> dict[str, bytes]:
+    with zipfile.ZipFile(path) as zf:
+        return {n: zf.read(n) for n in zf.namelist()}
+
+
+def _write_zip(path, members: dict[str, bytes]) -> None:
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+
+
+def _npy(arr) -> bytes:
+    b = io.BytesIO()
+    np.save(b, np.asarray(arr), allow_pickle=False)
+    return b.getvalue()
+
+
+def _expect_bad(path, match: str = "") -> InvalidInputError:
+    with pytest.raises(InvalidInputError) as info:
+        Decomposition.load(path)
+    msg = str(info.value)
+    assert str(path) in msg, msg
+    if match:
+        assert match in msg, msg
+    return info.value
+
+
+def test_load_missing_file(tmp_path):
+    _expect_bad(tmp_path / "nope.npz", "no such file")
+
+
+def test_load_a_directory(tmp_path):
+    _expect_bad(tmp_path)
+
+
+@pytest.mark.parametrize("keep", [0, 1, 21, 100, -1, -30, -200])
+def test_load_truncated_file(saved, keep):
+    data = saved.read_bytes()
+    saved.write_bytes(data[:keep])  # the first bytes, or all but the last
+    _expect_bad(saved)
+
+
+def test_load_with_any_single_byte_flipped(small_dec, saved, tmp_path):
+    data = saved.read_bytes()
+    bad = tmp_path / "flipped.npz"
+    accepted = 0
+    for i, mask in [(i, m) for m in (0xFF, 0x01) for i in range(len(data))]:
+        flipped = bytearray(data)
+        flipped[i] ^= mask
+        bad.write_bytes(bytes(flipped))
+        try:
+            back = Decomposition.load(bad)
+        except InvalidInputError as exc:
+            assert str(bad) in str(exc)
+        else:  # a harmless byte (a timestamp, say): the content must be intact
+            _assert_same(small_dec, back)
+            accepted += 1
+    assert accepted < len(data)
+
+
+def test_load_a_foreign_zip(tmp_path):
+    path = tmp_path / "foreign.npz"
+    _write_zip(path, {"hello.txt": b"hello"})
+    _expect_bad(path, "header.json")
+    np.savez(tmp_path / "numpy.npz", ix=np.arange(3))
+    _expect_bad(tmp_path / "numpy.npz")
+
+
+def test_load_a_json_file(small_dec, saved, tmp_path):
+    path = tmp_path / "header.json"
+    path.write_bytes(_members(saved)["header.json"])
+    _expect_bad(path, "not a skyroute decomposition")
+
+
+def _header(saved) -> dict:
+    return json.loads(_members(saved)["header.json"])
+
+
+def _with(saved, **changes: bytes) -> None:
+    members = _members(saved)
+    for name, data in changes.items():
+        members[name.replace("__", ".")] = data
+    _write_zip(saved, members)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("format", "something-else", "format"),
+        ("format", None, "format"),
+        ("version", 2, "version 2"),
+        ("version", "1", "version"),
+        ("depth", -1, "depth"),
+        ("depth", 99, "depth"),
+        ("depth", "deep", ""),
+        ("n_leaves", 1, "leaves"),
+        ("zone_bounds", [0.2, 0.8], "zone"),
+        ("bound", "loose", "bound"),
+        ("origin", [0.0], "root square"),
+        ("extent", None, ""),
+        ("root_size", -1.0, "root square"),
+        ("root_size", None, ""),
+        ("attachments", 5, ""),
+        ("attachments", ["missing.txt"], "attachment"),
+    ],
+)
+def test_load_a_bad_header(saved, key, value, match):
+    header = _header(saved)
+    header[key] = value
+    _with(saved, header__json=json.dumps(header).encode())
+    _expect_bad(saved, match)
+
+
+def test_load_a_header_that_is_not_json_or_not_an_object(saved):
+    _with(saved, header__json=b"\xff\xfe not json")
+    _expect_bad(saved, "header")
+    _with(saved, header__json=b"[1, 2, 3]")
+    _expect_bad(saved, "not a skyroute decomposition")
+
+
+def test_load_a_header_missing_a_key(saved):
+    header = _header(saved)
+    del header["depth"]
+    _with(saved, header__json=json.dumps(header).encode())
+    _expect_bad(saved, "depth")
+
+
+def test_load_a_missing_array(saved):
+    members = _members(saved)
+    del members["zones.npy"]
+    _write_zip(saved, members)
+    _expect_bad(saved, "zones")
+
+
+def test_load_arrays_of_inconsistent_length(small_dec, saved):
+    _with(saved, ix__npy=_npy(small_dec.ix[:-1]))
+    _expect_bad(saved, "'ix'")
+
+
+def test_load_arrays_of_a_bad_kind(small_dec, saved):
+    _with(saved, zones__npy=_npy(small_dec.zones.astype(float)))
+    _expect_bad(saved, "'zones'")
+    _with(saved, level__npy=_npy(small_dec.level.reshape(-1, 1)))
+    _expect_bad(saved, "'level'")
+    _with(saved, iy__npy=b"not an npy file")
+    _expect_bad(saved, "'iy'")
+
+
+def test_load_an_object_array_never_unpickles(small_dec, saved):
+    b = io.BytesIO()
+    np.save(b, np.array([object()] * len(small_dec), dtype=object), allow_pickle=True)
+    _with(saved, ix__npy=b.getvalue())
+    _expect_bad(saved, "'ix'")
+
+
+def test_load_leaves_out_of_morton_order(small_dec, saved):
+    order = np.arange(len(small_dec))
+    order[[3, 4]] = order[[4, 3]]
+    _with(
+        saved,
+        ix__npy=_npy(small_dec.ix[order]),
+        iy__npy=_npy(small_dec.iy[order]),
+        level__npy=_npy(small_dec.level[order]),
+        zones__npy=_npy(small_dec.zones[order]),
+    )
+    _expect_bad(saved, "Morton order")
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "match"),
+    [
+        ("zones", 99, "zones out of range"),
+        ("zones", -1, "zones out of range"),
+        ("level", 99, "levels out of range"),
+        ("ix", -1, "outside the root square"),
+        ("ix", 2**40, "outside the root square"),
+        ("ix", 2**62, "outside the root square"),
+        ("ix", 2**63 - 1, "outside the root square"),
+        ("iy", 2**63 - 1, "outside the root square"),
+    ],
+)
+def test_load_out_of_range_leaves(small_dec, saved, name, value, match):
+    arr = np.array(getattr(small_dec, name), dtype=np.int64)
+    arr[-1] = value
+    _with(saved, **{f"{name}__npy": _npy(arr)})
+    _expect_bad(saved, match)
+
+
+def test_load_overlapping_or_misaligned_leaves(small_dec, saved):
+    # make a coarse leaf cover its Morton successor
+    level = np.array(small_dec.level)
+    i = int(np.argmax(small_dec.span > 1))
+    level[i] -= 1
+    _with(saved, level__npy=_npy(level))
+    _expect_bad(saved)

@@ -1,0 +1,188 @@
+"""Tests of skyroute.route: the Route value object, evaluate_route and route_collides."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from skyroute import InvalidInputError, RiskField, Route, Unit, evaluate_route, route_collides
+
+BUILDING = shapely.box(0.0, 0.0, 10.0, 10.0)
+
+
+def _field(a: float) -> RiskField:
+    return RiskField([Unit(BUILDING, a)])
+
+
+# -- evaluate_route: analytic cases ----------------------------------------------------
+
+
+@pytest.mark.parametrize(("a", "d"), [(20.0, 2.5), (20.0, 5.0), (4.0, 1.0), (80.0, 3.75)])
+def test_a_path_along_a_facade(a, d):
+    field = _field(a)
+    r0 = math.exp(-(d**2) / a)
+    # the middle part, straight along the top facade at distance d: constant risk
+    mid = evaluate_route([(2.0, 10.0 + d), (8.0, 10.0 + d)], field)
+    assert mid.peak_risk == pytest.approx(r0, rel=1e-12)
+    assert mid.cumulative_risk == pytest.approx(6.0 * r0, rel=1e-12)
+    assert mid.length_m == 6.0
+    assert mid.min_clearance_m == pytest.approx(d, rel=1e-12)
+    # the whole facade plus 5 m beyond each corner, where the corner is the closest point:
+    # int_0^5 exp(-(t^2 + d^2) / a) dt = exp(-d^2/a) sqrt(pi a) / 2 erf(5 / sqrt a), twice
+    full = evaluate_route([(-5.0, 10.0 + d), (15.0, 10.0 + d)], field)
+    ends = math.sqrt(math.pi * a) * math.erf(5.0 / math.sqrt(a))
+    assert full.cumulative_risk == pytest.approx(r0 * (10.0 + ends), rel=1e-3)
+    assert full.peak_risk == pytest.approx(r0, rel=1e-12)
+    assert full.length_m == 20.0
+    assert full.min_clearance_m == pytest.approx(d, rel=1e-12)
+    # a finer step converges on the analytic value
+    fine = evaluate_route([(-5.0, 10.0 + d), (15.0, 10.0 + d)], field, step_m=0.01)
+    assert fine.cumulative_risk == pytest.approx(r0 * (10.0 + ends), rel=1e-6)
+
+
+def test_a_polyline_around_a_corner():
+    a, d = 20.0, 3.0
+    field = _field(a)
+    path = [(2.0, 10.0 + d), (10.0 + d, 10.0 + d), (10.0 + d, 2.0)]
+    m = evaluate_route(path, field, step_m=0.05)
+    assert m.length_m == pytest.approx(2 * (8.0 + d))
+    assert m.min_clearance_m == pytest.approx(d)
+    r0 = math.exp(-(d**2) / a)
+    # straight parts at distance d over [2, 10] on each side; the corner square part at
+    # distance sqrt(d^2 + t^2): int_0^d exp(-(d^2 + t^2)/a) dt = r0 sqrt(pi a)/2 erf(d/sqrt a)
+    expected = r0 * (2 * 8.0 + math.sqrt(math.pi * a) * math.erf(d / math.sqrt(a)))
+    assert m.cumulative_risk == pytest.approx(expected, rel=1e-4)
+    assert m.peak_risk == pytest.approx(r0, rel=1e-12)
+
+
+def test_metrics_of_a_path_through_the_building_and_of_a_point():
+    field = _field(20.0)
+    m = evaluate_route([(-5.0, 5.0), (15.0, 5.0)], field)
+    assert m.peak_risk == 1.0 and m.min_clearance_m == 0.0
+    one = evaluate_route([(13.0, 5.0)], field)
+    assert one.length_m == 0.0 and one.cumulative_risk == 0.0
+    assert one.peak_risk == pytest.approx(math.exp(-9.0 / 20.0))
+    assert one.min_clearance_m == pytest.approx(3.0)
+    same = evaluate_route([(13.0, 5.0), (13.0, 5.0)], field)
+    assert same.length_m == 0.0 and same.peak_risk == pytest.approx(one.peak_risk)
+
+
+@pytest.mark.parametrize("step", [0.0, -1.0, math.nan, math.inf, "1"])
+def test_evaluate_route_rejects_a_bad_step(step):
+    with pytest.raises(InvalidInputError, match="step_m"):
+        evaluate_route([(0, 20), (10, 20)], _field(20.0), step_m=step)
+
+
+@pytest.mark.parametrize("bad", [[], [[1.0]], [[1, 2, 3]], [[0, 0], [math.nan, 1]], "path"])
+def test_bad_waypoints_are_rejected(bad):
+    with pytest.raises(InvalidInputError, match="waypoints"):
+        evaluate_route(bad, _field(20.0))
+    with pytest.raises(InvalidInputError, match="waypoints"):
+        route_collides(bad, _field(20.0))
+
+
+# -- route_collides ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def mixed_field() -> RiskField:
+    ring = shapely.Polygon([(50, 0), (70, 0), (70, 20), (50, 20)], [[(55, 5), (65, 5), (65, 15), (55, 15)]])
+    return RiskField(
+        [
+            Unit(BUILDING, 20.0),
+            Unit(shapely.LineString([(20.0, 0.0), (20.0, 10.0)]), 20.0),
+            Unit(shapely.Point(30.0, 30.0), 20.0),
+            Unit(ring, 20.0),
+            Unit(shapely.MultiPolygon([shapely.box(80, 0, 82, 2), shapely.box(85, 0, 87, 2)]), 9.0),
+        ]
+    )
+
+
+@pytest.mark.parametrize(
+    ("path", "hit"),
+    [
+        # polygon: along the top facade, ending on an edge, through a corner only
+        ([(-5.0, 10.0), (15.0, 10.0)], True),
+        ([(5.0, 20.0), (5.0, 10.0)], True),
+        ([(12.0, 8.0), (8.0, 12.0)], True),
+        ([(5.0, 5.0), (5.0, 6.0)], True),  # entirely inside
+        ([(-5.0, 10.0 + 1e-6), (15.0, 10.0 + 1e-6)], False),
+        ([(5.0, 20.0), (5.0, 10.0 + 1e-6)], False),
+        ([(12.0, 8.0 + 1e-6), (8.0 + 1e-6, 12.0)], False),
+        # line unit: crossing it, ending on it, touching an end, passing beside it
+        ([(15.0, 5.0), (25.0, 5.0)], True),
+        ([(15.0, 5.0), (20.0, 5.0)], True),
+        ([(20.0, 12.0), (20.0, 10.0)], True),
+        ([(20.0 - 1e-6, -5.0), (20.0 - 1e-6, 15.0)], False),
+        ([(15.0, 10.0 + 1e-6), (25.0, 10.0 + 1e-6)], False),
+        # point unit: through it, ending at it, beside it
+        ([(25.0, 25.0), (35.0, 35.0)], True),
+        ([(25.0, 30.0), (30.0, 30.0)], True),
+        ([(25.0, 30.0 + 1e-6), (35.0, 30.0 + 1e-6)], False),
+        ([(30.0 + 1e-6, 25.0), (30.0 + 1e-6, 35.0)], False),
+        # a courtyard: inside the hole is free, touching its wall is not
+        ([(57.0, 7.0), (63.0, 13.0)], False),
+        ([(57.0, 7.0), (65.0, 7.0)], True),
+        ([(60.0, 10.0), (60.0, 30.0)], True),
+        # multipolygon: between its parts is free
+        ([(83.0, -1.0), (84.0, 3.0)], False),
+        ([(83.0, 1.0), (86.0, 1.0)], True),
+        # a multi-segment path whose second leg touches the building
+        ([(-5.0, 20.0), (-5.0, 12.0), (0.0, 10.0)], True),
+        ([(-5.0, 20.0), (-5.0, 12.0), (-1e-6, 10.0)], False),
+    ],
+)
+def test_route_collides(mixed_field, path, hit):
+    assert route_collides(path, mixed_field) is hit
+    assert route_collides(np.array(path)[::-1], mixed_field) is hit
+
+
+def test_route_collides_with_a_single_point(mixed_field):
+    assert route_collides([(5.0, 10.0)], mixed_field) is True
+    assert route_collides([(30.0, 30.0)], mixed_field) is True
+    assert route_collides([(40.0, 40.0)], mixed_field) is False
+
+
+# -- Route ---------------------------------------------------------------------------
+
+
+def _route(**kw):
+    base = dict(
+        waypoints=np.array([[0.0, 0.0], [3.0, 4.0]]),
+        length_m=5.0,
+        cost=7.0,
+        cells=np.array([1, 2]),
+        smoothed=True,
+    )
+    base.update(kw)
+    return Route(**base)
+
+
+def test_route_is_frozen_and_read_only():
+    w = np.array([[0.0, 0.0], [3.0, 4.0]])
+    r = _route(waypoints=w, search_s=0.25, smooth_s=0.5)
+    assert r.time_s == 0.75
+    with pytest.raises(ValueError, match="read-only"):
+        r.waypoints[0, 0] = 1.0
+    with pytest.raises(AttributeError):
+        r.cost = 1.0  # type: ignore[misc]
+    w[0, 0] = 9.0  # the caller's array is not the route's
+    assert r.waypoints[0, 0] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"waypoints": np.array([[0.0, 0.0]])}, "at least 2"),
+        ({"waypoints": np.zeros((2, 3))}, "shape"),
+        ({"waypoints": [[0, 0], [math.inf, 0]]}, "finite"),
+        ({"length_m": -1.0}, "length_m"),
+        ({"length_m": math.nan}, "length_m"),
+    ],
+)
+def test_route_validates(kw, match):
+    with pytest.raises(InvalidInputError, match=match):
+        _route(**kw)
