@@ -118,9 +118,12 @@ class Planner:
         c = dec.centers[free]
         h = 0.5 * dec.sizes[free]
         # nearest point of each free closed square, pulled slightly inside it
+        # (and kept inside the extent: the root square may reach beyond it)
         inset = np.minimum(1e-3, 0.25 * h)
-        q = np.clip(p, c - (h - inset)[:, None], c + (h - inset)[:, None])
-        d = np.hypot(*(q - p).T)
+        lo = np.maximum(c - (h - inset)[:, None], [xmin, ymin])
+        hi = np.minimum(c + (h - inset)[:, None], [xmax, ymax])
+        q = np.clip(p, lo, hi)
+        d = np.where((lo <= hi).all(axis=1), np.hypot(*(q - p).T), np.inf)
         k = int(np.argmin(d)) if len(d) else -1
         if k < 0 or d[k] > snap_m:
             raise InvalidInputError(

@@ -292,3 +292,18 @@ def test_plan_via(planner, town):
     assert not route_collides(route.waypoints, town)
     with pytest.raises(InvalidInputError, match="at least 2"):
         planner.plan_via(pts[:1])
+
+
+def test_snapped_endpoint_stays_inside_the_extent():
+    import shapely
+
+    from skyroute import Planner, RiskField, Unit, decompose
+
+    # a building on the extent's right edge; the root square reaches beyond the extent
+    field = RiskField([Unit(shapely.box(90, 40, 110, 60), 4.0)], extent=(0.0, 0.0, 100.0, 70.0))
+    dec = decompose(field, min_cell_m=1.0)
+    assert dec.origin[0] + dec.root_size > 100.0 or dec.origin[1] < 0.0
+    route = Planner(dec).plan((5.0, 5.0), (99.5, 50.0), snap_m=30.0)
+    x, y = route.goal
+    assert 0.0 <= x <= 100.0 and 0.0 <= y <= 70.0
+    assert route.snapped_m[1] > 0
