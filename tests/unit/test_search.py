@@ -299,11 +299,12 @@ def test_snapped_endpoint_stays_inside_the_extent():
 
     from skyroute import Planner, RiskField, Unit, decompose
 
-    # a building on the extent's right edge; the root square reaches beyond the extent
-    field = RiskField([Unit(shapely.box(90, 40, 110, 60), 4.0)], extent=(0.0, 0.0, 100.0, 70.0))
+    # a building on the extent's top edge; the root square reaches 15 m above the extent, where
+    # the nearest free cell to the goal lies
+    field = RiskField([Unit(shapely.box(40, 55, 60, 70), 4.0)], extent=(0.0, 0.0, 100.0, 70.0))
     dec = decompose(field, min_cell_m=1.0)
-    assert dec.origin[0] + dec.root_size > 100.0 or dec.origin[1] < 0.0
-    route = Planner(dec).plan((5.0, 5.0), (99.5, 50.0), snap_m=30.0)
+    assert dec.origin[1] + dec.root_size > 80.0
+    route = Planner(dec).plan((5.0, 5.0), (50.0, 69.5), snap_m=30.0)
     x, y = route.goal
     assert 0.0 <= x <= 100.0 and 0.0 <= y <= 70.0
     assert route.snapped_m[1] > 0
