@@ -156,6 +156,7 @@ def test_clip_to_circle(loaded, name, radius_m):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_swapped_centre_is_caught(documents, name):
+    path = shared_city(name)  # skips with the reason when the shared data is absent
     lon, lat = documents[name]["center_lonlat"]
     with pytest.raises(InvalidInputError, match="did you swap lat and lon"):
-        load_city(shared_city(name), altitude_m=50.0, center=(lat, lon), radius_m=500.0)
+        load_city(path, altitude_m=50.0, center=(lat, lon), radius_m=500.0)
