@@ -38,19 +38,8 @@ rounding never lets a free cell's closed square graze a building."""
 
 @njit(cache=True, inline="always")
 def _pt_seg_d2(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
-    dx = x2 - x1
-    dy = y2 - y1
-    l2 = dx * dx + dy * dy
-    t = 0.0
-    if l2 > 0.0:
-        t = ((px - x1) * dx + (py - y1) * dy) / l2
-        if t < 0.0:
-            t = 0.0
-        elif t > 1.0:
-            t = 1.0
-    ex = px - (x1 + t * dx)
-    ey = py - (y1 + t * dy)
-    return ex * ex + ey * ey
+    """Squared Euclidean distance from a point to a segment."""
+    return segment_d2(px, py, x1, y1, x2, y2, 1.0, 0.0, 1.0)[0]
 
 
 @njit(cache=True, inline="always")

@@ -28,7 +28,7 @@ from skyroute._errors import (
     SkyrouteError,
 )
 
-__all__ = ["main"]
+__all__ = ["main", "parse_latlon", "positive_arg"]
 
 log = logging.getLogger("skyroute")
 
@@ -96,7 +96,9 @@ def parse_latlon(text: str, *, what: str) -> tuple[float, float]:
     return lon, lat
 
 
-def _positive(name: str) -> Callable[[str], float]:
+def positive_arg(name: str) -> Callable[[str], float]:
+    """An argparse ``type`` accepting finite numbers > 0; errors name the option."""
+
     def conv(text: str) -> float:
         try:
             v = float(text)
@@ -112,18 +114,18 @@ def _positive(name: str) -> Callable[[str], float]:
 def _add_map_options(p: argparse.ArgumentParser, *, altitude_required: bool) -> None:
     p.add_argument(
         "--altitude",
-        type=_positive("--altitude"),
+        type=positive_arg("--altitude"),
         required=altitude_required,
         help="flight altitude above ground [m]; buildings reaching it are obstacles",
     )
     p.add_argument("--band", type=float, default=None, help="height of the flight band above --altitude [m]")
     p.add_argument("--center", help="clip the map to a circle around LAT,LON (with --radius)")
-    p.add_argument("--radius", type=_positive("--radius"), help="clip radius [m]")
+    p.add_argument("--radius", type=positive_arg("--radius"), help="clip radius [m]")
     p.add_argument("--restrictions", help="GeoJSON (lon, lat) of no-fly polygons")
     p.add_argument(
-        "--repulsion", type=_positive("--repulsion"), default=20.0, help="repulsion a of A = a I [m^2]"
+        "--repulsion", type=positive_arg("--repulsion"), default=20.0, help="repulsion a of A = a I [m^2]"
     )
-    p.add_argument("--min-cell", type=_positive("--min-cell"), default=3.0, help="smallest cell side [m]")
+    p.add_argument("--min-cell", type=positive_arg("--min-cell"), default=3.0, help="smallest cell side [m]")
     p.add_argument("--bound", choices=("exact", "paper"), default="exact", help="cell risk bound")
 
 
@@ -145,9 +147,9 @@ def _build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", parents=[common], help="summarise a map, a field or a saved build")
     p.add_argument("map", metavar="FILE")
-    p.add_argument("--altitude", type=_positive("--altitude"), default=None, help="for building maps [m]")
+    p.add_argument("--altitude", type=positive_arg("--altitude"), default=None, help="for building maps [m]")
     p.add_argument("--center")
-    p.add_argument("--radius", type=_positive("--radius"))
+    p.add_argument("--radius", type=positive_arg("--radius"))
 
     p = sub.add_parser("plan", parents=[common], help="plan a route on a map or a saved build")
     p.add_argument("map", metavar="MAP", help="building map (GeoJSON, .osm, .osm.bz2, .osm.pbf, Overpass), "
@@ -172,7 +174,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "fetch", parents=[common], help="download OpenStreetMap buildings (needs skyroute[fetch])"
     )
     p.add_argument("--point", required=True, metavar="LAT,LON")
-    p.add_argument("--radius", type=_positive("--radius"), required=True, help="[m]")
+    p.add_argument("--radius", type=positive_arg("--radius"), required=True, help="[m]")
     p.add_argument("-o", "--output", required=True)
 
     for name, (module, extra, purpose) in _PLUGINS.items():

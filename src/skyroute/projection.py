@@ -24,28 +24,12 @@ import pyproj
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from skyroute._arrays import as_xy
 from skyroute._errors import InvalidInputError
 
 __all__ = ["LocalProjection"]
 
 _KIND = "aeqd"
-
-
-def _as_xy(values: ArrayLike, name: str) -> tuple[NDArray[np.float64], bool]:
-    """``values`` as an (N, 2) float array, and whether it was a single (2,) point."""
-    try:
-        arr = np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be an (N, 2) array of numbers, got {values!r}") from exc
-    single = arr.shape == (2,)
-    if single:
-        arr = arr.reshape(1, 2)
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InvalidInputError(f"{name} must have shape (N, 2) or (2,), got {arr.shape}")
-    if not np.isfinite(arr).all():
-        row = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
-        raise InvalidInputError(f"{name} must be finite; row {row} is {arr[row].tolist()!r}")
-    return arr, single
 
 
 @dataclass(frozen=True)
@@ -182,7 +166,7 @@ class LocalProjection:
             If the shape is wrong, a value is not finite, or a longitude is
             outside [-180, 180] or a latitude outside [-90, 90].
         """
-        arr, single = _as_xy(lonlat, "lonlat")
+        arr, single = as_xy(lonlat, "lonlat")
         bad = (np.abs(arr[:, 0]) > 180.0) | (np.abs(arr[:, 1]) > 90.0)
         if bad.any():
             row = int(np.flatnonzero(bad)[0])
@@ -206,7 +190,7 @@ class LocalProjection:
         numpy.ndarray
             (N, 2) or (2,) (lon, lat) [degrees], matching the input's shape.
         """
-        arr, single = _as_xy(xy, "xy")
+        arr, single = as_xy(xy, "xy")
         out = self.inverse_coords(arr)
         return out[0] if single else out
 

@@ -20,22 +20,11 @@ from skyroute.bench import report, runner, scenarios
 
 __all__ = ["add_parser", "run"]
 
+from skyroute.cli import positive_arg
+
 log = logging.getLogger(__name__)
 
 EXIT_OK, EXIT_INTERRUPTED = 0, 130
-
-
-def _positive_float(name: str) -> Any:
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not v > 0:
-            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
-        return v
-
-    return parse
 
 
 def _positive_int(text: str) -> int:
@@ -59,19 +48,19 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> argparse
     )
     p.add_argument("maps", nargs="*", metavar="MAP",
                    help="building files (default: every shared city file and the embedded map)")  # fmt: skip
-    p.add_argument("--altitude", type=_positive_float("--altitude"), default=None,
+    p.add_argument("--altitude", type=positive_arg("--altitude"), default=None,
                    help="flight altitude [m] for the named maps (default: the paper's, else 50)")  # fmt: skip
-    p.add_argument("--radius", type=_positive_float("--radius"), default=None,
+    p.add_argument("--radius", type=positive_arg("--radius"), default=None,
                    help="clip radius [m] for the named maps (default: the paper's, else file's)")  # fmt: skip
     p.add_argument("--queries", type=_positive_int, default=150, help="queries per map (default 150)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--planners", default=",".join(runner.ALL_PLANNERS),
                    help="comma-separated, from " + ",".join(runner.ALL_PLANNERS))  # fmt: skip
-    p.add_argument("--rrt-time", type=_positive_float("--rrt-time"), default=5.0,
+    p.add_argument("--rrt-time", type=positive_arg("--rrt-time"), default=5.0,
                    help="Informed RRT* wall-clock budget per query [s] (default 5)")  # fmt: skip
-    p.add_argument("--apf-time", type=_positive_float("--apf-time"), default=10.0,
+    p.add_argument("--apf-time", type=positive_arg("--apf-time"), default=10.0,
                    help="M-APF wall-clock budget per query [s] (default 10)")  # fmt: skip
-    p.add_argument("--min-cell", type=_positive_float("--min-cell"), default=runner.DEFAULT_MIN_CELL_M,
+    p.add_argument("--min-cell", type=positive_arg("--min-cell"), default=runner.DEFAULT_MIN_CELL_M,
                    help="smallest cell side of the adaptive decompositions [m] (default 2)")  # fmt: skip
     p.add_argument("--queries-file", default=None, help="reuse the maps and queries of a queries.json")
     p.add_argument("--include-unlicensed", action="store_true",
@@ -139,7 +128,7 @@ def run(args: argparse.Namespace, progress: Any) -> int:
     _, skipped = runner.available_planners(config.planners)
     if skipped and not args.quiet:
         for k, why in skipped.items():
-            print(f"skyroute bench: planner {k} skipped: {why}", file=sys.stderr)  # noqa: T201
+            print(f"skyroute bench: planner {k} skipped: {why}", file=sys.stderr)
     started = _dt.datetime.now(_dt.UTC)
     t0 = time.perf_counter()
     result = runner.run_bench(scs, config, out / "results.csv", iterate=progress.iterate)
@@ -162,9 +151,9 @@ def run(args: argparse.Namespace, progress: Any) -> int:
     summary = report.write_report(result, out, meta=meta)
     if not args.quiet:
         files = ", ".join(["queries.json", "results.csv", "summary.json", "table.md", *summary["plots"]])
-        print(report.table_markdown(summary).split("\n### ")[0].rstrip())  # noqa: T201
-        print(f"\nwrote {out}/ ({files})")  # noqa: T201
+        print(report.table_markdown(summary).split("\n### ")[0].rstrip())
+        print(f"\nwrote {out}/ ({files})")
     if result.interrupted:
-        print("skyroute bench: interrupted; partial results written", file=sys.stderr)  # noqa: T201
+        print("skyroute bench: interrupted; partial results written", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK

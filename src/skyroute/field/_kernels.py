@@ -84,6 +84,35 @@ def build_grid_lists(lo, hi, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-de
     return offsets, idx
 
 
+@njit(cache=True, inline="always")
+def _nearest(px, py, part_ids, seg_ids, seg, seg_unit, ainv, part_seg, part_unit, part_bbox):  # type: ignore[no-untyped-def]
+    """(d~^2, unit, xbar_x, xbar_y) of the closest of the listed polygon parts and segments."""
+    for p in part_ids:
+        if (
+            px >= part_bbox[p, 0]
+            and px <= part_bbox[p, 2]
+            and py >= part_bbox[p, 1]
+            and py <= part_bbox[p, 3]
+        ):
+            if point_in_part(px, py, seg, part_seg[p, 0], part_seg[p, 1]):
+                return 0.0, part_unit[p], 0.0, 0.0
+    best = np.inf
+    bu = -1
+    bvx = 0.0
+    bvy = 0.0
+    for k in seg_ids:
+        u = seg_unit[k]
+        d2, vx, vy = segment_d2(
+            px, py, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3], ainv[u, 0], ainv[u, 1], ainv[u, 2]
+        )
+        if d2 < best:
+            best = d2
+            bu = u
+            bvx = vx
+            bvy = vy
+    return best, bu, bvx, bvy
+
+
 @njit(cache=True, parallel=True)
 def evaluate(  # type: ignore[no-untyped-def]
     pts,
@@ -115,8 +144,8 @@ def evaluate(  # type: ignore[no-untyped-def]
     set, every unit is searched, so the result is exact.
     """
     n = pts.shape[0]
-    n_seg = seg.shape[0]
-    n_part = part_seg.shape[0]
+    all_parts = np.arange(part_seg.shape[0])
+    all_segs = np.arange(seg.shape[0])
     for i in prange(n):
         px = pts[i, 0]
         py = pts[i, 1]
@@ -128,59 +157,15 @@ def evaluate(  # type: ignore[no-untyped-def]
         fy = (py - gy0) / h
         if fx >= 0.0 and fy >= 0.0 and fx < nx and fy < ny:
             cell = int(fy) * nx + int(fx)
-            for q in range(cell_part_off[cell], cell_part_off[cell + 1]):
-                p = cell_part_idx[q]
-                if (
-                    px >= part_bbox[p, 0]
-                    and px <= part_bbox[p, 2]
-                    and py >= part_bbox[p, 1]
-                    and py <= part_bbox[p, 3]
-                ):
-                    if point_in_part(px, py, seg, part_seg[p, 0], part_seg[p, 1]):
-                        best = 0.0
-                        bu = part_unit[p]
-                        break
-            if best > 0.0:
-                for q in range(cell_seg_off[cell], cell_seg_off[cell + 1]):
-                    k = cell_seg_idx[q]
-                    u = seg_unit[k]
-                    d2, vx, vy = segment_d2(
-                        px, py, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3],
-                        ainv[u, 0], ainv[u, 1], ainv[u, 2],
-                    )  # fmt: skip
-                    if d2 < best:
-                        best = d2
-                        bu = u
-                        bvx = vx
-                        bvy = vy
+            best, bu, bvx, bvy = _nearest(
+                px, py, cell_part_idx[cell_part_off[cell] : cell_part_off[cell + 1]],
+                cell_seg_idx[cell_seg_off[cell] : cell_seg_off[cell + 1]],
+                seg, seg_unit, ainv, part_seg, part_unit, part_bbox,
+            )  # fmt: skip
         if fallback and best >= cutoff:
-            best = np.inf
-            bu = -1
-            for p in range(n_part):
-                if (
-                    px >= part_bbox[p, 0]
-                    and px <= part_bbox[p, 2]
-                    and py >= part_bbox[p, 1]
-                    and py <= part_bbox[p, 3]
-                ):
-                    if point_in_part(px, py, seg, part_seg[p, 0], part_seg[p, 1]):
-                        best = 0.0
-                        bu = part_unit[p]
-                        bvx = 0.0
-                        bvy = 0.0
-                        break
-            if best > 0.0:
-                for k in range(n_seg):
-                    u = seg_unit[k]
-                    d2, vx, vy = segment_d2(
-                        px, py, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3],
-                        ainv[u, 0], ainv[u, 1], ainv[u, 2],
-                    )  # fmt: skip
-                    if d2 < best:
-                        best = d2
-                        bu = u
-                        bvx = vx
-                        bvy = vy
+            best, bu, bvx, bvy = _nearest(
+                px, py, all_parts, all_segs, seg, seg_unit, ainv, part_seg, part_unit, part_bbox
+            )
         if best == 0.0:
             bvx = 0.0
             bvy = 0.0

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from skyroute._arrays import as_xy
 from skyroute._errors import InvalidInputError
 from skyroute.field import _kernels
 from skyroute.field._flat import FlatField, flatten
@@ -29,19 +30,6 @@ DEFAULT_TOLERANCE = 1e-12
 """Units whose risk at a point is provably below this are skipped by :meth:`RiskField.risk`."""
 
 _MAX_GRID_CELLS = 4_000_000
-
-
-def _as_points(xy: ArrayLike, name: str = "xy") -> tuple[NDArray[np.float64], bool]:
-    try:
-        arr = np.asarray(xy, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be an (N, 2) array of numbers, got {xy!r}") from exc
-    single = arr.shape == (2,)
-    if single:
-        arr = arr.reshape(1, 2)
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InvalidInputError(f"{name} must have shape (N, 2) or (2,), got {arr.shape}")
-    return arr, single
 
 
 class RiskField:
@@ -157,11 +145,6 @@ class RiskField:
 
     def _run(self, pts: NDArray[np.float64], *, exact: bool):
         flat = self._flat
-        bad = ~np.isfinite(pts).all(axis=1)
-        if bad.any():
-            raise InvalidInputError(
-                f"xy must be finite; point {int(np.flatnonzero(bad)[0])} is {pts[bad][0].tolist()!r}"
-            )
         local = np.ascontiguousarray(pts - flat.origin)
         n = len(local)
         d2 = np.empty(n)
@@ -185,26 +168,26 @@ class RiskField:
         Returns an (N,) array, or a float for a single (2,) point. Values below
         :attr:`tolerance` may be reported as 0.
         """
-        pts, single = _as_points(xy)
+        pts, single = as_xy(xy, "xy")
         d2, _, _ = self._run(pts, exact=False)
         r = np.exp(-d2)
         return float(r[0]) if single else r
 
     def mahalanobis_sq(self, xy: ArrayLike) -> Any:
         """Minimum over units of the squared Mahalanobis distance ``d~^2`` (exact)."""
-        pts, single = _as_points(xy)
+        pts, single = as_xy(xy, "xy")
         d2, _, _ = self._run(pts, exact=True)
         return float(d2[0]) if single else d2
 
     def repulsion(self, xy: ArrayLike) -> NDArray[np.float64]:
         """Repulsion vector [m] of the unit attaining the minimum ``d~^2``: (N, 2) or (2,)."""
-        pts, single = _as_points(xy)
+        pts, single = as_xy(xy, "xy")
         _, vec, _ = self._run(pts, exact=True)
         return vec[0] if single else vec
 
     def nearest_unit(self, xy: ArrayLike) -> Any:
         """Index of the unit attaining the minimum ``d~^2`` (lowest index on ties)."""
-        pts, single = _as_points(xy)
+        pts, single = as_xy(xy, "xy")
         _, _, unit = self._run(pts, exact=True)
         return int(unit[0]) if single else unit
 

@@ -23,23 +23,12 @@ from skyroute._errors import InvalidInputError
 
 __all__ = ["LAYERS", "add_parser", "load_routes", "parse_bbox"]
 
+from skyroute.cli import positive_arg
+
 log = logging.getLogger(__name__)
 
 LAYERS = ("field", "cells", "buildings", "routes")
 _DEFAULT_MIN_CELL_M = 3.0
-
-
-def _positive(name: str) -> Any:
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
-        return v
-
-    return conv
 
 
 def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
@@ -51,15 +40,15 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
     else:
         raise ValueError(f"unknown viz command {name!r}")
     p.add_argument("map", metavar="MAP", help="building map file or a saved build (skyroute build)")
-    p.add_argument("--altitude", type=_positive("--altitude"), help="flight altitude [m] (building maps)")
+    p.add_argument("--altitude", type=positive_arg("--altitude"), help="flight altitude [m] (building maps)")
     p.add_argument(
         "--center", metavar="LAT,LON", help="clip the map to a circle around LAT,LON (with --radius)"
     )
-    p.add_argument("--radius", type=_positive("--radius"), help="clip radius [m]")
+    p.add_argument("--radius", type=positive_arg("--radius"), help="clip radius [m]")
     p.add_argument("--routes", metavar="FILE", help="GeoJSON routes (lon, lat), e.g. from skyroute plan")
     p.add_argument(
         "--min-cell",
-        type=_positive("--min-cell"),
+        type=positive_arg("--min-cell"),
         default=None,
         help=f"smallest cell side [m] (building maps; default {_DEFAULT_MIN_CELL_M:g})",
     )
@@ -73,7 +62,9 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
             "(default cells,buildings,routes; cells over field are outlines)",
         )
         p.add_argument("--bbox", help="area drawn: xmin,ymin,xmax,ymax [m] or LAT,LON,LAT,LON (two corners)")
-        p.add_argument("--dpi", type=_positive("--dpi"), default=200.0, help="PNG resolution (default 200)")
+        p.add_argument(
+            "--dpi", type=positive_arg("--dpi"), default=200.0, help="PNG resolution (default 200)"
+        )
         p.add_argument("--paper", action="store_true", help="89 mm wide, 8 pt fonts (paper_style)")
         p.add_argument("--title", help="figure title")
         p.set_defaults(run=run_render)
@@ -306,7 +297,7 @@ def run_render(args: argparse.Namespace, progress: Any) -> int:
     log.info("render: loaded in %.2f s, drew and saved in %.2f s", t1 - t0, t2 - t1)
     if not args.quiet:
         n = f", {len(dec):,} leaves" if dec is not None else ""
-        print(f"wrote {out} ({','.join(layers)}{n}) in {t2 - t0:.1f} s")  # noqa: T201 - CLI output
+        print(f"wrote {out} ({','.join(layers)}{n}) in {t2 - t0:.1f} s")
     return 0
 
 
@@ -331,5 +322,5 @@ def run_view(args: argparse.Namespace, progress: Any) -> int:
         note = ""
         if args.cells and dec is not None and len(dec) > max_cells:
             note = f"; {len(dec):,} cells merged by zone (more than {max_cells:,})"
-        print(f"wrote {out} ({size:.0f} kB{note}) in {time.perf_counter() - t0:.1f} s")  # noqa: T201 - CLI output
+        print(f"wrote {out} ({size:.0f} kB{note}) in {time.perf_counter() - t0:.1f} s")
     return 0

@@ -1,0 +1,27 @@
+"""Validation of point arrays shared by the public APIs."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from skyroute._errors import InvalidInputError
+
+__all__ = ["as_xy"]
+
+
+def as_xy(values: ArrayLike, name: str) -> tuple[NDArray[np.float64], bool]:
+    """``values`` as an (N, 2) float array, and whether it was a single (2,) point."""
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be an (N, 2) array of numbers, got {values!r}") from exc
+    single = arr.shape == (2,)
+    if single:
+        arr = arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InvalidInputError(f"{name} must have shape (N, 2) or (2,), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        row = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
+        raise InvalidInputError(f"{name} must be finite; row {row} is {arr[row].tolist()!r}")
+    return arr, single
