@@ -22,7 +22,6 @@ import contextlib
 import logging
 import math
 import os
-import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -43,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from skyroute._errors import InvalidInputError
 from skyroute.decomposition import DEFAULT_ZONES, Decomposition
 from skyroute.field.risk_field import RiskField
+from skyroute.io._atomic import atomic_write
 
 __all__ = [
     "DOUBLE_COLUMN_IN",
@@ -778,14 +778,6 @@ def plot_routes(
 
 
 # -- files ----------------------------------------------------------------------------------
-def _default_mode(path: str | os.PathLike[str]) -> None:
-    """Give a file made by mkstemp (0600) the usual permissions (0666 minus the umask)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    with contextlib.suppress(OSError):
-        os.chmod(path, 0o666 & ~mask)
-
-
 def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float | None = None) -> Path:
     """Write ``fig`` to ``path`` as PNG, SVG or PDF (by extension), atomically.
 
@@ -823,24 +815,16 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: float | None 
     folder = target.parent if str(target.parent) else Path(".")
     if not folder.is_dir():
         raise InvalidInputError(f"{target}: the folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=folder)
-    os.close(fd)
-    _default_mode(tmp)
     metadata: dict[str, Any] = {
         "png": {"Software": None},
         "svg": {"Date": None},
         "pdf": {"CreationDate": None},
     }[fmt]
-    try:
-        kwargs: dict[str, Any] = {"format": fmt, "metadata": metadata}
-        if dpi is not None:
-            kwargs["dpi"] = dpi
-        fig.savefig(tmp, **kwargs)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    kwargs: dict[str, Any] = {"format": fmt, "metadata": metadata}
+    if dpi is not None:
+        kwargs["dpi"] = dpi
+    with atomic_write(target, "wb") as fh:
+        fig.savefig(fh, **kwargs)
     log.info("wrote %s", target)
     return target
 

@@ -39,7 +39,6 @@ from skyroute.route import evaluate_route
 from skyroute.viz.figures import (
     OKABE_ITO,
     _buildings,
-    _default_mode,
     _extent_of,
     _field_of,
     _geo,
@@ -504,6 +503,5 @@ def write_html_map(
         raise InvalidInputError(f"{target}: the folder {folder} does not exist")
     page = html_map(city, routes=routes, decomposition=decomposition, title=title, max_cells=max_cells)
     atomic_write_text(target, page)
-    _default_mode(target)
     log.info("wrote %s (%.0f kB)", target, len(page.encode()) / 1e3)
     return target
