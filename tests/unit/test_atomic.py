@@ -35,3 +35,12 @@ def test_existing_file_mode_is_kept(tmp_path):
     path.chmod(0o640)
     atomic_write_text(path, "y")
     assert path.stat().st_mode & 0o777 == 0o640
+
+
+def test_missing_folder_is_a_clear_error(tmp_path):
+    from skyroute import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match=r"folder .* does not exist"):
+        atomic_write_text(tmp_path / "nope" / "x.txt", "x")
+    with pytest.raises(InvalidInputError, match="is a folder"):
+        atomic_write_text(tmp_path, "x")

@@ -13,6 +13,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from skyroute._errors import InvalidInputError
+
 __all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text"]
 
 
@@ -21,6 +23,10 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w", **kwargs: Any) -
     """Open a temporary file for writing; on success it replaces ``path`` atomically."""
     target = Path(path)
     directory = target.parent if str(target.parent) else Path(".")
+    if not directory.is_dir():
+        raise InvalidInputError(f"cannot write {target}: the folder {directory} does not exist")
+    if target.is_dir():
+        raise InvalidInputError(f"cannot write {target}: it is a folder")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
     try:
         # mkstemp creates the file 0600; give it the mode a plain open() would (or the old file's)
