@@ -393,7 +393,7 @@ def cmd_demo(args: argparse.Namespace, progress: _Progress) -> int:
     from skyroute.demo import run_demo
 
     run_demo(Path(args.output), deliveries=args.deliveries, seed=args.seed, quiet=args.quiet,
-             progress=progress)  # fmt: skip
+             progress=progress, echo=print)  # fmt: skip
     return EXIT_OK
 
 

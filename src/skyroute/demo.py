@@ -68,14 +68,17 @@ def run_demo(
     seed: int = 0,
     quiet: bool = False,
     progress: Any = None,
-    echo: Callable[[str], None] = print,
+    echo: Callable[[str], None] | None = None,
 ) -> list[Delivery]:
     """Plan deliveries on the embedded map and write routes and a figure into ``out_dir``.
 
     Writes ``routes.geojson`` (all routes, lon/lat), ``delivery-<i>.plan``
     (QGroundControl missions) and ``deliveries.png`` (needs the ``viz`` extra).
-    ``echo`` receives the human-readable table (the CLI passes ``print``).
+    ``echo`` receives the human-readable table (the CLI passes ``print``; by
+    default the lines go to the log at INFO level).
     """
+    if echo is None:
+        echo = log.info
     from skyroute.io.route_export import write_route, write_routes
 
     t0 = time.perf_counter()
