@@ -111,6 +111,16 @@ def positive_arg(name: str) -> Callable[[str], float]:
     return conv
 
 
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from exc
+    if not 1 <= v <= 50:
+        raise argparse.ArgumentTypeError(f"must be between 1 and 50, got {text!r}")
+    return v
+
+
 def _add_map_options(p: argparse.ArgumentParser, *, altitude_required: bool) -> None:
     p.add_argument(
         "--altitude",
@@ -142,7 +152,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", parents=[common], help="plan deliveries on the embedded Helsinki map")
     p.add_argument("-o", "--output", default="skyroute-demo", help="output folder (default ./skyroute-demo)")
-    p.add_argument("--deliveries", type=int, default=6, help="number of deliveries to plan")
+    p.add_argument("--deliveries", type=_count, default=6, help="number of deliveries to plan (1-50)")
     p.add_argument("--seed", type=int, default=0)
 
     p = sub.add_parser("info", parents=[common], help="summarise a map, a field or a saved build")

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 import skyroute
-from skyroute._errors import MissingDependencyError
+from skyroute._errors import MapDataError, MissingDependencyError
 from skyroute.city import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
 
 __all__ = ["DEMO_MIN_CELL_M", "Delivery", "delivery_points", "run_demo"]
@@ -50,7 +50,9 @@ def delivery_points(
     cand = ring[ok]
     depot = cand[np.argmin(np.hypot(*cand.T))]
     customers: list[np.ndarray] = []
-    while len(customers) < n:
+    for _ in range(200):
+        if len(customers) >= n:
+            break
         ang = rng.uniform(0, 2 * np.pi, 2000)
         rad = r * 0.92 * np.sqrt(rng.uniform(0.1, 1.0, 2000))
         pts = np.column_stack([rad * np.cos(ang), rad * np.sin(ang)])
@@ -58,6 +60,8 @@ def delivery_points(
         for p in pts:
             if len(customers) < n and all(np.hypot(*(p - c)) >= 100.0 for c in customers):
                 customers.append(p)
+    if len(customers) < n:
+        raise MapDataError(f"found only {len(customers)} of {n} delivery points in free air on the map")
     return depot, customers
 
 
