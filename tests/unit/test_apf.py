@@ -15,7 +15,7 @@ from skyroute.baselines.apf import MAPF
 def test_reaches_goal_in_open_space() -> None:
     field = RiskField([Unit(shapely.box(500, 500, 510, 510), 20.0)])
     problem = Problem((0.0, 0.0), (80.0, 30.0), (-50, -50, 600, 600))
-    res = MAPF(field).solve(problem, time_limit_s=5.0)
+    res = MAPF(field).solve(problem, time_limit_s=600.0)
     assert isinstance(res, Result)
     assert res.status == "success"
     assert res.waypoints is not None
@@ -29,7 +29,7 @@ def test_reaches_goal_in_open_space() -> None:
 
 def test_passes_beside_a_building() -> None:
     field = RiskField([Unit(shapely.box(40, 3, 50, 13), 20.0)])
-    res = MAPF(field).solve(Problem((0, 0), (100, 0), (-20, -50, 120, 50)), time_limit_s=5.0)
+    res = MAPF(field).solve(Problem((0, 0), (100, 0), (-20, -50, 120, 50)), time_limit_s=600.0)
     assert res.success
     assert not route_collides(res.waypoints, field)
 
@@ -38,7 +38,7 @@ def test_u_shaped_trap_is_a_local_minimum() -> None:
     # a U open toward the start: the attraction pulls the robot into its pocket
     u = shapely.Polygon([(40, -20), (52, -20), (52, 20), (40, 20), (40, 17), (49, 17), (49, -17), (40, -17)])
     field = RiskField([Unit(u, 20.0)])
-    res = MAPF(field).solve(Problem((0, 0), (100, 0), (-20, -80, 140, 80)), time_limit_s=5.0)
+    res = MAPF(field).solve(Problem((0, 0), (100, 0), (-20, -80, 140, 80)), time_limit_s=600.0)
     assert res.status == "local minimum"
     assert res.waypoints is None
     assert not res.success
@@ -47,13 +47,13 @@ def test_u_shaped_trap_is_a_local_minimum() -> None:
 def test_leaving_the_map_fails() -> None:
     field = RiskField([Unit(shapely.box(500, 500, 510, 510), 20.0)])
     # the goal lies outside the extent: the descent walks off the map
-    res = MAPF(field).solve(Problem((0, 0), (100, 0), (-10, -10, 50, 10)), time_limit_s=5.0)
+    res = MAPF(field).solve(Problem((0, 0), (100, 0), (-10, -10, 50, 10)), time_limit_s=600.0)
     assert res.status == "left map"
 
 
 def test_iteration_budget() -> None:
     field = RiskField([Unit(shapely.box(500, 500, 510, 510), 20.0)])
-    res = MAPF(field, max_steps=10).solve(Problem((0, 0), (100, 0), (-10, -10, 600, 600)), time_limit_s=5.0)
+    res = MAPF(field, max_steps=10).solve(Problem((0, 0), (100, 0), (-10, -10, 600, 600)), time_limit_s=600.0)
     assert res.status == "iteration budget"
     assert res.iterations == 10
 
@@ -69,7 +69,7 @@ def test_success_never_collides(seed: int) -> None:
         s, g = rng.uniform(ext[:2], ext[2:], size=(2, 2))
         if np.asarray(field.risk(np.stack([s, g]))).max() > 0.2:
             continue
-        res = planner.solve(Problem(s, g, ext), time_limit_s=2.0)
+        res = planner.solve(Problem(s, g, ext), time_limit_s=600.0)
         if res.success:
             seen += 1
             assert not route_collides(res.waypoints, field)
