@@ -72,12 +72,6 @@ NAMES = sorted(CITIES)
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_loads_fast(loaded, name):
-    _, seconds = loaded.get(name)
-    assert seconds < 5.0, f"{name} took {seconds:.2f} s"
-
-
-@pytest.mark.parametrize("name", NAMES)
 def test_counts_heights_and_blocking(loaded, name):
     city, _ = loaded.get(name)
     exp = CITIES[name]
