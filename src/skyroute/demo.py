@@ -92,6 +92,11 @@ def run_demo(
     planner = skyroute.Planner(dec)
     t_build = time.perf_counter() - t0
     depot, customers = delivery_points(city, deliveries, seed=seed)
+    # the first plan of a fresh install compiles the search kernels (cached on disk afterwards):
+    # keep that one-time cost out of the per-route times
+    t_warm = time.perf_counter()
+    planner.plan(depot, customers[0])
+    t_warm = time.perf_counter() - t_warm
     results: list[Delivery] = []
     for i, c in enumerate(customers, start=1):
         route = planner.plan(depot, c)
@@ -135,7 +140,9 @@ def run_demo(
         )
         st = dec.stats()
         echo(f"decomposition: {st['leaves']} leaves (cells {st['min_leaf_m']:.2f}-{st['max_leaf_m']:.0f} m), "
-             f"map + decomposition + graph in {t_build:.2f} s\n")  # fmt: skip
+             f"map + decomposition + graph in {t_build:.2f} s"
+             + (f" (first run: {t_warm:.1f} s compiling kernels, cached from now on)" if t_warm > 0.5 else "")
+             + "\n")  # fmt: skip
         echo(
             f"{'route':<12} {'length [m]':>10} {'peak risk':>10} {'cum. risk':>10} "
             f"{'time [ms]':>10} {'clear [m]':>10}"
