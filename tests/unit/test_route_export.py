@@ -58,8 +58,7 @@ def _kml_coordinates(placemark: ET.Element) -> list[tuple[float, float, float]]:
     text = placemark.findtext(f"{KML}LineString/{KML}coordinates")
     assert text is not None
     return [
-        (float(lon), float(lat), float(alt))
-        for lon, lat, alt in (tup.split(",") for tup in text.split())
+        (float(lon), float(lat), float(alt)) for lon, lat, alt in (tup.split(",") for tup in text.split())
     ]
 
 
@@ -117,9 +116,7 @@ def test_geojson_rejects_non_json_property_and_non_string_key() -> None:
 
 
 def test_properties_altitude_must_agree_with_argument() -> None:
-    with pytest.raises(
-        InvalidInputError, match=r"properties\['altitude_m'\] is 80.0 but altitude_m"
-    ):
+    with pytest.raises(InvalidInputError, match=r"properties\['altitude_m'\] is 80.0 but altitude_m"):
         route_geojson(WAYPOINTS, altitude_m=ALT, properties={"altitude_m": 80.0})
 
 
@@ -192,9 +189,7 @@ def test_plan_without_takeoff_or_land_numbers_waypoints_from_one() -> None:
 
 
 def test_plan_return_to_launch_and_ardupilot() -> None:
-    plan = route_plan(
-        WAYPOINTS, altitude_m=ALT, firmware="ardupilot", land=False, return_to_launch=True
-    )
+    plan = route_plan(WAYPOINTS, altitude_m=ALT, firmware="ardupilot", land=False, return_to_launch=True)
     assert plan["mission"]["firmwareType"] == 3
     last = plan["mission"]["items"][-1]
     assert last["command"] == 20
@@ -261,12 +256,10 @@ def test_kml_document_parsed_back() -> None:
     assert coords[-1] == (*WAYPOINTS[-1], ALT)
     assert [c[:2] for c in coords] == WAYPOINTS
     data = {
-        d.get("name"): d.findtext(f"{KML}value")
-        for d in placemark.findall(f"{KML}ExtendedData/{KML}Data")
+        d.get("name"): d.findtext(f"{KML}value") for d in placemark.findall(f"{KML}ExtendedData/{KML}Data")
     }
     assert data == {
-        key: value if isinstance(value, str) else json.dumps(value)
-        for key, value in EXPECTED_PROPS.items()
+        key: value if isinstance(value, str) else json.dumps(value) for key, value in EXPECTED_PROPS.items()
     }
     description = placemark.findtext(f"{KML}description")
     assert description is not None
@@ -356,9 +349,7 @@ def test_every_format_round_trips_coordinates_exactly(
     )
     assert placemark is not None
     assert _kml_coordinates(placemark) == [(lon, lat, altitude_m) for lon, lat in waypoints]
-    points = ET.fromstring(route_gpx(waypoints, altitude_m=altitude_m)).findall(
-        f"{GPX}rte/{GPX}rtept"
-    )
+    points = ET.fromstring(route_gpx(waypoints, altitude_m=altitude_m)).findall(f"{GPX}rte/{GPX}rtept")
     expected = [(-180.0 if lon == 180.0 else lon, lat) for lon, lat in waypoints]
     assert [(float(p.get("lon", "")), float(p.get("lat", ""))) for p in points] == expected
 
@@ -368,9 +359,7 @@ def test_every_format_round_trips_coordinates_exactly(
 
 def test_bad_latitude_reports_index_and_value() -> None:
     bad = [*WAYPOINTS[:2], (103.86, 95.5), *WAYPOINTS[2:]]
-    with pytest.raises(
-        InvalidInputError, match=r"waypoints_lonlat\[2\] = \(103.86, 95.5\): lat 95.5"
-    ):
+    with pytest.raises(InvalidInputError, match=r"waypoints_lonlat\[2\] = \(103.86, 95.5\): lat 95.5"):
         route_geojson(bad, altitude_m=ALT)
 
 
@@ -487,9 +476,7 @@ def test_write_route_picks_format_from_extension(tmp_path: Path, filename: str, 
     write_route(out, WAYPOINTS, altitude_m=ALT, properties=PROPS, name="n")
     text = out.read_text(encoding="utf-8")
     if fmt == "geojson":
-        assert json.loads(text) == route_geojson(
-            WAYPOINTS, altitude_m=ALT, properties=PROPS, name="n"
-        )
+        assert json.loads(text) == route_geojson(WAYPOINTS, altitude_m=ALT, properties=PROPS, name="n")
     elif fmt == "plan":
         assert json.loads(text) == route_plan(WAYPOINTS, altitude_m=ALT)
     elif fmt == "kml":
@@ -564,9 +551,7 @@ def test_error_during_write_leaves_existing_file_untouched(
     assert out.read_text(encoding="utf-8") == "previous content\n"
 
 
-def test_every_write_goes_through_atomic_write_text(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_every_write_goes_through_atomic_write_text(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     calls: list[tuple[Any, str]] = []
     monkeypatch.setattr(route_export, "atomic_write_text", lambda p, t: calls.append((p, t)))
     for suffix in (".geojson", ".plan", ".kml", ".gpx"):

@@ -123,15 +123,12 @@ def _check_waypoints(waypoints_lonlat: Any, where: str, problems: list[str]) -> 
         return empty
     if arr.dtype.kind == "O":  # e.g. Decimal or None entries: only real numbers pass
         if not all(_is_real(v) for v in arr.ravel()):
-            problems.append(
-                f"{where}waypoints_lonlat must hold real numbers, got {waypoints_lonlat!r}"
-            )
+            problems.append(f"{where}waypoints_lonlat must hold real numbers, got {waypoints_lonlat!r}")
             return empty
         arr = arr.astype(np.float64)
     if arr.dtype.kind not in "iuf":
         problems.append(
-            f"{where}waypoints_lonlat must hold real numbers (lon, lat) [deg], "
-            f"got dtype {arr.dtype}"
+            f"{where}waypoints_lonlat must hold real numbers (lon, lat) [deg], got dtype {arr.dtype}"
         )
         return empty
     if arr.ndim != 2 or arr.shape[1] != 2:
@@ -141,8 +138,7 @@ def _check_waypoints(waypoints_lonlat: Any, where: str, problems: list[str]) -> 
             else ""
         )
         problems.append(
-            f"{where}waypoints_lonlat must have shape (K, 2) of (lon, lat) [deg], "
-            f"got shape {arr.shape}{hint}"
+            f"{where}waypoints_lonlat must have shape (K, 2) of (lon, lat) [deg], got shape {arr.shape}{hint}"
         )
         return empty
     if arr.shape[0] < 2:
@@ -202,9 +198,7 @@ def _json_ready(value: Any, what: str, problems: list[str]) -> Any:
     if isinstance(value, numbers.Real):
         number = float(value)
         if not math.isfinite(number):
-            problems.append(
-                f"{what} must be a finite number (JSON has no NaN/Infinity), got {value!r}"
-            )
+            problems.append(f"{what} must be a finite number (JSON has no NaN/Infinity), got {value!r}")
             return None
         return number
     if isinstance(value, Mapping):
@@ -254,9 +248,7 @@ def _check_route(
     props: dict[str, Any] = {}
     if properties is not None:
         if not isinstance(properties, Mapping):
-            problems.append(
-                f"{where}properties must be a mapping (dict) or None, got {properties!r}"
-            )
+            problems.append(f"{where}properties must be a mapping (dict) or None, got {properties!r}")
         else:
             props = _json_ready(properties, f"{where}properties", problems)
     given_alt: Any = props.get("altitude_m")
@@ -281,8 +273,7 @@ def _check_route(
             bad = _XML_ILLEGAL.search(text)
             if bad:
                 problems.append(
-                    f"{where}text {text!r} holds the character {bad.group()!r}, "
-                    "which XML cannot represent"
+                    f"{where}text {text!r} holds the character {bad.group()!r}, which XML cannot represent"
                 )
     return _Route(lonlat=lonlat, altitude_m=altitude, properties=props, name=name)
 
@@ -303,9 +294,7 @@ def _one_route(
     context: str,
 ) -> _Route:
     problems: list[str] = []
-    route = _check_route(
-        waypoints_lonlat, altitude_m, properties, name, xml=xml, where="", problems=problems
-    )
+    route = _check_route(waypoints_lonlat, altitude_m, properties, name, xml=xml, where="", problems=problems)
     _raise_if(problems, context)
     return route
 
@@ -328,8 +317,7 @@ def _many_routes(routes: Any, *, xml: bool, context: str) -> list[_Route]:
             unknown = sorted(map(repr, set(route) - _ROUTE_KEYS))
             if unknown:
                 problems.append(
-                    f"{where}unknown key(s) {', '.join(unknown)}; "
-                    f"expected {', '.join(sorted(_ROUTE_KEYS))}"
+                    f"{where}unknown key(s) {', '.join(unknown)}; expected {', '.join(sorted(_ROUTE_KEYS))}"
                 )
             fields = {key: route.get(key, missing) for key in _ROUTE_KEYS}
         else:
@@ -378,9 +366,7 @@ def _plan_options(
 ) -> _PlanOptions:
     problems: list[str] = []
     if not isinstance(firmware, str) or firmware not in _MAV_AUTOPILOT:
-        problems.append(
-            f"firmware must be one of {', '.join(map(repr, _MAV_AUTOPILOT))}, got {firmware!r}"
-        )
+        problems.append(f"firmware must be one of {', '.join(map(repr, _MAV_AUTOPILOT))}, got {firmware!r}")
     for what, flag in (
         ("takeoff", takeoff),
         ("land", land),
@@ -650,9 +636,7 @@ def routes_geojson(routes: Sequence[Any]) -> dict[str, Any]:
     >>> [f["properties"]["name"] for f in fc["features"]]
     ['skyroute route 1', 'skyroute route 2']
     """
-    return _feature_collection(
-        _many_routes(routes, xml=False, context="cannot build GeoJSON routes")
-    )
+    return _feature_collection(_many_routes(routes, xml=False, context="cannot build GeoJSON routes"))
 
 
 def route_plan(
@@ -743,9 +727,7 @@ def route_plan(
         hover_speed_m_s=hover_speed_m_s,
         context=context,
     )
-    route = _one_route(
-        waypoints_lonlat, altitude_m, None, _DEFAULT_NAME, xml=False, context=context
-    )
+    route = _one_route(waypoints_lonlat, altitude_m, None, _DEFAULT_NAME, xml=False, context=context)
     return _plan(route, options)
 
 
