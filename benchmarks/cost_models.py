@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_planner import queries  # noqa: E402
+from bench_planner import queries
 
-import skyroute  # noqa: E402
-from skyroute import Planner, decompose, evaluate_route  # noqa: E402
+import skyroute
+from skyroute import Planner, decompose, evaluate_route
 
 
 def main() -> None:
