@@ -103,7 +103,7 @@ class Planner:
         xmin, ymin, xmax, ymax = dec.extent
         if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
             raise InvalidInputError(
-                f"{name} ({p[0]!r}, {p[1]!r}) is outside the decomposition's extent "
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) is outside the decomposition's extent "
                 f"({xmin:.6g}, {ymin:.6g}, {xmax:.6g}, {ymax:.6g}) [m]"
             )
         leaf = int(dec.locate(p))
@@ -111,7 +111,7 @@ class Planner:
             return p, leaf, 0.0
         if snap_m is None or snap_m <= 0:
             raise InvalidInputError(
-                f"{name} ({p[0]!r}, {p[1]!r}) lies in an obstacle cell (zone 0); "
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell (zone 0); "
                 "move it out of the building or pass snap_m= to move it to the nearest free cell"
             )
         free = self._free_idx
@@ -127,7 +127,7 @@ class Planner:
         k = int(np.argmin(d)) if len(d) else -1
         if k < 0 or d[k] > snap_m:
             raise InvalidInputError(
-                f"{name} ({p[0]!r}, {p[1]!r}) lies in an obstacle cell and no free cell is within "
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell is within "
                 f"snap_m={snap_m!r} m"
             )
         return q[k], int(free[k]), float(d[k])
