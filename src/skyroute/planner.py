@@ -127,8 +127,8 @@ class Planner:
         k = int(np.argmin(d)) if len(d) else -1
         if k < 0 or d[k] > snap_m:
             raise InvalidInputError(
-                f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell is within "
-                f"snap_m={snap_m!r} m"
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell "
+                f"is within snap_m={snap_m!r} m"
             )
         return q[k], int(free[k]), float(d[k])
 
