@@ -7,7 +7,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
 
-__all__ = ["as_xy"]
+__all__ = ["as_point", "as_xy"]
 
 
 def as_xy(values: ArrayLike, name: str) -> tuple[NDArray[np.float64], bool]:
@@ -25,3 +25,15 @@ def as_xy(values: ArrayLike, name: str) -> tuple[NDArray[np.float64], bool]:
         row = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
         raise InvalidInputError(f"{name} must be finite; row {row} is {arr[row].tolist()!r}")
     return arr, single
+
+
+def as_point(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``value`` as a read-only finite (2,) float array (x, y) [m], or raise InvalidInputError."""
+    try:
+        p = np.array(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be an (x, y) point in metres, got {value!r}") from exc
+    if p.shape != (2,) or not np.isfinite(p).all():
+        raise InvalidInputError(f"{name} must be a finite (x, y) point in metres, got {value!r}")
+    p.setflags(write=False)
+    return p

@@ -14,6 +14,7 @@ import numpy as np
 import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
+from skyroute._arrays import as_point
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.decomposition import Decomposition
 from skyroute.graph import Adjacency, adjacency
@@ -24,16 +25,6 @@ from skyroute.smoothing import smooth_path, transition_points
 __all__ = ["Planner"]
 
 log = logging.getLogger(__name__)
-
-
-def _point(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    try:
-        p = np.array(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be an (x, y) point in metres, got {value!r}") from exc
-    if p.shape != (2,) or not np.isfinite(p).all():
-        raise InvalidInputError(f"{name} must be a finite (x, y) point in metres, got {value!r}")
-    return p
 
 
 class Planner:
@@ -99,7 +90,7 @@ class Planner:
         self, value: ArrayLike, name: str, snap_m: float | None
     ) -> tuple[NDArray[np.float64], int, float]:
         dec = self.decomposition
-        p = _point(value, name)
+        p = as_point(value, name)
         xmin, ymin, xmax, ymax = dec.extent
         if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
             raise InvalidInputError(

@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
+from skyroute._arrays import as_point
 from skyroute._errors import InvalidInputError
 
 __all__ = ["MAPF", "STATUSES", "InformedRRTStar", "Problem", "Result"]
@@ -37,17 +38,6 @@ STATUSES = (
     "no solution",
 )
 """Values of :attr:`Result.status` (``"success"`` or the failure reason)."""
-
-
-def _point(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    try:
-        p = np.array(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be (x, y) in metres, got {value!r}") from exc
-    if p.shape != (2,) or not np.isfinite(p).all():
-        raise InvalidInputError(f"{name} must be two finite numbers (x, y) [m], got {value!r}")
-    p.setflags(write=False)
-    return p
 
 
 @dataclass(frozen=True)
@@ -71,8 +61,8 @@ class Problem:
     goal_tolerance_m: float = 1.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "start", _point(self.start, "start"))
-        object.__setattr__(self, "goal", _point(self.goal, "goal"))
+        object.__setattr__(self, "start", as_point(self.start, "start"))
+        object.__setattr__(self, "goal", as_point(self.goal, "goal"))
         try:
             ext = tuple(float(v) for v in self.extent)
         except (TypeError, ValueError) as exc:
