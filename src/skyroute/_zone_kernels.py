@@ -88,14 +88,15 @@ def _bin(m, thresholds):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _unit_exact_zone(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, thresholds):  # type: ignore[no-untyped-def]
+def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part):  # type: ignore[no-untyped-def]
+    """Minimum over the closed square of the unit's true d~^2; -1 when the square meets it."""
     xmin = cx - half
     xmax = cx + half
     ymin = cy - half
     ymax = cy + half
     for p in range(unit_part[u], unit_part[u + 1]):
         if point_in_part(cx, cy, seg, part_seg[p, 0], part_seg[p, 1]):
-            return 0
+            return -1.0
     w00 = w[u, 0]
     w01 = w[u, 1]
     w11 = w[u, 2]
@@ -108,14 +109,13 @@ def _unit_exact_zone(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, thr
         qx[k] = w00 * x + w01 * y
         qy[k] = w01 * x + w11 * y
     best = np.inf
-    t_safe = thresholds[thresholds.shape[0] - 1]
     for k in range(unit_seg[u], unit_seg[u + 1]):
         x1 = seg[k, 0]
         y1 = seg[k, 1]
         x2 = seg[k, 2]
         y2 = seg[k, 3]
         if _seg_hits_box(x1, y1, x2, y2, xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M):
-            return 0
+            return -1.0
         a1 = w00 * x1 + w01 * y1
         b1 = w01 * x1 + w11 * y1
         a2 = w00 * x2 + w01 * y2
@@ -131,9 +131,7 @@ def _unit_exact_zone(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, thr
             d = _pt_seg_d2(qx[e], qy[e], a1, b1, a2, b2)
             if d < best:
                 best = d
-    if best >= t_safe:
-        return thresholds.shape[0] + 1
-    return _bin(best, thresholds)
+    return best
 
 
 @njit(cache=True)
@@ -157,16 +155,17 @@ def _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part):  # type: i
 
 
 @njit(cache=True)
-def _unit_paper_zone(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part, thresholds):  # type: ignore[no-untyped-def]
+def _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part):  # type: ignore[no-untyped-def]
+    """Algorithm 2: -1 (zone 0) when |xbar(centre)|^2 <= n^2 / 2, else d~^2 at the point c."""
     _, vx, vy = _unit_d2_at(cx, cy, u, seg, unit_seg, ainv, part_seg, unit_part)
     e2 = vx * vx + vy * vy
     if e2 <= 0.5 * n * n:
-        return 0
+        return -1.0
     scale = n / (math.sqrt(2.0) * math.sqrt(e2))
     px = cx - scale * vx
     py = cy - scale * vy
     m, _, _ = _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part)
-    return _bin(m, thresholds)
+    return m
 
 
 @njit(cache=True, parallel=True)
@@ -186,13 +185,16 @@ def classify_level(  # type: ignore[no-untyped-def]
 ):
     """Zones of all cells of one level (side ``n``) and of each (cell, unit) pair.
 
-    Returns ``(cell_zone, pair_zone)``; a cell's zone is the minimum over its pairs
-    (the safest zone when it has none).
+    Returns ``(cell_zone, pair_zone, pair_m)``: a cell's zone is the minimum over
+    its pairs (the safest zone when it has none); ``pair_m`` is each pair's bound
+    on ``d~^2`` before binning (-1 for zone 0), so ``exp(-max(m, 0))`` bounds the
+    unit's risk over the cell.
     """
     n_cells = centers.shape[0]
     safest = thresholds.shape[0] + 1
     cell_zone = np.full(n_cells, safest, dtype=np.int8)
     pair_zone = np.empty(pair_unit.shape[0], dtype=np.int8)
+    pair_m = np.empty(pair_unit.shape[0])
     half = 0.5 * n
     for c in prange(n_cells):
         cx = centers[c, 0]
@@ -201,11 +203,13 @@ def classify_level(  # type: ignore[no-untyped-def]
         for q in range(pair_off[c], pair_off[c + 1]):
             u = pair_unit[q]
             if exact:
-                z = _unit_exact_zone(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, thresholds)
+                m = _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part)
             else:
-                z = _unit_paper_zone(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part, thresholds)
+                m = _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part)
+            z = 0 if m < 0.0 else _bin(m, thresholds)
             pair_zone[q] = z
+            pair_m[q] = m
             if z < zmin:
                 zmin = z
         cell_zone[c] = zmin
-    return cell_zone, pair_zone
+    return cell_zone, pair_zone, pair_m

@@ -92,6 +92,10 @@ class Decomposition:
         ``len(zone_bounds) + 1`` = safest.
     upper_risk : (L,) float array
         Top of each leaf's zone range (1.0 for zones 0 and 1).
+    max_risk : (L,) float array
+        The bound itself, before binning: ``exp(-m)`` with ``m`` the smallest bound on
+        ``d~^2`` over the leaf (1.0 in zone 0; never above ``upper_risk``). With the
+        exact bound it is never below the field's risk anywhere in the leaf.
     extent : tuple
         The area that was decomposed (xmin, ymin, xmax, ymax) [m].
     zone_bounds : tuple
@@ -115,6 +119,7 @@ class Decomposition:
     min_cell_m: float = 0.0
     max_cell_m: float = math.inf
     metadata: dict[str, Any] = field(default_factory=dict)
+    risk_m: NDArray[np.float64] | None = None  # per-leaf d~^2 bound before binning (0 in zone 0)
 
     def __post_init__(self) -> None:
         for name in _ARRAYS:
@@ -132,12 +137,18 @@ class Decomposition:
         z = self.zones.astype(np.int64)
         m = z >= 2
         upper[m] = b[z[m] - 2]
+        # without stored bounds, the zone tops are the bounds
+        risk_m = -np.log(upper) if self.risk_m is None else np.array(self.risk_m, dtype=np.float64)
+        risk_m[z == 0] = 0.0
+        max_risk = np.exp(-risk_m)
         codes = morton_encode(self.ix, self.iy)
         for name, arr in (
             ("span", span),
             ("sizes", sizes),
             ("centers", centers),
             ("upper_risk", upper),
+            ("risk_m", risk_m),
+            ("max_risk", max_risk),
             ("_codes", codes),
         ):
             arr.setflags(write=False)
@@ -148,6 +159,7 @@ class Decomposition:
     sizes: NDArray[np.float64] = field(init=False, repr=False)
     centers: NDArray[np.float64] = field(init=False, repr=False)
     upper_risk: NDArray[np.float64] = field(init=False, repr=False)
+    max_risk: NDArray[np.float64] = field(init=False, repr=False)
     _codes: NDArray[np.int64] = field(init=False, repr=False)
 
     @property
@@ -253,7 +265,7 @@ class Decomposition:
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("header.json", json.dumps(header, indent=1, allow_nan=False))
-            for name in _ARRAYS:
+            for name in (*_ARRAYS, "risk_m"):
                 b = io.BytesIO()
                 np.save(b, np.asarray(getattr(self, name)), allow_pickle=False)
                 zf.writestr(f"{name}.npy", b.getvalue())
@@ -308,6 +320,11 @@ def load_with_attachments(path: str | Path) -> tuple[Decomposition, dict[str, st
                 raise InvalidInputError(f"{where}: corrupted file, array {name!r} is missing") from exc
             except (ValueError, *_ZIP_ERRORS) as exc:
                 raise InvalidInputError(f"{where}: corrupted array {name!r} ({exc})") from exc
+        if "risk_m.npy" in zf.namelist():  # optional: files without it get the zone tops
+            try:
+                arrays["risk_m"] = np.load(io.BytesIO(zf.read("risk_m.npy")), allow_pickle=False)
+            except (ValueError, *_ZIP_ERRORS) as exc:
+                raise InvalidInputError(f"{where}: corrupted array 'risk_m' ({exc})") from exc
         attachments: dict[str, str] = {}
         names = header.get("attachments", [])
         if not isinstance(names, list):
@@ -362,7 +379,19 @@ def _from_parts(header: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> Deco
     if len(origin) != 2 or len(extent) != 4 or not (root > 0 and math.isfinite(root)):
         raise ValueError("bad root square or extent")
     max_cell = header.get("max_cell_m")
+    risk_m = arrays.get("risk_m")
+    if risk_m is not None:
+        if risk_m.shape != (n,) or risk_m.dtype.kind != "f":
+            raise ValueError(f"array 'risk_m' has shape {risk_m.shape} and dtype {risk_m.dtype}")
+        if np.isnan(risk_m).any() or (risk_m < 0).any():
+            raise ValueError("array 'risk_m' holds NaN or negative values")
+        upper = np.ones(n)
+        z = zones.astype(np.int64)
+        upper[z >= 2] = np.asarray(zb)[z[z >= 2] - 2]
+        if (np.exp(-risk_m) > upper * (1 + 1e-9)).any():
+            raise ValueError("array 'risk_m' disagrees with the zones")
     return Decomposition(
+        risk_m=risk_m,
         origin=origin,  # type: ignore[arg-type]
         root_size=root,
         depth=depth,
@@ -448,12 +477,16 @@ def _build(
     iy = np.zeros(1, dtype=np.int64)
     pair_off = np.array([0, n_units], dtype=np.int64)
     pair_unit = np.arange(n_units, dtype=np.int64)
+    # smallest d~^2 bound of the units dropped from each cell's ancestors (their risk here is
+    # at most exp(-floor_m) <= the safest boundary)
+    floor_m = np.full(1, np.inf)
     nx_lim = math.ceil((xmax - ox) / unit - 1e-9)
     ny_lim = math.ceil((ymax - oy) / unit - 1e-9)
     out_ix: list[NDArray[np.int64]] = []
     out_iy: list[NDArray[np.int64]] = []
     out_level: list[NDArray[np.int64]] = []
     out_zone: list[NDArray[np.int8]] = []
+    out_m: list[NDArray[np.float64]] = []
     for k in range(depth + 1):
         span = 1 << (depth - k)
         n = span * unit
@@ -464,13 +497,14 @@ def _build(
                 pair_unit = pair_unit[np.repeat(keep, counts)]
                 pair_off = np.concatenate([[0], np.cumsum(counts[keep])])
                 ix, iy = ix[keep], iy[keep]
+                floor_m = floor_m[keep]
         centers = np.column_stack(
             [
                 ox - flat.origin[0] + (ix + 0.5 * span) * unit,
                 oy - flat.origin[1] + (iy + 0.5 * span) * unit,
             ]
         )
-        cell_zone, pair_zone = classify_level(
+        cell_zone, pair_zone, pair_m = classify_level(
             centers, n, pair_off, pair_unit, flat.seg, flat.unit_seg, flat.ainv, w,
             flat.part_seg, flat.unit_part, thresholds, bound == "exact",
         )  # fmt: skip
@@ -484,15 +518,29 @@ def _build(
         out_iy.append(iy[leaf])
         out_level.append(np.full(int(leaf.sum()), k, dtype=np.int64))
         out_zone.append(cell_zone[leaf])
+        counts = np.diff(pair_off)
+        parent_of_pair = np.repeat(np.arange(len(ix)), counts)
+        has_pairs = counts > 0
+        starts_nonempty = pair_off[:-1][has_pairs]
+        cell_m = floor_m.copy()
+        if len(starts_nonempty):
+            cell_m[has_pairs] = np.minimum(
+                cell_m[has_pairs], np.minimum.reduceat(np.maximum(pair_m, 0.0), starts_nonempty)
+            )
+        out_m.append(cell_m[leaf])
         if progress is not None:
             progress(k + 1, depth + 1)
         split = ~leaf
         if not split.any():
             break
         # children inherit the parent's units that are not in the safest zone
-        counts = np.diff(pair_off)
-        parent_of_pair = np.repeat(np.arange(len(ix)), counts)
         keep_pair = (pair_zone < safest) & split[parent_of_pair]
+        if len(starts_nonempty):  # pairs dropped here raise the floor of the children
+            dropped_m = np.where(pair_zone >= safest, pair_m, np.inf)
+            floor_m[has_pairs] = np.minimum(
+                floor_m[has_pairs], np.minimum.reduceat(dropped_m, starts_nonempty)
+            )
+        floor_m = np.repeat(floor_m[split], 4)
         kept_units = pair_unit[keep_pair]
         kept_counts = np.bincount(parent_of_pair[keep_pair], minlength=len(ix))[split]
         starts = np.concatenate([[0], np.cumsum(kept_counts)[:-1]])
@@ -517,6 +565,7 @@ def _build(
         iy=liy[order],
         level=np.concatenate(out_level)[order],
         zones=np.concatenate(out_zone)[order],
+        risk_m=np.concatenate(out_m)[order],
         extent=extent,
         zone_bounds=zones,
         bound=bound,

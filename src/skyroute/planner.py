@@ -35,8 +35,14 @@ class Planner:
     decomposition
         The decomposition to plan over (local metric coordinates [m]).
     cost
-        Risk scale ``s`` as a callable of each leaf's upper risk returning
-        values >= 1; default ``s = 1 + 2 * upper_risk`` (NOTES.md).
+        Risk scale ``s`` as a callable of each leaf's risk returning values
+        >= 1; default ``s = 1 + 2 * risk`` (NOTES.md).
+    risk
+        Which per-leaf risk the cost sees: ``"zone"`` (default, the paper's
+        and NOTES.md's choice) passes the top of each leaf's zone range
+        (``upper_risk``); ``"leaf"`` passes the leaf's own risk bound before
+        binning (``max_risk``), which steers routes further from facades
+        (see ``benchmarks/cost_models.py``).
 
     Attributes
     ----------
@@ -57,14 +63,24 @@ class Planner:
     skyroute._errors.InvalidInputError: goal (1000000.0, 0.0) is outside the decomposition's extent ...
     """
 
-    def __init__(self, decomposition: Decomposition, *, cost: CostModel | None = None) -> None:
+    def __init__(
+        self,
+        decomposition: Decomposition,
+        *,
+        cost: CostModel | None = None,
+        risk: Literal["zone", "leaf"] = "zone",
+    ) -> None:
         if not isinstance(decomposition, Decomposition):
             raise InvalidInputError(
                 f"decomposition must be a Decomposition, got {type(decomposition).__name__}"
             )
+        if risk not in ("zone", "leaf"):
+            raise InvalidInputError(f"risk must be 'zone' or 'leaf', got {risk!r}")
         t0 = time.perf_counter()
         self.decomposition = decomposition
-        self._scale = resolve_cost(cost, decomposition.upper_risk)
+        self.risk = risk
+        leaf_risk = decomposition.upper_risk if risk == "zone" else decomposition.max_risk
+        self._scale = resolve_cost(cost, leaf_risk)
         adj: Adjacency = adjacency(decomposition)
         self.adjacency = adj
         rows = np.repeat(np.arange(len(decomposition)), np.diff(adj.indptr))

@@ -72,3 +72,76 @@ def test_exact_zones_reference_with_points_lines_and_holes():
     assert_matches(dec, field, ref)
     # the hole's middle is free air
     assert dec.zones[dec.locate([20.0, 80.0])] > 0
+
+
+def reference_max_risk(dec, field) -> np.ndarray:
+    """Exact max of the field's risk over each closed leaf, for isotropic units (shapely)."""
+    boxes = shapely.box(
+        dec.centers[:, 0] - dec.sizes / 2,
+        dec.centers[:, 1] - dec.sizes / 2,
+        dec.centers[:, 0] + dec.sizes / 2,
+        dec.centers[:, 1] + dec.sizes / 2,
+    )
+    m = np.full(len(dec), np.inf)
+    for u in field.units:
+        m = np.minimum(m, shapely.distance(boxes, u.geometry) ** 2 / float(u.repulsion[0, 0]))
+    return np.exp(-m)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_leaf_max_risk_is_exact_for_isotropic_a(seed):
+    field = synthetic_city(n_buildings=25, size_m=500, seed=seed, repulsion=30.0)
+    dec = decompose(field, min_cell_m=3.0)
+    ref = reference_max_risk(dec, field)
+    assert (dec.max_risk <= dec.upper_risk + 1e-12).all()
+    assert (dec.max_risk >= ref - 1e-12).all()
+    # below the safest zone the bound is attained by a unit that was never pruned: equality
+    inner = (dec.zones > 0) & (dec.zones < dec.safest_zone)
+    np.testing.assert_allclose(dec.max_risk[inner], ref[inner], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("bound", ["exact", "paper"])
+def test_leaf_max_risk_never_below_sampled_risk_for_anisotropic_a(bound):
+    q = np.array([[math.cos(0.7), -math.sin(0.7)], [math.sin(0.7), math.cos(0.7)]])
+    a = q @ np.diag([80.0, 6.0]) @ q.T
+    field = synthetic_city(n_buildings=30, size_m=500, seed=4, repulsion=0.5 * (a + a.T))
+    dec = decompose(field, min_cell_m=2.0, bound=bound)
+    rng = np.random.default_rng(0)
+    idx = rng.integers(0, len(dec), 40_000)
+    pts = dec.centers[idx] + rng.uniform(-0.5, 0.5, (len(idx), 2)) * dec.sizes[idx, None]
+    over = np.asarray(field.risk(pts)) > dec.max_risk[idx] + 1e-12
+    if bound == "exact":
+        assert not over.any()
+    else:  # the paper's bound under-estimates for anisotropic A (NOTES.md); just bounded by zones
+        assert (dec.max_risk <= dec.upper_risk + 1e-12).all()
+
+
+def test_leaf_max_risk_survives_save_and_load(tmp_path):
+    from skyroute import Decomposition
+
+    dec = decompose(synthetic_city(n_buildings=10, size_m=300, seed=1), min_cell_m=2.0)
+    dec.save(tmp_path / "d.npz")
+    back = Decomposition.load(tmp_path / "d.npz")
+    np.testing.assert_array_equal(back.max_risk, dec.max_risk)
+    assert (dec.max_risk < dec.upper_risk).any()  # the bound is finer than the zones
+
+
+def test_planner_can_cost_leaves_by_their_own_bound():
+    from scipy.sparse.csgraph import dijkstra
+
+    from skyroute import InvalidInputError, Planner, route_collides
+
+    field = synthetic_city(n_buildings=30, size_m=500, seed=2, repulsion=50.0)
+    dec = decompose(field, min_cell_m=2.0)
+    zone, leaf = Planner(dec), Planner(dec, risk="leaf")
+    np.testing.assert_allclose(leaf.scale, 1 + 2 * dec.max_risk)
+    assert (leaf.scale <= zone.scale).all() and (leaf.scale < zone.scale).any()
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(0, 500, (400, 2))
+    pts = pts[np.asarray(field.risk(pts)) <= 0.2]
+    for a, b in zip(pts[0:20:2], pts[1:20:2], strict=True):
+        route = leaf.plan(a, b)
+        assert route.cost == pytest.approx(dijkstra(leaf.graph, indices=route.cells[0])[route.cells[-1]])
+        assert not route_collides(route.waypoints, field)
+    with pytest.raises(InvalidInputError, match="risk must be"):
+        Planner(dec, risk="continuous")  # type: ignore[arg-type]
