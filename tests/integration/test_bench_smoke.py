@@ -34,6 +34,10 @@ def test_outputs_exist_and_parse(bench_dir: Path) -> None:
     assert {"start_xy", "goal_xy", "start_lonlat", "goal_lonlat"} <= set(q[0])
     assert "adaptive" in summary["overall"]
     assert "| planner | success |" in (bench_dir / "table.md").read_text()
+    for builds in summary["builds"].values():
+        for info in builds.values():
+            if "leaves" in info:  # decompositions: per-zone counts add up to the leaves
+                assert sum(info["leaves_per_zone"]) == info["leaves"]
 
 
 def test_three_rows_per_planner_and_adaptive_succeeds(bench_dir: Path) -> None:

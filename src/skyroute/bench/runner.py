@@ -134,7 +134,7 @@ def _dec_info(dec: Decomposition, dec_s: float, graph_s: float) -> dict[str, Any
         "graph_s": float(graph_s),
         "leaves": int(len(dec)),
         "smallest_cell_m": float(dec.sizes.min()),
-        "leaves_per_zone": [int(v) for v in st.get("leaves_per_zone", [])],
+        "leaves_per_zone": [int(n) for _, n in sorted(st["leaves_per_zone"].items())],
     }
 
 
