@@ -419,13 +419,27 @@ def read_geojson_buildings(data: Mapping[str, Any], *, source: str = "<GeoJSON>"
         index.append(i)
     if problems:
         raise InvalidInputError(f"{source}: {len(problems)} malformed feature(s)", problems=problems)
-    arr = np.empty(len(geoms), dtype=object)
-    arr[:] = geoms
-    check_lonlat(arr, source, index)
     if skipped:
         log.info("%s: skipped %d non-building features (%s)", source, sum(skipped.values()), skipped)
     members = {k: v for k, v in data.items() if k not in ("type", "features")}
-    return BuildingRecords(arr, ids, tags, "geojson", members, sum(skipped.values()))
+    return lonlat_records(geoms, index, ids, tags, "geojson", members, sum(skipped.values()), source)
+
+
+def lonlat_records(
+    geoms: Sequence[shapely.Geometry],
+    index: Sequence[int],
+    ids: Sequence[str | None],
+    tags: Sequence[Mapping[str, Any]],
+    fmt: str,
+    members: Mapping[str, Any],
+    skipped: int,
+    source: str,
+) -> BuildingRecords:
+    """Records of footprints read in lon/lat, checked to be lon/lat (``index``: input positions)."""
+    arr = np.empty(len(geoms), dtype=object)
+    arr[:] = list(geoms)
+    check_lonlat(arr, source, index)
+    return BuildingRecords(arr, tuple(ids), tuple(tags), fmt, dict(members), skipped)
 
 
 # -- GeoJSON writing --------------------------------------------------------------

@@ -31,7 +31,7 @@ import shapely
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.io.buildings import BuildingRecords, check_lonlat, is_building
+from skyroute.io.buildings import BuildingRecords, is_building, lonlat_records
 
 __all__ = ["read_osm", "read_overpass_json"]
 
@@ -314,10 +314,7 @@ def read_overpass_json(data: Mapping[str, Any], *, source: str = "<Overpass JSON
         index.append(i)
     if problems:
         raise InvalidInputError(f"{source}: {len(problems)} malformed element(s)", problems=problems)
-    arr = np.empty(len(geoms), dtype=object)
-    arr[:] = geoms
-    check_lonlat(arr, source, index)
     if skipped:
         log.info("%s: skipped %d unclosed or incomplete buildings", source, skipped)
     members = {k: data[k] for k in ("generator", "osm3s", "version") if k in data}
-    return BuildingRecords(arr, ids, tags, "overpass-json", members, skipped)
+    return lonlat_records(geoms, index, ids, tags, "overpass-json", members, skipped, source)
