@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 import skyroute
-from skyroute.city import DEFAULT_MAP_ALTITUDE_M, default_map_path, load_city
+from skyroute.map import DEFAULT_MAP_ALTITUDE_M, default_map_path, load_city
 
 
 def cities_dir() -> Path:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from skyroute.bench.report import write_report
 from skyroute.bench.runner import BenchRun
-from skyroute.io._atomic import atomic_write_text
+from skyroute.common.atomic import atomic_write_text
 
 
 def _row(raw: dict[str, str]) -> dict[str, object]:

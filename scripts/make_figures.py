@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 import skyroute
-from skyroute.city import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 from skyroute.demo import delivery_points
+from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 from skyroute.viz import (
     paper_style,
     plot_decomposition,

@@ -16,7 +16,11 @@ from skyroute._errors import (
     NoRouteError,
     SkyrouteError,
 )
-from skyroute.city import (
+from skyroute.decomposition.quadtree import DEFAULT_ZONES, Decomposition, decompose, grid
+from skyroute.field import DEFAULT_TOLERANCE, RiskField, Unit, synthetic_city
+from skyroute.field.geojson import read_geojson
+from skyroute.field.rgeojson import read_rgeojson, write_rgeojson
+from skyroute.map import (
     DEFAULT_MAP_ALTITUDE_M,
     DEFAULT_MAP_RADIUS_M,
     BuildingTable,
@@ -24,13 +28,10 @@ from skyroute.city import (
     default_map_path,
     load_city,
 )
-from skyroute.decomposition import DEFAULT_ZONES, Decomposition, decompose, grid
-from skyroute.field import DEFAULT_TOLERANCE, RiskField, Unit, synthetic_city
-from skyroute.io.geojson import read_geojson
-from skyroute.io.rgeojson import read_rgeojson, write_rgeojson
-from skyroute.planner import Planner
-from skyroute.projection import LocalProjection
-from skyroute.route import Route, RouteMetrics, evaluate_route, route_collides
+from skyroute.map.projection import LocalProjection
+from skyroute.route.metrics import RouteMetrics, evaluate_route, route_collides
+from skyroute.route.planner import Planner
+from skyroute.route.route import Route
 
 __version__ = "0.1.0"
 

@@ -1,7 +1,7 @@
 """The main job on the embedded default map: a handful of drone deliveries over central Helsinki.
 
 Used by ``skyroute demo``. Everything runs offline from the map bundled in the
-package (© OpenStreetMap contributors, ODbL 1.0; see ``skyroute/data/NOTICE.md``).
+package (© OpenStreetMap contributors, ODbL 1.0; see ``skyroute/map/data/NOTICE.md``).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 import skyroute
 from skyroute._errors import MapDataError, MissingDependencyError
-from skyroute.city import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
+from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
 
 __all__ = ["DEMO_MIN_CELL_M", "Delivery", "delivery_points", "run_demo"]
 
@@ -83,7 +83,7 @@ def run_demo(
     """
     if echo is None:
         echo = log.info
-    from skyroute.io.route_export import write_route, write_routes
+    from skyroute.export.route_export import write_route, write_routes
 
     t0 = time.perf_counter()
     city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)

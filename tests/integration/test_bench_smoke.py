@@ -10,7 +10,7 @@ import pytest
 
 from skyroute import cli
 from skyroute.bench.runner import ALL_PLANNERS, available_planners
-from skyroute.city import default_map_path
+from skyroute.map import default_map_path
 
 
 @pytest.fixture(scope="module")

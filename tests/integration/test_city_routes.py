@@ -14,7 +14,7 @@ import shapely
 
 import skyroute
 from conftest import shared_city
-from skyroute.city import load_city
+from skyroute.map import load_city
 
 CITIES = [
     "austin_capitol.geojson",

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import shapely
 
-from skyroute.city import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 from skyroute.cli import main
 from skyroute.demo import delivery_points
+from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 
 MAP = str(default_map_path())
 ALT = str(DEFAULT_MAP_ALTITUDE_M)
@@ -107,7 +107,7 @@ def test_build_then_plan_from_saved_file(tmp_path, capsys, endpoints):
 
 def test_info_on_field_file(tmp_path, capsys):
     from skyroute import synthetic_city
-    from skyroute.io.rgeojson import write_rgeojson
+    from skyroute.field.rgeojson import write_rgeojson
 
     path = tmp_path / "city.rgeojson"
     write_rgeojson(synthetic_city(n_buildings=12, size_m=400), path)

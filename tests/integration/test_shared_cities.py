@@ -18,7 +18,7 @@ import shapely
 
 from conftest import shared_city
 from skyroute import InvalidInputError
-from skyroute.city import CityMap, load_city
+from skyroute.map import CityMap, load_city
 
 
 @dataclass(frozen=True)

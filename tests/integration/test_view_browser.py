@@ -17,7 +17,7 @@ import pytest
 import skyroute
 
 pytest.importorskip("matplotlib")
-from skyroute.city import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
+from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 from skyroute.viz import write_html_map
 
 CHROMIUM_FLAGS = [

@@ -1,4 +1,4 @@
-"""Property tests: RGeoJSON write/read is the identity (skyroute.io.rgeojson)."""
+"""Property tests: RGeoJSON write/read is the identity (skyroute.field.rgeojson)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from skyroute import RiskField, Unit
+from skyroute.field.rgeojson import EXTENT_KEY, FEATURE_ID_KEY, read_rgeojson, write_rgeojson
 from skyroute.field.unit import UNIT_KINDS
-from skyroute.io.rgeojson import EXTENT_KEY, FEATURE_ID_KEY, read_rgeojson, write_rgeojson
 
 SETTINGS = settings(
     max_examples=50,

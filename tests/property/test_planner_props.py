@@ -40,8 +40,8 @@ from skyroute import (
     route_collides,
     synthetic_city,
 )
-from skyroute._zone_kernels import _EPS_M
-from skyroute.smoothing import segment_allowed
+from skyroute.decomposition._kernels import _EPS_M
+from skyroute.route.smoothing import segment_allowed
 
 SETTINGS = settings(
     max_examples=25,

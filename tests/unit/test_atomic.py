@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from skyroute.io._atomic import atomic_write, atomic_write_text
+from skyroute.common.atomic import atomic_write, atomic_write_text
 
 
 def test_replaces_on_success_and_keeps_on_failure(tmp_path):

@@ -12,17 +12,17 @@ import pytest
 import shapely
 
 from skyroute import InvalidInputError, MapDataError, RiskField
-from skyroute.city import (
+from skyroute.map import (
     DEFAULT_MAP_ALTITUDE_M,
     DEFAULT_MAP_RADIUS_M,
     BuildingTable,
     CityMap,
     default_map_path,
     load_city,
-    simplify_outward,
 )
-from skyroute.io.buildings import geometry_to_geojson
-from skyroute.projection import LocalProjection
+from skyroute.map.footprint import geometry_to_geojson
+from skyroute.map.projection import LocalProjection
+from skyroute.map.repair import simplify_outward
 
 CENTER = (24.94, 60.17)  # (lon, lat)
 PROJ = LocalProjection.from_center(*CENTER)
@@ -459,7 +459,7 @@ def test_metric_geojson_without_repulsion_is_rejected(tmp_path):
 # -- RGeoJSON -------------------------------------------------------------------
 @pytest.fixture()
 def rgeojson_path(tmp_path) -> Path:
-    pytest.importorskip("skyroute.io.rgeojson", reason="the RGeoJSON reader is not there yet")
+    pytest.importorskip("skyroute.field.rgeojson", reason="the RGeoJSON reader is not there yet")
     doc = {
         "type": "FeatureCollection",
         "name": "metric",

@@ -1,4 +1,4 @@
-"""Tests of skyroute.decomposition: tiling, Algorithm 1 invariants, grid(), save/load."""
+"""Tests of skyroute.decomposition.quadtree: tiling, Algorithm 1 invariants, grid(), save/load."""
 
 from __future__ import annotations
 
@@ -317,7 +317,7 @@ def test_save_load_is_the_identity(room, tmp_path, make):
 
 
 def test_save_load_keeps_metadata_and_attachments(room, tmp_path):
-    from skyroute.decomposition import load_with_attachments
+    from skyroute.decomposition.quadtree import load_with_attachments
 
     dec = decompose(room, min_cell_m=2.0)
     dec = Decomposition(

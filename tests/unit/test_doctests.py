@@ -10,13 +10,15 @@ import pytest
 MODULES = [
     "skyroute.field.risk_field",
     "skyroute.field.synthetic",
-    "skyroute.decomposition",
-    "skyroute.planner",
-    "skyroute.projection",
-    "skyroute.city",
-    "skyroute.io.rgeojson",
-    "skyroute.io.geojson",
-    "skyroute.io.route_export",
+    "skyroute.decomposition.quadtree",
+    "skyroute.route.planner",
+    "skyroute.map.projection",
+    "skyroute.map.load",
+    "skyroute.map.embedded",
+    "skyroute.map.repair",
+    "skyroute.field.rgeojson",
+    "skyroute.field.geojson",
+    "skyroute.export.route_export",
     "skyroute.baselines.apf",
 ]
 

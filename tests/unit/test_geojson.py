@@ -1,4 +1,4 @@
-"""Plain GeoJSON reading (skyroute.io.geojson)."""
+"""Plain GeoJSON reading (skyroute.field.geojson)."""
 
 from __future__ import annotations
 
@@ -15,10 +15,10 @@ import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import skyroute.io.geojson as geojson_module
+import skyroute.field.geojson as geojson_module
 from skyroute import InvalidInputError, RiskField
-from skyroute.io.geojson import read_geojson
-from skyroute.io.rgeojson import FEATURE_ID_KEY
+from skyroute.field.geojson import read_geojson
+from skyroute.field.rgeojson import FEATURE_ID_KEY
 
 GOOD = Path(__file__).resolve().parents[1] / "data" / "good"
 SQUARE = [[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0], [0.0, 0.0]]]
@@ -147,7 +147,7 @@ def test_bad_repulsion_properties_are_all_reported() -> None:
 
 def test_geometry_level_repulsion_is_ignored(caplog: pytest.LogCaptureFixture) -> None:
     geometry = {**_polygon(), "repulsion": [[1.0, 0.0], [0.0, 1.0]]}
-    with caplog.at_level(logging.DEBUG, logger="skyroute.io.geojson"):
+    with caplog.at_level(logging.DEBUG, logger="skyroute.field.geojson"):
         field = read_geojson(_feature(geometry), repulsion=5.0)
     assert field.units[0].repulsion.tolist() == [[5.0, 0.0], [0.0, 5.0]]
     assert any("read_rgeojson" in r.getMessage() for r in caplog.records)
@@ -189,7 +189,7 @@ def test_message_starts_with_the_file_name(tmp_path: Path) -> None:
 
 def test_self_intersection_is_repaired_or_rejected(caplog: pytest.LogCaptureFixture) -> None:
     bow = _fc(_feature(_polygon([[[0, 0], [2, 2], [2, 0], [0, 2], [0, 0]]])))
-    with caplog.at_level(logging.WARNING, logger="skyroute.io.geojson"):
+    with caplog.at_level(logging.WARNING, logger="skyroute.field.geojson"):
         field = read_geojson(bow)
     assert field.units[0].kind == "MultiPolygon"
     assert [r.levelno for r in caplog.records] == [logging.WARNING]

@@ -1,4 +1,4 @@
-"""Tests of the leaf graph (skyroute.graph) and of Planner.graph's edge costs."""
+"""Tests of the leaf graph (skyroute.graph.adjacency) and of Planner.graph's edge costs."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 import shapely
 
 from skyroute import InvalidInputError, Planner, RiskField, Unit, decompose, grid, synthetic_city
-from skyroute.graph import adjacency
+from skyroute.graph.adjacency import adjacency
 
 
 @pytest.fixture(scope="module")

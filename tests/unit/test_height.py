@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from skyroute.io.height import BuildingHeight, building_height, parse_height, parse_levels
+from skyroute.map.height import BuildingHeight, building_height, parse_height, parse_levels
 
 FT = 0.3048
 

@@ -15,10 +15,9 @@ import pytest
 import shapely
 
 from skyroute import InvalidInputError, MapDataError, MissingDependencyError, SkyrouteError
-from skyroute.city import load_city
-from skyroute.io.buildings import read_buildings, sniff_format
-from skyroute.io.osm import assemble_rings, read_osm, read_overpass_json
-from skyroute.projection import LocalProjection
+from skyroute.map import load_city, read_buildings, sniff_format
+from skyroute.map.osm import assemble_rings, read_osm, read_overpass_json
+from skyroute.map.projection import LocalProjection
 
 CENTER = (24.94, 60.17)
 PROJ = LocalProjection.from_center(*CENTER)
@@ -271,7 +270,7 @@ def test_broken_osm_xml_is_an_input_error(tmp_path):
 
 # -- fetch (no network in tests) ---------------------------------------------------
 def test_fetch_without_osmnx_names_the_extra(monkeypatch, tmp_path):
-    from skyroute.io.fetch import fetch_buildings
+    from skyroute.map.fetch import fetch_buildings
 
     monkeypatch.setitem(sys.modules, "osmnx", None)  # makes `import osmnx` raise ImportError
     with pytest.raises(MissingDependencyError) as info:
@@ -281,7 +280,7 @@ def test_fetch_without_osmnx_names_the_extra(monkeypatch, tmp_path):
 
 
 def test_fetch_validates_before_importing(monkeypatch, tmp_path):
-    from skyroute.io.fetch import fetch_buildings
+    from skyroute.map.fetch import fetch_buildings
 
     monkeypatch.setitem(sys.modules, "osmnx", None)
     with pytest.raises(InvalidInputError, match="radius_m"):
@@ -299,7 +298,7 @@ def _fake_osmnx(behaviour):
 
 
 def test_fetch_without_network_says_so(monkeypatch, tmp_path):
-    from skyroute.io.fetch import fetch_buildings
+    from skyroute.map.fetch import fetch_buildings
 
     def offline(*args, **kwargs):
         raise ConnectionError("Failed to establish a new connection: Name or service not known")
@@ -321,7 +320,7 @@ class _FakeFrame:
 
 
 def test_fetch_writes_the_shared_layout(monkeypatch, tmp_path):
-    from skyroute.io.fetch import fetch_buildings
+    from skyroute.map.fetch import fetch_buildings
 
     near = PROJ.project_geometries(shapely.Polygon(L_SHAPE), inverse=True)
     cut = PROJ.project_geometries(shapely.box(90, -10, 130, 10), inverse=True)
@@ -353,7 +352,7 @@ def test_fetch_writes_the_shared_layout(monkeypatch, tmp_path):
 
 
 def test_fetch_with_no_buildings_is_a_map_error(monkeypatch, tmp_path):
-    from skyroute.io.fetch import fetch_buildings
+    from skyroute.map.fetch import fetch_buildings
 
     class InsufficientResponseError(Exception):
         pass

@@ -12,7 +12,7 @@ import pytest
 import shapely
 
 from skyroute import InvalidInputError
-from skyroute.projection import LocalProjection
+from skyroute.map.projection import LocalProjection
 
 CENTERS = [
     (24.9441, 60.1717),  # Helsinki

@@ -1,4 +1,4 @@
-"""RGeoJSON reading and writing (skyroute.io.rgeojson)."""
+"""RGeoJSON reading and writing (skyroute.field.rgeojson)."""
 
 from __future__ import annotations
 
@@ -15,10 +15,10 @@ import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import skyroute.io.rgeojson as rgeojson_module
+import skyroute.field.rgeojson as rgeojson_module
 from skyroute import InvalidInputError, RiskField, Unit
-from skyroute.io.geojson import read_geojson
-from skyroute.io.rgeojson import EXTENT_KEY, FEATURE_ID_KEY, read_rgeojson, write_rgeojson
+from skyroute.field.geojson import read_geojson
+from skyroute.field.rgeojson import EXTENT_KEY, FEATURE_ID_KEY, read_rgeojson, write_rgeojson
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 BAD = DATA / "bad"
@@ -140,7 +140,7 @@ def test_bad_file_is_rejected_with_its_defect(name: str) -> None:
 def test_self_intersecting_polygon_is_repaired_with_a_warning(
     caplog: pytest.LogCaptureFixture,
 ) -> None:
-    with caplog.at_level(logging.WARNING, logger="skyroute.io"):
+    with caplog.at_level(logging.WARNING, logger="skyroute"):
         field = read_rgeojson(BAD / "self_intersecting_polygon.rgeojson")
     assert field.units[1].kind == "MultiPolygon"
     assert field.units[1].geometry.is_valid

@@ -1,4 +1,4 @@
-"""Tests of skyroute.route: the Route value object, evaluate_route and route_collides."""
+"""Tests of skyroute.route.metrics: the Route value object, evaluate_route and route_collides."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of skyroute.io.route_export: every format parsed back, validation, atomicity."""
+"""Tests of skyroute.export.route_export: every format parsed back, validation, atomicity."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from skyroute._errors import InvalidInputError
-from skyroute.io import route_export
-from skyroute.io.route_export import (
+from skyroute.export import route_export
+from skyroute.export.route_export import (
     route_geojson,
     route_gpx,
     route_kml,

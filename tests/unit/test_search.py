@@ -1,4 +1,4 @@
-"""Tests of risk-scaled A* (skyroute.search) and of Planner queries (skyroute.planner)."""
+"""Tests of risk-scaled A* (skyroute.graph.astar) and of Planner queries (skyroute.route.planner)."""
 
 from __future__ import annotations
 
@@ -23,8 +23,9 @@ from skyroute import (
     route_collides,
     synthetic_city,
 )
-from skyroute.search import astar, default_cost, resolve_cost
-from skyroute.smoothing import segment_allowed
+from skyroute.graph.astar import astar
+from skyroute.graph.cost import default_cost, resolve_cost
+from skyroute.route.smoothing import segment_allowed
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Tests of line-of-sight smoothing (skyroute.smoothing)."""
+"""Tests of line-of-sight smoothing (skyroute.route.smoothing)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import shapely
 
 from helpers_bounds import free_leaves, leaf_boxes
 from skyroute import Planner, RiskField, Unit, decompose, route_collides, synthetic_city
-from skyroute.smoothing import segment_allowed, smooth_path, transition_points
+from skyroute.route.smoothing import segment_allowed, smooth_path, transition_points
 
 
 def _segments(waypoints: np.ndarray) -> list[shapely.LineString]:

@@ -20,9 +20,9 @@ from matplotlib.figure import Figure
 from matplotlib.image import imread
 
 from skyroute import viz
-from skyroute.city import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 from skyroute.cli import main as cli_main
-from skyroute.io.route_export import write_routes
+from skyroute.export.route_export import write_routes
+from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 
 EXTENT = (0.0, 0.0, 100.0, 100.0)
 PX = 200  # the tiny scene is saved at 200 x 200 px: 0.5 m per pixel

@@ -32,9 +32,9 @@ import shapely
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.baselines import Problem, Result
+from skyroute.baselines.problem import Problem, Result
 from skyroute.field.risk_field import RiskField
-from skyroute.route import route_collides
+from skyroute.route.metrics import route_collides
 
 __all__ = ["MAPF"]
 

@@ -35,7 +35,7 @@ import numpy as np
 import shapely
 
 from skyroute._errors import InvalidInputError, MissingDependencyError
-from skyroute.baselines import Problem, Result
+from skyroute.baselines.problem import Problem, Result
 from skyroute.field.risk_field import RiskField
 
 __all__ = ["InformedRRTStar", "ompl_available"]

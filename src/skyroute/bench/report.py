@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from skyroute.bench.runner import ALL_PLANNERS, BenchRun
-from skyroute.io._atomic import atomic_write_bytes, atomic_write_text
+from skyroute.common.atomic import atomic_write_bytes, atomic_write_text
 
 __all__ = ["LABELS", "METRICS", "plot_results", "summarize", "table_markdown", "write_report"]
 

@@ -24,9 +24,9 @@ from numpy.typing import NDArray
 from skyroute._errors import InvalidInputError, MissingDependencyError, SkyrouteError
 from skyroute.baselines import Problem
 from skyroute.bench.scenarios import Scenario
-from skyroute.decomposition import Decomposition, decompose, grid
-from skyroute.planner import Planner
-from skyroute.route import evaluate_route, route_collides
+from skyroute.decomposition.quadtree import Decomposition, decompose, grid
+from skyroute.route.metrics import evaluate_route, route_collides
+from skyroute.route.planner import Planner
 
 __all__ = [
     "ALL_PLANNERS",

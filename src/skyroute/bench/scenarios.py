@@ -26,9 +26,9 @@ import shapely
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.city import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
+from skyroute.common.atomic import atomic_write_text
 from skyroute.field.risk_field import RiskField
-from skyroute.io._atomic import atomic_write_text
+from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
 
 __all__ = [
     "DEFAULT_ALTITUDE_M",

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from skyroute._arrays import as_xy
 from skyroute._errors import InvalidInputError
-from skyroute.field import _kernels
-from skyroute.field._flat import FlatField, flatten
+from skyroute.common.validate import as_xy
+from skyroute.field import kernels as _kernels
+from skyroute.field.flat import FlatField, flatten
 from skyroute.field.unit import Unit, influence_radius
 
 __all__ = ["DEFAULT_TOLERANCE", "RiskField"]

@@ -40,9 +40,9 @@ from matplotlib.ticker import FixedLocator, MaxNLocator
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.decomposition import DEFAULT_ZONES, Decomposition
+from skyroute.common.atomic import atomic_write
+from skyroute.decomposition.quadtree import DEFAULT_ZONES, Decomposition
 from skyroute.field.risk_field import RiskField
-from skyroute.io._atomic import atomic_write
 
 __all__ = [
     "DOUBLE_COLUMN_IN",
@@ -179,7 +179,7 @@ def _field_of(obj: Any) -> RiskField:
     if isinstance(f, RiskField):
         return f
     raise InvalidInputError(
-        f"expected a RiskField, a CityMap or a saved build (Bundle), got {type(obj).__name__}"
+        f"expected a RiskField, a CityMap or a saved build (SavedBuild), got {type(obj).__name__}"
     )
 
 
@@ -678,7 +678,7 @@ def plot_routes(
     ----------
     city_or_field
         A CityMap (buildings shaded by height, blocking ones outlined; lon/lat
-        ticks), a saved build (Bundle: its field's units, lon/lat ticks) or a
+        ticks), a saved build (SavedBuild: its field's units, lon/lat ticks) or a
         :class:`~skyroute.RiskField` (its units; metre ticks).
     routes
         A :class:`~skyroute.Route`, a (K, 2) array of waypoints in local metres,
@@ -707,7 +707,7 @@ def plot_routes(
     Notes
     -----
     North is up: the local frame is an azimuthal equidistant projection
-    centred on the map (:mod:`skyroute.projection`), whose y axis points to
+    centred on the map (:mod:`skyroute.map.projection`), whose y axis points to
     true north along the central meridian. Lon/lat tick labels are exact on
     the map's central lines and within metres elsewhere for city-sized maps.
 

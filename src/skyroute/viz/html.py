@@ -33,9 +33,9 @@ import shapely
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.decomposition import Decomposition
-from skyroute.io._atomic import atomic_write_text
-from skyroute.route import evaluate_route
+from skyroute.common.atomic import atomic_write_text
+from skyroute.decomposition.quadtree import Decomposition
+from skyroute.route.metrics import evaluate_route
 from skyroute.viz.figures import (
     OKABE_ITO,
     _buildings,
@@ -286,7 +286,7 @@ def html_map(
     ----------
     city
         A CityMap (buildings coloured by height; lon/lat readout), a saved build
-        (Bundle) or a :class:`~skyroute.RiskField` (its units as buildings).
+        (SavedBuild) or a :class:`~skyroute.RiskField` (its units as buildings).
     routes
         Routes to draw: Routes, (K, 2) arrays in local metres, or mappings
         ``{"waypoints": (K, 2) [m], "name": str, "properties": {...}}``

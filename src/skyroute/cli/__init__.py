@@ -1,0 +1,96 @@
+"""The ``skyroute`` command line: one module per command group.
+
+:mod:`~skyroute.cli.common` (map options, the map-loading helper, ``LAT,LON``
+parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.demo`
+(demo, fetch), :mod:`~skyroute.cli.bench` (bench) and :mod:`~skyroute.cli.viz`
+(render, view). Coordinates on the command line are ``LAT,LON`` (as map apps show
+them); every Python API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or
+usage, 3 no route, 1 anything else. Errors are one line; ``--debug`` adds a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+
+import skyroute
+from skyroute._errors import (
+    InvalidInputError,
+    MapDataError,
+    MissingDependencyError,
+    NoRouteError,
+    SkyrouteError,
+)
+from skyroute.cli import bench, demo, plan, viz
+from skyroute.cli.common import EXIT_ERROR, EXIT_INPUT, EXIT_NO_ROUTE, Progress, parse_latlon, positive_arg
+
+__all__ = ["main", "parse_latlon", "positive_arg"]
+
+log = logging.getLogger("skyroute")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="skyroute",
+        description="Risk-aware drone route planning over city maps (Larp Path Planner method).",
+    )
+    ap.add_argument("--version", action="version", version=f"skyroute {skyroute.__version__}")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--quiet", "-q", action="store_true", help="no progress bars or tables")
+    common.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    demo.add_parsers(sub, common)
+    plan.add_parsers(sub, common)
+    bench.add_parser(sub, "bench", common)
+    viz.add_parser(sub, "render", common)
+    viz.add_parser(sub, "view", common)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``skyroute`` console script; returns the exit code."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    if not args.command:
+        parser.print_help()
+        return EXIT_INPUT
+    debug = bool(getattr(args, "debug", False))
+    logging.basicConfig(
+        level=logging.DEBUG if debug else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    progress = Progress(bool(getattr(args, "quiet", False)))
+    handler = getattr(args, "run", None)
+    if handler is None:  # pragma: no cover - argparse guarantees a known command
+        parser.error(f"unknown command {args.command!r}")
+    try:
+        return int(handler(args, progress))
+    except NoRouteError as exc:
+        return _fail(exc, EXIT_NO_ROUTE, debug)
+    except (InvalidInputError, MapDataError) as exc:
+        return _fail(exc, EXIT_INPUT, debug)
+    except MissingDependencyError as exc:
+        return _fail(exc, EXIT_INPUT, debug)
+    except SkyrouteError as exc:
+        return _fail(exc, EXIT_ERROR, debug)
+    except KeyboardInterrupt:
+        print("skyroute: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        return _fail(exc, EXIT_ERROR, debug)
+
+
+def _fail(exc: BaseException, code: int, debug: bool) -> int:
+    if debug:
+        import traceback
+
+        traceback.print_exception(exc)
+    msg = str(exc).strip() or type(exc).__name__
+    print(f"skyroute: error: {msg}", file=sys.stderr)
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,1 +1,0 @@
-"""Map and route formats: RGeoJSON, GeoJSON, OpenStreetMap files, route exports."""

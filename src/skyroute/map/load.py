@@ -1,0 +1,481 @@
+"""City maps: building footprints at a flight altitude, as a risk field.
+
+The first stage of the pipeline (``map -> field -> ...``). :func:`load_city`
+reads a building file (GeoJSON, OpenStreetMap XML / PBF, Overpass JSON or
+RGeoJSON; detected from the content), projects it to local metres around the
+map's centre (:class:`~skyroute.map.projection.LocalProjection`), keeps the exact
+footprints (holes included; invalid ones repaired), clips them to a circle,
+works out each building's height from its tags, and turns the buildings that
+reach the flight band into the polygon units of a
+:class:`~skyroute.field.risk_field.RiskField` (paper Section IV: "buildings at
+or above the operating altitude are obstacles").
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+from skyroute._errors import InvalidInputError, MapDataError
+from skyroute.common.validate import is_finite_number
+from skyroute.field.risk_field import RiskField
+from skyroute.field.unit import Unit, validate_repulsion
+from skyroute.map import osm
+from skyroute.map.city_map import BuildingTable, CityMap
+from skyroute.map.footprint import BuildingRecords, read_geojson_buildings
+from skyroute.map.format import sniff
+from skyroute.map.height import building_height
+from skyroute.map.projection import LocalProjection
+from skyroute.map.repair import clip_to_circle, repair_footprints, simplify_outward
+from skyroute.map.restriction import restriction_units
+
+__all__ = ["UNKNOWN_HEIGHT_MODES", "load_city", "read_buildings", "read_sniffed"]
+
+log = logging.getLogger(__name__)
+
+UNKNOWN_HEIGHT_MODES = ("default", "obstacle", "ignore")
+"""What :func:`load_city` does with a building of unknown height."""
+
+_RGEOJSON_ID_KEYS = ("osm_id", "skyroute:id", "id")
+
+
+# -- reading ----------------------------------------------------------------------
+def read_buildings(path: str | os.PathLike[str]) -> BuildingRecords:
+    """Read the building footprints of a geographic map file (any format but RGeoJSON).
+
+    Parameters
+    ----------
+    path
+        A GeoJSON, Overpass JSON, OSM XML (``.osm``, ``.osm.bz2``, ``.osm.gz``)
+        or PBF file; the format is detected from the content.
+
+    Returns
+    -------
+    BuildingRecords
+        Footprints in WGS84 (lon, lat) [degrees] with their ids and tags.
+
+    Raises
+    ------
+    InvalidInputError
+        If the file is missing, unreadable, malformed (with the feature index),
+        or RGeoJSON (metric; read it with :func:`skyroute.field.rgeojson.read_rgeojson`).
+    """
+    fmt, compression, data = sniff(path)
+    return read_sniffed(Path(path), fmt, compression, data)
+
+
+def read_sniffed(path: Path, fmt: str, compression: str | None, data: Any) -> BuildingRecords:
+    if fmt == "geojson":
+        return read_geojson_buildings(data, source=str(path))
+    if fmt == "overpass-json":
+        return osm.read_overpass_json(data, source=str(path))
+    if fmt in ("osm-xml", "osm-pbf"):
+        return osm.read_osm(path, compression=compression, fmt=fmt)
+    raise InvalidInputError(
+        f"{path}: {fmt} holds no geographic building footprints; "
+        "RGeoJSON is read with skyroute.field.rgeojson.read_rgeojson"
+    )
+
+
+# -- validation -------------------------------------------------------------------
+def _check_center(center: Any, problems: list[str]) -> tuple[float, float] | None:
+    if center is None:
+        return None
+    try:
+        lon, lat = center
+    except (TypeError, ValueError):
+        problems.append(f"center must be a (lon, lat) pair, got {center!r}")
+        return None
+    if not (is_finite_number(lon) and is_finite_number(lat)):
+        problems.append(f"center must be a (lon, lat) pair of numbers, got {center!r}")
+        return None
+    bad = []
+    if not -180.0 <= lon <= 180.0:
+        bad.append(f"lon {lon!r} is not in [-180, 180]")
+    if not -90.0 <= lat <= 90.0:
+        bad.append(f"lat {lat!r} is not in [-90, 90]")
+    if bad:
+        hint = ""
+        if -90.0 <= lon <= 90.0 and -180.0 <= lat <= 180.0:
+            hint = f"; did you swap lat and lon? center is (lon, lat), e.g. ({lat!r}, {lon!r})"
+        problems.append(f"center {center!r}: " + " and ".join(bad) + hint)
+        return None
+    return (float(lon), float(lat))
+
+
+def _validate(
+    altitude_m: Any,
+    band_m: Any,
+    center: Any,
+    radius_m: Any,
+    level_height_m: Any,
+    default_height_m: Any,
+    unknown_height: Any,
+    simplify_m: Any,
+) -> tuple[float, float | None, tuple[float, float] | None, float | None, float | None]:
+    problems: list[str] = []
+
+    def positive(name: str, value: Any, *, optional: bool = False, zero: bool = False) -> None:
+        if value is None and optional:
+            return
+        ok = is_finite_number(value) and (value >= 0 if zero else value > 0)
+        if not ok:
+            problems.append(f"{name} must be a finite number {'>= 0' if zero else '> 0'}, got {value!r}")
+
+    positive("altitude_m", altitude_m)
+    positive("band_m", band_m, optional=True, zero=True)
+    positive("radius_m", radius_m, optional=True)
+    positive("level_height_m", level_height_m)
+    positive("default_height_m", default_height_m)
+    positive("simplify_m", simplify_m, optional=True)
+    if unknown_height not in UNKNOWN_HEIGHT_MODES:
+        problems.append(f"unknown_height must be one of {UNKNOWN_HEIGHT_MODES}, got {unknown_height!r}")
+    lonlat = _check_center(center, problems)
+    if problems:
+        raise InvalidInputError("invalid load_city arguments", problems=problems)
+    return (
+        float(altitude_m),
+        None if band_m is None else float(band_m),
+        lonlat,
+        None if radius_m is None else float(radius_m),
+        None if simplify_m is None else float(simplify_m),
+    )
+
+
+# -- loading ----------------------------------------------------------------------
+def load_city(
+    path: str | os.PathLike[str],
+    *,
+    altitude_m: float,
+    band_m: float | None = None,
+    center: tuple[float, float] | None = None,
+    radius_m: float | None = None,
+    level_height_m: float = 3.5,
+    default_height_m: float = 12.0,
+    unknown_height: str = "default",
+    repulsion: ArrayLike = 20.0,
+    restrictions: str | os.PathLike[str] | Mapping[str, Any] | None = None,
+    simplify_m: float | None = None,
+) -> CityMap:
+    """Load a city's buildings as the obstacles of a flight altitude.
+
+    Parameters
+    ----------
+    path
+        A building file: GeoJSON footprints in WGS84 (lon, lat), OpenStreetMap
+        XML (``.osm``, ``.osm.bz2``, ``.osm.gz``) or PBF, an Overpass API JSON
+        response, or RGeoJSON (already in local metres). The format is
+        detected from the content.
+    altitude_m
+        Flight altitude above ground [m] (> 0).
+    band_m
+        Thickness of the flight band [m] (>= 0; None means 0). A building
+        blocks when its bottom is below ``altitude_m + band_m`` and its top is
+        at or above ``altitude_m``.
+    center
+        (lon, lat) [degrees, WGS84] of the local frame's origin and of the clip
+        circle. Default: the file's declared ``center_lonlat`` (shared city
+        files, the embedded map), else the centre of the data's bounds.
+    radius_m
+        Keep only what lies within ``radius_m`` [m] of ``center`` (footprints
+        cut by the circle are clipped). None keeps the whole file.
+    level_height_m
+        Height of one level [m] for ``building:levels`` and friends.
+    default_height_m
+        Height [m] given to buildings of unknown height when
+        ``unknown_height="default"``.
+    unknown_height
+        ``"default"`` (use ``default_height_m``), ``"obstacle"`` (always
+        blocks) or ``"ignore"`` (drop the building).
+    repulsion
+        Repulsion matrix ``A`` [m^2] of every building unit (a scalar ``a``
+        means ``a I``; 2x2 symmetric positive definite).
+    restrictions
+        Optional no-fly areas: a GeoJSON file or mapping in WGS84 (lon, lat),
+        each feature an extra unit with property ``restriction: True`` and its
+        own ``repulsion`` property (number or 2x2) or the default.
+    simplify_m
+        Optional simplification tolerance [m]; simplified footprints always
+        contain the originals (see :func:`simplify_outward`).
+
+    Returns
+    -------
+    CityMap
+        The map; its ``field`` holds the blocking footprints (then the
+        restrictions) and carries the map's extent.
+
+    Raises
+    ------
+    InvalidInputError
+        For a bad argument (all problems listed at once; a center whose swap
+        would fall on the map says so), a missing, unknown or malformed file
+        (named, with the feature index), or a bad restriction file.
+    MapDataError
+        If there are no buildings in the area, or none reaches the flight band
+        and there are no restrictions (the tallest height found is named).
+
+    Notes
+    -----
+    Heights: :func:`skyroute.map.height.building_height` (``height``, else
+    ``height_tag``, else levels x ``level_height_m`` plus the roof). RGeoJSON
+    maps are used as they are: every unit is an obstacle, and ``center``,
+    ``radius_m``, ``restrictions`` and ``simplify_m`` are rejected (they need a
+    geographic reference).
+
+    Examples
+    --------
+    >>> from skyroute.map import default_map_path
+    >>> city = load_city(default_map_path(), altitude_m=20.0)
+    >>> city.summary()["buildings"], city.summary()["blocking"]
+    (572, 88)
+    >>> load_city(default_map_path(), altitude_m=2000.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    skyroute._errors.MapDataError: no building reaches altitude 2000 m in the area: ...
+    """
+    t0 = time.perf_counter()
+    altitude, band, lonlat, radius, simplify = _validate(
+        altitude_m, band_m, center, radius_m, level_height_m, default_height_m,
+        unknown_height, simplify_m,
+    )  # fmt: skip
+    a = validate_repulsion(repulsion)
+    source = Path(path)
+    fmt, compression, data = sniff(source)
+    if fmt == "rgeojson":
+        given = {
+            "center": center, "radius_m": radius_m, "restrictions": restrictions,
+            "simplify_m": simplify_m,
+        }  # fmt: skip
+        bad = [k for k, v in given.items() if v is not None]
+        if bad:
+            raise InvalidInputError(
+                f"{source} is RGeoJSON (local metres, no geographic reference); "
+                f"{', '.join(bad)} cannot be applied to it"
+            )
+        return _rgeojson_city(source, altitude, band)
+    records = read_sniffed(source, fmt, compression, data)
+    stats: dict[str, Any] = {
+        "buildings_in_file": len(records),
+        "skipped": records.skipped,
+        "default_height_m": float(default_height_m),
+    }
+    if len(records) == 0:
+        raise MapDataError(f"no building data in the area: {source} holds no building footprints")
+    bounds = shapely.total_bounds(records.geometries)
+    lonlat = _choose_center(lonlat, bounds, records.metadata, source)
+    projection = LocalProjection.from_center(*lonlat)
+    geoms = projection.project_geometries(records.geometries)
+    geoms, stats["repaired"] = repair_footprints(geoms, str(source))
+    clipped = np.zeros(len(geoms), dtype=bool)
+    if radius is not None:
+        present = np.array([g is not None for g in geoms], dtype=bool)
+        cut, part = clip_to_circle(geoms[present], radius)
+        geoms[present] = cut
+        clipped[present] = part
+    keep = np.array([g is not None for g in geoms], dtype=bool)
+    if not keep.any():
+        where = (f"within {radius:g} m of center ({lonlat[0]!r}, {lonlat[1]!r})"
+                 if radius is not None else "with a usable footprint")  # fmt: skip
+        raise MapDataError(
+            f"no building data in the area: none of the {len(records)} buildings in {source} "
+            f"lie {where}; the data covers lon {bounds[0]:.5f} to {bounds[2]:.5f}, "
+            f"lat {bounds[1]:.5f} to {bounds[3]:.5f}"
+        )
+    idx = np.flatnonzero(keep)
+    heights = [building_height(records.tags[int(i)], level_height_m=level_height_m) for i in idx]
+    tops = np.array([np.nan if h.top_m is None else h.top_m for h in heights])
+    bottoms = np.array([h.bottom_m for h in heights])
+    src = np.array([h.source for h in heights], dtype="<U8")
+    unknown = src == "unknown"
+    if unknown_height == "default":
+        tops[unknown] = default_height_m
+        src[unknown] = "default"
+    elif unknown_height == "obstacle":
+        tops[unknown] = math.inf
+        src[unknown] = "obstacle"
+    stats["ignored"] = int(unknown.sum()) if unknown_height == "ignore" else 0
+    bad_bottom = bottoms >= tops
+    bottoms[bad_bottom] = 0.0
+    sel = ~unknown if unknown_height == "ignore" else np.ones(len(idx), dtype=bool)
+    idx, tops, bottoms, src = idx[sel], tops[sel], bottoms[sel], src[sel]
+    if len(idx) == 0:
+        raise MapDataError(
+            f"no building data in the area: all {stats['ignored']} buildings in the area of "
+            f"{source} have unknown heights, and unknown_height='ignore' dropped them"
+        )
+    footprints = geoms[idx]
+    if simplify is not None:
+        simplified = simplify_outward(footprints, simplify)
+        stats["simplified"] = int(
+            (shapely.get_num_coordinates(simplified) < shapely.get_num_coordinates(footprints)).sum()
+        )
+        footprints = simplified
+    blocking = (bottoms < altitude + (band or 0.0)) & (tops >= altitude)
+    ids = np.empty(len(idx), dtype=object)
+    ids[:] = [records.ids[i] for i in idx]
+    names = np.empty(len(idx), dtype=object)
+    names[:] = [records.tags[i].get("name") for i in idx]
+    finite = np.isfinite(tops)
+    if finite.any():
+        j = int(np.argmax(np.where(finite, tops, -np.inf)))
+        stats["tallest_m"], stats["tallest_id"] = float(tops[j]), ids[j]
+    table = BuildingTable(footprints, tops, bottoms, blocking, ids, names, src, clipped[idx])
+    units = [
+        Unit(
+            footprints[k],
+            a,
+            properties={
+                "osm_id": ids[k],
+                "name": names[k],
+                "height": float(tops[k]) if finite[k] else None,
+                "bottom": float(bottoms[k]),
+                "height_source": str(src[k]),
+            },
+        )
+        for k in np.flatnonzero(blocking)
+    ]
+    extra = [] if restrictions is None else restriction_units(restrictions, projection, a)
+    stats["restrictions"] = len(extra)
+    if not units and not extra:
+        tallest = (
+            f"the tallest of the {len(idx)} buildings is {stats['tallest_m']:g} m "
+            f"({stats['tallest_id']})" if "tallest_m" in stats else "no building has a height"
+        )  # fmt: skip
+        raise MapDataError(
+            f"no building reaches altitude {altitude:g} m in the area: {tallest}; the planner "
+            "needs at least one obstacle: lower altitude_m, or add restrictions"
+        )
+    if radius is not None:
+        extent = (-radius, -radius, radius, radius)
+    else:
+        x0, y0, x1, y1 = (float(v) for v in shapely.total_bounds(footprints))
+        if x1 - x0 < 1.0 or y1 - y0 < 1.0:
+            x0, y0, x1, y1 = x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0
+        extent = (x0, y0, x1, y1)
+    name = records.metadata.get("name")
+    attribution = records.metadata.get("attribution")
+    if attribution is None and fmt != "geojson":
+        attribution = "© OpenStreetMap contributors, ODbL 1.0"
+    metadata = {
+        "name": name,
+        "source": str(source),
+        "format": fmt,
+        "center_lonlat": list(lonlat),
+        "projection": projection.to_dict(),
+        "altitude_m": altitude,
+        "band_m": band,
+        "radius_m": radius,
+        "attribution": attribution,
+    }
+    field = RiskField([*units, *extra], extent=extent, metadata=metadata)
+    city = CityMap(
+        field=field,
+        buildings=table,
+        center=lonlat,
+        projection=projection,
+        extent=extent,
+        altitude_m=altitude,
+        band_m=band,
+        radius_m=radius,
+        source=source,
+        format=fmt,
+        name=None if name is None else str(name),
+        attribution=None if attribution is None else str(attribution),
+        stats=stats,
+    )
+    log.info(
+        "loaded %s in %.2f s: %d buildings, %d blocking at %g m, %d units",
+        source, time.perf_counter() - t0, len(table), len(units), altitude, len(field),
+    )  # fmt: skip
+    return city
+
+
+def _choose_center(
+    lonlat: tuple[float, float] | None,
+    bounds: NDArray[np.float64],
+    metadata: Mapping[str, Any],
+    source: Path,
+) -> tuple[float, float]:
+    """The map centre: the given one (checked against the data), else declared, else bounds."""
+    x0, y0, x1, y1 = (float(v) for v in bounds)
+
+    def inside(lon: float, lat: float) -> bool:
+        return x0 <= lon <= x1 and y0 <= lat <= y1
+
+    if lonlat is not None:
+        lon, lat = lonlat
+        if not inside(lon, lat) and -180 <= lat <= 180 and -90 <= lon <= 90 and inside(lat, lon):
+            raise InvalidInputError(
+                f"center ({lon!r}, {lat!r}) is outside the map; did you swap lat and lon? "
+                f"center is (lon, lat), and the data covers lon {x0:.5f} to {x1:.5f}, "
+                f"lat {y0:.5f} to {y1:.5f}, so try ({lat!r}, {lon!r})"
+            )
+        return lonlat
+    declared = metadata.get("center_lonlat")
+    if isinstance(declared, Sequence) and len(declared) == 2 and all(map(is_finite_number, declared)):
+        lon, lat = float(declared[0]), float(declared[1])
+        if -180 <= lon <= 180 and -90 <= lat <= 90:
+            return (lon, lat)
+        log.warning("%s: ignoring invalid center_lonlat %r", source, declared)
+    return (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+
+
+def _rgeojson_city(source: Path, altitude: float, band: float | None) -> CityMap:
+    """Wrap an RGeoJSON risk field (already metric) into a CityMap without projection."""
+    from skyroute.field.rgeojson import read_rgeojson
+
+    field = read_rgeojson(source)
+    units = field.units
+    extent = field.extent
+    if extent is None:
+        x0, y0, x1, y1 = field.bounds
+        if x1 - x0 < 1.0 or y1 - y0 < 1.0:
+            x0, y0, x1, y1 = x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0
+        extent = (x0, y0, x1, y1)
+        field = field.replace(extent=extent)
+    n = len(units)
+    ids = np.empty(n, dtype=object)
+    ids[:] = [
+        next((str(v) for k in _RGEOJSON_ID_KEYS if (v := u.properties.get(k)) is not None), None)
+        for u in units
+    ]
+    names = np.empty(n, dtype=object)
+    names[:] = [u.properties.get("name") for u in units]
+    footprints = np.empty(n, dtype=object)
+    footprints[:] = [u.geometry for u in units]
+    table = BuildingTable(
+        footprints,
+        np.full(n, np.nan),
+        np.zeros(n),
+        np.ones(n, dtype=bool),
+        ids,
+        names,
+        np.full(n, "rgeojson", dtype="<U8"),
+        np.zeros(n, dtype=bool),
+    )
+    meta = field.metadata
+    name = meta.get("name")
+    return CityMap(
+        field=field,
+        buildings=table,
+        center=None,
+        projection=None,
+        extent=tuple(float(v) for v in extent),  # type: ignore[arg-type]
+        altitude_m=altitude,
+        band_m=band,
+        radius_m=None,
+        source=source,
+        format="rgeojson",
+        name=None if name is None else str(name),
+        attribution=None if meta.get("attribution") is None else str(meta["attribution"]),
+        stats={"buildings_in_file": n},
+    )

@@ -1,0 +1,247 @@
+"""The planner: leaf graph + risk-scaled A* + line-of-sight smoothing.
+
+All coordinates are the decomposition's local metric coordinates [m].
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterable, Sequence
+from typing import Literal
+
+import numpy as np
+import scipy.sparse
+from numpy.typing import ArrayLike, NDArray
+
+from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
+from skyroute.common.validate import as_point
+from skyroute.decomposition.quadtree import Decomposition
+from skyroute.graph.adjacency import Adjacency, adjacency
+from skyroute.graph.astar import astar
+from skyroute.graph.cost import CostModel, edge_weights, heuristic_scale, resolve_cost
+from skyroute.route.route import Route, polyline_length
+from skyroute.route.smoothing import smooth_path, transition_points
+
+__all__ = ["Planner"]
+
+log = logging.getLogger(__name__)
+
+
+class Planner:
+    """Risk-aware route planner over a :class:`~skyroute.decomposition.Decomposition`.
+
+    Parameters
+    ----------
+    decomposition
+        The decomposition to plan over (local metric coordinates [m]).
+    cost
+        Risk scale ``s`` as a callable of each leaf's risk returning values
+        >= 1; default ``s = 1 + 2 * risk`` (NOTES.md).
+    risk
+        Which per-leaf risk the cost sees: ``"zone"`` (default, the paper's
+        and NOTES.md's choice) passes the top of each leaf's zone range
+        (``upper_risk``); ``"leaf"`` passes the leaf's own risk bound before
+        binning (``max_risk``), which steers routes further from facades
+        (see ``benchmarks/cost_models.py``).
+
+    Attributes
+    ----------
+    graph : scipy.sparse.csr_matrix
+        (L, L) edge costs ``d(q_a, q_b) = s(q_b) * |c_a - c_b|``; zone-0 leaves have no edges.
+
+    Examples
+    --------
+    >>> from skyroute import synthetic_city, decompose, Planner
+    >>> field = synthetic_city(n_buildings=10, size_m=300, seed=2)
+    >>> planner = Planner(decompose(field, min_cell_m=2.0))
+    >>> route = planner.plan((5.0, 5.0), (290.0, 290.0))
+    >>> bool(route.length_m >= 399.0)     # at least the straight-line distance
+    True
+    >>> planner.plan((5.0, 5.0), (1e6, 0.0))
+    Traceback (most recent call last):
+    ...
+    skyroute._errors.InvalidInputError: goal (1000000.0, 0.0) is outside the decomposition's extent ...
+    """
+
+    def __init__(
+        self,
+        decomposition: Decomposition,
+        *,
+        cost: CostModel | None = None,
+        risk: Literal["zone", "leaf"] = "zone",
+    ) -> None:
+        if not isinstance(decomposition, Decomposition):
+            raise InvalidInputError(
+                f"decomposition must be a Decomposition, got {type(decomposition).__name__}"
+            )
+        if risk not in ("zone", "leaf"):
+            raise InvalidInputError(f"risk must be 'zone' or 'leaf', got {risk!r}")
+        t0 = time.perf_counter()
+        self.decomposition = decomposition
+        self.risk = risk
+        leaf_risk = decomposition.upper_risk if risk == "zone" else decomposition.max_risk
+        self._scale = resolve_cost(cost, leaf_risk)
+        adj: Adjacency = adjacency(decomposition)
+        self.adjacency = adj
+        self._weights = edge_weights(decomposition, adj, self._scale)
+        self._h_scale = heuristic_scale(decomposition, self._scale)
+        free = decomposition.zones > 0
+        self.graph = scipy.sparse.csr_matrix(
+            (self._weights, adj.indices, adj.indptr), shape=(len(decomposition),) * 2
+        )
+        self._free_idx = np.flatnonzero(free)
+        self.build_s = time.perf_counter() - t0
+        log.info("graph: %d leaves, %d edges, %.3f s", len(decomposition), adj.n_edges, self.build_s)
+
+    @property
+    def scale(self) -> NDArray[np.float64]:
+        """Risk scale ``s`` of every leaf."""
+        return self._scale
+
+    # -- endpoints --------------------------------------------------------------
+    def _endpoint(
+        self, value: ArrayLike, name: str, snap_m: float | None
+    ) -> tuple[NDArray[np.float64], int, float]:
+        dec = self.decomposition
+        p = as_point(value, name)
+        xmin, ymin, xmax, ymax = dec.extent
+        if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
+            raise InvalidInputError(
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) is outside the decomposition's extent "
+                f"({xmin:.6g}, {ymin:.6g}, {xmax:.6g}, {ymax:.6g}) [m]"
+            )
+        leaf = int(dec.locate(p))
+        if leaf >= 0 and dec.zones[leaf] > 0:
+            return p, leaf, 0.0
+        if snap_m is None or snap_m <= 0:
+            raise InvalidInputError(
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell (zone 0); "
+                "move it out of the building or pass snap_m= to move it to the nearest free cell"
+            )
+        free = self._free_idx
+        c = dec.centers[free]
+        h = 0.5 * dec.sizes[free]
+        # nearest point of each free closed square, pulled slightly inside it
+        # (and kept inside the extent: the root square may reach beyond it)
+        inset = np.minimum(1e-3, 0.25 * h)
+        lo = np.maximum(c - (h - inset)[:, None], [xmin, ymin])
+        hi = np.minimum(c + (h - inset)[:, None], [xmax, ymax])
+        q = np.clip(p, lo, hi)
+        d = np.where((lo <= hi).all(axis=1), np.hypot(*(q - p).T), np.inf)
+        k = int(np.argmin(d)) if len(d) else -1
+        if k < 0 or d[k] > snap_m:
+            raise InvalidInputError(
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell "
+                f"is within snap_m={snap_m!r} m"
+            )
+        return q[k], int(free[k]), float(d[k])
+
+    # -- planning -----------------------------------------------------------------
+    def plan(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        *,
+        smooth: bool = True,
+        snap_m: float | None = None,
+    ) -> Route:
+        """Plan a route from ``start`` to ``goal`` (x, y) [m].
+
+        Raises
+        ------
+        InvalidInputError
+            If an endpoint is outside the extent, or in a zone-0 leaf and no
+            free leaf is within ``snap_m`` [m].
+        NoRouteError
+            If no path of free leaves joins them.
+        """
+        dec = self.decomposition
+        t0 = time.perf_counter()
+        s, s_leaf, s_snap = self._endpoint(start, "start", snap_m)
+        g, g_leaf, g_snap = self._endpoint(goal, "goal", snap_m)
+        if s_leaf == g_leaf:
+            cells = np.array([s_leaf], dtype=np.int64)
+            cost = float(self._scale[s_leaf] * np.hypot(*(g - s)))
+            expanded = 0
+        else:
+            cells, cost, expanded = astar(
+                self.adjacency.indptr, self.adjacency.indices, self._weights, dec.centers,
+                s_leaf, g_leaf, h_scale=self._h_scale,
+            )  # fmt: skip
+            if len(cells) == 0:
+                raise NoRouteError(
+                    f"no route from start ({s[0]:.6g}, {s[1]:.6g}) to goal ({g[0]:.6g}, {g[1]:.6g}): "
+                    f"no chain of free cells joins them ({expanded} cells searched)"
+                )
+        t1 = time.perf_counter()
+        raw = np.vstack([s, transition_points(dec, cells), g]) if len(cells) > 1 else np.vstack([s, g])
+        way = smooth_path(dec, raw, cells) if smooth else raw
+        t2 = time.perf_counter()
+        return Route(
+            waypoints=way,
+            length_m=polyline_length(way),
+            cost=cost,
+            cells=cells,
+            smoothed=smooth,
+            search_s=t1 - t0,
+            smooth_s=t2 - t1,
+            start=s,
+            goal=g,
+            snapped_m=(s_snap, g_snap),
+            expanded=expanded,
+        )
+
+    def plan_many(
+        self,
+        pairs: Iterable[tuple[ArrayLike, ArrayLike]],
+        *,
+        smooth: bool = True,
+        snap_m: float | None = None,
+        errors: Literal["raise", "return"] = "raise",
+    ) -> list[Route | SkyrouteError]:
+        """Plan many (start, goal) pairs over the same graph (no per-query rebuild).
+
+        With ``errors="return"`` a failed query yields its exception object in
+        the list instead of raising.
+        """
+        if errors not in ("raise", "return"):
+            raise InvalidInputError(f"errors must be 'raise' or 'return', got {errors!r}")
+        out: list[Route | SkyrouteError] = []
+        for start, goal in pairs:
+            try:
+                out.append(self.plan(start, goal, smooth=smooth, snap_m=snap_m))
+            except SkyrouteError as exc:
+                if errors == "raise":
+                    raise
+                out.append(exc)
+        return out
+
+    def plan_via(
+        self, points: Sequence[ArrayLike], *, smooth: bool = True, snap_m: float | None = None
+    ) -> Route:
+        """A route through ``points`` in order (start, vias..., goal), legs joined."""
+        if len(points) < 2:
+            raise InvalidInputError(f"plan_via needs at least 2 points, got {len(points)}")
+        legs = [
+            self.plan(a, b, smooth=smooth, snap_m=snap_m)
+            for a, b in zip(points[:-1], points[1:], strict=True)
+        ]
+        way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
+        cells = np.concatenate([legs[0].cells] + [leg.cells[1:] for leg in legs[1:]])
+        return Route(
+            waypoints=way,
+            length_m=polyline_length(way),
+            cost=float(sum(leg.cost for leg in legs)),
+            cells=cells,
+            smoothed=smooth,
+            search_s=sum(leg.search_s for leg in legs),
+            smooth_s=sum(leg.smooth_s for leg in legs),
+            start=legs[0].start,
+            goal=legs[-1].goal,
+            snapped_m=(legs[0].snapped_m[0], legs[-1].snapped_m[1]),
+            expanded=sum(leg.expanded for leg in legs),
+        )
+
+    def __repr__(self) -> str:
+        return f"Planner({len(self.decomposition)} leaves, {self.adjacency.n_edges} edges)"

@@ -1,0 +1,73 @@
+"""The route value object: waypoints in local metric coordinates [m] and how they were found."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from skyroute._errors import InvalidInputError
+from skyroute.common.validate import as_waypoints
+
+__all__ = ["Route", "polyline_length"]
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """A planned route in local metric coordinates [m].
+
+    Attributes
+    ----------
+    waypoints : (K, 2) float array
+        Start, intermediate waypoints, goal [m].
+    length_m : float
+        Polyline length [m].
+    cost : float
+        Risk-scaled graph cost of the cell path (sum of ``s(q_b) |c_a - c_b|``).
+    cells : (M,) int array
+        Leaf indices of the cell path, start leaf first.
+    smoothed : bool
+        Whether line-of-sight smoothing was applied.
+    search_s, smooth_s : float
+        Wall time of the graph search and of the smoothing [s].
+    start, goal : (2,) float arrays
+        The points actually planned from and to (after snapping, if any).
+    snapped_m : tuple of float
+        How far start and goal were moved by ``snap_m`` (0 if not moved) [m].
+    """
+
+    waypoints: NDArray[np.float64]
+    length_m: float
+    cost: float
+    cells: NDArray[np.int64]
+    smoothed: bool
+    search_s: float = 0.0
+    smooth_s: float = 0.0
+    start: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    goal: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
+    snapped_m: tuple[float, float] = (0.0, 0.0)
+    expanded: int = 0
+
+    def __post_init__(self) -> None:
+        w = as_waypoints(self.waypoints)
+        if len(w) < 2:
+            raise InvalidInputError(f"a route needs at least 2 waypoints, got {len(w)}")
+        for name, value in (("waypoints", w), ("cells", np.array(self.cells, dtype=np.int64)),
+                            ("start", np.array(self.start, dtype=np.float64)),
+                            ("goal", np.array(self.goal, dtype=np.float64))):  # fmt: skip
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if not (math.isfinite(self.length_m) and self.length_m >= 0):
+            raise InvalidInputError(f"length_m must be finite and >= 0, got {self.length_m!r}")
+
+    @property
+    def time_s(self) -> float:
+        """Search plus smoothing time [s]."""
+        return self.search_s + self.smooth_s
+
+
+def polyline_length(waypoints: NDArray[np.float64]) -> float:
+    """Length [m] of a polyline (K, 2)."""
+    return float(np.hypot(*np.diff(waypoints, axis=0).T).sum()) if len(waypoints) > 1 else 0.0
