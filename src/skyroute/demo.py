@@ -83,7 +83,7 @@ def run_demo(
     """
     if echo is None:
         echo = log.info
-    from skyroute.export.route_export import write_route, write_routes
+    from skyroute.export import write_route, write_routes
 
     t0 = time.perf_counter()
     city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)

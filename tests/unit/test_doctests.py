@@ -18,7 +18,12 @@ MODULES = [
     "skyroute.map.repair",
     "skyroute.field.rgeojson",
     "skyroute.field.geojson",
-    "skyroute.export.route_export",
+    "skyroute.export.writer",
+    "skyroute.export.mission",
+    "skyroute.export.geojson",
+    "skyroute.export.kml",
+    "skyroute.export.gpx",
+    "skyroute.export.reader",
     "skyroute.baselines.apf",
 ]
 

@@ -1,4 +1,4 @@
-"""Tests of skyroute.export.route_export: every format parsed back, validation, atomicity."""
+"""Tests of skyroute.export: every format parsed back, validation, atomicity."""
 
 from __future__ import annotations
 
@@ -15,8 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from skyroute._errors import InvalidInputError
-from skyroute.export import route_export
-from skyroute.export.route_export import (
+from skyroute.export import (
     route_geojson,
     route_gpx,
     route_kml,
@@ -27,6 +26,7 @@ from skyroute.export.route_export import (
     write_route,
     write_routes,
 )
+from skyroute.export import writer as route_export
 
 KML = "{http://www.opengis.net/kml/2.2}"
 GPX = "{http://www.topografix.com/GPX/1/1}"

@@ -21,7 +21,7 @@ from matplotlib.image import imread
 
 from skyroute import viz
 from skyroute.cli import main as cli_main
-from skyroute.export.route_export import write_routes
+from skyroute.export import write_routes
 from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 
 EXTENT = (0.0, 0.0, 100.0, 100.0)
@@ -270,4 +270,4 @@ def test_cli_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert (
         cli_main(["view", m, "--altitude", "20", "--routes", str(bad), "-o", str(tmp_path / "x.html")]) == 2
     )
-    assert "feature 0" in capsys.readouterr().err
+    assert "features[0]" in capsys.readouterr().err

@@ -71,7 +71,7 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
 
 
 def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
-    from skyroute.export.route_export import write_route
+    from skyroute.export import write_route
 
     city, dec = load_map(args, progress)
     pts_ll = [parse_latlon(args.start, what="--from")]

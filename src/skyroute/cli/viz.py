@@ -10,7 +10,6 @@ GeoJSON FeatureCollection of LineStrings in (lon, lat[, alt]) as written by
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import time
@@ -81,73 +80,30 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
 
 # -- inputs -------------------------------------------------------------------------------------
 def load_routes(path: str | Path, city: Any) -> list[dict[str, Any]]:
-    """Read a GeoJSON route file (LineStrings in lon, lat[, alt]) into local-metre routes.
+    """Routes of a GeoJSON file (:func:`skyroute.export.read_routes`) placed on ``city`` in local metres.
 
     Returns a list of ``{"name", "waypoints" (K, 2) [m], "properties"}``.
 
     Raises
     ------
     InvalidInputError
-        For an unreadable file, a feature that is not a LineString of at least
-        two positions (every problem listed, with its feature index), or a map
+        For every problem :func:`~skyroute.export.read_routes` reports, or a map
         without a geographic reference.
     """
-    p = Path(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InvalidInputError(f"{p}: cannot read the routes file ({exc.strerror or exc})") from exc
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InvalidInputError(f"{p}: not a GeoJSON file ({exc})") from exc
-    if isinstance(doc, dict) and doc.get("type") == "Feature":
-        features = [doc]
-    elif (
-        isinstance(doc, dict)
-        and doc.get("type") == "FeatureCollection"
-        and isinstance(doc.get("features"), list)
-    ):
-        features = doc["features"]
-    else:
-        raise InvalidInputError(f"{p}: expected a GeoJSON FeatureCollection of LineStrings")
+    from skyroute.export import read_routes
+
     if getattr(city, "projection", None) is None:
         raise InvalidInputError(
-            f"{p}: the map has no geographic reference, so lon/lat routes cannot be placed"
+            f"{path}: the map has no geographic reference, so lon/lat routes cannot be placed"
         )
-    problems: list[str] = []
-    out: list[dict[str, Any]] = []
-    for i, f in enumerate(features):
-        geom = f.get("geometry") if isinstance(f, dict) else None
-        props = (f.get("properties") or {}) if isinstance(f, dict) else {}
-        lines: list[Any] = []
-        if isinstance(geom, dict) and geom.get("type") == "LineString":
-            lines = [geom.get("coordinates")]
-        elif isinstance(geom, dict) and geom.get("type") == "MultiLineString":
-            lines = list(geom.get("coordinates") or [])
-        else:
-            kind = geom.get("type") if isinstance(geom, dict) else type(geom).__name__
-            problems.append(f"feature {i}: expected a LineString, got {kind!r}")
-            continue
-        for k, coords in enumerate(lines):
-            try:
-                arr = np.array([c[:2] for c in coords], dtype=np.float64)
-            except (TypeError, ValueError, IndexError):
-                problems.append(f"feature {i}: bad coordinates")
-                continue
-            if arr.ndim != 2 or len(arr) < 2 or not np.isfinite(arr).all():
-                problems.append(f"feature {i}: a route needs at least 2 finite (lon, lat) positions")
-                continue
-            if not ((arr[:, 0] >= -180) & (arr[:, 0] <= 180) & (arr[:, 1] >= -90) & (arr[:, 1] <= 90)).all():
-                problems.append(f"feature {i}: coordinates are not (lon, lat) degrees")
-                continue
-            name = props.get("name") or f"route {len(out) + 1}"
-            if len(lines) > 1:
-                name = f"{name} ({k + 1})"
-            out.append({"name": str(name), "waypoints": np.asarray(city.to_local(arr)), "properties": props})
-    if problems:
-        raise InvalidInputError(f"{p}: {len(problems)} bad route feature(s)", problems=problems)
-    if not out:
-        raise InvalidInputError(f"{p}: no routes in the file")
-    return out
+    return [
+        {
+            "name": r["name"],
+            "waypoints": np.asarray(city.to_local(r["waypoints_lonlat"])),
+            "properties": r["properties"],
+        }
+        for r in read_routes(path)
+    ]
 
 
 def parse_bbox(text: str, city: Any) -> tuple[float, float, float, float]:

@@ -1,4 +1,4 @@
-"""Tests of risk-scaled A* (skyroute.graph.astar) and of Planner queries (skyroute.route.planner)."""
+"""Tests of the Planner (skyroute.route.planner): endpoints, snapping, routes, batches, via points."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 import shapely
-from scipy.sparse.csgraph import dijkstra
 
 from helpers_bounds import densify, free_leaves, free_points, zone_at
 from skyroute import (
@@ -21,100 +20,8 @@ from skyroute import (
     decompose,
     evaluate_route,
     route_collides,
-    synthetic_city,
 )
-from skyroute.graph.astar import astar
-from skyroute.graph.cost import default_cost, resolve_cost
 from skyroute.route.smoothing import segment_allowed
-
-
-@pytest.fixture(scope="module")
-def town() -> RiskField:
-    return synthetic_city(size_m=400.0, n_buildings=24, seed=11)
-
-
-@pytest.fixture(scope="module")
-def planner(town) -> Planner:
-    return Planner(decompose(town, min_cell_m=2.0, bound="exact"))
-
-
-@pytest.fixture(scope="module")
-def courtyard() -> RiskField:
-    """A ring-shaped building around a closed courtyard, and a free-standing block."""
-    ring = shapely.Polygon(
-        [(30, 30), (70, 30), (70, 70), (30, 70)], [[(40, 40), (60, 40), (60, 60), (40, 60)]]
-    )
-    return RiskField(
-        [Unit(ring, 4.0), Unit(shapely.box(80, 10, 90, 20), 4.0)], extent=(0.0, 0.0, 100.0, 100.0)
-    )
-
-
-# -- the search itself ---------------------------------------------------------------
-
-
-def test_astar_cost_equals_dijkstra(planner):
-    dec = planner.decomposition
-    rng = np.random.default_rng(3)
-    pts = free_points(dec, rng, 80)
-    checked = 0
-    for start, goal in zip(pts[:40], pts[40:], strict=True):
-        s_leaf, g_leaf = int(dec.locate(start)), int(dec.locate(goal))
-        if s_leaf == g_leaf:
-            continue
-        ref = dijkstra(planner.graph, indices=s_leaf)[g_leaf]
-        route = planner.plan(start, goal)
-        assert route.cost == pytest.approx(ref, rel=1e-9)
-        # the cell path is a chain of graph edges whose weights add up to the cost
-        c = route.cells
-        assert c[0] == s_leaf and c[-1] == g_leaf
-        w = np.asarray(planner.graph[c[:-1], c[1:]]).ravel()
-        assert (w > 0).all()
-        assert w.sum() == pytest.approx(route.cost, rel=1e-12)
-        checked += 1
-    assert checked >= 30
-
-
-def test_astar_on_a_hand_made_graph():
-    # 0 -> 1 -> 3 costs 2 + 2, 0 -> 2 -> 3 costs 1 + 5, 4 is unreachable
-    centers = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, -1.0], [2.0, 0.0], [9.0, 9.0]])
-    edges = {(0, 1): 2.0, (1, 3): 2.0, (0, 2): 1.5, (2, 3): 5.0}
-    edges |= {(b, a): w for (a, b), w in edges.items()}
-    order = sorted(edges)
-    rows = np.array([a for a, _ in order])
-    indptr = np.searchsorted(rows, np.arange(6))
-    indices = np.array([b for _, b in order], dtype=np.int64)
-    weights = np.array([edges[e] for e in order])
-    path, cost, expanded = astar(indptr, indices, weights, centers, 0, 3)
-    assert path.tolist() == [0, 1, 3] and cost == 4.0 and expanded >= 2
-    path, cost, _ = astar(indptr, indices, weights, centers, 3, 0)
-    assert path.tolist() == [3, 1, 0] and cost == 4.0
-    path, cost, _ = astar(indptr, indices, weights, centers, 0, 4)
-    assert len(path) == 0 and cost == math.inf
-    path, cost, _ = astar(indptr, indices, weights, centers, 2, 2)
-    assert path.tolist() == [2] and cost == 0.0
-
-
-def test_astar_with_a_lowered_heuristic_finds_the_same_cost(planner):
-    # h_scale = 0 is Dijkstra; the default (smallest s) must not change the optimum
-    dec = planner.decomposition
-    adj = planner.adjacency
-    rng = np.random.default_rng(4)
-    free = np.flatnonzero(dec.zones > 0)
-    for s_leaf, g_leaf in rng.choice(free, (10, 2)):
-        _, c1, e1 = astar(adj.indptr, adj.indices, planner._weights, dec.centers, s_leaf, g_leaf)
-        _, c0, e0 = astar(adj.indptr, adj.indices, planner._weights, dec.centers, s_leaf, g_leaf, h_scale=0.0)
-        assert c1 == pytest.approx(c0, rel=1e-9)
-        assert e1 <= e0
-
-
-def test_default_cost_and_resolve_cost():
-    u = np.array([0.2, 0.4, 0.6, 0.8, 1.0])
-    np.testing.assert_allclose(default_cost(u), [1.4, 1.8, 2.2, 2.6, 3.0])
-    np.testing.assert_allclose(resolve_cost(None, u), default_cost(u))
-    np.testing.assert_allclose(resolve_cost(lambda x: 2.0, u), np.full(5, 2.0))
-    with pytest.raises(InvalidInputError, match=">= 1"):
-        resolve_cost(lambda x: x, u)
-
 
 # -- Planner.plan --------------------------------------------------------------------
 
@@ -296,9 +203,8 @@ def test_plan_via(planner, town):
 
 
 def test_snapped_endpoint_stays_inside_the_extent():
-    import shapely
 
-    from skyroute import Planner, RiskField, Unit, decompose
+    from skyroute import Planner, decompose
 
     # a building on the extent's top edge; the root square reaches 15 m above the extent, where
     # the nearest free cell to the goal lies
@@ -309,3 +215,31 @@ def test_snapped_endpoint_stays_inside_the_extent():
     x, y = route.goal
     assert 0.0 <= x <= 100.0 and 0.0 <= y <= 70.0
     assert route.snapped_m[1] > 0
+
+
+# -- construction ---------------------------------------------------------------------
+
+
+def test_planner_validates_its_arguments(town):
+    with pytest.raises(InvalidInputError, match="must be a Decomposition"):
+        Planner(town)  # type: ignore[arg-type]
+    dec = decompose(town, min_cell_m=8.0)
+    with pytest.raises(InvalidInputError, match="risk must be"):
+        Planner(dec, risk="max")  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match="cost"):
+        Planner(dec, cost=lambda r: 0.5 * np.ones_like(r))
+
+
+def test_scale_and_edge_weights_follow_the_cost_model(planner):
+    dec = planner.decomposition
+    free = dec.zones > 0
+    assert (planner.scale[free] >= 1.0).all()
+    np.testing.assert_allclose(planner.scale, 1.0 + 2.0 * dec.upper_risk)
+    # every edge weighs at least the heuristic factor times its centre distance (admissible A*)
+    adj = planner.adjacency
+    rows = np.repeat(np.arange(len(dec)), np.diff(adj.indptr))
+    dist = np.hypot(*(dec.centers[rows] - dec.centers[adj.indices]).T)
+    h = heuristic_scale(dec, planner.scale)
+    assert h == pytest.approx(float(planner.scale[free].min()))
+    assert (planner.graph.data >= h * dist - 1e-9).all()
+    assert repr(planner).startswith(f"Planner({len(dec)} leaves")
