@@ -21,6 +21,7 @@ from skyroute import (
     evaluate_route,
     route_collides,
 )
+from skyroute.graph.cost import heuristic_scale
 from skyroute.route.smoothing import segment_allowed
 
 # -- Planner.plan --------------------------------------------------------------------
