@@ -12,7 +12,7 @@ Public functions
 - :func:`plot_routes`: buildings shaded by height, routes, scale bar, north arrow.
 - :func:`save_route_figure`: the demo's figure, written atomically.
 - :func:`paper_style`: rcParams for a two-column paper (8 pt, 89 mm wide).
-- :func:`write_html_map`: the self-contained interactive map (no matplotlib needed).
+- :func:`write_html_map`: the self-contained interactive map (also in the ``viz`` extra).
 """
 
 from __future__ import annotations
