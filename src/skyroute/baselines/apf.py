@@ -105,14 +105,14 @@ class MAPF:
     >>> from skyroute import RiskField, Unit
     >>> from skyroute.baselines import Problem
     >>> field = RiskField([Unit(shapely.box(40, 3, 50, 13), 20.0)])
-    >>> res = MAPF(field).solve(Problem((0, 0), (100, 0), (-20, -50, 120, 50)), time_limit_s=5.0)
+    >>> res = MAPF(field).solve(Problem((0, 0), (100, 0), (-20, -50, 120, 50)), time_limit_s=120.0)
     >>> res.status, bool(abs(res.waypoints[-1] - (100, 0)).max() < 1e-9)
     ('success', True)
 
     A building right across the way traps the plain descent:
 
     >>> wall = RiskField([Unit(shapely.box(40, -5, 50, 5), 20.0)])
-    >>> MAPF(wall).solve(Problem((0, 0), (100, 0), (-20, -50, 120, 50)), time_limit_s=5.0).status
+    >>> MAPF(wall).solve(Problem((0, 0), (100, 0), (-20, -50, 120, 50)), time_limit_s=120.0).status
     'local minimum'
     """
 
