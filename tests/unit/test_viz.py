@@ -15,10 +15,16 @@ import shapely
 import skyroute
 
 pytest.importorskip("matplotlib")
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.image import imread
+from matplotlib.legend import Legend
+from matplotlib.offsetbox import AnchoredOffsetbox
+from matplotlib.text import Text
+from matplotlib.transforms import Bbox
 
+from conftest import shared_city
 from skyroute import viz
 from skyroute.cli import main as cli_main
 from skyroute.export import write_routes
@@ -126,8 +132,7 @@ def test_field_heat_map(scene, tmp_path: Path) -> None:
 def test_field_colour_bar_marks_zone_bounds(scene) -> None:
     field, _ = scene
     ax = viz.plot_field(field, resolution=32)
-    fig = ax.figure
-    cbar_ax = next(a for a in fig.axes if a is not ax)
+    cbar_ax = next(a for a in ax.child_axes if hasattr(a, "_colorbar"))
     ticks = sorted(round(float(t), 3) for t in cbar_ax.get_yticks())
     assert {0.2, 0.4, 0.6, 0.8} <= set(ticks)
     assert len(cbar_ax.lines) == 4
@@ -156,8 +161,39 @@ def test_lonlat_ticks_and_decorations(helsinki) -> None:
     labels = [t.get_text() for t in ax.get_xticklabels()] + [t.get_text() for t in ax.get_yticklabels()]
     assert any("°E" in s for s in labels) and any("°N" in s for s in labels)
     assert ax.get_xlabel() == "longitude"
-    assert any(t.get_text() == "N" for t in ax.texts)  # the north arrow
-    assert len(ax.collections) == 1  # all footprints are one PathCollection
+    boxes = [a for a in ax.artists if isinstance(a, AnchoredOffsetbox)]
+    texts = [t.get_text() for b in boxes for t in b.findobj(Text)]
+    assert "N" in texts and "200 m" in texts  # north arrow and scale bar, inside the map
+    # measured, defaulted (hatched) footprints: one collection per kind, all of them drawn
+    assert sum(len(c.get_paths()) for c in ax.collections) == len(city.buildings)
+    hatched = [c for c in ax.collections if c.get_hatch()]
+    assert len(hatched) == 1 and len(hatched[0].get_paths()) == int(
+        (city.buildings.height_source == "default").sum()
+    )
+
+
+def test_height_classes_split_at_the_flight_altitude(helsinki) -> None:
+    city, _ = helsinki
+    edges = viz.style.height_classes(city.altitude_m, float(np.nanmax(city.buildings.heights)))
+    assert (
+        city.altitude_m in edges.tolist() and edges[0] == 0 and edges[-1] >= np.nanmax(city.buildings.heights)
+    )
+    ax = viz.plot_routes(city, [])
+    cbar = next(a for a in ax.child_axes if hasattr(a, "_colorbar"))
+    assert cbar._colorbar.norm.boundaries.tolist() == edges.tolist()
+    assert f"flight altitude {city.altitude_m:g} m" in cbar.get_ylabel()
+    # a building just under the altitude and one just over it get different greys
+    cmap, norm = cbar._colorbar.cmap, cbar._colorbar.norm
+    assert cmap(norm(city.altitude_m - 0.1)) != cmap(norm(city.altitude_m + 0.1))
+    with pytest.raises(skyroute.InvalidInputError, match="altitude_m"):
+        viz.style.height_classes(0.0)
+
+
+def test_titles_name_the_map_and_altitude(helsinki) -> None:
+    city, _ = helsinki
+    assert viz.map_title(city) == "Helsinki Center, flight altitude 20 m"
+    fig = viz.map_figure(city, [np.array([[-300.0, -250.0], [300.0, 250.0]])])
+    assert fig.axes[0].get_title() == "Helsinki Center, flight altitude 20 m: 1 route"
 
 
 def test_paper_style_gives_an_89_mm_figure(helsinki, tmp_path: Path) -> None:
@@ -167,10 +203,248 @@ def test_paper_style_gives_an_89_mm_figure(helsinki, tmp_path: Path) -> None:
         ax = viz.plot_decomposition(dec)
         viz.save_figure(ax.figure, tmp_path / "paper.png")
     img = _read(tmp_path / "paper.png")
-    assert img.shape[1] == round(viz.SINGLE_COLUMN_IN * 300)  # 3.5 in = 88.9 mm at 300 dpi
+    assert img.shape[1] == round(89 / 25.4 * 300)  # 89 mm at 300 dpi
     _not_blank(img)
     with viz.paper_style(columns=2):
-        assert Figure().get_size_inches()[0] == pytest.approx(viz.DOUBLE_COLUMN_IN)
+        assert Figure().get_size_inches()[0] * 25.4 == pytest.approx(183.0)
+
+
+# -- layout: nothing clipped, nothing overlapping, nothing hidden ---------------------------------
+def _drawn(fig: Figure):
+    if not hasattr(fig.canvas, "get_renderer"):
+        FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    return fig.canvas.get_renderer()
+
+
+def _visible_ticks(axis) -> list[Text]:
+    lo, hi = sorted(axis.get_view_interval())
+    span = hi - lo
+    return [
+        t.label1
+        for t in axis.get_major_ticks()
+        if t.label1.get_visible()
+        and t.label1.get_text()
+        and lo - 1e-9 * span <= t.get_loc() <= hi + 1e-9 * span
+    ]
+
+
+def _layout_boxes(fig: Figure) -> list[tuple[str, Bbox]]:
+    """Window extents of everything a reader must see whole: legends, colour bars, labels, ticks, titles."""
+    r = _drawn(fig)
+    boxes: list[tuple[str, Bbox]] = []
+    for leg in fig.findobj(Legend):
+        boxes.append((f"legend {[t.get_text() for t in leg.get_texts()][:2]}", leg.get_window_extent(r)))
+    for ax in [a for top in fig.axes for a in (top, *top.child_axes)]:
+        name = "colour bar" if hasattr(ax, "_colorbar") else "map"
+        if name == "colour bar":
+            boxes.append(("colour bar", ax.get_window_extent(r)))
+        for axis in (ax.xaxis, ax.yaxis):
+            boxes += [(f"{name} tick {t.get_text()!r}", t.get_window_extent(r)) for t in _visible_ticks(axis)]
+            if axis.label.get_text():
+                boxes.append((f"{name} label {axis.label.get_text()!r}", axis.label.get_window_extent(r)))
+        if ax.get_title():
+            boxes.append((f"title {ax.get_title()!r}", ax.title.get_window_extent(r)))
+        for a in ax.artists:
+            if isinstance(a, AnchoredOffsetbox):
+                boxes.append((f"box {[t.get_text() for t in a.findobj(Text)]}", a.get_window_extent(r)))
+    return boxes
+
+
+def _layout_problems(fig: Figure) -> list[str]:
+    boxes = _layout_boxes(fig)
+    page = fig.bbox
+    problems = [
+        f"{n} extends beyond the figure ({b.bounds} vs {page.bounds})"
+        for n, b in boxes
+        if b.x0 < page.x0 - 0.5 or b.y0 < page.y0 - 0.5 or b.x1 > page.x1 + 0.5 or b.y1 > page.y1 + 0.5
+    ]
+    for i, (n1, b1) in enumerate(boxes):
+        for n2, b2 in boxes[i + 1 :]:
+            inter = Bbox.intersection(b1, b2)
+            if inter is not None and inter.width > 0.5 and inter.height > 0.5:
+                problems.append(f"{n1} overlaps {n2}")
+    return problems
+
+
+def _covered_vertices(fig: Figure) -> list[str]:
+    """Route vertices and start/goal markers under an in-map legend or box (scale bar, north arrow)."""
+    r = _drawn(fig)
+    out = []
+    for ax in fig.axes:
+        covers = [leg for leg in ax.findobj(Legend) if leg not in fig.legends]
+        covers += [a for a in ax.artists if isinstance(a, AnchoredOffsetbox)]
+        for line in ax.lines:
+            xy = line.get_xydata()
+            if len(xy) == 0:
+                continue
+            px = ax.transData.transform(xy)
+            for c in covers:
+                b = c.get_window_extent(r)
+                inside = (px[:, 0] >= b.x0) & (px[:, 0] <= b.x1) & (px[:, 1] >= b.y0) & (px[:, 1] <= b.y1)
+                if inside.any():
+                    out.append(
+                        f"{type(c).__name__} covers {int(inside.sum())} vertices of {line.get_label()!r}"
+                    )
+    return out
+
+
+def test_layout_checker_catches_clipping_and_overlap() -> None:
+    """The checks below can fail: a legend pushed off the figure and two colliding labels are found."""
+    fig = Figure(figsize=(3, 3))
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0, 1], label="a route")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.5, 1.0))
+    ax.set_xlabel("x label")
+    ax.set_title("t")
+    problems = _layout_problems(fig)
+    assert any("legend" in p and "beyond the figure" in p for p in problems)
+    fig = Figure(figsize=(3, 3))
+    ax = fig.add_subplot()
+    ax.set_xticks([0.0, 0.01], ["a long tick label", "another long one"])
+    assert any("overlaps" in p for p in _layout_problems(fig))
+    fig = Figure(figsize=(3, 3))
+    ax = fig.add_subplot()
+    ax.plot([0.05, 0.5], [0.95, 0.5], label="r")
+    ax.set_xlim(0, 1), ax.set_ylim(0, 1)
+    ax.legend(loc="upper left")
+    assert _covered_vertices(fig)
+
+
+def _bos():
+    path = shared_city("boston_seaport.geojson")
+    return load_city(path, altitude_m=40.0, center=(-71.05727, 42.35624), radius_m=500.0)
+
+
+@pytest.fixture(scope="module")
+def maps(helsinki):
+    """(name, map, decomposition, routes) on the embedded map, a synthetic city and Boston when present."""
+    out = []
+    hel, hel_dec = helsinki
+    synth = skyroute.synthetic_city(n_buildings=60, seed=4)
+    synth_dec = skyroute.decompose(synth, min_cell_m=8.0)
+    scenes = [("helsinki", hel, hel_dec), ("synthetic", synth, synth_dec)]
+    try:
+        bos = _bos()
+        scenes.append(("boston", bos, skyroute.decompose(bos.field, min_cell_m=4.0)))
+    except pytest.skip.Exception:
+        pass
+    rng = np.random.default_rng(7)
+    for name, m, dec in scenes:
+        planner = skyroute.Planner(dec)
+        x0, _, x1, _ = dec.extent
+        free = dec.centers[dec.zones == dec.safest_zone]
+        routes = []
+        while len(routes) < 5:
+            a, b = free[rng.integers(len(free), size=2)]
+            if np.hypot(*(a - b)) < 0.3 * (x1 - x0):
+                continue
+            try:
+                routes.append(planner.plan(a, b).waypoints)
+            except skyroute.NoRouteError:
+                continue
+        out.append((name, m, dec, routes))
+    return out
+
+
+LAYOUTS = [
+    ("screen", None, ("cells", "buildings", "routes")),
+    ("screen", None, ("buildings", "routes")),
+    ("single", "single", ("buildings", "routes")),
+    ("single", "single", ("cells", "buildings", "routes")),
+    ("double", "double", ("field", "cells", "buildings", "routes")),
+]
+
+
+@pytest.mark.parametrize(
+    ("size", "paper", "layers"), LAYOUTS, ids=[f"{a}-{'+'.join(c)}" for a, _, c in LAYOUTS]
+)
+def test_map_figures_clip_nothing_and_hide_nothing(maps, size, paper, layers) -> None:
+    for name, m, dec, routes in maps:
+        fig = viz.map_figure(m, routes, labels=[f"delivery {i + 1}" for i in range(len(routes))],
+                             decomposition=dec, layers=layers, paper=paper)  # fmt: skip
+        assert _layout_problems(fig) == [], (name, size, layers)
+        assert _covered_vertices(fig) == [], (name, size, layers)
+        # every route is listed somewhere (in the map or in the figure key), and every text is legible
+        labels = {t.get_text() for leg in fig.findobj(Legend) for t in leg.get_texts()}
+        assert {f"delivery {i + 1}" for i in range(len(routes))} <= labels, name
+        if paper:
+            small = [(t.get_text(), t.get_fontsize()) for t in fig.findobj(Text)
+                     if t.get_visible() and t.get_text() and t.get_fontsize() < 6.0]  # fmt: skip
+            assert small == [], (name, small)
+            width_mm = fig.get_size_inches()[0] * 25.4
+            assert width_mm == pytest.approx(89.0 if paper == "single" else 183.0)
+            ax = fig.axes[0]
+            slot = ax.get_position(original=True)
+            # the map fills its slot: no white bands beside it
+            assert ax.get_position().width >= slot.width - 0.02, name
+
+
+def test_route_legend_goes_to_an_empty_corner_or_outside(helsinki) -> None:
+    city, _ = helsinki
+    # one short route in the middle: the legend fits in a corner of the round map, covering no building
+    fig = Figure(figsize=(9.0, 8.0), layout="constrained")
+    ax = viz.plot_routes(city, [np.array([[-50.0, -20.0], [60.0, 30.0]])], labels=["r"], ax=fig.add_subplot(),
+                         extent=(-750.0, -750.0, 750.0, 750.0))  # fmt: skip
+    inner = [leg for leg in ax.findobj(Legend) if leg not in fig.legends]
+    assert len(inner) == 1
+    r = _drawn(fig)
+    box = inner[0].get_window_extent(r)
+    (x0, y0), (x1, y1) = ax.transData.inverted().transform([[box.x0, box.y0], [box.x1, box.y1]])
+    footprint = shapely.box(x0, y0, x1, y1)
+    assert not any(footprint.intersects(g) for g in city.buildings.footprints)
+    # crossing routes through every corner: no corner is free, so the legend joins the figure key
+    r_m = 520.0
+    corners = [np.array([[-r_m, -r_m], [r_m, r_m]]), np.array([[-r_m, r_m], [r_m, -r_m]]),
+               np.array([[-r_m, 0.0], [r_m, 0.0]]), np.array([[0.0, -r_m], [0.0, r_m]])]  # fmt: skip
+    ax = viz.plot_routes(city, corners, extent=(-500, -500, 500, 500))
+    fig = ax.figure
+    assert not [leg for leg in ax.findobj(Legend) if leg not in fig.legends]
+    assert "route 1" in [t.get_text() for t in fig.legends[0].get_texts()]
+    assert _covered_vertices(fig) == [] and _layout_problems(fig) == []
+
+
+def test_tick_labels_are_thinned_until_they_do_not_touch(helsinki) -> None:
+    city, _ = helsinki
+    fig = Figure(figsize=(2.2, 2.2), layout="constrained")
+    ax = fig.add_subplot()
+    viz.plot_routes(city, [], ax=ax, colorbar=False, scale_bar=False, north_arrow=False, legend=False)
+    r = _drawn(fig)
+    ticks = sorted((t.get_window_extent(r) for t in _visible_ticks(ax.xaxis)), key=lambda b: b.x0)
+    assert len(ticks) >= 1
+    assert all(b.x0 - a.x1 > 0 for a, b in zip(ticks, ticks[1:], strict=False))
+
+
+def test_field_scale_shows_halos_on_large_maps(tmp_path: Path) -> None:
+    """On a 2 km map a 5 m halo is invisible in linear scale; the auto (distance) scale shows it."""
+    field = skyroute.RiskField(
+        [skyroute.Unit(shapely.box(-10, -10, 10, 10), 20.0)], extent=(-1000, -1000, 1000, 1000)
+    )
+    for scale, label in (("linear", "risk R"), ("auto", "distance scale"), ("log", "log scale")):
+        ax = viz.plot_field(field, resolution=400, scale=scale)
+        cbar = next(a for a in ax.child_axes if hasattr(a, "_colorbar"))
+        assert label in cbar.get_ylabel()
+        img = ax.images[0]
+        rgba = img.to_rgba(img.get_array())
+        row = rgba.shape[0] // 2
+        px_per_m = rgba.shape[1] / 2000.0
+        near = rgba[row, int((1000 + 10 + 30.0) * px_per_m), :3]  # 30 m from the building's face
+        far = rgba[5, 5, :3]
+        differs = np.abs(near - far).max() > 0.1
+        assert differs == (scale != "linear"), scale
+    with pytest.raises(skyroute.InvalidInputError, match="scale"):
+        viz.plot_field(field, scale="rainbow")
+
+
+def test_svg_keeps_text_and_rasterises_cells(helsinki, tmp_path: Path) -> None:
+    city, dec = helsinki
+    fig = viz.map_figure(city, [np.array([[-300.0, -250.0], [300.0, 250.0]])], decomposition=dec)
+    svg = viz.save_figure(fig, tmp_path / "map.svg", dpi=100).read_text(encoding="utf-8")
+    assert "<image" in svg  # the cell layer is one image inside the vector file
+    assert svg.count("<path") < len(dec) / 4  # not one path per leaf
+    assert "Helsinki Center" in svg and "longitude" in svg  # text kept as text
+    pdf = viz.save_figure(fig, tmp_path / "map.pdf").read_bytes()
+    assert b"/FontFile2" in pdf  # TrueType fonts embedded
 
 
 def test_bad_input(scene, tmp_path: Path) -> None:

@@ -60,10 +60,20 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
         )
         p.add_argument("--bbox", help="area drawn: xmin,ymin,xmax,ymax [m] or LAT,LON,LAT,LON (two corners)")
         p.add_argument(
-            "--dpi", type=positive_arg("--dpi"), default=200.0, help="PNG resolution (default 200)"
+            "--dpi",
+            type=positive_arg("--dpi"),
+            default=None,
+            help="resolution of a PNG and of the cell/field layers in SVG/PDF (default 200; 300 --paper)",
         )
-        p.add_argument("--paper", action="store_true", help="89 mm wide, 8 pt fonts (paper_style)")
-        p.add_argument("--title", help="figure title")
+        p.add_argument(
+            "--paper",
+            nargs="?",
+            const="single",
+            choices=("single", "double"),
+            help="paper figure: single column (89 mm, the default of a bare --paper) or double "
+            "column (183 mm) wide, 8 pt fonts (>= 6 pt), keys below the map, embedded fonts",
+        )
+        p.add_argument("--title", help="figure title (default: map name and flight altitude)")
         p.set_defaults(run=run_render)
     else:
         p.add_argument(
@@ -183,33 +193,18 @@ def run_render(args: argparse.Namespace, progress: Any) -> int:
     routes = load_routes(args.routes, city) if args.routes else []
     extent = parse_bbox(args.bbox, city) if args.bbox else None
     t1 = time.perf_counter()
-    import contextlib
-
-    style = figures.paper_style() if args.paper else contextlib.nullcontext()
-    with style:
-        from matplotlib.figure import Figure
-
-        fig = Figure() if args.paper else Figure(figsize=(8.0, 6.5), layout="constrained")
-        ax = fig.add_subplot()
-        if "field" in layers:
-            res = 600 if args.paper else 900
-            figures.plot_field(city, ax=ax, extent=extent, resolution=res)
-        if "cells" in layers and dec is not None:
-            figures.plot_decomposition(
-                dec, ax=ax, edges=True, fill="field" not in layers, legend="field" not in layers
-            )
-        figures.plot_routes(
-            city,
-            [r["waypoints"] for r in routes] if "routes" in layers else [],
-            ax=ax,
-            labels=[r["name"] for r in routes] if "routes" in layers else None,
-            extent=extent,
-            buildings="buildings" in layers,
-            colorbar="buildings" in layers and "field" not in layers and "cells" not in layers,
-        )
-        if args.title:
-            ax.set_title(args.title)
-        figures.save_figure(fig, out, dpi=args.dpi)
+    fig = figures.map_figure(
+        city,
+        [r["waypoints"] for r in routes],
+        labels=[r["name"] for r in routes],
+        decomposition=dec,
+        layers=[v for v in layers if v != "cells" or dec is not None],
+        extent=extent,
+        paper=args.paper,
+        title=args.title,
+    )
+    dpi = args.dpi if args.dpi is not None else (300.0 if args.paper else 200.0)
+    figures.save_figure(fig, out, dpi=dpi)
     t2 = time.perf_counter()
     log.info("render: loaded in %.2f s, drew and saved in %.2f s", t1 - t0, t2 - t1)
     if not args.quiet:
