@@ -82,7 +82,7 @@ def paper_figure(city, dec, path: Path) -> None:
         plot_routes(city, [], ax=a, lonlat_ticks=False, key_side="bottom", legend="key", title=f"(a) {name}")
         plot_field(city, ax=b, resolution=600, key_side="bottom")
         b.set_title("(b) risk field")
-        plot_decomposition(dec, ax=c, edge_width=0.08, key_side="bottom")
+        plot_decomposition(dec, ax=c, edge_width=0.08, key_side="bottom", legend="colorbar")
         c.set_title(f"(c) cells, {len(dec):,} leaves")
         for ax in (b, c):
             ax.set_ylabel("")

@@ -149,7 +149,7 @@ def test_route_figure_on_a_city(helsinki, tmp_path: Path) -> None:
         assert out.stat().st_size > 5_000
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".")], "temporary files left behind"
     img = _read(tmp_path / "routes.png")
-    assert img.shape[:2] == (1200, 1500)  # 7.5 in x 6 in at 200 dpi
+    assert img.shape[1] == 1500 and 600 <= img.shape[0] <= 1200  # 7.5 in wide, at most 6 in tall, 200 dpi
     _not_blank(img)
     assert (tmp_path / "routes.svg").read_text(encoding="utf-8").lstrip().startswith("<?xml")
     assert (tmp_path / "routes.pdf").read_bytes().startswith(b"%PDF")

@@ -490,7 +490,7 @@ def plot_decomposition(
     *,
     ax: Axes | None = None,
     edges: bool = True,
-    legend: bool = True,
+    legend: bool | str = True,
     cmap: str | Colormap = RISK_CMAP,
     edge_color: Any = None,
     edge_width: float = 0.15,
@@ -512,8 +512,10 @@ def plot_decomposition(
     edges
         Outline every leaf (``edge_width`` [pt]).
     legend
-        Add the zones (risk range, number of leaves) to the figure key,
-        outside the map on ``key_side``.
+        True or ``"key"``: the zones (risk range, number of leaves) in the
+        figure key, outside the map on ``key_side``; ``"colorbar"``: a
+        discrete colour bar of the zones' risk ranges beside the map (lines
+        up with the colour bars of neighbouring panels); False: none.
     cmap
         Colour map of risk; see :func:`zone_colors`.
     edge_color
@@ -542,6 +544,8 @@ def plot_decomposition(
     if not (math.isfinite(edge_width) and edge_width >= 0):
         raise InvalidInputError(f"edge_width must be >= 0 [pt], got {edge_width!r}")
     side = _check_side(key_side)
+    if legend not in (True, False, "key", "colorbar"):
+        raise InvalidInputError(f"legend must be True, False, 'key' or 'colorbar', got {legend!r}")
     dec = decomposition
     ax = _axes(ax)
     colors = zone_colors(dec.zone_bounds, cmap=cmap)
@@ -578,7 +582,15 @@ def plot_decomposition(
     plan = _plan(ax)
     plan.extent = tuple(float(v) for v in dec.extent)  # type: ignore[assignment]
     plan.key_side = side
-    if legend:
+    if legend == "colorbar":
+        from matplotlib.cm import ScalarMappable
+
+        bounds = [0.0, *sorted(float(v) for v in dec.zone_bounds), 1.0]
+        ramp = ListedColormap(colors[1:][::-1])  # safest zone first, as risk rises
+        sm = ScalarMappable(norm=BoundaryNorm(bounds, len(bounds) - 1), cmap=ramp)
+        cb = _colorbar(ax, sm, side, "cell zone by risk r (white: obstacle)", ticks=bounds, spacing="uniform")
+        cb.set_ticklabels([f"{v:g}" for v in bounds])
+    elif legend:
         counts = np.bincount(zones, minlength=dec.n_zones)
         plan.key_handles = [
             Patch(
@@ -1183,9 +1195,7 @@ def place_decorations(fig: Figure) -> Figure:
     if not isinstance(fig, Figure):
         raise InvalidInputError(f"expected a matplotlib Figure, got {type(fig).__name__}")
     plans = [(ax, _PLANS[ax]) for ax in fig.axes if ax in _PLANS]
-    key = _KEYS.get(fig)
-    if key is None or key not in fig.legends:
-        _update_key(fig)
+    _update_key(fig)  # entries may have been added since the last call
     for _round in range(4):
         fig.draw_without_rendering()
         renderer = _renderer(fig)
@@ -1350,7 +1360,8 @@ def map_figure(
     title
         Default :func:`~skyroute.viz.style.map_title` (map name and altitude).
     size_in
-        (width, height) [in] of a screen figure.
+        (width, height) [in] of a screen figure; the height shrinks to where
+        the map fills the width (:func:`fit_map_height`), never grows.
 
     Returns
     -------
@@ -1417,10 +1428,7 @@ def map_figure(
             key_side=side,
             title=title,
         )
-        if paper:
-            fit_map_height(fig, ax)
-        else:
-            place_decorations(fig)
+        fit_map_height(fig, ax, max_height_in=11.0 if paper else float(size_in[1]))
     return fig
 
 
