@@ -24,7 +24,6 @@ from matplotlib.offsetbox import AnchoredOffsetbox
 from matplotlib.text import Text
 from matplotlib.transforms import Bbox
 
-from conftest import shared_city
 from skyroute import viz
 from skyroute.cli import main as cli_main
 from skyroute.export import write_routes
@@ -311,9 +310,11 @@ def test_layout_checker_catches_clipping_and_overlap() -> None:
     assert _covered_vertices(fig)
 
 
-def _bos():
-    path = shared_city("boston_seaport.geojson")
-    return load_city(path, altitude_m=40.0, center=(-71.05727, 42.35624), radius_m=500.0)
+def _boston_path() -> Path:
+    """The shared Boston map (../shared/data/cities beside the checkout, as in tests/conftest.py)."""
+    env = os.environ.get("SKYROUTE_SHARED_DATA")
+    root = Path(env) if env else Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cities"
+    return root / "boston_seaport.geojson"
 
 
 @pytest.fixture(scope="module")
@@ -324,11 +325,9 @@ def maps(helsinki):
     synth = skyroute.synthetic_city(n_buildings=60, seed=4)
     synth_dec = skyroute.decompose(synth, min_cell_m=8.0)
     scenes = [("helsinki", hel, hel_dec), ("synthetic", synth, synth_dec)]
-    try:
-        bos = _bos()
+    if _boston_path().exists():  # else the two maps above only
+        bos = load_city(_boston_path(), altitude_m=40.0, center=(-71.05727, 42.35624), radius_m=500.0)
         scenes.append(("boston", bos, skyroute.decompose(bos.field, min_cell_m=4.0)))
-    except pytest.skip.Exception:
-        pass
     rng = np.random.default_rng(7)
     for name, m, dec in scenes:
         planner = skyroute.Planner(dec)
