@@ -1141,9 +1141,17 @@ def _update_key(fig: Figure) -> None:
         leg = fig.legend(handles, labels, loc="outside right upper", **common)
     else:
         probe = fig.legend(handles, labels, loc="outside lower center", ncols=1, **common)
-        widest = probe.get_window_extent(_renderer(fig)).width
+        renderer = _renderer(fig)
+        text_w = max(t.get_window_extent(renderer).width for t in probe.get_texts())
+        em = size * fig.dpi / 72.0  # [px]
+        import matplotlib
+
+        rc = matplotlib.rcParams
+        column_w = text_w + em * (
+            rc["legend.handlelength"] + rc["legend.handletextpad"] + rc["legend.columnspacing"]
+        )
         probe.remove()
-        ncols = max(1, min(len(handles), int(fig.bbox.width * 0.95 // max(widest, 1.0))))
+        ncols = max(1, min(len(handles), int(fig.bbox.width * 0.95 // max(column_w, 1.0))))
         if ncols < len(handles):
             rows = math.ceil(len(handles) / ncols)
             ncols = math.ceil(len(handles) / rows)  # balanced columns
