@@ -25,6 +25,8 @@ MODULES = [
     "skyroute.export.gpx",
     "skyroute.export.reader",
     "skyroute.baselines.apf",
+    "skyroute.viz.style",
+    "skyroute.viz.figures",
 ]
 
 

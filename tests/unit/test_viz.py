@@ -349,6 +349,7 @@ def maps(helsinki):
 LAYOUTS = [
     ("screen", None, ("cells", "buildings", "routes")),
     ("screen", None, ("buildings", "routes")),
+    ("screen", None, ("field", "buildings", "routes")),
     ("single", "single", ("buildings", "routes")),
     ("single", "single", ("cells", "buildings", "routes")),
     ("double", "double", ("field", "cells", "buildings", "routes")),

@@ -392,7 +392,7 @@ def plot_field(
     >>> ax = plot_field(field, resolution=64)
     >>> max(ax.images[0].get_array().shape)  # samples along the longer side
     64
-    >>> ax.figure.axes[1].get_ylabel()  # a 2 km view: 6 m halos need the distance scale
+    >>> ax.child_axes[0].get_ylabel()  # the colour bar: a 2 km view's 6 m halos need the distance scale
     'risk R (distance scale: √(−ln R))'
     """
     f = field_of(field)
@@ -456,7 +456,8 @@ def plot_field(
             cb.set_ticks([0.0, *b, 1.0])
         else:
             decades = [10.0**-k for k in (1, 2, 4, 8, 16, 32, 64, 128, 256) if 10.0**-k > r_min * 1.0001]
-            ticks = [1.0, b[-1] if b else 0.2, *[v for v in decades if v < (b[-1] if b else 0.2) / 2]]
+            low = b[0] if b else 0.2  # the lowest zone bound
+            ticks = [1.0, low, *[v for v in decades if v < low / 2]]
             cb.set_ticks(ticks)
             cb.set_ticklabels([f"{v:g}" if v >= 1e-3 else f"1e{round(math.log10(v))}" for v in ticks])
         for v in b:
@@ -688,8 +689,11 @@ def _draw_buildings(ax: Axes, obj: Any, *, colorbar: bool, side: str) -> list[An
             )
             if hatch is not None:
                 coll.set_hatch(hatch)
-                coll.set_hatchcolor((0.1, 0.1, 0.1, 0.8))
-                coll.set_hatch_linewidth(0.5)
+                if hasattr(
+                    coll, "set_hatchcolor"
+                ):  # matplotlib >= 3.11; before, hatches take the edge colour
+                    coll.set_hatchcolor((0.1, 0.1, 0.1, 0.8))
+                    coll.set_hatch_linewidth(0.5)
             coll.set_transform(ax.transData)
             ax.add_collection(coll, autolim=False)
         if (src == "default").any():
@@ -1159,7 +1163,7 @@ def _update_key(fig: Figure) -> None:
     _KEYS[fig] = leg
 
 
-def _thin_ticks(ax: Axes, renderer: Any) -> bool:
+def _thin_ticks(ax: Any, renderer: Any) -> bool:
     """Drop every other tick label of an axis whose labels touch; True if something changed."""
     changed = False
     for axis, lo, hi in ((ax.xaxis, "x0", "x1"), (ax.yaxis, "y0", "y1")):
@@ -1208,7 +1212,7 @@ def place_decorations(fig: Figure) -> Figure:
         fig.draw_without_rendering()
         renderer = _renderer(fig)
         changed = False
-        for ax in fig.axes:
+        for ax in [a for top in fig.axes for a in (top, *top.child_axes)]:  # colour bars too
             changed |= _thin_ticks(ax, renderer)
         key_changed = False
         before = [[(i.loc, i.length) for i in plan.items] for _, plan in plans]
