@@ -65,3 +65,17 @@ def field_risk(points, units):
     for p in np.asarray(points, dtype=float):
         out.append(max(math.exp(-unit_d2(p, g, a)) for g, a in units))
     return np.array(out)
+
+
+def ellipse_d2(p, center, shape, repulsion):
+    """Squared Mahalanobis distance of p to an Ellipse unit (authors' dialect, from the issue).
+
+    Inside ``||S^-1 (x - c)|| <= 1`` the repulsion vector is 0; outside it is the radial
+    offset from the boundary, ``(x - c) (1 - 1 / ||S^-1 (x - c)||)``.
+    """
+    u = np.asarray(p, dtype=float) - np.asarray(center, dtype=float)
+    k = float(np.linalg.norm(np.linalg.solve(np.asarray(shape, dtype=float), u)))
+    if k <= 1.0:
+        return 0.0
+    v = u * (1.0 - 1.0 / k)
+    return float(v @ np.linalg.solve(np.asarray(repulsion, dtype=float), v))

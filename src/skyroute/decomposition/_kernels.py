@@ -15,6 +15,18 @@ Two bounds of a unit's risk over a square cell (centre ``(cx, cy)``, side ``n``)
   Mahalanobis distance to a segment is never larger than the paper's
   (Euclidean foot point, then its A^-1 norm), so the bound never under-estimates
   the field's risk; for isotropic ``A`` the two coincide and the bound is exact.
+  For an Ellipse unit (convex), zone 0 if and only if the closed square meets
+  the ellipse (exact: the distance from the origin to the square mapped by
+  ``S^-1`` is at most 1); otherwise a sound bound, ``m = max(m1, m2)``:
+  ``m1`` the squared Euclidean distance between the whitened square and the
+  whitened ellipse (the squared Mahalanobis distance from the square to the
+  ellipse, computed from its dual form, so any rounding of the search only
+  lowers it), and ``m2 = (1 - 1/k_min)^2 q_min`` with ``k_min`` the smallest
+  ``||S^-1 (x - c)||`` and ``q_min`` the smallest ``||x - c||^2_{A^-1}`` over
+  the square. The unit's radial repulsion vector ends on the ellipse, so its
+  Mahalanobis norm is at least the distance (``m1``), and it equals
+  ``(1 - 1/k)^2 ||x - c||^2_{A^-1}`` (``m2``). Both are exact for a circle
+  with isotropic ``A``; otherwise the bound is conservative (see docs/design.md).
 
 Coordinates are relative to the field origin. Zones are numbered as in
 NOTES.md: 0 obstacle, 1 most dangerous ... ``len(bds) + 1`` safest.
@@ -27,9 +39,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from skyroute.field.kernels import point_in_part, segment_d2
+from skyroute.field.kernels import ellipse_d2, point_in_part, segment_d2
 
-__all__ = ["classify_level"]
+__all__ = ["classify_level", "ellipse_box_m", "ellipse_meets_box"]
 
 _EPS_M = 1e-7
 """A cell closer than this [m] to a unit's geometry counts as touching it (zone 0), so that
@@ -87,13 +99,176 @@ def _bin(m, thresholds):  # type: ignore[no-untyped-def]
     return z
 
 
+@njit(cache=True, inline="always")
+def _origin_box_d2(qx, qy):  # type: ignore[no-untyped-def]
+    """Squared distance from the origin to the convex quadrilateral ``q`` (0 if inside)."""
+    pos = 0
+    neg = 0
+    best = np.inf
+    for e in range(4):
+        f = (e + 1) % 4
+        cr = qx[e] * qy[f] - qy[e] * qx[f]
+        if cr > 0.0:
+            pos += 1
+        elif cr < 0.0:
+            neg += 1
+        d = _pt_seg_d2(0.0, 0.0, qx[e], qy[e], qx[f], qy[f])
+        if d < best:
+            best = d
+    if pos == 0 or neg == 0:
+        return 0.0
+    return best
+
+
 @njit(cache=True)
-def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part):  # type: ignore[no-untyped-def]
+def ellipse_meets_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-def]
+    """Whether the closed box meets the closed ellipse ``e`` (a row of the ellipse table).
+
+    Maps the box by ``x -> S^-1 (x - c)`` (the ellipse becomes the unit disk,
+    the box a parallelogram) and compares their distance with 1.
+    """
+    qx = np.empty(4)
+    qy = np.empty(4)
+    for k in range(4):
+        x = (xmin if (k == 0 or k == 3) else xmax) - e[0]
+        y = (ymin if k < 2 else ymax) - e[1]
+        qx[k] = e[6] * x + e[7] * y
+        qy[k] = e[8] * x + e[9] * y
+    return _origin_box_d2(qx, qy) <= 1.0
+
+
+@njit(cache=True, inline="always")
+def _toward_axis_ellipse(r0, r1, e0, e1):  # type: ignore[no-untyped-def]
+    """Unit vector from a point (r0, r1) outside the axis-aligned ellipse with semi-axes
+    (e0, e1) to its closest point on it (Eberly's bisection on the Lagrange parameter)."""
+    y0 = abs(r0)
+    y1 = abs(r1)
+    a0 = e0 * y0
+    a1 = e1 * y1
+    q0 = e0 * e0
+    q1 = e1 * e1
+    lo = 0.0
+    hi = math.sqrt(a0 * a0 + a1 * a1)
+    for _ in range(200):
+        t = 0.5 * (lo + hi)
+        if t <= lo or t >= hi:
+            break
+        g0 = a0 / (t + q0)
+        g1 = a1 / (t + q1)
+        if g0 * g0 + g1 * g1 > 1.0:
+            lo = t
+        else:
+            hi = t
+    t = 0.5 * (lo + hi)
+    dx = q0 * y0 / (t + q0) - y0
+    dy = q1 * y1 / (t + q1) - y1
+    if r0 < 0.0:
+        dx = -dx
+    if r1 < 0.0:
+        dy = -dy
+    nrm = math.sqrt(dx * dx + dy * dy)
+    if nrm == 0.0:
+        return 0.0, 0.0
+    return dx / nrm, dy / nrm
+
+
+@njit(cache=True)
+def ellipse_box_m(xmin, ymin, xmax, ymax, e, w00, w01, w11):  # type: ignore[no-untyped-def]
+    """Lower bound on the ellipse unit's d~^2 over a closed box that does not meet it.
+
+    ``max(m1, m2)`` as described in the module docstring; ``W = [[w00, w01],
+    [w01, w11]] = A^-1/2``. ``m1`` is the largest dual gap
+    ``min_{y in E'} n.y - max_{x in P'} n.x`` over 8 candidate directions ``n``
+    (the 4 outward edge normals of the whitened square P' and the directions from
+    its 4 corners to their closest points on the whitened ellipse E'); one of
+    them is the optimal separating direction, and every direction gives a lower
+    bound, so an inexact closest point can only make ``m1`` smaller.
+    """
+    qx = np.empty(4)
+    qy = np.empty(4)
+    for k in range(4):
+        x = xmin if (k == 0 or k == 3) else xmax
+        y = ymin if k < 2 else ymax
+        qx[k] = w00 * x + w01 * y
+        qy[k] = w01 * x + w11 * y
+    cx = w00 * e[0] + w01 * e[1]
+    cy = w01 * e[0] + w11 * e[1]
+    # M = W S maps the unit disk onto the whitened ellipse (centred at (cx, cy))
+    m00 = w00 * e[2] + w01 * e[4]
+    m01 = w00 * e[3] + w01 * e[5]
+    m10 = w01 * e[2] + w11 * e[4]
+    m11 = w01 * e[3] + w11 * e[5]
+    # principal axes of E': eigen-decomposition of M M^T
+    p = m00 * m00 + m01 * m01
+    q = m00 * m10 + m01 * m11
+    r = m10 * m10 + m11 * m11
+    half_tr = 0.5 * (p + r)
+    disc = math.sqrt(max(half_tr * half_tr - (p * r - q * q), 0.0))
+    e0 = math.sqrt(half_tr + disc)
+    e1 = math.sqrt(max(half_tr - disc, 0.0))
+    th = 0.5 * math.atan2(2.0 * q, p - r)
+    ux = math.cos(th)
+    uy = math.sin(th)
+    best = -np.inf
+    for cand in range(8):
+        if cand < 4:  # outward normal of edge cand (corners counter-clockwise; det W > 0)
+            f = (cand + 1) % 4
+            nx = qy[f] - qy[cand]
+            ny = -(qx[f] - qx[cand])
+        else:
+            k = cand - 4
+            rx = qx[k] - cx
+            ry = qy[k] - cy
+            d0, d1 = _toward_axis_ellipse(ux * rx + uy * ry, -uy * rx + ux * ry, e0, e1)
+            nx = ux * d0 - uy * d1
+            ny = uy * d0 + ux * d1
+        nn = math.sqrt(nx * nx + ny * ny)
+        if nn == 0.0:
+            continue
+        nx /= nn
+        ny /= nn
+        # min over E' of n.y = n.c' - |M^T n|
+        low = nx * cx + ny * cy - math.sqrt((m00 * nx + m10 * ny) ** 2 + (m01 * nx + m11 * ny) ** 2)
+        high = -np.inf
+        for j in range(4):
+            v = nx * qx[j] + ny * qy[j]
+            if v > high:
+                high = v
+        if low - high > best:
+            best = low - high
+    m1 = best * best if best > 0.0 else 0.0
+    # m2: (1 - 1/k_min)^2 q_min
+    zx = np.empty(4)
+    zy = np.empty(4)
+    for k in range(4):
+        x = (xmin if (k == 0 or k == 3) else xmax) - e[0]
+        y = (ymin if k < 2 else ymax) - e[1]
+        zx[k] = e[6] * x + e[7] * y
+        zy[k] = e[8] * x + e[9] * y
+        qx[k] -= cx
+        qy[k] -= cy
+    k_min = math.sqrt(_origin_box_d2(zx, zy))
+    m2 = 0.0
+    if k_min > 1.0:
+        g = 1.0 - 1.0 / k_min
+        m2 = g * g * _origin_box_d2(qx, qy)
+    return max(m1, m2)
+
+
+@njit(cache=True)
+def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Minimum over the closed square of the unit's true d~^2; -1 when the square meets it."""
     xmin = cx - half
     xmax = cx + half
     ymin = cy - half
     ymax = cy + half
+    ell_best = np.inf
+    for j in range(unit_ell[u], unit_ell[u + 1]):
+        if ellipse_meets_box(xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M, ell[j]):
+            return -1.0
+        m = ellipse_box_m(xmin, ymin, xmax, ymax, ell[j], w[u, 0], w[u, 1], w[u, 2])
+        if m < ell_best:
+            ell_best = m
     for p in range(unit_part[u], unit_part[u + 1]):
         if point_in_part(cx, cy, seg, part_seg[p, 0], part_seg[p, 1]):
             return -1.0
@@ -131,11 +306,11 @@ def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part):  # ty
             d = _pt_seg_d2(qx[e], qy[e], a1, b1, a2, b2)
             if d < best:
                 best = d
-    return best
+    return min(best, ell_best)
 
 
 @njit(cache=True)
-def _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part):  # type: ignore[no-untyped-def]
+def _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Paper's unit d~^2 at a point, with the repulsion vector of the closest part."""
     for p in range(unit_part[u], unit_part[u + 1]):
         if point_in_part(px, py, seg, part_seg[p, 0], part_seg[p, 1]):
@@ -151,20 +326,26 @@ def _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part):  # type: i
             best = d2
             bvx = vx
             bvy = vy
+    for j in range(unit_ell[u], unit_ell[u + 1]):
+        d2, vx, vy = ellipse_d2(px, py, ell[j], ainv[u, 0], ainv[u, 1], ainv[u, 2])
+        if d2 < best:
+            best = d2
+            bvx = vx
+            bvy = vy
     return best, bvx, bvy
 
 
 @njit(cache=True)
-def _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part):  # type: ignore[no-untyped-def]
+def _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Algorithm 2: -1 (zone 0) when |xbar(centre)|^2 <= n^2 / 2, else d~^2 at the point c."""
-    _, vx, vy = _unit_d2_at(cx, cy, u, seg, unit_seg, ainv, part_seg, unit_part)
+    _, vx, vy = _unit_d2_at(cx, cy, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell)
     e2 = vx * vx + vy * vy
     if e2 <= 0.5 * n * n:
         return -1.0
     scale = n / (math.sqrt(2.0) * math.sqrt(e2))
     px = cx - scale * vx
     py = cy - scale * vy
-    m, _, _ = _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part)
+    m, _, _ = _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell)
     return m
 
 
@@ -180,6 +361,8 @@ def classify_level(  # type: ignore[no-untyped-def]
     w,
     part_seg,
     unit_part,
+    ell,
+    unit_ell,
     thresholds,
     exact,
 ):
@@ -203,9 +386,9 @@ def classify_level(  # type: ignore[no-untyped-def]
         for q in range(pair_off[c], pair_off[c + 1]):
             u = pair_unit[q]
             if exact:
-                m = _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part)
+                m = _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell)
             else:
-                m = _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part)
+                m = _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell)
             z = 0 if m < 0.0 else _bin(m, thresholds)
             pair_zone[q] = z
             pair_m[q] = m

@@ -511,7 +511,7 @@ def _build(
         )
         cell_zone, pair_zone, pair_m = classify_level(
             centers, n, pair_off, pair_unit, flat.seg, flat.unit_seg, flat.ainv, w,
-            flat.part_seg, flat.unit_part, thresholds, bound == "exact",
+            flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, thresholds, bound == "exact",
         )  # fmt: skip
         if k == depth:
             leaf = np.ones(len(ix), dtype=bool)

@@ -2,13 +2,17 @@
 
 Every unit becomes a contiguous run of segments (a point is a segment of zero
 length); every filled polygon becomes a *part* whose ring segments are a
-contiguous sub-run, used for the point-in-polygon test. Coordinates are stored
+contiguous sub-run, used for the point-in-polygon test; an Ellipse unit becomes
+one row of the ellipse table (and no segments). The kernels dispatch on these
+component kinds: a unit's d~^2 is the minimum over its segments, parts and
+ellipses. Coordinates are stored
 relative to ``origin`` (the centre of the field's bounds) so that projected
 coordinates of any size (UTM: x ~ 5e5, y ~ 4e6) keep full precision.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -35,6 +39,9 @@ class FlatField:
     part_bbox: NDArray[np.float64]  # (P, 4) xmin, ymin, xmax, ymax [m]
     unit_part: NDArray[np.int64]  # (U + 1,) offsets into part arrays
     unit_bbox: NDArray[np.float64]  # (U, 4)
+    ell: NDArray[np.float64]  # (E, 10) cx, cy, S (row-major, 4), S^-1 (row-major, 4) [m, 1/m]
+    ell_unit: NDArray[np.int64]  # (E,)
+    unit_ell: NDArray[np.int64]  # (U + 1,) offsets into ell
 
     @property
     def n_units(self) -> int:
@@ -82,12 +89,25 @@ def flatten(units: Sequence[Unit], origin: NDArray[np.float64]) -> FlatField:
     part_unit: list[int] = []
     unit_part = [0]
     ainv = np.empty((len(units), 3))
+    ell_rows: list[list[float]] = []
+    ell_unit: list[int] = []
+    unit_ell = [0]
     n_seg = 0
     ox, oy = float(origin[0]), float(origin[1])
     shift = np.array([ox, oy, ox, oy])
     for u, unit in enumerate(units):
         inv = np.linalg.inv(unit.repulsion)
         ainv[u] = (inv[0, 0], 0.5 * (inv[0, 1] + inv[1, 0]), inv[1, 1])
+        if unit.kind == "Ellipse":
+            assert unit.center is not None and unit.shape is not None
+            sm = np.asarray(unit.shape, dtype=np.float64)
+            si = np.linalg.inv(sm)
+            ell_rows.append([unit.center[0] - ox, unit.center[1] - oy, *sm.ravel(), *si.ravel()])
+            ell_unit.append(u)
+            unit_seg.append(n_seg)
+            unit_part.append(len(part_seg))
+            unit_ell.append(len(ell_rows))
+            continue
         for segs, filled in _pieces(unit.geometry):
             segs = segs - shift
             if filled:
@@ -98,6 +118,8 @@ def flatten(units: Sequence[Unit], origin: NDArray[np.float64]) -> FlatField:
             n_seg += len(segs)
         unit_seg.append(n_seg)
         unit_part.append(len(part_seg))
+        unit_ell.append(len(ell_rows))
+    ell = np.array(ell_rows, dtype=np.float64).reshape(-1, 10)
     seg = np.vstack(seg_chunks) if seg_chunks else np.empty((0, 4))
     ps = np.array(part_seg, dtype=np.int64).reshape(-1, 2)
     pb = np.empty((len(ps), 4))
@@ -113,6 +135,11 @@ def flatten(units: Sequence[Unit], origin: NDArray[np.float64]) -> FlatField:
     offs = np.array(unit_seg, dtype=np.int64)
     for u in range(len(units)):
         s = seg[offs[u] : offs[u + 1]]
+        if len(s) == 0:  # an ellipse: c +- the row norms of S
+            e = ell[unit_ell[u]]
+            hx, hy = math.hypot(e[2], e[3]), math.hypot(e[4], e[5])
+            ub[u] = (e[0] - hx, e[1] - hy, e[0] + hx, e[1] + hy)
+            continue
         ub[u] = (
             min(s[:, 0].min(), s[:, 2].min()),
             min(s[:, 1].min(), s[:, 3].min()),
@@ -130,4 +157,7 @@ def flatten(units: Sequence[Unit], origin: NDArray[np.float64]) -> FlatField:
         part_bbox=pb,
         unit_part=np.array(unit_part, dtype=np.int64),
         unit_bbox=ub,
+        ell=np.ascontiguousarray(ell),
+        ell_unit=np.array(ell_unit, dtype=np.int64),
+        unit_ell=np.array(unit_ell, dtype=np.int64),
     )

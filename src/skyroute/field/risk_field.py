@@ -104,6 +104,9 @@ class RiskField:
         )
         self._flat = flatten(units, origin)
         self._radii = np.array([influence_radius(u.repulsion, self._tolerance) for u in units])
+        ai = self._flat.ainv  # largest eigenvalue of A^-1 = 1 / smallest of A
+        lam = 0.5 * (ai[:, 0] + ai[:, 2]) + np.hypot(0.5 * (ai[:, 0] - ai[:, 2]), ai[:, 1])
+        self._length_scale = float(1.0 / math.sqrt(lam.max()))
         self._build_grid()
         log.debug(
             "risk field: %d units, %d segments, %d polygon parts, grid %dx%d (h=%.3g m)",
@@ -114,13 +117,14 @@ class RiskField:
     def _build_grid(self) -> None:
         flat = self._flat
         finite = np.isfinite(self._radii)
-        if not finite.all() or len(flat.seg) == 0:
+        empty = np.zeros(1, dtype=np.int64)
+        if not finite.all() or (len(flat.seg) == 0 and len(flat.ell) == 0):
             self._gx0 = self._gy0 = 0.0
             self._h = 1.0
             self._nx = self._ny = 0
-            empty = np.zeros(1, dtype=np.int64)
             self._cell_seg = (empty, np.empty(0, dtype=np.int64))
             self._cell_part = (empty, np.empty(0, dtype=np.int64))
+            self._cell_ell = (empty, np.empty(0, dtype=np.int64))
             return
         r_seg = self._radii[flat.seg_unit]
         s = flat.seg
@@ -128,8 +132,14 @@ class RiskField:
         hi = np.column_stack([np.maximum(s[:, 0], s[:, 2]), np.maximum(s[:, 1], s[:, 3])])
         lo_e = lo - r_seg[:, None]
         hi_e = hi + r_seg[:, None]
-        gx0, gy0 = lo_e.min(axis=0)
-        gx1, gy1 = hi_e.max(axis=0)
+        eb = flat.unit_bbox[flat.ell_unit]
+        r_ell = self._radii[flat.ell_unit]
+        ell_lo = np.ascontiguousarray(eb[:, :2] - r_ell[:, None])
+        ell_hi = np.ascontiguousarray(eb[:, 2:] + r_ell[:, None])
+        all_lo = np.vstack([lo_e, ell_lo])
+        all_hi = np.vstack([hi_e, ell_hi])
+        gx0, gy0 = all_lo.min(axis=0)
+        gx1, gy1 = all_hi.max(axis=0)
         w, hgt = max(gx1 - gx0, 1e-9), max(gy1 - gy0, 1e-9)
         h = max(0.5 * float(np.median(self._radii)), 1e-6)
         h = max(h, math.sqrt(w * hgt / _MAX_GRID_CELLS))
@@ -142,6 +152,7 @@ class RiskField:
             np.ascontiguousarray(pb[:, :2]), np.ascontiguousarray(pb[:, 2:]),
             self._gx0, self._gy0, h, nx, ny,
         )  # fmt: skip
+        self._cell_ell = _kernels.build_grid_lists(ell_lo, ell_hi, self._gx0, self._gy0, h, nx, ny)
 
     def _run(self, pts: NDArray[np.float64], *, exact: bool):
         flat = self._flat
@@ -150,16 +161,18 @@ class RiskField:
         d2 = np.empty(n)
         vec = np.empty((n, 2))
         unit = np.empty(n, dtype=np.int64)
+        comp = np.empty(n, dtype=np.int64)
         cutoff = math.log(1.0 / self._tolerance) if self._tolerance > 0 else math.inf
         fallback = exact or self._nx == 0
         if n:
             _kernels.evaluate(
                 local, flat.seg, flat.seg_unit, flat.ainv, flat.part_seg, flat.part_unit,
-                flat.part_bbox, self._gx0, self._gy0, self._h, self._nx, self._ny,
-                self._cell_seg[0], self._cell_seg[1], self._cell_part[0], self._cell_part[1],
-                cutoff, fallback, d2, vec, unit,
+                flat.part_bbox, flat.ell, flat.ell_unit, self._gx0, self._gy0, self._h, self._nx,
+                self._ny, self._cell_seg[0], self._cell_seg[1], self._cell_part[0],
+                self._cell_part[1], self._cell_ell[0], self._cell_ell[1], cutoff, fallback,
+                d2, vec, unit, comp,
             )  # fmt: skip
-        return d2, vec, unit
+        return d2, vec, unit, comp, local
 
     # -- public API -----------------------------------------------------------
     def risk(self, xy: ArrayLike) -> Any:
@@ -169,26 +182,80 @@ class RiskField:
         :attr:`tolerance` may be reported as 0.
         """
         pts, single = as_xy(xy, "xy")
-        d2, _, _ = self._run(pts, exact=False)
+        d2 = self._run(pts, exact=False)[0]
         r = np.exp(-d2)
         return float(r[0]) if single else r
+
+    def gradient(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """Analytic gradient of the field's risk, ``grad R`` [1/m], at points ``xy`` [m].
+
+        Returns an (N, 2) array, or a (2,) array for a single (2,) point. It is
+        the gradient of exactly what :meth:`risk` reports (same units skipped
+        below :attr:`tolerance`, where the gradient is 0).
+
+        Notes
+        -----
+        ``R = max_u exp(-d~^2_u)``, so wherever one unit (and one part of it)
+        attains the maximum, ``grad R = -R grad d~^2_u`` with
+        ``grad d~^2 = 2 J^T A^-1 xbar`` and ``J`` the Jacobian of the repulsion
+        vector: ``I`` for a point (or a segment's clamped end), ``I - d d^T / |d|^2``
+        along a segment's interior (the paper's Euclidean foot point), and
+        ``(1 - 1/k) I + u (grad k)^T / k^2`` for an ellipse. The risk is
+        constant (1) inside polygons and ellipses, where the gradient is 0, and
+        the gradient is continuous across their boundaries and across line
+        units (``xbar`` vanishes there).
+
+        Where the risk is not differentiable the result is the gradient of one
+        branch, chosen as :meth:`nearest_unit` chooses: at ties between units
+        (equal ``d~^2``, e.g. midway between two buildings) the lowest unit
+        index; at ties between parts of one unit (a polyline's vertices on the
+        reflex side, a polygon's medial axis) the first part in the unit's
+        order; on the switch lines of an anisotropic segment's clamp
+        (``t = 0`` or ``1`` exactly) the interior branch. Such points have
+        measure zero; an optimiser that steps across them sees a kink, not a
+        jump, since ``R`` itself is continuous.
+
+        Examples
+        --------
+        >>> import math, shapely
+        >>> from skyroute import RiskField, Unit
+        >>> field = RiskField([Unit(shapely.Point(0.0, 0.0), 1.0)])
+        >>> g = field.gradient([-1.0, 0.0])      # -R * 2 A^-1 xbar = (2/e, 0)
+        >>> bool(abs(g[0] - 2 / math.e) < 1e-12 and g[1] == 0.0)
+        True
+        """
+        return self.risk_and_gradient(xy)[1]
+
+    def risk_and_gradient(self, xy: ArrayLike) -> tuple[Any, NDArray[np.float64]]:
+        """``(risk(xy), gradient(xy))`` from one evaluation (see :meth:`gradient`)."""
+        pts, single = as_xy(xy, "xy")
+        d2, _, unit, comp, local = self._run(pts, exact=False)
+        r = np.exp(-d2)
+        g = np.zeros((len(pts), 2))
+        if len(pts):
+            flat = self._flat
+            _kernels.gradient(local, comp, unit, flat.seg, flat.ainv, flat.ell, g)
+            g *= -r[:, None]
+        if single:
+            return float(r[0]), g[0]
+        return r, g
 
     def mahalanobis_sq(self, xy: ArrayLike) -> Any:
         """Minimum over units of the squared Mahalanobis distance ``d~^2`` (exact)."""
         pts, single = as_xy(xy, "xy")
-        d2, _, _ = self._run(pts, exact=True)
+        d2 = self._run(pts, exact=True)[0]
         return float(d2[0]) if single else d2
 
     def repulsion(self, xy: ArrayLike) -> NDArray[np.float64]:
         """Repulsion vector [m] of the unit attaining the minimum ``d~^2``: (N, 2) or (2,)."""
         pts, single = as_xy(xy, "xy")
-        _, vec, _ = self._run(pts, exact=True)
+        vec = self._run(pts, exact=True)[1]
         return vec[0] if single else vec
 
     def nearest_unit(self, xy: ArrayLike) -> Any:
         """Index of the unit attaining the minimum ``d~^2`` (lowest index on ties)."""
         pts, single = as_xy(xy, "xy")
-        _, _, unit = self._run(pts, exact=True)
+        unit = self._run(pts, exact=True)[2]
         return int(unit[0]) if single else unit
 
     @property
@@ -223,6 +290,16 @@ class RiskField:
     def metadata(self) -> dict[str, Any]:
         """Top-level members kept for round trips (a copy)."""
         return dict(self._metadata)
+
+    @property
+    def length_scale_m(self) -> float:
+        """Smallest ``sqrt(lambda_min(A))`` over the units [m].
+
+        Within this distance of a unit's geometry its risk is at least ``1/e``
+        (``d~^2 <= |xbar|^2 / lambda_min(A)``), so no risk feature is narrower
+        along any line; samplers and integrators use it to choose their first step.
+        """
+        return self._length_scale
 
     @property
     def influence_radii(self) -> NDArray[np.float64]:
