@@ -116,6 +116,11 @@ def units(draw: st.DrawFn) -> Unit:
         (x1, y1), (x2, y2) = draw(position), draw(position)
         assume(x1 != x2 and y1 != y2)
         return Unit.rectangle((x1, y1), (x2, y2), a, properties=props)
+    if kind == "Ellipse":  # any invertible shape matrix, not necessarily symmetric
+        shape = np.array(draw(st.lists(st.floats(-100.0, 100.0), min_size=4, max_size=4))).reshape(2, 2)
+        sv = np.linalg.svd(shape, compute_uv=False)
+        assume(sv[-1] > 1e-6 * max(sv[0], 1e-300))
+        return Unit.ellipse(draw(position), shape, a, properties=props)
     geometry = {
         "Point": points,
         "LineString": lines,
@@ -171,6 +176,9 @@ def assert_same_field(a: RiskField, b: RiskField) -> None:
         assert u.geometry.equals_exact(v.geometry, tolerance=0)
         assert shapely.get_coordinates(u.geometry).tobytes() == shapely.get_coordinates(v.geometry).tobytes()
         assert u.repulsion.tobytes() == v.repulsion.tobytes()
+        if u.kind == "Ellipse":
+            assert _typed(list(u.center)) == _typed(list(v.center))
+            assert u.shape.tobytes() == v.shape.tobytes()
         assert _typed(dict(u.properties)) == _typed(dict(v.properties))
     assert _typed(a.metadata) == _typed(b.metadata)
     assert a.extent == b.extent

@@ -47,7 +47,29 @@ BAD_CASES: dict[str, tuple[str, dict[str, Any]]] = {
     "unknown_geometry_type.rgeojson": ("features[0].geometry.type: unknown geometry type 'Circle'", {}),
     "missing_coordinates.rgeojson": ("features[0].geometry.coordinates: missing", {}),
     "empty_coordinates.rgeojson": ("features[0].geometry.coordinates: coordinates are empty", {}),
-    "coordinates_wrong_nesting.rgeojson": ("coordinates: wrong nesting: a Polygon needs 3 levels", {}),
+    "coordinates_wrong_nesting.rgeojson": (
+        "coordinates: wrong nesting: a Polygon needs 3 levels of arrays, [[[x, y], ...], ...] "
+        "(an array of rings), got 4",
+        {},
+    ),
+    # the authors' single-ring Polygon (two levels) is RGeoJSON dialect only
+    "polygon_single_ring_in_plain_geojson.geojson": (
+        "features[0].geometry.coordinates: wrong nesting: a Polygon needs 3 levels",
+        {},
+    ),
+    "ellipse_in_plain_geojson.geojson": ("Ellipse is an RGeoJSON extension: use read_rgeojson", {}),
+    "ellipse_shape_missing.rgeojson": (
+        "features[0].geometry.shape: missing (an Ellipse needs a 2x2 'shape' matrix S [m])",
+        {},
+    ),
+    "ellipse_shape_singular.rgeojson": (
+        "features[0].geometry.shape: shape must be an invertible matrix (a non-degenerate ellipse)",
+        {},
+    ),
+    "ellipse_centre_wrong_nesting.rgeojson": (
+        "features[0].geometry.coordinates: wrong nesting: an Ellipse needs 1 level of arrays, [cx, cy]",
+        {},
+    ),
     "position_too_short.rgeojson": ("coordinates[1]: a position needs at least 2 numbers", {}),
     "coordinate_is_string.rgeojson": ('coordinates[1]: expected a number, got a string ("12.5")', {}),
     "coordinate_is_boolean.rgeojson": ("coordinates[0]: expected a number, got a boolean (true)", {}),

@@ -18,6 +18,11 @@ Repairs (the input is still accepted):
 - an invalid polygon (self-intersecting ring, hole crossing the shell, ...) is
   repaired with :func:`shapely.make_valid`, keeping only its polygonal part,
   with a logged warning naming the feature (rejected with ``strict=True``).
+
+Dialect (RGeoJSON only, ``Context.single_ring_polygons``): a Polygon written as
+one ring with two levels of arrays, ``[[x, y], ...]``, as the paper authors'
+files do, is read as that outer ring, logged once per input at info level.
+Plain GeoJSON stays strict (RFC 7946: three levels).
 """
 
 from __future__ import annotations
@@ -75,7 +80,8 @@ GEOJSON_TYPES = (
     "MultiPolygon",
     "GeometryCollection",
 )
-RGEOJSON_TYPES = (*GEOJSON_TYPES, "Rectangle")
+RGEOJSON_TYPES = (*GEOJSON_TYPES, "Rectangle", "Ellipse")
+_EXTENSION_TYPES = ("Rectangle", "Ellipse")
 
 _MISSING: Any = object()
 _MAX_GEOMETRY_DEPTH = 64  # nested GeometryCollections
@@ -160,6 +166,8 @@ class Context:
     log: logging.Logger
     geometry_types: tuple[str, ...]
     read_repulsion: bool  # read geometry-level `repulsion` members (RGeoJSON)
+    # accept a Polygon written as a single ring with two levels of arrays (the authors' dialect)
+    single_ring_polygons: bool = False
     # Parses a geometry's `repulsion` member: (value, path, ctx) -> matrix or None (problem added).
     # The field layer supplies it (skyroute.field.geojson.parse_matrix); this parser knows no field.
     repulsion_parser: Callable[[Any, str, Context], NDArray[np.float64] | None] | None = None
@@ -170,11 +178,11 @@ class Context:
     def add(self, path: str, message: str) -> None:
         self.problems.append(f"{path or 'top level'}: {message}")
 
-    def note_once(self, key: str, message: str, *args: Any) -> None:
-        """Log a debug message the first time ``key`` is seen in this input."""
+    def note_once(self, key: str, message: str, *args: Any, level: int = logging.DEBUG) -> None:
+        """Log a message (debug by default) the first time ``key`` is seen in this input."""
         if key not in self._noted:
             self._noted.add(key)
-            self.log.debug("%s: " + message, self.source, *args)
+            self.log.log(level, "%s: " + message, self.source, *args)
 
     def fail(self) -> InvalidInputError:
         n = len(self.problems)
@@ -427,6 +435,7 @@ class GeometryNode:
     repulsion: NDArray[np.float64] | None = None  # its own `repulsion` member
     children: list[GeometryNode] = field(default_factory=list)  # GeometryCollection
     corners: tuple[tuple[float, float], tuple[float, float]] | None = None  # Rectangle
+    shape: Any = None  # Ellipse: its raw `shape` member (validated by the field layer)
 
 
 def _line(v: Any, path: str, ctx: Context) -> shapely.LineString | None:
@@ -520,6 +529,7 @@ _NESTING = {
     "MultiPoint": (2, "[[x, y], ...]"),
     "LineString": (2, "[[x, y], ...]"),
     "Rectangle": (2, "[[x1, y1], [x2, y2]]"),
+    "Ellipse": (1, "[cx, cy] (its centre)"),
     "Polygon": (3, "[[[x, y], ...], ...] (an array of rings)"),
     "MultiLineString": (3, "[[[x, y], ...], ...] (an array of LineStrings)"),
     "MultiPolygon": (4, "[[[[x, y], ...], ...], ...] (an array of Polygons)"),
@@ -545,13 +555,24 @@ def _build(gtype: str, coords: Any, path: str, ctx: Context) -> tuple[shapely.Ge
         return None, None
     expected, form = _NESTING[gtype]
     depth = _nesting(coords)
+    if gtype == "Polygon" and depth == 2 and ctx.single_ring_polygons:
+        ctx.note_once(
+            "single-ring",
+            "Polygon coordinates with two levels of arrays read as a single outer ring "
+            "(the paper authors' dialect; first at %s)",
+            cpath,
+            level=logging.INFO,
+        )
+        coords = [coords]
+        depth = 3
     if depth is not None and depth not in (0, expected):
         ctx.add(
             cpath,
-            f"wrong nesting: a {gtype} needs {expected} levels of arrays, {form}, got {depth}",
+            f"wrong nesting: {'an' if gtype[0] in 'AEIOU' else 'a'} {gtype} needs {expected} "
+            f"level{'s' if expected > 1 else ''} of arrays, {form}, got {depth}",
         )
         return None, None
-    if gtype == "Point":
+    if gtype in ("Point", "Ellipse"):
         if isinstance(coords, list | tuple) and not coords:
             ctx.add(cpath, "coordinates are empty (empty geometries are not supported)")
             return None, None
@@ -639,8 +660,8 @@ def parse_geometry(
         return None
     if gtype not in ctx.geometry_types:
         hint = ""
-        if gtype == "Rectangle":
-            hint = " (Rectangle is an RGeoJSON extension: use read_rgeojson)"
+        if gtype in _EXTENSION_TYPES:
+            hint = f" ({gtype} is an RGeoJSON extension: use read_rgeojson)"
         elif gtype in ("Feature", "FeatureCollection"):
             hint = f" (a {gtype} is not a geometry)"
         ctx.add(
@@ -706,13 +727,20 @@ def parse_geometry(
         if coords is _MISSING:
             ctx.add(_join(path, "coordinates"), f"missing (a {gtype} needs 'coordinates')")
             return None
+        shape = None
+        if gtype == "Ellipse":
+            shape = obj.get("shape", _MISSING)
+            if shape is _MISSING:
+                ctx.add(_join(path, "shape"), "missing (an Ellipse needs a 2x2 'shape' matrix S [m])")
+                ok = False
         geom, corners = _build(gtype, coords, path, ctx)
     except (ShapelyError, ValueError, TypeError) as exc:  # GEOS refusing what passed our checks
         ctx.add(path, f"cannot build the geometry ({exc})")
         return None
     if geom is None or not ok:
         return None
-    return GeometryNode(geom, gtype if gtype == "Rectangle" else geom.geom_type, path, own, [], corners)
+    kind = gtype if gtype in _EXTENSION_TYPES else geom.geom_type
+    return GeometryNode(geom, kind, path, own, [], corners, shape)
 
 
 # -- features and the collection ---------------------------------------------------

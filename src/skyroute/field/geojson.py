@@ -37,7 +37,7 @@ from skyroute.common.geojson import (
 )
 from skyroute.common.validate import is_number
 from skyroute.field.risk_field import RiskField
-from skyroute.field.unit import Unit, validate_repulsion
+from skyroute.field.unit import Unit, validate_repulsion, validate_shape
 
 __all__ = ["make_field", "make_unit", "matrix_problem", "parse_matrix", "read_geojson"]
 
@@ -236,11 +236,25 @@ def make_unit(
     corners: tuple[tuple[float, float], tuple[float, float]] | None,
     path: str,
     ctx: Context,
+    *,
+    shape: Any = None,
 ) -> Unit | None:
-    """A Unit, or None with the problem added (Unit validation is the last word)."""
+    """A Unit, or None with the problem added (Unit validation is the last word).
+
+    For an Ellipse, ``geometry`` is its centre (a Point) and ``shape`` the raw
+    ``shape`` member of the geometry object.
+    """
     try:
         if kind == "Rectangle" and corners is not None:
             return Unit.rectangle(corners[0], corners[1], repulsion, properties=properties)
+        if kind == "Ellipse":
+            try:
+                s = validate_shape(shape)
+            except InvalidInputError as exc:
+                ctx.add(f"{path}.shape" if path else "shape", str(exc))
+                return None
+            x, y = geometry.coords[0][:2]
+            return Unit.ellipse((x, y), s, repulsion, properties=properties)
         return Unit(geometry, repulsion, kind, properties)
     except InvalidInputError as exc:
         ctx.add(path, str(exc))

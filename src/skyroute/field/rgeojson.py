@@ -16,19 +16,33 @@ symmetric positive-definite matrix ``A`` [m^2]::
                      "repulsion": [[30, 5], [5, 10]]}}]}
 
 Geometry types: the seven of RFC 7946 (Point, LineString, Polygon, MultiPoint,
-MultiLineString, MultiPolygon, GeometryCollection) plus ``Rectangle``, whose
-``coordinates`` are two opposite corners ``[[x1, y1], [x2, y2]]`` of an
-axis-aligned box. The sub-geometries of a GeometryCollection may omit
-``repulsion``: the collection's own applies (if the collection has none, each
-sub-geometry must have one).
+MultiLineString, MultiPolygon, GeometryCollection) plus the two of the paper
+authors' dialect:
+
+- ``Rectangle``: ``coordinates`` are two opposite corners ``[[x1, y1], [x2, y2]]``
+  of an axis-aligned box, in either order;
+- ``Ellipse``: ``coordinates`` are its centre ``[cx, cy]`` and a ``shape``
+  member beside ``repulsion`` holds the 2x2 matrix ``S`` [m] of the filled region
+  ``||S^-1 (x - c)|| <= 1`` (see :meth:`Unit.ellipse <skyroute.field.unit.Unit.ellipse>`)::
+
+      {"type": "Ellipse", "coordinates": [20, 75], "shape": [[8, 0], [0, 4]],
+       "repulsion": [[16, 0], [0, 16]]}
+
+Also from that dialect, and accepted here only (plain GeoJSON stays strict): a
+Polygon written as a single ring with two levels of arrays, ``[[x, y], ...]``,
+is read as its outer ring (logged once per file), and ``"crs": null`` is kept
+as metadata like any other top-level member. The sub-geometries of a
+GeometryCollection may omit ``repulsion``: the collection's own applies (if
+the collection has none, each sub-geometry must have one).
 
 Mapping to :class:`~skyroute.field.risk_field.RiskField`:
 
 - every feature becomes one :class:`~skyroute.field.unit.Unit`, in file order
   (kind = geometry type; a Rectangle becomes :meth:`Unit.rectangle
   <skyroute.field.unit.Unit.rectangle>`); a GeometryCollection whose
-  sub-geometries have different matrices becomes one unit per sub-geometry
-  (the field is the same: a collection's risk is that of its closest part);
+  sub-geometries have different matrices, or that holds an Ellipse, becomes one
+  unit per sub-geometry (the field is the same: a collection's risk is that of
+  its closest part);
 - the feature's ``properties`` become the unit's properties, and its ``id``
   the property :data:`FEATURE_ID_KEY` (``"skyroute:id"``);
 - the top-level members other than ``type`` and ``features`` (``name``,
@@ -37,11 +51,14 @@ Mapping to :class:`~skyroute.field.risk_field.RiskField`:
   which carries :attr:`RiskField.extent`.
 
 :func:`write_rgeojson` inverts this exactly: coordinates and matrices are
-written with ``repr`` precision, so floats come back bit-identical.
+written with ``repr`` precision, so floats come back bit-identical. It writes
+what the authors' tools read: standard nesting (a Polygon always has three
+levels of arrays) and Rectangle and Ellipse geometries as such.
 
 What a read-then-write does not keep verbatim (the parsed JSON is otherwise
 equal): integer coordinates and matrix entries come back as floats (equal
 values); a Rectangle's corners are written as ``[[xmin, ymin], [xmax, ymax]]``;
+a single-ring Polygon with two levels of arrays is written with three;
 a Rectangle inside a GeometryCollection is written as a Polygon; a collection's
 matrix is written on the collection, not repeated on its parts;
 ``"properties": null`` is written as ``{}``; feature members other than ``id``,
@@ -171,6 +188,7 @@ def read_rgeojson(
         geometry_types=RGEOJSON_TYPES,
         read_repulsion=True,
         repulsion_parser=parse_matrix,
+        single_ring_polygons=True,
     )
     units: list[Unit] = []
     metadata: dict[str, Any] = {}
@@ -196,8 +214,9 @@ def _feature_units(feature: FeatureInput, ctx: Context) -> list[Unit]:
     units = []
     for node, repulsion in pieces:
         unit = make_unit(
-            node.geometry, repulsion, node.kind, feature.properties, node.corners, node.path, ctx
-        )
+            node.geometry, repulsion, node.kind, feature.properties, node.corners, node.path, ctx,
+            shape=node.shape,
+        )  # fmt: skip
         if unit is not None:
             units.append(unit)
     return units
@@ -219,8 +238,10 @@ def _resolve(
     if any(r is None for r in results):
         return None
     pieces = [p for r in results if r is not None for p in r]
+    # one unit for the collection when its parts share one matrix and none is an Ellipse
+    # (an Ellipse is not a shapely geometry: it must be its own unit; the field is the same)
     if all(r is not None and len(r) == 1 for r in results) and all(
-        np.array_equal(pieces[0][1], a) for _, a in pieces
+        np.array_equal(pieces[0][1], a) and n.kind != "Ellipse" for n, a in pieces
     ):
         return [(node, pieces[0][1])]
     return pieces
@@ -316,7 +337,15 @@ def _feature_json(unit: Unit, where: str, problems: list[str]) -> dict[str, Any]
         if why:
             problems.append(f"{where}.properties[{FEATURE_ID_KEY!r}] (the feature id): {why}")
     props_json, _ = check_json_value(props, f"{where}.properties", problems)
-    geometry = _geometry_json(unit.geometry, f"{where}.geometry", problems, unit.kind)
+    if unit.kind == "Ellipse":
+        assert unit.center is not None and unit.shape is not None
+        geometry: dict[str, Any] | None = {
+            "type": "Ellipse",
+            "coordinates": [float(unit.center[0]), float(unit.center[1])],
+            "shape": np.asarray(unit.shape, dtype=np.float64).tolist(),
+        }
+    else:
+        geometry = _geometry_json(unit.geometry, f"{where}.geometry", problems, unit.kind)
     if len(problems) > n_before or geometry is None:
         return None
     geometry["repulsion"] = np.asarray(unit.repulsion, dtype=np.float64).tolist()

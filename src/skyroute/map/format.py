@@ -76,7 +76,7 @@ def _has_repulsion(data: Any) -> bool:
         obj = stack.pop()
         if isinstance(obj, Mapping):
             kind = obj.get("type")
-            if kind in (*GEOMETRY_TYPES, "Rectangle") and "repulsion" in obj:
+            if kind in (*GEOMETRY_TYPES, "Rectangle", "Ellipse") and "repulsion" in obj:
                 return True
             if kind == "FeatureCollection":
                 stack.extend(obj.get("features") or [])
