@@ -186,3 +186,74 @@ def test_route_is_frozen_and_read_only():
 def test_route_validates(kw, match):
     with pytest.raises(InvalidInputError, match=match):
         _route(**kw)
+
+
+# -- cumulative risk: accuracy of the integral -----------------------------------------
+
+
+def test_cumulative_risk_of_the_authors_case_is_sqrt_pi_erf_1() -> None:
+    field = RiskField([Unit(shapely.Point(50.0, 50.0), 1.0)])
+    m = evaluate_route([(49.0, 50.0), (51.0, 50.0)], field)
+    exact = math.sqrt(math.pi) * math.erf(1.0)  # 1.49364...
+    assert m.cumulative_risk == pytest.approx(exact, rel=1e-6)
+    assert round(m.cumulative_risk, 5) == 1.49365 or round(m.cumulative_risk, 5) == 1.49364
+
+
+@pytest.mark.parametrize("step_m", [0.25, 1.0, 10.0])
+def test_cumulative_risk_does_not_depend_on_the_peak_sampling_step(step_m: float) -> None:
+    a = 7.0
+    field = RiskField([Unit(shapely.Point(0.0, 0.0), a)], tolerance=0.0)
+    # passes the point at 1.5 m: integral exp(-(s^2 + 1.5^2) / a) ds over s in [-20, 35]
+    m = evaluate_route([(-20.0, 1.5), (35.0, 1.5)], field, step_m=step_m)
+    exact = (
+        math.exp(-2.25 / a)
+        * math.sqrt(math.pi * a)
+        / 2
+        * (math.erf(35 / math.sqrt(a)) + math.erf(20 / math.sqrt(a)))
+    )
+    assert m.cumulative_risk == pytest.approx(exact, rel=1e-6)
+
+
+def test_cumulative_risk_across_a_building_with_a_plateau_and_corners() -> None:
+    a = 20.0
+    field = RiskField([Unit(shapely.box(0.0, 0.0, 10.0, 10.0), a)], tolerance=0.0)
+    # straight through the middle: 10 m at risk 1 plus two Gaussian shoulders of 40 m
+    m = evaluate_route([(-40.0, 5.0), (50.0, 5.0)], field)
+    shoulder = math.sqrt(math.pi * a) / 2 * math.erf(40 / math.sqrt(a))
+    assert m.cumulative_risk == pytest.approx(10.0 + 2 * shoulder, rel=1e-6)
+    # a bent route past two corners (the field has kinks there): against a very fine trapezoid
+    path = [(-30.0, -8.0), (12.0, -3.0), (14.0, 14.0), (-6.0, 25.0)]
+    fine = _trapezoid(field, path, step_m=0.0005)
+    assert evaluate_route(path, field).cumulative_risk == pytest.approx(fine, rel=2e-6)
+
+
+def test_cumulative_risk_is_accurate_on_a_mixed_field_and_many_segments() -> None:
+    units = [
+        Unit(shapely.Point(5.0, 5.0), [[9.0, 2.0], [2.0, 3.0]]),
+        Unit(shapely.LineString([(20, 0), (25, 12), (18, 20)]), 4.0),
+        Unit.ellipse((40.0, 10.0), [[6.0, 1.0], [0.0, 2.0]], 5.0),
+        Unit(shapely.Polygon([(50, 0), (60, 2), (58, 12), (51, 9)]), [[12.0, -3.0], [-3.0, 6.0]]),
+    ]
+    field = RiskField(units, tolerance=0.0)
+    rng = np.random.default_rng(5)
+    path = np.column_stack([np.linspace(-5.0, 70.0, 23), rng.uniform(-4.0, 24.0, 23)])
+    fine = _trapezoid(field, path, step_m=0.0005)
+    assert evaluate_route(path, field).cumulative_risk == pytest.approx(fine, rel=1e-5)
+
+
+def test_peak_risk_is_never_below_the_uniform_samples() -> None:
+    field = RiskField([Unit(shapely.Point(0.0, 0.3), 0.5)])
+    m = evaluate_route([(-10.0, 0.0), (10.0, 0.0)], field, step_m=0.25)
+    assert m.peak_risk >= math.exp(-0.09 / 0.5) * (1 - 1e-3)
+    assert m.peak_risk <= math.exp(-0.09 / 0.5) + 1e-15
+
+
+def _trapezoid(field: RiskField, path, *, step_m: float) -> float:
+    w = np.asarray(path, dtype=float)
+    total = 0.0
+    for p, q in zip(w[:-1], w[1:], strict=True):
+        n = max(1, math.ceil(float(np.hypot(*(q - p))) / step_m))
+        pts = p + np.linspace(0.0, 1.0, n + 1)[:, None] * (q - p)
+        r = np.asarray(field.risk(pts))
+        total += float(np.sum(0.5 * (r[:-1] + r[1:]))) * float(np.hypot(*(q - p))) / n
+    return total

@@ -15,8 +15,9 @@ from numpy.typing import ArrayLike, NDArray
 from skyroute._errors import InvalidInputError
 from skyroute.common.validate import as_waypoints
 from skyroute.field.risk_field import RiskField
+from skyroute.field.unit import Unit
 
-__all__ = ["RouteMetrics", "evaluate_route", "route_collides"]
+__all__ = ["CUMULATIVE_RTOL", "RouteMetrics", "evaluate_route", "route_collides"]
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,8 @@ class RouteMetrics:
     peak_risk: float
     """Maximum field risk along the path."""
     cumulative_risk: float
-    """Integral of risk along the path [risk x m] (trapezoid rule)."""
+    """Integral of risk along the path [risk x m] (adaptive quadrature, relative error
+    about :data:`CUMULATIVE_RTOL`)."""
     length_m: float
     """Path length [m]."""
     min_clearance_m: float
@@ -46,9 +48,34 @@ def _geometries(field: RiskField) -> tuple[NDArray[np.object_], shapely.STRtree]
 def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.25) -> RouteMetrics:
     """Peak risk, cumulative risk, length and clearance of a path [m].
 
-    The path is sampled at spacing <= ``step_m`` along every segment (segment
-    end points included); ``cumulative_risk`` is the trapezoid integral of R ds.
-    ``min_clearance_m`` is exact (shapely distance to the unit geometries).
+    Parameters
+    ----------
+    waypoints
+        (K, 2) polyline in the field's local metric coordinates [m].
+    field
+        The risk field.
+    step_m
+        Spacing [m] of the uniform samples (segment end points included) whose
+        maximum, with the quadrature nodes', is ``peak_risk``.
+
+    Returns
+    -------
+    RouteMetrics
+        ``cumulative_risk`` is the integral of R ds by adaptive Gauss-Kronrod
+        (7-15) quadrature to a relative error of about :data:`CUMULATIVE_RTOL`
+        (its own error estimate; measured against closed forms in the tests),
+        independent of ``step_m``. ``min_clearance_m`` is exact (shapely
+        distance to the unit geometries; for an Ellipse unit, to its
+        circumscribed polygon, up to 0.12 % closer than the ellipse).
+
+    Examples
+    --------
+    >>> import math, shapely
+    >>> from skyroute import RiskField, Unit, evaluate_route
+    >>> field = RiskField([Unit(shapely.Point(50.0, 50.0), 1.0)])
+    >>> m = evaluate_route([(49.0, 50.0), (51.0, 50.0)], field)
+    >>> round(m.cumulative_risk, 6), round(math.sqrt(math.pi) * math.erf(1.0), 6)
+    (1.493648, 1.493648)
     """
     w = as_waypoints(waypoints)
     if not (isinstance(step_m, int | float) and step_m > 0 and math.isfinite(step_m)):
@@ -67,9 +94,8 @@ def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.
         pts = w[seg_idx] + t[:, None] * (w[seg_idx + 1] - w[seg_idx])
         pts = np.vstack([pts, w[-1:]])
         r = np.asarray(field.risk(pts))
-        ds = np.hypot(*np.diff(pts, axis=0).T)
-        peak = float(r.max())
-        cum = float(np.sum(0.5 * (r[:-1] + r[1:]) * ds))
+        cum, node_peak = _risk_integral(field, w, seg_len, rtol=CUMULATIVE_RTOL)
+        peak = max(float(r.max()), node_peak)
     geoms, tree = _geometries(field)
     line = shapely.LineString(w) if len(w) > 1 and length > 0 else shapely.Point(w[0])
     nearest = tree.query_nearest(line, all_matches=False)
@@ -77,14 +103,112 @@ def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.
     return RouteMetrics(peak_risk=peak, cumulative_risk=cum, length_m=length, min_clearance_m=clearance)
 
 
+# -- cumulative risk: adaptive Gauss-Kronrod ------------------------------------------
+
+# Kronrod 15-point nodes on [-1, 1] (ascending) with their weights, and the embedded
+# 7-point Gauss weights (zero at the Kronrod-only nodes). Piessens et al., QUADPACK (1983).
+_XK = (
+    0.991455371120812639206854697526329, 0.949107912342758524526189684047851,
+    0.864864423359769072789712788640926, 0.741531185599394439863864773280788,
+    0.586087235467691130294144845693013, 0.405845151377397166906606412076961,
+    0.207784955007898467600689403773245, 0.0,
+)  # fmt: skip
+_WK = (
+    0.022935322010529224963732008058970, 0.063092092629978553290700663189204,
+    0.104790010322250183839876322541518, 0.140653259715525918745189590510238,
+    0.169004726639267902826583426598550, 0.190350578064785409913256402421014,
+    0.204432940075298892414161999234649, 0.209482141084727828012999174891714,
+)  # fmt: skip
+_WG = (
+    0.129484966168869693270611432679082, 0.279705391489276667901467771423780,
+    0.381830050505118944950369775488975, 0.417959183673469387755102040816327,
+)  # fmt: skip
+_GK_X = np.array([-x for x in _XK[:-1]] + list(reversed(_XK)))
+_GK_WK = np.array(list(_WK[:-1]) + list(reversed(_WK)))
+_GK_WG = np.zeros(15)
+_GK_WG[1::2] = [_WG[0], _WG[1], _WG[2], _WG[3], _WG[2], _WG[1], _WG[0]]
+
+CUMULATIVE_RTOL = 1e-5
+"""Relative error the cumulative risk integral is computed to (the estimate's own bound)."""
+
+_MAX_ROUNDS = 48  # panel halvings: 2^-48 of a segment is far below any coordinate's precision
+
+
+def _risk_integral(
+    field: RiskField, w: NDArray[np.float64], seg_len: NDArray[np.float64], *, rtol: float
+) -> tuple[float, float]:
+    """Integral of R ds along the polyline ``w`` [risk x m], and the largest R at the nodes.
+
+    Adaptive Gauss-Kronrod (7-15) quadrature, vectorised: every round evaluates
+    the field once at the 15 nodes of all open panels; a panel is accepted when
+    its Kronrod and Gauss estimates differ by at most its share (by length) of
+    ``rtol`` times the running total, and is halved otherwise. The first panels
+    are at most ``4 * field.length_scale_m`` long, short enough that no risk
+    feature (whose width along any line is at least the length scale) can fall
+    between the nodes unseen.
+    """
+    total_len = float(seg_len.sum())
+    h0 = max(4.0 * field.length_scale_m, total_len * 1e-5)
+    n = np.maximum(1, np.ceil(seg_len / h0)).astype(np.int64)
+    n[seg_len == 0.0] = 0
+    seg = np.repeat(np.arange(len(seg_len)), n)
+    k = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n)
+    t0 = k / n[seg]
+    t1 = (k + 1) / n[seg]
+    a = w[:-1]
+    d = w[1:] - w[:-1]
+    done = 0.0
+    peak = 0.0
+    for rounds in range(_MAX_ROUNDS + 1):
+        if len(seg) == 0:
+            break
+        mid = 0.5 * (t0 + t1)
+        hw = 0.5 * (t1 - t0)
+        tt = mid[:, None] + hw[:, None] * _GK_X[None, :]  # (P, 15)
+        pts = a[seg][:, None, :] + tt[..., None] * d[seg][:, None, :]
+        r = np.asarray(field.risk(pts.reshape(-1, 2))).reshape(len(seg), 15)
+        peak = max(peak, float(r.max()))
+        half_m = hw * seg_len[seg]  # half the panel's length [m]
+        kron = (r @ _GK_WK) * half_m
+        err = np.abs(kron - (r @ _GK_WG) * half_m)
+        allowed = rtol * (done + float(kron.sum())) * (2.0 * half_m / total_len)
+        ok = (err <= allowed) | (rounds == _MAX_ROUNDS)
+        done += float(kron[ok].sum())
+        bad = ~ok
+        s, lo, hi = seg[bad], t0[bad], t1[bad]
+        m = 0.5 * (lo + hi)
+        seg = np.concatenate([s, s])
+        t0 = np.concatenate([lo, m])
+        t1 = np.concatenate([m, hi])
+    return done, peak
+
+
 def route_collides(waypoints: ArrayLike, field: RiskField) -> bool:
     """Whether the polyline touches or crosses any unit's geometry (exact, no sampling).
 
     A segment that touches a polygon's boundary, crosses a line unit or passes
-    through a point unit collides.
+    through a point unit collides. Ellipse units are tested against the exact
+    ellipse (the polyline mapped by ``x -> S^-1 (x - c)`` comes within 1 of the
+    origin), not against their circumscribed polygon.
     """
     w = as_waypoints(waypoints)
     _, tree = _geometries(field)
     line = shapely.LineString(w) if len(w) > 1 else shapely.Point(w[0])
-    hits = tree.query(line, predicate="intersects")
-    return bool(len(hits))
+    for i in tree.query(line, predicate="intersects"):
+        unit = field.units[int(i)]
+        if unit.kind != "Ellipse" or _meets_ellipse(w, unit):
+            return True
+    return False
+
+
+def _meets_ellipse(w: NDArray[np.float64], unit: Unit) -> bool:
+    """Whether the closed polyline ``w`` meets the closed ellipse of an Ellipse unit."""
+    assert unit.center is not None and unit.shape is not None
+    z = np.linalg.solve(unit.shape, (w - np.asarray(unit.center)).T).T  # ellipse -> unit disk
+    if len(z) == 1:
+        return bool(np.hypot(*z[0]) <= 1.0)
+    a, d = z[:-1], np.diff(z, axis=0)
+    l2 = np.einsum("ij,ij->i", d, d)
+    t = np.clip(-np.einsum("ij,ij->i", a, d) / np.where(l2 > 0, l2, 1.0), 0.0, 1.0)
+    foot = a + t[:, None] * d
+    return bool((np.einsum("ij,ij->i", foot, foot) <= 1.0).any())
