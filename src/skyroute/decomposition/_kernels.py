@@ -120,6 +120,16 @@ def _origin_box_d2(qx, qy):  # type: ignore[no-untyped-def]
     return best
 
 
+@njit(cache=True, inline="always")
+def _mapped_corners(xmin, ymin, xmax, ymax, ox, oy, m00, m01, m10, m11, qx, qy):  # type: ignore[no-untyped-def]
+    """Corners of the box, counter-clockwise from (xmin, ymin), mapped by ``x -> M (x - o)``."""
+    for k in range(4):
+        x = (xmin if (k == 0 or k == 3) else xmax) - ox
+        y = (ymin if k < 2 else ymax) - oy
+        qx[k] = m00 * x + m01 * y
+        qy[k] = m10 * x + m11 * y
+
+
 @njit(cache=True)
 def ellipse_meets_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-def]
     """Whether the closed box meets the closed ellipse ``e`` (a row of the ellipse table).
@@ -129,11 +139,7 @@ def ellipse_meets_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-def
     """
     qx = np.empty(4)
     qy = np.empty(4)
-    for k in range(4):
-        x = (xmin if (k == 0 or k == 3) else xmax) - e[0]
-        y = (ymin if k < 2 else ymax) - e[1]
-        qx[k] = e[6] * x + e[7] * y
-        qy[k] = e[8] * x + e[9] * y
+    _mapped_corners(xmin, ymin, xmax, ymax, e[0], e[1], e[6], e[7], e[8], e[9], qx, qy)
     return _origin_box_d2(qx, qy) <= 1.0
 
 
@@ -186,11 +192,7 @@ def ellipse_box_m(xmin, ymin, xmax, ymax, e, w00, w01, w11):  # type: ignore[no-
     """
     qx = np.empty(4)
     qy = np.empty(4)
-    for k in range(4):
-        x = xmin if (k == 0 or k == 3) else xmax
-        y = ymin if k < 2 else ymax
-        qx[k] = w00 * x + w01 * y
-        qy[k] = w01 * x + w11 * y
+    _mapped_corners(xmin, ymin, xmax, ymax, 0.0, 0.0, w00, w01, w01, w11, qx, qy)
     cx = w00 * e[0] + w01 * e[1]
     cy = w01 * e[0] + w11 * e[1]
     # M = W S maps the unit disk onto the whitened ellipse (centred at (cx, cy))
@@ -240,11 +242,8 @@ def ellipse_box_m(xmin, ymin, xmax, ymax, e, w00, w01, w11):  # type: ignore[no-
     # m2: (1 - 1/k_min)^2 q_min
     zx = np.empty(4)
     zy = np.empty(4)
+    _mapped_corners(xmin, ymin, xmax, ymax, e[0], e[1], e[6], e[7], e[8], e[9], zx, zy)
     for k in range(4):
-        x = (xmin if (k == 0 or k == 3) else xmax) - e[0]
-        y = (ymin if k < 2 else ymax) - e[1]
-        zx[k] = e[6] * x + e[7] * y
-        zy[k] = e[8] * x + e[9] * y
         qx[k] -= cx
         qy[k] -= cy
     k_min = math.sqrt(_origin_box_d2(zx, zy))

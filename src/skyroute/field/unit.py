@@ -27,6 +27,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
+from skyroute.common.validate import as_point
 
 __all__ = ["ELLIPSE_SIDES", "UNIT_KINDS", "Unit", "influence_radius", "validate_repulsion", "validate_shape"]
 
@@ -43,16 +44,8 @@ UNIT_KINDS = (
 )
 
 
-def validate_repulsion(value: ArrayLike, *, what: str = "repulsion") -> NDArray[np.float64]:
-    """Return ``value`` as a read-only 2x2 SPD float array, or raise.
-
-    A scalar ``a`` means the isotropic matrix ``a I``.
-
-    Raises
-    ------
-    InvalidInputError
-        If the matrix is not 2x2, not finite, not symmetric or not positive definite.
-    """
+def _matrix_2x2(value: ArrayLike, what: str) -> NDArray[np.float64]:
+    """``value`` as a finite 2x2 float array (a scalar ``s`` means ``s I``), or raise."""
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -63,6 +56,20 @@ def validate_repulsion(value: ArrayLike, *, what: str = "repulsion") -> NDArray[
         raise InvalidInputError(f"{what} must be a 2x2 matrix, got shape {arr.shape} ({value!r})")
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{what} must be finite, got {value!r}")
+    return arr
+
+
+def validate_repulsion(value: ArrayLike, *, what: str = "repulsion") -> NDArray[np.float64]:
+    """Return ``value`` as a read-only 2x2 SPD float array, or raise.
+
+    A scalar ``a`` means the isotropic matrix ``a I``.
+
+    Raises
+    ------
+    InvalidInputError
+        If the matrix is not 2x2, not finite, not symmetric or not positive definite.
+    """
+    arr = _matrix_2x2(value, what)
     if not math.isclose(arr[0, 1], arr[1, 0], rel_tol=1e-9, abs_tol=1e-12):
         raise InvalidInputError(f"{what} must be symmetric, got {value!r}")
     a, b, c = arr[0, 0], arr[0, 1], arr[1, 1]
@@ -96,16 +103,7 @@ def validate_shape(value: ArrayLike, *, what: str = "shape") -> NDArray[np.float
         If the matrix is not 2x2, not finite, or singular (condition number
         above 1e12).
     """
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{what} must be a 2x2 matrix of numbers, got {value!r}") from exc
-    if arr.ndim == 0:
-        arr = float(arr) * np.eye(2)
-    if arr.shape != (2, 2):
-        raise InvalidInputError(f"{what} must be a 2x2 matrix, got shape {arr.shape} ({value!r})")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f"{what} must be finite, got {value!r}")
+    arr = _matrix_2x2(value, what)
     sv = np.linalg.svd(arr, compute_uv=False)
     if not (sv[-1] > 0 and sv[0] <= 1e12 * sv[-1]):
         raise InvalidInputError(
@@ -193,9 +191,8 @@ class Unit:
         if kind == "Ellipse":
             if self.center is None or self.shape is None:
                 raise InvalidInputError("an Ellipse unit needs a center and a shape (use Unit.ellipse)")
-            center = tuple(float(v) for v in np.asarray(self.center, dtype=np.float64).reshape(-1))
-            if len(center) != 2 or not all(map(math.isfinite, center)):
-                raise InvalidInputError(f"Ellipse center must be a finite point (x, y), got {self.center!r}")
+            c = as_point(self.center, "Ellipse center")
+            center = (float(c[0]), float(c[1]))
             shape = validate_shape(self.shape)
             object.__setattr__(self, "center", center)
             object.__setattr__(self, "shape", shape)
@@ -264,12 +261,7 @@ class Unit:
         0.367879
         """
         shape_arr = validate_shape(shape)
-        try:
-            c = np.array(center, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"Ellipse center must be a point (x, y), got {center!r}") from exc
-        if c.shape != (2,) or not np.isfinite(c).all():
-            raise InvalidInputError(f"Ellipse center must be a finite point (x, y), got {center!r}")
+        c = as_point(center, "Ellipse center")
         cxy = (float(c[0]), float(c[1]))
         return cls(
             _ellipse_polygon(cxy, shape_arr),
