@@ -1,0 +1,33 @@
+"""The planning service and the web planner page.
+
+- :mod:`skyroute.serve.catalog`: :class:`ServedMap` (a map, its decomposition,
+  verified planning in WGS84 lon/lat) and :class:`MapCatalog`.
+- :mod:`skyroute.serve.app`: :func:`create_app`, the FastAPI application
+  (needs the ``serve`` extra: ``pip install 'skyroute[serve]'``).
+- :mod:`skyroute.serve.page`: the web planner page (MapLibre GL JS, vendored
+  under ``static/vendor``), served at ``/`` or written as one self-contained
+  file by ``skyroute view``.
+- :mod:`skyroute.serve.layers`: the page's map layers as GeoJSON / JSON.
+- :mod:`skyroute.serve.limits`, :mod:`skyroute.serve.metrics`,
+  :mod:`skyroute.serve.problem`: request limits, Prometheus metrics and
+  RFC 9457 problem details.
+
+Importing this package does not import FastAPI; :func:`create_app` does.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from skyroute.serve.catalog import MapCatalog, PlannedRoute, ServedMap
+from skyroute.serve.limits import ServiceLimits
+
+__all__ = ["MapCatalog", "PlannedRoute", "ServedMap", "ServiceLimits", "create_app"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "create_app":
+        from skyroute.serve.app import create_app
+
+        return create_app
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

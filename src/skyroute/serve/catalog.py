@@ -1,0 +1,343 @@
+"""The maps a service plans on, and verified planning on one of them.
+
+A :class:`ServedMap` holds a loaded map (a CityMap or a saved build), its
+decomposition and its planners (one per risk weight asked for, built once and
+cached). :meth:`ServedMap.plan` takes WGS84 (lon, lat) points, plans in the
+map's local metres, checks the route against the exact blocking geometry of
+the map (every building and no-fly polygon of its risk field) and refuses a
+route that touches any, then returns the route in (lon, lat) with its metrics.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+import skyroute
+from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
+from skyroute.decomposition import Decomposition
+from skyroute.serve import layers
+
+__all__ = [
+    "DEFAULT_CRUISE_SPEED_M_S",
+    "DEFAULT_RISK_WEIGHT",
+    "MapCatalog",
+    "PlannedRoute",
+    "PointError",
+    "RouteVerificationError",
+    "ServedMap",
+]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_RISK_WEIGHT = 2.0
+"""Risk weight ``w`` of the cost ``s = 1 + w * risk`` when a request gives none (NOTES.md)."""
+DEFAULT_CRUISE_SPEED_M_S = 15.0
+"""Cruise speed [m/s] used for the flight time estimate (QGroundControl's default)."""
+_PLANNER_CACHE = 8  # planners kept per map (one per distinct risk weight)
+_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+class PointError(InvalidInputError):
+    """A request point is unusable; ``field`` names it (``from``, ``to``, ``via.2``)."""
+
+    def __init__(self, field_name: str, message: str) -> None:
+        self.field = field_name
+        super().__init__(f"{field_name}: {message}")
+        self.message = message
+
+
+class RouteVerificationError(SkyrouteError):
+    """A planned route touches the map's blocking geometry; it is never returned."""
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedRoute:
+    """A verified route: waypoints in local metres and in (lon, lat), metrics and properties."""
+
+    waypoints_m: NDArray[np.float64]
+    waypoints_lonlat: NDArray[np.float64]
+    altitude_m: float
+    properties: dict[str, Any]
+
+    def feature(self) -> dict[str, Any]:
+        """GeoJSON Feature: LineString of (lon, lat, altitude [m above ground]) and the properties."""
+        coords = [[round(float(lon), layers.LONLAT_DECIMALS), round(float(lat), layers.LONLAT_DECIMALS),
+                   self.altitude_m] for lon, lat in self.waypoints_lonlat]  # fmt: skip
+        return {"type": "Feature", "properties": dict(self.properties),
+                "geometry": {"type": "LineString", "coordinates": coords}}  # fmt: skip
+
+
+def _finite(v: Any) -> float | None:
+    return round(float(v), 6) if isinstance(v, int | float) and math.isfinite(v) else None
+
+
+@dataclass(eq=False)
+class ServedMap:
+    """One map of the service (mutable only in its planner cache, which is locked).
+
+    Parameters
+    ----------
+    map_id
+        URL-safe id (letters, digits, ``_.-``; at most 64 characters).
+    geo
+        A :class:`~skyroute.CityMap` or a saved build; must have a geographic
+        reference (``to_local`` / ``to_lonlat``).
+    decomposition
+        Its decomposition (local metres).
+    name
+        Display name.
+    """
+
+    map_id: str
+    geo: Any
+    decomposition: Decomposition
+    name: str = ""
+    _planners: OrderedDict[float, skyroute.Planner] = field(default_factory=OrderedDict, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.map_id, str) or not _ID_RE.match(self.map_id):
+            raise InvalidInputError(
+                f"map id must be 1-64 letters, digits, '_', '.' or '-' (not starting with one of "
+                f"the last three), got {self.map_id!r}"
+            )
+        if not isinstance(self.decomposition, Decomposition):
+            raise InvalidInputError(
+                f"map {self.map_id!r}: decomposition must be a Decomposition, "
+                f"got {type(self.decomposition).__name__}"
+            )
+        if getattr(self.geo, "projection", None) is None:
+            raise InvalidInputError(
+                f"map {self.map_id!r} has no geographic reference (an RGeoJSON field in local metres); "
+                "the service takes and returns (lon, lat), so it needs a building map or a build of one"
+            )
+        if not self.name:
+            self.name = str(getattr(self.geo, "name", None) or self.map_id)
+        self.planner(DEFAULT_RISK_WEIGHT)  # build the default graph now, not on the first request
+
+    # -- facts --------------------------------------------------------------------------------
+    @property
+    def field(self) -> skyroute.RiskField:
+        return self.geo.field  # type: ignore[no-any-return]
+
+    @property
+    def altitude_m(self) -> float:
+        alt = getattr(self.geo, "altitude_m", None)
+        return float(alt) if isinstance(alt, int | float) else math.nan
+
+    def info(self) -> dict[str, Any]:
+        """Id, name, altitude, (lon, lat) extent, leaf statistics and building counts."""
+        if "info" not in self._cache:
+            dec = self.decomposition
+            st = dec.stats()
+            table = getattr(self.geo, "buildings", None)
+            n_b = len(table) if table is not None else len(self.field)
+            n_block = int(np.asarray(table.blocking).sum()) if table is not None else len(self.field)
+            self._cache["info"] = {
+                "id": self.map_id,
+                "name": self.name,
+                "altitude_m": _finite(self.altitude_m),
+                "band_m": _finite(getattr(self.geo, "band_m", None)),
+                "extent": layers.lonlat_bbox(self.geo, self.geo.extent),
+                "extent_m": [float(v) for v in self.geo.extent],
+                "center": [float(v) for v in self.geo.projection.center],
+                "radius_m": _finite(getattr(self.geo, "radius_m", None)),
+                "attribution": getattr(self.geo, "attribution", None),
+                "buildings": n_b,
+                "blocking_buildings": n_block,
+                "leaves": {
+                    "count": st["leaves"],
+                    "per_zone": {str(z): n for z, n in st["leaves_per_zone"].items()},
+                    "min_leaf_m": st["min_leaf_m"],
+                    "max_leaf_m": st["max_leaf_m"],
+                    "bound": st["bound"],
+                },
+                "zones": layers.zone_legend(dec),
+            }
+        return dict(self._cache["info"])
+
+    def buildings(self) -> dict[str, Any]:
+        """The buildings layer (see :func:`skyroute.serve.layers.buildings_geojson`), built once."""
+        with self._lock:
+            if "buildings" not in self._cache:
+                self._cache["buildings"] = layers.buildings_geojson(
+                    self.geo, self.field, getattr(self.geo, "buildings", None)
+                )
+            return self._cache["buildings"]  # type: ignore[no-any-return]
+
+    def cells_compact(self) -> dict[str, Any]:
+        """Every leaf in the page's compact form (:func:`skyroute.serve.layers.cells_compact`), built once."""
+        with self._lock:
+            if "cells" not in self._cache:
+                self._cache["cells"] = layers.cells_compact(self.decomposition, self.geo)
+            return self._cache["cells"]  # type: ignore[no-any-return]
+
+    def height_legend(self) -> list[dict[str, Any]]:
+        table = getattr(self.geo, "buildings", None)
+        if table is not None:
+            return layers.height_legend(np.asarray(table.heights, dtype=np.float64))
+        hs = [u.properties.get("height") for u in self.field.units]
+        return layers.height_legend(
+            np.array([h if isinstance(h, int | float) else np.nan for h in hs], float)
+        )
+
+    # -- planning -----------------------------------------------------------------------------
+    def planner(self, risk_weight: float) -> skyroute.Planner:
+        """The planner of cost ``s = 1 + risk_weight * risk`` (built once per weight, LRU of 8)."""
+        w = float(risk_weight)
+        with self._lock:
+            p = self._planners.get(w)
+            if p is not None:
+                self._planners.move_to_end(w)
+                return p
+        p = skyroute.Planner(self.decomposition, cost=lambda r: 1.0 + w * r)
+        with self._lock:
+            self._planners[w] = p
+            while len(self._planners) > _PLANNER_CACHE:
+                self._planners.popitem(last=False)
+        return p
+
+    def to_local(self, lonlat: tuple[float, float], field_name: str) -> NDArray[np.float64]:
+        """Project a (lon, lat) point and check it lies on the map."""
+        lon, lat = lonlat
+        xy = np.asarray(self.geo.to_local(np.array([lon, lat], dtype=np.float64)), dtype=np.float64)
+        if not self._on_map(xy):
+            hint = ""
+            if -90 <= lon <= 90:
+                swapped = np.asarray(self.geo.to_local(np.array([lat, lon])), dtype=np.float64)
+                if self._on_map(swapped):
+                    hint = f"; did you swap them? [{lat!r}, {lon!r}] is on the map (the order is [lon, lat])"
+            raise PointError(
+                field_name, f"[{lon!r}, {lat!r}] (lon, lat) is outside the map {self.map_id!r}{hint}"
+            )
+        return xy
+
+    def _on_map(self, xy: NDArray[np.float64]) -> bool:
+        x0, y0, x1, y1 = self.decomposition.extent
+        if not (np.isfinite(xy).all() and x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1):
+            return False
+        r = getattr(self.geo, "radius_m", None)
+        return r is None or bool(np.hypot(*xy) <= float(r) * (1 + 1e-9) + 1e-6)
+
+    def plan(
+        self,
+        points_lonlat: Sequence[tuple[float, float]],
+        *,
+        names: Sequence[str] | None = None,
+        risk_weight: float = DEFAULT_RISK_WEIGHT,
+        snap_m: float | None = None,
+    ) -> PlannedRoute:
+        """Plan through ``points_lonlat`` (start, vias..., goal; WGS84 (lon, lat) [degrees]).
+
+        Raises
+        ------
+        PointError
+            For a point off the map, in a building (without ``snap_m``) or with
+            no free cell within ``snap_m`` [m]; ``field`` names the point.
+        NoRouteError
+            When no chain of free cells joins two consecutive points.
+        RouteVerificationError
+            When the route touches the exact blocking geometry (never returned).
+        """
+        t0 = time.perf_counter()
+        names = list(names) if names is not None else (
+            ["from"] + [f"via.{i}" for i in range(len(points_lonlat) - 2)] + ["to"])  # fmt: skip
+        if len(points_lonlat) < 2 or len(names) != len(points_lonlat):
+            raise InvalidInputError(f"a route needs at least 2 points, got {len(points_lonlat)}")
+        pts = [self.to_local(p, n) for p, n in zip(points_lonlat, names, strict=True)]
+        field = self.field
+        if not snap_m:
+            for xy, n in zip(pts, names, strict=True):
+                if float(field.risk(xy)) >= 1.0:
+                    u = field[int(field.nearest_unit(xy))]
+                    what = u.properties.get("name") or u.properties.get("osm_id") or "a building"
+                    kind = "a no-fly zone" if u.properties.get("restriction") else f"a building ({what})"
+                    raise PointError(
+                        n, f"the point is inside {kind}; pick a point in open air or give snap_m"
+                    )
+        planner = self.planner(risk_weight)
+        legs = []
+        for i in range(len(pts) - 1):
+            try:
+                legs.append(planner.plan(pts[i], pts[i + 1], snap_m=snap_m or None))
+            except NoRouteError as exc:
+                raise NoRouteError(f"no route from {names[i]} to {names[i + 1]}: {exc}") from exc
+            except InvalidInputError as exc:
+                msg = str(exc)
+                which = names[i] if msg.startswith("start") else names[i + 1]
+                raise PointError(which, msg.split(" ", 1)[1] if " " in msg else msg) from exc
+        way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
+        search_s = sum(leg.time_s for leg in legs)
+        self.verify(way)
+        m = skyroute.evaluate_route(way, field)
+        lonlat = np.asarray(self.geo.to_lonlat(way), dtype=np.float64)
+        alt = self.altitude_m
+        props = {
+            "name": "skyroute route",
+            "map": self.map_id,
+            "altitude_m": alt if math.isfinite(alt) else None,
+            "length_m": round(m.length_m, 3),
+            "peak_risk": round(m.peak_risk, 6),
+            "cumulative_risk": round(m.cumulative_risk, 4),
+            "min_clearance_m": round(m.min_clearance_m, 3) if math.isfinite(m.min_clearance_m) else None,
+            "flight_time_s": round(m.length_m / DEFAULT_CRUISE_SPEED_M_S, 1),
+            "cruise_speed_m_s": DEFAULT_CRUISE_SPEED_M_S,
+            "planning_time_s": round(time.perf_counter() - t0, 6),
+            "search_time_s": round(search_s, 6),
+            "waypoints": len(way),
+            "risk_weight": float(risk_weight),
+            "snapped_m": [round(legs[0].snapped_m[0], 3), round(legs[-1].snapped_m[1], 3)],
+            "verified": True,
+            "planner": f"skyroute {skyroute.__version__}",
+        }
+        return PlannedRoute(waypoints_m=way, waypoints_lonlat=lonlat, altitude_m=alt if math.isfinite(alt)
+                            else 0.0, properties=props)  # fmt: skip
+
+    def verify(self, waypoints_m: NDArray[np.float64]) -> None:
+        """Refuse a route that touches or crosses any unit of the map's risk field (exact geometry)."""
+        if skyroute.route_collides(waypoints_m, self.field):
+            log.error("map %s: a planned route touches the blocking geometry; refused", self.map_id)
+            raise RouteVerificationError(
+                "the planned route touches a building or no-fly zone of the map; it was refused "
+                "(this is a planner defect: please report it with the request)"
+            )
+
+
+class MapCatalog:
+    """The service's maps by id (fixed at start-up: requests never name files)."""
+
+    def __init__(self, maps: Iterable[ServedMap]) -> None:
+        self._maps: dict[str, ServedMap] = {}
+        for m in maps:
+            if not isinstance(m, ServedMap):
+                raise InvalidInputError(f"expected ServedMap objects, got {type(m).__name__}")
+            if m.map_id in self._maps:
+                raise InvalidInputError(f"two maps have the id {m.map_id!r}")
+            self._maps[m.map_id] = m
+        if not self._maps:
+            raise InvalidInputError("the service needs at least one map")
+
+    def __iter__(self) -> Any:
+        return iter(self._maps.values())
+
+    def __len__(self) -> int:
+        return len(self._maps)
+
+    def get(self, map_id: str) -> ServedMap | None:
+        return self._maps.get(map_id)
+
+    @property
+    def ids(self) -> list[str]:
+        return list(self._maps)
