@@ -1,126 +1,142 @@
-"""The offline HTML map in a real browser: headless Chromium driven by Playwright.
+"""The self-contained map file (``skyroute view``) in a real browser: headless Debian Chromium
+(WebGL on SwiftShader) driven by Playwright, opened from disk with no server.
 
-Skips (with the reason) when Playwright for Python or a Chromium binary is not
-installed. Uses the system Chromium (``/usr/bin/chromium`` or
-``$SKYROUTE_CHROMIUM``); never ``playwright install``.
+Skips (with the reason) when Playwright for Python or a Chromium binary is absent; never
+``playwright install``.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
+import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import skyroute
+from skyroute import DEFAULT_MAP_ALTITUDE_M, default_map_path, load_city
+from skyroute.viz.html import write_html_map
 
-pytest.importorskip("matplotlib")
-from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
-from skyroute.viz import write_html_map
+sync_api = pytest.importorskip("playwright.sync_api", reason="needs the playwright package (pip)")
+from live_helpers import launch_chromium  # noqa: E402
 
-CHROMIUM_FLAGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-
-def _chromium() -> str:
-    for cand in (os.environ.get("SKYROUTE_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium"),
-                 shutil.which("chromium-browser")):  # fmt: skip
-        if cand and Path(cand).exists():
-            return cand
-    pytest.skip("Chromium not found (apt-get install chromium, or set SKYROUTE_CHROMIUM)")
+READY = "document.body.dataset.ready === '1'"
+EVIL = '<img src=x onerror="window.__pwned=1">'
 
 
 @pytest.fixture(scope="module")
-def page_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
+def page_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object, list]:
+    # the embedded map, clipped small, with one building renamed to markup that must stay text
+    doc = json.loads(default_map_path().read_text(encoding="utf-8"))
+    city0 = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=250.0)
+    tallest = str(city0.buildings.ids[int(np.nanargmax(np.where(np.isfinite(city0.buildings.heights),
+                                                                city0.buildings.heights, -1)))])  # fmt: skip
+    for f in doc["features"]:
+        if f["properties"].get("osm_id") == tallest:
+            f["properties"]["name"] = EVIL
+    folder = tmp_path_factory.mktemp("view")
+    src = folder / "helsinki.geojson"
+    src.write_text(json.dumps(doc), encoding="utf-8")
+    city = load_city(src, altitude_m=DEFAULT_MAP_ALTITUDE_M, center=city0.center, radius_m=250.0)
     dec = skyroute.decompose(city.field, min_cell_m=4.0)
     planner = skyroute.Planner(dec)
-    r1 = planner.plan(np.array([-300.0, -250.0]), np.array([300.0, 250.0]), snap_m=60.0)
-    r2 = planner.plan(np.array([-300.0, 250.0]), np.array([250.0, -300.0]), snap_m=60.0)
-    path = tmp_path_factory.mktemp("view") / "map.html"
-    routes = [
-        {"waypoints": r1.waypoints, "name": "north-east", "properties": {"length_m": r1.length_m}},
-        r2,
-    ]
-    write_html_map(city, path, routes=routes, decomposition=dec)
-    return path
+    r1 = planner.plan(np.array([-200.0, -150.0]), np.array([200.0, 150.0]), snap_m=60.0)
+    r2 = planner.plan(np.array([-200.0, 150.0]), np.array([150.0, -200.0]), snap_m=60.0)
+    path = folder / "map.html"
+    write_html_map(
+        city, path, routes=[{"waypoints": r1.waypoints, "name": "north-east"}, r2], decomposition=dec
+    )
+    return path, city, [r1, r2]
 
 
-def test_view_in_headless_chromium(page_file: Path, tmp_path: Path) -> None:
-    sync_api = pytest.importorskip("playwright.sync_api", reason="needs the playwright package (pip)")
-    exe = _chromium()
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    with sync_api.sync_playwright() as pw:
+        b = launch_chromium(pw)
+        yield b
+        b.close()
+
+
+def _watch(page: object) -> tuple[list[str], list[str]]:
     errors: list[str] = []
     requests: list[str] = []
-    with sync_api.sync_playwright() as pw:
-        try:
-            ctx = pw.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=exe, headless=True, args=CHROMIUM_FLAGS,
-                viewport={"width": 1200, "height": 800},
-            )  # fmt: skip
-        except Exception as exc:  # the driver or the browser cannot start here
-            pytest.skip(f"Chromium could not be started by Playwright: {exc}")
-        try:
-            page = ctx.new_page()
-            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.on("request", lambda r: requests.append(r.url))
-            page.goto(page_file.as_uri())
-            page.wait_for_selector("body[data-ready='1']", timeout=10_000)
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("request", lambda r: requests.append(r.url))
+    return errors, requests
 
-            # the layers exist and are drawn
-            for layer in ("layer-buildings", "layer-cells", "layer-routes", "layer-tiles"):
-                assert page.locator(f"#{layer}").count() == 1, layer
-            assert page.locator("#layer-buildings path").count() > 100
-            assert page.locator("#layer-cells path.cell").count() >= 3
-            assert page.locator("#route-0").count() == 1 and page.locator("#route-1").count() == 1
-            assert page.locator("#layer-tiles").is_hidden()  # the online background is off by default
-            page.screenshot(path=str(tmp_path / "initial.png"))
 
-            # toggle the buildings off and on
-            assert page.locator("#layer-buildings").is_visible()
-            page.click("#toggle-buildings")
-            assert page.locator("#layer-buildings").is_hidden()
-            page.screenshot(path=str(tmp_path / "no-buildings.png"))
-            page.click("#toggle-buildings")
-            assert page.locator("#layer-buildings").is_visible()
+def _pixel(page: object, lonlat: list[float]) -> tuple[float, float]:
+    p = page.evaluate("ll => window.skyroute.map.project(ll)", lonlat)
+    return float(p["x"]), float(p["y"])
 
-            # the mouse readout shows lon/lat on the map (Helsinki: lat 60.17, lon 24.9x)
-            box = page.locator("#map").bounding_box()
-            assert box is not None
-            page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-            readout = page.locator("#coords").inner_text()
-            assert "lat 60.1" in readout and "lon 24.9" in readout, readout
 
-            # wheel zoom shrinks the viewBox; drag pans it
-            before = page.get_attribute("#map", "viewBox")
-            page.mouse.wheel(0, -400)
-            page.wait_for_timeout(100)
-            zoomed = page.get_attribute("#map", "viewBox")
-            assert before and zoomed and float(zoomed.split()[2]) < float(before.split()[2])
-            page.mouse.move(box["x"] + 300, box["y"] + 300)
-            page.mouse.down()
-            page.mouse.move(box["x"] + 400, box["y"] + 350, steps=5)
-            page.mouse.up()
-            panned = page.get_attribute("#map", "viewBox")
-            assert panned and float(panned.split()[0]) < float(zoomed.split()[0])
-            page.click("#zoom-reset")
+@pytest.mark.slow
+def test_view_file_in_chromium(page_file: tuple[Path, object, list], browser: object, tmp_path: Path) -> None:
+    path, city, routes = page_file
+    ctx = browser.new_context(viewport={"width": 1200, "height": 800}, accept_downloads=True)
+    page = ctx.new_page()
+    errors, requests = _watch(page)
+    page.goto(path.as_uri())
+    page.wait_for_function(READY, timeout=90_000)
+    for layer in ("cells-fill", "buildings-fill", "buildings-blocking", "routes-casing", "routes-line"):
+        assert page.evaluate("id => Boolean(window.skyroute.map.getLayer(id))", layer), layer
+    assert page.locator("#route-list li").count() == 2
+    assert "north-east" in page.inner_text("#metrics")  # the first route is selected at first
 
-            # clicking a route in the legend shows its metrics
-            page.click(".route-item[data-i='0']")
-            info = page.locator("#info").inner_text()
-            assert "north-east" in info and "peak_risk" in info and "length_m" in info, info
-            page.screenshot(path=str(tmp_path / "selected.png"))
-        finally:
-            ctx.close()
-    assert not errors, errors
-    assert all(u.startswith(("file:", "data:", "about:")) for u in requests), requests
-    assert (tmp_path / "initial.png").stat().st_size > 10_000
+    # clicking the second route on the map selects it and shows its figures
+    w = routes[1].waypoints
+    mid = [float(v) for v in city.to_lonlat((w[0] + w[1]) / 2)]
+    page.mouse.click(*_pixel(page, mid))
+    page.wait_for_function("document.body.dataset.selected === '1'", timeout=10_000)
+    length = float(page.inner_text("#metrics td[data-key='length_m']").split()[0])
+    assert length == pytest.approx(routes[1].length_m, abs=0.1)
+    # and the list selects too
+    page.click("#route-list li[data-i='0']")
+    page.wait_for_function("document.body.dataset.selected === '0'", timeout=10_000)
+
+    # the route's files are inlined: download the KML and the GeoJSON without any server
+    with page.expect_download() as d:
+        page.click("#downloads button[data-format='kml']")
+    assert "<kml" in Path(d.value.path()).read_text(encoding="utf-8")
+    with page.expect_download() as d:
+        page.click("#downloads button[data-format='geojson']")
+    feat = json.loads(Path(d.value.path()).read_text(encoding="utf-8"))
+    assert np.allclose(
+        city.to_local(np.array(feat["geometry"]["coordinates"])[:, :2]), routes[0].waypoints, atol=0.2
+    )
+
+    # a building whose name is markup: the tooltip shows it as text, nothing runs
+    evil = next(
+        u for u in city.field.units if u.properties.get("name") == EVIL
+    ).geometry.representative_point()
+    page.mouse.move(*_pixel(page, [float(v) for v in city.to_lonlat(np.array([evil.x, evil.y]))]))
+    page.wait_for_function("!document.getElementById('tooltip').hidden", timeout=5_000)
+    assert EVIL in page.inner_text("#tooltip") and "height" in page.inner_text("#tooltip")
+    assert page.locator("#tooltip img").count() == 0 and page.evaluate("window.__pwned") is None
+
+    # layer toggles hide and show the buildings
+    page.click("#toggle-buildings")
+    assert page.evaluate("window.skyroute.map.getLayoutProperty('buildings-fill', 'visibility')") == "none"
+    page.click("#toggle-buildings")
+    assert page.evaluate("window.skyroute.map.getLayoutProperty('buildings-fill', 'visibility')") == "visible"
+    # lon/lat readout under the mouse (Helsinki: lat 60.17, lon 24.9x)
+    assert "lat 60.1" in page.inner_text("#coords") and "lon 24.9" in page.inner_text("#coords")
+    page.screenshot(path=str(tmp_path / "view.png"))
+    ctx.close()
+
+    # a phone: full-screen map, the panel collapsed to a bar
+    ctx = browser.new_context(viewport={"width": 390, "height": 844}, has_touch=True, is_mobile=True)
+    phone = ctx.new_page()
+    phone_errors, phone_requests = _watch(phone)
+    phone.goto(path.as_uri())
+    phone.wait_for_function(READY, timeout=90_000)
+    box = phone.locator("#map").bounding_box()
+    assert box is not None and box["height"] >= 0.95 * 844 and box["width"] >= 389
+    assert phone.locator("#panel-body").is_hidden()
+    ctx.close()
+
+    assert not errors and not phone_errors, errors + phone_errors
+    local = ("file:", "blob:", "data:", "about:")
+    assert all(u.startswith(local) for u in requests + phone_requests), requests + phone_requests

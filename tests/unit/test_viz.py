@@ -476,27 +476,84 @@ def test_missing_matplotlib_names_the_extra() -> None:
 
 
 # -- HTML map ----------------------------------------------------------------------------------
+def _page_data(page: str) -> dict:
+    return json.loads(page.split('id="skyroute-data">')[1].split("</script>")[0])
+
+
 def test_html_map_is_self_contained(helsinki, tmp_path: Path) -> None:
     city, dec = helsinki
-    route = np.array([[-300.0, -250.0], [0.0, 0.0]])
-    page = viz.html_map(city, routes=[route], decomposition=dec)
-    for ident in ("layer-buildings", "layer-cells", "layer-routes", "layer-tiles", "toggle-tiles", "coords"):
-        assert f'id="{ident}"' in page
-    assert "<script src" not in page and "<link" not in page and "@import" not in page
-    assert 'id="toggle-tiles">' in page  # present, unchecked
-    data = json.loads(page.split('id="skyroute-data">')[1].split("</script>")[0])
-    assert data["routes"][0]["metrics"]["length_m"] == pytest.approx(np.hypot(300, 250), abs=0.01)
-    assert len(data["buildings"]) == len(city.buildings)
-    assert len(page) < 1_500_000
-    merged = viz.html_map(city, decomposition=dec, max_cells=100)
-    assert "merged by zone" in merged and len(merged) < len(page)
+    free = np.flatnonzero(dec.zones == dec.safest_zone)
+    a, b = (
+        dec.centers[free[np.argmin(dec.centers[free, 0])]],
+        dec.centers[free[np.argmax(dec.centers[free, 0])]],
+    )
+    route = skyroute.Planner(dec).plan(a, b)
+    big = max(city.field.units, key=lambda u: u.geometry.area).geometry
+    x0, _, x1, _ = big.bounds
+    y = big.representative_point().y
+    through = np.array([[x0 - 5.0, y], [x1 + 5.0, y]])  # straight through a blocking building
+    page = viz.html_map(city, routes=[route, through], decomposition=dec)
+    for ident in ("map", "panel", "panel-toggle", "metrics", "downloads", "route-list", "legend", "coords"):
+        assert f'id="{ident}"' in page, ident
+    # one file: the map library, our script, styles and data are inlined; nothing is fetched
+    assert "<script src" not in page and '<link rel="stylesheet' not in page and "@import" not in page
+    assert "MapLibre GL JS" in page and "window.skyroute" in page
+    assert "https://" not in page.split('id="skyroute-data">')[1].split("</script>")[0]
+    data = _page_data(page)
+    assert data["mode"] == "file"
+    layers = data["layers"]["map"]
+    assert len(layers["buildings"]["features"]) == len(city.buildings)
+    assert len(layers["cells"]["zone"]) == len(dec)
+    r0, r1 = data["routes"]
+    assert r0["properties"]["length_m"] == pytest.approx(route.length_m, abs=0.01)
+    assert r0["properties"]["touches_obstacle"] is False and set(r0["exports"]) == {
+        "geojson",
+        "plan",
+        "kml",
+        "gpx",
+    }
+    assert json.loads(r0["exports"]["geojson"])["geometry"]["type"] == "LineString"
+    lonlat = np.array(r0["geometry"]["coordinates"])
+    assert np.allclose(city.to_local(lonlat), route.waypoints, atol=0.2)  # written to ~0.1 m
+    # the straight segment crosses blocking buildings: drawn, flagged, no files offered
+    assert r1["properties"]["touches_obstacle"] is True and r1["exports"] == {}
+    assert r1["properties"]["length_m"] == pytest.approx(x1 - x0 + 10.0, abs=0.01)
+    without = viz.html_map(city, decomposition=dec, max_cells=100)
+    assert _page_data(without)["layers"]["map"]["cells"] is None and "left out" in without
+
+
+def test_html_map_escapes_map_properties(tmp_path: Path) -> None:
+    proj = skyroute.LocalProjection.from_center(24.0, 60.0)
+    ring = proj.to_lonlat(np.array([(0, 0), (30, 0), (30, 30), (0, 30), (0, 0)], dtype=float)).tolist()
+    evil = '</script><img src=x onerror="alert(1)">&amp;'
+    doc = {"type": "FeatureCollection", "name": evil, "features": [
+        {"type": "Feature", "properties": {"building": "yes", "height": 40, "name": evil},
+         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}  # fmt: skip
+    path = tmp_path / "evil.geojson"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    city = load_city(path, altitude_m=20.0)
+    page = viz.html_map(city, routes=[{"waypoints": np.array([[-5.0, -5.0], [-5.0, 40.0]]), "name": evil}])
+    assert "<img" not in page and page.count("</script>") == 3  # the data block, the library, our script
+    data = _page_data(page)
+    assert data["layers"]["map"]["buildings"]["features"][0]["properties"]["name"] == evil
+    assert data["routes"][0]["properties"]["name"] == evil
+    assert "&lt;/script&gt;&lt;img" in page.split("<title>")[1].split("</title>")[0]
 
 
 def test_html_map_without_geographic_reference(scene, tmp_path: Path) -> None:
     field, dec = scene
-    out = viz.write_html_map(field, tmp_path / "room.html", decomposition=dec)
-    page = out.read_text(encoding="utf-8")
-    assert '"grid":null' in page and 'id="toggle-tiles" disabled' in page
+    out = viz.write_html_map(
+        field, tmp_path / "room.html", decomposition=dec, routes=[np.array([[5.0, 5.0], [95.0, 5.0]])]
+    )
+    data = _page_data(out.read_text(encoding="utf-8"))
+    entry = data["maps"][0]
+    assert entry["georeferenced"] is False and entry["attribution"] is None
+    assert data["routes"][0]["exports"] == {}  # no lon/lat: no flight files
+    assert len(data["layers"]["map"]["buildings"]["features"]) == len(field)
+    with pytest.raises(skyroute.InvalidInputError, match="precision_m"):
+        viz.html_map(field, precision_m=0.5)
+    with pytest.raises(skyroute.InvalidInputError, match="routes"):
+        viz.html_map(field, routes=[np.zeros((1, 2))])
 
 
 # -- CLI -------------------------------------------------------------------------------------
@@ -524,7 +581,10 @@ def test_cli_render_and_view(helsinki, tmp_path: Path) -> None:
     page = tmp_path / "map.html"
     assert cli_main(["view", *base, "--routes", routes, "--cells", "-o", str(page)]) == 0
     text = page.read_text(encoding="utf-8")
-    assert '"name":"r1"' in text and 'path class="cell' in text
+    data = _page_data(text)
+    assert (
+        data["routes"][0]["properties"]["name"] == "r1" and len(data["layers"]["map"]["cells"]["zone"]) > 100
+    )
 
 
 def test_cli_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

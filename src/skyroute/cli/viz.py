@@ -77,13 +77,13 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
         p.set_defaults(run=run_render)
     else:
         p.add_argument(
-            "--cells", action="store_true", help="add the cells layer (merged by zone on big maps)"
+            "--cells", action="store_true", help="add the cells layer (coloured by zone)"
         )
         p.add_argument(
             "--max-cells",
             type=int,
             default=None,
-            help="merge cells by zone above this many leaves (default 20000)",
+            help="leave the cells layer out above this many leaves (default 300000)",
         )
         p.set_defaults(run=run_view)
 
@@ -233,6 +233,6 @@ def run_view(args: argparse.Namespace, progress: Any) -> int:
         size = out.stat().st_size / 1e3
         note = ""
         if args.cells and dec is not None and len(dec) > max_cells:
-            note = f"; {len(dec):,} cells merged by zone (more than {max_cells:,})"
+            note = f"; cells layer left out: {len(dec):,} cells, more than --max-cells {max_cells:,}"
         print(f"wrote {out} ({size:.0f} kB{note}) in {time.perf_counter() - t0:.1f} s")
     return 0

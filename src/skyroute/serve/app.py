@@ -170,7 +170,7 @@ def _plan_problem(exc: Exception) -> ServiceProblem:
 
 
 def _export(route: PlannedRoute, fmt: str) -> Response:
-    from skyroute.io import route_export
+    from skyroute.export import route_export
 
     lonlat, alt, props = route.waypoints_lonlat, route.altitude_m, route.properties
     stem = f"skyroute-{props.get('map', 'route')}"
@@ -338,6 +338,8 @@ def create_app(
         For no maps, duplicate ids, an empty API key or bad limits.
     """
     catalog = MapCatalog(maps)
+    for m in catalog:
+        m.warm()
     limits = limits if limits is not None else ServiceLimits()
     if not isinstance(limits, ServiceLimits):
         raise InvalidInputError(f"limits must be a ServiceLimits, got {type(limits).__name__}")

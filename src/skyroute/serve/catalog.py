@@ -125,7 +125,12 @@ class ServedMap:
             )
         if not self.name:
             self.name = str(getattr(self.geo, "name", None) or self.map_id)
-        self.planner(DEFAULT_RISK_WEIGHT)  # build the default graph now, not on the first request
+
+    def warm(self) -> None:
+        """Build the default planner and the verification index now, not on the first request."""
+        self.planner(DEFAULT_RISK_WEIGHT)
+        x0, y0, x1, y1 = self.decomposition.extent
+        skyroute.route_collides(np.array([[x0, y0], [x1, y1]]), self.field)
 
     # -- facts --------------------------------------------------------------------------------
     @property

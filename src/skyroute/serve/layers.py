@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
 from skyroute.decomposition import Decomposition
-from skyroute.field.risk_field import RiskField
+from skyroute.field import RiskField
 
 __all__ = [
     "HEIGHT_COLORS",

@@ -105,6 +105,8 @@ def file_page(
     routes: Sequence[Mapping[str, Any]] = (),
     title: str | None = None,
     cells: bool = True,
+    georeferenced: bool = True,
+    cells_note: str | None = None,
 ) -> str:
     """One self-contained page of a map, its cells and routes (``skyroute view``).
 
@@ -120,8 +122,17 @@ def file_page(
         Page title (default: the map's name).
     cells
         Include the cells layer.
+    georeferenced
+        False for a map in local metres only (drawn around (0°, 0°); the page
+        shows no longitude/latitude and no OpenStreetMap attribution).
+    cells_note
+        Shown in the legend (e.g. why the cells layer is left out).
     """
     entry = _map_entry(served)
+    entry["georeferenced"] = bool(georeferenced)
+    entry["cells_note"] = cells_note
+    if not georeferenced:
+        entry["attribution"] = None
     feats = []
     for i, r in enumerate(routes):
         ll = np.asarray(r["waypoints_lonlat"], dtype=np.float64)

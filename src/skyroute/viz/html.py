@@ -1,159 +1,102 @@
-"""A self-contained, offline, interactive HTML map of a city, its cells and routes.
+"""The offline interactive map: the web planner page as ONE self-contained HTML file.
 
-One file, no network: the map is inline SVG (local metres, y flipped), the
-script is ours (``assets/map.js``, inlined), the data (building facts, route
-metrics, a lon/lat interpolation grid) sit in a JSON ``<script>`` block.
-Pan with the mouse (drag), zoom with the wheel or the +/- buttons; toggle the
-buildings (coloured by height), cells (by zone) and routes; hover or click a
-route for its metrics; the mouse position is shown in lon/lat. An
-OpenStreetMap tile background can be switched on (off by default); it is
-the only thing that ever touches the network.
+``skyroute view`` and :func:`write_html_map` write the same page the service
+shows at ``/`` (:mod:`skyroute.serve.page`, on the vendored MapLibre GL JS),
+with the library, our script, the styles and the map data inlined: the file
+opens offline from disk and never touches the network. Layers: buildings
+coloured by height with the blocking ones outlined, the decomposition's cells
+by zone (optional), and routes with a light casing; a panel shows the selected
+route's length, peak and cumulative risk, clearance and flight time, and
+offers it for download as GeoJSON, QGroundControl ``.plan``, KML and GPX. Click
+a route (on the map or in the list) to select it. Scale bar, zoom buttons
+(limited to the map's zoom range), attribution, pinch zoom, keyboard pan and
+zoom, tooltips with units, and a phone layout (full-screen map, collapsible
+panel) come with the page. No online tile layer is drawn.
 
-SVG element ids (stable, used by tests): ``map`` (the ``<svg>``),
-``layer-tiles``, ``layer-cells``, ``layer-buildings``, ``layer-routes`` (the
-groups), ``toggle-cells``, ``toggle-buildings``, ``toggle-routes``,
-``toggle-tiles`` (the check boxes), ``route-<i>`` (route lines), ``coords``,
-``info`` and ``legend``.
+Every route drawn is checked against the map's exact blocking geometry
+(:func:`skyroute.route_collides`): a route that touches a building or no-fly
+zone is drawn and flagged (``touches_obstacle``), and its files are not offered.
+
+Page element ids (stable, used by tests): ``map``, ``panel``, ``panel-toggle``,
+``metrics``, ``downloads``, ``route-list``, ``toggle-cells``,
+``toggle-buildings``, ``toggle-routes``, ``legend``, ``coords``, ``tooltip``,
+``skyroute-data`` (the JSON data block).
 """
 
 from __future__ import annotations
 
-import html as _html
 import json
 import logging
 import math
 import os
 from collections.abc import Mapping, Sequence
-from importlib import resources
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import shapely
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+import skyroute
 from skyroute._errors import InvalidInputError
+from skyroute.decomposition import Decomposition
 from skyroute.common.atomic import atomic_write_text
-from skyroute.decomposition.quadtree import Decomposition
-from skyroute.route.metrics import evaluate_route
-from skyroute.viz.figures import (
-    OKABE_ITO,
-    _buildings,
-    _extent_of,
-    _field_of,
-    _geo,
-    _zone_label,
-    zone_colors,
-)
+from skyroute.export import route_export
+from skyroute.map.projection import LocalProjection
+from skyroute.serve.catalog import ServedMap
+from skyroute.serve.page import file_page
 
 __all__ = ["DEFAULT_MAX_CELLS", "html_map", "write_html_map"]
 
 log = logging.getLogger(__name__)
 
-DEFAULT_MAX_CELLS = 20000
-"""Above this many leaves, :func:`html_map` merges the cells of each zone into
-polygons (the zones stay exact, the individual cell outlines are dropped)."""
+DEFAULT_MAX_CELLS = 300_000
+"""Above this many leaves, :func:`html_map` leaves the cells layer out (the file would pass
+~5 MB); the page says so. MapLibre draws every leaf as its own square on the GPU."""
 
-# ColorBrewer YlOrBr (sequential, colour-blind safe), low to tall buildings
-_HEIGHT_COLORS = ("#fff7bc", "#fee391", "#fec44f", "#fe9929", "#ec7014", "#cc4c02", "#8c2d04")
-_UNKNOWN_COLOR = "#bdbdbd"
-_GRID_N = 17  # lon/lat interpolation grid nodes per side
 _METRIC_KEYS = ("length_m", "peak_risk", "cumulative_risk", "min_clearance_m")
+_DEFAULT_CELL_M = 5.0  # min cell [m] of the decomposition made for a field's layer when none is given
 
 
-def _num(v: float, nd: int) -> str:
-    s = f"{v:.{nd}f}"
-    if "." in s:
-        s = s.rstrip("0").rstrip(".")
-    return "0" if s in ("-0", "") else s
+@dataclass(frozen=True, eq=False)
+class _LocalGeo:
+    """A map without geographic reference, placed at (0°, 0°) for drawing (labelled as local metres)."""
+
+    field: skyroute.RiskField
+    extent: tuple[float, float, float, float]
+    name: str | None = None
+    altitude_m: float | None = None
+    projection: LocalProjection = LocalProjection.from_center(0.0, 0.0)
+    attribution: str | None = None
+
+    def to_local(self, lonlat: ArrayLike) -> NDArray[np.float64]:
+        return self.projection.to_local(lonlat)
+
+    def to_lonlat(self, xy: ArrayLike) -> NDArray[np.float64]:
+        return self.projection.to_lonlat(xy)
 
 
-def _ring_d(xy: NDArray[np.float64], nd: int) -> str:
-    """SVG path data of one closed ring, absolute first point then relative steps (y flipped)."""
-    q = np.round(np.asarray(xy, dtype=np.float64)[:, :2] * 10**nd).astype(np.int64)
-    if len(q) > 1 and (q[0] == q[-1]).all():
-        q = q[:-1]
-    keep = np.ones(len(q), dtype=bool)
-    keep[1:] = (np.diff(q, axis=0) != 0).any(axis=1)  # drop repeated points after rounding
-    q = q[keep]
-    if len(q) < 3:
-        return ""
-    s = 10.0**nd
-    parts = [f"M{_num(q[0, 0] / s, nd)} {_num(-q[0, 1] / s, nd)}l"]
-    d = np.diff(q, axis=0)
-    parts.append(" ".join(f"{_num(a / s, nd)} {_num(-b / s, nd)}" for a, b in d))
-    parts.append("z")
-    return "".join(parts)
+def _field_of(obj: Any) -> skyroute.RiskField:
+    if isinstance(obj, skyroute.RiskField):
+        return obj
+    f = getattr(obj, "field", None)
+    if isinstance(f, skyroute.RiskField):
+        return f
+    raise InvalidInputError(f"expected a RiskField, a CityMap or a saved build (Bundle), got {type(obj).__name__}")
 
 
-def _geom_d(geom: Any, nd: int) -> str:
-    out = []
-    for poly in shapely.get_parts(geom):
-        if poly.geom_type != "Polygon" or poly.is_empty:
-            continue
-        for ring in (poly.exterior, *poly.interiors):
-            out.append(_ring_d(np.asarray(ring.coords), nd))
-    return "".join(out)
+def _extent_of(obj: Any, field: skyroute.RiskField) -> tuple[float, float, float, float]:
+    ext = getattr(obj, "extent", None)
+    if ext is None:
+        x0, y0, x1, y1 = field.bounds
+        pad = max(x1 - x0, y1 - y0, 1.0) * 0.05
+        ext = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+    x0, y0, x1, y1 = (float(v) for v in ext)
+    return x0, y0, x1, y1
 
 
-def _height_classes(heights: NDArray[np.float64]) -> tuple[NDArray[np.int64], list[float]]:
-    """Height bin (0..6, -1 unknown) of each building, and the bin edges [m]."""
-    finite = np.isfinite(heights)
-    top = float(heights[finite].max()) if finite.any() else 1.0
-    edges = list(np.linspace(0.0, max(top, 1.0), len(_HEIGHT_COLORS) + 1))
-    cls = np.full(len(heights), -1, dtype=np.int64)
-    if finite.any():
-        cls[finite] = np.clip(
-            np.searchsorted(edges, heights[finite], side="right") - 1, 0, len(_HEIGHT_COLORS) - 1
-        )
-    cls[np.isposinf(heights)] = len(_HEIGHT_COLORS) - 1
-    return cls, edges
-
-
-def _cells_svg(dec: Decomposition, max_cells: int, nd: int) -> tuple[str, str, list[dict[str, Any]]]:
-    """(SVG of the cell layer, a note for the legend, zone legend entries)."""
-    colors = zone_colors(dec.zone_bounds)
-    zones = dec.zones.astype(np.int64)
-    counts = np.bincount(zones, minlength=dec.n_zones)
-    merged = len(dec) > max_cells
-    parts = []
-    x0 = dec.centers[:, 0] - dec.sizes / 2
-    y1 = dec.centers[:, 1] + dec.sizes / 2
-    for z in range(dec.n_zones):
-        sel = np.flatnonzero(zones == z)
-        if not len(sel):
-            continue
-        rgb = "#" + "".join(f"{round(c * 255):02x}" for c in colors[z][:3])
-        if merged:
-            boxes = shapely.box(x0[sel], y1[sel] - dec.sizes[sel], x0[sel] + dec.sizes[sel], y1[sel])
-            union = shapely.union_all(boxes)
-            union = shapely.simplify(union, 0.0)  # drop collinear staircase vertices
-            d = _geom_d(union, nd)
-        else:
-            d = "".join(
-                f"M{_num(x, nd)} {_num(-y, nd)}h{_num(s, nd)}v{_num(s, nd)}h{_num(-s, nd)}z"
-                for x, y, s in zip(x0[sel], y1[sel], dec.sizes[sel], strict=True)
-            )
-        parts.append(f'<path class="cell z{z}" data-zone="{z}" fill="{rgb}" fill-rule="evenodd" d="{d}"/>')
-    note = (
-        f"{len(dec):,} leaves, merged by zone into polygons (more than {max_cells:,} leaves)"
-        if merged
-        else f"{len(dec):,} leaves"
-    )
-    legend = [
-        {
-            "zone": z,
-            "label": _zone_label(z, dec.zone_bounds),
-            "count": int(counts[z]),
-            "color": "#" + "".join(f"{round(c * 255):02x}" for c in colors[z][:3]),
-        }
-        for z in range(dec.n_zones)
-    ]
-    return "".join(parts), note, legend
-
-
-def _route_items(routes: Any, field: Any) -> list[dict[str, Any]]:
-    """Normalise routes to {"name", "waypoints" (K, 2) m, "metrics"} dicts, validating them."""
+def _route_items(routes: Any, field: skyroute.RiskField, decimals: int) -> list[dict[str, Any]]:
+    """Routes -> {"name", "waypoints" (K, 2) m, "properties"}, validated, with metrics and the collision check."""
     if routes is None:
         return []
     if isinstance(routes, np.ndarray) or hasattr(routes, "waypoints") or isinstance(routes, Mapping):
@@ -171,104 +114,39 @@ def _route_items(routes: Any, field: Any) -> list[dict[str, Any]]:
             problems.append(f"routes[{i}]: waypoints are not numbers")
             continue
         if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 2 or not np.isfinite(arr).all():
-            problems.append(
-                f"routes[{i}]: waypoints must be finite (K, 2) [m] with K >= 2, got shape {arr.shape}"
-            )
+            problems.append(f"routes[{i}]: waypoints must be finite (K, 2) [m] with K >= 2, got shape {arr.shape}")
             continue
-        metrics = {k: props[k] for k in _METRIC_KEYS if isinstance(props.get(k), int | float)}
-        if len(metrics) < len(_METRIC_KEYS):
-            m = evaluate_route(arr, field)
-            computed = {
-                "length_m": m.length_m,
-                "peak_risk": m.peak_risk,
-                "cumulative_risk": m.cumulative_risk,
-                "min_clearance_m": m.min_clearance_m,
-            }
-            metrics = {k: metrics.get(k, computed[k]) for k in _METRIC_KEYS}
-        for k, v in props.items():
-            if (
-                k not in metrics
-                and k != "name"
-                and isinstance(v, str | int | float)
-                and not isinstance(v, bool)
-            ):
-                metrics[k] = v
-        metrics = {
-            k: (round(v, 4) if isinstance(v, float) and math.isfinite(v) else v) for k, v in metrics.items()
-        }
-        metrics["waypoints"] = len(arr)
-        out.append(
-            {"name": str(name or props.get("name") or f"route {i + 1}"), "waypoints": arr, "metrics": metrics}
-        )
+        m = skyroute.evaluate_route(arr, field)
+        computed = {"length_m": m.length_m, "peak_risk": m.peak_risk, "cumulative_risk": m.cumulative_risk,
+                    "min_clearance_m": m.min_clearance_m}  # fmt: skip
+        shown: dict[str, Any] = {}
+        for k, v in props.items():  # the file's own facts first (text and numbers only)
+            if k != "name" and isinstance(v, str | int | float) and not isinstance(v, bool):
+                shown[k] = v
+        for k in _METRIC_KEYS:
+            if not isinstance(shown.get(k), int | float):
+                shown[k] = computed[k]
+        shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in shown.items()
+                 if not (isinstance(v, float) and not math.isfinite(v))}  # fmt: skip
+        shown["waypoints"] = len(arr)
+        shown["touches_obstacle"] = bool(skyroute.route_collides(arr, field))
+        out.append({"name": str(name or props.get("name") or f"route {i + 1}"), "waypoints": arr,
+                    "properties": shown})  # fmt: skip
     if problems:
         raise InvalidInputError("bad routes", problems=problems)
     return out
 
 
-def _lonlat_grid(
-    geo: Any, extent: tuple[float, float, float, float]
-) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The lon/lat interpolation grid (local -> lon/lat) and an affine fit of lon/lat -> local."""
-    x0, y0, x1, y1 = extent
-    xs = np.linspace(x0, x1, _GRID_N)
-    ys = np.linspace(y0, y1, _GRID_N)
-    gx, gy = np.meshgrid(xs, ys)
-    xy = np.column_stack([gx.ravel(), gy.ravel()])
-    ll = np.asarray(geo.to_lonlat(xy), dtype=np.float64)
-    grid = {
-        "x0": x0,
-        "y0": y0,
-        "dx": (x1 - x0) / (_GRID_N - 1),
-        "dy": (y1 - y0) / (_GRID_N - 1),
-        "nx": _GRID_N,
-        "ny": _GRID_N,
-        "lon": [round(float(v), 8) for v in ll[:, 0]],
-        "lat": [round(float(v), 8) for v in ll[:, 1]],
+def _exports(lonlat: NDArray[np.float64], altitude_m: float, props: dict[str, Any], name: str) -> dict[str, str]:
+    """The route's files (GeoJSON, .plan, KML, GPX) as text."""
+    clean = {k: v for k, v in props.items() if k not in ("name", "altitude_m")}
+    return {
+        "geojson": json.dumps(route_export.route_geojson(lonlat, altitude_m=altitude_m, properties=clean, name=name),
+                              ensure_ascii=False, indent=1),  # fmt: skip
+        "plan": json.dumps(route_export.route_plan(lonlat, altitude_m=altitude_m), indent=1),
+        "kml": route_export.route_kml(lonlat, altitude_m=altitude_m, properties=clean, name=name),
+        "gpx": route_export.route_gpx(lonlat, altitude_m=altitude_m, properties=clean, name=name),
     }
-    lon0, lat0 = float(ll[:, 0].mean()), float(ll[:, 1].mean())
-    a = np.column_stack([ll[:, 0] - lon0, ll[:, 1] - lat0, np.ones(len(ll))])
-    coef, *_ = np.linalg.lstsq(a, xy, rcond=None)
-    affine = {
-        "lon0": lon0,
-        "lat0": lat0,
-        "m": [
-            float(coef[0, 0]),
-            float(coef[1, 0]),
-            float(coef[2, 0]),
-            float(coef[0, 1]),
-            float(coef[1, 1]),
-            float(coef[2, 1]),
-        ],
-    }
-    return grid, affine
-
-
-_CSS = """
-html,body{margin:0;height:100%;font:13px/1.35 system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;color:#222}
-#wrap{display:flex;height:100%}
-#map{flex:1;height:100%;background:#f4f4f2;cursor:grab;touch-action:none;user-select:none}
-#map:active{cursor:grabbing}
-#side{width:290px;overflow:auto;padding:10px 12px;border-left:1px solid #ccc;background:#fff}
-h1{font-size:15px;margin:0 0 4px}
-h2{font-size:13px;margin:12px 0 4px}
-.sw{display:inline-block;width:14px;height:10px;border:1px solid #666;margin-right:6px;vertical-align:middle}
-.row{margin:2px 0}
-.note{color:#666;font-size:12px}
-#coords{font-family:ui-monospace,monospace;font-size:12px;min-height:1.4em}
-#tooltip{position:fixed;display:none;pointer-events:none;background:rgba(255,255,255,.95);
- border:1px solid #888;padding:4px 6px;font-size:12px;box-shadow:0 1px 4px rgba(0,0,0,.3);z-index:10}
-table{border-collapse:collapse}td{padding:0 6px 0 0}td+td{text-align:right}
-.btns button{width:30px;margin-right:4px}
-.route-item{cursor:pointer}
-#map .bld{stroke:#555;stroke-width:.4;vector-effect:non-scaling-stroke}
-#map .bld.blk{stroke:#000;stroke-width:1.3}
-#map .cell{stroke:rgba(0,0,0,.35);stroke-width:.3;vector-effect:non-scaling-stroke}
-#map .route{fill:none;stroke-width:3;stroke-linejoin:round;stroke-linecap:round;
- vector-effect:non-scaling-stroke;pointer-events:none}
-#map .route.selected{stroke-width:6}
-#map .hit{fill:none;stroke:transparent;stroke-width:14;vector-effect:non-scaling-stroke;cursor:pointer}
-#map .mk{vector-effect:non-scaling-stroke;stroke-width:1.5}
-"""
 
 
 def html_map(
@@ -285,28 +163,27 @@ def html_map(
     Parameters
     ----------
     city
-        A CityMap (buildings coloured by height; lon/lat readout), a saved build
-        (SavedBuild) or a :class:`~skyroute.RiskField` (its units as buildings).
+        A CityMap (buildings coloured by height, lon/lat), a saved build
+        (Bundle) or a :class:`~skyroute.RiskField` in local metres (its units
+        drawn as buildings; the page then says it has no geographic reference).
     routes
         Routes to draw: Routes, (K, 2) arrays in local metres, or mappings
         ``{"waypoints": (K, 2) [m], "name": str, "properties": {...}}``
-        (properties such as ``length_m``, ``peak_risk`` are shown; missing
-        metrics are computed with :func:`skyroute.evaluate_route`).
+        (text and number properties are shown; missing metrics are computed
+        with :func:`skyroute.evaluate_route`).
     decomposition
-        If given, the cells layer (by zone). With more than ``max_cells``
-        leaves the cells of each zone are merged into polygons, and the legend
-        says so.
+        If given, the cells layer (by zone), unless it has more than ``max_cells`` leaves.
     title
         Page title; default the map's name or source file name.
     max_cells
         See ``decomposition``.
     precision_m
-        Coordinates are rounded to this [m] (0.1, 0.01 or 1; default 0.1).
+        Written coordinates are rounded to about this [m] (0.01, 0.1 or 1).
 
     Returns
     -------
     str
-        The HTML document (UTF-8 text).
+        The HTML document (UTF-8 text), with every script, style and datum inlined.
 
     Raises
     ------
@@ -317,174 +194,49 @@ def html_map(
     --------
     >>> import skyroute
     >>> page = html_map(skyroute.synthetic_city(n_buildings=5, seed=0))
-    >>> page.startswith("<!DOCTYPE html>") and 'id="layer-buildings"' in page
+    >>> page.startswith("<!DOCTYPE html>") and 'id="skyroute-data"' in page
     True
-    >>> 'src="http' in page or "<link" in page
+    >>> "<script src" in page or "<link rel=\\"stylesheet" in page
     False
     """
     if isinstance(max_cells, bool) or not isinstance(max_cells, int) or max_cells < 0:
         raise InvalidInputError(f"max_cells must be an integer >= 0, got {max_cells!r}")
-    nd = {0.01: 2, 0.1: 1, 1.0: 0}.get(float(precision_m))
-    if nd is None:
+    decimals = {0.01: 7, 0.1: 6, 1.0: 5}.get(float(precision_m)) if isinstance(precision_m, int | float) else None
+    if decimals is None:
         raise InvalidInputError(f"precision_m must be 0.01, 0.1 or 1, got {precision_m!r}")
     if decomposition is not None and not isinstance(decomposition, Decomposition):
         raise InvalidInputError(f"decomposition must be a Decomposition, got {type(decomposition).__name__}")
     field = _field_of(city)
-    items = _route_items(routes, field)
-    ext = decomposition.extent if decomposition is not None else _extent_of(city)
-    x0, y0, x1, y1 = (float(v) for v in ext)
-    pad = 0.02 * max(x1 - x0, y1 - y0)
-    view = [
-        round(x0 - pad, nd),
-        round(-y1 - pad, nd),
-        round(x1 - x0 + 2 * pad, nd),
-        round(y1 - y0 + 2 * pad, nd),
-    ]
-    geo = _geo(city)
-    grid, affine = _lonlat_grid(geo, (x0, y0, x1, y1)) if geo is not None else (None, None)
-
-    # buildings
-    geoms, heights, blocking = _buildings(city)
-    cls, edges = _height_classes(heights)
-    bparts: list[str] = []
-    binfo: list[list[Any]] = []
-    names = getattr(getattr(city, "buildings", None), "names", None)
-    ids = getattr(getattr(city, "buildings", None), "ids", None)
-    units = field.units
-    for i, g in enumerate(geoms):
-        if g is None or g.is_empty or g.geom_type not in ("Polygon", "MultiPolygon"):
-            continue
-        d = _geom_d(g, nd)
-        if not d:
-            continue
-        c = cls[i]
-        fill = _UNKNOWN_COLOR if c < 0 else _HEIGHT_COLORS[c]
-        k = len(binfo)
-        css = "bld blk" if blocking[i] else "bld"
-        bparts.append(f'<path class="{css}" fill="{fill}" data-b="{k}" d="{d}"/>')
-        if names is None:
-            nm, ident = units[i].properties.get("name"), units[i].properties.get("osm_id")
-        else:
-            nm, ident = names[i], (ids[i] if ids is not None else None)
-        h = heights[i]
-        binfo.append(
-            [
-                None if nm is None else str(nm),
-                round(float(h), 1) if np.isfinite(h) else None,
-                None if ident is None else str(ident),
-                bool(blocking[i]),
-            ]
-        )
-    # cells
-    cells_svg, cells_note = "", ""
-    zone_legend: list[dict[str, Any]] = []
-    if decomposition is not None:
-        cells_svg, cells_note, zone_legend = _cells_svg(decomposition, max_cells, nd)
-    # routes
-    rparts, hits, marks = [], [], []
-    for i, r in enumerate(items):
-        color = OKABE_ITO[i % len(OKABE_ITO)]
-        w = r["waypoints"]
-        pts = " ".join(f"{_num(x, nd)},{_num(-y, nd)}" for x, y in w)
-        rparts.append(
-            f'<polyline id="route-{i}" class="route" data-i="{i}" stroke="{color}" points="{pts}"/>'
-        )
-        hits.append(f'<polyline class="hit" data-i="{i}" points="{pts}"/>')
-        for (x, y), fill in ((w[0], "#fff"), (w[-1], "#000")):
-            marks.append(
-                f'<circle class="mk" cx="{_num(x, nd)}" cy="{_num(-y, nd)}" r="{_num(0.004 * view[2], nd)}" '
-                f'fill="{fill}" stroke="{color}"/>'
-            )
-    data = {
-        "view": view,
-        "minWidth": 5.0,
-        "grid": grid,
-        "affine": affine,
-        "buildings": binfo,
-        "routes": [{"name": r["name"], "metrics": r["metrics"]} for r in items],
-    }
-    name = (
-        title or getattr(city, "name", None) or Path(str(getattr(city, "source", "") or "skyroute map")).name
-    )
+    items = _route_items(routes, field, decimals)
+    georeferenced = getattr(city, "projection", None) is not None
+    geo = city if georeferenced else _LocalGeo(field, _extent_of(city, field), name=None)
+    name = title or getattr(city, "name", None) or Path(str(getattr(city, "source", "") or "skyroute map")).name
+    with_cells = decomposition is not None and len(decomposition) <= max_cells
+    dec = decomposition
+    if dec is None:  # the page needs one for its zone legend; a coarse one is cheap
+        dec = skyroute.decompose(field, extent=_extent_of(geo, field), min_cell_m=_coarse_cell(geo, field))
+    served = ServedMap("map", geo, dec, name=str(name))
     alt = getattr(city, "altitude_m", None)
-    subtitle = f"flight altitude {alt:g} m" if isinstance(alt, int | float) else ""
-    esc = _html.escape
-    # legend
-    leg = ['<div id="legend"><h2>Buildings (height)</h2>']
-    for j, col in enumerate(_HEIGHT_COLORS):
-        leg.append(
-            f'<div class="row"><span class="sw" style="background:{col}"></span>'
-            f"{edges[j]:.0f}–{edges[j + 1]:.0f} m</div>"
-        )
-    if (cls < 0).any():
-        leg.append(
-            f'<div class="row"><span class="sw" style="background:{_UNKNOWN_COLOR}"></span>unknown</div>'
-        )
-    leg.append(
-        '<div class="row"><span class="sw" style="border:2px solid #000"></span>blocks the flight level</div>'
-    )
-    if zone_legend:
-        leg.append(f'<h2>Cells (zone, risk r)</h2><div class="note">{esc(cells_note)}</div>')
-        for e in zone_legend:
-            leg.append(
-                f'<div class="row"><span class="sw" style="background:{e["color"]}"></span>'
-                f"{esc(e['label'])} ({e['count']:,})</div>"
-            )
-    if items:
-        leg.append("<h2>Routes</h2>")
-        for i, r in enumerate(items):
-            leg.append(
-                f'<div class="row route-item" data-i="{i}"><span class="sw" '
-                f'style="background:{OKABE_ITO[i % len(OKABE_ITO)]}"></span>{esc(r["name"])}</div>'
-            )
-        leg.append('<div class="note">○ start, ● goal</div>')
-    leg.append("</div>")
+    altitude = float(alt) if isinstance(alt, int | float) and alt > 0 else None
+    page_routes = []
+    for r in items:
+        lonlat = np.asarray(geo.to_lonlat(r["waypoints"]), dtype=np.float64)
+        props = dict(r["properties"])
+        exports: dict[str, str] = {}
+        if georeferenced and altitude is not None and not props["touches_obstacle"]:
+            exports = _exports(lonlat, altitude, props, r["name"])
+        page_routes.append({"name": r["name"], "waypoints_lonlat": np.round(lonlat, decimals),
+                            "properties": props, "exports": exports})  # fmt: skip
+    note = None
+    if decomposition is not None and not with_cells:
+        note = f"{len(decomposition):,} cells: more than {max_cells:,}, so the cells layer is left out"
+    return file_page(served, routes=page_routes, title=str(name), cells=with_cells, georeferenced=georeferenced,
+                     cells_note=note)  # fmt: skip
 
-    def toggle(layer: str, label: str, on: bool, present: bool) -> str:
-        dis = "" if present else " disabled"
-        chk = " checked" if on and present else ""
-        box = f'<input type="checkbox" id="toggle-{layer}"{chk}{dis}>'
-        return f'<label class="row" style="display:block">{box} {label}</label>'
 
-    toggles = "".join(
-        [
-            toggle("buildings", "buildings", True, bool(bparts)),
-            toggle("cells", "cells", True, bool(cells_svg)),
-            toggle("routes", "routes", True, bool(items)),
-            toggle("tiles", "OpenStreetMap background (online)", False, grid is not None),
-        ]
-    )
-    script = resources.files("skyroute.viz").joinpath("assets/map.js").read_text(encoding="utf-8")
-    blob = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
-    attribution = getattr(city, "attribution", None)
-    svg = (
-        f'<svg id="map" xmlns="http://www.w3.org/2000/svg" viewBox="{" ".join(map(str, view))}" '
-        f'preserveAspectRatio="xMidYMid meet">'
-        f'<g id="layer-tiles" style="display:none"></g>'
-        f'<g id="layer-cells">{cells_svg}</g>'
-        f'<g id="layer-buildings">{"".join(bparts)}</g>'
-        f'<g id="layer-routes">{"".join(rparts)}{"".join(hits)}{"".join(marks)}</g>'
-        "</svg>"
-    )
-    return (
-        "<!DOCTYPE html>\n"
-        '<html lang="en"><head><meta charset="utf-8">'
-        '<meta name="viewport" content="width=device-width,initial-scale=1">'
-        f"<title>{esc(str(name))} – skyroute</title><style>{_CSS}</style></head>\n<body>"
-        f'<div id="wrap">{svg}<div id="side"><h1>{esc(str(name))}</h1>'
-        f'<div class="note">{esc(subtitle)}</div>'
-        '<div class="btns" style="margin:8px 0"><button id="zoom-in" title="zoom in">+</button>'
-        '<button id="zoom-out" title="zoom out">−</button><button id="zoom-reset" title="whole map"'
-        ' style="width:auto">reset</button></div>'
-        f'<div id="coords"></div><h2>Layers</h2>{toggles}'
-        f'<h2>Selected route</h2><div id="info"></div>{"".join(leg)}'
-        f'<p class="note">{esc(attribution or "")}'
-        '<span id="osm-attribution" style="display:none"><br>Background: © OpenStreetMap contributors</span>'
-        "<br>Drag to pan, wheel to zoom. Made by skyroute.</p>"
-        '</div></div><div id="tooltip"></div>\n'
-        f'<script type="application/json" id="skyroute-data">{blob}</script>\n'
-        f"<script>\n{script}</script>\n</body></html>\n"
-    )
+def _coarse_cell(geo: Any, field: skyroute.RiskField) -> float:
+    x0, y0, x1, y1 = _extent_of(geo, field)
+    return max(_DEFAULT_CELL_M, max(x1 - x0, y1 - y0) / 256.0)
 
 
 def write_html_map(

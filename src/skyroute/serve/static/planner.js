@@ -11,6 +11,7 @@
 
   var cfg = JSON.parse(document.getElementById("skyroute-data").textContent);
   var SERVICE = cfg.mode === "service";
+  var HAS_CELLS = SERVICE || Boolean(cfg.layers && cfg.layers[cfg.maps[0].id].cells);
   var ROUTE_COLORS = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000"];
   var EMPTY = { type: "FeatureCollection", features: [] };
 
@@ -30,7 +31,8 @@
   function clear(node) { while (node.firstChild) { node.removeChild(node.firstChild); } }
   function fmt(v, digits, unit) {
     if (v === null || v === undefined || typeof v !== "number" || !isFinite(v)) { return "–"; }
-    return v.toFixed(digits) + (unit ? " " + unit : "");
+    var text = v !== 0 && Math.abs(v) < Math.pow(10, -digits) ? v.toExponential(1) : v.toFixed(digits);
+    return text + (unit ? " " + unit : "");
   }
   function setStatus(text, kind) {
     var s = $("status");
@@ -90,6 +92,11 @@
   }
 
   // -- the map ----------------------------------------------------------------------------------
+  function phone() { return window.matchMedia("(max-width: 640px)").matches; }
+  function panelPadding() {
+    // keep the map's extent clear of the panel (left on desktops, a bottom bar on phones)
+    return phone() ? { top: 16, bottom: 60, left: 16, right: 16 } : { top: 16, bottom: 16, left: 330, right: 56 };
+  }
   var info = cfg.maps[0];
   state.info = info;
   var ext = info.extent; // [minlon, minlat, maxlon, maxlat]
@@ -103,7 +110,7 @@
     container: "map",
     style: style,
     bounds: [[ext[0], ext[1]], [ext[2], ext[3]]],
-    fitBoundsOptions: { padding: 16 },
+    fitBoundsOptions: { padding: panelPadding() },
     maxBounds: [[ext[0] - padLon, ext[1] - padLat], [ext[2] + padLon, ext[3] + padLat]],
     maxZoom: 21,
     attributionControl: false,
@@ -117,7 +124,9 @@
   map.keyboard.disableRotation();
   map.addControl(new maplibregl.NavigationControl({ showCompass: false, visualizePitch: false }), "top-right");
   map.addControl(new maplibregl.ScaleControl({ unit: "metric", maxWidth: 140 }), "bottom-left");
-  var attribution = [info.attribution || "© OpenStreetMap contributors", "planned with skyroute"];
+  var GEO = info.georeferenced !== false;
+  var attribution = GEO ? [info.attribution || "© OpenStreetMap contributors", "skyroute"]
+                        : ["local metres, no geographic reference", "skyroute"];
   map.addControl(new maplibregl.AttributionControl({ compact: false, customAttribution: attribution }),
                  "bottom-right");
   window.skyroute = { map: map, state: state, config: cfg };
@@ -129,7 +138,9 @@
     map.addSource("zones", { type: "geojson", data: EMPTY });
     // cells: filled squares, no outline and no antialiasing, so merged areas show no hairlines
     map.addLayer({ id: "cells-fill", type: "fill", source: "cells",
-                   paint: { "fill-color": zoneColorExpr(info), "fill-opacity": 0.5, "fill-antialias": false } });
+                   paint: { "fill-color": zoneColorExpr(info), "fill-antialias": false,
+                            // the safest zone is most of the map: keep it faint so the hazards stand out
+                            "fill-opacity": ["case", ["==", ["get", "zone"], info.zones.length - 1], 0.12, 0.55] } });
     map.addLayer({ id: "buildings-fill", type: "fill", source: "buildings",
                    paint: { "fill-color": ["get", "color"], "fill-opacity": 0.92 } });
     map.addLayer({ id: "buildings-line", type: "line", source: "buildings",
@@ -201,6 +212,11 @@
     $("downloads").hidden = !f;
     if (!f) { return; }
     var p = f.properties;
+    if (p.touches_obstacle) {
+      setStatus("this route touches a building or no-fly zone: it is not safe to fly, and no file is offered",
+                "error");
+    }
+    $("downloads").hidden = !SERVICE && !Object.keys(f.exports || {}).length;
     var name = el("tr");
     name.appendChild(el("td", null, "route"));
     name.appendChild(el("td", { "data-key": "name" }, p.name || "route " + (state.selected + 1)));
@@ -324,6 +340,7 @@
   function buildToggles() {
     var box = $("layer-toggles");
     Object.keys(LAYER_GROUPS).forEach(function (name) {
+      if (name === "cells" && !HAS_CELLS) { return; }
       var input = el("input", { type: "checkbox", id: "toggle-" + name });
       input.checked = true;
       input.addEventListener("change", function () {
@@ -350,10 +367,13 @@
     box.appendChild(el("h3", null, "Buildings (height)"));
     (info.height_legend || []).forEach(function (e) { box.appendChild(legendRow(e.color, e.label)); });
     box.appendChild(legendRow(null, "blocks the flight level (" + fmt(info.altitude_m, 0, "m") + ")", true));
-    box.appendChild(el("h3", null, "Cells (zone, risk)"));
-    info.zones.forEach(function (z) {
-      box.appendChild(legendRow(z.color, z.label + " · " + z.count.toLocaleString("en") + " cells"));
-    });
+    if (HAS_CELLS) {
+      box.appendChild(el("h3", null, "Cells (zone, risk)"));
+      info.zones.forEach(function (z) {
+        box.appendChild(legendRow(z.color, z.label + " · " + z.count.toLocaleString("en") + " cells"));
+      });
+    }
+    if (info.cells_note) { box.appendChild(el("p", { "class": "note" }, info.cells_note)); }
     box.appendChild(el("h3", null, "Route"));
     box.appendChild(legendRow(ROUTE_COLORS[0], "route (white casing); A start, B goal"));
   }
@@ -384,7 +404,7 @@
     return null;
   }
   function onMove(e) {
-    $("coords").textContent = "lon " + e.lngLat.lng.toFixed(6) + ", lat " + e.lngLat.lat.toFixed(6);
+    if (GEO) { $("coords").textContent = "lon " + e.lngLat.lng.toFixed(6) + ", lat " + e.lngLat.lat.toFixed(6); }
     var ids = ["routes-hit", "buildings-fill", "cells-fill"].filter(function (id) { return map.getLayer(id); });
     var feats = map.queryRenderedFeatures(e.point, { layers: ids });
     map.getCanvas().style.cursor = feats.length && feats[0].layer.id === "routes-hit" ? "pointer" : "";
@@ -416,8 +436,12 @@
   }
 
   function init() {
-    $("subtitle").textContent = "flight altitude " + fmt(info.altitude_m, 0, "m") + " · " +
-      info.leaves.count.toLocaleString("en") + " cells · " + info.buildings.toLocaleString("en") + " buildings";
+    var facts = [];
+    if (info.altitude_m) { facts.push("flight altitude " + fmt(info.altitude_m, 0, "m")); }
+    if (HAS_CELLS) { facts.push(info.leaves.count.toLocaleString("en") + " cells"); }
+    facts.push(info.buildings.toLocaleString("en") + " buildings");
+    if (!GEO) { facts.push("local metres (no geographic reference)"); }
+    $("subtitle").textContent = facts.join(" · ");
     if (SERVICE && cfg.apiKeyRequired) { $("api-key-row").hidden = false; }
     $("hint").textContent = SERVICE
       ? "Click the map to set the start (A), click again for the goal (B); drag the markers to move them. " +
@@ -430,7 +454,7 @@
     $("panel-toggle").addEventListener("click", function () {
       setPanel(document.body.classList.contains("panel-closed"));
     });
-    if (window.matchMedia("(max-width: 640px)").matches) { setPanel(false); }
+    if (phone()) { setPanel(false); }
     $("clear").addEventListener("click", clearRoute);
     Array.prototype.forEach.call(document.querySelectorAll("#downloads button"), function (b) {
       b.addEventListener("click", function () { download(b.getAttribute("data-format")); });
