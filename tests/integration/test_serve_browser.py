@@ -22,7 +22,6 @@ from skyroute.serve import ServedMap
 sync_api = pytest.importorskip("playwright.sync_api", reason="needs the playwright package (pip)")
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 from live_helpers import LiveServer, launch_chromium  # noqa: E402
-
 from skyroute.serve.app import create_app  # noqa: E402
 
 READY = "document.body.dataset.ready === '1'"
@@ -125,8 +124,9 @@ def test_plan_on_the_map_in_chromium(
     page.mouse.down()
     page.mouse.move(cx, cy, steps=8)
     page.mouse.up()
-    page.wait_for_function(f"window.skyroute.state.routes.length && "
-                           f"window.skyroute.state.routes[0].properties.length_m !== {before}", timeout=30_000)  # fmt: skip
+    routes_js = "window.skyroute.state.routes"
+    changed = f"{routes_js}.length && {routes_js}[0].properties.length_m !== {before}"
+    page.wait_for_function(changed, timeout=30_000)
     end = page.evaluate("window.skyroute.state.routes[0].geometry.coordinates.slice(-1)[0]")
     assert np.allclose(end[:2], c, atol=2e-5)  # the new goal, to within the drag's pixel rounding
 

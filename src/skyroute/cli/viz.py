@@ -76,9 +76,7 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
         p.add_argument("--title", help="figure title (default: map name and flight altitude)")
         p.set_defaults(run=run_render)
     else:
-        p.add_argument(
-            "--cells", action="store_true", help="add the cells layer (coloured by zone)"
-        )
+        p.add_argument("--cells", action="store_true", help="add the cells layer (coloured by zone)")
         p.add_argument(
             "--max-cells",
             type=int,

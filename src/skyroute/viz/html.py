@@ -39,8 +39,8 @@ from numpy.typing import ArrayLike, NDArray
 
 import skyroute
 from skyroute._errors import InvalidInputError
-from skyroute.decomposition import Decomposition
 from skyroute.common.atomic import atomic_write_text
+from skyroute.decomposition import Decomposition
 from skyroute.export import route_export
 from skyroute.map.projection import LocalProjection
 from skyroute.serve.catalog import ServedMap
@@ -58,6 +58,9 @@ _METRIC_KEYS = ("length_m", "peak_risk", "cumulative_risk", "min_clearance_m")
 _DEFAULT_CELL_M = 5.0  # min cell [m] of the decomposition made for a field's layer when none is given
 
 
+_ORIGIN = LocalProjection.from_center(0.0, 0.0)
+
+
 @dataclass(frozen=True, eq=False)
 class _LocalGeo:
     """A map without geographic reference, placed at (0°, 0°) for drawing (labelled as local metres)."""
@@ -66,7 +69,7 @@ class _LocalGeo:
     extent: tuple[float, float, float, float]
     name: str | None = None
     altitude_m: float | None = None
-    projection: LocalProjection = LocalProjection.from_center(0.0, 0.0)
+    projection: LocalProjection = _ORIGIN
     attribution: str | None = None
 
     def to_local(self, lonlat: ArrayLike) -> NDArray[np.float64]:
@@ -82,7 +85,9 @@ def _field_of(obj: Any) -> skyroute.RiskField:
     f = getattr(obj, "field", None)
     if isinstance(f, skyroute.RiskField):
         return f
-    raise InvalidInputError(f"expected a RiskField, a CityMap or a saved build (Bundle), got {type(obj).__name__}")
+    raise InvalidInputError(
+        f"expected a RiskField, a CityMap or a saved build (Bundle), got {type(obj).__name__}"
+    )
 
 
 def _extent_of(obj: Any, field: skyroute.RiskField) -> tuple[float, float, float, float]:
@@ -96,7 +101,7 @@ def _extent_of(obj: Any, field: skyroute.RiskField) -> tuple[float, float, float
 
 
 def _route_items(routes: Any, field: skyroute.RiskField, decimals: int) -> list[dict[str, Any]]:
-    """Routes -> {"name", "waypoints" (K, 2) m, "properties"}, validated, with metrics and the collision check."""
+    """Routes -> {"name", "waypoints" (K, 2) m, "properties"}: validated, with metrics and collision check."""
     if routes is None:
         return []
     if isinstance(routes, np.ndarray) or hasattr(routes, "waypoints") or isinstance(routes, Mapping):
@@ -114,7 +119,9 @@ def _route_items(routes: Any, field: skyroute.RiskField, decimals: int) -> list[
             problems.append(f"routes[{i}]: waypoints are not numbers")
             continue
         if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 2 or not np.isfinite(arr).all():
-            problems.append(f"routes[{i}]: waypoints must be finite (K, 2) [m] with K >= 2, got shape {arr.shape}")
+            problems.append(
+                f"routes[{i}]: waypoints must be finite (K, 2) [m] with K >= 2, got shape {arr.shape}"
+            )
             continue
         m = skyroute.evaluate_route(arr, field)
         computed = {"length_m": m.length_m, "peak_risk": m.peak_risk, "cumulative_risk": m.cumulative_risk,
@@ -137,12 +144,17 @@ def _route_items(routes: Any, field: skyroute.RiskField, decimals: int) -> list[
     return out
 
 
-def _exports(lonlat: NDArray[np.float64], altitude_m: float, props: dict[str, Any], name: str) -> dict[str, str]:
+def _exports(
+    lonlat: NDArray[np.float64], altitude_m: float, props: dict[str, Any], name: str
+) -> dict[str, str]:
     """The route's files (GeoJSON, .plan, KML, GPX) as text."""
     clean = {k: v for k, v in props.items() if k not in ("name", "altitude_m")}
     return {
-        "geojson": json.dumps(route_export.route_geojson(lonlat, altitude_m=altitude_m, properties=clean, name=name),
-                              ensure_ascii=False, indent=1),  # fmt: skip
+        "geojson": json.dumps(
+            route_export.route_geojson(lonlat, altitude_m=altitude_m, properties=clean, name=name),
+            ensure_ascii=False,
+            indent=1,
+        ),
         "plan": json.dumps(route_export.route_plan(lonlat, altitude_m=altitude_m), indent=1),
         "kml": route_export.route_kml(lonlat, altitude_m=altitude_m, properties=clean, name=name),
         "gpx": route_export.route_gpx(lonlat, altitude_m=altitude_m, properties=clean, name=name),
@@ -201,7 +213,9 @@ def html_map(
     """
     if isinstance(max_cells, bool) or not isinstance(max_cells, int) or max_cells < 0:
         raise InvalidInputError(f"max_cells must be an integer >= 0, got {max_cells!r}")
-    decimals = {0.01: 7, 0.1: 6, 1.0: 5}.get(float(precision_m)) if isinstance(precision_m, int | float) else None
+    decimals = (
+        {0.01: 7, 0.1: 6, 1.0: 5}.get(float(precision_m)) if isinstance(precision_m, int | float) else None
+    )
     if decimals is None:
         raise InvalidInputError(f"precision_m must be 0.01, 0.1 or 1, got {precision_m!r}")
     if decomposition is not None and not isinstance(decomposition, Decomposition):
@@ -210,7 +224,9 @@ def html_map(
     items = _route_items(routes, field, decimals)
     georeferenced = getattr(city, "projection", None) is not None
     geo = city if georeferenced else _LocalGeo(field, _extent_of(city, field), name=None)
-    name = title or getattr(city, "name", None) or Path(str(getattr(city, "source", "") or "skyroute map")).name
+    name = (
+        title or getattr(city, "name", None) or Path(str(getattr(city, "source", "") or "skyroute map")).name
+    )
     with_cells = decomposition is not None and len(decomposition) <= max_cells
     dec = decomposition
     if dec is None:  # the page needs one for its zone legend; a coarse one is cheap
@@ -230,8 +246,10 @@ def html_map(
     note = None
     if decomposition is not None and not with_cells:
         note = f"{len(decomposition):,} cells: more than {max_cells:,}, so the cells layer is left out"
-    return file_page(served, routes=page_routes, title=str(name), cells=with_cells, georeferenced=georeferenced,
-                     cells_note=note)  # fmt: skip
+    return file_page(
+        served, routes=page_routes, title=str(name), cells=with_cells, georeferenced=georeferenced,
+        cells_note=note,
+    )  # fmt: skip
 
 
 def _coarse_cell(geo: Any, field: skyroute.RiskField) -> float:
