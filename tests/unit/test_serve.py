@@ -297,7 +297,8 @@ def test_body_too_large_is_413(client: TestClient, served: ServedMap) -> None:
 def test_refuses_a_route_that_fails_verification(client: TestClient, served: ServedMap,
                                                  monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
     a, b = _free_points(served, 2, seed=8)
-    monkeypatch.setattr(skyroute, "route_collides", lambda waypoints, field: True)
+    # every route touches an obstacle (a single point, the endpoint check, still passes)
+    monkeypatch.setattr(skyroute, "route_collides", lambda waypoints, field: len(waypoints) > 1)
     body = _problem(client.post("/v1/maps/helsinki/routes", json={"from": a, "to": b}), 500,
                     "route-failed-verification")  # fmt: skip
     assert "geometry" not in body and "refused" in body["detail"]

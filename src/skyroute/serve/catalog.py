@@ -265,7 +265,7 @@ class ServedMap:
         field = self.field
         if not snap_m:
             for xy, n in zip(pts, names, strict=True):
-                if float(field.risk(xy)) >= 1.0:
+                if skyroute.route_collides(xy[None, :], field):  # exact: in or on a unit's geometry
                     u = field[int(field.nearest_unit(xy))]
                     what = u.properties.get("name") or u.properties.get("osm_id") or "a building"
                     kind = "a no-fly zone" if u.properties.get("restriction") else f"a building ({what})"
