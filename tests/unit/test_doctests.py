@@ -27,6 +27,12 @@ MODULES = [
     "skyroute.baselines.apf",
     "skyroute.viz.style",
     "skyroute.viz.figures",
+    "skyroute.serve.layers",
+    "skyroute.serve.limits",
+    "skyroute.serve.metrics",
+    "skyroute.serve.problem",
+    "skyroute.viz.html",
+    "skyroute.cli.serve",
 ]
 
 
