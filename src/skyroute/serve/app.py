@@ -170,7 +170,7 @@ def _plan_problem(exc: Exception) -> ServiceProblem:
 
 
 def _export(route: PlannedRoute, fmt: str) -> Response:
-    from skyroute.export import route_export
+    from skyroute import export as route_export
 
     lonlat, alt, props = route.waypoints_lonlat, route.altitude_m, route.properties
     stem = f"skyroute-{props.get('map', 'route')}"

@@ -38,10 +38,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 import skyroute
+from skyroute import export as route_export
 from skyroute._errors import InvalidInputError
 from skyroute.common.atomic import atomic_write_text
 from skyroute.decomposition import Decomposition
-from skyroute.export import route_export
 from skyroute.map.projection import LocalProjection
 from skyroute.serve.catalog import ServedMap
 from skyroute.serve.page import file_page
