@@ -200,3 +200,29 @@ def test_paper_bound_dispatches_to_the_ellipse() -> None:
     dec = decompose(field, min_cell_m=1.0, bound="paper")
     assert dec.zones[dec.locate([32.0, 32.0])] == 0
     assert dec.zones[dec.locate([2.0, 2.0])] == dec.safest_zone
+
+
+def test_box_containment_and_meeting_kernels_against_sampled_ellipses() -> None:
+    from skyroute.decomposition._kernels import ellipse_contains_box, ellipse_meets_box
+
+    rng = np.random.default_rng(11)
+    unit = Unit.ellipse((0.0, 0.0), [[6.0, 2.0], [-1.0, 3.0]], 1.0)
+    row = RiskField([unit]).flat.ell[0]  # centre relative to the field origin
+    origin = RiskField([unit]).flat.origin
+    n_in = n_meet = 0
+    for _ in range(300):
+        lo = rng.uniform(-9.0, 7.0, 2)
+        hi = lo + rng.uniform(0.1, 4.0)
+        g = np.linspace(0.0, 1.0, 41)
+        gx, gy = np.meshgrid(g, g)
+        pts = lo + np.column_stack([gx.ravel(), gy.ravel()]) * (hi - lo)
+        k = np.linalg.norm(np.linalg.solve(unit.shape, (pts - unit.center).T), axis=0)
+        a, b = lo - origin, hi - origin
+        inside = ellipse_contains_box(a[0], a[1], b[0], b[1], row)
+        meets = ellipse_meets_box(a[0], a[1], b[0], b[1], row)
+        assert inside == bool((k <= 1.0).all())  # convex: the corners decide
+        if (k <= 1.0).any():
+            assert meets
+        n_in += inside
+        n_meet += meets
+    assert n_in > 10 and n_meet > n_in

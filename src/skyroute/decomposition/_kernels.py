@@ -41,7 +41,7 @@ from numba import njit, prange
 
 from skyroute.field.kernels import ellipse_d2, point_in_part, segment_d2
 
-__all__ = ["classify_level", "ellipse_box_m", "ellipse_meets_box"]
+__all__ = ["classify_level", "ellipse_box_m", "ellipse_contains_box", "ellipse_meets_box"]
 
 _EPS_M = 1e-7
 """A cell closer than this [m] to a unit's geometry counts as touching it (zone 0), so that
@@ -141,6 +141,24 @@ def ellipse_meets_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-def
     qy = np.empty(4)
     _mapped_corners(xmin, ymin, xmax, ymax, e[0], e[1], e[6], e[7], e[8], e[9], qx, qy)
     return _origin_box_d2(qx, qy) <= 1.0
+
+
+@njit(cache=True)
+def ellipse_contains_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-def]
+    """Whether the closed box lies inside the closed ellipse ``e`` (a row of the ellipse table).
+
+    The ellipse is convex, so the box is inside if and only if its 4 corners are:
+    ``||S^-1 (corner - c)|| <= 1``. (For a build that stops splitting cells
+    inside obstacles; Ellipse units dispatch here as polygons do to their test.)
+    """
+    qx = np.empty(4)
+    qy = np.empty(4)
+    _mapped_corners(xmin, ymin, xmax, ymax, e[0], e[1], e[6], e[7], e[8], e[9], qx, qy)
+    n_inside = 0
+    for k in range(4):
+        if qx[k] * qx[k] + qy[k] * qy[k] <= 1.0:
+            n_inside += 1
+    return n_inside == 4
 
 
 @njit(cache=True, inline="always")
