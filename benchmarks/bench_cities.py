@@ -38,7 +38,8 @@ def main() -> None:
           f"{'q median ms':>11} {'q p95 ms':>8}")  # fmt: skip
     for path, altitude in maps:
         t0 = time.perf_counter()
-        city = load_city(path, altitude_m=altitude)
+        # the README's timings were measured with unknown heights taken as 12 m
+        city = load_city(path, altitude_m=altitude, unknown_height="assume:12")
         t1 = time.perf_counter()
         dec = skyroute.decompose(city.field, min_cell_m=args.min_cell)
         t2 = time.perf_counter()

@@ -14,7 +14,9 @@ from skyroute._errors import (
     MapDataError,
     MissingDependencyError,
     NoRouteError,
+    ResourceLimitError,
     SkyrouteError,
+    UnsafeRouteError,
 )
 from skyroute.decomposition.quadtree import DEFAULT_ZONES, Decomposition, decompose, grid
 from skyroute.field import DEFAULT_TOLERANCE, RiskField, Unit, synthetic_city
@@ -32,6 +34,7 @@ from skyroute.map.projection import LocalProjection
 from skyroute.route.metrics import RouteMetrics, evaluate_route, route_collides
 from skyroute.route.planner import Planner
 from skyroute.route.route import Route
+from skyroute.route.verify import RouteVerification, verify_route
 
 __version__ = "0.1.0"
 
@@ -49,11 +52,14 @@ __all__ = [
     "MissingDependencyError",
     "NoRouteError",
     "Planner",
+    "ResourceLimitError",
     "RiskField",
     "Route",
     "RouteMetrics",
+    "RouteVerification",
     "SkyrouteError",
     "Unit",
+    "UnsafeRouteError",
     "__version__",
     "decompose",
     "default_map_path",
@@ -64,6 +70,7 @@ __all__ = [
     "read_rgeojson",
     "route_collides",
     "synthetic_city",
+    "verify_route",
     "write_rgeojson",
 ]
 

@@ -11,7 +11,9 @@ __all__ = [
     "MapDataError",
     "MissingDependencyError",
     "NoRouteError",
+    "ResourceLimitError",
     "SkyrouteError",
+    "UnsafeRouteError",
 ]
 
 
@@ -34,6 +36,34 @@ class InvalidInputError(SkyrouteError, ValueError):
             if more > 0:
                 shown += f"\n  ... and {more} more"
             message = f"{message}\n{shown}"
+        super().__init__(message)
+
+
+class ResourceLimitError(InvalidInputError):
+    """An input would need more memory or data than allowed (a decompression
+    bomb, a too-fine decomposition); the message names the option to change.
+
+    ``needed_bytes`` and ``limit_bytes`` hold the estimate and the limit, when known.
+    """
+
+    def __init__(
+        self, message: str, *, needed_bytes: int | None = None, limit_bytes: int | None = None
+    ) -> None:
+        self.needed_bytes = needed_bytes
+        self.limit_bytes = limit_bytes
+        super().__init__(message)
+
+
+class UnsafeRouteError(SkyrouteError):
+    """A route failed the exact safety check against its map's obstacles.
+
+    Raised by :meth:`skyroute.route.verify.RouteVerification.raise_for_violations`;
+    ``report`` is that :class:`~skyroute.route.verify.RouteVerification` (every
+    violation: which obstacle, where, how close). Nothing is written for such a route.
+    """
+
+    def __init__(self, message: str, *, report: object = None) -> None:
+        self.report = report
         super().__init__(message)
 
 

@@ -16,8 +16,11 @@ from typing import Any
 import numpy as np
 
 import skyroute
-from skyroute._errors import MapDataError, MissingDependencyError
+from skyroute._errors import InvalidInputError, MapDataError, MissingDependencyError
 from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
+from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT
+from skyroute.map.load import DEFAULT_CLEARANCE_M
+from skyroute.route.verify import verify_route
 
 __all__ = ["DEMO_MIN_CELL_M", "Delivery", "delivery_points", "run_demo"]
 
@@ -29,12 +32,17 @@ DEMO_MIN_CELL_M = 2.0
 
 @dataclass(frozen=True)
 class Delivery:
-    """One planned delivery of the demo (local metres and its metrics)."""
+    """One planned delivery of the demo (local metres and its metrics).
+
+    ``verified_clearance_m`` is the exact distance [m] from the route to the
+    nearest blocking footprint as read (:func:`~skyroute.route.verify.verify_route`).
+    """
 
     name: str
     route: skyroute.Route
     metrics: skyroute.RouteMetrics
     collides: bool
+    verified_clearance_m: float = float("inf")
 
 
 def delivery_points(
@@ -86,7 +94,14 @@ def run_demo(
     from skyroute.export import write_route, write_routes
 
     t0 = time.perf_counter()
-    city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InvalidInputError(
+            f"demo output {str(out_dir)!r} exists and is not a folder; give a folder (-o)"
+        )
+    city = load_city(
+        default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M,
+        unknown_height=DEFAULT_UNKNOWN_HEIGHT, clearance_m=DEFAULT_CLEARANCE_M,
+    )  # fmt: skip
     levels = progress.levels("decomposing") if progress is not None else None
     dec = skyroute.decompose(city.field, min_cell_m=DEMO_MIN_CELL_M, progress=levels)
     planner = skyroute.Planner(dec)
@@ -101,8 +116,17 @@ def run_demo(
     for i, c in enumerate(customers, start=1):
         route = planner.plan(depot, c)
         metrics = skyroute.evaluate_route(route.waypoints, city.field)
+        # the exact safety check, against the footprints as read: a failure writes nothing
+        check = verify_route(route.waypoints, city)
+        check.raise_for_violations(what=f"delivery-{i}", to_lonlat=city.to_lonlat)
         results.append(
-            Delivery(f"delivery-{i}", route, metrics, skyroute.route_collides(route.waypoints, city.field))
+            Delivery(
+                f"delivery-{i}",
+                route,
+                metrics,
+                skyroute.route_collides(route.waypoints, city.field),
+                check.min_clearance_m,
+            )
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     exported = []
@@ -111,7 +135,8 @@ def run_demo(
             "length_m": round(d.metrics.length_m, 3),
             "peak_risk": round(d.metrics.peak_risk, 6),
             "cumulative_risk": round(d.metrics.cumulative_risk, 4),
-            "min_clearance_m": round(d.metrics.min_clearance_m, 3),
+            "min_clearance_m": round(d.verified_clearance_m, 3),
+            "clearance_m": DEFAULT_CLEARANCE_M,
             "altitude_m": DEFAULT_MAP_ALTITUDE_M,
             "bound": dec.bound,
             "min_cell_m": DEMO_MIN_CELL_M,
@@ -151,10 +176,11 @@ def run_demo(
             echo(
                 f"{d.name:<12} {d.metrics.length_m:>10.1f} {d.metrics.peak_risk:>10.3f} "
                 f"{d.metrics.cumulative_risk:>10.2f} {d.route.time_s * 1e3:>10.2f} "
-                f"{d.metrics.min_clearance_m:>10.2f}"
+                f"{d.verified_clearance_m:>10.2f}"
             )
-        n_bad = sum(d.collides for d in results)
-        echo(f"\ncollisions with buildings: {n_bad} of {len(results)} routes")
+        echo(f"\nevery route verified against the exact footprints: at least {DEFAULT_CLEARANCE_M:g} m "
+             f"from every blocking building ({s['unknown_heights']} buildings without a usable height "
+             "count as obstacles)")  # fmt: skip
         echo(f"wrote {out_dir / 'routes.geojson'}, {len(results)} QGroundControl .plan files"
              + (f" and {figure}" if figure else " (no figure: pip install 'skyroute[viz]')"))  # fmt: skip
     return results

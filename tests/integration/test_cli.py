@@ -53,7 +53,7 @@ def test_demo_writes_routes_and_table(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, _ = run(capsys, "demo")
     assert code == 0
-    assert "delivery-1" in out and "collisions with buildings: 0" in out
+    assert "delivery-1" in out and "every route verified against the exact footprints" in out
     doc = json.loads((tmp_path / "skyroute-demo" / "routes.geojson").read_text())
     assert doc["type"] == "FeatureCollection" and len(doc["features"]) == 6
     plans = sorted((tmp_path / "skyroute-demo").glob("*.plan"))
@@ -159,7 +159,7 @@ def test_point_inside_a_building(capsys, city, endpoints):
     args[args.index("--to") + 1] = f"{lat:.7f},{lon:.7f}"
     code, _, err = run(capsys, *args)
     assert code == 2
-    assert "inside a building" in err
+    assert "inside building way/" in err and "--snap" in err
 
 
 def test_unknown_format_and_missing_file(tmp_path, capsys, endpoints):

@@ -90,7 +90,9 @@ def map_path(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def city(map_path) -> CityMap:
-    return load_city(map_path, altitude_m=20.0)
+    # these tests were written for unknown heights taken as default_height_m (12 m);
+    # the safe default ("obstacle") is tested in test_load_safety.py
+    return load_city(map_path, altitude_m=20.0, unknown_height="default")
 
 
 def _row(city: CityMap, name: str) -> int:
@@ -136,7 +138,11 @@ def test_summary(city, map_path):
     assert s["repaired"] == 1 and s["center_lonlat"] == list(CENTER)
     assert s["source"] == str(map_path) and s["format"] == "geojson" and s["name"] == "testville"
     text = city.summary_text()
-    assert "10 buildings" in text and "7 buildings block" in text and "1 defaulted to 12 m" in text
+    assert (
+        "10 buildings" in text
+        and "7 buildings block" in text
+        and "1 without a usable height assumed 12 m" in text
+    )
     assert "200 m (way/far)" in text
 
 
@@ -209,7 +215,9 @@ def test_unknown_height_modes(map_path):
     assert "way/unknown" not in set(ignore.buildings.ids)
     assert ignore.summary()["heights"]["ignored"] == 1
     assert len(ignore.buildings) == len(BUILDINGS) - 1
-    tall = load_city(map_path, altitude_m=20.0, default_height_m=25.0, level_height_m=6.0)
+    tall = load_city(
+        map_path, altitude_m=20.0, unknown_height="default", default_height_m=25.0, level_height_m=6.0
+    )
     assert tall.buildings.heights[_row(tall, "unknown")] == 25.0
     assert tall.buildings.heights[_row(tall, "levels")] == 24.0
     assert tall.buildings.blocking[_row(tall, "unknown")]
@@ -298,7 +306,7 @@ def _restrictions() -> dict:
 def test_restrictions_become_units(map_path, tmp_path):
     data = _restrictions()
     before = copy.deepcopy(data)
-    city = load_city(map_path, altitude_m=20.0, restrictions=data)
+    city = load_city(map_path, altitude_m=20.0, restrictions=data, unknown_height="default")
     assert data == before  # the caller's mapping is not touched
     extra = [u for u in city.field if u.properties.get("restriction")]
     assert len(extra) == 2 and len(city.field) == 9
@@ -309,11 +317,11 @@ def test_restrictions_become_units(map_path, tmp_path):
     assert city.summary()["restrictions"] == 2
     path = tmp_path / "nofly.geojson"
     path.write_text(json.dumps(data), encoding="utf-8")
-    assert len(load_city(map_path, altitude_m=20.0, restrictions=path).field) == 9
+    assert len(load_city(map_path, altitude_m=20.0, restrictions=path, unknown_height="default").field) == 9
 
 
 def test_restrictions_keep_a_high_altitude_map_alive(map_path):
-    city = load_city(map_path, altitude_m=500.0, restrictions=_restrictions())
+    city = load_city(map_path, altitude_m=500.0, restrictions=_restrictions(), unknown_height="default")
     assert city.summary()["blocking"] == 0 and len(city.field) == 2
 
 
@@ -371,7 +379,7 @@ def test_swapped_center_out_of_range_is_named(map_path):
         ({"altitude_m": 20.0, "level_height_m": 0}, "level_height_m"),
         ({"altitude_m": 20.0, "default_height_m": -1}, "default_height_m"),
         ({"altitude_m": 20.0, "simplify_m": 0.0}, "simplify_m"),
-        ({"altitude_m": 20.0, "unknown_height": "skip"}, "unknown_height must be one of"),
+        ({"altitude_m": 20.0, "unknown_height": "skip"}, "unknown_height must be 'obstacle', 'assume:M'"),
         ({"altitude_m": 20.0, "center": (200.0, 10.0)}, r"lon 200.0 is not in \[-180, 180\]"),
         ({"altitude_m": 20.0, "center": (10.0,)}, "center must be a"),
         ({"altitude_m": 20.0, "center": "24.9,60.1"}, "center must be a"),
@@ -419,7 +427,10 @@ def test_empty_file(tmp_path):
 
 def test_nothing_reaches_the_altitude(map_path):
     with pytest.raises(MapDataError, match=r"no building reaches altitude 300 m .*200 m \(way/far\)"):
-        load_city(map_path, altitude_m=300.0)
+        load_city(map_path, altitude_m=300.0, unknown_height="default")
+    # by default the building of unknown height blocks at any altitude, so the map is usable
+    safe = load_city(map_path, altitude_m=300.0)
+    assert list(safe.buildings.ids[safe.buildings.blocking]) == ["way/unknown"]
 
 
 def test_malformed_features_are_listed_by_index(tmp_path):
@@ -498,7 +509,10 @@ def test_rgeojson_is_dispatched_without_projection(rgeojson_path):
 # -- the embedded map -----------------------------------------------------------
 @pytest.fixture(scope="module")
 def default_city() -> CityMap:
-    return load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
+    return load_city(
+        default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M,
+        unknown_height="assume:12",
+    )  # fmt: skip
 
 
 def test_embedded_map_file():

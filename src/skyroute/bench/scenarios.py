@@ -31,6 +31,8 @@ from skyroute.field.risk_field import RiskField
 from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
 
 __all__ = [
+    "BENCH_CLEARANCE_M",
+    "BENCH_UNKNOWN_HEIGHT",
     "DEFAULT_ALTITUDE_M",
     "MIN_SEPARATION_M",
     "PAPER_AREAS",
@@ -49,6 +51,15 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 DEFAULT_ALTITUDE_M = 50.0
+
+BENCH_UNKNOWN_HEIGHT = "assume:12"
+"""Unknown-height policy of the benchmark maps. Table I was measured with
+buildings of unknown height taken as 12 m tall; the benchmark keeps that
+setting explicitly (and no clearance margin, ``BENCH_CLEARANCE_M``) so its
+figures stay comparable, although planning defaults to ``"obstacle"``."""
+
+BENCH_CLEARANCE_M = 0.0
+"""Clearance margin [m] of the benchmark maps: none, the paper's field."""
 """Flight altitude [m] of a map that is not one of the paper's areas."""
 QUERY_MAX_RISK = 0.2
 """Start and goal lie where the field risk is at most this (the lowest zone boundary)."""
@@ -284,7 +295,10 @@ def load_scenario(
     spec: MapSpec, *, n_queries: int, seed: int, queries: NDArray[np.float64] | None = None
 ) -> Scenario:
     """Load ``spec``'s map and draw its queries (or use the given ones)."""
-    city = load_city(spec.path, altitude_m=spec.altitude_m, radius_m=spec.radius_m)
+    city = load_city(
+        spec.path, altitude_m=spec.altitude_m, radius_m=spec.radius_m,
+        unknown_height=BENCH_UNKNOWN_HEIGHT, clearance_m=BENCH_CLEARANCE_M,
+    )  # fmt: skip
     if queries is None:
         center, radius = _query_disk(city)
         ext = city.field.extent if city.field.extent is not None else city.extent

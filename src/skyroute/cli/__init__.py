@@ -5,8 +5,10 @@ parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.dem
 (demo, fetch), :mod:`~skyroute.cli.bench` (bench), :mod:`~skyroute.cli.viz`
 (render, view) and :mod:`~skyroute.cli.serve` (serve). Coordinates on the command
 line are ``LAT,LON`` (as map apps show them); every Python API takes (lon, lat).
-Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 1 anything else. Errors are
-one line; ``--debug`` adds a traceback.
+Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 4 a route failed the exact
+safety check (nothing written), 1 anything else. Coordinates with a minus sign may
+follow their option directly (``--from -16.8,179.99``) or with ``=``
+(``--from=-16.8,179.99``). Errors are one line; ``--debug`` adds a traceback.
 """
 
 from __future__ import annotations
@@ -23,9 +25,19 @@ from skyroute._errors import (
     MissingDependencyError,
     NoRouteError,
     SkyrouteError,
+    UnsafeRouteError,
 )
 from skyroute.cli import bench, demo, plan, serve, viz
-from skyroute.cli.common import EXIT_ERROR, EXIT_INPUT, EXIT_NO_ROUTE, Progress, parse_latlon, positive_arg
+from skyroute.cli.common import (
+    EXIT_ERROR,
+    EXIT_INPUT,
+    EXIT_NO_ROUTE,
+    EXIT_UNSAFE,
+    Progress,
+    join_negative_coordinates,
+    parse_latlon,
+    positive_arg,
+)
 
 __all__ = ["main", "parse_latlon", "positive_arg"]
 
@@ -54,7 +66,7 @@ def _build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``skyroute`` console script; returns the exit code."""
     parser = _build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_coordinates(sys.argv[1:] if argv is None else argv))
     if not args.command:
         parser.print_help()
         return EXIT_INPUT
@@ -71,6 +83,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(handler(args, progress))
     except NoRouteError as exc:
         return _fail(exc, EXIT_NO_ROUTE, debug)
+    except UnsafeRouteError as exc:
+        return _fail(exc, EXIT_UNSAFE, debug)
     except (InvalidInputError, MapDataError) as exc:
         return _fail(exc, EXIT_INPUT, debug)
     except MissingDependencyError as exc:

@@ -10,37 +10,52 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
+import re
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import skyroute
 from skyroute._errors import InvalidInputError, MissingDependencyError, SkyrouteError
+from skyroute.decomposition.quadtree import DEFAULT_MAX_MEMORY_BYTES
+from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT, parse_unknown_height
+from skyroute.map.load import DEFAULT_CLEARANCE_M
 
 __all__ = [
+    "COORDINATE_OPTIONS",
     "EXIT_ERROR",
     "EXIT_INPUT",
     "EXIT_NO_ROUTE",
     "EXIT_OK",
+    "EXIT_UNSAFE",
+    "MAP_OPTION_DEFAULTS",
     "Progress",
     "add_map_options",
     "check_not_in_building",
+    "check_output_path",
     "count_arg",
+    "describe_heights",
     "field_summary",
     "is_saved_build",
+    "join_negative_coordinates",
     "load_map",
     "missing_extra",
+    "nonnegative_arg",
     "on_map",
     "parse_latlon",
     "positive_arg",
+    "size_arg",
     "to_local_checked",
+    "verify_or_refuse",
 ]
 
 log = logging.getLogger("skyroute")
 
-EXIT_OK, EXIT_ERROR, EXIT_INPUT, EXIT_NO_ROUTE = 0, 1, 2, 3
+EXIT_OK, EXIT_ERROR, EXIT_INPUT, EXIT_NO_ROUTE, EXIT_UNSAFE = 0, 1, 2, 3, 4
 
 DEFAULT_MIN_CELL_M = 3.0
 """Default ``--min-cell`` [m] of every command that decomposes a building map."""
@@ -122,31 +137,186 @@ def count_arg(text: str) -> int:
     return v
 
 
+COORDINATE_OPTIONS = (
+    "--from",
+    "--to",
+    "--via",
+    "--center",
+    "--point",
+    "--origin",
+    "--from-xy",
+    "--to-xy",
+    "--via-xy",
+)
+"""Options whose value is a coordinate pair; ``--from -16.8,179.99`` is taken as
+``--from=-16.8,179.99`` (argparse would read the value as an option)."""
+
+_NEGATIVE_PAIR = re.compile(r"^-\s*(\d|\.\d)")
+
+
+def join_negative_coordinates(argv: Sequence[str]) -> list[str]:
+    """``[..., "--from", "-16.8,179.99", ...]`` -> ``[..., "--from=-16.8,179.99", ...]``.
+
+    argparse reads any token starting with ``-`` as an option, so a southern
+    latitude or a western longitude after a coordinate option would be an
+    error; ``--from=-16.8,179.99`` always works and is what this produces.
+
+    Examples
+    --------
+    >>> join_negative_coordinates(["plan", "m.geojson", "--from", "-16.8,179.99", "--to", "1,2"])
+    ['plan', 'm.geojson', '--from=-16.8,179.99', '--to', '1,2']
+    """
+    out: list[str] = []
+    i = 0
+    argv = list(argv)
+    while i < len(argv):
+        tok = argv[i]
+        if tok == "--":
+            out.extend(argv[i:])
+            break
+        if tok in COORDINATE_OPTIONS and i + 1 < len(argv) and _NEGATIVE_PAIR.match(argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def check_output_path(output: str, *, inputs: Sequence[str | None] = (), what: str = "-o") -> Path:
+    """Refuse an output that would overwrite an input or replace a symbolic link.
+
+    Returns the output path. ``-`` (standard output) is returned as is.
+    """
+    if output == "-":
+        return Path("-")
+    out = Path(output)
+    if out.is_symlink():
+        raise InvalidInputError(
+            f"{what} {output}: is a symbolic link; skyroute replaces outputs atomically and would "
+            "replace the link itself, so give the real path instead"
+        )
+    for given in inputs:
+        if given is None:
+            continue
+        src = Path(given)
+        try:
+            same = out.exists() and src.exists() and os.path.samefile(out, src)
+        except OSError:
+            same = False
+        if same or out.resolve() == src.resolve():
+            raise InvalidInputError(f"{what} {output}: is the input {given}; refusing to overwrite it")
+    if out.is_dir():
+        raise InvalidInputError(f"{what} {output}: is a folder; give a file name")
+    return out
+
+
+def size_arg(name: str) -> Callable[[str], int]:
+    """An argparse ``type`` for a memory size: ``4G``, ``512M``, ``2.5GiB`` or a byte count."""
+
+    units = {"": 1, "b": 1, "k": 2**10, "kb": 2**10, "kib": 2**10, "m": 2**20, "mb": 2**20, "mib": 2**20,
+             "g": 2**30, "gb": 2**30, "gib": 2**30, "t": 2**40, "tb": 2**40, "tib": 2**40}  # fmt: skip
+
+    def conv(text: str) -> int:
+        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?\d+)?)\s*([a-zA-Z]*)\s*", text)
+        unit = units.get(m.group(2).lower()) if m else None
+        if m is None or unit is None:
+            raise argparse.ArgumentTypeError(f"{name} must be a size such as 4G, 512M or 2GiB, got {text!r}")
+        value = float(m.group(1)) * unit
+        if not (math.isfinite(value) and value >= 1):
+            raise argparse.ArgumentTypeError(f"{name} must be at least 1 byte, got {text!r}")
+        return int(value)
+
+    return conv
+
+
+def nonnegative_arg(name: str) -> Callable[[str], float]:
+    """An argparse ``type`` accepting finite numbers >= 0 (``nan``, ``inf`` and negatives refused)."""
+
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{name} must be a number of metres, got {text!r}") from exc
+        if not (math.isfinite(v) and v >= 0):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text!r}")
+        return v
+
+    return conv
+
+
+MAP_OPTION_DEFAULTS: dict[str, Any] = {
+    "band": None,
+    "center": None,
+    "radius": None,
+    "restrictions": None,
+    "repulsion": 20.0,
+    "min_cell": DEFAULT_MIN_CELL_M,
+    "bound": "exact",
+    "unknown_height": DEFAULT_UNKNOWN_HEIGHT,
+    "clearance": DEFAULT_CLEARANCE_M,
+    "max_memory": DEFAULT_MAX_MEMORY_BYTES,
+}
+"""Effective defaults of the map options. The parser leaves them None so that a
+saved build can refuse options given with it; :func:`load_map` fills them in."""
+
+
+def unknown_height_arg(text: str) -> str:
+    """An argparse ``type`` for ``--unknown-height obstacle|assume:M``."""
+    try:
+        parse_unknown_height(text)
+    except InvalidInputError as exc:
+        raise argparse.ArgumentTypeError(
+            f"--unknown-height must be 'obstacle' or 'assume:M' (M a height in metres), got {text!r}"
+        ) from exc
+    if text in ("default", "ignore"):
+        raise argparse.ArgumentTypeError(
+            f"--unknown-height must be 'obstacle' or 'assume:M' (M a height in metres), got {text!r}"
+        )
+    return text
+
+
 def add_map_options(p: argparse.ArgumentParser, *, altitude_required: bool) -> None:
+    """The options that turn a map file into a decomposition (shared by plan, build, serve, batch)."""
+    d = MAP_OPTION_DEFAULTS
     p.add_argument(
         "--altitude",
         type=positive_arg("--altitude"),
         required=altitude_required,
         help="flight altitude above ground [m]; buildings reaching it are obstacles",
     )
-    p.add_argument("--band", type=float, default=None, help="height of the flight band above --altitude [m]")
-    p.add_argument("--center", help="clip the map to a circle around LAT,LON (with --radius)")
+    p.add_argument("--band", type=nonnegative_arg("--band"), default=None,
+                   help="height of the flight band above --altitude [m] (default: 0)")  # fmt: skip
     p.add_argument(
-        "--radius",
-        type=positive_arg("--radius"),
-        help="clip radius [m] (around --center, else the map centre)",
+        "--center", metavar="LAT,LON", help="clip the map to a circle around LAT,LON (with --radius)"
     )
-    p.add_argument("--restrictions", help="GeoJSON (lon, lat) of no-fly polygons")
+    p.add_argument("--radius", type=positive_arg("--radius"), help="clip radius [m] (default: the whole map)")
+    p.add_argument("--restrictions", metavar="GEOJSON", help="GeoJSON (lon, lat) of no-fly polygons")
+    p.add_argument("--repulsion", type=positive_arg("--repulsion"), default=None,
+                   help=f"repulsion a of A = a I [m^2] (default: {d['repulsion']:g})")  # fmt: skip
     p.add_argument(
-        "--repulsion", type=positive_arg("--repulsion"), default=20.0, help="repulsion a of A = a I [m^2]"
-    )
+        "--min-cell", type=positive_arg("--min-cell"), default=None, metavar="M",
+        help="upper bound on the finest cell side [m]: cells are the map's square halved until they "
+             f"are at most M wide, so the finest may be smaller (default: {d['min_cell']:g})",
+    )  # fmt: skip
+    p.add_argument("--bound", choices=("exact", "paper"), default=None,
+                   help=f"cell risk bound (default: {d['bound']})")  # fmt: skip
     p.add_argument(
-        "--min-cell",
-        type=positive_arg("--min-cell"),
-        default=DEFAULT_MIN_CELL_M,
-        help="smallest cell side [m]",
-    )
-    p.add_argument("--bound", choices=("exact", "paper"), default="exact", help="cell risk bound")
+        "--unknown-height", type=unknown_height_arg, default=None, metavar="obstacle|assume:M",
+        help="buildings with no usable height (missing, not a number, negative, NaN, above 1000 m): "
+             "'obstacle' blocks at every altitude, 'assume:M' takes them as M metres tall "
+             f"(default: {d['unknown_height']})",
+    )  # fmt: skip
+    p.add_argument(
+        "--clearance", type=nonnegative_arg("--clearance"), default=None, metavar="M",
+        help="keep routes at least M metres from every blocking footprint and no-fly zone "
+             f"(obstacles are grown by M before planning; default: {d['clearance']:g})",
+    )  # fmt: skip
+    p.add_argument(
+        "--max-memory", type=size_arg("--max-memory"), default=None, metavar="SIZE",
+        help="refuse decompositions needing more memory than SIZE, e.g. 8G or 500M "
+             f"(default: {d['max_memory'] // 2**30}G)",
+    )  # fmt: skip
 
 
 def missing_extra(package: str, extra: str, purpose: str) -> Callable[[argparse.Namespace, Progress], int]:
@@ -164,29 +334,43 @@ def is_saved_build(path: str) -> bool:
         return False
 
 
+_BUILD_REFUSES = {
+    "altitude": "--altitude", "band": "--band", "center": "--center", "radius": "--radius",
+    "restrictions": "--restrictions", "repulsion": "--repulsion", "min_cell": "--min-cell",
+    "bound": "--bound", "unknown_height": "--unknown-height", "clearance": "--clearance",
+    "max_memory": "--max-memory",
+}  # fmt: skip
+
+
+def _option(args: argparse.Namespace, name: str) -> Any:
+    value = getattr(args, name, None)
+    return MAP_OPTION_DEFAULTS.get(name) if value is None else value
+
+
 def load_map(
     args: argparse.Namespace, progress: Progress | None, *, decompose: bool = True
 ) -> tuple[Any, Any]:
     """(map, decomposition) for the MAP argument of any command: the one map-loading helper.
 
-    A saved build (``skyroute build``) is opened as it is; a building map needs
-    ``--altitude`` and is loaded with the map options the command has (those it
-    lacks take their defaults) and, with ``decompose``, decomposed (else the
-    decomposition is None).
+    A saved build (``skyroute build``) is opened as it is: its map, altitude and
+    decomposition were fixed when it was built, so map options given with it
+    are refused (not silently ignored). A building map needs ``--altitude`` and
+    is loaded with the map options the command has (those it lacks take their
+    defaults, :data:`MAP_OPTION_DEFAULTS`) and, with ``decompose``, decomposed
+    (else the decomposition is None).
     """
     from skyroute.decomposition import build_file
     from skyroute.map import load_city
 
     path = str(args.map)
     if is_saved_build(path):
-        given = [
-            flag
-            for flag, name in (("--altitude", "altitude"), ("--center", "center"),
-                               ("--radius", "radius"), ("--min-cell", "min_cell"))
-            if getattr(args, name, None) is not None
-        ]  # fmt: skip
+        given = [flag for name, flag in _BUILD_REFUSES.items() if getattr(args, name, None) is not None]
         if given:
-            log.warning("%s is a saved build; ignoring %s", path, ", ".join(given))
+            raise InvalidInputError(
+                f"{path} is a saved build: its map, altitude and decomposition are fixed when it is "
+                f"built, so {', '.join(given)} cannot be applied; drop "
+                f"{'it' if len(given) == 1 else 'them'}, or plan on the map file itself"
+            )
         b = build_file.load_build(path)
         return b, b.decomposition
     if args.altitude is None:
@@ -201,18 +385,59 @@ def load_map(
         band_m=getattr(args, "band", None),
         center=center,
         radius_m=getattr(args, "radius", None),
-        repulsion=getattr(args, "repulsion", None) or 20.0,
+        repulsion=_option(args, "repulsion"),
         restrictions=getattr(args, "restrictions", None),
+        unknown_height=_option(args, "unknown_height"),
+        clearance_m=_option(args, "clearance"),
     )
     log.info("loaded %s in %.2f s", path, time.perf_counter() - t0)
     if not decompose:
         return city, None
-    min_cell = getattr(args, "min_cell", None) or DEFAULT_MIN_CELL_M
     levels = progress.levels("decomposing") if progress is not None else None
     dec = skyroute.decompose(
-        city.field, min_cell_m=min_cell, bound=getattr(args, "bound", "exact"), progress=levels
+        city.field,
+        min_cell_m=_option(args, "min_cell"),
+        bound=_option(args, "bound"),
+        progress=levels,
+        max_memory_bytes=_option(args, "max_memory"),
     )
     return city, dec
+
+
+def describe_heights(city: Any) -> str | None:
+    """One line on the buildings without a usable height and what was assumed, or None."""
+    summary = getattr(city, "summary", None)
+    if not callable(summary):
+        return None
+    s = summary()
+    n = int(s.get("unknown_heights") or 0)
+    if not n or s.get("format") == "rgeojson":
+        return None
+    policy = s.get("unknown_height") or ""
+    what = (
+        "treated as obstacles at every altitude (--unknown-height obstacle)"
+        if policy == "obstacle"
+        else f"assumed {s.get('default_height_m'):g} m tall (--unknown-height {policy})"
+        if policy.startswith("assume")
+        else "ignored"
+    )
+    return f"heights: {n} of {s['buildings']} buildings have no usable height tag; {what}"
+
+
+def verify_or_refuse(waypoints_xy: Any, city: Any, *, what: str = "route", restrictions: Any = None) -> Any:
+    """Verify a route exactly against the map (see :func:`skyroute.route.verify.verify_route`).
+
+    Returns the :class:`~skyroute.route.verify.RouteVerification` of a safe
+    route; raises :class:`~skyroute.UnsafeRouteError` (listing each violation
+    at LAT,LON when the map has a geographic reference) for any other, so the
+    caller writes nothing.
+    """
+    from skyroute.route.verify import verify_route
+
+    report = verify_route(waypoints_xy, city, restrictions=restrictions)
+    to_lonlat = city.to_lonlat if getattr(city, "projection", None) is not None else None
+    report.raise_for_violations(what=what, to_lonlat=to_lonlat)
+    return report
 
 
 def to_local_checked(city: Any, lonlat: tuple[float, float], what: str) -> np.ndarray:
@@ -241,11 +466,22 @@ def on_map(city: Any, xy: np.ndarray) -> bool:
 
 
 def check_not_in_building(city: Any, xy: np.ndarray, what: str, text: str) -> None:
-    field = city.field
-    if float(field.risk(xy)) >= 1.0:
-        u = field[int(field.nearest_unit(xy))]
-        name = u.properties.get("name") or u.properties.get("osm_id") or "a building"
-        raise InvalidInputError(f"{what} {text} is inside a building ({name}); pick a point in open air")
+    """Refuse a point inside an obstacle (or its clearance margin), naming the obstacle."""
+    from skyroute.route.verify import verify_route
+
+    report = verify_route(np.asarray(xy, dtype=float).reshape(1, 2), city, clearance_m=None, check_area=False)
+    if report.ok:
+        return
+    v = report.violations[0]
+    margin = getattr(city, "clearance_m", 0.0) or 0.0
+    if v.distance_m > 0:
+        where = f"within the {margin:g} m clearance (--clearance) of {v.label}"
+    else:
+        where = f"inside {v.label}"
+    raise InvalidInputError(
+        f"{what} {text} is {where}; pick a point in open air, or give --snap M to move it to the "
+        "nearest free cell"
+    )
 
 
 def field_summary(field: skyroute.RiskField, *, title: str) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 import numpy as np
@@ -14,12 +15,16 @@ from skyroute.cli.common import (
     Progress,
     add_map_options,
     check_not_in_building,
+    check_output_path,
+    describe_heights,
     field_summary,
     is_saved_build,
     load_map,
+    nonnegative_arg,
     parse_latlon,
     positive_arg,
     to_local_checked,
+    verify_or_refuse,
 )
 
 __all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]
@@ -43,11 +48,16 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--to", dest="goal", required=True, metavar="LAT,LON")
     p.add_argument("--via", action="append", default=[], metavar="LAT,LON")
     p.add_argument(
-        "--snap", type=float, default=None, help="move endpoints in obstacle cells up to this far [m]"
-    )
+        "--snap", type=nonnegative_arg("--snap"), default=None, metavar="M",
+        help="move points inside an obstacle cell to the nearest free cell up to M metres away "
+             "(every move is reported; default: refuse such points)",
+    )  # fmt: skip
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
-    p.add_argument("-o", "--output", help="write the route here")
-    p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"), help="default: from -o's extension")
+    p.add_argument("-o", "--output", help="write the route here ('-' for standard output)")
+    p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"),
+                   help="output format (default: from -o's extension; geojson for '-')")  # fmt: skip
+    p.add_argument("--firmware", choices=("px4", "ardupilot"), default="px4",
+                   help="autopilot of a .plan mission (default: px4)")  # fmt: skip
 
     p.set_defaults(run=cmd_plan)
 
@@ -70,36 +80,116 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
     }
 
 
+def _latlon_text(city: Any, xy: Any) -> str:
+    if getattr(city, "projection", None) is None:
+        return f"x={float(xy[0]):.2f}, y={float(xy[1]):.2f} m"
+    lon, lat = (float(v) for v in np.asarray(city.to_lonlat(np.asarray(xy, dtype=float))).reshape(-1)[:2])
+    return f"{lat:.6f},{lon:.6f}"
+
+
+def _write_stdout(
+    fmt: str | None, lonlat: Any, *, altitude: float, props: dict[str, Any], firmware: str
+) -> None:
+    import json
+
+    from skyroute.export import route_export as rx
+
+    fmt = fmt or "geojson"
+    if fmt == "geojson":
+        text = json.dumps(rx.route_geojson(lonlat, altitude_m=altitude, properties=props), indent=1)
+    elif fmt == "plan":
+        text = json.dumps(rx.route_plan(lonlat, altitude_m=altitude, firmware=firmware), indent=1)  # type: ignore[arg-type]
+    elif fmt == "kml":
+        text = rx.route_kml(lonlat, altitude_m=altitude, properties=props)
+    else:
+        text = rx.route_gpx(lonlat, altitude_m=altitude, properties=props)
+    sys.stdout.write(text if text.endswith("\n") else text + "\n")
+
+
 def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     from skyroute.export import write_route
 
+    if args.output is None and args.format is not None:
+        raise InvalidInputError(f"--format {args.format} needs -o FILE (or -o - for standard output)")
+    if args.output is not None:
+        check_output_path(args.output, inputs=[args.map, args.restrictions])
     city, dec = load_map(args, progress)
     pts_ll = [parse_latlon(args.start, what="--from")]
     pts_ll += [parse_latlon(v, what="--via") for v in args.via]
     pts_ll.append(parse_latlon(args.goal, what="--to"))
     names = ["--from"] + ["--via"] * len(args.via) + ["--to"]
     texts = [args.start, *args.via, args.goal]
+    for i in range(1, len(pts_ll)):
+        if pts_ll[i] == pts_ll[i - 1]:
+            raise InvalidInputError(
+                f"{names[i - 1]} and {names[i]} are the same point ({texts[i]}); a route needs two "
+                "different points"
+            )
     pts = [to_local_checked(city, ll, n) for ll, n in zip(pts_ll, names, strict=True)]
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
             check_not_in_building(city, xy, n, t)
+            leaf = int(dec.locate(xy))
+            if leaf >= 0 and dec.zones[leaf] == 0:
+                size = float(dec.sizes[leaf])
+                raise InvalidInputError(
+                    f"{n} {t} is in open air but its cell ({size:.2f} m) touches an obstacle; give "
+                    f"--snap M (e.g. --snap {max(1, round(size))}) to move it to the nearest free cell, "
+                    "or a smaller --min-cell"
+                )
+    heights = describe_heights(city)
+    if heights and not args.quiet:
+        print(heights)
     planner = skyroute.Planner(dec)
-    route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
+    try:
+        route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
+    except InvalidInputError as exc:
+        raise InvalidInputError(str(exc).replace("snap_m = ", "--snap ").replace("snap_m", "--snap")) from exc
+    snaps = [
+        {
+            "point": names[sn.point],
+            "from_lonlat": None if city.projection is None else [round(v, 7) for v in pts_ll[sn.point]],
+            "from_xy": [round(v, 3) for v in sn.from_xy],
+            "to_xy": [round(v, 3) for v in sn.to_xy],
+            "distance_m": round(sn.distance_m, 3),
+        }
+        for sn in route.snaps
+    ]
+    for sn, info in zip(route.snaps, snaps, strict=True):
+        print(
+            f"snapped {info['point']} {texts[sn.point]} by {sn.distance_m:.2f} m out of an obstacle cell, "
+            f"to {_latlon_text(city, sn.to_xy)}",
+            file=sys.stderr,
+        )
+    report = verify_or_refuse(route.waypoints, city)
     metrics = skyroute.evaluate_route(route.waypoints, city.field)
     altitude = float(getattr(city, "altitude_m", None) or args.altitude)
     props = route_properties(
         route, metrics,
-        {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m},
+        {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
+         "clearance_m": report.clearance_m, "verified_clearance_m": round(report.min_clearance_m, 3),
+         "snaps": snaps},
     )  # fmt: skip
+    if getattr(city, "summary", None) is not None and callable(city.summary):
+        s = city.summary()
+        if s.get("unknown_heights"):
+            props["unknown_heights"] = int(s["unknown_heights"])
+            props["unknown_height"] = s.get("unknown_height")
     if not args.quiet:
         print(
             f"route: {len(route.waypoints)} waypoints, {metrics.length_m:.1f} m, peak risk "
             f"{metrics.peak_risk:.3f}, cumulative risk {metrics.cumulative_risk:.2f}, "
-            f"{route.time_s * 1e3:.1f} ms"
+            f"{route.time_s * 1e3:.1f} ms; verified: {report.min_clearance_m:.2f} m from the nearest "
+            f"obstacle (required {report.clearance_m:g} m)",
+            file=sys.stderr if args.output == "-" else sys.stdout,
         )
     if args.output:
         lonlat = np.asarray(city.to_lonlat(route.waypoints))
-        write_route(args.output, lonlat, format=args.format, altitude_m=altitude, properties=props)
+        if args.output == "-":
+            _write_stdout(args.format, lonlat, altitude=altitude, props=props, firmware=args.firmware)
+            return EXIT_OK
+        write_route(args.output, lonlat, format=args.format, altitude_m=altitude, properties=props,
+                    firmware=args.firmware)  # fmt: skip
         if not args.quiet:
             print(f"wrote {args.output}")
     return EXIT_OK
@@ -110,7 +200,13 @@ def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
 
     if is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is already a saved build; give a map file")
+    check_output_path(args.output, inputs=[args.map, getattr(args, "restrictions", None)])
+    if args.output == "-":
+        raise InvalidInputError("-o -: a saved build is a binary file; give a file name")
     city, dec = load_map(args, progress)
+    heights = describe_heights(city)
+    if heights and not args.quiet:
+        print(heights)
     build_file.save_build(args.output, city, dec)
     if not args.quiet:
         st = dec.stats()

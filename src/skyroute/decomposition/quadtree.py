@@ -21,15 +21,24 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from skyroute._errors import InvalidInputError
+from skyroute._errors import InvalidInputError, ResourceLimitError
 from skyroute.common.atomic import atomic_write_bytes
 from skyroute.decomposition._kernels import classify_level
 from skyroute.decomposition.morton import MAX_DEPTH, morton_encode
 from skyroute.field.risk_field import RiskField
 
-__all__ = ["DEFAULT_ZONES", "Decomposition", "decompose", "grid"]
+__all__ = [
+    "BYTES_PER_LEAF",
+    "DEFAULT_MAX_MEMORY_BYTES",
+    "DEFAULT_ZONES",
+    "Decomposition",
+    "decompose",
+    "estimate_leaves",
+    "grid",
+]
 
 log = logging.getLogger(__name__)
 
@@ -417,6 +426,14 @@ def _from_parts(header: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> Deco
 
 # -- building ------------------------------------------------------------------
 
+BYTES_PER_LEAF = 600
+"""Peak memory [bytes] per leaf of a decomposition plus the planner's graph over it
+(measured: about 360 for :func:`decompose`, 460-560 with a :class:`~skyroute.Planner`,
+central Helsinki at 0.25-2 m cells)."""
+
+DEFAULT_MAX_MEMORY_BYTES = 4 * 2**30
+"""Default memory budget of :func:`decompose` and :func:`grid` (4 GiB, about 7 million leaves)."""
+
 
 def _default_extent(field: RiskField, zones: tuple[float, ...]) -> tuple[float, float, float, float]:
     if field.extent is not None:
@@ -442,6 +459,48 @@ def _check_extent(extent: Any) -> tuple[float, float, float, float]:
     return ext  # type: ignore[return-value]
 
 
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / 2**30:.3g} GiB"
+
+
+def _check_memory(
+    leaves: float, *, max_memory_bytes: int | None, min_cell_m: float, width_m: float, how: str
+) -> None:
+    """Refuse a decomposition whose leaves (and the planner graph over them) exceed the budget."""
+    if max_memory_bytes is None:
+        return
+    need = leaves * BYTES_PER_LEAF
+    if need > max_memory_bytes:
+        raise ResourceLimitError(
+            f"the decomposition would need {how} {leaves:.3g} leaves (about {_gib(need)} with the "
+            f"planner's graph) for min_cell_m={min_cell_m:g} m over an extent {width_m:.6g} m wide, "
+            f"more than the {_gib(max_memory_bytes)} allowed: raise the smallest cell (CLI --min-cell), "
+            "clip a smaller area (--radius), or allow more memory (max_memory_bytes, CLI --max-memory)",
+            needed_bytes=int(need),
+            limit_bytes=int(max_memory_bytes),
+        )
+
+
+def estimate_leaves(field: RiskField, *, extent: tuple[float, float, float, float], min_cell_m: float) -> int:
+    """A lower bound on the leaves :func:`decompose` makes, computed before decomposing.
+
+    Every cell that meets an obstacle's boundary is split down to the finest
+    level (paper Algorithm 1: it is never in the safest zone), and a curve of
+    length ``P`` meets at least ``P / (sqrt(2) u)`` cells of side ``u``. So the
+    finest cells alone number at least the obstacles' boundary length inside
+    ``extent`` over ``sqrt(2) u``, where ``u`` is the finest cell side for
+    ``min_cell_m``.
+    """
+    xmin, ymin, xmax, ymax = extent
+    width = max(xmax - xmin, ymax - ymin)
+    depth = max(0, math.ceil(math.log2(width / min_cell_m) - 1e-12))
+    unit = width / (1 << min(depth, 62))
+    geoms = np.array([u.geometry for u in field.units], dtype=object)
+    box = shapely.box(xmin, ymin, xmax, ymax)
+    perimeter = float(shapely.length(shapely.intersection(shapely.boundary(geoms), box)).sum())
+    return int(perimeter / (math.sqrt(2.0) * unit))
+
+
 def _build(
     field: RiskField,
     *,
@@ -452,6 +511,7 @@ def _build(
     bound: Bound,
     uniform: bool,
     progress: Callable[[int, int], None] | None,
+    max_memory_bytes: int | None = None,
 ) -> Decomposition:
     t0 = time.perf_counter()
     xmin, ymin, xmax, ymax = extent
@@ -492,6 +552,14 @@ def _build(
     out_level: list[NDArray[np.int64]] = []
     out_zone: list[NDArray[np.int8]] = []
     out_m: list[NDArray[np.float64]] = []
+    n_leaves = 0
+    if uniform:
+        _check_memory(float(nx_lim) * float(ny_lim), max_memory_bytes=max_memory_bytes,
+                      min_cell_m=min_cell_m, width_m=width, how="")  # fmt: skip
+    else:
+        _check_memory(estimate_leaves(field, extent=extent, min_cell_m=min_cell_m),
+                      max_memory_bytes=max_memory_bytes, min_cell_m=min_cell_m, width_m=width,
+                      how="at least")  # fmt: skip
     for k in range(depth + 1):
         span = 1 << (depth - k)
         n = span * unit
@@ -555,6 +623,9 @@ def _build(
         within = np.arange(total) - np.repeat(np.cumsum(child_counts) - child_counts, child_counts)
         pair_unit = kept_units[np.repeat(child_starts, child_counts) + within]
         pair_off = np.concatenate([[0], np.cumsum(child_counts)])
+        n_leaves += int(leaf.sum())
+        _check_memory(n_leaves + 4 * int(split.sum()), max_memory_bytes=max_memory_bytes,
+                      min_cell_m=min_cell_m, width_m=width, how="at least")  # fmt: skip
         half = span // 2
         px, py = ix[split], iy[split]
         ix = np.stack([px, px + half, px, px + half], axis=1).ravel()
@@ -595,6 +666,7 @@ def decompose(
     max_cell_m: float = math.inf,
     bound: Bound = "exact",
     progress: Callable[[int, int], None] | None = None,
+    max_memory_bytes: int | None = DEFAULT_MAX_MEMORY_BYTES,
 ) -> Decomposition:
     """Risk-aware multi-scale decomposition of ``field`` (paper Algorithm 1).
 
@@ -617,6 +689,12 @@ def decompose(
         the closed cell meets an obstacle. ``"paper"``: Algorithm 2 as written.
     progress
         Called as ``progress(levels_done, levels_total)``.
+    max_memory_bytes
+        Memory budget [bytes] for the leaves and the planner graph over them
+        (:data:`BYTES_PER_LEAF` each; default :data:`DEFAULT_MAX_MEMORY_BYTES`;
+        None: no limit). Checked before decomposing against a lower bound
+        (:func:`estimate_leaves`) and at every level before the next is
+        allocated.
 
     Returns
     -------
@@ -626,6 +704,9 @@ def decompose(
     ------
     InvalidInputError
         On a bad extent, zone list, cell size or bound.
+    ResourceLimitError
+        When the leaves would exceed ``max_memory_bytes`` (the message names
+        the options to change).
 
     Notes
     -----
@@ -649,9 +730,10 @@ def decompose(
     if not (isinstance(max_cell_m, int | float) and max_cell_m >= min_cell_m):
         raise InvalidInputError(f"max_cell_m must be >= min_cell_m ({min_cell_m!r}), got {max_cell_m!r}")
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
+    budget = _check_budget(max_memory_bytes)
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(min_cell_m), max_cell_m=float(max_cell_m),
-        bound=b, uniform=False, progress=progress,
+        bound=b, uniform=False, progress=progress, max_memory_bytes=budget,
     )  # fmt: skip
 
 
@@ -663,11 +745,13 @@ def grid(
     zones: Sequence[float] = DEFAULT_ZONES,
     bound: Bound = "exact",
     progress: Callable[[int, int], None] | None = None,
+    max_memory_bytes: int | None = DEFAULT_MAX_MEMORY_BYTES,
 ) -> Decomposition:
     """The paper's fixed-grid ablation: uniform square cells of side ``cell_m`` [m].
 
     The cells cover ``extent`` (default as in :func:`decompose`) from its
-    lower-left corner; zones use the same bound as :func:`decompose`.
+    lower-left corner; zones use the same bound as :func:`decompose`, and
+    ``max_memory_bytes`` the same budget.
     """
     if not isinstance(field, RiskField):
         raise InvalidInputError(f"field must be a RiskField, got {type(field).__name__}")
@@ -676,7 +760,20 @@ def grid(
     if not (isinstance(cell_m, int | float) and math.isfinite(cell_m) and cell_m > 0):
         raise InvalidInputError(f"cell_m must be > 0, got {cell_m!r}")
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
+    budget = _check_budget(max_memory_bytes)
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(cell_m), max_cell_m=math.inf,
-        bound=b, uniform=True, progress=progress,
+        bound=b, uniform=True, progress=progress, max_memory_bytes=budget,
     )  # fmt: skip
+
+
+def _check_budget(value: Any) -> int | None:
+    if value is None:
+        return None
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float | np.integer | np.floating)
+        or not (math.isfinite(value) and value > 0)
+    ):
+        raise InvalidInputError(f"max_memory_bytes must be a number of bytes > 0 or None, got {value!r}")
+    return int(value)

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
+from skyroute.common.validate import is_finite_number
 from skyroute.field.risk_field import RiskField
 from skyroute.map.projection import LocalProjection
 
@@ -126,6 +127,15 @@ class CityMap:
         Its format (see :data:`skyroute.map.footprint.FORMATS`).
     name, attribution
         From the file's top-level members, when present.
+    clearance_m
+        Safety margin [m] the blocking geometry was grown by before the field
+        was built (see :func:`~skyroute.map.load.load_city`); routes planned on
+        the map keep at least this distance from the :attr:`buildings`
+        footprints and the restrictions, and
+        :func:`~skyroute.route.verify.verify_route` checks it by default.
+    restriction_footprints
+        The no-fly restrictions exactly as read (local metres), before any
+        clearance growth; the field's restriction units are these, grown.
     """
 
     field: RiskField
@@ -141,9 +151,14 @@ class CityMap:
     name: str | None = None
     attribution: str | None = None
     stats: Mapping[str, Any] = dataclasses.field(default_factory=dict, repr=False)
+    clearance_m: float = 0.0
+    restriction_footprints: tuple[Any, ...] = dataclasses.field(default=(), repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "stats", MappingProxyType(dict(self.stats)))
+        object.__setattr__(self, "restriction_footprints", tuple(self.restriction_footprints))
+        if not (is_finite_number(self.clearance_m) and self.clearance_m >= 0):
+            raise InvalidInputError(f"clearance_m must be a finite number >= 0, got {self.clearance_m!r}")
 
     # -- coordinates ----------------------------------------------------------
     def _require_projection(self) -> LocalProjection:
@@ -187,7 +202,9 @@ class CityMap:
         ``altitude_m``, ``band_m``, ``extent_m``, ``buildings_in_file``,
         ``buildings`` (in the area), ``blocking``, ``heights`` (how many were
         ``tagged``, derived from ``levels``, ``default``-ed, treated as
-        ``obstacle`` or ``ignored``), ``default_height_m``, ``tallest_m``,
+        ``obstacle`` or ``ignored``), ``unknown_heights`` (how many buildings
+        had no usable height), ``unknown_height`` (the policy applied to them),
+        ``default_height_m`` (the height assumed, or None), ``clearance_m``, ``tallest_m``,
         ``tallest_id``, ``repaired``, ``clipped``, ``skipped``, ``simplified``,
         ``restrictions`` and ``units``.
         """
@@ -209,7 +226,10 @@ class CityMap:
             "buildings": len(b),
             "blocking": int(b.blocking.sum()),
             "heights": sources,
+            "unknown_heights": int(self.stats.get("unknown_heights", 0)),
+            "unknown_height": self.stats.get("unknown_height"),
             "default_height_m": self.stats.get("default_height_m"),
+            "clearance_m": self.clearance_m,
             "tallest_m": self.stats.get("tallest_m"),
             "tallest_id": self.stats.get("tallest_id"),
             "repaired": int(self.stats.get("repaired", 0)),
@@ -237,11 +257,11 @@ class CityMap:
         else:
             unknown = []
             if h["default"]:
-                unknown.append(f"{h['default']} defaulted to {s['default_height_m']:g} m")
+                unknown.append(f"{h['default']} without a usable height assumed {s['default_height_m']:g} m")
             if h["obstacle"]:
-                unknown.append(f"{h['obstacle']} unknown treated as obstacles")
+                unknown.append(f"{h['obstacle']} without a usable height treated as obstacles")
             if h["ignored"]:
-                unknown.append(f"{h['ignored']} unknown ignored")
+                unknown.append(f"{h['ignored']} without a usable height ignored (unsafe)")
             lines.append(
                 f"heights: {h['tagged']} tagged, {h['levels']} from levels"
                 + "".join(f", {u}" for u in unknown)
@@ -258,6 +278,8 @@ class CityMap:
         extras = [f"{s[k]} {k}" for k in ("repaired", "clipped", "simplified", "skipped") if s[k]]
         if extras:
             lines.append("footprints: " + ", ".join(extras))
+        if self.clearance_m:
+            lines.append(f"clearance: obstacles grown by {self.clearance_m:g} m before the field was built")
         return "\n".join(lines)
 
     def __repr__(self) -> str:

@@ -13,9 +13,10 @@ DEFAULT_MAP_NAME = "helsinki_center.geojson"
 DEFAULT_MAP_ALTITUDE_M = 20.0
 """Flight altitude [m] recommended for the embedded Helsinki map. Most central
 Helsinki blocks have 6-7 levels (21-24.5 m with 3.5 m levels), so at 20 m they
-block while low and untagged (12 m default) buildings do not: within
-:data:`DEFAULT_MAP_RADIUS_M`, 44 of 292 buildings block (22 at 25 m, 13 at
-30 m, 3 at 40 m)."""
+block while low buildings do not: within :data:`DEFAULT_MAP_RADIUS_M`, 44 of the
+146 buildings with a usable height block (22 at 25 m, 13 at 30 m, 3 at 40 m);
+the other 146 have no usable height and, with the default unknown-height policy
+(``"obstacle"``), block too (190 of 292 in all)."""
 DEFAULT_MAP_RADIUS_M = 500.0
 """Clip radius [m] recommended for the embedded Helsinki map: the largest round
 number whose circle fits in the extract (about 1.0 km x 1.7 km; the whole

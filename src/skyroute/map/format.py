@@ -19,10 +19,18 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from skyroute._errors import InvalidInputError
+from skyroute._errors import InvalidInputError, ResourceLimitError
 from skyroute.map.footprint import GEOMETRY_TYPES
 
-__all__ = ["EXPECTED", "FORMATS", "read_head", "sniff", "sniff_format"]
+__all__ = [
+    "EXPECTED",
+    "FORMATS",
+    "MAX_MAP_BYTES",
+    "check_decompressed_size",
+    "read_head",
+    "sniff",
+    "sniff_format",
+]
 
 FORMATS = ("geojson", "rgeojson", "overpass-json", "osm-xml", "osm-pbf")
 """Map file formats that :func:`sniff_format` recognises."""
@@ -33,6 +41,44 @@ EXPECTED = (
 )
 
 _HEAD_BYTES = 8192
+_CHUNK = 1 << 20
+
+MAX_MAP_BYTES = 512 * 2**20
+"""Largest map content [bytes] skyroute reads: the decompressed size of a
+``.gz`` / ``.bz2`` map (a 3 MB gzip bomb can hold 3 GB) and the size of any
+JSON map (parsed in memory at roughly 10x its size). 512 MiB is about 20 times
+the largest shared city file; a larger area should be cut into parts."""
+
+
+def _too_big(path: Path, what: str, limit: int) -> ResourceLimitError:
+    return ResourceLimitError(
+        f"{path}: {what} more than {limit / 2**20:.0f} MiB, the most skyroute reads from a map "
+        "file (a decompression bomb, or an area too large for one map); cut the area smaller, "
+        "e.g. with osmium extract or skyroute fetch --radius",
+        limit_bytes=limit,
+    )
+
+
+def check_decompressed_size(path: Path, compression: str | None, *, limit: int | None = None) -> None:
+    """Refuse a compressed map whose content exceeds ``limit`` bytes (default :data:`MAX_MAP_BYTES`).
+
+    The file is decompressed in 1 MiB chunks and counted, never held whole.
+    """
+    limit = MAX_MAP_BYTES if limit is None else limit
+    if compression is None:
+        return
+    opener: Any = {"bz2": bz2.open, "gz": gzip.open}[compression]
+    total = 0
+    try:
+        with opener(path, "rb") as fh:
+            while chunk := fh.read(_CHUNK):
+                total += len(chunk)
+                if total > limit:
+                    raise _too_big(path, "decompresses to", limit)
+    except ResourceLimitError:
+        raise
+    except (OSError, EOFError, ValueError) as exc:
+        raise InvalidInputError(f"{path}: could not decompress the file ({exc}); {EXPECTED}") from exc
 
 
 def read_head(path: Path) -> tuple[bytes, str | None]:
@@ -62,11 +108,24 @@ def _is_pbf(head: bytes) -> bool:
 
 def _load_json(path: Path, compression: str | None) -> Any:
     opener: Any = {"bz2": bz2.open, "gz": gzip.open}.get(compression or "", open)
+    limit = MAX_MAP_BYTES
+    if compression is None and path.stat().st_size > limit:
+        raise _too_big(path, "holds", limit)
     try:
         with opener(path, "rb") as fh:
-            return json.load(fh)
+            raw = fh.read(limit + 1)
+    except (OSError, EOFError, ValueError) as exc:
+        raise InvalidInputError(f"{path}: could not read the file ({exc}); {EXPECTED}") from exc
+    if len(raw) > limit:
+        raise _too_big(path, "decompresses to", limit)
+    try:
+        return json.loads(raw)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InvalidInputError(f"{path}: not valid JSON ({exc}); {EXPECTED}") from exc
+    except RecursionError as exc:
+        raise InvalidInputError(f"{path}: JSON nested too deeply to be a map; {EXPECTED}") from exc
+    except ValueError as exc:  # e.g. an integer literal with more than 4300 digits
+        raise InvalidInputError(f"{path}: not usable JSON ({exc}); {EXPECTED}") from exc
 
 
 def _has_repulsion(data: Any) -> bool:
@@ -78,12 +137,12 @@ def _has_repulsion(data: Any) -> bool:
             kind = obj.get("type")
             if kind in (*GEOMETRY_TYPES, "Rectangle", "Ellipse") and "repulsion" in obj:
                 return True
-            if kind == "FeatureCollection":
-                stack.extend(obj.get("features") or [])
+            if kind == "FeatureCollection" and isinstance(obj.get("features"), list):
+                stack.extend(obj["features"])
             elif kind == "Feature":
                 stack.append(obj.get("geometry"))
-            elif kind == "GeometryCollection":
-                stack.extend(obj.get("geometries") or [])
+            elif kind == "GeometryCollection" and isinstance(obj.get("geometries"), list):
+                stack.extend(obj["geometries"])
     return False
 
 
@@ -112,13 +171,14 @@ def sniff(path: str | os.PathLike[str]) -> tuple[str, str | None, Any]:
     text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
     if text.startswith(b"<"):
         if b"<osm" in text and b"<osmChange" not in text:
+            check_decompressed_size(p, compression)
             return "osm-xml", compression, None
         raise InvalidInputError(f"{p}: an XML file, but not OpenStreetMap XML (no <osm> root); {EXPECTED}")
     if text.startswith((b"{", b"[")):
         data = _load_json(p, compression)
         fmt = _json_format(data)
         if fmt is None:
-            keys = sorted(data)[:10] if isinstance(data, Mapping) else type(data).__name__
+            keys = sorted(map(str, data))[:10] if isinstance(data, Mapping) else type(data).__name__
             raise InvalidInputError(
                 f"{p}: JSON, but neither GeoJSON (a 'type' member) nor an Overpass response "
                 f"(an 'elements' list); found {keys}; {EXPECTED}"

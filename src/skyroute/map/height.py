@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 __all__ = [
+    "DEFAULT_UNKNOWN_HEIGHT",
     "HEIGHT_SOURCES",
     "MAX_HEIGHT_M",
     "MAX_LEVELS",
@@ -33,6 +34,7 @@ __all__ = [
     "building_height",
     "parse_height",
     "parse_levels",
+    "parse_unknown_height",
 ]
 
 MAX_HEIGHT_M = 1000.0
@@ -224,3 +226,66 @@ def building_height(tags: Mapping[str, Any], *, level_height_m: float = 3.5) -> 
     if top is not None and bottom >= top:
         bottom = 0.0
     return BuildingHeight(top, bottom, source)
+
+
+DEFAULT_UNKNOWN_HEIGHT = "obstacle"
+"""Unknown-height policy of :func:`~skyroute.map.load.load_city` and of the CLI:
+a building whose height is missing or unusable blocks at every altitude."""
+
+
+def parse_unknown_height(value: Any, *, default_height_m: float = 12.0) -> tuple[str, float | None]:
+    """An unknown-height policy as ``(mode, assumed height [m] or None)``.
+
+    A building's height is *unknown* when :func:`building_height` finds none:
+    no ``height``/``building:levels`` tag, or only unusable values (not a
+    number, negative, zero, NaN or infinite, above :data:`MAX_HEIGHT_M`).
+
+    Parameters
+    ----------
+    value
+        ``"obstacle"`` (it blocks at every altitude; the default),
+        ``"assume:M"`` (it is ``M`` metres tall, 0 < M <= :data:`MAX_HEIGHT_M`),
+        ``"default"`` (the same as ``"assume:<default_height_m>"``) or
+        ``"ignore"`` (it is dropped: unsafe, for experiments only).
+    default_height_m
+        The height ``"default"`` stands for [m].
+
+    Returns
+    -------
+    tuple
+        ``("obstacle", None)``, ``("ignore", None)`` or ``("assume", M)``.
+
+    Raises
+    ------
+    InvalidInputError
+        For anything else (the message lists the accepted forms).
+
+    Examples
+    --------
+    >>> parse_unknown_height("obstacle"), parse_unknown_height("assume:12")
+    (('obstacle', None), ('assume', 12.0))
+    >>> parse_unknown_height("assume:-3")
+    Traceback (most recent call last):
+    ...
+    skyroute._errors.InvalidInputError: unknown height assume:M needs 0 < M <= 1000 m, got 'assume:-3'
+    """
+    from skyroute._errors import InvalidInputError
+
+    if value in ("obstacle", "ignore"):
+        return str(value), None
+    if value == "default":
+        return "assume", float(default_height_m)
+    if isinstance(value, str) and value.startswith("assume:"):
+        try:
+            m = float(value[len("assume:") :])
+        except ValueError:
+            m = math.nan
+        if not (math.isfinite(m) and 0.0 < m <= MAX_HEIGHT_M):
+            raise InvalidInputError(
+                f"unknown height assume:M needs 0 < M <= {MAX_HEIGHT_M:g} m, got {value!r}"
+            )
+        return "assume", m
+    raise InvalidInputError(
+        "unknown_height must be 'obstacle', 'assume:M' (M a height in metres), 'default' or 'ignore', "
+        f"got {value!r}"
+    )

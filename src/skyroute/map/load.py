@@ -13,6 +13,7 @@ or above the operating altitude are obstacles").
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -33,17 +34,23 @@ from skyroute.map import osm
 from skyroute.map.city_map import BuildingTable, CityMap
 from skyroute.map.footprint import BuildingRecords, read_geojson_buildings
 from skyroute.map.format import sniff
-from skyroute.map.height import building_height
+from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT, building_height, parse_unknown_height
 from skyroute.map.projection import LocalProjection
-from skyroute.map.repair import clip_to_circle, repair_footprints, simplify_outward
+from skyroute.map.repair import clip_to_circle, grow_by_clearance, repair_footprints, simplify_outward
 from skyroute.map.restriction import restriction_units
 
-__all__ = ["UNKNOWN_HEIGHT_MODES", "load_city", "read_buildings", "read_sniffed"]
+__all__ = ["DEFAULT_CLEARANCE_M", "UNKNOWN_HEIGHT_MODES", "load_city", "read_buildings", "read_sniffed"]
 
 log = logging.getLogger(__name__)
 
-UNKNOWN_HEIGHT_MODES = ("default", "obstacle", "ignore")
-"""What :func:`load_city` does with a building of unknown height."""
+UNKNOWN_HEIGHT_MODES = ("obstacle", "assume:M", "default", "ignore")
+"""What :func:`load_city` does with a building of unknown height (see
+:func:`~skyroute.map.height.parse_unknown_height`); ``"obstacle"`` is the default."""
+
+DEFAULT_CLEARANCE_M = 1.0
+"""Clearance [m] the CLI (``--clearance``), the demo and the high-level helpers
+keep from every blocking footprint and restriction by default. The library's
+:func:`load_city` defaults to 0 (the paper's field, unchanged)."""
 
 _RGEOJSON_ID_KEYS = ("osm_id", "skyroute:id", "id")
 
@@ -121,7 +128,8 @@ def _validate(
     default_height_m: Any,
     unknown_height: Any,
     simplify_m: Any,
-) -> tuple[float, float | None, tuple[float, float] | None, float | None, float | None]:
+    clearance_m: Any,
+) -> tuple[float, float | None, tuple[float, float] | None, float | None, float | None, float]:
     problems: list[str] = []
 
     def positive(name: str, value: Any, *, optional: bool = False, zero: bool = False) -> None:
@@ -137,8 +145,11 @@ def _validate(
     positive("level_height_m", level_height_m)
     positive("default_height_m", default_height_m)
     positive("simplify_m", simplify_m, optional=True)
-    if unknown_height not in UNKNOWN_HEIGHT_MODES:
-        problems.append(f"unknown_height must be one of {UNKNOWN_HEIGHT_MODES}, got {unknown_height!r}")
+    positive("clearance_m", clearance_m, zero=True)
+    try:
+        parse_unknown_height(unknown_height)
+    except InvalidInputError as exc:
+        problems.append(str(exc))
     lonlat = _check_center(center, problems)
     if problems:
         raise InvalidInputError("invalid load_city arguments", problems=problems)
@@ -148,6 +159,7 @@ def _validate(
         lonlat,
         None if radius_m is None else float(radius_m),
         None if simplify_m is None else float(simplify_m),
+        float(clearance_m),
     )
 
 
@@ -161,10 +173,11 @@ def load_city(
     radius_m: float | None = None,
     level_height_m: float = 3.5,
     default_height_m: float = 12.0,
-    unknown_height: str = "default",
+    unknown_height: str = DEFAULT_UNKNOWN_HEIGHT,
     repulsion: ArrayLike = 20.0,
     restrictions: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     simplify_m: float | None = None,
+    clearance_m: float = 0.0,
 ) -> CityMap:
     """Load a city's buildings as the obstacles of a flight altitude.
 
@@ -194,8 +207,14 @@ def load_city(
         Height [m] given to buildings of unknown height when
         ``unknown_height="default"``.
     unknown_height
-        ``"default"`` (use ``default_height_m``), ``"obstacle"`` (always
-        blocks) or ``"ignore"`` (drop the building).
+        What a building without a usable height becomes (see
+        :func:`~skyroute.map.height.parse_unknown_height`): ``"obstacle"``
+        (default: it blocks at every altitude, the safe choice),
+        ``"assume:M"`` (it is ``M`` m tall), ``"default"``
+        (``default_height_m`` tall) or ``"ignore"`` (dropped; unsafe). A
+        height is unusable when it is missing, not a number, negative, zero,
+        NaN/infinite or above :data:`~skyroute.map.height.MAX_HEIGHT_M` and
+        no level count gives one.
     repulsion
         Repulsion matrix ``A`` [m^2] of every building unit (a scalar ``a``
         means ``a I``; 2x2 symmetric positive definite).
@@ -206,6 +225,14 @@ def load_city(
     simplify_m
         Optional simplification tolerance [m]; simplified footprints always
         contain the originals (see :func:`simplify_outward`).
+    clearance_m
+        Safety margin [m] (>= 0): every blocking footprint and restriction is
+        grown by it (:func:`~skyroute.map.repair.grow_by_clearance`) *before*
+        the field is built, so routes planned on the map keep at least this
+        distance from the exact geometry; :attr:`CityMap.clearance_m`
+        remembers it and :func:`~skyroute.route.verify.verify_route` checks
+        it. 0 (default) keeps the paper's field; the CLI defaults to
+        :data:`DEFAULT_CLEARANCE_M`.
 
     Returns
     -------
@@ -235,18 +262,22 @@ def load_city(
     --------
     >>> from skyroute.map import default_map_path
     >>> city = load_city(default_map_path(), altitude_m=20.0)
-    >>> city.summary()["buildings"], city.summary()["blocking"]
-    (572, 88)
+    >>> s = city.summary()
+    >>> s["buildings"], s["unknown_heights"], s["blocking"]   # unknown heights block by default
+    (572, 306, 394)
+    >>> load_city(default_map_path(), altitude_m=20.0, unknown_height="assume:12").summary()["blocking"]
+    88
     >>> load_city(default_map_path(), altitude_m=2000.0)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     skyroute._errors.MapDataError: no building reaches altitude 2000 m in the area: ...
     """
     t0 = time.perf_counter()
-    altitude, band, lonlat, radius, simplify = _validate(
+    altitude, band, lonlat, radius, simplify, clearance = _validate(
         altitude_m, band_m, center, radius_m, level_height_m, default_height_m,
-        unknown_height, simplify_m,
+        unknown_height, simplify_m, clearance_m,
     )  # fmt: skip
+    policy, assumed_m = parse_unknown_height(unknown_height, default_height_m=default_height_m)
     a = validate_repulsion(repulsion)
     source = Path(path)
     fmt, compression, data = sniff(source)
@@ -261,12 +292,14 @@ def load_city(
                 f"{source} is RGeoJSON (local metres, no geographic reference); "
                 f"{', '.join(bad)} cannot be applied to it"
             )
-        return _rgeojson_city(source, altitude, band)
+        return _rgeojson_city(source, altitude, band, clearance)
     records = read_sniffed(source, fmt, compression, data)
     stats: dict[str, Any] = {
         "buildings_in_file": len(records),
         "skipped": records.skipped,
-        "default_height_m": float(default_height_m),
+        "default_height_m": assumed_m,
+        "unknown_height": policy if assumed_m is None else f"assume:{assumed_m:g}",
+        "clearance_m": clearance,
     }
     if len(records) == 0:
         raise MapDataError(f"no building data in the area: {source} holds no building footprints")
@@ -296,16 +329,22 @@ def load_city(
     bottoms = np.array([h.bottom_m for h in heights])
     src = np.array([h.source for h in heights], dtype="<U8")
     unknown = src == "unknown"
-    if unknown_height == "default":
-        tops[unknown] = default_height_m
+    stats["unknown_heights"] = int(unknown.sum())
+    if policy == "assume":
+        tops[unknown] = assumed_m
         src[unknown] = "default"
-    elif unknown_height == "obstacle":
+    elif policy == "obstacle":
         tops[unknown] = math.inf
         src[unknown] = "obstacle"
-    stats["ignored"] = int(unknown.sum()) if unknown_height == "ignore" else 0
+    stats["ignored"] = int(unknown.sum()) if policy == "ignore" else 0
+    if stats["ignored"]:
+        log.warning(
+            "%s: %d buildings without a usable height were dropped (unknown_height='ignore'); "
+            "routes may cross them", source, stats["ignored"],
+        )  # fmt: skip
     bad_bottom = bottoms >= tops
     bottoms[bad_bottom] = 0.0
-    sel = ~unknown if unknown_height == "ignore" else np.ones(len(idx), dtype=bool)
+    sel = ~unknown if policy == "ignore" else np.ones(len(idx), dtype=bool)
     idx, tops, bottoms, src = idx[sel], tops[sel], bottoms[sel], src[sel]
     if len(idx) == 0:
         raise MapDataError(
@@ -329,9 +368,10 @@ def load_city(
         j = int(np.argmax(np.where(finite, tops, -np.inf)))
         stats["tallest_m"], stats["tallest_id"] = float(tops[j]), ids[j]
     table = BuildingTable(footprints, tops, bottoms, blocking, ids, names, src, clipped[idx])
+    grown = grow_by_clearance(footprints[blocking], clearance)
     units = [
         Unit(
-            footprints[k],
+            g,
             a,
             properties={
                 "osm_id": ids[k],
@@ -341,9 +381,13 @@ def load_city(
                 "height_source": str(src[k]),
             },
         )
-        for k in np.flatnonzero(blocking)
+        for k, g in zip(np.flatnonzero(blocking), grown, strict=True)
     ]
     extra = [] if restrictions is None else restriction_units(restrictions, projection, a)
+    exact_restrictions = tuple(u.geometry for u in extra)
+    if clearance:
+        extra = [dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance), kind="")
+                 for u in extra]  # fmt: skip
     stats["restrictions"] = len(extra)
     if not units and not extra:
         tallest = (
@@ -374,6 +418,8 @@ def load_city(
         "altitude_m": altitude,
         "band_m": band,
         "radius_m": radius,
+        "clearance_m": clearance,
+        "unknown_height": stats["unknown_height"],
         "attribution": attribution,
     }
     field = RiskField([*units, *extra], extent=extent, metadata=metadata)
@@ -391,6 +437,8 @@ def load_city(
         name=None if name is None else str(name),
         attribution=None if attribution is None else str(attribution),
         stats=stats,
+        clearance_m=clearance,
+        restriction_footprints=exact_restrictions,
     )
     log.info(
         "loaded %s in %.2f s: %d buildings, %d blocking at %g m, %d units",
@@ -429,7 +477,7 @@ def _choose_center(
     return (0.5 * (x0 + x1), 0.5 * (y0 + y1))
 
 
-def _rgeojson_city(source: Path, altitude: float, band: float | None) -> CityMap:
+def _rgeojson_city(source: Path, altitude: float, band: float | None, clearance: float = 0.0) -> CityMap:
     """Wrap an RGeoJSON risk field (already metric) into a CityMap without projection."""
     from skyroute.field.rgeojson import read_rgeojson
 
@@ -442,6 +490,11 @@ def _rgeojson_city(source: Path, altitude: float, band: float | None) -> CityMap
             x0, y0, x1, y1 = x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0
         extent = (x0, y0, x1, y1)
         field = field.replace(extent=extent)
+    if clearance:
+        field = field.replace(
+            units=[dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance), kind="")
+                   for u in units]
+        )  # fmt: skip
     n = len(units)
     ids = np.empty(n, dtype=object)
     ids[:] = [
@@ -477,5 +530,6 @@ def _rgeojson_city(source: Path, altitude: float, band: float | None) -> CityMap
         format="rgeojson",
         name=None if name is None else str(name),
         attribution=None if meta.get("attribution") is None else str(meta["attribution"]),
-        stats={"buildings_in_file": n},
+        stats={"buildings_in_file": n, "clearance_m": clearance},
+        clearance_m=clearance,
     )

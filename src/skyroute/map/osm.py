@@ -127,7 +127,7 @@ def read_osm(
             elif obj.is_relation():
                 if obj.tags.get("type") == "multipolygon" and is_building({t.k: t.v for t in obj.tags}):
                     relations += 1
-    except RuntimeError as exc:
+    except (RuntimeError, ValueError, OverflowError, osmium.InvalidLocationError) as exc:  # e.g. id="abc"
         raise InvalidInputError(f"{p}: osmium could not read the file as {fmt} ({exc})") from exc
     arr = np.empty(len(geoms), dtype=object)
     arr[:] = shapely.from_wkb(geoms) if geoms else []
@@ -258,8 +258,9 @@ def read_overpass_json(data: Mapping[str, Any], *, source: str = "<Overpass JSON
                 nodes[int(el["id"])] = _lonlat(el)
             elif el["type"] == "way":
                 ways[int(el["id"])] = el
-        except (TypeError, ValueError) as exc:
-            problems.append(f"element {i} ({el['type']} {el['id']}): {exc}")
+        except (TypeError, ValueError, KeyError, OverflowError) as exc:
+            what = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
+            problems.append(f"element {i} ({el['type']} {el['id']}): {what}")
     geoms: list[shapely.Geometry] = []
     ids: list[str] = []
     tags: list[Mapping[str, Any]] = []
@@ -277,7 +278,12 @@ def read_overpass_json(data: Mapping[str, Any], *, source: str = "<Overpass JSON
                 geom = shapely.Polygon(coords) if coords is not None and _is_closed(coords) else None
             elif etags.get("type") == "multipolygon":
                 lines = []
-                for m in el.get("members") or []:
+                members = el.get("members") or []
+                if not isinstance(members, list):
+                    raise TypeError(f"members must be a list, got {type(members).__name__}")
+                for j, m in enumerate(members):
+                    if not isinstance(m, Mapping):
+                        raise TypeError(f"member {j} must be an object, got {str(m)[:40]!r}")
                     if m.get("type") != "way":
                         continue
                     if isinstance(m.get("geometry"), list):
@@ -290,8 +296,13 @@ def read_overpass_json(data: Mapping[str, Any], *, source: str = "<Overpass JSON
                 geom = assemble_rings(lines)
             else:
                 continue
-        except (TypeError, ValueError, KeyError, shapely.errors.GEOSException) as exc:
+        except (TypeError, ValueError, KeyError, OverflowError, shapely.errors.GEOSException) as exc:
             problems.append(f"element {i} ({el['type']} {el.get('id')}): malformed geometry ({exc})")
+            continue
+        if "id" not in el or isinstance(el["id"], Mapping | list):
+            problems.append(
+                f"element {i} ({el['type']}): needs a scalar 'id', got {str(el.get('id'))[:40]!r}"
+            )
             continue
         if geom is None:
             skipped += 1

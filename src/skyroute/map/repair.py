@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 from typing import Any
 
 import numpy as np
@@ -11,11 +12,18 @@ from numpy.typing import NDArray
 
 from skyroute.map.footprint import polygonal_part
 
-__all__ = ["clip_to_circle", "repair_footprints", "simplify_outward"]
+__all__ = [
+    "clearance_buffer_m",
+    "clip_to_circle",
+    "grow_by_clearance",
+    "repair_footprints",
+    "simplify_outward",
+]
 
 log = logging.getLogger(__name__)
 
 _CIRCLE_QUAD_SEGS = 64  # the clip circle is a 256-gon inscribed in the true circle
+_CLEARANCE_QUAD_SEGS = 8  # clearance buffers: 32 chords per turn, grown to circumscribe the arcs
 
 
 def repair_footprints(geoms: NDArray[np.object_], source: str) -> tuple[NDArray[np.object_], int]:
@@ -104,3 +112,41 @@ def simplify_outward(geoms: Any, tolerance_m: float) -> Any:
     worse = shapely.get_num_coordinates(out) >= shapely.get_num_coordinates(flat)
     out[worse] = flat[worse]
     return out.reshape(arr.shape) if arr.ndim else out[0]
+
+
+def clearance_buffer_m(clearance_m: float) -> float:
+    """The buffer distance [m] that grows a geometry by at least ``clearance_m`` everywhere.
+
+    shapely approximates a buffer's round corners by chords *inside* the true
+    arcs (``quad_segs`` per quarter turn), so a buffer of ``clearance_m`` itself
+    would leave corners up to ``clearance_m (1 - cos(pi / (4 q)))`` short.
+    Dividing by ``cos(pi / (4 q))`` puts every chord on or outside the circle
+    of radius ``clearance_m``.
+
+    Examples
+    --------
+    >>> round(clearance_buffer_m(1.0), 6)
+    1.004839
+    """
+    if not clearance_m:
+        return 0.0
+    return clearance_m / math.cos(math.pi / (4 * _CLEARANCE_QUAD_SEGS)) * (1.0 + 1e-9)
+
+
+def grow_by_clearance(geoms: Any, clearance_m: float) -> Any:
+    """Geometries grown by ``clearance_m`` [m] (round joins; see :func:`clearance_buffer_m`).
+
+    Every point within ``clearance_m`` of an original lies in its grown
+    geometry; points and lines become polygons. ``clearance_m == 0`` returns
+    the input unchanged.
+
+    Examples
+    --------
+    >>> import shapely
+    >>> grown = grow_by_clearance(shapely.box(0, 0, 10, 10), 2.0)
+    >>> bool(grown.covers(shapely.Point(10, 10).buffer(2.0, quad_segs=64)))
+    True
+    """
+    if not clearance_m:
+        return geoms
+    return shapely.buffer(geoms, clearance_buffer_m(clearance_m), quad_segs=_CLEARANCE_QUAD_SEGS)

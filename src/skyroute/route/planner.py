@@ -5,22 +5,23 @@ All coordinates are the decomposition's local metric coordinates [m].
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections.abc import Iterable, Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
-from skyroute.common.validate import as_point
+from skyroute.common.validate import as_point, is_finite_number
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph.adjacency import Adjacency, adjacency
 from skyroute.graph.astar import astar
 from skyroute.graph.cost import CostModel, edge_weights, heuristic_scale, resolve_cost
-from skyroute.route.route import Route, polyline_length
+from skyroute.route.route import Route, Snap, polyline_length
 from skyroute.route.smoothing import smooth_path, transition_points
 
 __all__ = ["Planner"]
@@ -117,7 +118,8 @@ class Planner:
         if snap_m is None or snap_m <= 0:
             raise InvalidInputError(
                 f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell (zone 0); "
-                "move it out of the building or pass snap_m= to move it to the nearest free cell"
+                "move it out of the building, or give snap_m (a distance [m]) to move it to the "
+                "nearest free cell"
             )
         free = self._free_idx
         c = dec.centers[free]
@@ -133,7 +135,7 @@ class Planner:
         if k < 0 or d[k] > snap_m:
             raise InvalidInputError(
                 f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell "
-                f"is within snap_m={snap_m!r} m"
+                f"is within snap_m = {snap_m:g} m"
             )
         return q[k], int(free[k]), float(d[k])
 
@@ -152,14 +154,31 @@ class Planner:
         ------
         InvalidInputError
             If an endpoint is outside the extent, or in a zone-0 leaf and no
-            free leaf is within ``snap_m`` [m].
+            free leaf is within ``snap_m`` [m], or ``snap_m`` is not None or a
+            finite number >= 0.
         NoRouteError
             If no path of free leaves joins them.
+
+        Notes
+        -----
+        Every endpoint moved by ``snap_m`` is recorded in :attr:`Route.snaps`
+        (where from, where to, how far) and logged at WARNING level.
         """
         dec = self.decomposition
         t0 = time.perf_counter()
+        snap_m = _check_snap(snap_m)
         s, s_leaf, s_snap = self._endpoint(start, "start", snap_m)
         g, g_leaf, g_snap = self._endpoint(goal, "goal", snap_m)
+        snaps = tuple(
+            Snap(i, tuple(np.asarray(a, dtype=float).reshape(2).tolist()), (float(b[0]), float(b[1])), d)
+            for i, (a, b, d) in enumerate(((start, s, s_snap), (goal, g, g_snap)))
+            if d > 0
+        )
+        for sn in snaps:
+            log.info(
+                "%s (%.6g, %.6g) lies in an obstacle cell: moved %.2f m to (%.6g, %.6g)",
+                "start" if sn.point == 0 else "goal", *sn.from_xy, sn.distance_m, *sn.to_xy,
+            )  # fmt: skip
         if s_leaf == g_leaf:
             cells = np.array([s_leaf], dtype=np.int64)
             cost = float(self._scale[s_leaf] * np.hypot(*(g - s)))
@@ -190,6 +209,7 @@ class Planner:
             goal=g,
             snapped_m=(s_snap, g_snap),
             expanded=expanded,
+            snaps=snaps,
         )
 
     def plan_many(
@@ -223,6 +243,7 @@ class Planner:
         """A route through ``points`` in order (start, vias..., goal), legs joined."""
         if len(points) < 2:
             raise InvalidInputError(f"plan_via needs at least 2 points, got {len(points)}")
+        snap_m = _check_snap(snap_m)
         legs = [
             self.plan(a, b, smooth=smooth, snap_m=snap_m)
             for a, b in zip(points[:-1], points[1:], strict=True)
@@ -241,7 +262,20 @@ class Planner:
             goal=legs[-1].goal,
             snapped_m=(legs[0].snapped_m[0], legs[-1].snapped_m[1]),
             expanded=sum(leg.expanded for leg in legs),
-        )
+            snaps=tuple({
+                i + sn.point: dataclasses.replace(sn, point=i + sn.point)
+                for i, leg in enumerate(legs) for sn in leg.snaps
+            }.values()),
+        )  # fmt: skip
 
     def __repr__(self) -> str:
         return f"Planner({len(self.decomposition)} leaves, {self.adjacency.n_edges} edges)"
+
+
+def _check_snap(snap_m: Any) -> float | None:
+    """``snap_m`` validated: None, or a finite distance >= 0 [m] (NaN and inf refused)."""
+    if snap_m is None:
+        return None
+    if not (is_finite_number(snap_m) and snap_m >= 0):
+        raise InvalidInputError(f"snap_m must be None or a finite distance >= 0 [m], got {snap_m!r}")
+    return float(snap_m)

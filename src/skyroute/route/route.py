@@ -11,7 +11,32 @@ from numpy.typing import NDArray
 from skyroute._errors import InvalidInputError
 from skyroute.common.validate import as_waypoints
 
-__all__ = ["Route", "polyline_length"]
+__all__ = ["Route", "Snap", "polyline_length"]
+
+
+@dataclass(frozen=True)
+class Snap:
+    """One endpoint moved out of an obstacle cell by the planner's ``snap_m``.
+
+    Attributes
+    ----------
+    point
+        Index of the point in the planned sequence (0 = start, then the vias,
+        last = goal).
+    from_xy, to_xy
+        Where it was given and where it was moved to (x, y) [m].
+    distance_m
+        How far it moved [m] (> 0).
+    """
+
+    point: int
+    from_xy: tuple[float, float]
+    to_xy: tuple[float, float]
+    distance_m: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.distance_m) and self.distance_m >= 0):
+            raise InvalidInputError(f"Snap.distance_m must be finite and >= 0, got {self.distance_m!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,6 +61,9 @@ class Route:
         The points actually planned from and to (after snapping, if any).
     snapped_m : tuple of float
         How far start and goal were moved by ``snap_m`` (0 if not moved) [m].
+    snaps : tuple of Snap
+        Every point that was moved (start, vias and goal), in order; empty
+        when nothing was snapped.
     """
 
     waypoints: NDArray[np.float64]
@@ -49,8 +77,10 @@ class Route:
     goal: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
     snapped_m: tuple[float, float] = (0.0, 0.0)
     expanded: int = 0
+    snaps: tuple[Snap, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "snaps", tuple(self.snaps))
         w = as_waypoints(self.waypoints)
         if len(w) < 2:
             raise InvalidInputError(f"a route needs at least 2 waypoints, got {len(w)}")
