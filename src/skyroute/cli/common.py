@@ -8,6 +8,7 @@ every Python API takes (lon, lat).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import os
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 
 import skyroute
 from skyroute._errors import InvalidInputError, MissingDependencyError, SkyrouteError
@@ -39,6 +41,7 @@ __all__ = [
     "check_output_path",
     "count_arg",
     "describe_heights",
+    "fence_clip_circle",
     "field_summary",
     "is_saved_build",
     "join_negative_coordinates",
@@ -391,6 +394,7 @@ def load_map(
         clearance_m=_option(args, "clearance"),
     )
     log.info("loaded %s in %.2f s", path, time.perf_counter() - t0)
+    city = fence_clip_circle(city)
     if not decompose:
         return city, None
     levels = progress.levels("decomposing") if progress is not None else None
@@ -402,6 +406,33 @@ def load_map(
         max_memory_bytes=_option(args, "max_memory"),
     )
     return city, dec
+
+
+def fence_clip_circle(city: Any) -> Any:
+    """The map with the area outside its clip circle added to the field as a no-fly unit.
+
+    A map clipped to ``--radius`` knows nothing beyond its circle (buildings there
+    were dropped), but its field's extent is the circle's bounding square: without
+    a fence the planner may cut through the square's corners, and
+    :func:`~skyroute.route.verify.verify_route` then refuses the route
+    (``outside_map``). The fence (property ``restriction: True``, name ``outside
+    the map``) makes the planner stay inside; the exact footprints and
+    restrictions that the verification checks are unchanged.
+    """
+    from skyroute.field.unit import Unit
+    from skyroute.map import CityMap
+
+    if not isinstance(city, CityMap) or city.radius_m is None or city.projection is None:
+        return city
+    radius = city.radius_m
+    x0, y0, x1, y1 = city.extent
+    pad = 0.05 * radius
+    circle = shapely.Point(0.0, 0.0).buffer(radius, quad_segs=64)
+    ring = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad).difference(circle)
+    repulsion = city.field.units[0].repulsion
+    fence = Unit(ring, repulsion, properties={"restriction": True, "name": "outside the map", "fence": True})
+    field = city.field.replace(units=[*city.field.units, fence])
+    return dataclasses.replace(city, field=field)
 
 
 def describe_heights(city: Any) -> str | None:

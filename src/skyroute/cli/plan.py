@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 import sys
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 import skyroute
 from skyroute._errors import InvalidInputError
@@ -21,6 +24,7 @@ from skyroute.cli.common import (
     is_saved_build,
     load_map,
     nonnegative_arg,
+    on_map,
     parse_latlon,
     positive_arg,
     to_local_checked,
@@ -44,9 +48,23 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("map", metavar="MAP", help="building map (GeoJSON, .osm, .osm.bz2, .osm.pbf, Overpass), "
                    "RGeoJSON field, or a file saved by `skyroute build`")  # fmt: skip
     add_map_options(p, altitude_required=False)
-    p.add_argument("--from", dest="start", required=True, metavar="LAT,LON")
-    p.add_argument("--to", dest="goal", required=True, metavar="LAT,LON")
-    p.add_argument("--via", action="append", default=[], metavar="LAT,LON")
+    p.add_argument(
+        "--from", dest="start", metavar="LAT,LON", help="start (a minus sign is fine: --from -16.8,179.99)"
+    )
+    p.add_argument("--to", dest="goal", metavar="LAT,LON", help="goal")
+    p.add_argument(
+        "--via", action="append", default=[], metavar="LAT,LON", help="waypoint to pass (repeatable)"
+    )
+    p.add_argument(
+        "--from-xy", dest="start_xy", metavar="X,Y", help="start in the map's local metres (RGeoJSON)"
+    )
+    p.add_argument("--to-xy", dest="goal_xy", metavar="X,Y", help="goal in the map's local metres (RGeoJSON)")
+    p.add_argument("--via-xy", action="append", default=[], metavar="X,Y", help="waypoint in local metres")
+    p.add_argument(
+        "--origin", metavar="LAT,LON",
+        help="for RGeoJSON maps (local metres, no geographic reference): where the local origin (0, 0) "
+             "is, so LAT,LON points work and routes can be written",
+    )  # fmt: skip
     p.add_argument(
         "--snap", type=nonnegative_arg("--snap"), default=None, metavar="M",
         help="move points inside an obstacle cell to the nearest free cell up to M metres away "
@@ -78,6 +96,75 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
         "planner": f"skyroute {skyroute.__version__}",
         **args_like,
     }
+
+
+def parse_xy(text: str, *, what: str) -> NDArray[np.float64]:
+    """``"X,Y"`` (local metres) -> a (2,) array, finite."""
+    parts = [q.strip() for q in str(text).split(",")]
+    try:
+        x, y = (float(q) for q in parts)
+    except ValueError as exc:
+        raise InvalidInputError(f"{what} must be X,Y in metres (two numbers), got {text!r}") from exc
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise InvalidInputError(f"{what} must be finite, got {text!r}")
+    return np.array([x, y])
+
+
+def _with_origin(city: Any, args: argparse.Namespace) -> Any:
+    if args.origin is None:
+        return city
+    from skyroute.map import CityMap
+    from skyroute.map.projection import LocalProjection
+
+    if not isinstance(city, CityMap) or city.projection is not None:
+        raise InvalidInputError(
+            f"--origin is for RGeoJSON maps without a geographic reference; {args.map} has one"
+        )
+    lon, lat = parse_latlon(args.origin, what="--origin")
+    return dataclasses.replace(city, projection=LocalProjection.from_center(lon, lat), center=(lon, lat))
+
+
+def _points(city: Any, args: argparse.Namespace) -> tuple[list[str], list[str], list[NDArray[np.float64]]]:
+    """(option names, texts, local points) of the start, vias and goal, checked on the map."""
+    if (args.start is None) == (args.start_xy is None):
+        raise InvalidInputError("give the start with exactly one of --from LAT,LON and --from-xy X,Y")
+    if (args.goal is None) == (args.goal_xy is None):
+        raise InvalidInputError("give the goal with exactly one of --to LAT,LON and --to-xy X,Y")
+    if args.via and args.via_xy:
+        raise InvalidInputError("give the waypoints with --via or with --via-xy, not both")
+    geo = getattr(city, "projection", None) is not None
+    spec = [("--from", args.start, "--from-xy", args.start_xy)]
+    spec += [("--via", v, "--via-xy", None) for v in args.via]
+    spec += [("--via", None, "--via-xy", v) for v in args.via_xy]
+    spec.append(("--to", args.goal, "--to-xy", args.goal_xy))
+    names, texts, pts = [], [], []
+    for ll_name, ll_text, xy_name, xy_text in spec:
+        if ll_text is not None:
+            if not geo:
+                raise InvalidInputError(
+                    f"{ll_name} {ll_text}: {args.map} is in local metres with no geographic reference "
+                    f"(RGeoJSON); give {xy_name} X,Y, or --origin LAT,LON for its (0, 0)"
+                )
+            names.append(ll_name)
+            texts.append(ll_text)
+            pts.append(to_local_checked(city, parse_latlon(ll_text, what=ll_name), ll_name))
+        else:
+            xy = parse_xy(xy_text, what=xy_name)
+            if not on_map(city, xy):
+                x0, y0, x1, y1 = city.extent
+                raise InvalidInputError(
+                    f"{xy_name} {xy_text} is outside the map area (x {x0:.1f} to {x1:.1f}, "
+                    f"y {y0:.1f} to {y1:.1f} m)"
+                )
+            names.append(xy_name)
+            texts.append(xy_text)
+            pts.append(xy)
+    return names, texts, pts
+
+
+def _lonlat_list(city: Any, xy: Any) -> list[float]:
+    lon, lat = (float(v) for v in np.asarray(city.to_lonlat(np.asarray(xy, dtype=float))).reshape(-1)[:2])
+    return [round(lon, 8), round(lat, 8)]
 
 
 def _latlon_text(city: Any, xy: Any) -> str:
@@ -114,18 +201,19 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.output is not None:
         check_output_path(args.output, inputs=[args.map, args.restrictions])
     city, dec = load_map(args, progress)
-    pts_ll = [parse_latlon(args.start, what="--from")]
-    pts_ll += [parse_latlon(v, what="--via") for v in args.via]
-    pts_ll.append(parse_latlon(args.goal, what="--to"))
-    names = ["--from"] + ["--via"] * len(args.via) + ["--to"]
-    texts = [args.start, *args.via, args.goal]
-    for i in range(1, len(pts_ll)):
-        if pts_ll[i] == pts_ll[i - 1]:
+    city = _with_origin(city, args)
+    names, texts, pts = _points(city, args)
+    for i in range(1, len(pts)):
+        if np.array_equal(pts[i], pts[i - 1]):
             raise InvalidInputError(
                 f"{names[i - 1]} and {names[i]} are the same point ({texts[i]}); a route needs two "
                 "different points"
             )
-    pts = [to_local_checked(city, ll, n) for ll, n in zip(pts_ll, names, strict=True)]
+    if args.output is not None and getattr(city, "projection", None) is None:
+        raise InvalidInputError(
+            f"{args.map} has no geographic reference (RGeoJSON, local metres): give --origin LAT,LON "
+            "(where x = y = 0 lies) to write the route as a lon/lat file"
+        )
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
             check_not_in_building(city, xy, n, t)
@@ -139,7 +227,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
                 )
     heights = describe_heights(city)
     if heights and not args.quiet:
-        print(heights)
+        print(heights, file=sys.stderr if args.output == "-" else sys.stdout)
     planner = skyroute.Planner(dec)
     try:
         route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
@@ -148,7 +236,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     snaps = [
         {
             "point": names[sn.point],
-            "from_lonlat": None if city.projection is None else [round(v, 7) for v in pts_ll[sn.point]],
+            "from_lonlat": None if city.projection is None else _lonlat_list(city, sn.from_xy),
             "from_xy": [round(v, 3) for v in sn.from_xy],
             "to_xy": [round(v, 3) for v in sn.to_xy],
             "distance_m": round(sn.distance_m, 3),
@@ -161,15 +249,23 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
             f"to {_latlon_text(city, sn.to_xy)}",
             file=sys.stderr,
         )
-    report = verify_or_refuse(route.waypoints, city)
-    metrics = skyroute.evaluate_route(route.waypoints, city.field)
+    # what is written is what is verified: waypoints rounded to 1e-8 degrees (about 1 mm)
+    # and projected back, so "24.939999999999998" never reaches a file
+    lonlat = None
+    waypoints = route.waypoints
+    if getattr(city, "projection", None) is not None:
+        lonlat = np.round(np.asarray(city.to_lonlat(route.waypoints), dtype=float), 8)
+        waypoints = np.asarray(city.to_local(lonlat), dtype=float)
+    report = verify_or_refuse(waypoints, city)
+    metrics = skyroute.evaluate_route(waypoints, city.field)
     altitude = float(getattr(city, "altitude_m", None) or args.altitude)
     props = route_properties(
         route, metrics,
         {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
-         "clearance_m": report.clearance_m, "verified_clearance_m": round(report.min_clearance_m, 3),
-         "snaps": snaps},
+         "clearance_m": report.clearance_m, "snaps": snaps},
     )  # fmt: skip
+    # the exact distance to the obstacles as read (not to the field's grown geometry)
+    props["min_clearance_m"] = round(report.min_clearance_m, 3)
     if getattr(city, "summary", None) is not None and callable(city.summary):
         s = city.summary()
         if s.get("unknown_heights"):
@@ -177,14 +273,18 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
             props["unknown_height"] = s.get("unknown_height")
     if not args.quiet:
         print(
-            f"route: {len(route.waypoints)} waypoints, {metrics.length_m:.1f} m, peak risk "
+            f"route: {len(waypoints)} waypoints, {metrics.length_m:.1f} m, peak risk "
             f"{metrics.peak_risk:.3f}, cumulative risk {metrics.cumulative_risk:.2f}, "
             f"{route.time_s * 1e3:.1f} ms; verified: {report.min_clearance_m:.2f} m from the nearest "
             f"obstacle (required {report.clearance_m:g} m)",
             file=sys.stderr if args.output == "-" else sys.stdout,
         )
     if args.output:
-        lonlat = np.asarray(city.to_lonlat(route.waypoints))
+        if lonlat is None:
+            raise InvalidInputError(
+                f"{args.map} has no geographic reference (RGeoJSON, local metres): routes on it "
+                "cannot be written as lon/lat files"
+            )
         if args.output == "-":
             _write_stdout(args.format, lonlat, altitude=altitude, props=props, firmware=args.firmware)
             return EXIT_OK

@@ -304,7 +304,7 @@ def load_city(
     if len(records) == 0:
         raise MapDataError(f"no building data in the area: {source} holds no building footprints")
     bounds = shapely.total_bounds(records.geometries)
-    lonlat = _choose_center(lonlat, bounds, records.metadata, source)
+    lonlat = _choose_center(lonlat, bounds, records.metadata, source, _antimeridian_span(records.geometries))
     projection = LocalProjection.from_center(*lonlat)
     geoms = projection.project_geometries(records.geometries)
     geoms, stats["repaired"] = repair_footprints(geoms, str(source))
@@ -452,6 +452,7 @@ def _choose_center(
     bounds: NDArray[np.float64],
     metadata: Mapping[str, Any],
     source: Path,
+    lon_wrapped: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
     """The map centre: the given one (checked against the data), else declared, else bounds."""
     x0, y0, x1, y1 = (float(v) for v in bounds)
@@ -474,7 +475,26 @@ def _choose_center(
         if -180 <= lon <= 180 and -90 <= lat <= 90:
             return (lon, lat)
         log.warning("%s: ignoring invalid center_lonlat %r", source, declared)
+    if lon_wrapped is not None:  # data across the antimeridian: centre on the short side
+        mid = 0.5 * (lon_wrapped[0] + lon_wrapped[1])
+        return (((mid + 180.0) % 360.0) - 180.0, 0.5 * (y0 + y1))
     return (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+
+
+def _antimeridian_span(geometries: NDArray[np.object_]) -> tuple[float, float] | None:
+    """(west, east) longitudes in [0, 360) when the data straddle the antimeridian, else None.
+
+    Data spanning more than 180 degrees of longitude whose longitudes taken in
+    [0, 360) span less than 180 lie across the antimeridian (Fiji, Chukotka,
+    the Aleutians): their centre is on that short side, not at lon 0.
+    """
+    lons = shapely.get_coordinates(geometries)[:, 0]
+    if not len(lons) or float(lons.max() - lons.min()) <= 180.0:
+        return None
+    wrapped = np.mod(lons, 360.0)
+    if float(wrapped.max() - wrapped.min()) >= 180.0:
+        return None
+    return float(wrapped.min()), float(wrapped.max())
 
 
 def _rgeojson_city(source: Path, altitude: float, band: float | None, clearance: float = 0.0) -> CityMap:

@@ -209,10 +209,11 @@ def _map_obstacles(obj: Any) -> _Obstacles:
     table = getattr(obj, "buildings", None)
     field = obj if isinstance(obj, RiskField) else getattr(obj, "field", None)
     if table is not None and hasattr(table, "blocking"):
+        kind = "obstacle" if getattr(obj, "format", None) == "rgeojson" else "building"
         for i in np.flatnonzero(np.asarray(table.blocking)):
             geoms.append(table.footprints[i])
-            kinds.append("building")
-            labels.append(_label("building", int(i), None, table.ids[i], table.names[i]))
+            kinds.append(kind)
+            labels.append(_label(kind, int(i), None, table.ids[i], table.names[i]))
         exact = getattr(obj, "restriction_footprints", None)
         if exact is not None:
             units = [u for u in field.units if u.properties.get("restriction")] if field is not None else []
