@@ -179,7 +179,7 @@ def _write_stdout(
 ) -> None:
     import json
 
-    from skyroute.export import route_export as rx
+    from skyroute import export as rx
 
     fmt = fmt or "geojson"
     if fmt == "geojson":
@@ -194,7 +194,7 @@ def _write_stdout(
 
 
 def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
-    from skyroute.export import write_route
+    from skyroute.export import MissionOptions, write_route
 
     if args.output is None and args.format is not None:
         raise InvalidInputError(f"--format {args.format} needs -o FILE (or -o - for standard output)")
@@ -289,7 +289,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
             _write_stdout(args.format, lonlat, altitude=altitude, props=props, firmware=args.firmware)
             return EXIT_OK
         write_route(args.output, lonlat, format=args.format, altitude_m=altitude, properties=props,
-                    firmware=args.firmware)  # fmt: skip
+                    mission=MissionOptions(firmware=args.firmware))  # fmt: skip
         if not args.quiet:
             print(f"wrote {args.output}")
     return EXIT_OK
