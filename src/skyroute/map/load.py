@@ -267,7 +267,7 @@ def load_city(
     (572, 306, 394)
     >>> load_city(default_map_path(), altitude_m=20.0, unknown_height="assume:12").summary()["blocking"]
     88
-    >>> load_city(default_map_path(), altitude_m=2000.0)  # doctest: +ELLIPSIS
+    >>> load_city(default_map_path(), altitude_m=2000.0, unknown_height="assume:12")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     skyroute._errors.MapDataError: no building reaches altitude 2000 m in the area: ...
