@@ -81,7 +81,8 @@ def test_counts_heights_and_blocking(loaded, name):
     assert s["blocking"] >= exp.min_blocking
     assert s["units"] == s["blocking"] == len(city.field)
     h = s["heights"]
-    assert h["tagged"] + h["levels"] + h["default"] == s["buildings"]
+    assert h["tagged"] + h["levels"] + h["obstacle"] == s["buildings"]
+    assert h["default"] == 0 and h["obstacle"] == s["unknown_heights"]  # unknown heights block
     b = city.buildings
     reaches = (b.heights >= exp.altitude_m) & (b.bottoms < exp.altitude_m)
     assert (b.blocking == reaches).all()
