@@ -5,7 +5,9 @@ Setting: synthetic_city(size_m=2000, n_buildings=300, repulsion=100 I, seed=0),
 extent = the city's 2 km square, min_cell_m = 3.91 so the smallest leaf is
 2000 / 2^9 = 3.906 m; 50 seeded queries between free points (risk <= 0.2) at
 least 500 m apart. Builds are timed after one warm-up build (numba kernels are
-compiled and cached on first use).
+compiled and cached on first use). Planners get the field, as the CLI and the benchmark
+runner do, so routes are refined against it (the library default; issue 11); query times
+include search, smoothing and refinement.
 """
 
 from __future__ import annotations
@@ -51,16 +53,22 @@ def main() -> None:
         f"field: {len(field)} buildings, {len(field.flat.seg)} segments, A = 100 I; {len(qs)} queries >= 500 m apart\n"
     )
     builders = {
-        "adaptive (exact)": lambda: decompose(field, extent=extent, min_cell_m=3.91, bound="exact"),
-        "adaptive (paper)": lambda: decompose(field, extent=extent, min_cell_m=3.91, bound="paper"),
-        "fixed grid": lambda: grid(field, extent=extent, cell_m=2000.0 / 512),
+        # (decomposition, planner options): the library defaults (split_risk=0.01, the objective
+        # with w = 6, refinement against the field), then refinement off, the paper bound, the grid
+        "adaptive (exact)": (lambda: decompose(field, extent=extent, min_cell_m=3.91, bound="exact"), {}),
+        "adaptive (exact), no refinement": (
+            lambda: decompose(field, extent=extent, min_cell_m=3.91, bound="exact"),
+            {"refine": False},
+        ),
+        "adaptive (paper)": (lambda: decompose(field, extent=extent, min_cell_m=3.91, bound="paper"), {}),
+        "fixed grid": (lambda: grid(field, extent=extent, cell_m=2000.0 / 512), {}),
     }
-    for name, build in builders.items():
+    for name, (build, options) in builders.items():
         Planner(build())  # warm-up: compiles or loads cached kernels
         t0 = time.perf_counter()
         dec = build()
         t1 = time.perf_counter()
-        planner = Planner(dec)
+        planner = Planner(dec, field=field, **options)
         t2 = time.perf_counter()
         planner.plan(*qs[0])  # warm-up of the search kernels
         times, lengths, peaks, cums, collisions = [], [], [], [], 0
@@ -88,8 +96,9 @@ def main() -> None:
         )
         print(
             f"   length {np.mean(lengths):.1f} m, peak risk {np.mean(peaks):.3f}, "
-            f"cumulative risk {np.mean(cums):.2f}, collisions {collisions}/{len(qs)}\n"
+            f"cumulative risk {np.mean(cums):.2f}, collisions {collisions}/{len(qs)}"
         )
+        print(f"   peak RSS so far: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB\n")
     print(f"peak RSS: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
 

@@ -65,3 +65,29 @@ def test_queries_file_reproduces_the_queries(bench_dir: Path, tmp_path: Path) ->
 def test_bad_planner_is_invalid_input(tmp_path: Path) -> None:
     code = cli.main(["bench", str(default_map_path()), "--planners", "nope", "-o", str(tmp_path), "--quiet"])
     assert code == 2
+
+
+def test_risk_weights_add_planners_and_a_pareto_plot(tmp_path: Path) -> None:
+    out = tmp_path / "pareto"
+    code = cli.main(["bench", str(default_map_path()), "--radius", "250", "--queries", "3",
+                     "--planners", "adaptive,apf", "--apf-time", "2", "--risk-weights", "0,20",
+                     "-o", str(out), "--quiet"])  # fmt: skip
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["planners"]) == {"adaptive", "adaptive@w=0", "adaptive@w=20", "apf"}
+    assert summary["meta"]["config"]["risk_weights"] == [0.0, 20.0]
+    assert "pareto.png" in summary["plots"] and (out / "pareto.png").stat().st_size > 0
+    from skyroute.bench.report import pareto_points
+
+    series = pareto_points(summary)
+    assert [w for _, _, w in series["adaptive"]] == [0.0, 6.0, 20.0]
+    assert len(series["apf"]) == 1
+    # a larger weight buys a route with no more cumulative risk
+    cum = {w: c for _, c, w in series["adaptive"]}
+    assert cum[20.0] <= cum[0.0] + 1e-9
+
+
+def test_bad_risk_weights_are_rejected(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        cli.main(["bench", str(default_map_path()), "--risk-weights", "1,-2", "-o", str(tmp_path)])
+    assert "--risk-weights" in capsys.readouterr().err

@@ -228,3 +228,35 @@ def test_missing_viz_extra_is_named(capsys, monkeypatch):
     code, _, err = run(capsys, "render", MAP, "-o", "x.png")
     assert code == 2
     assert "skyroute[viz]" in err
+
+
+def test_plan_risk_weight_and_clearance(tmp_path, capsys, endpoints, city):
+    """--risk-weight reaches the planner: a larger weight never gives a riskier route, and the
+    table and the GeoJSON properties carry the clearance to the nearest building."""
+    from skyroute import evaluate_route
+
+    risks = []
+    for w in ("0", "20"):
+        out_file = tmp_path / f"route_w{w}.geojson"
+        code, _, err = run(capsys, *plan_args(endpoints, "--risk-weight", w, "-o", str(out_file)))
+        assert code == 0, err
+        props = json.loads(out_file.read_text())["properties"]
+        assert props["risk_weight"] == float(w) and props["cost"] == "objective"
+        assert props["min_clearance_m"] > 0 and "length_above_0.2_m" in props
+        lonlat = np.array(json.loads(out_file.read_text())["geometry"]["coordinates"])[:, :2]
+        risks.append(evaluate_route(city.to_local(lonlat), city.field).cumulative_risk)
+    assert risks[1] <= risks[0] + 1e-6
+    code, out, err = run(capsys, *[a for a in plan_args(endpoints) if a != "--quiet"])
+    assert code == 0, err
+    assert "clearance" in out
+    with pytest.raises(SystemExit):
+        main(plan_args(endpoints, "--risk-weight", "-1"))
+    assert "--risk-weight must be >= 0" in capsys.readouterr().err
+
+
+def test_plan_with_the_paper_cost_and_without_refinement(tmp_path, capsys, endpoints):
+    for extra in (("--cost", "paper"), ("--no-refine",)):
+        out_file = tmp_path / "route.geojson"
+        code, _, err = run(capsys, *plan_args(endpoints, *extra, "-o", str(out_file)))
+        assert code == 0, err
+        assert json.loads(out_file.read_text())["properties"]["refined"] is False

@@ -538,3 +538,48 @@ def test_load_overlapping_or_misaligned_leaves(small_dec, saved):
     level[i] -= 1
     _with(saved, level__npy=_npy(level))
     _expect_bad(saved)
+
+
+@pytest.mark.parametrize("split", [0.1, 0.05, 0.01])
+def test_split_risk_resolves_the_low_risk_band(split):
+    field = synthetic_city(size_m=300.0, n_buildings=12, seed=3, repulsion=30.0)
+    coarse = decompose(field, min_cell_m=1.0, split_risk=0.2)
+    fine = decompose(field, min_cell_m=1.0, split_risk=split)
+    assert len(fine) > len(coarse)
+    # a free leaf above the smallest size has a continuous bound at most split_risk ...
+    big = (fine.zones > 0) & (fine.sizes > fine.sizes.min())
+    assert (fine.max_risk[big] <= split * (1 + 1e-12)).all()
+    # ... and the bound still never under-estimates the sampled risk
+    rng = np.random.default_rng(0)
+    free = np.flatnonzero(fine.zones > 0)
+    leaf = rng.choice(free, 3000)
+    p = fine.centers[leaf] + (rng.uniform(-0.5, 0.5, (3000, 2)) * fine.sizes[leaf, None])
+    assert (np.asarray(field.risk(p)) <= fine.max_risk[leaf] * (1 + 1e-9) + 1e-12).all()
+    # the finer tree refines the coarser one: each leaf lies in a coarse leaf, zone at least as safe
+    at = coarse.locate(fine.centers)
+    assert (fine.sizes <= coarse.sizes[at]).all()
+    assert (fine.zones >= coarse.zones[at]).all()
+    assert ((fine.zones == 0) == (coarse.zones[at] == 0)).all()
+
+
+def test_split_risk_at_the_lowest_zone_bound_is_algorithm_1():
+    field = synthetic_city(size_m=300.0, n_buildings=12, seed=3)
+    a = decompose(field, min_cell_m=2.0, split_risk=0.2)
+    b = decompose(field, min_cell_m=2.0, split_risk=None)
+    for name in ("ix", "iy", "level", "zones", "max_risk"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+@pytest.mark.parametrize("split", [0.0, -0.1, 0.3, 1.0, math.nan, "0.01", True])
+def test_a_bad_split_risk_is_rejected(split):
+    field = synthetic_city(size_m=300.0, n_buildings=5, seed=3)
+    with pytest.raises(InvalidInputError, match="split_risk"):
+        decompose(field, min_cell_m=2.0, split_risk=split)
+
+
+def test_split_risk_survives_save_and_load(tmp_path):
+    field = synthetic_city(size_m=300.0, n_buildings=5, seed=3)
+    dec = decompose(field, min_cell_m=2.0, split_risk=0.02)
+    dec.save(tmp_path / "d.npz")
+    back = Decomposition.load(tmp_path / "d.npz")
+    assert back.split_risk == 0.02

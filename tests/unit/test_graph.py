@@ -109,15 +109,15 @@ def test_every_edge_joins_leaves_whose_closed_squares_touch(scenes, name):
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_edge_weights_are_scaled_centre_distances(scenes, name):
+def test_paper_edge_weights_are_scaled_centre_distances(scenes, name):
     dec = scenes[name]
-    planner = Planner(dec)
+    planner = Planner(dec, cost="paper")
     rows, cols, w = _edges(planner)
     s = 1.0 + 2.0 * dec.upper_risk[cols]
     dist = np.hypot(*(dec.centers[rows] - dec.centers[cols]).T)
     np.testing.assert_allclose(w, s * dist, rtol=1e-12)
     np.testing.assert_allclose(planner.scale, 1.0 + 2.0 * dec.upper_risk, rtol=0)
-    # the default scale is 1.4 in the safest zone and 3 next to obstacles
+    # the paper's scale is 1.4 in the safest zone and 3 next to obstacles
     safest = dec.zones == dec.safest_zone
     assert np.allclose(planner.scale[safest], 1.4)
     assert np.allclose(planner.scale[dec.zones == 1], 3.0)

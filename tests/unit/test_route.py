@@ -257,3 +257,30 @@ def _trapezoid(field: RiskField, path, *, step_m: float) -> float:
         r = np.asarray(field.risk(pts))
         total += float(np.sum(0.5 * (r[:-1] + r[1:]))) * float(np.hypot(*(q - p))) / n
     return total
+
+
+def test_length_above_each_zone_bound_matches_the_analytic_chord():
+    # a point unit with A = a I: R > b within radius sqrt(a ln(1/b)); a line at offset d
+    # crosses that disc along a chord of length 2 sqrt(a ln(1/b) - d^2)
+    a, d = 20.0, 3.0
+    field = RiskField([Unit(shapely.Point(0.0, 0.0), a)])
+    m = evaluate_route([(-30.0, d), (30.0, d)], field, step_m=0.05)
+    assert m.zone_bounds == (0.8, 0.6, 0.4, 0.2)
+    for b, got in zip(m.zone_bounds, m.length_above_m, strict=True):
+        expect = 2.0 * math.sqrt(max(0.0, a * math.log(1.0 / b) - d * d))
+        assert got == pytest.approx(expect, abs=2e-3)
+        assert m.length_above(b) == got
+    with pytest.raises(InvalidInputError, match="zone bounds"):
+        m.length_above(0.5)
+    custom = evaluate_route([(-30.0, d), (30.0, d)], field, zone_bounds=(0.1,))
+    assert custom.length_above_m[0] == pytest.approx(2.0 * math.sqrt(a * math.log(10.0) - d * d), abs=0.05)
+
+
+def test_clearance_is_the_distance_to_the_nearest_footprint():
+    from skyroute.route.metrics import route_clearance
+
+    field = RiskField([Unit(shapely.box(0, 0, 10, 10), 20.0), Unit(shapely.box(30, 0, 40, 10), 20.0)])
+    w = [(15.0, -5.0), (15.0, 20.0)]
+    assert route_clearance(w, field) == pytest.approx(5.0)
+    assert evaluate_route(w, field).min_clearance_m == pytest.approx(5.0)
+    assert route_clearance([(5.0, -5.0), (5.0, 20.0)], field) == 0.0  # crosses a building

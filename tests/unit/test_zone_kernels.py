@@ -133,7 +133,7 @@ def test_planner_can_cost_leaves_by_their_own_bound():
 
     field = synthetic_city(n_buildings=30, size_m=500, seed=2, repulsion=50.0)
     dec = decompose(field, min_cell_m=2.0)
-    zone, leaf = Planner(dec), Planner(dec, risk="leaf")
+    zone, leaf = Planner(dec, cost="paper"), Planner(dec, cost="paper", risk="leaf")
     np.testing.assert_allclose(leaf.scale, 1 + 2 * dec.max_risk)
     assert (leaf.scale <= zone.scale).all() and (leaf.scale < zone.scale).any()
     rng = np.random.default_rng(5)

@@ -18,10 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from skyroute.bench.runner import ALL_PLANNERS, BenchRun
+from skyroute.bench.runner import ALL_PLANNERS, WEIGHTED, BenchRun, split_weighted
 from skyroute.common.atomic import atomic_write_bytes, atomic_write_text
 
-__all__ = ["LABELS", "METRICS", "plot_results", "summarize", "table_markdown", "write_report"]
+__all__ = [
+    "LABELS", "METRICS", "pareto_points", "plot_pareto", "plot_results", "summarize", "table_markdown",
+    "write_report",
+]  # fmt: skip
 
 log = logging.getLogger(__name__)
 
@@ -211,6 +214,65 @@ def plot_results(run: BenchRun, summary: dict[str, Any], out_dir: str | os.PathL
     return written
 
 
+def pareto_points(summary: dict[str, Any]) -> dict[str, list[tuple[float, float, float | None]]]:
+    """Mean (length [m], cumulative risk, risk weight) of each planner, grouped by planner family.
+
+    ``NAME@w=W`` rows join NAME's series at weight W (the plain NAME row at the run's
+    ``risk_weight``); baselines are single points (weight None). Means over successful queries.
+    """
+    weight = (summary.get("meta") or {}).get("config", {}).get("risk_weight")
+    series: dict[str, list[tuple[float, float, float | None]]] = {}
+    for p in summary["planners"]:
+        g = summary["overall"][p]
+        length, cum = g["length_m"]["mean"], g["cumulative_risk"]["mean"]
+        if length is None or cum is None:
+            continue
+        w = split_weighted(p)
+        if w is not None:
+            series.setdefault(w[0], []).append((float(length), float(cum), w[1]))
+        elif p in WEIGHTED:
+            series.setdefault(p, []).append((float(length), float(cum), weight))
+        else:
+            series.setdefault(p, []).append((float(length), float(cum), None))
+    for pts in series.values():
+        pts.sort(key=lambda t: math.inf if t[2] is None else t[2])
+    return series
+
+
+def plot_pareto(summary: dict[str, Any], out_dir: str | os.PathLike[str]) -> Path | None:
+    """``pareto.png``: mean length vs mean cumulative risk, one line per planner over its risk
+    weights (``--risk-weights``), baselines as points. None without matplotlib or weights."""
+    series = pareto_points(summary)
+    if not any(len(v) > 1 for v in series.values()):
+        return None
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        log.warning("matplotlib is not installed (pip install 'skyroute[viz]'): Pareto plot skipped")
+        return None
+    fig = Figure(figsize=(6.5, 4.5))
+    ax = fig.subplots()
+    for name, pts in series.items():
+        xs = [p[0] for p in pts]
+        ys = [p[1] for p in pts]
+        label = LABELS.get(name, name)
+        if len(pts) > 1:
+            ax.plot(xs, ys, marker="o", label=label)
+            for x, y, w in pts:
+                if w is not None:
+                    ax.annotate(f"w={w:g}", (x, y), textcoords="offset points", xytext=(4, 3), fontsize=7)
+        else:
+            ax.plot(xs, ys, marker="s", linestyle="none", label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel("mean path length [m] (successful queries)")
+    ax.set_ylabel("mean cumulative risk [risk x m]")
+    ax.set_title("Length vs cumulative risk over the risk weight w")
+    ax.legend(fontsize=7)
+    path = Path(out_dir) / "pareto.png"
+    atomic_write_bytes(path, _png(fig))
+    return path
+
+
 def write_report(
     run: BenchRun, out_dir: str | os.PathLike[str], *, meta: dict[str, Any] | None = None
 ) -> dict[str, Any]:
@@ -221,6 +283,9 @@ def write_report(
     table = table_markdown(summary)
     try:
         summary["plots"] = [p.name for p in plot_results(run, summary, out)]
+        pareto = plot_pareto(summary, out)
+        if pareto is not None:
+            summary["plots"].append(pareto.name)
     except Exception as exc:  # a plotting failure must not lose the numbers
         log.warning("plots failed: %s", exc)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=str) + "\n")

@@ -25,6 +25,7 @@ from skyroute._errors import InvalidInputError, MissingDependencyError, Skyroute
 from skyroute.baselines import Problem
 from skyroute.bench.scenarios import Scenario
 from skyroute.decomposition.quadtree import Decomposition, decompose, grid
+from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.route.metrics import evaluate_route, route_collides
 from skyroute.route.planner import Planner
 
@@ -39,6 +40,8 @@ __all__ = [
     "judge",
     "make_planner",
     "run_bench",
+    "split_weighted",
+    "weighted_name",
 ]
 
 log = logging.getLogger(__name__)
@@ -67,16 +70,42 @@ class BenchConfig:
     apf_time_s: float = 10.0
     seed: int = 0
     extra_planners: dict[str, Callable[[BenchConfig], Any]] = field(default_factory=dict)
+    risk_weight: float = DEFAULT_RISK_WEIGHT
+    """Risk weight ``w`` of the skyroute planners (``adaptive``, ``adaptive-paper``, ``grid``)."""
 
     def __post_init__(self) -> None:
         known = set(ALL_PLANNERS) | set(self.extra_planners)
-        bad = [p for p in self.planners if p not in known]
+        bad = [p for p in self.planners if p not in known and split_weighted(p) is None]
         if bad or not self.planners:
             raise InvalidInputError(f"unknown planners {bad!r}; expected some of {sorted(known)}")
         for name in ("min_cell_m", "rrt_time_s", "apf_time_s"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise InvalidInputError(f"{name} must be > 0, got {v!r}")
+        w = self.risk_weight
+        if isinstance(w, bool) or not (isinstance(w, int | float) and math.isfinite(w) and w >= 0):
+            raise InvalidInputError(f"risk_weight must be a finite number >= 0, got {w!r}")
+
+
+WEIGHTED = ("adaptive", "adaptive-paper", "grid")
+"""Planners that take a risk weight: ``NAME@w=W`` runs NAME with ``risk_weight=W``."""
+
+
+def weighted_name(planner: str, risk_weight: float) -> str:
+    """The planner name of ``planner`` run at ``risk_weight`` (``adaptive@w=2``)."""
+    return f"{planner}@w={risk_weight:g}"
+
+
+def split_weighted(name: str) -> tuple[str, float] | None:
+    """``("adaptive", 2.0)`` for ``"adaptive@w=2"``; None when ``name`` is not such a name."""
+    base, sep, rest = name.partition("@w=")
+    if not sep or base not in WEIGHTED:
+        return None
+    try:
+        w = float(rest)
+    except ValueError:
+        return None
+    return (base, w) if math.isfinite(w) and w >= 0 else None
 
 
 # -- planner adapters -------------------------------------------------------------
@@ -85,9 +114,10 @@ class BenchConfig:
 class _SkyroutePlanner:
     """skyroute's planner on an adaptive decomposition or a fixed grid."""
 
-    def __init__(self, kind: str, config: BenchConfig) -> None:
+    def __init__(self, kind: str, config: BenchConfig, risk_weight: float | None = None) -> None:
         self.kind = kind
         self.config = config
+        self.risk_weight = config.risk_weight if risk_weight is None else risk_weight
         self.planner: Planner | None = None
 
     def prepare(self, scenario: Scenario, cache: dict[str, Any]) -> dict[str, Any]:
@@ -100,14 +130,20 @@ class _SkyroutePlanner:
                 cache["adaptive-dec"] = dec
                 cache["adaptive-dec-s"] = time.perf_counter() - t0
             if self.kind == "grid":
-                t0 = time.perf_counter()
                 cell = float(dec.sizes.min())
-                dec = grid(scenario.field, cell_m=cell, extent=ext, bound="exact")
+                dec = cache.get("grid-dec")
+                if dec is None:
+                    dec = grid(scenario.field, cell_m=cell, extent=ext, bound="exact")
+                    cache["grid-dec"] = dec
             dec_s = dec.build_s if self.kind == "grid" else cache["adaptive-dec-s"]
         else:
-            dec = decompose(scenario.field, extent=ext, min_cell_m=self.config.min_cell_m, bound="paper")
+            dec = cache.get("paper-dec")
+            if dec is None:
+                dec = decompose(scenario.field, extent=ext, min_cell_m=self.config.min_cell_m, bound="paper")
+                cache["paper-dec"] = dec
             dec_s = dec.build_s
-        self.planner = Planner(dec)
+        # the field goes with the planner: routes are refined against it (the library default)
+        self.planner = Planner(dec, risk_weight=self.risk_weight, field=scenario.field)
         return _dec_info(dec, dec_s, self.planner.build_s)
 
     def query(
@@ -184,6 +220,9 @@ def make_planner(name: str, config: BenchConfig) -> Any:
         return _SkyroutePlanner("grid", config)
     if name in ("apf", "irrt"):
         return _BaselinePlanner(name, config)
+    weighted = split_weighted(name)
+    if weighted is not None:
+        return _SkyroutePlanner(weighted[0], config, risk_weight=weighted[1])
     raise InvalidInputError(f"unknown planner {name!r}")
 
 

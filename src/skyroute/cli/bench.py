@@ -17,7 +17,8 @@ from typing import Any
 
 from skyroute._errors import InvalidInputError
 from skyroute.bench import report, runner, scenarios
-from skyroute.cli.common import positive_arg
+from skyroute.cli.common import nonnegative_arg, positive_arg
+from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 
 __all__ = ["add_parser", "run"]
 
@@ -34,6 +35,14 @@ def _positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
     return v
+
+
+def _weights_arg(text: str) -> tuple[float, ...]:
+    conv = nonnegative_arg("--risk-weights")
+    parts = [t.strip() for t in text.split(",") if t.strip()]
+    if not parts:
+        raise argparse.ArgumentTypeError(f"--risk-weights must list numbers >= 0, got {text!r}")
+    return tuple(dict.fromkeys(conv(t) for t in parts))
 
 
 def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -61,6 +70,13 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> argparse
                    help="M-APF wall-clock budget per query [s] (default 10)")  # fmt: skip
     p.add_argument("--min-cell", type=positive_arg("--min-cell"), default=runner.DEFAULT_MIN_CELL_M,
                    help="smallest cell side of the adaptive decompositions [m] (default 2)")  # fmt: skip
+    p.add_argument("--risk-weight", type=nonnegative_arg("--risk-weight"), default=DEFAULT_RISK_WEIGHT,
+                   help="risk weight w of adaptive, adaptive-paper and grid "
+                   f"(default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
+    p.add_argument("--risk-weights", type=_weights_arg, default=(),
+                   help="comma-separated weights: also run each of adaptive, adaptive-paper and grid "
+                   "(those in --planners) at each w, and plot length vs cumulative risk "
+                   "(pareto.png)")  # fmt: skip
     p.add_argument("--queries-file", default=None, help="reuse the maps and queries of a queries.json")
     p.add_argument("--include-unlicensed", action="store_true",
                    help="also benchmark shared files of unclear licence (sf_downtown)")  # fmt: skip
@@ -99,9 +115,11 @@ def _machine() -> dict[str, Any]:
 def run(args: argparse.Namespace, progress: Any) -> int:
     """Run the benchmark; 0 when done, 130 when interrupted (partial results written)."""
     planners = tuple(p.strip() for p in str(args.planners).split(",") if p.strip())
+    weights = tuple(getattr(args, "risk_weights", ()) or ())
+    planners += tuple(runner.weighted_name(p, w) for p in planners if p in runner.WEIGHTED for w in weights)
     config = runner.BenchConfig(
         planners=planners, min_cell_m=args.min_cell, rrt_time_s=args.rrt_time, apf_time_s=args.apf_time,
-        seed=args.seed,
+        seed=args.seed, risk_weight=getattr(args, "risk_weight", DEFAULT_RISK_WEIGHT),
     )  # fmt: skip
     out = Path(args.output)
     if out.exists() and not out.is_dir():
@@ -143,6 +161,8 @@ def run(args: argparse.Namespace, progress: Any) -> int:
             "rrt_time_s": config.rrt_time_s,
             "apf_time_s": config.apf_time_s,
             "seed": config.seed,
+            "risk_weight": config.risk_weight,
+            "risk_weights": list(weights),
             "queries_per_map": args.queries,
         },
         "maps": [dict(sc.spec.to_json(), queries=len(sc.queries), units=len(sc.field)) for sc in scs],

@@ -32,6 +32,7 @@ __all__ = [
     "is_saved_build",
     "load_map",
     "missing_extra",
+    "nonnegative_arg",
     "on_map",
     "parse_latlon",
     "positive_arg",
@@ -107,6 +108,21 @@ def positive_arg(name: str) -> Callable[[str], float]:
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
         if not (math.isfinite(v) and v > 0):
             raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
+        return v
+
+    return conv
+
+
+def nonnegative_arg(name: str) -> Callable[[str], float]:
+    """An argparse ``type`` accepting finite numbers >= 0; errors name the option."""
+
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
+        if not (math.isfinite(v) and v >= 0):
+            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {text!r}")
         return v
 
     return conv

@@ -17,10 +17,12 @@ from skyroute.cli.common import (
     field_summary,
     is_saved_build,
     load_map,
+    nonnegative_arg,
     parse_latlon,
     positive_arg,
     to_local_checked,
 )
+from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 
 __all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]
 
@@ -46,6 +48,13 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
         "--snap", type=float, default=None, help="move endpoints in obstacle cells up to this far [m]"
     )
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
+    p.add_argument("--risk-weight", type=nonnegative_arg("--risk-weight"), default=DEFAULT_RISK_WEIGHT,
+                   help="w of the objective J = integral of (1 + w r) ds: metres of detour per "
+                   f"risk x metre avoided (default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
+    p.add_argument("--cost", choices=COST_NAMES, default="objective",
+                   help="objective (default) or the paper's zone-scaled cost")  # fmt: skip
+    p.add_argument("--no-refine", action="store_true",
+                   help="do not refine the smoothed route against the risk field")  # fmt: skip
     p.add_argument("-o", "--output", help="write the route here")
     p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"), help="default: from -o's extension")
 
@@ -64,6 +73,10 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
         "peak_risk": round(metrics.peak_risk, 6),
         "cumulative_risk": round(metrics.cumulative_risk, 4),
         "min_clearance_m": round(metrics.min_clearance_m, 3),
+        **{
+            f"length_above_{b:g}_m": round(v, 3)
+            for b, v in zip(metrics.zone_bounds, metrics.length_above_m, strict=True)
+        },
         "planning_time_s": round(route.time_s, 6),
         "planner": f"skyroute {skyroute.__version__}",
         **args_like,
@@ -83,19 +96,23 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
             check_not_in_building(city, xy, n, t)
-    planner = skyroute.Planner(dec)
+    refine = not args.no_refine and not args.no_smooth and args.cost == "objective"
+    planner = skyroute.Planner(
+        dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine
+    )
     route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
     metrics = skyroute.evaluate_route(route.waypoints, city.field)
     altitude = float(getattr(city, "altitude_m", None) or args.altitude)
     props = route_properties(
         route, metrics,
-        {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m},
+        {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
+         "cost": args.cost, "risk_weight": args.risk_weight, "refined": route.refined},
     )  # fmt: skip
     if not args.quiet:
         print(
             f"route: {len(route.waypoints)} waypoints, {metrics.length_m:.1f} m, peak risk "
             f"{metrics.peak_risk:.3f}, cumulative risk {metrics.cumulative_risk:.2f}, "
-            f"{route.time_s * 1e3:.1f} ms"
+            f"clearance {metrics.min_clearance_m:.1f} m, {route.time_s * 1e3:.1f} ms"
         )
     if args.output:
         lonlat = np.asarray(city.to_lonlat(route.waypoints))

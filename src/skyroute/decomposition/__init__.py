@@ -7,6 +7,15 @@ saved-build file format (:mod:`~skyroute.decomposition.build_file`).
 """
 
 from skyroute.decomposition.build_file import SavedBuild, load_build, save_build
-from skyroute.decomposition.quadtree import DEFAULT_ZONES, Decomposition, decompose, grid
+from skyroute.decomposition.quadtree import DEFAULT_SPLIT_RISK, DEFAULT_ZONES, Decomposition, decompose, grid
 
-__all__ = ["DEFAULT_ZONES", "Decomposition", "SavedBuild", "decompose", "grid", "load_build", "save_build"]
+__all__ = [
+    "DEFAULT_SPLIT_RISK",
+    "DEFAULT_ZONES",
+    "Decomposition",
+    "SavedBuild",
+    "decompose",
+    "grid",
+    "load_build",
+    "save_build",
+]

@@ -29,12 +29,15 @@ from skyroute.decomposition._kernels import classify_level
 from skyroute.decomposition.morton import MAX_DEPTH, morton_encode
 from skyroute.field.risk_field import RiskField
 
-__all__ = ["DEFAULT_ZONES", "Decomposition", "decompose", "grid"]
+__all__ = ["DEFAULT_SPLIT_RISK", "DEFAULT_ZONES", "Decomposition", "decompose", "grid"]
 
 log = logging.getLogger(__name__)
 
 DEFAULT_ZONES = (0.8, 0.6, 0.4, 0.2)
 """Default zone boundaries (risk levels, descending), as in NOTES.md."""
+DEFAULT_SPLIT_RISK = 0.01
+"""Default cost resolution of :func:`decompose`: safest-zone cells split until their risk bound
+is at most this (measured in ``benchmarks/cost_resolution.py``; docs/design.md)."""
 
 Bound = Literal["exact", "paper"]
 
@@ -56,6 +59,19 @@ def _validate_zones(zones: Sequence[float]) -> tuple[float, ...]:
     if any(not (0.0 < v < 1.0) for v in z) or any(a <= b for a, b in zip(z, z[1:], strict=False)):
         raise InvalidInputError(f"zones must be risk levels in (0, 1), strictly descending, got {zones!r}")
     return z
+
+
+def _validate_split_risk(split_risk: object, zones: tuple[float, ...]) -> float | None:
+    if split_risk is None:
+        return None
+    if isinstance(split_risk, bool) or not isinstance(split_risk, int | float):
+        raise InvalidInputError(f"split_risk must be a risk level or None, got {split_risk!r}")
+    v = float(split_risk)
+    if not (0.0 < v <= zones[-1]):
+        raise InvalidInputError(
+            f"split_risk must be in (0, {zones[-1]!r}] (the lowest zone bound), got {split_risk!r}"
+        )
+    return None if v == zones[-1] else v
 
 
 def _validate_bound(bound: str) -> Bound:
@@ -102,6 +118,9 @@ class Decomposition:
         The zone boundaries (risk levels, descending).
     bound : str
         ``"exact"`` or ``"paper"``.
+    split_risk : float or None
+        The cost resolution it was built with (:func:`decompose`); None for Algorithm 1 as
+        written and for grids.
     """
 
     origin: tuple[float, float]  # lower-left corner of the root square [m]
@@ -120,6 +139,7 @@ class Decomposition:
     max_cell_m: float = math.inf
     metadata: dict[str, Any] = field(default_factory=dict)
     risk_m: NDArray[np.float64] | None = None  # per-leaf d~^2 bound before binning (0 in zone 0)
+    split_risk: float | None = None  # cost resolution the tree was built with (None: Algorithm 1)
 
     def __post_init__(self) -> None:
         for name in _ARRAYS:
@@ -263,6 +283,7 @@ class Decomposition:
             "build_s": self.build_s,
             "min_cell_m": self.min_cell_m,
             "max_cell_m": None if math.isinf(self.max_cell_m) else self.max_cell_m,
+            "split_risk": self.split_risk,
             "n_leaves": len(self),
             "metadata": self.metadata,
             "attachments": sorted(attachments or {}),
@@ -411,6 +432,7 @@ def _from_parts(header: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> Deco
         build_s=float(header.get("build_s", 0.0)),
         min_cell_m=float(header.get("min_cell_m", 0.0)),
         max_cell_m=math.inf if max_cell is None else float(max_cell),
+        split_risk=_validate_split_risk(header.get("split_risk"), zb),
         metadata=dict(header.get("metadata") or {}),
     )
 
@@ -452,6 +474,7 @@ def _build(
     bound: Bound,
     uniform: bool,
     progress: Callable[[int, int], None] | None,
+    split_risk: float | None = None,
 ) -> Decomposition:
     t0 = time.perf_counter()
     xmin, ymin, xmax, ymax = extent
@@ -475,6 +498,11 @@ def _build(
     flat = field.flat
     thresholds = np.array([-math.log(b) for b in zones])
     safest = len(zones) + 1
+    # a cell of the safest zone keeps splitting until its d~^2 bound reaches m_split
+    # (risk <= split_risk); None: Algorithm 1 (stop at the safest zone)
+    m_split = (
+        float(thresholds[-1]) if split_risk is None else max(float(thresholds[-1]), -math.log(split_risk))
+    )
     w = _whitening(field)
     n_units = flat.n_units
     # level-0 state: one cell holding every unit
@@ -509,20 +537,10 @@ def _build(
                 oy - flat.origin[1] + (iy + 0.5 * span) * unit,
             ]
         )
-        cell_zone, pair_zone, pair_m = classify_level(
+        cell_zone, _, pair_m = classify_level(
             centers, n, pair_off, pair_unit, flat.seg, flat.unit_seg, flat.ainv, w,
             flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, thresholds, bound == "exact",
         )  # fmt: skip
-        if k == depth:
-            leaf = np.ones(len(ix), dtype=bool)
-        elif uniform or n > max_cell_m:
-            leaf = np.zeros(len(ix), dtype=bool)
-        else:
-            leaf = cell_zone == safest
-        out_ix.append(ix[leaf])
-        out_iy.append(iy[leaf])
-        out_level.append(np.full(int(leaf.sum()), k, dtype=np.int64))
-        out_zone.append(cell_zone[leaf])
         counts = np.diff(pair_off)
         parent_of_pair = np.repeat(np.arange(len(ix)), counts)
         has_pairs = counts > 0
@@ -532,6 +550,16 @@ def _build(
             cell_m[has_pairs] = np.minimum(
                 cell_m[has_pairs], np.minimum.reduceat(np.maximum(pair_m, 0.0), starts_nonempty)
             )
+        if k == depth:
+            leaf = np.ones(len(ix), dtype=bool)
+        elif uniform or n > max_cell_m:
+            leaf = np.zeros(len(ix), dtype=bool)
+        else:
+            leaf = (cell_zone == safest) & (cell_m >= m_split)
+        out_ix.append(ix[leaf])
+        out_iy.append(iy[leaf])
+        out_level.append(np.full(int(leaf.sum()), k, dtype=np.int64))
+        out_zone.append(cell_zone[leaf])
         out_m.append(cell_m[leaf])
         if progress is not None:
             progress(k + 1, depth + 1)
@@ -539,9 +567,10 @@ def _build(
         if not split.any():
             break
         # children inherit the parent's units that are not in the safest zone
-        keep_pair = (pair_zone < safest) & split[parent_of_pair]
+        # children inherit the units whose bound is below m_split (pair_m is -1 in zone 0)
+        keep_pair = (pair_m < m_split) & split[parent_of_pair]
         if len(starts_nonempty):  # pairs dropped here raise the floor of the children
-            dropped_m = np.where(pair_zone >= safest, pair_m, np.inf)
+            dropped_m = np.where(pair_m >= m_split, pair_m, np.inf)
             floor_m[has_pairs] = np.minimum(
                 floor_m[has_pairs], np.minimum.reduceat(dropped_m, starts_nonempty)
             )
@@ -578,6 +607,7 @@ def _build(
         build_s=time.perf_counter() - t0,
         min_cell_m=float(min_cell_m),
         max_cell_m=float(max_cell_m),
+        split_risk=split_risk,
     )
     log.info(
         "decomposition (%s, %s bound): %d leaves, depth %d, %.3f s",
@@ -594,6 +624,7 @@ def decompose(
     min_cell_m: float,
     max_cell_m: float = math.inf,
     bound: Bound = "exact",
+    split_risk: float | None = DEFAULT_SPLIT_RISK,
     progress: Callable[[int, int], None] | None = None,
 ) -> Decomposition:
     """Risk-aware multi-scale decomposition of ``field`` (paper Algorithm 1).
@@ -615,6 +646,12 @@ def decompose(
     bound
         ``"exact"`` (default): never under-estimates a cell's risk, zone 0 iff
         the closed cell meets an obstacle. ``"paper"``: Algorithm 2 as written.
+    split_risk
+        Cost resolution of the low-risk band: a cell of the safest zone keeps splitting (down
+        to ``min_cell_m``) until its continuous risk bound (``max_risk``) is at most
+        ``split_risk``, so the route objective can tell a facade-side leaf from open air.
+        In (0, the lowest zone bound]; default :data:`DEFAULT_SPLIT_RISK` (0.01). ``None``
+        (or the lowest zone bound) is Algorithm 1 as written.
     progress
         Called as ``progress(levels_done, levels_total)``.
 
@@ -625,13 +662,17 @@ def decompose(
     Raises
     ------
     InvalidInputError
-        On a bad extent, zone list, cell size or bound.
+        On a bad extent, zone list, cell size, bound or split risk.
 
     Notes
     -----
     Paper Section III-A: a cell of side ``n <= max_cell_m`` becomes a leaf when
-    ``n <= min_cell_m`` or it is in the safest zone; otherwise it splits in
-    four, and units in the safest zone for it are dropped from its subtree.
+    ``n <= min_cell_m`` or it is in the safest zone (and, with ``split_risk``, its bound is at
+    most ``split_risk``); otherwise it splits in four, and units whose bound over it is below
+    the stopping level are dropped from its subtree (their bound is carried down as a floor
+    of ``max_risk``). Zones and zone 0 do not depend on ``split_risk``: its tree refines
+    Algorithm 1's. docs/design.md "The route objective" gives the measurement behind the
+    default.
 
     Examples
     --------
@@ -648,10 +689,11 @@ def decompose(
         raise InvalidInputError(f"min_cell_m must be > 0, got {min_cell_m!r}")
     if not (isinstance(max_cell_m, int | float) and max_cell_m >= min_cell_m):
         raise InvalidInputError(f"max_cell_m must be >= min_cell_m ({min_cell_m!r}), got {max_cell_m!r}")
+    sr = _validate_split_risk(split_risk, z)
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(min_cell_m), max_cell_m=float(max_cell_m),
-        bound=b, uniform=False, progress=progress,
+        bound=b, uniform=False, progress=progress, split_risk=sr,
     )  # fmt: skip
 
 

@@ -3,9 +3,19 @@
 
 from skyroute.graph.adjacency import Adjacency, adjacency
 from skyroute.graph.astar import astar
-from skyroute.graph.cost import CostModel, default_cost, edge_weights, heuristic_scale, resolve_cost
+from skyroute.graph.cost import (
+    DEFAULT_RISK_WEIGHT,
+    CostModel,
+    default_cost,
+    edge_weights,
+    heuristic_scale,
+    objective_edge_weights,
+    objective_scale,
+    resolve_cost,
+)
 
 __all__ = [
+    "DEFAULT_RISK_WEIGHT",
     "Adjacency",
     "CostModel",
     "adjacency",
@@ -13,5 +23,7 @@ __all__ = [
     "default_cost",
     "edge_weights",
     "heuristic_scale",
+    "objective_edge_weights",
+    "objective_scale",
     "resolve_cost",
 ]

@@ -1,12 +1,23 @@
 """Edge costs of the leaf graph: the risk scale of each leaf and the CSR edge weights.
 
-Edge cost ``d(q_a, q_b) = s(q_b) * |c_a - c_b|`` with the risk scale ``s >= 1``
-of the target leaf (paper Section III-B.2). The default cost model is
-``s = 1 + 2 * upper_risk`` (NOTES.md).
+Two cost models (docs/design.md "The route objective"):
+
+- ``"objective"`` (default, issue 11): routes minimise ``J = integral of (1 + w r) ds`` with
+  ``r`` each leaf's continuous risk bound (``Decomposition.max_risk``) and ``w`` the risk
+  weight (:data:`DEFAULT_RISK_WEIGHT`). The edge between adjacent leaves ``a`` and ``b``
+  runs from centre to centre through the midpoint ``p`` of their shared edge (or corner) and
+  weighs ``(1 + w r_a) |c_a - p| + (1 + w r_b) |p - c_b|``: each half inside its own leaf.
+- ``"paper"``: ``d(q_a, q_b) = s(q_b) * |c_a - c_b|`` with the target leaf's zone scale
+  ``s = 1 + 2 * upper_risk`` (paper Section III-B.2, NOTES.md); a callable cost model gives
+  other scales ``s >= 1`` in the same form.
+
+Every weight is at least the centre distance times the smallest scale of a free leaf, so
+A* with that scale times the Euclidean heuristic is consistent.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -16,9 +27,64 @@ from skyroute._errors import InvalidInputError
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph.adjacency import Adjacency
 
-__all__ = ["CostModel", "default_cost", "edge_weights", "heuristic_scale", "resolve_cost"]
+__all__ = [
+    "COST_NAMES",
+    "DEFAULT_RISK_WEIGHT",
+    "CostModel",
+    "check_risk_weight",
+    "default_cost",
+    "edge_weights",
+    "heuristic_scale",
+    "objective_edge_weights",
+    "objective_scale",
+    "resolve_cost",
+]
 
 CostModel = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+
+DEFAULT_RISK_WEIGHT = 6.0
+"""Default ``w`` of ``J = integral of (1 + w r) ds``: metres of detour accepted per risk x metre
+avoided. Chosen from ``benchmarks/cost_resolution.py`` and ``benchmarks/peer_larp.py`` (issue 11:
+the smallest weight whose routes carry <= 0.8x the authors' package's cumulative risk at <= 1.02x
+its length on the synthetic and the three real-map settings)."""
+
+COST_NAMES = ("objective", "paper")
+"""Named cost models."""
+
+
+def check_risk_weight(risk_weight: object) -> float:
+    """``risk_weight`` as a float, or InvalidInputError unless it is a finite number >= 0."""
+    if isinstance(risk_weight, bool) or not isinstance(risk_weight, int | float):
+        raise InvalidInputError(f"risk_weight must be a finite number >= 0, got {risk_weight!r}")
+    w = float(risk_weight)
+    if not (math.isfinite(w) and w >= 0):
+        raise InvalidInputError(f"risk_weight must be a finite number >= 0, got {risk_weight!r}")
+    return w
+
+
+def objective_scale(dec: Decomposition, *, risk_weight: float = DEFAULT_RISK_WEIGHT) -> NDArray[np.float64]:
+    """Per-leaf ``1 + risk_weight * max_risk``: the objective's cost per metre in each leaf."""
+    w = check_risk_weight(risk_weight)
+    return np.asarray(1.0 + w * dec.max_risk, dtype=np.float64)
+
+
+def objective_edge_weights(
+    dec: Decomposition, adj: Adjacency, scale: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """CSR edge weights ``scale[a] |c_a - p| + scale[b] |p - c_b|`` [m] (``p`` the midpoint of
+    the shared edge or corner), aligned with ``adj.indices``; symmetric."""
+    a = np.repeat(np.arange(len(dec)), np.diff(adj.indptr))
+    b = adj.indices
+    c = dec.centers
+    ha = 0.5 * dec.sizes[a]
+    hb = 0.5 * dec.sizes[b]
+    p = 0.5 * (
+        np.maximum(c[a] - ha[:, None], c[b] - hb[:, None])
+        + np.minimum(c[a] + ha[:, None], c[b] + hb[:, None])
+    )
+    return np.asarray(
+        np.hypot(*(c[a] - p).T) * scale[a] + np.hypot(*(p - c[b]).T) * scale[b], dtype=np.float64
+    )
 
 
 def default_cost(upper_risk: NDArray[np.float64]) -> NDArray[np.float64]:

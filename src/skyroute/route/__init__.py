@@ -1,10 +1,19 @@
 """Route stage: the planner (:mod:`~skyroute.route.planner`), line-of-sight smoothing
-(:mod:`~skyroute.route.smoothing`), the :class:`Route` value (:mod:`~skyroute.route.route`)
+(:mod:`~skyroute.route.smoothing`), continuous refinement against the field
+(:mod:`~skyroute.route.refine`), the :class:`Route` value (:mod:`~skyroute.route.route`)
 and route metrics with exact collision checks (:mod:`~skyroute.route.metrics`).
 Coordinates are local metres [m]."""
 
-from skyroute.route.metrics import RouteMetrics, evaluate_route, route_collides
+from skyroute.route.metrics import RouteMetrics, evaluate_route, route_clearance, route_collides
 from skyroute.route.planner import Planner
 from skyroute.route.route import Route, polyline_length
 
-__all__ = ["Planner", "Route", "RouteMetrics", "evaluate_route", "polyline_length", "route_collides"]
+__all__ = [
+    "Planner",
+    "Route",
+    "RouteMetrics",
+    "evaluate_route",
+    "polyline_length",
+    "route_clearance",
+    "route_collides",
+]

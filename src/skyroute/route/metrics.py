@@ -6,6 +6,7 @@ Coordinates are the field's local metric coordinates [m].
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,10 +15,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
 from skyroute.common.validate import as_waypoints
+from skyroute.decomposition.quadtree import DEFAULT_ZONES
 from skyroute.field.risk_field import RiskField
 from skyroute.field.unit import Unit
 
-__all__ = ["CUMULATIVE_RTOL", "RouteMetrics", "evaluate_route", "route_collides"]
+__all__ = ["CUMULATIVE_RTOL", "RouteMetrics", "evaluate_route", "route_clearance", "route_collides"]
 
 
 @dataclass(frozen=True)
@@ -32,7 +34,22 @@ class RouteMetrics:
     length_m: float
     """Path length [m]."""
     min_clearance_m: float
-    """Smallest Euclidean distance from the path to any unit's geometry [m]."""
+    """Smallest Euclidean distance from the path to the nearest blocking footprint (any unit's
+    geometry) [m]; 0 when the path touches one."""
+    zone_bounds: tuple[float, ...] = ()
+    """The risk levels of :attr:`length_above_m` (descending)."""
+    length_above_m: tuple[float, ...] = ()
+    """Length of the path where the field risk exceeds each of :attr:`zone_bounds` [m]
+    (risk linearly interpolated between samples)."""
+
+    def length_above(self, bound: float) -> float:
+        """Length [m] flown where the risk exceeds ``bound`` (one of :attr:`zone_bounds`)."""
+        for b, v in zip(self.zone_bounds, self.length_above_m, strict=True):
+            if b == bound:
+                return v
+        raise InvalidInputError(
+            f"bound {bound!r} is not one of the metrics' zone bounds {self.zone_bounds!r}"
+        )
 
 
 def _geometries(field: RiskField) -> tuple[NDArray[np.object_], shapely.STRtree]:
@@ -45,8 +62,39 @@ def _geometries(field: RiskField) -> tuple[NDArray[np.object_], shapely.STRtree]
     return cache  # type: ignore[no-any-return]
 
 
-def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.25) -> RouteMetrics:
-    """Peak risk, cumulative risk, length and clearance of a path [m].
+def _length_above(
+    r: NDArray[np.float64], ds: NDArray[np.float64], bounds: tuple[float, ...]
+) -> tuple[float, ...]:
+    """Length where the piecewise-linear risk profile (samples ``r``, steps ``ds``) exceeds each bound."""
+    lo = np.minimum(r[:-1], r[1:])
+    hi = np.maximum(r[:-1], r[1:])
+    span = np.where(hi > lo, hi - lo, 1.0)
+    out = []
+    for b in bounds:
+        frac = np.where(hi > lo, (hi - b) / span, (hi > b).astype(np.float64))
+        out.append(float(np.sum(np.clip(frac, 0.0, 1.0) * ds)))
+    return tuple(out)
+
+
+def route_clearance(waypoints: ArrayLike, field: RiskField) -> float:
+    """Smallest distance [m] from a polyline (K, 2) [m] to the nearest blocking footprint (the
+    field's unit geometries): exact (shapely, STRtree nearest), 0 when it touches one."""
+    w = as_waypoints(waypoints)
+    geoms, tree = _geometries(field)
+    length = float(np.hypot(*np.diff(w, axis=0).T).sum()) if len(w) > 1 else 0.0
+    line = shapely.LineString(w) if len(w) > 1 and length > 0 else shapely.Point(w[0])
+    nearest = tree.query_nearest(line, all_matches=False)
+    return float(shapely.distance(line, geoms[nearest]).min()) if len(nearest) else math.inf
+
+
+def evaluate_route(
+    waypoints: ArrayLike,
+    field: RiskField,
+    *,
+    step_m: float = 0.25,
+    zone_bounds: Sequence[float] = DEFAULT_ZONES,
+) -> RouteMetrics:
+    """Peak risk, cumulative risk, length, clearance and length above each zone bound of a path [m].
 
     Parameters
     ----------
@@ -56,7 +104,10 @@ def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.
         The risk field.
     step_m
         Spacing [m] of the uniform samples (segment end points included) whose
-        maximum, with the quadrature nodes', is ``peak_risk``.
+        maximum, with the quadrature nodes', is ``peak_risk``, and on which
+        ``length_above_m`` is measured.
+    zone_bounds
+        Risk levels of ``length_above_m`` (default the zone bounds 0.8, 0.6, 0.4, 0.2).
 
     Returns
     -------
@@ -64,9 +115,12 @@ def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.
         ``cumulative_risk`` is the integral of R ds by adaptive Gauss-Kronrod
         (7-15) quadrature to a relative error of about :data:`CUMULATIVE_RTOL`
         (its own error estimate; measured against closed forms in the tests),
-        independent of ``step_m``. ``min_clearance_m`` is exact (shapely
-        distance to the unit geometries; for an Ellipse unit, to its
-        circumscribed polygon, up to 0.12 % closer than the ellipse).
+        independent of ``step_m``. ``min_clearance_m`` is exact
+        (:func:`route_clearance`: shapely distance to the blocking footprints, the
+        unit geometries; for an Ellipse unit, to its circumscribed polygon, up to
+        0.12 % closer than the ellipse). ``length_above_m[i]`` is the length [m]
+        where the risk, linearly interpolated between the uniform samples, exceeds
+        ``zone_bounds[i]``.
 
     Examples
     --------
@@ -78,6 +132,12 @@ def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.
     (1.493648, 1.493648)
     """
     w = as_waypoints(waypoints)
+    try:
+        bounds = tuple(float(b) for b in zone_bounds)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(
+            f"zone_bounds must be a sequence of risk levels, got {zone_bounds!r}"
+        ) from exc
     if not (isinstance(step_m, int | float) and step_m > 0 and math.isfinite(step_m)):
         raise InvalidInputError(f"step_m must be > 0, got {step_m!r}")
     seg_len = np.hypot(*np.diff(w, axis=0).T) if len(w) > 1 else np.zeros(0)
@@ -86,6 +146,7 @@ def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.
         r = np.atleast_1d(field.risk(w[:1]))
         peak = float(r[0])
         cum = 0.0
+        above = tuple(0.0 for _ in bounds)
     else:
         n_sub = np.maximum(1, np.ceil(seg_len / step_m).astype(np.int64))
         seg_idx = np.repeat(np.arange(len(seg_len)), n_sub)
@@ -96,11 +157,15 @@ def evaluate_route(waypoints: ArrayLike, field: RiskField, *, step_m: float = 0.
         r = np.asarray(field.risk(pts))
         cum, node_peak = _risk_integral(field, w, seg_len, rtol=CUMULATIVE_RTOL)
         peak = max(float(r.max()), node_peak)
-    geoms, tree = _geometries(field)
-    line = shapely.LineString(w) if len(w) > 1 and length > 0 else shapely.Point(w[0])
-    nearest = tree.query_nearest(line, all_matches=False)
-    clearance = float(shapely.distance(line, geoms[nearest]).min()) if len(nearest) else math.inf
-    return RouteMetrics(peak_risk=peak, cumulative_risk=cum, length_m=length, min_clearance_m=clearance)
+        above = _length_above(r, np.hypot(*np.diff(pts, axis=0).T), bounds)
+    return RouteMetrics(
+        peak_risk=peak,
+        cumulative_risk=cum,
+        length_m=length,
+        min_clearance_m=route_clearance(w, field),
+        zone_bounds=bounds,
+        length_above_m=above,
+    )
 
 
 # -- cumulative risk: adaptive Gauss-Kronrod ------------------------------------------

@@ -17,9 +17,21 @@ from numpy.typing import ArrayLike, NDArray
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.common.validate import as_point
 from skyroute.decomposition.quadtree import Decomposition
+from skyroute.field.risk_field import RiskField
 from skyroute.graph.adjacency import Adjacency, adjacency
 from skyroute.graph.astar import astar
-from skyroute.graph.cost import CostModel, edge_weights, heuristic_scale, resolve_cost
+from skyroute.graph.cost import (
+    COST_NAMES,
+    DEFAULT_RISK_WEIGHT,
+    CostModel,
+    check_risk_weight,
+    edge_weights,
+    heuristic_scale,
+    objective_edge_weights,
+    objective_scale,
+    resolve_cost,
+)
+from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route import Route, polyline_length
 from skyroute.route.smoothing import smooth_path, transition_points
 
@@ -36,19 +48,36 @@ class Planner:
     decomposition
         The decomposition to plan over (local metric coordinates [m]).
     cost
-        Risk scale ``s`` as a callable of each leaf's risk returning values
-        >= 1; default ``s = 1 + 2 * risk`` (NOTES.md).
+        ``"objective"`` (default): routes minimise ``J = integral of (1 + w r) ds``, ``r`` the
+        leaf's continuous risk bound (``max_risk``), ``w`` = ``risk_weight``; the edge between
+        adjacent leaves is the objective of the two half-edges through their shared edge's
+        midpoint, and smoothing never increases ``J``. ``"paper"``: the paper's
+        ``d(q_a, q_b) = s(q_b) |c_a - c_b|`` with ``s = 1 + 2 * upper_risk`` and zone-only
+        smoothing (Table I reproduction). A callable of each leaf's risk returning scales
+        ``s >= 1`` uses the paper's edge form and smoothing.
+    risk_weight
+        ``w`` of the objective [m of detour per risk x m avoided], finite and >= 0; default
+        :data:`~skyroute.graph.cost.DEFAULT_RISK_WEIGHT` (6). Ignored by the other cost models.
     risk
-        Which per-leaf risk the cost sees: ``"zone"`` (default, the paper's
-        and NOTES.md's choice) passes the top of each leaf's zone range
-        (``upper_risk``); ``"leaf"`` passes the leaf's own risk bound before
-        binning (``max_risk``), which steers routes further from facades
-        (see ``benchmarks/cost_models.py``).
+        Which per-leaf risk a *callable* cost sees: ``"zone"`` (default) passes the top of
+        each leaf's zone range (``upper_risk``); ``"leaf"`` the leaf's own bound (``max_risk``).
+    field
+        The true risk field (same coordinates). When given, routes are refined against it
+        (:func:`~skyroute.route.refine.refine_path`) unless ``refine=False``.
+    refine
+        Refine smoothed routes against ``field`` (default: when ``field`` is given and the cost
+        is the objective). Refinement never increases ``J`` and keeps every segment in free
+        leaves.
 
     Attributes
     ----------
     graph : scipy.sparse.csr_matrix
-        (L, L) edge costs ``d(q_a, q_b) = s(q_b) * |c_a - c_b|``; zone-0 leaves have no edges.
+        (L, L) edge costs; zone-0 leaves have no edges.
+
+    Notes
+    -----
+    The objective and its default are documented in docs/design.md ("The route objective");
+    the paper's zone scale is NOTES.md's Search section.
 
     Examples
     --------
@@ -68,8 +97,11 @@ class Planner:
         self,
         decomposition: Decomposition,
         *,
-        cost: CostModel | None = None,
+        cost: CostModel | str = "objective",
+        risk_weight: float = DEFAULT_RISK_WEIGHT,
         risk: Literal["zone", "leaf"] = "zone",
+        field: RiskField | None = None,
+        refine: bool | None = None,
     ) -> None:
         if not isinstance(decomposition, Decomposition):
             raise InvalidInputError(
@@ -77,14 +109,32 @@ class Planner:
             )
         if risk not in ("zone", "leaf"):
             raise InvalidInputError(f"risk must be 'zone' or 'leaf', got {risk!r}")
+        if isinstance(cost, str) and cost not in COST_NAMES:
+            raise InvalidInputError(f"cost must be one of {COST_NAMES!r} or a callable, got {cost!r}")
+        if field is not None and not isinstance(field, RiskField):
+            raise InvalidInputError(f"field must be a RiskField, got {type(field).__name__}")
+        if refine is not None and not isinstance(refine, bool):
+            raise InvalidInputError(f"refine must be True, False or None, got {refine!r}")
         t0 = time.perf_counter()
         self.decomposition = decomposition
         self.risk = risk
-        leaf_risk = decomposition.upper_risk if risk == "zone" else decomposition.max_risk
-        self._scale = resolve_cost(cost, leaf_risk)
+        self.cost = cost if isinstance(cost, str) else "callable"
+        self.risk_weight = check_risk_weight(risk_weight)
+        self.field = field
+        objective = cost == "objective"
+        if refine and (field is None or not objective):
+            raise InvalidInputError("refine=True needs field= and the 'objective' cost")
+        self.refine = bool(objective and field is not None) if refine is None else refine
         adj: Adjacency = adjacency(decomposition)
         self.adjacency = adj
-        self._weights = edge_weights(decomposition, adj, self._scale)
+        if objective:
+            self._scale = objective_scale(decomposition, risk_weight=self.risk_weight)
+            self._weights = objective_edge_weights(decomposition, adj, self._scale)
+        else:
+            leaf_risk = decomposition.upper_risk if risk == "zone" else decomposition.max_risk
+            self._scale = resolve_cost(None if cost == "paper" else cost, leaf_risk)  # type: ignore[arg-type]
+            self._weights = edge_weights(decomposition, adj, self._scale)
+        self._refine_options = RefineOptions(sample_m=auto_sample_m(field)) if field is not None else None
         self._h_scale = heuristic_scale(decomposition, self._scale)
         free = decomposition.zones > 0
         self.graph = scipy.sparse.csr_matrix(
@@ -96,7 +146,7 @@ class Planner:
 
     @property
     def scale(self) -> NDArray[np.float64]:
-        """Risk scale ``s`` of every leaf."""
+        """Cost per metre in every leaf: ``1 + w * max_risk`` (objective) or the risk scale ``s``."""
         return self._scale
 
     # -- endpoints --------------------------------------------------------------
@@ -145,8 +195,12 @@ class Planner:
         *,
         smooth: bool = True,
         snap_m: float | None = None,
+        refine: bool | None = None,
     ) -> Route:
         """Plan a route from ``start`` to ``goal`` (x, y) [m].
+
+        ``smooth`` applies line-of-sight smoothing; ``refine`` (default: the planner's
+        :attr:`refine`) then refines the smoothed route against the field.
 
         Raises
         ------
@@ -176,8 +230,20 @@ class Planner:
                 )
         t1 = time.perf_counter()
         raw = np.vstack([s, transition_points(dec, cells), g]) if len(cells) > 1 else np.vstack([s, g])
-        way = smooth_path(dec, raw, cells) if smooth else raw
+        scale = self._scale if self.cost == "objective" else None
+        way = smooth_path(dec, raw, cells, scale=scale) if smooth else raw
         t2 = time.perf_counter()
+        do_refine = self.refine if refine is None else refine
+        if do_refine and not (self.field is not None and self.cost == "objective"):
+            raise InvalidInputError("refine=True needs a planner with field= and the 'objective' cost")
+        refined = False
+        if do_refine and smooth:
+            assert self.field is not None
+            way = refine_path(
+                dec, way, self.field, risk_weight=self.risk_weight, options=self._refine_options
+            )
+            refined = True
+        t3 = time.perf_counter()
         return Route(
             waypoints=way,
             length_m=polyline_length(way),
@@ -190,6 +256,8 @@ class Planner:
             goal=g,
             snapped_m=(s_snap, g_snap),
             expanded=expanded,
+            refined=refined,
+            refine_s=t3 - t2,
         )
 
     def plan_many(
@@ -199,6 +267,7 @@ class Planner:
         smooth: bool = True,
         snap_m: float | None = None,
         errors: Literal["raise", "return"] = "raise",
+        refine: bool | None = None,
     ) -> list[Route | SkyrouteError]:
         """Plan many (start, goal) pairs over the same graph (no per-query rebuild).
 
@@ -210,7 +279,7 @@ class Planner:
         out: list[Route | SkyrouteError] = []
         for start, goal in pairs:
             try:
-                out.append(self.plan(start, goal, smooth=smooth, snap_m=snap_m))
+                out.append(self.plan(start, goal, smooth=smooth, snap_m=snap_m, refine=refine))
             except SkyrouteError as exc:
                 if errors == "raise":
                     raise
@@ -218,13 +287,18 @@ class Planner:
         return out
 
     def plan_via(
-        self, points: Sequence[ArrayLike], *, smooth: bool = True, snap_m: float | None = None
+        self,
+        points: Sequence[ArrayLike],
+        *,
+        smooth: bool = True,
+        snap_m: float | None = None,
+        refine: bool | None = None,
     ) -> Route:
         """A route through ``points`` in order (start, vias..., goal), legs joined."""
         if len(points) < 2:
             raise InvalidInputError(f"plan_via needs at least 2 points, got {len(points)}")
         legs = [
-            self.plan(a, b, smooth=smooth, snap_m=snap_m)
+            self.plan(a, b, smooth=smooth, snap_m=snap_m, refine=refine)
             for a, b in zip(points[:-1], points[1:], strict=True)
         ]
         way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
@@ -241,6 +315,8 @@ class Planner:
             goal=legs[-1].goal,
             snapped_m=(legs[0].snapped_m[0], legs[-1].snapped_m[1]),
             expanded=sum(leg.expanded for leg in legs),
+            refined=all(leg.refined for leg in legs),
+            refine_s=sum(leg.refine_s for leg in legs),
         )
 
     def __repr__(self) -> str:

@@ -25,17 +25,20 @@ class Route:
     length_m : float
         Polyline length [m].
     cost : float
-        Risk-scaled graph cost of the cell path (sum of ``s(q_b) |c_a - c_b|``).
+        Graph cost of the cell path: its objective ``J`` on the leaf graph (default cost
+        model), or the sum of ``s(q_b) |c_a - c_b|`` (paper or callable cost).
     cells : (M,) int array
         Leaf indices of the cell path, start leaf first.
     smoothed : bool
         Whether line-of-sight smoothing was applied.
-    search_s, smooth_s : float
-        Wall time of the graph search and of the smoothing [s].
+    search_s, smooth_s, refine_s : float
+        Wall time of the graph search, the smoothing and the refinement [s].
     start, goal : (2,) float arrays
         The points actually planned from and to (after snapping, if any).
     snapped_m : tuple of float
         How far start and goal were moved by ``snap_m`` (0 if not moved) [m].
+    refined : bool
+        Whether the route was refined against the field (:mod:`skyroute.route.refine`).
     """
 
     waypoints: NDArray[np.float64]
@@ -49,6 +52,8 @@ class Route:
     goal: NDArray[np.float64] = field(default_factory=lambda: np.zeros(2))
     snapped_m: tuple[float, float] = (0.0, 0.0)
     expanded: int = 0
+    refined: bool = False
+    refine_s: float = 0.0
 
     def __post_init__(self) -> None:
         w = as_waypoints(self.waypoints)
@@ -64,8 +69,8 @@ class Route:
 
     @property
     def time_s(self) -> float:
-        """Search plus smoothing time [s]."""
-        return self.search_s + self.smooth_s
+        """Search, smoothing and refinement time [s]."""
+        return self.search_s + self.smooth_s + self.refine_s
 
 
 def polyline_length(waypoints: NDArray[np.float64]) -> float:
