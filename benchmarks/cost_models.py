@@ -1,7 +1,9 @@
 """Experiment: how the risk-scale cost model changes route risk (bench_planner.py setting).
 
 Run: python benchmarks/cost_models.py
-Compares the default zone-based scale s = 1 + 2 * upper_risk (NOTES.md) with
+Algorithm 1's tree (split_risk=None) and the paper's edge form s(q_b) |c_a - c_b| only: the
+default objective and its cost resolution are measured in benchmarks/cost_resolution.py.
+Compares the paper's zone-based scale s = 1 + 2 * upper_risk (NOTES.md) with
 ``Planner(risk="leaf")``, whose scale uses each leaf's own risk bound before binning
 (``Decomposition.max_risk``), and with a *sampled* per-leaf risk (the field's risk at each leaf's
 centre and four corners, passed through ``cost=``: an estimate, not a bound). Prints mean
@@ -25,13 +27,13 @@ from skyroute import Planner, decompose, evaluate_route
 def main() -> None:
     field = skyroute.synthetic_city(size_m=2000, n_buildings=300, repulsion=100.0, seed=0)
     qs = queries(field, 50, 0, 500.0)
-    dec = decompose(field, extent=(0.0, 0.0, 2000.0, 2000.0), min_cell_m=3.91)
+    dec = decompose(field, extent=(0.0, 0.0, 2000.0, 2000.0), min_cell_m=3.91, split_risk=None)
     half = dec.sizes[:, None] / 2
     corners = [dec.centers + np.array(s) * half for s in ((1, 1), (1, -1), (-1, 1), (-1, -1))]
     sampled = np.max([np.asarray(field.risk(p)) for p in [dec.centers, *corners]], axis=0)
     sampled = np.where(dec.zones > 0, sampled, 1.0)
     models = {
-        "zone: 1 + 2 upper_risk (default)": ("zone", None),
+        "zone: 1 + 2 upper_risk (paper)": ("zone", None),
         "zone: 1 + 10 upper_risk": ("zone", lambda r: 1 + 10 * r),
         "leaf: 1 + 2 max_risk": ("leaf", None),
         "leaf: 1 + 10 max_risk": ("leaf", lambda r: 1 + 10 * r),

@@ -89,7 +89,7 @@ def run_demo(
     city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
     levels = progress.levels("decomposing") if progress is not None else None
     dec = skyroute.decompose(city.field, min_cell_m=DEMO_MIN_CELL_M, progress=levels)
-    planner = skyroute.Planner(dec)
+    planner = skyroute.Planner(dec, field=city.field)  # routes refined against the field
     t_build = time.perf_counter() - t0
     depot, customers = delivery_points(city, deliveries, seed=seed)
     # the first plan of a fresh install compiles the search kernels (cached on disk afterwards):
