@@ -21,7 +21,7 @@ from skyroute import (
     evaluate_route,
     route_collides,
 )
-from skyroute.graph.cost import heuristic_scale
+from skyroute.graph.cost import DEFAULT_RISK_WEIGHT, heuristic_scale
 from skyroute.route.smoothing import segment_allowed
 
 # -- Planner.plan --------------------------------------------------------------------
@@ -235,7 +235,9 @@ def test_scale_and_edge_weights_follow_the_cost_model(planner):
     dec = planner.decomposition
     free = dec.zones > 0
     assert (planner.scale[free] >= 1.0).all()
-    np.testing.assert_allclose(planner.scale, 1.0 + 2.0 * dec.upper_risk)
+    # the default cost is the objective: 1 + w * the leaf's continuous bound; the paper's is the zone scale
+    np.testing.assert_allclose(planner.scale, 1.0 + DEFAULT_RISK_WEIGHT * dec.max_risk)
+    np.testing.assert_allclose(Planner(dec, cost="paper").scale, 1.0 + 2.0 * dec.upper_risk)
     # every edge weighs at least the heuristic factor times its centre distance (admissible A*)
     adj = planner.adjacency
     rows = np.repeat(np.arange(len(dec)), np.diff(adj.indptr))
