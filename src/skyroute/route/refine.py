@@ -39,7 +39,8 @@ GradientFn = Callable[[RiskField, NDArray[np.float64]], NDArray[np.float64]]
 def risk_gradient(field: RiskField, xy: NDArray[np.float64]) -> NDArray[np.float64]:
     """Gradient of the field's risk ``R`` at points ``xy`` (N, 2) [m]: (N, 2) [1/m].
 
-    Uses the field's analytic ``gradient`` when it has one, else central differences
+    Uses the field's analytic ``gradient`` (:meth:`RiskField.gradient`) when it has one, else
+    central differences
     with a 1 mm step (``R`` is smooth outside obstacles).
     """
     grad = getattr(field, "gradient", None)
@@ -131,6 +132,9 @@ def route_objective(
 
 def _risk_and_gradient(field, pts, gradient):  # type: ignore[no-untyped-def]
     """Risk and its gradient at ``pts``; one field call for both with the default gradient."""
+    if gradient is risk_gradient and callable(getattr(field, "risk_and_gradient", None)):
+        r, g = field.risk_and_gradient(pts)
+        return np.asarray(r, dtype=np.float64), np.asarray(g, dtype=np.float64).reshape(-1, 2)
     if gradient is risk_gradient and not callable(getattr(field, "gradient", None)):
         # forward differences: the risk at the samples is needed anyway
         h = _FD_STEP_M
