@@ -12,10 +12,13 @@ import numpy as np
 from numba import njit, prange
 
 __all__ = [
+    "PARALLEL_MIN_POINTS",
     "build_grid_lists",
     "ellipse_d2",
     "evaluate",
+    "evaluate_serial",
     "gradient",
+    "gradient_serial",
     "point_in_part",
     "segment_d2",
 ]
@@ -298,3 +301,12 @@ def gradient(pts, comp, unit, seg, ainv, ell, out):  # type: ignore[no-untyped-d
                     gy = 2.0 * (f * qy + ky * uq)
         out[i, 0] = gx
         out[i, 1] = gy
+
+
+# Serial twins for small inputs: a parallel region costs more than the work below a few
+# thousand points (and on a loaded machine far more), so the wrappers pick by size.
+PARALLEL_MIN_POINTS = 4096
+"""Inputs with fewer points run the serial kernels (results are identical)."""
+
+evaluate_serial = njit(cache=True)(evaluate.py_func)
+gradient_serial = njit(cache=True)(gradient.py_func)
