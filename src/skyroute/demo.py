@@ -104,7 +104,7 @@ def run_demo(
     )  # fmt: skip
     levels = progress.levels("decomposing") if progress is not None else None
     dec = skyroute.decompose(city.field, min_cell_m=DEMO_MIN_CELL_M, progress=levels)
-    planner = skyroute.Planner(dec)
+    planner = skyroute.Planner(dec, field=city.field)  # routes refined against the field
     t_build = time.perf_counter() - t0
     depot, customers = delivery_points(city, deliveries, seed=seed)
     # the first plan of a fresh install compiles the search kernels (cached on disk afterwards):

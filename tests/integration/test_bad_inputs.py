@@ -132,17 +132,17 @@ def test_max_memory_lets_a_user_allow_more(capsys):
 @pytest.mark.parametrize(
     ("option", "value", "piece"),
     [
-        ("--snap", "nan", "--snap must be a finite number >= 0"),
-        ("--snap", "inf", "--snap must be a finite number >= 0"),
-        ("--snap", "-1", "--snap must be a finite number >= 0"),
-        ("--clearance", "-0.5", "--clearance must be a finite number >= 0"),
-        ("--clearance", "nan", "--clearance must be a finite number >= 0"),
+        ("--snap", "nan", "--snap must be >= 0"),
+        ("--snap", "inf", "--snap must be >= 0"),
+        ("--snap", "-1", "--snap must be >= 0"),
+        ("--clearance", "-0.5", "--clearance must be >= 0"),
+        ("--clearance", "nan", "--clearance must be >= 0"),
         ("--unknown-height", "tall", "--unknown-height must be 'obstacle' or 'assume:M'"),
         ("--unknown-height", "assume:-3", "--unknown-height must be 'obstacle' or 'assume:M'"),
         ("--unknown-height", "ignore", "--unknown-height must be 'obstacle' or 'assume:M'"),
         ("--max-memory", "lots", "--max-memory must be a size"),
         ("--max-memory", "0", "--max-memory must be at least 1 byte"),
-        ("--band", "-2", "--band must be a finite number >= 0"),
+        ("--band", "-2", "--band must be >= 0"),
         ("--altitude", "nan", "--altitude must be > 0"),
     ],
 )

@@ -130,6 +130,21 @@ def positive_arg(name: str) -> Callable[[str], float]:
     return conv
 
 
+def nonnegative_arg(name: str) -> Callable[[str], float]:
+    """An argparse ``type`` accepting finite numbers >= 0; errors name the option."""
+
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
+        if not (math.isfinite(v) and v >= 0):
+            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {text!r}")
+        return v
+
+    return conv
+
+
 def count_arg(text: str) -> int:
     try:
         v = int(text)
@@ -229,21 +244,6 @@ def size_arg(name: str) -> Callable[[str], int]:
         if not (math.isfinite(value) and value >= 1):
             raise argparse.ArgumentTypeError(f"{name} must be at least 1 byte, got {text!r}")
         return int(value)
-
-    return conv
-
-
-def nonnegative_arg(name: str) -> Callable[[str], float]:
-    """An argparse ``type`` accepting finite numbers >= 0 (``nan``, ``inf`` and negatives refused)."""
-
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"{name} must be a number of metres, got {text!r}") from exc
-        if not (math.isfinite(v) and v >= 0):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text!r}")
-        return v
 
     return conv
 

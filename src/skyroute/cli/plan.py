@@ -30,6 +30,7 @@ from skyroute.cli.common import (
     to_local_checked,
     verify_or_refuse,
 )
+from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 
 __all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]
 
@@ -71,6 +72,13 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
              "(every move is reported; default: refuse such points)",
     )  # fmt: skip
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
+    p.add_argument("--risk-weight", type=nonnegative_arg("--risk-weight"), default=DEFAULT_RISK_WEIGHT,
+                   help="w of the objective J = integral of (1 + w r) ds: metres of detour per "
+                   f"risk x metre avoided (default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
+    p.add_argument("--cost", choices=COST_NAMES, default="objective",
+                   help="objective (default) or the paper's zone-scaled cost")  # fmt: skip
+    p.add_argument("--no-refine", action="store_true",
+                   help="do not refine the smoothed route against the risk field")  # fmt: skip
     p.add_argument("-o", "--output", help="write the route here ('-' for standard output)")
     p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"),
                    help="output format (default: from -o's extension; geojson for '-')")  # fmt: skip
@@ -92,6 +100,10 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
         "peak_risk": round(metrics.peak_risk, 6),
         "cumulative_risk": round(metrics.cumulative_risk, 4),
         "min_clearance_m": round(metrics.min_clearance_m, 3),
+        **{
+            f"length_above_{b:g}_m": round(v, 3)
+            for b, v in zip(metrics.zone_bounds, metrics.length_above_m, strict=True)
+        },
         "planning_time_s": round(route.time_s, 6),
         "planner": f"skyroute {skyroute.__version__}",
         **args_like,
@@ -228,7 +240,10 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     heights = describe_heights(city)
     if heights and not args.quiet:
         print(heights, file=sys.stderr if args.output == "-" else sys.stdout)
-    planner = skyroute.Planner(dec)
+    refine = not args.no_refine and not args.no_smooth and args.cost == "objective"
+    planner = skyroute.Planner(
+        dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine
+    )
     try:
         route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
     except InvalidInputError as exc:
@@ -262,6 +277,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     props = route_properties(
         route, metrics,
         {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
+         "cost": args.cost, "risk_weight": args.risk_weight, "refined": route.refined,
          "clearance_m": report.clearance_m, "snaps": snaps},
     )  # fmt: skip
     # the exact distance to the obstacles as read (not to the field's grown geometry)
