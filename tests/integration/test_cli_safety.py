@@ -56,7 +56,7 @@ def test_plan_reports_heights_and_verification(tmp_path, capsys, endpoints):
     code, stdout, _ = run(capsys, *plan(endpoints, "-o", str(out)))
     assert code == 0
     assert "have no usable height tag; treated as obstacles at every altitude" in stdout
-    assert "verified:" in stdout and "(required 1 m)" in stdout
+    assert "verified clearance" in stdout and "(required 1 m)" in stdout
     props = json.loads(out.read_text())["properties"]
     assert props["clearance_m"] == 1.0 and props["min_clearance_m"] >= 1.0
     assert props["unknown_height"] == "obstacle" and props["unknown_heights"] > 0
@@ -198,7 +198,7 @@ def test_rgeojson_maps_plan_with_local_points(tmp_path, capsys):
     code, stdout, err = run(
         capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70"
     )
-    assert code == 0, err and "verified:" in stdout
+    assert code == 0, err and "verified clearance" in stdout
     code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from", "1,2", "--to-xy", "120,70")
     assert code == 2 and "--from-xy" in err and "--origin" in err
     code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70",

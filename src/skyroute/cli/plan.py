@@ -291,7 +291,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         print(
             f"route: {len(waypoints)} waypoints, {metrics.length_m:.1f} m, peak risk "
             f"{metrics.peak_risk:.3f}, cumulative risk {metrics.cumulative_risk:.2f}, "
-            f"{route.time_s * 1e3:.1f} ms; verified: {report.min_clearance_m:.2f} m from the nearest "
+            f"{route.time_s * 1e3:.1f} ms; verified clearance {report.min_clearance_m:.2f} m to the nearest "
             f"obstacle (required {report.clearance_m:g} m)",
             file=sys.stderr if args.output == "-" else sys.stdout,
         )
