@@ -171,7 +171,7 @@ def test_planned_routes_pass_and_a_tampered_decomposition_is_caught():
         checked += 1
     # the attack of issue 10: zones edited to "safe" make the planner fly straight through
     tampered = dataclasses.replace(dec, zones=np.full(len(dec), dec.safest_zone, dtype=dec.zones.dtype))
-    route = skyroute.Planner(tampered).plan((5.0, 5.0), (395.0, 395.0))
+    route = skyroute.Planner(tampered, cost="paper").plan((5.0, 5.0), (395.0, 395.0))
     report = verify_route(route.waypoints, field)
     assert not report.ok and all(v.kind == "obstacle" for v in report.violations)
 
