@@ -16,6 +16,7 @@ from skyroute._errors import (
     NoRouteError,
     SkyrouteError,
 )
+from skyroute.airspace import LiveAirspace, Zone, read_zones
 from skyroute.decomposition.quadtree import DEFAULT_ZONES, Decomposition, decompose, grid
 from skyroute.field import DEFAULT_TOLERANCE, RiskField, Unit, synthetic_city
 from skyroute.field.geojson import read_geojson
@@ -44,6 +45,7 @@ __all__ = [
     "CityMap",
     "Decomposition",
     "InvalidInputError",
+    "LiveAirspace",
     "LocalProjection",
     "MapDataError",
     "MissingDependencyError",
@@ -54,6 +56,7 @@ __all__ = [
     "RouteMetrics",
     "SkyrouteError",
     "Unit",
+    "Zone",
     "__version__",
     "decompose",
     "default_map_path",
@@ -62,6 +65,7 @@ __all__ = [
     "load_city",
     "read_geojson",
     "read_rgeojson",
+    "read_zones",
     "route_collides",
     "synthetic_city",
     "write_rgeojson",

@@ -33,6 +33,10 @@ MODULES = [
     "skyroute.serve.problem",
     "skyroute.viz.html",
     "skyroute.cli.serve",
+    "skyroute.map.geozone",
+    "skyroute.map.geozone_file",
+    "skyroute.map.restriction",
+    "skyroute.airspace.live",
 ]
 
 

@@ -1,23 +1,30 @@
-"""Live airspace: no-fly zones and UAS geographical zones (ED-269, ED-318).
+"""Live airspace: no-fly zones and UAS geographical zones (ED-269, ED-318) that come and go.
 
-- :mod:`~skyroute.airspace.zone`: the zone model (shape, vertical band, time applicability);
-- :mod:`~skyroute.airspace.reader`: readers of GeoJSON no-fly areas, ED-269 and ED-318 files;
-- :mod:`~skyroute.airspace.units`: zones as risk-field units in a map's local frame.
+The zone model and its semantics live in the map stage (:mod:`skyroute.map.geozone`),
+the file readers in :mod:`skyroute.map.geozone_file` and zones-as-units in
+:mod:`skyroute.map.restriction`; this package adds :class:`LiveAirspace`
+(:mod:`~skyroute.airspace.live`: add / remove / set_time without a rebuild, planning
+against the current state, ``check_route``) and re-exports what its users need.
 """
 
-from skyroute.airspace.reader import ZONE_FORMATS, ZoneFile, read_zone_file, read_zones
-from skyroute.airspace.units import applicable_zones, zone_unit, zone_units
-from skyroute.airspace.zone import RESTRICTIONS, Ground, TimePeriod, VerticalLimit, Volume, Zone, parse_time
+from skyroute.airspace.live import LiveAirspace, RouteCheck, UpdateStats, ZoneViolation
+from skyroute.map.geozone import RESTRICTIONS, Ground, TimePeriod, VerticalLimit, Volume, Zone, parse_time
+from skyroute.map.geozone_file import ZONE_FORMATS, ZoneFile, read_zone_file, read_zones
+from skyroute.map.restriction import applicable_zones, zone_unit, zone_units
 
 __all__ = [
     "RESTRICTIONS",
     "ZONE_FORMATS",
     "Ground",
+    "LiveAirspace",
+    "RouteCheck",
     "TimePeriod",
+    "UpdateStats",
     "VerticalLimit",
     "Volume",
     "Zone",
     "ZoneFile",
+    "ZoneViolation",
     "applicable_zones",
     "parse_time",
     "read_zone_file",

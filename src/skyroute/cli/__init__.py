@@ -3,10 +3,10 @@
 :mod:`~skyroute.cli.common` (map options, the map-loading helper, ``LAT,LON``
 parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.demo`
 (demo, fetch), :mod:`~skyroute.cli.bench` (bench), :mod:`~skyroute.cli.viz`
-(render, view) and :mod:`~skyroute.cli.serve` (serve). Coordinates on the command
-line are ``LAT,LON`` (as map apps show them); every Python API takes (lon, lat).
-Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 1 anything else. Errors are
-one line; ``--debug`` adds a traceback.
+(render, view), :mod:`~skyroute.cli.serve` (serve) and :mod:`~skyroute.cli.zones` (zones).
+Coordinates on the command line are ``LAT,LON`` (as map apps show them); every Python
+API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 1 anything
+else. Errors are one line; ``--debug`` adds a traceback.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from skyroute._errors import (
     NoRouteError,
     SkyrouteError,
 )
-from skyroute.cli import bench, demo, plan, serve, viz
+from skyroute.cli import bench, demo, plan, serve, viz, zones
 from skyroute.cli.common import EXIT_ERROR, EXIT_INPUT, EXIT_NO_ROUTE, Progress, parse_latlon, positive_arg
 
 __all__ = ["main", "parse_latlon", "positive_arg"]
@@ -48,6 +48,7 @@ def _build_parser() -> argparse.ArgumentParser:
     viz.add_parser(sub, "render", common)
     viz.add_parser(sub, "view", common)
     serve.add_parser(sub, common)
+    zones.add_parser(sub, "zones", common)
     return ap
 
 

@@ -31,11 +31,13 @@ __all__ = [
     "field_summary",
     "is_saved_build",
     "load_map",
+    "load_map_with_airspace",
     "missing_extra",
     "nonnegative_arg",
     "on_map",
     "parse_latlon",
     "positive_arg",
+    "read_cli_zones",
     "to_local_checked",
 ]
 
@@ -163,6 +165,52 @@ def add_map_options(p: argparse.ArgumentParser, *, altitude_required: bool) -> N
         help="smallest cell side [m]",
     )
     p.add_argument("--bound", choices=("exact", "paper"), default="exact", help="cell risk bound")
+    add_zone_options(p)
+
+
+def add_zone_options(p: argparse.ArgumentParser) -> None:
+    """``--zones FILE`` (repeatable), ``--at``, ``--authorisation ID`` and the ground elevations."""
+    p.add_argument(
+        "--zones", action="append", default=[], metavar="FILE",
+        help="zone file (GeoJSON no-fly areas, ED-269 or ED-318); repeatable",
+    )  # fmt: skip
+    p.add_argument(
+        "--at", help="planned time for --zones, ISO 8601, e.g. 2026-12-20T10:00Z (default: now, UTC)"
+    )
+    p.add_argument(
+        "--authorisation", action="append", default=[], metavar="ID",
+        help="identifier of a REQ_AUTHORISATION zone the operator may enter; repeatable",
+    )  # fmt: skip
+    p.add_argument(
+        "--ground-amsl", type=float, default=None, help="ground elevation above mean sea level [m]"
+    )
+    p.add_argument(
+        "--ground-wgs84", type=float, default=None, help="ground height above the WGS84 ellipsoid [m]"
+    )
+
+
+def read_cli_zones(args: argparse.Namespace) -> list[Any]:
+    """The zones of every ``--zones`` file; all files' problems are reported together."""
+    from skyroute.map.geozone_file import read_zones
+
+    zones: list[Any] = []
+    problems: list[str] = []
+    for path in getattr(args, "zones", None) or []:
+        try:
+            zones.extend(read_zones(path))
+        except InvalidInputError as exc:
+            problems.extend(exc.problems or [str(exc)])
+            if exc.problems:
+                problems[-len(exc.problems) :] = [f"{path}: {p}" for p in exc.problems]
+    if problems:
+        raise InvalidInputError(f"{len(problems)} problem(s) in the --zones files", problems=problems)
+    seen: dict[str, int] = {}
+    for z in zones:
+        seen[z.identifier] = seen.get(z.identifier, 0) + 1
+    dup = sorted(i for i, n in seen.items() if n > 1)
+    if dup:
+        raise InvalidInputError(f"zone identifiers appear in more than one --zones file: {', '.join(dup)}")
+    return zones
 
 
 def missing_extra(package: str, extra: str, purpose: str) -> Callable[[argparse.Namespace, Progress], int]:
@@ -188,8 +236,18 @@ def load_map(
     A saved build (``skyroute build``) is opened as it is; a building map needs
     ``--altitude`` and is loaded with the map options the command has (those it
     lacks take their defaults) and, with ``decompose``, decomposed (else the
-    decomposition is None).
+    decomposition is None). With ``--zones``, the zones that apply at ``--at`` are
+    units of the map's field (and of the decomposition); see
+    :func:`load_map_with_airspace` for the :class:`~skyroute.airspace.LiveAirspace`.
     """
+    city, dec, _ = load_map_with_airspace(args, progress, decompose=decompose)
+    return city, dec
+
+
+def load_map_with_airspace(
+    args: argparse.Namespace, progress: Progress | None, *, decompose: bool = True
+) -> tuple[Any, Any, Any]:
+    """(map, decomposition, LiveAirspace or None): :func:`load_map` plus the zones' airspace."""
     from skyroute.decomposition import build_file
     from skyroute.map import load_city
 
@@ -203,8 +261,12 @@ def load_map(
         ]  # fmt: skip
         if given:
             log.warning("%s is a saved build; ignoring %s", path, ", ".join(given))
+        if getattr(args, "zones", None):
+            raise InvalidInputError(
+                f"{path} is a saved build; --zones needs the building map (zones change the build)"
+            )
         b = build_file.load_build(path)
-        return b, b.decomposition
+        return b, b.decomposition, None
     if args.altitude is None:
         raise InvalidInputError(f"{path}: --altitude is required for a building map")
     center = parse_latlon(args.center, what="--center") if getattr(args, "center", None) else None
@@ -221,14 +283,33 @@ def load_map(
         restrictions=getattr(args, "restrictions", None),
     )
     log.info("loaded %s in %.2f s", path, time.perf_counter() - t0)
-    if not decompose:
-        return city, None
+    zones = read_cli_zones(args)
     min_cell = getattr(args, "min_cell", None) or DEFAULT_MIN_CELL_M
+    if zones:
+        import dataclasses
+
+        from skyroute.airspace import LiveAirspace
+
+        at = getattr(args, "at", None)
+        live = LiveAirspace(
+            city, zones=zones, at=at, authorisations=getattr(args, "authorisation", None) or (),
+            ground_amsl_m=getattr(args, "ground_amsl", None),
+            ground_wgs84_m=getattr(args, "ground_wgs84", None),
+            min_cell_m=min_cell, bound=getattr(args, "bound", "exact"),
+            repulsion=getattr(args, "repulsion", None) or 20.0,
+        )  # fmt: skip
+        log.info(
+            "zones: %d read, %d apply at %s: %s", len(zones), len(live.active), live.at.isoformat(),
+            ", ".join(live.active) or "none",
+        )  # fmt: skip
+        return dataclasses.replace(city, field=live.field), live.decomposition, live
+    if not decompose:
+        return city, None, None
     levels = progress.levels("decomposing") if progress is not None else None
     dec = skyroute.decompose(
         city.field, min_cell_m=min_cell, bound=getattr(args, "bound", "exact"), progress=levels
     )
-    return city, dec
+    return city, dec, None
 
 
 def to_local_checked(city: Any, lonlat: tuple[float, float], what: str) -> np.ndarray:

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 import skyroute
-from skyroute._errors import InvalidInputError
+from skyroute._errors import InvalidInputError, NoRouteError
 from skyroute.cli.common import (
     EXIT_OK,
     Progress,
@@ -17,6 +17,7 @@ from skyroute.cli.common import (
     field_summary,
     is_saved_build,
     load_map,
+    load_map_with_airspace,
     nonnegative_arg,
     parse_latlon,
     positive_arg,
@@ -86,13 +87,21 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
 def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     from skyroute.export import write_route
 
-    city, dec = load_map(args, progress)
+    city, dec, live = load_map_with_airspace(args, progress)
     pts_ll = [parse_latlon(args.start, what="--from")]
     pts_ll += [parse_latlon(v, what="--via") for v in args.via]
     pts_ll.append(parse_latlon(args.goal, what="--to"))
     names = ["--from"] + ["--via"] * len(args.via) + ["--to"]
     texts = [args.start, *args.via, args.goal]
     pts = [to_local_checked(city, ll, n) for ll, n in zip(pts_ll, names, strict=True)]
+    if live is not None:
+        for xy, n, t in zip(pts, names, texts, strict=True):
+            inside = live.check_route([xy])
+            if not inside.clear:
+                z = inside.violations[0]
+                raise InvalidInputError(
+                    f"{n} {t} is inside zone {z.zone!r} ({z.restriction}) at {live.at.isoformat()}"
+                )
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
             check_not_in_building(city, xy, n, t)
@@ -101,12 +110,25 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine
     )
     route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
+    if (
+        live is not None
+    ):  # the exact zone check; the planner never enters a zone-0 cell, so this is a safety net
+        check = live.check_route(route)
+        if not check.clear:
+            raise NoRouteError(f"the planned route fails the zone check, refusing it: {check.summary()}")
+        if not args.quiet:
+            print(
+                f"zones at {live.at.isoformat()}: {len(live.active)} apply"
+                + (f" ({', '.join(live.active)})" if live.active else "")
+                + "".join(f"; crosses conditional zone {a.zone!r}" for a in check.advisories)
+            )
     metrics = skyroute.evaluate_route(route.waypoints, city.field)
     altitude = float(getattr(city, "altitude_m", None) or args.altitude)
     props = route_properties(
         route, metrics,
         {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
-         "cost": args.cost, "risk_weight": args.risk_weight, "refined": route.refined},
+         "cost": args.cost, "risk_weight": args.risk_weight, "refined": route.refined,
+         **({} if live is None else {"zones_at": live.at.isoformat(), "zones_applied": list(live.active)})},
     )  # fmt: skip
     if not args.quiet:
         print(

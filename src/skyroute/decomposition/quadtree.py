@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -44,6 +45,8 @@ Bound = Literal["exact", "paper"]
 FORMAT_NAME = "skyroute-decomposition"
 FORMAT_VERSION = 1
 _ARRAYS = ("ix", "iy", "level", "zones")
+_PARALLEL_PAIRS = 2048
+"""Levels with fewer (cell, unit) pairs than this are classified on the calling thread."""
 # what zipfile raises on a damaged member: bad CRC, broken deflate stream, cut-off data,
 # flag bits or a compression method it does not support (encrypted, patched data, ...)
 _ZIP_ERRORS = (zipfile.BadZipFile, OSError, EOFError, zlib.error, NotImplementedError, RuntimeError)
@@ -464,6 +467,256 @@ def _check_extent(extent: Any) -> tuple[float, float, float, float]:
     return ext  # type: ignore[return-value]
 
 
+@dataclass
+class _Level:
+    """Cells of one quadtree level still being decided, with their (cell, unit) pairs.
+
+    ``pair_unit[pair_off[c]:pair_off[c + 1]]`` are the units cell ``c`` inherited (those
+    not yet in the safest zone for an ancestor); ``floor_m`` is the smallest ``d~^2``
+    bound of the units its ancestors dropped.
+    """
+
+    k: int
+    ix: NDArray[np.int64]
+    iy: NDArray[np.int64]
+    pair_off: NDArray[np.int64]
+    pair_unit: NDArray[np.int64]
+    floor_m: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return len(self.ix)
+
+    def select(self, keep: NDArray[np.bool_]) -> _Level:
+        """The cells where ``keep`` is True, with their pairs."""
+        counts = np.diff(self.pair_off)
+        pair_unit = self.pair_unit[np.repeat(keep, counts)]
+        pair_off = np.concatenate([[0], np.cumsum(counts[keep])]).astype(np.int64)
+        return _Level(self.k, self.ix[keep], self.iy[keep], pair_off, pair_unit, self.floor_m[keep])
+
+    @staticmethod
+    def concat(levels: Sequence[_Level], k: int) -> _Level:
+        if not levels:
+            e = np.empty(0, dtype=np.int64)
+            return _Level(k, e, e, np.zeros(1, dtype=np.int64), e, np.empty(0))
+        offs = []
+        base = 0
+        for lv in levels:
+            offs.append(lv.pair_off[:-1] + base)
+            base += int(lv.pair_off[-1])
+        return _Level(
+            k,
+            np.concatenate([lv.ix for lv in levels]),
+            np.concatenate([lv.iy for lv in levels]),
+            np.concatenate([*offs, [base]]).astype(np.int64),
+            np.concatenate([lv.pair_unit for lv in levels]),
+            np.concatenate([lv.floor_m for lv in levels]),
+        )
+
+
+@dataclass
+class _Step:
+    """What the build decided for the cells of one level."""
+
+    leaf: NDArray[np.bool_]
+    zone: NDArray[np.int8]
+    cell_m: NDArray[np.float64]
+    children: _Level  # the four children of every split cell, in cell order
+    parent: NDArray[np.int64]  # index (in the level) of each child's parent
+
+
+class _Builder:
+    """The per-cell build routine of Algorithm 1, one quadtree level at a time.
+
+    A full build runs :meth:`step` from :meth:`root` until no cell splits; the live
+    airspace (:mod:`skyroute.decomposition.update`) runs the same steps on the cells
+    a change can reach, so that its result is identical to a full build.
+    """
+
+    def __init__(
+        self,
+        field: RiskField,
+        *,
+        extent: tuple[float, float, float, float],
+        zones: tuple[float, ...],
+        min_cell_m: float,
+        max_cell_m: float,
+        bound: Bound,
+        uniform: bool,
+        split_risk: float | None = None,
+        geometry: tuple[tuple[float, float], float, int] | None = None,
+    ) -> None:
+        xmin, ymin, xmax, ymax = extent
+        width = max(xmax - xmin, ymax - ymin)
+        if geometry is not None:
+            (ox, oy), root, depth = geometry
+        elif uniform:
+            # root = cell_m * 2**depth covering the extent; only cells meeting the extent are kept
+            depth = max(0, math.ceil(math.log2(width / min_cell_m) - 1e-12))
+            root = min_cell_m * (1 << depth)
+            ox, oy = xmin, ymin
+        else:
+            root = width
+            depth = max(0, math.ceil(math.log2(root / min_cell_m) - 1e-12))
+            cxm, cym = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
+            ox, oy = cxm - 0.5 * root, cym - 0.5 * root
+        if depth > MAX_DEPTH:
+            raise InvalidInputError(
+                f"min_cell_m={min_cell_m!r} is too small for an extent {width:.6g} m wide "
+                f"(needs {depth} quadtree levels, at most {MAX_DEPTH})"
+            )
+        self.field = field
+        self.extent = extent
+        self.zones = zones
+        self.min_cell_m = min_cell_m
+        self.max_cell_m = max_cell_m
+        self.bound = bound
+        self.uniform = uniform
+        self.origin = (float(ox), float(oy))
+        self.root = float(root)
+        self.depth = depth
+        self.unit = root / (1 << depth)
+        self.flat = field.flat
+        self.thresholds = np.array([-math.log(b) for b in zones])
+        self.safest = len(zones) + 1
+        self.split_risk = split_risk
+        # a cell of the safest zone keeps splitting until its d~^2 bound reaches m_split
+        # (risk <= split_risk); None: Algorithm 1 (stop at the safest zone). Units whose
+        # bound reaches m_split are dropped from the cell's subtree.
+        t_last = float(self.thresholds[-1])
+        self.m_split = t_last if split_risk is None else max(t_last, -math.log(split_risk))
+        self.w = _whitening(field)
+        self.nx_lim = math.ceil((xmax - ox) / self.unit - 1e-9)
+        self.ny_lim = math.ceil((ymax - oy) / self.unit - 1e-9)
+
+    def root_level(self) -> _Level:
+        """Level 0: one cell holding every unit."""
+        n_units = self.flat.n_units
+        return _Level(
+            0,
+            np.zeros(1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+            np.array([0, n_units], dtype=np.int64),
+            np.arange(n_units, dtype=np.int64),
+            np.full(1, np.inf),
+        )
+
+    def classify(self, level: _Level) -> tuple[NDArray[np.int8], NDArray[np.int8], NDArray[np.float64]]:
+        """(cell zone, pair zone, pair d~^2 bound) of every cell and pair of ``level``."""
+        span = 1 << (self.depth - level.k)
+        flat = self.flat
+        centers = np.column_stack(
+            [
+                self.origin[0] - flat.origin[0] + (level.ix + 0.5 * span) * self.unit,
+                self.origin[1] - flat.origin[1] + (level.iy + 0.5 * span) * self.unit,
+            ]
+        )
+        args = (
+            centers, span * self.unit, level.pair_off, level.pair_unit, flat.seg, flat.unit_seg, flat.ainv,
+            self.w, flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, self.thresholds,
+            self.bound == "exact",
+        )  # fmt: skip
+        if len(level.pair_unit) >= _PARALLEL_PAIRS:
+            return classify_level(*args)  # type: ignore[no-any-return]
+        # small levels run on the calling thread: waking the worker threads costs more than
+        # the work (tens of ms on a loaded machine); the per-cell arithmetic is the same
+        threads = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            return classify_level(*args)  # type: ignore[no-any-return]
+        finally:
+            numba.set_num_threads(threads)
+
+    def step(self, level: _Level) -> _Step:
+        """Decide every cell of ``level`` (leaf or split) and make the children of the split ones."""
+        k = level.k
+        ix, iy, pair_off, pair_unit = level.ix, level.iy, level.pair_off, level.pair_unit
+        span = 1 << (self.depth - k)
+        n = span * self.unit
+        cell_zone, _, pair_m = self.classify(level)
+        counts = np.diff(pair_off)
+        parent_of_pair = np.repeat(np.arange(len(ix)), counts)
+        has_pairs = counts > 0
+        starts_nonempty = pair_off[:-1][has_pairs]
+        cell_m = level.floor_m.copy()
+        floor_m = level.floor_m.copy()
+        if len(starts_nonempty):
+            cell_m[has_pairs] = np.minimum(
+                cell_m[has_pairs], np.minimum.reduceat(np.maximum(pair_m, 0.0), starts_nonempty)
+            )
+        if k == self.depth:
+            leaf = np.ones(len(ix), dtype=bool)
+        elif self.uniform or n > self.max_cell_m:
+            leaf = np.zeros(len(ix), dtype=bool)
+        else:
+            leaf = (cell_zone == self.safest) & (cell_m >= self.m_split)
+        split = ~leaf
+        if not split.any():
+            return _Step(leaf, cell_zone, cell_m, _Level.concat([], k + 1), np.empty(0, dtype=np.int64))
+        # children inherit the units whose bound is below m_split (pair_m is -1 in zone 0)
+        keep_pair = (pair_m < self.m_split) & split[parent_of_pair]
+        if len(starts_nonempty):  # pairs dropped here raise the floor of the children
+            dropped_m = np.where(pair_m >= self.m_split, pair_m, np.inf)
+            floor_m[has_pairs] = np.minimum(
+                floor_m[has_pairs], np.minimum.reduceat(dropped_m, starts_nonempty)
+            )
+        child_floor = np.repeat(floor_m[split], 4)
+        kept_units = pair_unit[keep_pair]
+        kept_counts = np.bincount(parent_of_pair[keep_pair], minlength=len(ix))[split]
+        starts = np.concatenate([[0], np.cumsum(kept_counts)[:-1]]).astype(np.int64)
+        child_counts = np.repeat(kept_counts, 4)
+        child_starts = np.repeat(starts, 4)
+        total = int(child_counts.sum())
+        within = np.arange(total) - np.repeat(np.cumsum(child_counts) - child_counts, child_counts)
+        child_units = kept_units[np.repeat(child_starts, child_counts) + within]
+        child_off = np.concatenate([[0], np.cumsum(child_counts)]).astype(np.int64)
+        half = span // 2
+        px, py = ix[split], iy[split]
+        cix = np.stack([px, px + half, px, px + half], axis=1).ravel()
+        ciy = np.stack([py, py, py + half, py + half], axis=1).ravel()
+        parent = np.repeat(np.flatnonzero(split), 4)
+        children = _Level(k + 1, cix, ciy, child_off, child_units, child_floor)
+        if self.uniform and len(cix):
+            keep = (cix < self.nx_lim) & (ciy < self.ny_lim)
+            if not keep.all():
+                children = children.select(keep)
+                parent = parent[keep]
+        return _Step(leaf, cell_zone, cell_m, children, parent)
+
+    def decomposition(
+        self,
+        ix: NDArray[np.int64],
+        iy: NDArray[np.int64],
+        level: NDArray[np.int64],
+        zones: NDArray[np.int8],
+        risk_m: NDArray[np.float64],
+        *,
+        build_s: float,
+        presorted: bool = False,
+    ) -> Decomposition:
+        """The Decomposition of these leaves (sorted into Morton order unless ``presorted``)."""
+        if not presorted:
+            order = np.argsort(morton_encode(ix, iy), kind="stable")
+            ix, iy, level, zones, risk_m = ix[order], iy[order], level[order], zones[order], risk_m[order]
+        return Decomposition(
+            origin=self.origin,
+            root_size=self.root,
+            depth=self.depth,
+            ix=ix,
+            iy=iy,
+            level=level,
+            zones=zones,
+            risk_m=risk_m,
+            extent=self.extent,
+            zone_bounds=self.zones,
+            bound=self.bound,
+            kind="grid" if self.uniform else "quadtree",
+            build_s=build_s,
+            min_cell_m=float(self.min_cell_m),
+            max_cell_m=float(self.max_cell_m),
+            split_risk=self.split_risk,
+        )
+
+
 def _build(
     field: RiskField,
     *,
@@ -477,141 +730,34 @@ def _build(
     split_risk: float | None = None,
 ) -> Decomposition:
     t0 = time.perf_counter()
-    xmin, ymin, xmax, ymax = extent
-    width = max(xmax - xmin, ymax - ymin)
-    if uniform:
-        # root = cell_m * 2**depth covering the extent; only cells meeting the extent are kept
-        depth = max(0, math.ceil(math.log2(width / min_cell_m) - 1e-12))
-        root = min_cell_m * (1 << depth)
-        ox, oy = xmin, ymin
-    else:
-        root = width
-        depth = max(0, math.ceil(math.log2(root / min_cell_m) - 1e-12))
-        cxm, cym = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
-        ox, oy = cxm - 0.5 * root, cym - 0.5 * root
-    if depth > MAX_DEPTH:
-        raise InvalidInputError(
-            f"min_cell_m={min_cell_m!r} is too small for an extent {width:.6g} m wide "
-            f"(needs {depth} quadtree levels, at most {MAX_DEPTH})"
-        )
-    unit = root / (1 << depth)
-    flat = field.flat
-    thresholds = np.array([-math.log(b) for b in zones])
-    safest = len(zones) + 1
-    # a cell of the safest zone keeps splitting until its d~^2 bound reaches m_split
-    # (risk <= split_risk); None: Algorithm 1 (stop at the safest zone)
-    m_split = (
-        float(thresholds[-1]) if split_risk is None else max(float(thresholds[-1]), -math.log(split_risk))
-    )
-    w = _whitening(field)
-    n_units = flat.n_units
-    # level-0 state: one cell holding every unit
-    ix = np.zeros(1, dtype=np.int64)
-    iy = np.zeros(1, dtype=np.int64)
-    pair_off = np.array([0, n_units], dtype=np.int64)
-    pair_unit = np.arange(n_units, dtype=np.int64)
-    # smallest d~^2 bound of the units dropped from each cell's ancestors (their risk here is
-    # at most exp(-floor_m) <= the safest boundary)
-    floor_m = np.full(1, np.inf)
-    nx_lim = math.ceil((xmax - ox) / unit - 1e-9)
-    ny_lim = math.ceil((ymax - oy) / unit - 1e-9)
+    b = _Builder(
+        field, extent=extent, zones=zones, min_cell_m=min_cell_m, max_cell_m=max_cell_m,
+        bound=bound, uniform=uniform, split_risk=split_risk,
+    )  # fmt: skip
+    level = b.root_level()
     out_ix: list[NDArray[np.int64]] = []
     out_iy: list[NDArray[np.int64]] = []
     out_level: list[NDArray[np.int64]] = []
     out_zone: list[NDArray[np.int8]] = []
     out_m: list[NDArray[np.float64]] = []
-    for k in range(depth + 1):
-        span = 1 << (depth - k)
-        n = span * unit
-        if uniform and k > 0:
-            keep = (ix < nx_lim) & (iy < ny_lim)
-            if not keep.all():
-                counts = np.diff(pair_off)
-                pair_unit = pair_unit[np.repeat(keep, counts)]
-                pair_off = np.concatenate([[0], np.cumsum(counts[keep])])
-                ix, iy = ix[keep], iy[keep]
-                floor_m = floor_m[keep]
-        centers = np.column_stack(
-            [
-                ox - flat.origin[0] + (ix + 0.5 * span) * unit,
-                oy - flat.origin[1] + (iy + 0.5 * span) * unit,
-            ]
-        )
-        cell_zone, _, pair_m = classify_level(
-            centers, n, pair_off, pair_unit, flat.seg, flat.unit_seg, flat.ainv, w,
-            flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, thresholds, bound == "exact",
-        )  # fmt: skip
-        counts = np.diff(pair_off)
-        parent_of_pair = np.repeat(np.arange(len(ix)), counts)
-        has_pairs = counts > 0
-        starts_nonempty = pair_off[:-1][has_pairs]
-        cell_m = floor_m.copy()
-        if len(starts_nonempty):
-            cell_m[has_pairs] = np.minimum(
-                cell_m[has_pairs], np.minimum.reduceat(np.maximum(pair_m, 0.0), starts_nonempty)
-            )
-        if k == depth:
-            leaf = np.ones(len(ix), dtype=bool)
-        elif uniform or n > max_cell_m:
-            leaf = np.zeros(len(ix), dtype=bool)
-        else:
-            leaf = (cell_zone == safest) & (cell_m >= m_split)
-        out_ix.append(ix[leaf])
-        out_iy.append(iy[leaf])
-        out_level.append(np.full(int(leaf.sum()), k, dtype=np.int64))
-        out_zone.append(cell_zone[leaf])
-        out_m.append(cell_m[leaf])
+    while len(level):
+        st = b.step(level)
+        leaf = st.leaf
+        out_ix.append(level.ix[leaf])
+        out_iy.append(level.iy[leaf])
+        out_level.append(np.full(int(leaf.sum()), level.k, dtype=np.int64))
+        out_zone.append(st.zone[leaf])
+        out_m.append(st.cell_m[leaf])
         if progress is not None:
-            progress(k + 1, depth + 1)
-        split = ~leaf
-        if not split.any():
-            break
-        # children inherit the parent's units that are not in the safest zone
-        # children inherit the units whose bound is below m_split (pair_m is -1 in zone 0)
-        keep_pair = (pair_m < m_split) & split[parent_of_pair]
-        if len(starts_nonempty):  # pairs dropped here raise the floor of the children
-            dropped_m = np.where(pair_m >= m_split, pair_m, np.inf)
-            floor_m[has_pairs] = np.minimum(
-                floor_m[has_pairs], np.minimum.reduceat(dropped_m, starts_nonempty)
-            )
-        floor_m = np.repeat(floor_m[split], 4)
-        kept_units = pair_unit[keep_pair]
-        kept_counts = np.bincount(parent_of_pair[keep_pair], minlength=len(ix))[split]
-        starts = np.concatenate([[0], np.cumsum(kept_counts)[:-1]])
-        child_counts = np.repeat(kept_counts, 4)
-        child_starts = np.repeat(starts, 4)
-        total = int(child_counts.sum())
-        within = np.arange(total) - np.repeat(np.cumsum(child_counts) - child_counts, child_counts)
-        pair_unit = kept_units[np.repeat(child_starts, child_counts) + within]
-        pair_off = np.concatenate([[0], np.cumsum(child_counts)])
-        half = span // 2
-        px, py = ix[split], iy[split]
-        ix = np.stack([px, px + half, px, px + half], axis=1).ravel()
-        iy = np.stack([py, py, py + half, py + half], axis=1).ravel()
-    lix = np.concatenate(out_ix)
-    liy = np.concatenate(out_iy)
-    order = np.argsort(morton_encode(lix, liy), kind="stable")
-    dec = Decomposition(
-        origin=(float(ox), float(oy)),
-        root_size=float(root),
-        depth=depth,
-        ix=lix[order],
-        iy=liy[order],
-        level=np.concatenate(out_level)[order],
-        zones=np.concatenate(out_zone)[order],
-        risk_m=np.concatenate(out_m)[order],
-        extent=extent,
-        zone_bounds=zones,
-        bound=bound,
-        kind="grid" if uniform else "quadtree",
-        build_s=time.perf_counter() - t0,
-        min_cell_m=float(min_cell_m),
-        max_cell_m=float(max_cell_m),
-        split_risk=split_risk,
-    )
+            progress(level.k + 1, b.depth + 1)
+        level = st.children
+    dec = b.decomposition(
+        np.concatenate(out_ix), np.concatenate(out_iy), np.concatenate(out_level),
+        np.concatenate(out_zone), np.concatenate(out_m), build_s=time.perf_counter() - t0,
+    )  # fmt: skip
     log.info(
         "decomposition (%s, %s bound): %d leaves, depth %d, %.3f s",
-        dec.kind, bound, len(dec), depth, dec.build_s,
+        dec.kind, bound, len(dec), dec.depth, dec.build_s,
     )  # fmt: skip
     return dec
 

@@ -52,6 +52,10 @@ class RiskField:
     metadata
         Free-form top-level members (for example ``name`` and ``crs`` of an
         RGeoJSON file), kept for round trips.
+    origin
+        Reference point (x, y) [m] of the compiled kernels' local coordinates
+        (default: the centre of :attr:`bounds`). Fields that must give
+        bit-identical results while units come and go (the live airspace) share one.
 
     Examples
     --------
@@ -71,6 +75,7 @@ class RiskField:
         extent: tuple[float, float, float, float] | None = None,
         tolerance: float = DEFAULT_TOLERANCE,
         metadata: Mapping[str, Any] | None = None,
+        origin: tuple[float, float] | None = None,
     ) -> None:
         units = tuple(units)
         if not units:
@@ -99,10 +104,16 @@ class RiskField:
             self._extent: tuple[float, float, float, float] | None = ext  # type: ignore[assignment]
         else:
             self._extent = None
-        origin = np.array(
-            [0.5 * (self._bounds[0] + self._bounds[2]), 0.5 * (self._bounds[1] + self._bounds[3])]
-        )
-        self._flat = flatten(units, origin)
+        if origin is None:
+            center = np.array(
+                [0.5 * (self._bounds[0] + self._bounds[2]), 0.5 * (self._bounds[1] + self._bounds[3])]
+            )
+        else:
+            center = np.array([float(v) for v in origin], dtype=np.float64)
+            if center.shape != (2,) or not np.isfinite(center).all():
+                raise InvalidInputError(f"origin must be a finite (x, y) pair [m], got {origin!r}")
+        self._origin = center if origin is not None else None
+        self._flat = flatten(units, center)
         self._radii = np.array([influence_radius(u.repulsion, self._tolerance) for u in units])
         ai = self._flat.ainv  # largest eigenvalue of A^-1 = 1 / smallest of A
         lam = 0.5 * (ai[:, 0] + ai[:, 2]) + np.hypot(0.5 * (ai[:, 0] - ai[:, 2]), ai[:, 1])
@@ -339,6 +350,7 @@ class RiskField:
             extent=self._extent if extent is None else extent,
             tolerance=self._tolerance,
             metadata=self._metadata if metadata is None else metadata,
+            origin=None if self._origin is None else (float(self._origin[0]), float(self._origin[1])),
         )
 
     @property

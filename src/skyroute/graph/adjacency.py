@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from skyroute.decomposition.quadtree import Decomposition
 
-__all__ = ["Adjacency", "adjacency"]
+__all__ = ["Adjacency", "adjacency", "edge_keys", "from_keys", "probe_edges"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,10 +33,15 @@ class Adjacency:
         return int(self.indices.shape[0])
 
 
-def adjacency(dec: Decomposition) -> Adjacency:
-    """Adjacency of the free (zone > 0) leaves of ``dec``."""
-    n_leaves = len(dec)
-    free = np.flatnonzero(dec.zones > 0)
+def probe_edges(
+    dec: Decomposition, sources: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Directed edges ``(src, dst)`` found by probing around the free leaves ``sources``.
+
+    Every adjacency of two free leaves is found from its smaller (or equal) side, so
+    probing from all free leaves finds every edge once or twice.
+    """
+    free = sources[dec.zones[sources] > 0]
     x0 = dec.ix[free]
     y0 = dec.iy[free]
     s = dec.span[free]
@@ -53,14 +58,30 @@ def adjacency(dec: Decomposition) -> Adjacency:
     ok = dst >= 0
     src, dst = src[ok], dst[ok]
     ok = dec.zones[dst] > 0
-    src, dst = src[ok], dst[ok]
+    return src[ok], dst[ok]
+
+
+def edge_keys(src: NDArray[np.int64], dst: NDArray[np.int64], n_leaves: int) -> NDArray[np.int64]:
+    """Sorted unique keys ``row * n_leaves + col`` of the symmetric closure of the edges."""
     a = np.concatenate([src, dst])
     b = np.concatenate([dst, src])
     key = np.sort(a * np.int64(n_leaves) + b)
     if len(key):
         key = key[np.concatenate([[True], key[1:] != key[:-1]])]
+    return key
+
+
+def from_keys(key: NDArray[np.int64], n_leaves: int) -> Adjacency:
+    """The CSR adjacency of sorted unique edge keys (see :func:`edge_keys`)."""
     rows = key // n_leaves
     cols = key % n_leaves
     indptr = np.zeros(n_leaves + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n_leaves), out=indptr[1:])
     return Adjacency(indptr=indptr, indices=cols.astype(np.int64))
+
+
+def adjacency(dec: Decomposition) -> Adjacency:
+    """Adjacency of the free (zone > 0) leaves of ``dec``."""
+    n_leaves = len(dec)
+    src, dst = probe_edges(dec, np.arange(n_leaves, dtype=np.int64))
+    return from_keys(edge_keys(src, dst, n_leaves), n_leaves)

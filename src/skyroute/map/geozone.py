@@ -3,7 +3,7 @@
 A :class:`Zone` is one restriction of the airspace, as published in EUROCAE
 ED-269 / ED-318 files or written as a plain GeoJSON no-fly area. Its shape is
 in WGS84 (lon, lat) degrees; planning converts it to a map's local metres
-(:mod:`skyroute.airspace.units`).
+(:mod:`skyroute.map.restriction`).
 
 Semantics (issue 13):
 
@@ -165,6 +165,8 @@ class VerticalLimit:
 class Volume:
     """A horizontal shape (WGS84 lon/lat) between two vertical limits.
 
+    The shape is a (Multi)Polygon for published zones; static no-fly files read by
+    :func:`skyroute.load_city` may also hold lines and points (obstacles without area).
     ``circle`` holds ``(lon, lat, radius_m)`` for a circular projection (``shape`` is
     then a polygon around it, for display); otherwise None and ``shape`` is the
     (Multi)Polygon itself.
@@ -176,8 +178,10 @@ class Volume:
     circle: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.shape, shapely.Polygon | shapely.MultiPolygon) or self.shape.is_empty:
-            raise InvalidInputError(f"a zone volume needs a non-empty (Multi)Polygon, got {self.shape!r}")
+        if not isinstance(self.shape, shapely.Geometry) or self.shape.is_empty:
+            raise InvalidInputError(f"a zone volume needs a non-empty shape, got {self.shape!r}")
+        if self.shape.geom_type == "GeometryCollection":
+            raise InvalidInputError("a zone volume's shape cannot be a GeometryCollection")
         if self.circle is not None and not (self.circle[2] > 0 and math.isfinite(self.circle[2])):
             raise InvalidInputError(f"a circle radius must be > 0 m, got {self.circle[2]!r}")
 
@@ -263,7 +267,7 @@ class Zone:
         ED-318 ``variant``: ``COMMON`` or ``CUSTOMIZED``).
     repulsion
         Optional repulsion [m^2] for this zone's unit (number or 2x2); None uses
-        the defaults of :func:`~skyroute.airspace.units.zone_units`.
+        the defaults of :func:`~skyroute.map.restriction.zone_units`.
     source
         Where it was read (file and index), for messages.
     properties

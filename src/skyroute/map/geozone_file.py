@@ -29,7 +29,7 @@ wrapper. Everything else that is wrong is collected and raised once as an
 index) and the reason; a bad zone never silently disappears.
 
 All shapes are WGS84 (lon, lat) degrees. The geometry parsing is the project's
-one GeoJSON parser (:mod:`skyroute.io._geojson_parse`).
+one GeoJSON parser (:mod:`skyroute.common.geojson`).
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ import logging
 import math
 import numbers
 import os
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -47,7 +48,9 @@ from typing import Any
 import shapely
 
 from skyroute._errors import InvalidInputError
-from skyroute.airspace.zone import (
+from skyroute.common.geojson import Context, describe, load_document, parse_features, parse_geometry
+from skyroute.field.unit import validate_repulsion
+from skyroute.map.geozone import (
     DAYS,
     FEET_M,
     RESTRICTIONS,
@@ -60,7 +63,6 @@ from skyroute.airspace.zone import (
     Zone,
     parse_time,
 )
-from skyroute.io._geojson_parse import Context, describe, load_document, parse_features, parse_geometry
 
 __all__ = ["ZONE_FORMATS", "ZoneFile", "circle_polygon", "read_zone_file", "read_zones"]
 
@@ -73,6 +75,8 @@ _CIRCLE_SEGMENTS = 64
 _EARTH_M_PER_DEG = 111_320.0  # metres per degree of latitude (display polygons only)
 _RESTRICTION_ALIASES = {"REQ_AUTHORIZATION": "REQ_AUTHORISATION"}
 _ZONE_KEYS_318 = ("identifier", "type")
+_ZONE_TYPES = ("Point", "Polygon", "MultiPolygon")
+_STATIC_TYPES = ("Point", "LineString", "Polygon", "MultiPoint", "MultiLineString", "MultiPolygon")
 
 
 @dataclass(frozen=True)
@@ -94,7 +98,7 @@ def circle_polygon(
     """A polygon (lon, lat) that contains the circle of ``radius_m`` [m] around (lon, lat).
 
     For display and overlap tests only: planning projects the exact centre and
-    builds the circle in metres (:mod:`skyroute.airspace.units`). The polygon is
+    builds the circle in metres (:mod:`skyroute.map.restriction`). The polygon is
     circumscribed (its edges touch the circle) on a local equirectangular scale,
     enlarged by 1 % to cover the scale's error over a zone's size.
     """
@@ -118,15 +122,19 @@ def circle_polygon(
 class _Zone:
     """Problems of one zone, prefixed by its identifier (or index)."""
 
-    def __init__(self, ctx: Context, path: str, label: str) -> None:
+    def __init__(self, ctx: Context, path: str, label: str, *, static: bool = False) -> None:
         self.ctx = ctx
         self.path = path
         self.label = label
+        self.static = static
         self.n0 = len(ctx.problems)
 
     def add(self, sub: str, message: str) -> None:
         where = f"{self.path}.{sub}" if sub else self.path
-        self.ctx.problems.append(f"zone {self.label} ({where}): {message}")
+        if self.static:
+            self.ctx.problems.append(f"{self.label}: {where}: {message}")
+        else:
+            self.ctx.problems.append(f"zone {self.label} ({where}): {message}")
 
     @property
     def ok(self) -> bool:
@@ -536,11 +544,17 @@ def _read_ed269(items: Sequence[Any], key: str, ctx: Context) -> list[Zone]:
 # -- ED-318 and plain GeoJSON ---------------------------------------------------------
 
 
-def _read_features(doc: Mapping[str, Any], ctx: Context, *, ed318: bool) -> list[Zone]:
+def _read_features(doc: Mapping[str, Any], ctx: Context, *, ed318: bool, static: bool = False) -> list[Zone]:
     raw_features = doc.get("features")
     if isinstance(raw_features, list) and not raw_features:
         return []
+    n0 = len(ctx.problems)
     features, _, _ = parse_features(doc, ctx, allow_single=not ed318)
+    if static:  # name the feature first, as load_city's restriction messages always did
+        for k in range(n0, len(ctx.problems)):
+            m = re.match(r"features\[(\d+)\]", ctx.problems[k])
+            if m:
+                ctx.problems[k] = f"feature {m.group(1)}: {ctx.problems[k]}"
     parsed = {f.index: f for f in features}
     out: list[Zone] = []
     seen: dict[str, str] = {}
@@ -553,7 +567,7 @@ def _read_features(doc: Mapping[str, Any], ctx: Context, *, ed318: bool) -> list
         fid = raw.get("id", _MISSING) if isinstance(raw, Mapping) else _MISSING
         ident_raw = props.get("identifier", props.get("id", fid)) if ed318 else props.get("id", fid)
         label = repr(ident_raw) if isinstance(ident_raw, str) else f"feature {i}"
-        z = _Zone(ctx, path, label)
+        z = _Zone(ctx, path, f"feature {i}" if static else label, static=static)
         f = parsed.get(i)
         if f is None:  # the shared parser reported why
             continue
@@ -591,6 +605,15 @@ def _read_features(doc: Mapping[str, Any], ctx: Context, *, ed318: bool) -> list
                     str(r) for r in props.get("reason") or () if isinstance(props.get("reason"), list)
                 ),
             }
+        elif static:  # load_city restrictions: every feature is an obstacle, always
+            ident = f"feature-{i}"
+            restriction, periods = "PROHIBITED", ()
+            band = (VerticalLimit(None), VerticalLimit(None))
+            radius = props.get("radius_m", _MISSING)
+            extra = {
+                "name": _text(props.get("name")),
+                "repulsion": _repulsion(props, f"feature {i} repulsion", z),
+            }
         else:
             ident = _identifier(ident_raw, z, fallback=f"feature-{i}")
             restriction = _restriction(props.get("restriction", "PROHIBITED"), "properties.restriction", z)
@@ -600,22 +623,38 @@ def _read_features(doc: Mapping[str, Any], ctx: Context, *, ed318: bool) -> list
                 names=("lower_m", "", "upper_m", ""),
             )  # fmt: skip
             radius = props.get("radius_m", _MISSING)
-            extra = {"name": _text(props.get("name")), "repulsion": props.get("repulsion")}
+            what = f"zone {label} ({path}.properties.repulsion)"
+            extra = {"name": _text(props.get("name")), "repulsion": _repulsion(props, what, z)}
         geom = f.node.geometry
         circle = None
         shape: shapely.Geometry | None = None
-        if geom.geom_type == "Point":
+        if geom.geom_type == "Point" and not (static and radius is _MISSING):
             c = _circle([geom.x, geom.y], radius, "geometry", z, scale=1.0)
             if isinstance(c, tuple):
                 circle = c
                 shape = circle_polygon(*c)
+        elif static:
+            shape = geom if _lonlat_ok(geom, "geometry", z) else None
         elif _polygonal(geom, "geometry", z):
             shape = geom
         volumes = [Volume(shape, band[0], band[1], circle)] if shape is not None and band is not None else []
         extra["source"] = f"{ctx.source} {path}"
         extra["properties"] = dict(props)
-        _finish(z, ident, restriction, volumes, periods, extra, seen, out)
+        _finish(z, ident, restriction, volumes, periods, extra, {} if static else seen, out)
     return out
+
+
+def _repulsion(props: Mapping[str, Any], what: str, z: _Zone) -> Any:
+    """The validated ``repulsion`` property (2x2 [m^2]), or None if absent or bad (problem added)."""
+    value = props.get("repulsion")
+    if value is None:
+        return None
+    try:
+        return validate_repulsion(value, what=what)
+    except InvalidInputError as exc:
+        z.ctx.problems.append(str(exc))
+        z.n0 -= 1  # the zone is bad even though the problem carries no zone prefix
+        return None
 
 
 def _geojson_periods(props: Mapping[str, Any], z: _Zone) -> tuple[TimePeriod, ...] | None:
@@ -662,7 +701,7 @@ def _sniff(doc: Any) -> str | None:
 
 
 def read_zone_file(
-    source: str | os.PathLike[str] | Mapping[str, Any], *, format: str | None = None
+    source: str | os.PathLike[str] | Mapping[str, Any], *, format: str | None = None, static: bool = False
 ) -> ZoneFile:
     """Read every zone of a GeoJSON, ED-269 or ED-318 document.
 
@@ -672,6 +711,13 @@ def read_zone_file(
         A file path, or an already parsed JSON mapping.
     format
         One of :data:`ZONE_FORMATS`; default: detected from the content.
+    static
+        Read a plain GeoJSON file as :func:`skyroute.load_city`'s ``restrictions``:
+        every feature is a PROHIBITED zone in force at all times and heights (its
+        time and band properties are not read), any geometry but a
+        GeometryCollection is accepted (lines and points are obstacles without
+        area; a Point with ``radius_m`` is a circle), and problems are named
+        ``feature <index>``.
 
     Returns
     -------
@@ -699,11 +745,13 @@ def read_zone_file(
       - zone 'X1' (UASZoneList[0].restriction): unknown restriction 'BANNED'; ...
       - zone 'X1' (UASZoneList[0].geometry): expected a non-empty array of volumes, got nothing
     """
-    doc, name = load_document(source, "zone file")
-    fmt = format if format is not None else _sniff(doc)
+    doc, name = load_document(source, "restrictions file" if static else "zone file")
+    if static and format not in (None, "geojson"):
+        raise InvalidInputError(f"static restrictions are plain GeoJSON, got format={format!r}")
+    fmt = "geojson" if static else format if format is not None else _sniff(doc)
     ctx = Context(
         source=name, fmt="zone file", strict=False, log=log,
-        geometry_types=("Point", "Polygon", "MultiPolygon"), read_repulsion=False,
+        geometry_types=_STATIC_TYPES if static else _ZONE_TYPES, read_repulsion=False,
     )  # fmt: skip
     if fmt not in ZONE_FORMATS:
         if format is not None:
@@ -730,9 +778,11 @@ def read_zone_file(
             ctx.add("", f"expected a GeoJSON object, got {describe(doc)}")
             zones = []
         else:
-            zones = _read_features(doc, ctx, ed318=fmt == "ed318")
+            zones = _read_features(doc, ctx, ed318=fmt == "ed318", static=static)
             metadata = {k: v for k, v in doc.items() if k not in ("features", "type")}
     if ctx.problems:
+        if static:  # in feature order
+            ctx.problems.sort(key=lambda p: int(m.group(1)) if (m := re.match(r"feature (\d+)", p)) else -1)
         raise ctx.fail()
     log.info("%s: %d zones (%s)", name, len(zones), fmt)
     return ZoneFile(tuple(zones), fmt, name, metadata)

@@ -6,12 +6,13 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import shapely
 
 from skyroute import InvalidInputError
 from skyroute.airspace import read_zone_file, read_zones
-from skyroute.airspace.zone import FEET_M
+from skyroute.map.geozone import FEET_M
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "zones"
 
@@ -76,7 +77,9 @@ def test_plain_geojson_no_fly():
     assert set(z) == {"tfr-market", "crane", "rooftops"}  # feature id, then properties.id
     assert z["tfr-market"].volumes[0].upper.value_m == 120.0
     assert z["crane"].volumes[0].circle[2] == 40.0 and z["crane"].restriction == "PROHIBITED"
-    assert z["rooftops"].restriction == "CONDITIONAL" and z["rooftops"].repulsion == 400
+    assert z["rooftops"].restriction == "CONDITIONAL" and np.array_equal(
+        z["rooftops"].repulsion, 400 * np.eye(2)
+    )
     assert z["rooftops"].volumes[0].shape.geom_type == "MultiPolygon"
 
 

@@ -12,9 +12,9 @@ import shapely
 
 from skyroute import InvalidInputError
 from skyroute.airspace import Ground, read_zones, zone_units
-from skyroute.airspace.units import applicable_zones, local_shape
-from skyroute.airspace.zone import DailyPeriod, TimePeriod, VerticalLimit, Volume, Zone, parse_time
-from skyroute.projection import LocalProjection
+from skyroute.map.geozone import DailyPeriod, TimePeriod, VerticalLimit, Volume, Zone, parse_time
+from skyroute.map.projection import LocalProjection
+from skyroute.map.restriction import applicable_zones, local_shape
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "zones"
 SQUARE = shapely.box(24.94, 60.17, 24.941, 60.171)
@@ -140,9 +140,9 @@ def test_conditional_unit_is_soft():
     (u,) = zone_units([z], PROJ, at="2026-12-20T10:00Z", altitude_m=50)
     shape = local_shape(z, PROJ)
     assert u.kind == "Point" and shape.covers(u.geometry)
-    # the default repulsion puts risk 1/2 on the farthest boundary point
+    # the default repulsion puts risk 0.2 on the farthest boundary point
     far = shapely.hausdorff_distance(u.geometry, shape.boundary)
-    assert math.exp(-(far**2) / u.repulsion[0, 0]) == pytest.approx(0.5)
+    assert math.exp(-(far**2) / u.repulsion[0, 0]) == pytest.approx(0.2)
     (own,) = zone_units([z], PROJ, at="2026-12-20T10:00Z", altitude_m=50, conditional_repulsion=100.0)
     assert own.repulsion[0, 0] == 100.0
 
@@ -154,5 +154,7 @@ def test_zone_validation():
         zone(ident="")
     with pytest.raises(InvalidInputError, match="vertical reference"):
         VerticalLimit(1.0, "QNH")
-    with pytest.raises(InvalidInputError, match="Polygon"):
-        Volume(shapely.Point(0, 0))
+    with pytest.raises(InvalidInputError, match="non-empty"):
+        Volume(shapely.Polygon())
+    with pytest.raises(InvalidInputError, match="GeometryCollection"):
+        Volume(shapely.GeometryCollection([shapely.Point(0, 0)]))

@@ -1,0 +1,359 @@
+"""Incremental decomposition: add or remove one unit without a full rebuild.
+
+The quadtree build (:class:`_Builder`) decides every cell from its own state only:
+its position and level, the units it inherited (those not yet in the safest zone
+for an ancestor) and the floor of the units its ancestors dropped. Adding or
+removing a unit ``u`` therefore changes
+
+1. the decision and the leaves of the cells where ``u`` is inherited, and of
+   every cell below a leaf that now splits ("fresh" cells): those subtrees are
+   re-run through the same build steps, from the root down;
+2. below a cell ``c`` where ``u`` is dropped (its bound reaches the build's split level): nothing
+   but the floor ``m_u(c)`` of the leaves' risk bound. Adding ``u`` lowers their
+   bound to ``min(bound, m_u(c))``; removing it can only raise the bound of the
+   leaves whose bound *was* ``m_u(c)``, and those (only) are re-run from ``c``'s
+   children.
+
+The descent runs the build's own :meth:`_Builder.step` on the cells it visits, so
+the leaves, zones and bounds are identical to a full build of the new field
+whatever the per-cell routine does (the property tests compare them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from skyroute._errors import InvalidInputError
+from skyroute.decomposition.morton import morton_encode
+from skyroute.decomposition.quadtree import Decomposition, _Builder, _Level
+from skyroute.field.risk_field import RiskField
+
+__all__ = ["LeafPatch", "cell_ranges", "expand_ranges", "update_decomposition"]
+
+_INTERNAL, _LEAF, _FRESH = 0, 1, 2
+_DIFF, _NEW, _TARGET = 0, 1, 2
+
+
+@dataclass(frozen=True, eq=False)
+class LeafPatch:
+    """The result of one incremental update.
+
+    Attributes
+    ----------
+    decomposition
+        The new decomposition (identical to a full build of the new field).
+    kept
+        (L_old,) new index of every old leaf, -1 where it was replaced.
+    added
+        Indices (in the new decomposition) of the leaves that are not old leaves.
+    regions
+        (R, 3) replaced cells (ix, iy, level): every old leaf inside them was
+        removed and every added leaf lies inside them.
+    risk_changed
+        Indices (new) of kept leaves whose risk bound changed.
+    visited
+        Number of cells the descent decided.
+    """
+
+    decomposition: Decomposition
+    kept: NDArray[np.int64]
+    added: NDArray[np.int64]
+    regions: NDArray[np.int64]
+    risk_changed: NDArray[np.int64]
+    visited: int
+
+
+def _risk(dec: Decomposition) -> NDArray[np.float64]:
+    """The leaves' d~^2 bounds (always set after construction)."""
+    assert dec.risk_m is not None
+    return dec.risk_m
+
+
+def _old_status(dec: Decomposition, level: _Level) -> NDArray[np.int64]:
+    """For each cell: an old internal node, exactly an old leaf, or inside a larger old leaf."""
+    idx = dec.locate_cells(level.ix, level.iy)
+    lev = dec.level[idx]
+    return np.where(lev < level.k, _FRESH, np.where(lev == level.k, _LEAF, _INTERNAL))
+
+
+def _unit_level(level: _Level, u: int) -> _Level:
+    """``level`` with ``u`` as the only pair of every cell."""
+    n = len(level)
+    return _Level(
+        level.k,
+        level.ix,
+        level.iy,
+        np.arange(n + 1, dtype=np.int64),
+        np.full(n, u, dtype=np.int64),
+        level.floor_m,
+    )
+
+
+def cell_ranges(
+    codes: NDArray[np.int64], c0: NDArray[np.int64], span: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Index range [lo, hi) of the sorted Morton ``codes`` in each cell (first code ``c0``, side ``span``)."""
+    lo = np.searchsorted(codes, c0, side="left")
+    hi = np.searchsorted(codes, c0 + span * span, side="left")
+    return lo, hi
+
+
+def expand_ranges(lo: NDArray[np.int64], hi: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The concatenated integer ranges [lo[i], hi[i])."""
+    n = hi - lo
+    total = int(n.sum())
+    if total == 0:
+        return np.empty(0, dtype=np.int64)
+    starts = np.repeat(lo - (np.cumsum(n) - n), n)
+    return starts + np.arange(total, dtype=np.int64)
+
+
+def _patch_unit(
+    dec: Decomposition,
+    builder: _Builder,
+    unit: int,
+    *,
+    unit_builder: _Builder,
+    added: bool,
+) -> LeafPatch:
+    """Update ``dec`` after one unit was added to or removed from its field.
+
+    Parameters
+    ----------
+    dec
+        The decomposition of the old field (a quadtree, same extent and options).
+    builder
+        The build routine of the NEW field.
+    unit
+        The changed unit's index in ``unit_builder``'s field.
+    unit_builder
+        The build routine of the field that holds the unit: the new field when it
+        was added, the old one when it was removed.
+    added
+        True for an addition, False for a removal.
+    """
+    m_split = builder.m_split
+    depth = builder.depth
+    old_codes = dec.codes
+    old_risk = _risk(dec)
+    level = builder.root_level()
+    mode = np.full(1, _DIFF, dtype=np.int64)
+    out: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.int8], NDArray[np.float64]]] = []
+    regions: list[tuple[NDArray[np.int64], NDArray[np.int64], int]] = []
+    floors: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.float64]]] = []
+    target_codes = np.empty(0, dtype=np.int64)
+    visited = 0
+    while len(level):
+        k = level.k
+        span = np.int64(1) << (depth - k)
+        visited += len(level)
+        st = builder.step(level)
+        leaf = st.leaf
+        status = np.where(mode == _NEW, _FRESH, _old_status(dec, level))
+        if leaf.any():
+            out.append((level.ix[leaf], level.iy[leaf], k, st.zone[leaf], st.cell_m[leaf]))
+        split = ~leaf
+        fresh = status == _FRESH
+        # replaced regions: new leaves outside fresh subtrees, and old leaves that now split
+        repl = ~fresh & (leaf | (status == _LEAF))
+        if repl.any():
+            regions.append((level.ix[repl], level.iy[repl], k))
+        diff = mode == _DIFF
+        u_kept = np.zeros(len(level), dtype=bool)
+        if diff.any():
+            sub = level.select(diff)
+            _, _, um_pairs = unit_builder.classify(_unit_level(sub, unit))
+            u_kept[diff] = um_pairs < m_split  # inherited by the children (the build's own rule)
+            drop = np.zeros(len(level), dtype=bool)
+            drop[diff] = um_pairs >= m_split
+            floor_cells = drop & split & (status == _INTERNAL)
+            if floor_cells.any():
+                um = np.zeros(len(level))
+                um[diff] = um_pairs
+                fx, fy, fm = level.ix[floor_cells], level.iy[floor_cells], um[floor_cells]
+                floors.append((fx, fy, k, fm))
+                if not added:  # leaves whose bound was this unit's floor are re-run from here
+                    lo, hi = cell_ranges(old_codes, morton_encode(fx, fy), np.full(len(fx), span))
+                    cand = expand_ranges(lo, hi)
+                    which = np.repeat(np.arange(len(fx)), hi - lo)
+                    hit = cand[old_risk[cand] == fm[which]]
+                    if len(hit):
+                        target_codes = np.union1d(target_codes, old_codes[hit])
+        # which children go on
+        go = split & ((mode == _NEW) | (status == _LEAF) | (diff & u_kept) | ((mode == _TARGET) & split))
+        child_mode_of_parent = np.where((mode == _NEW) | (status == _LEAF), _NEW, mode)
+        ch = st.children
+        if not len(ch):
+            break
+        parent = st.parent
+        keep = go[parent]
+        cmode = child_mode_of_parent[parent]
+        # children of a floor cell that hold a target leaf (removal)
+        if len(target_codes):
+            cspan = span // 2
+            lo, hi = cell_ranges(target_codes, morton_encode(ch.ix, ch.iy), np.full(len(ch), cspan))
+            has_target = hi > lo
+            tgt = has_target & ~keep & split[parent] & (status[parent] == _INTERNAL)
+            tgt &= (mode[parent] == _TARGET) | (mode[parent] == _DIFF)
+            keep |= tgt
+            cmode = np.where(tgt, _TARGET, cmode)
+            # target-mode parents pass on only the children holding targets
+            keep &= ~((mode[parent] == _TARGET) & ~has_target)
+        level = ch.select(keep)
+        mode = cmode[keep]
+    return _splice(dec, builder, out, regions, floors, added=added, visited=visited)
+
+
+def _splice(
+    dec: Decomposition,
+    builder: _Builder,
+    out: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.int8], NDArray[np.float64]]],
+    regions: list[tuple[NDArray[np.int64], NDArray[np.int64], int]],
+    floors: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.float64]]],
+    *,
+    added: bool,
+    visited: int,
+) -> LeafPatch:
+    depth = builder.depth
+    codes = dec.codes
+    n_old = len(dec)
+    removed = np.zeros(n_old, dtype=bool)
+    reg_rows = []
+    for rx, ry, k in regions:
+        span = np.int64(1) << (depth - k)
+        lo, hi = cell_ranges(codes, morton_encode(rx, ry), np.full(len(rx), span))
+        removed[expand_ranges(lo, hi)] = True
+        reg_rows.append(np.column_stack([rx, ry, np.full(len(rx), k)]))
+    risk = _risk(dec).copy()
+    for fx, fy, k, fm in floors:
+        if not added:
+            continue  # removal: the affected leaves were re-run (and replaced)
+        span = np.int64(1) << (depth - k)
+        lo, hi = cell_ranges(codes, morton_encode(fx, fy), np.full(len(fx), span))
+        idx = expand_ranges(lo, hi)
+        m = np.repeat(fm, hi - lo)
+        np.minimum.at(risk, idx, m)
+    keep_idx = np.flatnonzero(~removed)
+    if out:
+        nix = np.concatenate([o[0] for o in out])
+        niy = np.concatenate([o[1] for o in out])
+        nlev = np.concatenate([np.full(len(o[0]), o[2], dtype=np.int64) for o in out])
+        nzone = np.concatenate([o[3] for o in out]).astype(np.int8)
+        nm = np.concatenate([o[4] for o in out])
+    else:
+        nix = niy = nlev = np.empty(0, dtype=np.int64)
+        nzone = np.empty(0, dtype=np.int8)
+        nm = np.empty(0)
+    ncode = morton_encode(nix, niy)
+    order = np.argsort(ncode, kind="stable")
+    nix, niy, nlev, nzone, nm, ncode = (
+        nix[order],
+        niy[order],
+        nlev[order],
+        nzone[order],
+        nm[order],
+        ncode[order],
+    )
+    kcodes = codes[keep_idx]
+    pos = np.searchsorted(kcodes, ncode)
+    total = len(keep_idx) + len(nix)
+    is_new = np.zeros(total, dtype=bool)
+    new_pos = pos + np.arange(len(nix))
+    is_new[new_pos] = True
+    old_pos = np.flatnonzero(~is_new)
+
+    def merge(old_vals: NDArray, new_vals: NDArray) -> NDArray:
+        res = np.empty(total, dtype=np.result_type(old_vals, new_vals))
+        res[old_pos] = old_vals
+        res[new_pos] = new_vals
+        return res
+
+    new_dec = builder.decomposition(
+        merge(dec.ix[keep_idx], nix),
+        merge(dec.iy[keep_idx], niy),
+        merge(dec.level[keep_idx], nlev),
+        merge(dec.zones[keep_idx], nzone).astype(np.int8),
+        merge(risk[keep_idx], nm),
+        build_s=0.0,
+        presorted=True,
+    )
+    kept = np.full(n_old, -1, dtype=np.int64)
+    kept[keep_idx] = old_pos
+    changed = keep_idx[risk[keep_idx] != _risk(dec)[keep_idx]]
+    return LeafPatch(
+        decomposition=new_dec,
+        kept=kept,
+        added=new_pos.astype(np.int64),
+        regions=np.concatenate(reg_rows) if reg_rows else np.empty((0, 3), dtype=np.int64),
+        risk_changed=kept[changed],
+        visited=visited,
+    )
+
+
+def _builder(dec: Decomposition, field: RiskField) -> _Builder:
+    return _Builder(
+        field, extent=dec.extent, zones=dec.zone_bounds, min_cell_m=dec.min_cell_m, max_cell_m=dec.max_cell_m,
+        bound=dec.bound,  # type: ignore[arg-type]
+        uniform=False, split_risk=dec.split_risk, geometry=(dec.origin, dec.root_size, dec.depth),
+    )  # fmt: skip
+
+
+def update_decomposition(
+    dec: Decomposition,
+    field: RiskField,
+    *,
+    added: int | None = None,
+    removed: int | None = None,
+    old_field: RiskField | None = None,
+) -> LeafPatch:
+    """The decomposition of ``field``, from ``dec`` (of the old field) and one changed unit.
+
+    Parameters
+    ----------
+    dec
+        A quadtree decomposition (:func:`~skyroute.decompose`) of the old field.
+    field
+        The new field: the old one with one unit added, or one removed. It must
+        share the old field's kernel origin (``RiskField(origin=...)``) so that
+        both evaluate every cell with the same arithmetic.
+    added
+        Index in ``field`` of the added unit.
+    removed
+        Index in ``old_field`` of the removed unit (give ``old_field`` too).
+
+    Returns
+    -------
+    LeafPatch
+        The new decomposition (identical to ``decompose(field, ...)`` with ``dec``'s
+        options) and what changed, for the graph patch
+        (:func:`skyroute.graph.update.patch_adjacency`).
+
+    Raises
+    ------
+    InvalidInputError
+        If not exactly one of ``added`` / ``removed`` is given, the index is out of
+        range, ``dec`` is a grid, or the fields do not share an origin.
+    """
+    if (added is None) == (removed is None):
+        raise InvalidInputError("give exactly one of added= or removed=")
+    if dec.kind != "quadtree":
+        raise InvalidInputError(f"only quadtree decompositions can be updated, got kind {dec.kind!r}")
+    if removed is not None:
+        if old_field is None:
+            raise InvalidInputError("removed= needs old_field= (the field that holds the removed unit)")
+        ref, idx = old_field, removed
+    else:
+        ref, idx = field, added  # type: ignore[assignment]
+    if not (isinstance(idx, int | np.integer) and 0 <= idx < len(ref)):
+        raise InvalidInputError(f"unit index {idx!r} is out of range for a field of {len(ref)} units")
+    if old_field is not None and not np.array_equal(old_field.flat.origin, field.flat.origin):
+        raise InvalidInputError(
+            "the old and new fields have different kernel origins; "
+            "build both with the same RiskField(origin=...)"
+        )
+    new_builder = _builder(dec, field)
+    unit_builder = new_builder if added is not None else _builder(dec, ref)
+    return _patch_unit(dec, new_builder, int(idx), unit_builder=unit_builder, added=added is not None)
