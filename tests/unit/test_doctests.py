@@ -37,6 +37,7 @@ MODULES = [
     "skyroute.map.geozone_file",
     "skyroute.map.restriction",
     "skyroute.airspace.live",
+    "skyroute.batch.request",
 ]
 
 

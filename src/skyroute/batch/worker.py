@@ -1,0 +1,329 @@
+"""What one batch worker does: open a saved build once, then plan chunks of requests.
+
+Every engine (in-process, local worker processes, Ray actors) plans through
+:class:`PlanningContext`, so they give identical results. Requests travel to the
+workers as :data:`WorkItem` tuples (index, id, (lon, lat) points, risk weight);
+planning runs in the build's local metric coordinates [m].
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import logging
+import math
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
+from skyroute.bundle import Bundle, load_bundle
+from skyroute.decomposition import Decomposition, load_with_attachments
+from skyroute.planner import Planner
+from skyroute.projection import LocalProjection
+from skyroute.route import evaluate_route, route_collides
+
+from .request import BatchRequest
+from .result import BatchResult
+
+__all__ = [
+    "BatchOptions",
+    "PlanningContext",
+    "WorkItem",
+    "build_parts",
+    "bundle_from_parts",
+    "memory_usage",
+    "open_build",
+    "work_items",
+]
+
+log = logging.getLogger(__name__)
+
+WorkItem = tuple[int, str, tuple[tuple[float, float], ...], float | None, str | None]
+"""(index, id, (lon, lat) points, risk weight, read error): what a worker receives per request."""
+
+_PLANNER_CACHE = 8  # planners kept per worker, one per distinct risk weight
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """Planning options shared by every request of a batch.
+
+    Attributes
+    ----------
+    snap_m : float or None
+        Move an endpoint that lies in an obstacle cell up to this far [m] to the
+        nearest free cell; None (default) rejects such requests.
+    smooth : bool
+        Line-of-sight smoothing (default True).
+    metrics_step_m : float
+        Sampling step [m] of the peak and cumulative risk of each route (see
+        :func:`skyroute.evaluate_route`; length and clearance are exact). Default
+        1 m: the field's exact risk costs ~70 µs per sample on a district map, so
+        the 0.25 m of ``skyroute plan`` would cost ten times the planning itself.
+    """
+
+    snap_m: float | None = None
+    smooth: bool = True
+    metrics_step_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.snap_m is not None and not (math.isfinite(self.snap_m) and self.snap_m >= 0):
+            raise InvalidInputError(f"snap_m must be None or finite and >= 0, got {self.snap_m!r}")
+        if not isinstance(self.smooth, bool):
+            raise InvalidInputError(f"smooth must be a bool, got {self.smooth!r}")
+        if not (math.isfinite(self.metrics_step_m) and self.metrics_step_m > 0):
+            raise InvalidInputError(f"metrics_step_m must be > 0, got {self.metrics_step_m!r}")
+
+
+def work_items(requests: Sequence[BatchRequest], indices: Sequence[int] | None = None) -> list[WorkItem]:
+    """The compact per-request payload sent to workers (properties stay with the caller)."""
+    idx = range(len(requests)) if indices is None else indices
+    return [(i, requests[i].id, requests[i].points, requests[i].risk_weight, requests[i].error) for i in idx]
+
+
+# -- opening a build -------------------------------------------------------------
+
+
+def open_build(path: str | os.PathLike[str]) -> Bundle:
+    """Open a saved build for planning (the one function every worker loads builds with).
+
+    Each caller currently gets its own in-memory copy of the decomposition and the
+    field (see docs/batch.md for the measured per-worker memory).
+
+    Raises
+    ------
+    InvalidInputError
+        If the file is not a valid saved build.
+    """
+    return load_bundle(Path(path))
+
+
+_DEC_ARRAYS = ("ix", "iy", "level", "zones", "risk_m")
+
+
+def build_parts(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A saved build as plain parts: numpy arrays plus JSON-able headers and texts.
+
+    Made once by the driver for the object store (Ray's shared-memory store
+    hands numpy arrays to every reader on a node without a copy); rebuilt in a
+    worker by :func:`bundle_from_parts`. The file is validated by reading it.
+    """
+    dec, att = load_with_attachments(Path(path))
+    load_bundle(Path(path))  # full validation of the map attachments, as a worker would do
+    header = {
+        "origin": list(dec.origin),
+        "root_size": dec.root_size,
+        "depth": dec.depth,
+        "extent": list(dec.extent),
+        "zone_bounds": list(dec.zone_bounds),
+        "bound": dec.bound,
+        "kind": dec.kind,
+        "build_s": dec.build_s,
+        "min_cell_m": dec.min_cell_m,
+        "max_cell_m": None if math.isinf(dec.max_cell_m) else dec.max_cell_m,
+        "metadata": dec.metadata,
+    }
+    return {
+        "arrays": {name: np.asarray(getattr(dec, name)) for name in _DEC_ARRAYS},
+        "header": header,
+        "field_rgeojson": att["field.rgeojson"],
+        "map_json": att["map.json"],
+        "source": str(path),
+    }
+
+
+def bundle_from_parts(parts: dict[str, Any]) -> Bundle:
+    """Rebuild a :class:`~skyroute.bundle.Bundle` from :func:`build_parts` output.
+
+    The integer leaf arrays are used as given (read-only, not copied), so arrays
+    that live in a shared object store stay shared.
+    """
+    from skyroute.io.rgeojson import read_rgeojson
+
+    h = parts["header"]
+    a = parts["arrays"]
+    dec = Decomposition(
+        origin=(float(h["origin"][0]), float(h["origin"][1])),
+        root_size=float(h["root_size"]),
+        depth=int(h["depth"]),
+        ix=a["ix"],
+        iy=a["iy"],
+        level=a["level"],
+        zones=a["zones"],
+        extent=tuple(float(v) for v in h["extent"]),  # type: ignore[arg-type]
+        zone_bounds=tuple(float(v) for v in h["zone_bounds"]),
+        bound=str(h["bound"]),
+        kind=str(h["kind"]),
+        build_s=float(h["build_s"]),
+        min_cell_m=float(h["min_cell_m"]),
+        max_cell_m=math.inf if h["max_cell_m"] is None else float(h["max_cell_m"]),
+        metadata=dict(h["metadata"] or {}),
+        risk_m=a["risk_m"],
+    )
+    meta = json.loads(parts["map_json"])
+    e = [float(v) for v in meta["extent"]]
+    extent = (e[0], e[1], e[2], e[3])
+    field = read_rgeojson(json.loads(parts["field_rgeojson"])).replace(extent=extent)
+    proj = LocalProjection.from_dict(meta["projection"]) if meta.get("projection") else None
+    return Bundle(
+        field=field,
+        decomposition=dec,
+        projection=proj,
+        extent=extent,
+        altitude_m=meta.get("altitude_m"),
+        band_m=meta.get("band_m"),
+        radius_m=meta.get("radius_m"),
+        source=str(meta.get("source", "")),
+        summary=dict(meta.get("summary") or {}),
+    )
+
+
+# -- planning --------------------------------------------------------------------
+
+
+class PlanningContext:
+    """A worker's planning state: one build, and a planner per risk weight (built lazily).
+
+    Parameters
+    ----------
+    bundle
+        The loaded build (its field is the exact blocking geometry routes are verified against).
+    options
+        Batch planning options.
+    """
+
+    def __init__(self, bundle: Bundle, *, options: BatchOptions | None = None) -> None:
+        if bundle.projection is None:
+            raise InvalidInputError(
+                f"{bundle.source or 'this build'}: the map has no geographic reference (built from "
+                "RGeoJSON), so (lon, lat) requests cannot be placed on it"
+            )
+        self.bundle = bundle
+        self.options = options or BatchOptions()
+        self._planners: collections.OrderedDict[float | None, Planner] = collections.OrderedDict()
+
+    def planner(self, risk_weight: float | None) -> Planner:
+        """The planner for a risk weight ``w`` (cost ``s = 1 + w * risk``; None: the default)."""
+        p = self._planners.get(risk_weight)
+        if p is None:
+            dec = self.bundle.decomposition
+            if risk_weight is None:
+                p = Planner(dec)
+            else:
+                w = float(risk_weight)
+                p = Planner(dec, cost=lambda r: 1.0 + w * np.asarray(r))
+            self._planners[risk_weight] = p
+            while len(self._planners) > _PLANNER_CACHE:
+                self._planners.popitem(last=False)
+        else:
+            self._planners.move_to_end(risk_weight)
+        return p
+
+    def _local(self, lonlat: tuple[float, float], what: str) -> NDArray[np.float64]:
+        b = self.bundle
+        xy = np.asarray(b.to_local(np.array(lonlat, dtype=np.float64)), dtype=np.float64)
+        xmin, ymin, xmax, ymax = b.extent
+        inside = bool(np.isfinite(xy).all()) and xmin <= xy[0] <= xmax and ymin <= xy[1] <= ymax
+        if inside and b.radius_m is not None:
+            inside = bool(np.hypot(*xy) <= b.radius_m * (1 + 1e-9) + 1e-6)
+        if not inside:
+            raise InvalidInputError(
+                f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is outside the map area"
+            )
+        if self.options.snap_m is None and route_collides(xy[None, :], b.field):
+            field = b.field
+            u = field[int(field.nearest_unit(xy))]
+            name = u.properties.get("name") or u.properties.get("osm_id") or "a building"
+            raise InvalidInputError(
+                f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is inside a building or no-fly "
+                f"area ({name}); pick a point in open air"
+            )
+        return xy
+
+    def plan(self, item: WorkItem) -> BatchResult:
+        """Plan, verify and measure one request; failures become a result, never an exception."""
+        index, rid, points, weight, read_error = item
+        if read_error is not None:
+            return BatchResult(index=index, id=rid, status="invalid", error=read_error)
+        opts = self.options
+        try:
+            names = ["start"] + [f"via {k}" for k in range(len(points) - 2)] + ["goal"]
+            xy = [self._local(p, n) for p, n in zip(points, names, strict=True)]
+            route = self.planner(weight).plan_via(xy, smooth=opts.smooth, snap_m=opts.snap_m)
+        except NoRouteError as exc:
+            return BatchResult(index=index, id=rid, status="no_route", error=str(exc))
+        except SkyrouteError as exc:  # invalid input: off the map, in a building, ...
+            return BatchResult(index=index, id=rid, status="invalid", error=str(exc))
+        except Exception as exc:  # never stop the batch; logged with its traceback
+            log.exception("request %r (index %d) failed", rid, index)
+            return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")
+        try:
+            field = self.bundle.field
+            if route_collides(route.waypoints, field):
+                return BatchResult(
+                    index=index,
+                    id=rid,
+                    status="unsafe",
+                    error="the planned route touches the blocking geometry (exact check); not written",
+                )
+            m = evaluate_route(route.waypoints, field, step_m=opts.metrics_step_m)
+            lonlat = np.asarray(self.bundle.to_lonlat(route.waypoints), dtype=np.float64)
+        except Exception as exc:
+            log.exception("request %r (index %d): verification failed", rid, index)
+            return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")
+        return BatchResult(
+            index=index,
+            id=rid,
+            status="ok",
+            waypoints_m=route.waypoints,
+            lonlat=lonlat,
+            length_m=m.length_m,
+            peak_risk=m.peak_risk,
+            cumulative_risk=m.cumulative_risk,
+            min_clearance_m=m.min_clearance_m,
+            time_s=route.time_s,
+        )
+
+    def plan_chunk(self, items: Sequence[WorkItem]) -> list[BatchResult]:
+        """Plan a chunk of requests, in order."""
+        return [self.plan(item) for item in items]
+
+
+# -- memory accounting ------------------------------------------------------------
+
+
+def memory_usage(pid: int | None = None) -> dict[str, int]:
+    """Resident (``rss``), unique (``uss``: private pages) and proportional (``pss``) memory [bytes].
+
+    Read from ``/proc/PID/smaps_rollup`` (Linux); an empty dict where it is unavailable.
+    """
+    path = Path(f"/proc/{pid or os.getpid()}/smaps_rollup")
+    try:
+        text = path.read_text()
+    except OSError:
+        return {}
+    fields: dict[str, int] = {}
+    for line in text.splitlines()[1:]:
+        parts = line.split()
+        if len(parts) >= 2 and parts[0].endswith(":") and parts[1].isdigit():
+            fields[parts[0][:-1]] = int(parts[1]) * 1024
+    return {
+        "rss": fields.get("Rss", 0),
+        "pss": fields.get("Pss", 0),
+        "uss": fields.get("Private_Clean", 0) + fields.get("Private_Dirty", 0),
+    }
+
+
+def timed_open(path: str | os.PathLike[str], options: BatchOptions) -> tuple[PlanningContext, float]:
+    """Open a build and make its context; also return the time it took [s]."""
+    t0 = time.perf_counter()
+    ctx = PlanningContext(open_build(path), options=options)
+    ctx.planner(None)  # build the default graph up front, not in the first chunk
+    return ctx, time.perf_counter() - t0
