@@ -177,7 +177,26 @@ def part1(args: argparse.Namespace, tmp: Path) -> None:
         )
         print("  actors (after their last chunk):")
         print(fmt_mem(mem))
+    print(baseline())
     print(f"driver: {fmt_mem({os.getpid(): memory_usage()}).strip()}")
+
+
+def _baseline_worker() -> dict[str, int]:
+    """Memory of a process that imported skyroute and ran its kernels, but opened no build."""
+    field = skyroute.synthetic_city(n_buildings=5, size_m=100, seed=0)
+    skyroute.Planner(skyroute.decompose(field, min_cell_m=4.0)).plan((2.0, 2.0), (95.0, 95.0))
+    skyroute.evaluate_route(np.array([[2.0, 2.0], [95.0, 95.0]]), field)
+    return memory_usage()
+
+
+def baseline() -> str:
+    """One line: a bare worker's memory, to subtract from the workers' figures."""
+    import concurrent.futures
+    import multiprocessing
+
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        m = pool.submit(_baseline_worker).result()
+    return f"bare worker (skyroute imported, kernels run, no build): rss {m['rss'] / MB:.1f} MB, uss {m['uss'] / MB:.1f} MB"
 
 
 def _children(pid: int) -> list[int]:
@@ -215,13 +234,18 @@ def part2(args: argparse.Namespace, tmp: Path) -> None:
     stop = threading.Event()
     t_start = time.perf_counter()
 
+    print("  time [s]    done   driver RSS [MB]   worker RSS [MB] (each)   load", flush=True)
+
     def sample() -> None:
         while not stop.wait(args.sample_s):
-            kids = [k for k in _children(me) if memory_usage(k)]
+            kids = [
+                k for k in _children(me) if memory_usage(k).get("uss", 0) > 20 * MB
+            ]  # the planning workers
             worker = [memory_usage(k)["rss"] for k in kids]
-            samples.append(
-                (time.perf_counter() - t_start, done[0], memory_usage(me)["rss"], max(worker, default=0))
-            )
+            s = (time.perf_counter() - t_start, done[0], memory_usage(me)["rss"], max(worker, default=0))
+            samples.append(s)
+            each = " ".join(f"{w / MB:6.1f}" for w in worker)
+            print(f"  {s[0]:8.0f} {s[1]:7d}   {s[2] / MB:15.1f}   {each:>24}   {load_avg()}", flush=True)
 
     thread = threading.Thread(target=sample, daemon=True)
     thread.start()
@@ -241,12 +265,8 @@ def part2(args: argparse.Namespace, tmp: Path) -> None:
     print(
         f"done: {t:.1f} s, {len(reqs) / t:.1f} req/s, statuses {dict(counts)}, output {out.stat().st_size / MB:.0f} MB, load {load_avg()}"
     )
-    print("  time [s]   done    driver RSS [MB]   largest worker RSS [MB]")
-    step = max(1, len(samples) // 12)
-    for s in [*samples[::step], samples[-1]] if samples else []:
-        print(f"  {s[0]:8.0f} {s[1]:7d}   {s[2] / MB:15.1f}   {s[3] / MB:23.1f}")
     if samples:
-        tail = [s for s in samples if s[1] >= 0.1 * len(reqs)]
+        tail = [s for s in samples if 0.1 * len(reqs) <= s[1] < len(reqs) and s[3] > 0]
         if tail:
             w = [s[3] for s in tail]
             d = [s[2] for s in tail]
@@ -255,6 +275,7 @@ def part2(args: argparse.Namespace, tmp: Path) -> None:
                 f"driver RSS {min(d) / MB:.1f} .. {max(d) / MB:.1f} MB (peak over the whole run: "
                 f"worker {max(s[3] for s in samples) / MB:.1f} MB, driver {max(s[2] for s in samples) / MB:.1f} MB)"
             )
+    print("  " + baseline())
     print("  workers at the end:")
     print(fmt_mem(mem))
 

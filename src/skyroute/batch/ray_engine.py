@@ -94,7 +94,9 @@ class RayEngine:
 
     def _start(self) -> tuple[Any, bool]:
         ray = import_ray()
-        if ray.is_initialized() and self.address is None:
+        if ray.is_initialized():
+            if self.address is not None:
+                log.info("ray: already connected in this process; address %r not used", self.address)
             return ray, False
         kwargs: dict[str, Any] = {"include_dashboard": False, "logging_level": logging.WARNING}
         if self.address is not None:
@@ -119,7 +121,11 @@ class RayEngine:
             actor_cls = ray.remote(num_cpus=1)(_RayWorker)
             actors = [actor_cls.remote(arrays_ref, rest_ref, self.options) for _ in range(n)]
             log.info("ray: %d actors, chunks of %d", n, self.chunk_size)
-            yield from self._schedule(ray, actors, items)
+            try:
+                yield from self._schedule(ray, actors, items)
+            finally:
+                for actor in actors:
+                    ray.kill(actor)
         finally:
             if owned:
                 ray.shutdown()
