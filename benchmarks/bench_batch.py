@@ -34,7 +34,7 @@ import numpy as np
 
 import skyroute
 from skyroute.batch import BatchRequest, BatchWriter, iter_batch, memory_usage
-from skyroute.bundle import load_bundle, save_bundle
+from skyroute.decomposition import load_build, save_build
 
 ROOT = Path(__file__).resolve().parents[1]
 MB = 1024 * 1024
@@ -103,12 +103,12 @@ def build_demo(tmp: Path) -> Path:
     )
     dec = skyroute.decompose(city.field, min_cell_m=3.0)
     path = tmp / "demo.skyroute"
-    save_bundle(path, city, dec)
+    save_build(path, city, dec)
     return path
 
 
 def sizes(build: Path) -> str:
-    b = load_bundle(build)
+    b = load_build(build)
     dec = b.decomposition
     planner = skyroute.Planner(dec)
     dec_bytes = sum(
@@ -138,7 +138,7 @@ def sizes(build: Path) -> str:
 
 def part1(args: argparse.Namespace, tmp: Path) -> None:
     build = build_demo(tmp)
-    bundle = load_bundle(build)
+    bundle = load_build(build)
     reqs = make_requests(bundle, args.requests, seed=1)
     print(f"demo map: {sizes(build)}")
     print(f"{len(reqs)} requests, chunks of {args.chunk}; machine: {os.cpu_count()} CPUs, load {load_avg()}")
@@ -220,11 +220,11 @@ def part2(args: argparse.Namespace, tmp: Path) -> None:
     city = skyroute.load_city(src, altitude_m=args.big_altitude, radius_m=args.big_radius)
     dec = skyroute.decompose(city.field, min_cell_m=3.0)
     build = tmp / "big.skyroute"
-    save_bundle(build, city, dec)
+    save_build(build, city, dec)
     print(
         f"\n{src.name} at {args.big_altitude} m, radius {args.big_radius} m: {sizes(build)} (built in {time.perf_counter() - t0:.1f} s)"
     )
-    bundle = load_bundle(build)
+    bundle = load_build(build)
     reqs = make_requests(bundle, args.big_requests, seed=2)
     del bundle
     print(f"{len(reqs)} requests, local engine x{args.workers}, chunks of {args.chunk}, load {load_avg()}")

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import gc
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,9 +22,9 @@ from skyroute.batch import (
     read_requests,
     status_path_for,
 )
-from skyroute.bundle import load_bundle, save_bundle
 from skyroute.cli import main
-from skyroute.projection import LocalProjection
+from skyroute.decomposition import load_build, save_build
+from skyroute.map.projection import LocalProjection
 
 CENTER = (24.94, 60.17)  # (lon, lat)
 ALTITUDE_M = 30.0
@@ -68,13 +70,13 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     city = skyroute.load_city(map_path, altitude_m=ALTITUDE_M, center=CENTER, radius_m=200.0)
     dec = skyroute.decompose(city.field, min_cell_m=2.0)
     build = d / "town.skyroute"
-    save_bundle(build, city, dec)
+    save_build(build, city, dec)
     # a tampered build: the field holds a wall the decomposition does not know about
     wall_map = d / "walled.geojson"
     _write_map(wall_map, extra=[shapely.box(-2, -190, 2, 190)])
     walled = skyroute.load_city(wall_map, altitude_m=ALTITUDE_M, center=CENTER, radius_m=200.0)
     tampered = d / "tampered.skyroute"
-    save_bundle(tampered, walled, dec)
+    save_build(tampered, walled, dec)
     return {"dir": d, "map": map_path, "build": build, "tampered": tampered}
 
 
@@ -116,7 +118,7 @@ EXPECTED = {
 
 def _reference(build: Path, requests: list[BatchRequest]) -> list[np.ndarray | None]:
     """What Planner.plan_via gives for each request (None where it raises)."""
-    b = load_bundle(build)
+    b = load_build(build)
     out: list[np.ndarray | None] = []
     for r in requests:
         if r.error is not None:
@@ -163,7 +165,7 @@ def test_in_process_matches_planner_and_reports_errors(scene: dict[str, Path]) -
 
 def test_local_workers_match_planner_in_order(scene: dict[str, Path]) -> None:
     reqs = _requests()
-    results = plan_batch(reqs, load_bundle(scene["build"]), workers=2, chunk_size=3)
+    results = plan_batch(reqs, load_build(scene["build"]), workers=2, chunk_size=3)
     _check_against_reference(results, reqs, _reference(scene["build"], reqs))
 
 
@@ -175,7 +177,7 @@ def test_verification_refuses_routes_through_geometry_the_build_hides(scene: dic
     results = plan_batch(reqs, scene["tampered"], workers=1)
     assert [r.status for r in results] == ["unsafe", "ok"]
     assert "blocking geometry" in results[0].error and results[0].waypoints_m is None
-    b = load_bundle(scene["tampered"])
+    b = load_build(scene["tampered"])
     assert results[1].waypoints_m is not None
     assert not skyroute.route_collides(results[1].waypoints_m, b.field)
 
@@ -208,7 +210,12 @@ def ray_instance():  # type: ignore[no-untyped-def]
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'skyroute[ray]')")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
-    ray.shutdown()
+    # Ray's shutdown drops the Popen objects of its node processes, which may still be
+    # exiting: their ResourceWarning is Ray's business, not a failure of this suite
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ResourceWarning)
+        ray.shutdown()
+        gc.collect()
 
 
 def test_ray_engine_matches_planner_in_order(scene: dict[str, Path], ray_instance) -> None:  # type: ignore[no-untyped-def]
@@ -273,7 +280,7 @@ def test_cli_batch_writes_routes_and_status(scene: dict[str, Path], tmp_path: Pa
     assert [r["status"] for r in rows] == [EXPECTED[r.id.rsplit("-", 1)[0]] for r in reqs]
     ok_ids = [r["id"] for r in rows if r["status"] == "ok"]
     assert [f["properties"]["request_id"] for f in doc["features"]] == ok_ids
-    b = load_bundle(scene["build"])
+    b = load_build(scene["build"])
     ref = dict(zip([r.id for r in reqs], _reference(scene["build"], reqs), strict=True))
     for f in doc["features"]:
         coords = np.array(f["geometry"]["coordinates"])

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Literal
 
 from skyroute._errors import InvalidInputError
-from skyroute.bundle import Bundle, save_bundle
+from skyroute.decomposition.build_file import SavedBuild, save_build
 
 from .local import LocalEngine
 from .request import BatchRequest
@@ -48,7 +48,7 @@ def _check(engine: str, workers: int | None, chunk_size: int, address: str | Non
 
 def iter_batch(
     requests: Sequence[BatchRequest],
-    build: str | os.PathLike[str] | Bundle,
+    build: str | os.PathLike[str] | SavedBuild,
     *,
     engine: Engine = "local",
     workers: int | None = None,
@@ -73,12 +73,12 @@ def iter_batch(
     items = work_items(requests, indices)
     with tempfile.TemporaryDirectory(prefix="skyroute-batch-") as tmp:
         context = None
-        if isinstance(build, Bundle):
+        if isinstance(build, SavedBuild):
             in_process = engine == "local" and (workers or default_workers()) == 1
             context = PlanningContext(build, options=opts) if in_process else None
             path = Path(tmp) / "build.skyroute"
             if not in_process:  # workers open a file: write the in-memory build once
-                save_bundle(path, build, build.decomposition)
+                save_build(path, build, build.decomposition)
         else:
             path = Path(os.fspath(build))
             if not path.is_file():
@@ -103,7 +103,7 @@ def iter_batch(
 
 def plan_batch(
     requests: Sequence[BatchRequest],
-    build: str | os.PathLike[str] | Bundle,
+    build: str | os.PathLike[str] | SavedBuild,
     *,
     engine: Engine = "local",
     workers: int | None = None,
@@ -125,7 +125,7 @@ def plan_batch(
         The requests (:func:`~skyroute.batch.read_requests`); points are (lon, lat) WGS84.
     build
         A saved build (path of a ``skyroute build`` file) or a loaded
-        :class:`~skyroute.bundle.Bundle`.
+        :class:`~skyroute.decomposition.SavedBuild`.
     engine
         ``"local"`` (worker processes on this machine) or ``"ray"`` (extra ``skyroute[ray]``).
     workers

@@ -22,7 +22,7 @@ from skyroute._errors import MissingDependencyError, SkyrouteError
 
 from .local import chunked
 from .result import BatchResult
-from .worker import BatchOptions, PlanningContext, WorkItem, build_parts, bundle_from_parts, memory_usage
+from .worker import BatchOptions, PlanningContext, WorkItem, build_from_parts, build_parts, memory_usage
 
 __all__ = ["RayEngine", "import_ray"]
 
@@ -42,7 +42,7 @@ class _RayWorker:
     """Actor body: rebuilds the build from the object store once, then plans chunks."""
 
     def __init__(self, arrays: dict[str, Any], rest: dict[str, Any], options: BatchOptions) -> None:
-        self.context = PlanningContext(bundle_from_parts({"arrays": arrays, **rest}), options=options)
+        self.context = PlanningContext(build_from_parts({"arrays": arrays, **rest}), options=options)
         self.context.planner(None)
 
     def plan_chunk(

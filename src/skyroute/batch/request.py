@@ -278,7 +278,7 @@ def read_requests_geojson(path: str | Path | Mapping[str, Any]) -> list[BatchReq
     >>> bad.ok, bad.error
     (False, "<dict> features[1]: geometry must be a LineString or MultiPoint ... got 'Point'")
     """
-    from skyroute.io._geojson_parse import check_feature_id, check_json_value, load_document
+    from skyroute.common.geojson import check_feature_id, check_json_value, load_document
 
     doc, source = load_document(path, "GeoJSON")
     if not isinstance(doc, Mapping) or doc.get("type") != "FeatureCollection":

@@ -23,11 +23,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
-from skyroute.bundle import Bundle, load_bundle
-from skyroute.decomposition import Decomposition, load_with_attachments
-from skyroute.planner import Planner
-from skyroute.projection import LocalProjection
-from skyroute.route import evaluate_route, route_collides
+from skyroute.decomposition.build_file import SavedBuild, load_build
+from skyroute.decomposition.quadtree import Decomposition, load_with_attachments
+from skyroute.map.projection import LocalProjection
+from skyroute.route.metrics import evaluate_route, route_collides
+from skyroute.route.planner import Planner
 
 from .request import BatchRequest
 from .result import BatchResult
@@ -36,8 +36,8 @@ __all__ = [
     "BatchOptions",
     "PlanningContext",
     "WorkItem",
+    "build_from_parts",
     "build_parts",
-    "bundle_from_parts",
     "memory_usage",
     "open_build",
     "work_items",
@@ -91,7 +91,7 @@ def work_items(requests: Sequence[BatchRequest], indices: Sequence[int] | None =
 # -- opening a build -------------------------------------------------------------
 
 
-def open_build(path: str | os.PathLike[str]) -> Bundle:
+def open_build(path: str | os.PathLike[str]) -> SavedBuild:
     """Open a saved build for planning (the one function every worker loads builds with).
 
     Each caller currently gets its own in-memory copy of the decomposition and the
@@ -102,7 +102,7 @@ def open_build(path: str | os.PathLike[str]) -> Bundle:
     InvalidInputError
         If the file is not a valid saved build.
     """
-    return load_bundle(Path(path))
+    return load_build(Path(path))
 
 
 _DEC_ARRAYS = ("ix", "iy", "level", "zones", "risk_m")
@@ -113,10 +113,10 @@ def build_parts(path: str | os.PathLike[str]) -> dict[str, Any]:
 
     Made once by the driver for the object store (Ray's shared-memory store
     hands numpy arrays to every reader on a node without a copy); rebuilt in a
-    worker by :func:`bundle_from_parts`. The file is validated by reading it.
+    worker by :func:`build_from_parts`. The file is validated by reading it.
     """
     dec, att = load_with_attachments(Path(path))
-    load_bundle(Path(path))  # full validation of the map attachments, as a worker would do
+    load_build(Path(path))  # full validation of the map attachments, as a worker would do
     header = {
         "origin": list(dec.origin),
         "root_size": dec.root_size,
@@ -139,13 +139,13 @@ def build_parts(path: str | os.PathLike[str]) -> dict[str, Any]:
     }
 
 
-def bundle_from_parts(parts: dict[str, Any]) -> Bundle:
-    """Rebuild a :class:`~skyroute.bundle.Bundle` from :func:`build_parts` output.
+def build_from_parts(parts: dict[str, Any]) -> SavedBuild:
+    """Rebuild a :class:`~skyroute.decomposition.SavedBuild` from :func:`build_parts` output.
 
     The integer leaf arrays are used as given (read-only, not copied), so arrays
     that live in a shared object store stay shared.
     """
-    from skyroute.io.rgeojson import read_rgeojson
+    from skyroute.field.rgeojson import read_rgeojson
 
     h = parts["header"]
     a = parts["arrays"]
@@ -172,7 +172,7 @@ def bundle_from_parts(parts: dict[str, Any]) -> Bundle:
     extent = (e[0], e[1], e[2], e[3])
     field = read_rgeojson(json.loads(parts["field_rgeojson"])).replace(extent=extent)
     proj = LocalProjection.from_dict(meta["projection"]) if meta.get("projection") else None
-    return Bundle(
+    return SavedBuild(
         field=field,
         decomposition=dec,
         projection=proj,
@@ -193,19 +193,19 @@ class PlanningContext:
 
     Parameters
     ----------
-    bundle
+    build
         The loaded build (its field is the exact blocking geometry routes are verified against).
     options
         Batch planning options.
     """
 
-    def __init__(self, bundle: Bundle, *, options: BatchOptions | None = None) -> None:
-        if bundle.projection is None:
+    def __init__(self, build: SavedBuild, *, options: BatchOptions | None = None) -> None:
+        if build.projection is None:
             raise InvalidInputError(
-                f"{bundle.source or 'this build'}: the map has no geographic reference (built from "
+                f"{build.source or 'this build'}: the map has no geographic reference (built from "
                 "RGeoJSON), so (lon, lat) requests cannot be placed on it"
             )
-        self.bundle = bundle
+        self.build = build
         self.options = options or BatchOptions()
         self._planners: collections.OrderedDict[float | None, Planner] = collections.OrderedDict()
 
@@ -213,7 +213,7 @@ class PlanningContext:
         """The planner for a risk weight ``w`` (cost ``s = 1 + w * risk``; None: the default)."""
         p = self._planners.get(risk_weight)
         if p is None:
-            dec = self.bundle.decomposition
+            dec = self.build.decomposition
             if risk_weight is None:
                 p = Planner(dec)
             else:
@@ -227,7 +227,7 @@ class PlanningContext:
         return p
 
     def _local(self, lonlat: tuple[float, float], what: str) -> NDArray[np.float64]:
-        b = self.bundle
+        b = self.build
         xy = np.asarray(b.to_local(np.array(lonlat, dtype=np.float64)), dtype=np.float64)
         xmin, ymin, xmax, ymax = b.extent
         inside = bool(np.isfinite(xy).all()) and xmin <= xy[0] <= xmax and ymin <= xy[1] <= ymax
@@ -265,7 +265,7 @@ class PlanningContext:
             log.exception("request %r (index %d) failed", rid, index)
             return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")
         try:
-            field = self.bundle.field
+            field = self.build.field
             if route_collides(route.waypoints, field):
                 return BatchResult(
                     index=index,
@@ -274,7 +274,7 @@ class PlanningContext:
                     error="the planned route touches the blocking geometry (exact check); not written",
                 )
             m = evaluate_route(route.waypoints, field, step_m=opts.metrics_step_m)
-            lonlat = np.asarray(self.bundle.to_lonlat(route.waypoints), dtype=np.float64)
+            lonlat = np.asarray(self.build.to_lonlat(route.waypoints), dtype=np.float64)
         except Exception as exc:
             log.exception("request %r (index %d): verification failed", rid, index)
             return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")

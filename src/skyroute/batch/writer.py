@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from skyroute._errors import InvalidInputError
-from skyroute.io._atomic import atomic_write
+from skyroute.common.atomic import atomic_write
 
 from .request import BatchRequest
 from .result import BatchResult

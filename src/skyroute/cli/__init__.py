@@ -3,7 +3,8 @@
 :mod:`~skyroute.cli.common` (map options, the map-loading helper, ``LAT,LON``
 parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.demo`
 (demo, fetch), :mod:`~skyroute.cli.bench` (bench), :mod:`~skyroute.cli.viz`
-(render, view), :mod:`~skyroute.cli.serve` (serve) and :mod:`~skyroute.cli.zones` (zones).
+(render, view), :mod:`~skyroute.cli.serve` (serve), :mod:`~skyroute.cli.zones` (zones) and
+:mod:`~skyroute.cli.batch` (batch).
 Coordinates on the command line are ``LAT,LON`` (as map apps show them); every Python
 API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 1 anything
 else. Errors are one line; ``--debug`` adds a traceback.
@@ -24,7 +25,7 @@ from skyroute._errors import (
     NoRouteError,
     SkyrouteError,
 )
-from skyroute.cli import bench, demo, plan, serve, viz, zones
+from skyroute.cli import batch, bench, demo, plan, serve, viz, zones
 from skyroute.cli.common import EXIT_ERROR, EXIT_INPUT, EXIT_NO_ROUTE, Progress, parse_latlon, positive_arg
 
 __all__ = ["main", "parse_latlon", "positive_arg"]
@@ -49,6 +50,7 @@ def _build_parser() -> argparse.ArgumentParser:
     viz.add_parser(sub, "view", common)
     serve.add_parser(sub, common)
     zones.add_parser(sub, "zones", common)
+    batch.add_parser(sub, "batch", common)
     return ap
 
 

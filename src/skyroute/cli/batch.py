@@ -30,7 +30,7 @@ def _workers(text: str) -> int:
 
 def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
     """Register the ``batch`` command."""
-    from skyroute.cli import _add_map_options, positive_arg
+    from skyroute.cli.common import add_map_options, positive_arg
 
     p = sub.add_parser(
         name,
@@ -52,7 +52,7 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
         metavar="MAP_OR_BUILD",
         help="building map or a file saved by `skyroute build` (recommended: workers open it)",
     )
-    _add_map_options(p, altitude_required=False)
+    add_map_options(p, altitude_required=False)
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="routes GeoJSON to write")
     p.add_argument("--engine", choices=("local", "ray"), default="local", help="default: local")
     p.add_argument(
@@ -94,13 +94,9 @@ def _digest(path: str | Path) -> str:
 
 def run_batch(args: argparse.Namespace, progress: Any) -> int:
     """Run ``skyroute batch`` (see :func:`add_parser`)."""
-    from skyroute import bundle as bundle_mod
-    from skyroute.cli import _is_saved_build, _load_map
-
-    from .plan import DEFAULT_CHUNK_SIZE, iter_batch
-    from .request import read_requests
-    from .worker import BatchOptions
-    from .writer import BatchWriter
+    from skyroute.batch import DEFAULT_CHUNK_SIZE, BatchOptions, BatchWriter, iter_batch, read_requests
+    from skyroute.cli.common import is_saved_build, load_map
+    from skyroute.decomposition import build_file
 
     if args.address is not None and args.engine != "ray":
         raise InvalidInputError("--address is a Ray cluster address; add --engine ray")
@@ -115,9 +111,9 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
     }
     with tempfile.TemporaryDirectory(prefix="skyroute-batch-") as tmp:
         t0 = time.perf_counter()
-        if _is_saved_build(args.map):
+        if is_saved_build(args.map):
             build_path = Path(args.map)
-            b = bundle_mod.load_bundle(build_path)
+            b = build_file.load_build(build_path)
             altitude = b.altitude_m
         else:
             map_options = {
@@ -136,9 +132,9 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
             if args.restrictions:
                 map_options["restrictions_sha256"] = _digest(args.restrictions)
             fingerprint["map_options"] = map_options
-            city, dec, _ = _load_map(args, progress)
+            city, dec = load_map(args, progress)
             build_path = Path(tmp) / "build.skyroute"
-            bundle_mod.save_bundle(build_path, city, dec)
+            build_file.save_build(build_path, city, dec)
             altitude = getattr(city, "altitude_m", None)
             log.info("map loaded and decomposed in %.2f s", time.perf_counter() - t0)
         if altitude is None:
