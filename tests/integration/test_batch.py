@@ -208,7 +208,19 @@ def test_bad_arguments_raise(scene: dict[str, Path]) -> None:
 @pytest.fixture(scope="module")
 def ray_instance():  # type: ignore[no-untyped-def]
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'skyroute[ray]')")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    for attempt in range(3):  # an overloaded machine can miss Ray's fixed 30 s node start-up wait
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ResourceWarning)
+                ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+            break
+        except Exception:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ResourceWarning)
+                ray.shutdown()
+                gc.collect()
+            if attempt == 2:
+                raise
     yield ray
     # Ray's shutdown drops the Popen objects of its node processes, which may still be
     # exiting: their ResourceWarning is Ray's business, not a failure of this suite

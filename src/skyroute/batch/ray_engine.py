@@ -105,7 +105,7 @@ class RayEngine:
             kwargs["num_cpus"] = self.workers
         try:
             ray.init(**kwargs)
-        except (ConnectionError, ValueError, RuntimeError) as exc:
+        except Exception as exc:  # Ray raises plain Exception when a node does not start in time
             where = self.address or "a local Ray instance"
             raise SkyrouteError(f"cannot start or join Ray at {where}: {exc}") from exc
         return ray, True
