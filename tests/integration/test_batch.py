@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import gc
 import json
+import os
 import warnings
 from pathlib import Path
 
@@ -208,19 +209,22 @@ def test_bad_arguments_raise(scene: dict[str, Path]) -> None:
 @pytest.fixture(scope="module")
 def ray_instance():  # type: ignore[no-untyped-def]
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'skyroute[ray]')")
-    for attempt in range(3):  # an overloaded machine can miss Ray's fixed 30 s node start-up wait
+    for attempt in range(2):  # an overloaded machine can miss Ray's fixed 30 s node start-up wait
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ResourceWarning)
                 ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
             break
-        except Exception:
+        except Exception as exc:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ResourceWarning)
                 ray.shutdown()
                 gc.collect()
-            if attempt == 2:
-                raise
+            if attempt == 1:
+                if os.environ.get("CI") == "true" or "timed out during startup" not in str(exc):
+                    raise
+                # only on a shared development machine: CI (2 idle cores) must start Ray
+                pytest.skip(f"Ray's node did not start within its fixed 30 s (load {os.getloadavg()[0]:.0f})")
     yield ray
     # Ray's shutdown drops the Popen objects of its node processes, which may still be
     # exiting: their ResourceWarning is Ray's business, not a failure of this suite
