@@ -63,10 +63,10 @@ class BatchOptions:
     smooth : bool
         Line-of-sight smoothing (default True).
     metrics_step_m : float
-        Sampling step [m] of the peak and cumulative risk of each route (see
-        :func:`skyroute.evaluate_route`; length and clearance are exact). Default
-        1 m: the field's exact risk costs ~70 µs per sample on a district map, so
-        the 0.25 m of ``skyroute plan`` would cost ten times the planning itself.
+        Sampling step [m] of each route's peak risk (see :func:`skyroute.evaluate_route`;
+        length and clearance are exact, cumulative risk is integrated by quadrature).
+        Default 1 m: the field's exact risk cost ~70 µs per sample on the demo map
+        when measured, so the 0.25 m of ``skyroute plan`` cost ten times the planning.
     """
 
     snap_m: float | None = None
