@@ -77,7 +77,7 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
         "--metrics-step",
         type=positive_arg("--metrics-step"),
         default=1.0,
-        help="sampling step of each route's peak and cumulative risk [m] (default 1)",
+        help="sampling step of each route's peak risk [m] (default 1)",
     )
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
     p.add_argument("--restart", action="store_true", help="ignore an earlier run's OUT instead of resuming")
