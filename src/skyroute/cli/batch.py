@@ -116,21 +116,13 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
             b = build_file.load_build(build_path)
             altitude = b.altitude_m
         else:
-            map_options = {
-                k: getattr(args, k)
-                for k in (
-                    "altitude",
-                    "band",
-                    "center",
-                    "radius",
-                    "restrictions",
-                    "repulsion",
-                    "min_cell",
-                    "bound",
-                )
-            }
+            names = ("altitude", "band", "center", "radius", "restrictions", "repulsion", "min_cell", "bound",
+                     "zones", "at", "authorisation")  # fmt: skip
+            map_options = {k: getattr(args, k, None) for k in names}
             if args.restrictions:
                 map_options["restrictions_sha256"] = _digest(args.restrictions)
+            zone_files = getattr(args, "zones", None) or []
+            map_options["zones_sha256"] = [_digest(z) for z in zone_files if Path(z).is_file()]
             fingerprint["map_options"] = map_options
             city, dec = load_map(args, progress)
             build_path = Path(tmp) / "build.skyroute"
