@@ -18,6 +18,7 @@ from skyroute._errors import (
     SkyrouteError,
     UnsafeRouteError,
 )
+from skyroute.airspace import LiveAirspace, Zone, read_zones
 from skyroute.decomposition.quadtree import DEFAULT_ZONES, Decomposition, decompose, grid
 from skyroute.field import DEFAULT_TOLERANCE, RiskField, Unit, synthetic_city
 from skyroute.field.geojson import read_geojson
@@ -47,6 +48,7 @@ __all__ = [
     "CityMap",
     "Decomposition",
     "InvalidInputError",
+    "LiveAirspace",
     "LocalProjection",
     "MapDataError",
     "MissingDependencyError",
@@ -60,6 +62,7 @@ __all__ = [
     "SkyrouteError",
     "Unit",
     "UnsafeRouteError",
+    "Zone",
     "__version__",
     "decompose",
     "default_map_path",
@@ -68,6 +71,7 @@ __all__ = [
     "load_city",
     "read_geojson",
     "read_rgeojson",
+    "read_zones",
     "route_collides",
     "synthetic_city",
     "verify_route",

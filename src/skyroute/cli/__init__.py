@@ -3,12 +3,11 @@
 :mod:`~skyroute.cli.common` (map options, the map-loading helper, ``LAT,LON``
 parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.demo`
 (demo, fetch), :mod:`~skyroute.cli.bench` (bench), :mod:`~skyroute.cli.viz`
-(render, view) and :mod:`~skyroute.cli.serve` (serve). Coordinates on the command
-line are ``LAT,LON`` (as map apps show them); every Python API takes (lon, lat).
-Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 4 a route failed the exact
-safety check (nothing written), 1 anything else. Coordinates with a minus sign may
-follow their option directly (``--from -16.8,179.99``) or with ``=``
-(``--from=-16.8,179.99``). Errors are one line; ``--debug`` adds a traceback.
+(render, view), :mod:`~skyroute.cli.serve` (serve), :mod:`~skyroute.cli.zones` (zones) and
+:mod:`~skyroute.cli.batch` (batch).
+Coordinates on the command line are ``LAT,LON`` (as map apps show them); every Python
+API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 1 anything
+else. Errors are one line; ``--debug`` adds a traceback.
 """
 
 from __future__ import annotations
@@ -27,7 +26,7 @@ from skyroute._errors import (
     SkyrouteError,
     UnsafeRouteError,
 )
-from skyroute.cli import bench, demo, plan, serve, viz
+from skyroute.cli import batch, bench, demo, plan, serve, viz, zones
 from skyroute.cli.common import (
     EXIT_ERROR,
     EXIT_INPUT,
@@ -60,6 +59,8 @@ def _build_parser() -> argparse.ArgumentParser:
     viz.add_parser(sub, "render", common)
     viz.add_parser(sub, "view", common)
     serve.add_parser(sub, common)
+    zones.add_parser(sub, "zones", common)
+    batch.add_parser(sub, "batch", common)
     return ap
 
 
