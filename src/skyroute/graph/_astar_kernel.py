@@ -5,6 +5,7 @@ from __future__ import annotations
 import heapq
 import math
 
+import numpy as np
 from numba import njit
 
 __all__ = ["astar_kernel"]
@@ -29,7 +30,7 @@ def astar_kernel(indptr, indices, weights, centers, start, goal, h_scale, g, par
         if node == goal:
             break
         for q in range(indptr[node], indptr[node + 1]):
-            nb = indices[q]
+            nb = np.int64(indices[q])  # int32 CSR indices; heap entries stay int64
             cand = gn + weights[q]
             if cand < g[nb]:
                 g[nb] = cand

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute.decomposition.quadtree import Decomposition
+from skyroute.graph._adjacency_kernel import adjacency_kernel, bucket_table
 
 __all__ = ["Adjacency", "adjacency", "edge_keys", "from_keys", "probe_edges"]
 
@@ -25,12 +26,17 @@ class Adjacency:
     """Symmetric leaf adjacency in CSR form: neighbours of ``i`` are ``indices[indptr[i]:indptr[i+1]]``."""
 
     indptr: NDArray[np.int64]
-    indices: NDArray[np.int64]
+    indices: NDArray[np.integer]  # int32 from adjacency(), int64 from from_keys()
 
     @property
     def n_edges(self) -> int:
         """Number of directed edges (twice the number of adjacent pairs)."""
         return int(self.indices.shape[0])
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held by the two arrays [bytes]."""
+        return int(self.indptr.nbytes + self.indices.nbytes)
 
 
 def probe_edges(
@@ -80,8 +86,23 @@ def from_keys(key: NDArray[np.int64], n_leaves: int) -> Adjacency:
     return Adjacency(indptr=indptr, indices=cols.astype(np.int64))
 
 
+_BUCKET_LEVEL = 11
+"""Quadtree level of the Morton bucket table used to locate leaves (4**11 + 1 int64 entries at most)."""
+
+
 def adjacency(dec: Decomposition) -> Adjacency:
-    """Adjacency of the free (zone > 0) leaves of ``dec``."""
-    n_leaves = len(dec)
-    src, dst = probe_edges(dec, np.arange(n_leaves, dtype=np.int64))
-    return from_keys(edge_keys(src, dst, n_leaves), n_leaves)
+    """Adjacency of the free (zone > 0) leaves of ``dec`` (compiled kernel, issue 12).
+
+    Two parallel passes (count, fill): every free leaf walks the finest cells just
+    outside each of its edges and probes its 4 corners; rows are sorted, so the arrays
+    equal :func:`from_keys` of :func:`probe_edges` (tested) and do not depend on the
+    thread count. ``indices`` are int32 (4 bytes per directed edge).
+    """
+    if len(dec) >= 2**31 - 1:
+        raise ValueError(f"{len(dec)} leaves do not fit int32 indices")
+    level = min(dec.depth, _BUCKET_LEVEL)
+    shift2 = 2 * (dec.depth - level)
+    codes = np.ascontiguousarray(dec.codes)
+    table = bucket_table(codes, shift2, 1 << (2 * level))
+    indptr, indices = adjacency_kernel(dec.ix, dec.iy, dec.level, dec.zones, codes, dec.depth, table, shift2)
+    return Adjacency(indptr=indptr, indices=indices)

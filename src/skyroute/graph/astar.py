@@ -19,7 +19,7 @@ __all__ = ["astar"]
 
 def astar(
     indptr: NDArray[np.int64],
-    indices: NDArray[np.int64],
+    indices: NDArray[np.integer],
     weights: NDArray[np.float64],
     centers: NDArray[np.float64],
     start: int,
