@@ -353,8 +353,13 @@ def test_cli_batch_from_a_map_file_and_geojson_requests(scene: dict[str, Path], 
     assert code == 0
     rows = _status_rows(out)
     assert [r["status"] for r in rows] == [EXPECTED[r.id.rsplit("-", 1)[0]] for r in reqs]
-    # the same requests over the saved build give the same routes
-    ref = plan_batch(reqs, scene["build"], workers=1)
+    # the same requests over a build of the same map with the same options give the same routes
+    build = tmp_path / "same.skyroute"
+    map_options = ["--altitude", str(ALTITUDE_M), "--center", f"{CENTER[1]},{CENTER[0]}", "--radius", "200",
+                   "--min-cell", "2"]  # fmt: skip
+    assert main(["build", str(scene["map"]), *map_options, "-o", str(build), "--quiet"]) == 0
+    ref = plan_batch(reqs, build, workers=1)
+    assert sum(r.ok for r in ref) == sum(row["status"] == "ok" for row in rows) > 0
     feats_out = {f["id"]: f for f in json.loads(out.read_text())["features"]}
     for r in ref:
         if r.ok:
