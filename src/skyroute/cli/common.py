@@ -456,7 +456,6 @@ def load_map_with_airspace(
     log.info("loaded %s in %.2f s", path, time.perf_counter() - t0)
     city = fence_clip_circle(city)
     zones = read_cli_zones(args)
-    min_cell = getattr(args, "min_cell", None) or DEFAULT_MIN_CELL_M
     if zones:
         import dataclasses
 
@@ -467,8 +466,8 @@ def load_map_with_airspace(
             city, zones=zones, at=at, authorisations=getattr(args, "authorisation", None) or (),
             ground_amsl_m=getattr(args, "ground_amsl", None),
             ground_wgs84_m=getattr(args, "ground_wgs84", None),
-            min_cell_m=min_cell, bound=getattr(args, "bound", "exact"),
-            repulsion=getattr(args, "repulsion", None) or 20.0,
+            min_cell_m=_option(args, "min_cell"), bound=_option(args, "bound"),
+            repulsion=_option(args, "repulsion"),
         )  # fmt: skip
         log.info(
             "zones: %d read, %d apply at %s: %s", len(zones), len(live.active), live.at.isoformat(),
