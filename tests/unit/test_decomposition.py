@@ -218,7 +218,7 @@ def test_progress_is_reported(town):
         ({"min_cell_m": 2.0, "extent": (0, 0, -1, 10)}, "extent"),
         ({"min_cell_m": 2.0, "extent": (0, 0, 10)}, "extent"),
         ({"min_cell_m": 2.0, "extent": (0, 0, math.inf, 10)}, "extent"),
-        ({"min_cell_m": 1e-9}, "too small"),
+        ({"min_cell_m": 1e-9}, r"min_cell_m=1e-09"),  # refused by the memory estimate first
     ],
 )
 def test_decompose_rejects_bad_input(town, kwargs, match):
