@@ -18,7 +18,10 @@ DATA = Path(__file__).resolve().parents[1] / "data" / "zones"
 
 @pytest.fixture(scope="module")
 def city():
-    return skyroute.load_city(skyroute.default_map_path(), altitude_m=20.0, radius_m=450.0)
+    # unknown heights assumed 12 m: the scene the route-diversion checks below were written for
+    return skyroute.load_city(
+        skyroute.default_map_path(), altitude_m=20.0, radius_m=450.0, unknown_height="default"
+    )
 
 
 def circle(ident, lonlat, radius_m, **props):

@@ -42,7 +42,13 @@ def scene() -> tuple[skyroute.RiskField, skyroute.Decomposition]:
 
 @pytest.fixture(scope="module")
 def helsinki() -> tuple[object, skyroute.Decomposition]:
-    city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
+    # unknown heights assumed 12 m ("default"), so the defaulted-height hatching is exercised
+    city = load_city(
+        default_map_path(),
+        altitude_m=DEFAULT_MAP_ALTITUDE_M,
+        radius_m=DEFAULT_MAP_RADIUS_M,
+        unknown_height="default",
+    )
     return city, skyroute.decompose(city.field, min_cell_m=6.0)
 
 
