@@ -25,11 +25,8 @@ __all__ = [
 
 
 @njit(cache=True, inline="always")
-def segment_d2(px, py, x1, y1, x2, y2, a, b, c):  # type: ignore[no-untyped-def]
-    """Paper's Line unit: vector from the Euclidean foot point, then its A^-1 norm.
-
-    Returns (d~^2, xbar_x, xbar_y).
-    """
+def _segment_foot(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
+    """Paper's Euclidean foot parameter ``t`` (clamped to [0, 1]) on segment 1-2 and ``x - foot``."""
     dx = x2 - x1
     dy = y2 - y1
     l2 = dx * dx + dy * dy
@@ -40,8 +37,16 @@ def segment_d2(px, py, x1, y1, x2, y2, a, b, c):  # type: ignore[no-untyped-def]
             t = 0.0
         elif t > 1.0:
             t = 1.0
-    vx = px - (x1 + t * dx)
-    vy = py - (y1 + t * dy)
+    return t, px - (x1 + t * dx), py - (y1 + t * dy)
+
+
+@njit(cache=True, inline="always")
+def segment_d2(px, py, x1, y1, x2, y2, a, b, c):  # type: ignore[no-untyped-def]
+    """Paper's Line unit: vector from the Euclidean foot point, then its A^-1 norm.
+
+    Returns (d~^2, xbar_x, xbar_y).
+    """
+    _, vx, vy = _segment_foot(px, py, x1, y1, x2, y2)
     return a * vx * vx + 2.0 * b * vx * vy + c * vy * vy, vx, vy
 
 
@@ -263,15 +268,7 @@ def gradient(pts, comp, unit, seg, ainv, ell, out):  # type: ignore[no-untyped-d
                 dx = seg[k, 2] - x1
                 dy = seg[k, 3] - y1
                 l2 = dx * dx + dy * dy
-                t = 0.0
-                if l2 > 0.0:
-                    t = ((px - x1) * dx + (py - y1) * dy) / l2
-                    if t < 0.0:
-                        t = 0.0
-                    elif t > 1.0:
-                        t = 1.0
-                vx = px - (x1 + t * dx)
-                vy = py - (y1 + t * dy)
+                t, vx, vy = _segment_foot(px, py, x1, y1, seg[k, 2], seg[k, 3])
                 qx = a * vx + b * vy
                 qy = b * vx + c * vy
                 if l2 > 0.0 and t > 0.0 and t < 1.0:

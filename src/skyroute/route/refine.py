@@ -14,11 +14,9 @@ Coordinates are the decomposition's local metric coordinates [m].
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -254,21 +252,7 @@ def refine_path(
     the free leaves stays where it was. Issue 11; docs/design.md "The route objective".
     """
     opts = options or RefineOptions()
-    with _serial_kernels():
-        return _refine(dec, waypoints, field, risk_weight=risk_weight, opts=opts, gradient=gradient)
-
-
-@contextmanager
-def _serial_kernels() -> Iterator[None]:
-    """Run the field's parallel (numba) kernels on this thread only while refining: a route's few
-    thousand samples are too few to pay for a thread-pool round trip per field call (and on a
-    loaded machine every round trip waits for a core)."""
-    prev = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(prev)
+    return _refine(dec, waypoints, field, risk_weight=risk_weight, opts=opts, gradient=gradient)
 
 
 def _refine(dec, waypoints, field, *, risk_weight, opts, gradient):  # type: ignore[no-untyped-def]
