@@ -67,8 +67,8 @@ def test_astar_with_a_lowered_heuristic_finds_the_same_cost(planner):
     rng = np.random.default_rng(4)
     free = np.flatnonzero(dec.zones > 0)
     for s_leaf, g_leaf in rng.choice(free, (10, 2)):
-        _, c1, e1 = astar(adj.indptr, adj.indices, planner._weights, dec.centers, s_leaf, g_leaf)
-        _, c0, e0 = astar(adj.indptr, adj.indices, planner._weights, dec.centers, s_leaf, g_leaf, h_scale=0.0)
+        _, c1, e1 = astar(adj.indptr, adj.indices, planner.weights, dec.centers, s_leaf, g_leaf)
+        _, c0, e0 = astar(adj.indptr, adj.indices, planner.weights, dec.centers, s_leaf, g_leaf, h_scale=0.0)
         assert c1 == pytest.approx(c0, rel=1e-9)
         assert e1 <= e0
 

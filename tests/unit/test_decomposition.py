@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import io
-import json
 import math
-import zipfile
 
 import numpy as np
 import pytest
@@ -161,8 +158,13 @@ def test_leaf_sizes_follow_algorithm_1(town, bound, min_cell, max_cell):
     assert dec.sizes.max() <= max_cell or dec.sizes.max() <= min_cell
     finest = dec.root_size / 2**dec.depth
     assert min_cell / 2 < finest <= min_cell
+    # a leaf larger than the smallest cell is in the safest zone, or inside an obstacle
+    # (a zone-0 cell inside a building stops splitting, issue 12)
     big = dec.sizes > min_cell
-    assert (dec.zones[big] == dec.safest_zone).all()
+    assert np.isin(dec.zones[big], [0, dec.safest_zone]).all()
+    solid = shapely.union_all([u.geometry for u in town.units])
+    for box in leaf_boxes(dec)[big & (dec.zones == 0)]:
+        assert solid.contains(shapely.box(*box))
     # every zone is in range, and upper risk is the top of the zone's range
     assert dec.zones.min() >= 0 and dec.zones.max() <= dec.safest_zone
     top = np.array([1.0, 1.0, *dec.zone_bounds])
@@ -263,7 +265,8 @@ def test_grid_zones_agree_with_quadtree_at_the_same_resolution(bound):
     if bound == "exact":
         cell_leaf = q.locate(g.centers)
         coarse = q.span[cell_leaf] > 1
-        assert (g.zones[coarse] == g.safest_zone).all()
+        assert np.array_equal(g.zones[coarse], q.zones[cell_leaf[coarse]])
+        assert np.isin(g.zones[coarse], [0, g.safest_zone]).all()
 
 
 def test_grid_zone0_cells_are_exactly_the_cells_meeting_geometry(room):
@@ -273,268 +276,4 @@ def test_grid_zone0_cells_are_exactly_the_cells_meeting_geometry(room):
     assert np.array_equal(g.zones == 0, meets)
 
 
-# -- save / load ------------------------------------------------------------------------
-
-
-def _assert_same(a: Decomposition, b: Decomposition) -> None:
-    for name in ("ix", "iy", "level", "zones", "centers", "sizes", "upper_risk", "span"):
-        x, y = getattr(a, name), getattr(b, name)
-        assert np.array_equal(x, y), name
-        assert x.dtype == y.dtype, name
-    for name in (
-        "origin",
-        "root_size",
-        "depth",
-        "extent",
-        "zone_bounds",
-        "bound",
-        "kind",
-        "min_cell_m",
-        "max_cell_m",
-        "build_s",
-        "metadata",
-    ):
-        assert getattr(a, name) == getattr(b, name), name
-
-
-@pytest.mark.parametrize(
-    "make",
-    [
-        lambda f: decompose(f, min_cell_m=2.0),
-        lambda f: decompose(f, min_cell_m=1.0, max_cell_m=8.0, bound="paper", zones=(0.7, 0.3)),
-        lambda f: grid(f, cell_m=1.5),
-    ],
-)
-def test_save_load_is_the_identity(room, tmp_path, make):
-    dec = make(room)
-    path = tmp_path / "dec.npz"
-    dec.save(path)
-    back = Decomposition.load(path)
-    _assert_same(dec, back)
-    # str path too, and saving the loaded copy gives the same content
-    back.save(str(tmp_path / "again.npz"))
-    _assert_same(dec, Decomposition.load(str(tmp_path / "again.npz")))
-
-
-def test_save_load_keeps_metadata_and_attachments(room, tmp_path):
-    from skyroute.decomposition.quadtree import load_with_attachments
-
-    dec = decompose(room, min_cell_m=2.0)
-    dec = Decomposition(
-        origin=dec.origin, root_size=dec.root_size, depth=dec.depth, ix=dec.ix, iy=dec.iy,
-        level=dec.level, zones=dec.zones, extent=dec.extent, zone_bounds=dec.zone_bounds,
-        bound=dec.bound, kind=dec.kind, metadata={"city": "room", "n": 3},
-    )  # fmt: skip
-    dec.save(tmp_path / "d.npz", attachments={"map.rgeojson": '{"type": "x", "é": 1}'})
-    back, att = load_with_attachments(tmp_path / "d.npz")
-    _assert_same(dec, back)
-    assert att == {"map.rgeojson": '{"type": "x", "é": 1}'}
-
-
-@pytest.fixture(scope="module")
-def small_dec(room) -> Decomposition:
-    return decompose(room, min_cell_m=5.0)
-
-
-@pytest.fixture()
-def saved(small_dec, tmp_path):
-    path = tmp_path / "good.npz"
-    small_dec.save(path)
-    return path
-
-
-def _members(path) -> dict[str, bytes]:
-    with zipfile.ZipFile(path) as zf:
-        return {n: zf.read(n) for n in zf.namelist()}
-
-
-def _write_zip(path, members: dict[str, bytes]) -> None:
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for name, data in members.items():
-            zf.writestr(name, data)
-
-
-def _npy(arr) -> bytes:
-    b = io.BytesIO()
-    np.save(b, np.asarray(arr), allow_pickle=False)
-    return b.getvalue()
-
-
-def _expect_bad(path, match: str = "") -> InvalidInputError:
-    with pytest.raises(InvalidInputError) as info:
-        Decomposition.load(path)
-    msg = str(info.value)
-    assert str(path) in msg, msg
-    if match:
-        assert match in msg, msg
-    return info.value
-
-
-def test_load_missing_file(tmp_path):
-    _expect_bad(tmp_path / "nope.npz", "no such file")
-
-
-def test_load_a_directory(tmp_path):
-    _expect_bad(tmp_path)
-
-
-@pytest.mark.parametrize("keep", [0, 1, 21, 100, -1, -30, -200])
-def test_load_truncated_file(saved, keep):
-    data = saved.read_bytes()
-    saved.write_bytes(data[:keep])  # the first bytes, or all but the last
-    _expect_bad(saved)
-
-
-def test_load_with_any_single_byte_flipped(small_dec, saved, tmp_path):
-    data = saved.read_bytes()
-    bad = tmp_path / "flipped.npz"
-    accepted = 0
-    for i, mask in [(i, m) for m in (0xFF, 0x01) for i in range(len(data))]:
-        flipped = bytearray(data)
-        flipped[i] ^= mask
-        bad.write_bytes(bytes(flipped))
-        try:
-            back = Decomposition.load(bad)
-        except InvalidInputError as exc:
-            assert str(bad) in str(exc)
-        else:  # a harmless byte (a timestamp, say): the content must be intact
-            _assert_same(small_dec, back)
-            accepted += 1
-    assert accepted < len(data)
-
-
-def test_load_a_foreign_zip(tmp_path):
-    path = tmp_path / "foreign.npz"
-    _write_zip(path, {"hello.txt": b"hello"})
-    _expect_bad(path, "header.json")
-    np.savez(tmp_path / "numpy.npz", ix=np.arange(3))
-    _expect_bad(tmp_path / "numpy.npz")
-
-
-def test_load_a_json_file(small_dec, saved, tmp_path):
-    path = tmp_path / "header.json"
-    path.write_bytes(_members(saved)["header.json"])
-    _expect_bad(path, "not a skyroute decomposition")
-
-
-def _header(saved) -> dict:
-    return json.loads(_members(saved)["header.json"])
-
-
-def _with(saved, **changes: bytes) -> None:
-    members = _members(saved)
-    for name, data in changes.items():
-        members[name.replace("__", ".")] = data
-    _write_zip(saved, members)
-
-
-@pytest.mark.parametrize(
-    ("key", "value", "match"),
-    [
-        ("format", "something-else", "format"),
-        ("format", None, "format"),
-        ("version", 2, "version 2"),
-        ("version", "1", "version"),
-        ("depth", -1, "depth"),
-        ("depth", 99, "depth"),
-        ("depth", "deep", ""),
-        ("n_leaves", 1, "leaves"),
-        ("zone_bounds", [0.2, 0.8], "zone"),
-        ("bound", "loose", "bound"),
-        ("origin", [0.0], "root square"),
-        ("extent", None, ""),
-        ("root_size", -1.0, "root square"),
-        ("root_size", None, ""),
-        ("attachments", 5, ""),
-        ("attachments", ["missing.txt"], "attachment"),
-    ],
-)
-def test_load_a_bad_header(saved, key, value, match):
-    header = _header(saved)
-    header[key] = value
-    _with(saved, header__json=json.dumps(header).encode())
-    _expect_bad(saved, match)
-
-
-def test_load_a_header_that_is_not_json_or_not_an_object(saved):
-    _with(saved, header__json=b"\xff\xfe not json")
-    _expect_bad(saved, "header")
-    _with(saved, header__json=b"[1, 2, 3]")
-    _expect_bad(saved, "not a skyroute decomposition")
-
-
-def test_load_a_header_missing_a_key(saved):
-    header = _header(saved)
-    del header["depth"]
-    _with(saved, header__json=json.dumps(header).encode())
-    _expect_bad(saved, "depth")
-
-
-def test_load_a_missing_array(saved):
-    members = _members(saved)
-    del members["zones.npy"]
-    _write_zip(saved, members)
-    _expect_bad(saved, "zones")
-
-
-def test_load_arrays_of_inconsistent_length(small_dec, saved):
-    _with(saved, ix__npy=_npy(small_dec.ix[:-1]))
-    _expect_bad(saved, "'ix'")
-
-
-def test_load_arrays_of_a_bad_kind(small_dec, saved):
-    _with(saved, zones__npy=_npy(small_dec.zones.astype(float)))
-    _expect_bad(saved, "'zones'")
-    _with(saved, level__npy=_npy(small_dec.level.reshape(-1, 1)))
-    _expect_bad(saved, "'level'")
-    _with(saved, iy__npy=b"not an npy file")
-    _expect_bad(saved, "'iy'")
-
-
-def test_load_an_object_array_never_unpickles(small_dec, saved):
-    b = io.BytesIO()
-    np.save(b, np.array([object()] * len(small_dec), dtype=object), allow_pickle=True)
-    _with(saved, ix__npy=b.getvalue())
-    _expect_bad(saved, "'ix'")
-
-
-def test_load_leaves_out_of_morton_order(small_dec, saved):
-    order = np.arange(len(small_dec))
-    order[[3, 4]] = order[[4, 3]]
-    _with(
-        saved,
-        ix__npy=_npy(small_dec.ix[order]),
-        iy__npy=_npy(small_dec.iy[order]),
-        level__npy=_npy(small_dec.level[order]),
-        zones__npy=_npy(small_dec.zones[order]),
-    )
-    _expect_bad(saved, "Morton order")
-
-
-@pytest.mark.parametrize(
-    ("name", "value", "match"),
-    [
-        ("zones", 99, "zones out of range"),
-        ("zones", -1, "zones out of range"),
-        ("level", 99, "levels out of range"),
-        ("ix", -1, "outside the root square"),
-        ("ix", 2**40, "outside the root square"),
-        ("ix", 2**62, "outside the root square"),
-        ("ix", 2**63 - 1, "outside the root square"),
-        ("iy", 2**63 - 1, "outside the root square"),
-    ],
-)
-def test_load_out_of_range_leaves(small_dec, saved, name, value, match):
-    arr = np.array(getattr(small_dec, name), dtype=np.int64)
-    arr[-1] = value
-    _with(saved, **{f"{name}__npy": _npy(arr)})
-    _expect_bad(saved, match)
-
-
-def test_load_overlapping_or_misaligned_leaves(small_dec, saved):
-    # make a coarse leaf cover its Morton successor
-    level = np.array(small_dec.level)
-    i = int(np.argmax(small_dec.span > 1))
-    level[i] -= 1
-    _with(saved, level__npy=_npy(level))
-    _expect_bad(saved)
+# save / load: tests/unit/test_build_file.py

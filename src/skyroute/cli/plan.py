@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -105,18 +107,38 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     return EXIT_OK
 
 
+def peak_rss_bytes() -> int:
+    """Peak resident memory of this process so far [bytes] (0 where the platform does not say)."""
+    try:
+        import resource
+    except ImportError:  # Windows
+        return 0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return int(rss if sys.platform == "darwin" else rss * 1024)
+
+
 def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
     from skyroute.decomposition import build_file
 
     if is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is already a saved build; give a map file")
+    t0 = time.perf_counter()
     city, dec = load_map(args, progress)
+    t1 = time.perf_counter()
     build_file.save_build(args.output, city, dec)
+    t2 = time.perf_counter()
     if not args.quiet:
         st = dec.stats()
+        free = len(dec) - st["leaves_per_zone"].get(0, 0)
         print(
-            f"saved {args.output}: {st['leaves']} leaves "
-            f"(bound {dec.bound}, min cell {st['min_leaf_m']:.2f} m)"
+            f"saved {args.output}: {st['leaves']} leaves, {free} free "
+            f"(bound {dec.bound}, min cell {st['min_leaf_m']:.2f} m, depth {dec.depth})"
+        )
+        counts = np.bincount(dec.level.astype(np.int64), minlength=dec.depth + 1)
+        print("  leaves by level: " + ", ".join(f"{k}: {int(c)}" for k, c in enumerate(counts) if c))
+        print(
+            f"  time: map + decomposition {t1 - t0:.2f} s (decomposition {dec.build_s:.2f} s), "
+            f"write {t2 - t1:.2f} s; peak memory {peak_rss_bytes() / 2**30:.2f} GiB"
         )
     return EXIT_OK
 

@@ -1,40 +1,502 @@
-"""A saved build: map (risk field + geographic reference) and its decomposition.
+"""The saved-build file format: a decomposition (and its map) in one zip, memory-mappable.
 
-``skyroute build`` writes one so later ``skyroute plan`` calls skip loading
-and decomposing. The file is the decomposition's documented ``.npz``-style zip
-(see :meth:`skyroute.decomposition.Decomposition.save`) with two text
-attachments: ``field.rgeojson`` (the risk field, RGeoJSON, local metres) and
-``map.json`` (projection centre, altitude, band, clip radius, extent, source,
-summary). No pickle.
+``skyroute build`` writes one so later ``skyroute plan`` calls skip loading and
+decomposing. The format (documented in ``docs/formats.md``) is a zip archive:
+
+- ``header.json``: format name and version, the root square, extent, zone bounds,
+  bound, kind, cell sizes, leaf count, the name, dtype and shape of every array, the
+  attachment names and an integrity digest (SHA-256) of everything else;
+- ``ix.npy``, ``iy.npy``, ``level.npy``, ``zones.npy``, ``risk_m.npy``: the leaf
+  arrays as ``.npy`` members, *stored* (uncompressed) and 64-byte aligned, so
+  :func:`load_decomposition` maps them read-only from the file (``mmap=True``):
+  opening a build costs the digest check, not a copy, and processes that open
+  the same file share its pages;
+- ``attachments/<name>``: UTF-8 text members; a saved build has
+  ``field.rgeojson`` (the risk field, RGeoJSON, local metres) and ``map.json``
+  (projection centre, altitude, band, clip radius, extent, source, summary).
+
+Loading checks everything before it allocates or trusts anything: member sizes
+and compression against the header's shapes (a zip bomb is refused without being
+inflated), header value types, the integrity digest (a file edited after it was
+written is refused), then the leaves themselves (ranges, alignment, Morton order,
+no overlap). No pickle: loading never runs code.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> from skyroute import synthetic_city, decompose
+>>> from skyroute.decomposition.build_file import load_decomposition, save_decomposition
+>>> dec = decompose(synthetic_city(n_buildings=5, size_m=200), min_cell_m=4.0)
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "city.skyroute"
+>>> save_decomposition(path, dec)
+>>> same, _ = load_decomposition(path, mmap=True)    # arrays mapped read-only from the file
+>>> bool((same.zones == dec.zones).all())
+True
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
+import io
 import json
+import math
+import os
+import re
+import struct
 import tempfile
+import zipfile
+import zlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
+from numpy.lib import format as npy_format
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.decomposition.quadtree import Decomposition, load_with_attachments
+from skyroute.common.atomic import atomic_write
+from skyroute.decomposition._kernels import check_leaves
+from skyroute.decomposition.morton import MAX_DEPTH
+from skyroute.decomposition.quadtree import Decomposition
+from skyroute.decomposition.quadtree import _validate_zones as validate_zone_bounds
 from skyroute.field.risk_field import RiskField
 from skyroute.map.projection import LocalProjection
 
-__all__ = ["SavedBuild", "load_build", "save_build"]
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "SavedBuild",
+    "load_build",
+    "load_decomposition",
+    "save_build",
+    "save_decomposition",
+]
 
-_MAP_FORMAT = "skyroute-map"
+FORMAT_NAME = "skyroute-decomposition"
+FORMAT_VERSION = 2
+MAP_FORMAT = "skyroute-map"
+ARRAYS: dict[str, np.dtype[Any]] = {
+    "ix": np.dtype("<i4"),
+    "iy": np.dtype("<i4"),
+    "level": np.dtype("i1"),
+    "zones": np.dtype("i1"),
+    "risk_m": np.dtype("<f8"),
+}
+"""Leaf arrays of a saved decomposition and their on-disk dtypes (one value per leaf)."""
+
+_MAX_HEADER_BYTES = 1 << 20  # header.json [bytes]
+_MAX_TEXT_BYTES = 1 << 30  # one attachment [bytes]
+_MAX_NPY_HEADER = 1 << 16  # .npy preamble of an array member [bytes]
+_ALIGN = 64  # array data alignment inside the file [bytes]
+_PAD_ID = 0x5350  # zip extra-field id of the alignment padding block ("PS")
+_ZIP_ERRORS = (zipfile.BadZipFile, OSError, EOFError, zlib.error, NotImplementedError, RuntimeError)
+_HEX64 = re.compile(r"^[0-9a-f]{64}$")
+
+
+# -- digest ------------------------------------------------------------------------
+
+
+def _sha256(data: memoryview | bytes) -> bytes:
+    return hashlib.sha256(data).digest()
+
+
+def _raw(arr: NDArray[Any]) -> Any:
+    """The array's bytes as a flat memoryview (no copy for contiguous arrays, mapped ones too)."""
+    return memoryview(np.ascontiguousarray(arr).view(np.uint8).reshape(-1))  # type: ignore[arg-type]
+
+
+def _digest(
+    header: dict[str, Any], arrays: dict[str, NDArray[Any]], texts: dict[str, bytes]
+) -> tuple[str, dict[str, str]]:
+    """``(digest, member digests)``: SHA-256 of every member, and of the header with them.
+
+    Member digests: ``sha256(raw array bytes)`` for each array, ``sha256(UTF-8 bytes)`` for each
+    attachment (computed in parallel; hashlib releases the GIL). The digest is
+    ``sha256(canonical header || for each member in ARRAYS order then attachment name order:
+    name, 0x00, member digest)``, the canonical header being ``header.json`` without
+    ``integrity``, JSON with sorted keys and no whitespace.
+    """
+    parts: list[tuple[str, Any]] = [(f"{name}.npy", _raw(arrays[name])) for name in ARRAYS]
+    parts += [(f"attachments/{k}", memoryview(texts[k])) for k in sorted(texts)]
+    with ThreadPoolExecutor(max_workers=min(len(parts), os.cpu_count() or 1) or 1) as ex:
+        digests = list(ex.map(_sha256, [p[1] for p in parts]))
+    h = hashlib.sha256()
+    body = {k: v for k, v in header.items() if k != "integrity"}
+    h.update(json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False).encode())
+    for (name, _), d in zip(parts, digests, strict=True):
+        h.update(name.encode() + b"\0" + d)
+    return h.hexdigest(), {name: d.hex() for (name, _), d in zip(parts, digests, strict=True)}
+
+
+# -- writing -----------------------------------------------------------------------
+
+
+def _npy_preamble(arr: NDArray[Any]) -> bytes:
+    buf = io.BytesIO()
+    npy_format.write_array_header_1_0(buf, npy_format.header_data_from_array_1_0(arr))
+    return buf.getvalue()
+
+
+def _write_array(zf: zipfile.ZipFile, fh: IO[bytes], name: str, arr: NDArray[Any]) -> None:
+    """A stored (uncompressed) ``.npy`` member whose data starts on a 64-byte boundary."""
+    pre = _npy_preamble(arr)
+    fname = f"{name}.npy"
+    zinfo = zipfile.ZipInfo(fname, date_time=(1980, 1, 1, 0, 0, 0))
+    zinfo.compress_type = zipfile.ZIP_STORED
+    zinfo.file_size = len(pre) + arr.nbytes
+    # local header: 30 bytes + name + extra (our padding block, then zipfile's 20-byte zip64 block)
+    start = fh.tell() + 30 + len(fname.encode()) + 4 + 20
+    pad = (-start) % _ALIGN
+    zinfo.extra = struct.pack("<HH", _PAD_ID, pad) + b"\0" * pad
+    with zf.open(zinfo, "w", force_zip64=True) as w:
+        w.write(pre)
+        flat = arr.reshape(-1).view(np.uint8)
+        step = 1 << 24
+        for i in range(0, flat.shape[0], step):
+            w.write(memoryview(flat[i : i + step]))  # type: ignore[arg-type]
+
+
+def _header(dec: Decomposition, attachments: dict[str, str]) -> dict[str, Any]:
+    n = len(dec)
+    return {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "origin": [float(v) for v in dec.origin],
+        "root_size": float(dec.root_size),
+        "depth": int(dec.depth),
+        "extent": [float(v) for v in dec.extent],
+        "zone_bounds": [float(v) for v in dec.zone_bounds],
+        "bound": dec.bound,
+        "kind": dec.kind,
+        "build_s": float(dec.build_s),
+        "min_cell_m": float(dec.min_cell_m),
+        "max_cell_m": None if math.isinf(dec.max_cell_m) else float(dec.max_cell_m),
+        "n_leaves": n,
+        "arrays": {k: {"dtype": dt.str, "shape": [n]} for k, dt in ARRAYS.items()},
+        "metadata": json.loads(json.dumps(dec.metadata, default=str, allow_nan=False)),
+        "attachments": sorted(attachments),
+    }
+
+
+def save_decomposition(
+    path: str | os.PathLike[str], dec: Decomposition, *, attachments: dict[str, str] | None = None
+) -> None:
+    """Write ``dec`` (and UTF-8 text ``attachments``) to ``path`` atomically.
+
+    Arrays are stored uncompressed and aligned so :func:`load_decomposition` can map
+    them; the file is written to a temporary file beside ``path`` and renamed.
+    """
+    att = dict(attachments or {})
+    for k, v in att.items():
+        if not (isinstance(k, str) and k and "/" not in k and isinstance(v, str)):
+            raise InvalidInputError(f"attachments must map plain names to text, got {k!r}")
+    arrays = {k: np.ascontiguousarray(dec.stored_array(k), dtype=dt) for k, dt in ARRAYS.items()}
+    texts = {k: v.encode("utf-8") for k, v in att.items()}
+    header = _header(dec, att)
+    digest, members = _digest(header, arrays, texts)
+    header["integrity"] = {"algorithm": "sha256", "members": members, "digest": digest}
+    with atomic_write(path, "wb") as fh, zipfile.ZipFile(fh, "w") as zf:
+        zf.writestr(
+            zipfile.ZipInfo("header.json", date_time=(1980, 1, 1, 0, 0, 0)),
+            json.dumps(header, indent=1, allow_nan=False),
+        )
+        for name, arr in arrays.items():
+            _write_array(zf, fh, name, arr)
+        for name in sorted(texts):
+            zi = zipfile.ZipInfo(f"attachments/{name}", date_time=(1980, 1, 1, 0, 0, 0))
+            zi.compress_type = zipfile.ZIP_DEFLATED
+            zf.writestr(zi, texts[name])
+
+
+# -- reading -----------------------------------------------------------------------
+
+
+class _Bad(Exception):
+    """A problem with the file; turned into InvalidInputError naming the file."""
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _num(h: dict[str, Any], key: str, *, positive: bool = False, optional: bool = False) -> float | None:
+    v = h.get(key)
+    if v is None and optional:
+        return None
+    if not _is_num(v) or (positive and v <= 0):  # type: ignore[operator]
+        want = "a positive number" if positive else "a finite number"
+        raise _Bad(f"header field {key!r} must be {want}, got {v!r}")
+    return float(v)  # type: ignore[arg-type]
+
+
+def _nums(h: dict[str, Any], key: str, n: int) -> tuple[float, ...]:
+    v = h.get(key)
+    if not (isinstance(v, list) and len(v) == n and all(_is_num(x) for x in v)):
+        raise _Bad(f"header field {key!r} must be a list of {n} finite numbers, got {v!r}")
+    return tuple(float(x) for x in v)
+
+
+def _check_header(h: Any) -> dict[str, Any]:
+    """Types and ranges of every header value; returns the parsed fields."""
+    if not isinstance(h, dict) or h.get("format") != FORMAT_NAME:
+        raise _Bad(f"not a skyroute decomposition file (format is not {FORMAT_NAME!r})")
+    version = h.get("version")
+    if version == 1:
+        raise _Bad(
+            "saved by an older skyroute (format version 1, without integrity digest or "
+            "memory-mappable arrays); rebuild it with this version (`skyroute build`)"
+        )
+    if version != FORMAT_VERSION:
+        raise _Bad(f"unsupported format version {version!r} (this skyroute reads {FORMAT_VERSION})")
+    out: dict[str, Any] = {}
+    depth = h.get("depth")
+    if not (isinstance(depth, int) and not isinstance(depth, bool) and 0 <= depth <= MAX_DEPTH):
+        raise _Bad(f"header field 'depth' must be an integer in [0, {MAX_DEPTH}], got {depth!r}")
+    n = h.get("n_leaves")
+    if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
+        raise _Bad(f"header field 'n_leaves' must be a positive integer, got {n!r}")
+    out["depth"], out["n"] = depth, n
+    out["origin"] = _nums(h, "origin", 2)
+    ext = _nums(h, "extent", 4)
+    if not (ext[0] < ext[2] and ext[1] < ext[3]):
+        raise _Bad(f"header field 'extent' must have xmin < xmax and ymin < ymax, got {list(ext)!r}")
+    out["extent"] = ext
+    out["root_size"] = _num(h, "root_size", positive=True)
+    out["build_s"] = _num(h, "build_s")
+    out["min_cell_m"] = _num(h, "min_cell_m", positive=True)
+    mx = _num(h, "max_cell_m", positive=True, optional=True)
+    out["max_cell_m"] = math.inf if mx is None else mx
+    zb = h.get("zone_bounds")
+    if not (isinstance(zb, list) and all(_is_num(v) for v in zb)):
+        raise _Bad(f"header field 'zone_bounds' must be a list of numbers, got {zb!r}")
+    try:
+        out["zone_bounds"] = validate_zone_bounds(zb)
+    except InvalidInputError as exc:
+        raise _Bad(f"header field 'zone_bounds': {exc}") from exc
+    for key, allowed in (("bound", ("exact", "paper")), ("kind", ("quadtree", "grid"))):
+        if h.get(key) not in allowed:
+            raise _Bad(f"header field {key!r} must be one of {allowed}, got {h.get(key)!r}")
+        out[key] = h[key]
+    if not isinstance(h.get("metadata"), dict):
+        raise _Bad(f"header field 'metadata' must be an object, got {h.get('metadata')!r}")
+    out["metadata"] = h["metadata"]
+    att = h.get("attachments")
+    if not (isinstance(att, list) and all(isinstance(a, str) and a and "/" not in a for a in att)):
+        raise _Bad(f"header field 'attachments' must be a list of names, got {att!r}")
+    out["attachments"] = att
+    want = {k: {"dtype": dt.str, "shape": [n]} for k, dt in ARRAYS.items()}
+    if h.get("arrays") != want:
+        raise _Bad(f"header field 'arrays' must be {want!r} for {n} leaves, got {h.get('arrays')!r}")
+    integ = h.get("integrity")
+    names = [f"{k}.npy" for k in ARRAYS] + [f"attachments/{a}" for a in att]
+    if not (
+        isinstance(integ, dict)
+        and integ.get("algorithm") == "sha256"
+        and isinstance(integ.get("digest"), str)
+        and _HEX64.match(integ["digest"])
+        and isinstance(integ.get("members"), dict)
+        and sorted(integ["members"]) == sorted(names)
+        and all(isinstance(v, str) and _HEX64.match(v) for v in integ["members"].values())
+    ):
+        raise _Bad(
+            "header field 'integrity' must be {'algorithm': 'sha256', 'members': {<member>: <hex>}, "
+            f"'digest': <hex>}} for members {names}, got {integ!r}"
+        )
+    out["members"] = integ["members"]
+    out["digest"] = integ["digest"]
+    return out
+
+
+def _read_limited(zf: zipfile.ZipFile, name: str, limit: int) -> bytes:
+    try:
+        info = zf.getinfo(name)
+    except KeyError:
+        raise _Bad(f"member {name!r} is missing") from None
+    if info.file_size > limit:
+        raise _Bad(f"member {name!r} declares {info.file_size} bytes, more than the {limit} allowed")
+    with zf.open(info) as fh:
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise _Bad(f"member {name!r} inflates to more than {limit} bytes")
+    return data
+
+
+def _map_array(
+    fh: IO[bytes],
+    size: int,
+    zf: zipfile.ZipFile,
+    name: str,
+    dtype: np.dtype[Any],
+    n: int,
+    mmap: bool,
+    path: Path,
+) -> NDArray[Any]:
+    """Map (or read) one stored array member after checking its sizes and its .npy preamble."""
+    fname = f"{name}.npy"
+    try:
+        info = zf.getinfo(fname)
+    except KeyError:
+        raise _Bad(f"array member {fname!r} is missing") from None
+    nbytes = n * dtype.itemsize
+    if not nbytes < info.file_size <= nbytes + _MAX_NPY_HEADER:
+        raise _Bad(
+            f"array member {fname!r} holds {info.file_size} bytes, expected {n} x {dtype.itemsize} "
+            "bytes of data after a short .npy preamble"
+        )
+    if info.compress_type != zipfile.ZIP_STORED or info.compress_size != info.file_size:
+        raise _Bad(f"array member {fname!r} is compressed; this format stores arrays uncompressed")
+    fh.seek(info.header_offset)
+    local = fh.read(30)
+    if len(local) != 30 or local[:4] != b"PK\x03\x04":
+        raise _Bad(f"array member {fname!r}: bad local file header")
+    name_len, extra_len = struct.unpack("<HH", local[26:30])
+    start = info.header_offset + 30 + name_len + extra_len
+    if start + info.file_size > size:
+        raise _Bad(f"array member {fname!r} runs past the end of the file")
+    fh.seek(start)
+    try:
+        major, minor = npy_format.read_magic(fh)
+        if (major, minor) != (1, 0):
+            raise ValueError(f".npy version {major}.{minor}")
+        shape, fortran, dt = npy_format.read_array_header_1_0(fh, max_header_size=_MAX_NPY_HEADER)
+    except Exception as exc:  # numpy parses the preamble with ast: ValueError, SyntaxError, TokenError
+        raise _Bad(f"array member {fname!r}: bad .npy preamble ({exc})") from exc
+    if shape != (n,) or fortran or dt != dtype:
+        raise _Bad(f"array member {fname!r} has shape {shape} and dtype {dt}, expected ({n},) {dtype}")
+    data_start = fh.tell()
+    if data_start - start + nbytes != info.file_size:
+        raise _Bad(f"array member {fname!r}: .npy preamble and member size disagree")
+    if mmap:
+        return np.memmap(path, dtype=dtype, mode="r", offset=data_start, shape=(n,))
+    arr = np.fromfile(fh, dtype=dtype, count=n)
+    if arr.shape != (n,):
+        raise _Bad(f"array member {fname!r} is truncated")
+    arr.setflags(write=False)
+    return arr
+
+
+_LEAF_ERRORS = {
+    1: "leaf levels out of range",
+    2: "zones out of range",
+    3: "leaves outside the root square",
+    4: "leaves not aligned to the quadtree",
+    5: "leaves not in Morton order or overlapping",
+    6: "array 'risk_m' holds NaN or negative values",
+    7: "array 'risk_m' disagrees with the zones",
+}
+
+
+def load_decomposition(
+    path: str | os.PathLike[str], *, mmap: bool = True, verify: bool = True
+) -> tuple[Decomposition, dict[str, str]]:
+    """Open a file written by :func:`save_decomposition`; returns it and its text attachments.
+
+    Parameters
+    ----------
+    path
+        The file.
+    mmap
+        Map the leaf arrays read-only from the file (default; no copy, pages shared
+        between processes that open the same file). ``False`` reads them into memory.
+    verify
+        Check the integrity digest (default). Only skip it for a file this process
+        wrote itself.
+
+    Raises
+    ------
+    InvalidInputError
+        If the file is missing, not a skyroute decomposition, of another format
+        version, modified after it was written, or malformed (the message names the
+        file and the problem). Sizes are checked before anything is allocated.
+    """
+    p = Path(path)
+    try:
+        fh = open(p, "rb")  # noqa: SIM115 - closed below, after the arrays are mapped
+    except FileNotFoundError:
+        raise InvalidInputError(f"{p}: no such file") from None
+    except OSError as exc:
+        raise InvalidInputError(f"{p}: cannot open ({exc})") from exc
+    try:
+        with fh:
+            size = os.fstat(fh.fileno()).st_size
+            try:
+                zf = zipfile.ZipFile(fh)
+            except (ValueError, *_ZIP_ERRORS) as exc:
+                raise InvalidInputError(f"{p}: not a skyroute decomposition file ({exc})") from exc
+            with zf:
+                try:
+                    raw = _read_limited(zf, "header.json", _MAX_HEADER_BYTES)
+                except _Bad as exc:
+                    if "missing" in str(exc):
+                        raise _Bad("not a skyroute decomposition file (no header.json)") from None
+                    raise
+                try:
+                    header = json.loads(raw.decode("utf-8"))
+                except (ValueError, UnicodeDecodeError) as exc:
+                    raise _Bad(f"corrupted header ({exc})") from exc
+                h = _check_header(header)
+                n = h["n"]
+                arrays = {k: _map_array(fh, size, zf, k, dt, n, mmap, p) for k, dt in ARRAYS.items()}
+                texts = {a: _read_limited(zf, f"attachments/{a}", _MAX_TEXT_BYTES) for a in h["attachments"]}
+        if verify:
+            digest, members = _digest(header, arrays, texts)
+            changed = [k for k in members if members[k] != h["members"][k]]
+            if changed or digest != h["digest"]:
+                raise _Bad(
+                    f"integrity check failed: {', '.join(changed) or 'header.json'} changed after skyroute "
+                    "wrote the file (edited or damaged); refusing to plan on it - rebuild it with "
+                    "`skyroute build`"
+                )
+        code = check_leaves(
+            arrays["ix"], arrays["iy"], arrays["level"], arrays["zones"], arrays["risk_m"], h["depth"],
+            np.asarray(h["zone_bounds"], dtype=np.float64),
+        )  # fmt: skip
+        if code:
+            raise _Bad(f"corrupted decomposition ({_LEAF_ERRORS[code]})")
+        try:
+            attachments = {k: v.decode("utf-8") for k, v in texts.items()}
+        except UnicodeDecodeError as exc:
+            raise _Bad(f"an attachment is not UTF-8 text ({exc})") from exc
+    except _Bad as exc:
+        raise InvalidInputError(f"{p}: {exc}") from None
+    except _ZIP_ERRORS as exc:
+        raise InvalidInputError(f"{p}: corrupted file ({exc})") from exc
+    dec = Decomposition(
+        origin=h["origin"],
+        root_size=h["root_size"],
+        depth=h["depth"],
+        ix=arrays["ix"],
+        iy=arrays["iy"],
+        level=arrays["level"],
+        zones=arrays["zones"],
+        risk_m=arrays["risk_m"],
+        extent=h["extent"],
+        zone_bounds=h["zone_bounds"],
+        bound=h["bound"],
+        kind=h["kind"],
+        build_s=h["build_s"],
+        min_cell_m=h["min_cell_m"],
+        max_cell_m=h["max_cell_m"],
+        metadata=dict(h["metadata"]),
+    )
+    return dec, attachments
+
+
+# -- saved builds (decomposition + map) -----------------------------------------------
 
 
 @dataclass(frozen=True, eq=False)
 class SavedBuild:
-    """A loaded build: ``field``, ``decomposition`` and the map's geographic reference."""
+    """A loaded build: ``decomposition``, the map's geographic reference and (lazily) its ``field``.
 
-    field: RiskField
+    The risk field is parsed from the build's RGeoJSON the first time ``field`` is
+    read, so opening a build to plan on it does not pay for it.
+    """
+
     decomposition: Decomposition
     projection: LocalProjection | None
     extent: tuple[float, float, float, float]
@@ -43,6 +505,19 @@ class SavedBuild:
     radius_m: float | None = None
     source: str = ""
     summary: dict[str, Any] = dataclasses.field(default_factory=dict)
+    field_rgeojson: str = dataclasses.field(default="", repr=False)
+    path: str = ""
+
+    @functools.cached_property
+    def field(self) -> RiskField:
+        """The map's risk field (local metres), parsed on first use."""
+        from skyroute.field.rgeojson import read_rgeojson
+
+        try:
+            doc = json.loads(self.field_rgeojson)
+        except ValueError as exc:
+            raise InvalidInputError(f"{self.path}: corrupted field.rgeojson ({exc})") from exc
+        return read_rgeojson(doc).replace(extent=self.extent)
 
     def to_local(self, lonlat: ArrayLike) -> NDArray[np.float64]:
         """(lon, lat) WGS84 -> local (x, y) [m]."""
@@ -79,62 +554,88 @@ def _field_text(field: RiskField) -> str:
         return path.read_text(encoding="utf-8")
 
 
-def save_build(path: str | Path, city: Any, decomposition: Decomposition) -> None:
+def save_build(path: str | os.PathLike[str], city: Any, decomposition: Decomposition) -> None:
     """Save a city map (or a saved build) and its decomposition to ``path`` (atomic)."""
     proj = getattr(city, "projection", None)
     summary = city.summary() if callable(getattr(city, "summary", None)) else getattr(city, "summary", {})
     meta = {
-        "format": _MAP_FORMAT,
+        "format": MAP_FORMAT,
         "version": 1,
         "projection": proj.to_dict() if proj is not None else None,
-        "extent": list(city.extent),
+        "extent": [float(v) for v in city.extent],
         "altitude_m": getattr(city, "altitude_m", None),
         "band_m": getattr(city, "band_m", None),
         "radius_m": getattr(city, "radius_m", None),
         "source": str(getattr(city, "source", "")),
         "summary": json.loads(json.dumps(summary, default=str)),
     }
-    decomposition.save(
-        path, attachments={"field.rgeojson": _field_text(city.field), "map.json": json.dumps(meta, indent=1)}
+    text = city.field_rgeojson if isinstance(city, SavedBuild) else _field_text(city.field)
+    save_decomposition(
+        path, decomposition, attachments={"field.rgeojson": text, "map.json": json.dumps(meta, indent=1)}
     )
 
 
-def load_build(path: str | Path) -> SavedBuild:
-    """Load a file written by :func:`save_build`, validating it.
+def _map_meta(text: str) -> dict[str, Any]:
+    try:
+        meta = json.loads(text)
+    except ValueError as exc:
+        raise _Bad(f"corrupted map.json ({exc})") from exc
+    if not isinstance(meta, dict) or meta.get("format") != MAP_FORMAT:
+        raise _Bad("corrupted map.json (not a skyroute map)")
+    out: dict[str, Any] = {}
+    try:
+        out["extent"] = _nums(meta, "extent", 4)
+        for key in ("altitude_m", "band_m", "radius_m"):
+            out[key] = _num(meta, key, optional=True)
+    except _Bad as exc:
+        raise _Bad(f"map.json: {str(exc).replace('header field', 'field')}") from None
+    proj = meta.get("projection")
+    try:
+        out["projection"] = None if proj is None else LocalProjection.from_dict(proj)
+    except InvalidInputError as exc:
+        raise _Bad(f"map.json: bad projection ({exc})") from None
+    if not isinstance(meta.get("source", ""), str):
+        raise _Bad(f"map.json: field 'source' must be text, got {meta.get('source')!r}")
+    out["source"] = meta.get("source", "")
+    summary = meta.get("summary") or {}
+    if not isinstance(summary, dict):
+        raise _Bad(f"map.json: field 'summary' must be an object, got {summary!r}")
+    out["summary"] = summary
+    return out
+
+
+def load_build(path: str | os.PathLike[str], *, mmap: bool = True, verify: bool = True) -> SavedBuild:
+    """Open a file written by :func:`save_build` (``skyroute build``), validating it.
+
+    With ``mmap=True`` (default) the leaf arrays are mapped read-only from the file:
+    opening costs the integrity check, and worker processes that open the same build
+    share its pages instead of each holding a copy. The risk field is parsed lazily
+    (on first use of ``.field``).
 
     Raises
     ------
     InvalidInputError
-        If the file is not a skyroute build or is corrupted.
+        If the file is not a skyroute build, was modified after it was written, or
+        is malformed (see :func:`load_decomposition`).
     """
-    from skyroute.field.rgeojson import read_rgeojson
-
-    dec, att = load_with_attachments(path)
+    dec, att = load_decomposition(path, mmap=mmap, verify=verify)
     if "map.json" not in att or "field.rgeojson" not in att:
         raise InvalidInputError(
             f"{path}: a saved decomposition without its map; build it with `skyroute build`"
         )
     try:
-        meta = json.loads(att["map.json"])
-        if meta.get("format") != _MAP_FORMAT:
-            raise ValueError("not a skyroute map")
-        proj = LocalProjection.from_dict(meta["projection"]) if meta.get("projection") else None
-        extent = tuple(float(v) for v in meta["extent"])
-    except (ValueError, KeyError, TypeError) as exc:
-        raise InvalidInputError(f"{path}: corrupted map.json ({exc})") from exc
-    try:
-        doc = json.loads(att["field.rgeojson"])
-    except ValueError as exc:
-        raise InvalidInputError(f"{path}: corrupted field.rgeojson ({exc})") from exc
-    field = read_rgeojson(doc).replace(extent=extent)  # type: ignore[arg-type]
+        meta = _map_meta(att["map.json"])
+    except _Bad as exc:
+        raise InvalidInputError(f"{path}: {exc}") from None
     return SavedBuild(
-        field=field,
         decomposition=dec,
-        projection=proj,
-        extent=extent,  # type: ignore[arg-type]
-        altitude_m=meta.get("altitude_m"),
-        band_m=meta.get("band_m"),
-        radius_m=meta.get("radius_m"),
-        source=str(meta.get("source", "")),
-        summary=dict(meta.get("summary") or {}),
+        projection=meta["projection"],
+        extent=meta["extent"],
+        altitude_m=meta["altitude_m"],
+        band_m=meta["band_m"],
+        radius_m=meta["radius_m"],
+        source=meta["source"],
+        summary=meta["summary"],
+        field_rgeojson=att["field.rgeojson"],
+        path=str(path),
     )

@@ -8,14 +8,13 @@ cell. Leaves are stored as a struct of arrays in Morton (Z) order.
 
 from __future__ import annotations
 
-import io
-import json
+import functools
 import logging
 import math
+import os
 import time
-import zipfile
-import zlib
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -24,8 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.common.atomic import atomic_write_bytes
-from skyroute.decomposition._kernels import classify_level
+from skyroute.decomposition._kernels import build_subtrees, scatter_leaves
 from skyroute.decomposition.morton import MAX_DEPTH, morton_encode
 from skyroute.field.risk_field import RiskField
 
@@ -38,12 +36,9 @@ DEFAULT_ZONES = (0.8, 0.6, 0.4, 0.2)
 
 Bound = Literal["exact", "paper"]
 
-FORMAT_NAME = "skyroute-decomposition"
-FORMAT_VERSION = 1
-_ARRAYS = ("ix", "iy", "level", "zones")
-# what zipfile raises on a damaged member: bad CRC, broken deflate stream, cut-off data,
-# flag bits or a compression method it does not support (encrypted, patched data, ...)
-_ZIP_ERRORS = (zipfile.BadZipFile, OSError, EOFError, zlib.error, NotImplementedError, RuntimeError)
+_DTYPES: dict[str, Any] = {"ix": np.int32, "iy": np.int32, "level": np.int8, "zones": np.int8}
+_CUT_LEVEL = 6
+"""Level at which the build hands subtrees to worker threads (up to 4**6 = 4096 of them)."""
 
 
 def _validate_zones(zones: Sequence[float]) -> tuple[float, ...]:
@@ -107,9 +102,9 @@ class Decomposition:
     origin: tuple[float, float]  # lower-left corner of the root square [m]
     root_size: float  # side of the root square [m]
     depth: int  # deepest level; finest unit = root_size / 2**depth
-    ix: NDArray[np.int64]  # lower-left corner of each leaf, in finest units
-    iy: NDArray[np.int64]
-    level: NDArray[np.int64]
+    ix: NDArray[np.int32]  # lower-left corner of each leaf, in finest units
+    iy: NDArray[np.int32]
+    level: NDArray[np.int8]
     zones: NDArray[np.int8]
     extent: tuple[float, float, float, float]
     zone_bounds: tuple[float, ...]
@@ -122,45 +117,78 @@ class Decomposition:
     risk_m: NDArray[np.float64] | None = None  # per-leaf d~^2 bound before binning (0 in zone 0)
 
     def __post_init__(self) -> None:
-        for name in _ARRAYS:
-            arr = np.ascontiguousarray(getattr(self, name))
-            arr.setflags(write=False)
+        # compact, read-only leaf arrays; arrays already in this form (a memory-mapped
+        # saved build) are kept as they are, without a copy
+        for name, dt in _DTYPES.items():
+            arr = np.asarray(getattr(self, name))
+            if arr.dtype != dt:
+                if arr.size and (arr.min() < np.iinfo(dt).min or arr.max() > np.iinfo(dt).max):
+                    raise InvalidInputError(f"leaf array {name!r} holds values outside {np.dtype(dt)}")
+                arr = arr.astype(dt)
+            arr = np.ascontiguousarray(arr)
+            if arr.flags.writeable:
+                arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        unit = self.unit_m
-        span = (1 << (self.depth - self.level)).astype(np.int64)
-        sizes = span * unit
-        cx = self.origin[0] + (self.ix + 0.5 * span) * unit
-        cy = self.origin[1] + (self.iy + 0.5 * span) * unit
-        centers = np.column_stack([cx, cy])
+        if self.risk_m is None:  # without stored bounds, the zone tops are the bounds
+            risk_m = -np.log(self._zone_tops())
+        else:
+            risk_m = np.ascontiguousarray(self.risk_m, dtype=np.float64)
+            if (risk_m[self.zones == 0] != 0.0).any():
+                risk_m = risk_m.copy()
+                risk_m[self.zones == 0] = 0.0
+        if risk_m.flags.writeable:
+            risk_m.setflags(write=False)
+        object.__setattr__(self, "risk_m", risk_m)
+
+    # Derived per-leaf arrays are computed on first use (and kept, read-only): a
+    # decomposition opened from a file, or used only for locate, pays for what it uses.
+    def _zone_tops(self) -> NDArray[np.float64]:
         upper = np.ones(len(self.zones))
         b = np.asarray(self.zone_bounds)
         z = self.zones.astype(np.int64)
         m = z >= 2
         upper[m] = b[z[m] - 2]
-        # without stored bounds, the zone tops are the bounds
-        risk_m = -np.log(upper) if self.risk_m is None else np.array(self.risk_m, dtype=np.float64)
-        risk_m[z == 0] = 0.0
-        max_risk = np.exp(-risk_m)
-        codes = morton_encode(self.ix, self.iy)
-        for name, arr in (
-            ("span", span),
-            ("sizes", sizes),
-            ("centers", centers),
-            ("upper_risk", upper),
-            ("risk_m", risk_m),
-            ("max_risk", max_risk),
-            ("_codes", codes),
-        ):
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+        return upper
 
-    # declared for type checkers; set in __post_init__
-    span: NDArray[np.int64] = field(init=False, repr=False)
-    sizes: NDArray[np.float64] = field(init=False, repr=False)
-    centers: NDArray[np.float64] = field(init=False, repr=False)
-    upper_risk: NDArray[np.float64] = field(init=False, repr=False)
-    max_risk: NDArray[np.float64] = field(init=False, repr=False)
-    _codes: NDArray[np.int64] = field(init=False, repr=False)
+    @functools.cached_property
+    def span(self) -> NDArray[np.int64]:
+        """(L,) leaf sides in finest-grid units."""
+        return _frozen(np.left_shift(np.int64(1), self.depth - self.level.astype(np.int64)))
+
+    @functools.cached_property
+    def sizes(self) -> NDArray[np.float64]:
+        """(L,) leaf side lengths [m]."""
+        return _frozen(self.span * self.unit_m)
+
+    @functools.cached_property
+    def centers(self) -> NDArray[np.float64]:
+        """(L, 2) leaf centres [m]."""
+        unit = self.unit_m
+        span = self.span
+        c = np.empty((len(self), 2))
+        c[:, 0] = self.origin[0] + (self.ix + 0.5 * span) * unit
+        c[:, 1] = self.origin[1] + (self.iy + 0.5 * span) * unit
+        return _frozen(c)
+
+    @property
+    def upper_risk(self) -> NDArray[np.float64]:
+        """(L,) top of each leaf's zone range (1.0 for zones 0 and 1); computed on each access."""
+        return _frozen(self._zone_tops())
+
+    @property
+    def max_risk(self) -> NDArray[np.float64]:
+        """(L,) each leaf's risk bound ``exp(-risk_m)``; computed on each access."""
+        return _frozen(np.exp(-np.asarray(self.risk_m)))
+
+    @functools.cached_property
+    def _codes(self) -> NDArray[np.int64]:
+        return _frozen(morton_encode(self.ix.astype(np.int64), self.iy.astype(np.int64)))
+
+    def stored_array(self, name: str) -> NDArray[Any]:
+        """The leaf array ``name`` (``ix``, ``iy``, ``level``, ``zones`` or ``risk_m``) as stored."""
+        if name not in (*_DTYPES, "risk_m"):
+            raise InvalidInputError(f"no stored leaf array {name!r}")
+        return getattr(self, name)  # type: ignore[no-any-return]
 
     @property
     def unit_m(self) -> float:
@@ -243,176 +271,36 @@ class Decomposition:
 
     # -- persistence -----------------------------------------------------------
     def save(self, path: str | Path, *, attachments: dict[str, str] | None = None) -> None:
-        """Save to ``path`` in the documented ``.npz`` format (see docs/formats.md).
+        """Save to ``path`` in the saved-build format (see :mod:`~skyroute.decomposition.build_file`).
 
-        The file is a zip of ``.npy`` arrays (``ix``, ``iy``, ``level``, ``zones``)
-        and ``header.json`` (format name and version, root square, extent, zone
-        bounds, bound, metadata); ``attachments`` are extra UTF-8 text members
-        (for example the map's RGeoJSON). No pickle: loading never runs code.
+        ``attachments`` are extra UTF-8 text members (for example the map's RGeoJSON).
+        No pickle: loading never runs code.
         """
-        header = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "origin": list(self.origin),
-            "root_size": self.root_size,
-            "depth": self.depth,
-            "extent": list(self.extent),
-            "zone_bounds": list(self.zone_bounds),
-            "bound": self.bound,
-            "kind": self.kind,
-            "build_s": self.build_s,
-            "min_cell_m": self.min_cell_m,
-            "max_cell_m": None if math.isinf(self.max_cell_m) else self.max_cell_m,
-            "n_leaves": len(self),
-            "metadata": self.metadata,
-            "attachments": sorted(attachments or {}),
-        }
-        buf = io.BytesIO()
-        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("header.json", json.dumps(header, indent=1, allow_nan=False))
-            for name in (*_ARRAYS, "risk_m"):
-                b = io.BytesIO()
-                np.save(b, np.asarray(getattr(self, name)), allow_pickle=False)
-                zf.writestr(f"{name}.npy", b.getvalue())
-            for name, text in (attachments or {}).items():
-                zf.writestr(f"attachments/{name}", text)
-        atomic_write_bytes(path, buf.getvalue())
+        from skyroute.decomposition.build_file import save_decomposition
+
+        save_decomposition(path, self, attachments=attachments)
 
     @classmethod
-    def load(cls, path: str | Path) -> Decomposition:
+    def load(cls, path: str | Path, *, mmap: bool = True) -> Decomposition:
         """Load a file written by :meth:`save`, validating everything it reads.
+
+        With ``mmap=True`` (default) the leaf arrays are mapped read-only from the file.
 
         Raises
         ------
         InvalidInputError
             If the file is missing, not a skyroute decomposition, of an unknown
-            version, or corrupted (the message names the file and the problem).
+            version, modified after it was written, or corrupted (the message names
+            the file and the problem).
         """
-        return load_with_attachments(path)[0]
+        from skyroute.decomposition.build_file import load_decomposition
+
+        return load_decomposition(path, mmap=mmap)[0]
 
 
-def load_with_attachments(path: str | Path) -> tuple[Decomposition, dict[str, str]]:
-    """Load a saved decomposition and its text attachments (see :meth:`Decomposition.save`)."""
-    p = Path(path)
-    where = f"{p}"
-    try:
-        zf = zipfile.ZipFile(p)
-    except FileNotFoundError as exc:
-        raise InvalidInputError(f"{where}: no such file") from exc
-    except (ValueError, *_ZIP_ERRORS) as exc:
-        raise InvalidInputError(f"{where}: not a skyroute decomposition file ({exc})") from exc
-    with zf:
-        try:
-            header = json.loads(zf.read("header.json").decode("utf-8"))
-        except KeyError as exc:
-            raise InvalidInputError(f"{where}: not a skyroute decomposition file (no header.json)") from exc
-        except (ValueError, UnicodeDecodeError, *_ZIP_ERRORS) as exc:
-            raise InvalidInputError(f"{where}: corrupted header ({exc})") from exc
-        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-            raise InvalidInputError(
-                f"{where}: not a skyroute decomposition file (format is not {FORMAT_NAME!r})"
-            )
-        if header.get("version") != FORMAT_VERSION:
-            raise InvalidInputError(
-                f"{where}: unsupported format version {header.get('version')!r} "
-                f"(this skyroute reads {FORMAT_VERSION})"
-            )
-        arrays: dict[str, NDArray[Any]] = {}
-        for name in _ARRAYS:
-            try:
-                arrays[name] = np.load(io.BytesIO(zf.read(f"{name}.npy")), allow_pickle=False)
-            except KeyError as exc:
-                raise InvalidInputError(f"{where}: corrupted file, array {name!r} is missing") from exc
-            except (ValueError, *_ZIP_ERRORS) as exc:
-                raise InvalidInputError(f"{where}: corrupted array {name!r} ({exc})") from exc
-        if "risk_m.npy" in zf.namelist():  # optional: files without it get the zone tops
-            try:
-                arrays["risk_m"] = np.load(io.BytesIO(zf.read("risk_m.npy")), allow_pickle=False)
-            except (ValueError, *_ZIP_ERRORS) as exc:
-                raise InvalidInputError(f"{where}: corrupted array 'risk_m' ({exc})") from exc
-        attachments: dict[str, str] = {}
-        names = header.get("attachments", [])
-        if not isinstance(names, list):
-            raise InvalidInputError(f"{where}: corrupted header (attachments is not a list: {names!r})")
-        for name in names:
-            try:
-                attachments[str(name)] = zf.read(f"attachments/{name}").decode("utf-8")
-            except (KeyError, UnicodeDecodeError, *_ZIP_ERRORS) as exc:
-                raise InvalidInputError(f"{where}: corrupted attachment {name!r} ({exc})") from exc
-    try:
-        dec = _from_parts(header, arrays)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{where}: corrupted decomposition ({exc})") from exc
-    return dec, attachments
-
-
-def _from_parts(header: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> Decomposition:
-    depth = int(header["depth"])
-    if not 0 <= depth <= MAX_DEPTH:
-        raise ValueError(f"depth {depth} out of range")
-    n = len(arrays["zones"])
-    if n != int(header["n_leaves"]):
-        raise ValueError(f"header says {header['n_leaves']} leaves, arrays hold {n}")
-    for name in _ARRAYS:
-        a = arrays[name]
-        if a.shape != (n,) or a.dtype.kind not in "iu":
-            raise ValueError(f"array {name!r} has shape {a.shape} and dtype {a.dtype}")
-    zb = _validate_zones(header["zone_bounds"])
-    level = arrays["level"].astype(np.int64)
-    zones = arrays["zones"].astype(np.int8)
-    ix = arrays["ix"].astype(np.int64)
-    iy = arrays["iy"].astype(np.int64)
-    if n and (level.min() < 0 or level.max() > depth):
-        raise ValueError("leaf levels out of range")
-    if n and (zones.min() < 0 or zones.max() > len(zb) + 1):
-        raise ValueError("zones out of range")
-    span = np.int64(1) << (depth - level)
-    side = np.int64(1) << depth
-    # compared as ix > side - span: ix + span could overflow int64 for a corrupted ix
-    if n and ((ix < 0).any() or (iy < 0).any() or (ix > side - span).any() or (iy > side - span).any()):
-        raise ValueError("leaves outside the root square")
-    if n and ((ix % span).any() or (iy % span).any()):
-        raise ValueError("leaves not aligned to the quadtree")
-    codes = morton_encode(ix, iy)
-    if n > 1 and (np.diff(codes) <= 0).any():
-        raise ValueError("leaves not in Morton order")
-    if n > 1 and (codes[:-1] + span[:-1] ** 2 > codes[1:]).any():
-        raise ValueError("leaves overlap")
-    origin = tuple(float(v) for v in header["origin"])
-    extent = tuple(float(v) for v in header["extent"])
-    root = float(header["root_size"])
-    if len(origin) != 2 or len(extent) != 4 or not (root > 0 and math.isfinite(root)):
-        raise ValueError("bad root square or extent")
-    max_cell = header.get("max_cell_m")
-    risk_m = arrays.get("risk_m")
-    if risk_m is not None:
-        if risk_m.shape != (n,) or risk_m.dtype.kind != "f":
-            raise ValueError(f"array 'risk_m' has shape {risk_m.shape} and dtype {risk_m.dtype}")
-        if np.isnan(risk_m).any() or (risk_m < 0).any():
-            raise ValueError("array 'risk_m' holds NaN or negative values")
-        upper = np.ones(n)
-        z = zones.astype(np.int64)
-        upper[z >= 2] = np.asarray(zb)[z[z >= 2] - 2]
-        if (np.exp(-risk_m) > upper * (1 + 1e-9)).any():
-            raise ValueError("array 'risk_m' disagrees with the zones")
-    return Decomposition(
-        risk_m=risk_m,
-        origin=origin,  # type: ignore[arg-type]
-        root_size=root,
-        depth=depth,
-        ix=ix,
-        iy=iy,
-        level=level,
-        zones=zones,
-        extent=extent,  # type: ignore[arg-type]
-        zone_bounds=zb,
-        bound=_validate_bound(str(header["bound"])),
-        kind=str(header.get("kind", "quadtree")),
-        build_s=float(header.get("build_s", 0.0)),
-        min_cell_m=float(header.get("min_cell_m", 0.0)),
-        max_cell_m=math.inf if max_cell is None else float(max_cell),
-        metadata=dict(header.get("metadata") or {}),
-    )
+def _frozen(arr: NDArray[Any]) -> NDArray[Any]:
+    arr.setflags(write=False)
+    return arr
 
 
 # -- building ------------------------------------------------------------------
@@ -442,6 +330,14 @@ def _check_extent(extent: Any) -> tuple[float, float, float, float]:
     return ext  # type: ignore[return-value]
 
 
+def _check_threads(threads: Any) -> int | None:
+    if threads is None:
+        return None
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise InvalidInputError(f"threads must be a positive integer, got {threads!r}")
+    return threads
+
+
 def _build(
     field: RiskField,
     *,
@@ -452,6 +348,7 @@ def _build(
     bound: Bound,
     uniform: bool,
     progress: Callable[[int, int], None] | None,
+    threads: int | None = None,
 ) -> Decomposition:
     t0 = time.perf_counter()
     xmin, ymin, xmax, ymax = extent
@@ -474,103 +371,68 @@ def _build(
     unit = root / (1 << depth)
     flat = field.flat
     thresholds = np.array([-math.log(b) for b in zones])
-    safest = len(zones) + 1
-    w = _whitening(field)
     n_units = flat.n_units
-    # level-0 state: one cell holding every unit
-    ix = np.zeros(1, dtype=np.int64)
-    iy = np.zeros(1, dtype=np.int64)
-    pair_off = np.array([0, n_units], dtype=np.int64)
-    pair_unit = np.arange(n_units, dtype=np.int64)
-    # smallest d~^2 bound of the units dropped from each cell's ancestors (their risk here is
-    # at most exp(-floor_m) <= the safest boundary)
-    floor_m = np.full(1, np.inf)
     nx_lim = math.ceil((xmax - ox) / unit - 1e-9)
     ny_lim = math.ceil((ymax - oy) / unit - 1e-9)
-    out_ix: list[NDArray[np.int64]] = []
-    out_iy: list[NDArray[np.int64]] = []
-    out_level: list[NDArray[np.int64]] = []
-    out_zone: list[NDArray[np.int8]] = []
-    out_m: list[NDArray[np.float64]] = []
-    for k in range(depth + 1):
-        span = 1 << (depth - k)
-        n = span * unit
-        if uniform and k > 0:
-            keep = (ix < nx_lim) & (iy < ny_lim)
-            if not keep.all():
-                counts = np.diff(pair_off)
-                pair_unit = pair_unit[np.repeat(keep, counts)]
-                pair_off = np.concatenate([[0], np.cumsum(counts[keep])])
-                ix, iy = ix[keep], iy[keep]
-                floor_m = floor_m[keep]
-        centers = np.column_stack(
-            [
-                ox - flat.origin[0] + (ix + 0.5 * span) * unit,
-                oy - flat.origin[1] + (iy + 0.5 * span) * unit,
-            ]
-        )
-        cell_zone, pair_zone, pair_m = classify_level(
-            centers, n, pair_off, pair_unit, flat.seg, flat.unit_seg, flat.ainv, w,
-            flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, thresholds, bound == "exact",
+    common = (
+        depth, ox - flat.origin[0], oy - flat.origin[1], unit, max_cell_m, uniform, nx_lim, ny_lim,
+        flat.seg, flat.unit_seg, flat.ainv, _whitening(field), flat.part_seg, flat.unit_part,
+        flat.ell, flat.unit_ell, thresholds, bound == "exact",
+    )  # fmt: skip
+    cut = min(_CUT_LEVEL, depth) if depth > 1 else -1
+    # levels 0 .. cut - 1 depth first in one call; the cells reaching level `cut` come back as
+    # pending subtree roots (with their candidate units), built by worker threads (nogil kernel)
+    _, t_ix, t_iy, t_lv, t_z, t_m, p_ix, p_iy, p_fl, p_off, p_units = build_subtrees(
+        np.zeros(1, np.int64), np.zeros(1, np.int64), np.full(1, np.inf),
+        np.array([0, n_units], dtype=np.int64), np.arange(n_units, dtype=np.int32), 0, *common, cut,
+    )  # fmt: skip
+    n_pend = len(p_ix)
+    n_threads = max(1, threads if threads is not None else (os.cpu_count() or 1))
+    n_chunks = min(n_pend, 32 * n_threads)
+    bounds = np.linspace(0, n_pend, n_chunks + 1).astype(np.int64)
+    done = [0]
+
+    def run(c: int) -> tuple[NDArray[Any], ...]:
+        a, b = int(bounds[c]), int(bounds[c + 1])
+        res = build_subtrees(
+            p_ix[a:b], p_iy[a:b], p_fl[a:b], p_off[a : b + 1] - p_off[a], p_units[p_off[a] : p_off[b]],
+            cut, *common, -1,
         )  # fmt: skip
-        if k == depth:
-            leaf = np.ones(len(ix), dtype=bool)
-        elif uniform or n > max_cell_m:
-            leaf = np.zeros(len(ix), dtype=bool)
-        else:
-            leaf = cell_zone == safest
-        out_ix.append(ix[leaf])
-        out_iy.append(iy[leaf])
-        out_level.append(np.full(int(leaf.sum()), k, dtype=np.int64))
-        out_zone.append(cell_zone[leaf])
-        counts = np.diff(pair_off)
-        parent_of_pair = np.repeat(np.arange(len(ix)), counts)
-        has_pairs = counts > 0
-        starts_nonempty = pair_off[:-1][has_pairs]
-        cell_m = floor_m.copy()
-        if len(starts_nonempty):
-            cell_m[has_pairs] = np.minimum(
-                cell_m[has_pairs], np.minimum.reduceat(np.maximum(pair_m, 0.0), starts_nonempty)
-            )
-        out_m.append(cell_m[leaf])
-        if progress is not None:
-            progress(k + 1, depth + 1)
-        split = ~leaf
-        if not split.any():
-            break
-        # children inherit the parent's units that are not in the safest zone
-        keep_pair = (pair_zone < safest) & split[parent_of_pair]
-        if len(starts_nonempty):  # pairs dropped here raise the floor of the children
-            dropped_m = np.where(pair_zone >= safest, pair_m, np.inf)
-            floor_m[has_pairs] = np.minimum(
-                floor_m[has_pairs], np.minimum.reduceat(dropped_m, starts_nonempty)
-            )
-        floor_m = np.repeat(floor_m[split], 4)
-        kept_units = pair_unit[keep_pair]
-        kept_counts = np.bincount(parent_of_pair[keep_pair], minlength=len(ix))[split]
-        starts = np.concatenate([[0], np.cumsum(kept_counts)[:-1]])
-        child_counts = np.repeat(kept_counts, 4)
-        child_starts = np.repeat(starts, 4)
-        total = int(child_counts.sum())
-        within = np.arange(total) - np.repeat(np.cumsum(child_counts) - child_counts, child_counts)
-        pair_unit = kept_units[np.repeat(child_starts, child_counts) + within]
-        pair_off = np.concatenate([[0], np.cumsum(child_counts)])
-        half = span // 2
-        px, py = ix[split], iy[split]
-        ix = np.stack([px, px + half, px, px + half], axis=1).ravel()
-        iy = np.stack([py, py, py + half, py + half], axis=1).ravel()
-    lix = np.concatenate(out_ix)
-    liy = np.concatenate(out_iy)
-    order = np.argsort(morton_encode(lix, liy), kind="stable")
+        return res[:6]  # type: ignore[no-any-return]
+
+    parts: list[tuple[NDArray[Any], ...]] = []
+    with ThreadPoolExecutor(max_workers=n_threads) as pool:
+        for res in pool.map(run, range(n_chunks)):  # in order: results do not depend on threads
+            parts.append(res)
+            done[0] += 1
+            if progress is not None:
+                progress(done[0], n_chunks + 1)
+    # the top leaves, with each pending root replaced by its subtree's leaves (Morton order)
+    counts = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0, np.int64)
+    pend = np.flatnonzero(t_z < 0)
+    contrib = np.ones(len(t_z), np.int64)
+    contrib[pend] = counts
+    dest_top = np.cumsum(contrib) - contrib
+    total = int(contrib.sum())
+    sub = [np.concatenate([p[i] for p in parts]) if parts else t[:0] for i, t in
+           enumerate((t_ix, t_iy, t_lv, t_z, t_m), start=1)]  # fmt: skip
+    del parts
+    dest_sub = np.repeat(dest_top[pend] - (np.cumsum(counts) - counts), counts) + np.arange(len(sub[0]))
+    lix, liy, llv, lz, lm = scatter_leaves(  # type: ignore[call-arg]
+        dest_top, np.flatnonzero(t_z >= 0), t_ix, t_iy, t_lv, t_z, t_m, dest_sub, *sub, total
+    )
+    del sub, dest_sub
+    if progress is not None:
+        progress(n_chunks + 1, n_chunks + 1)
     dec = Decomposition(
         origin=(float(ox), float(oy)),
         root_size=float(root),
         depth=depth,
-        ix=lix[order],
-        iy=liy[order],
-        level=np.concatenate(out_level)[order],
-        zones=np.concatenate(out_zone)[order],
-        risk_m=np.concatenate(out_m)[order],
+        ix=lix,
+        iy=liy,
+        level=llv,
+        zones=lz,
+        risk_m=lm,
         extent=extent,
         zone_bounds=zones,
         bound=bound,
@@ -595,6 +457,7 @@ def decompose(
     max_cell_m: float = math.inf,
     bound: Bound = "exact",
     progress: Callable[[int, int], None] | None = None,
+    threads: int | None = None,
 ) -> Decomposition:
     """Risk-aware multi-scale decomposition of ``field`` (paper Algorithm 1).
 
@@ -616,7 +479,11 @@ def decompose(
         ``"exact"`` (default): never under-estimates a cell's risk, zone 0 iff
         the closed cell meets an obstacle. ``"paper"``: Algorithm 2 as written.
     progress
-        Called as ``progress(levels_done, levels_total)``.
+        Called as ``progress(steps_done, steps_total)``: the top levels, then one step
+        per batch of subtrees.
+    threads
+        Worker threads for the subtrees (default: one per CPU). The result does not
+        depend on it.
 
     Returns
     -------
@@ -625,13 +492,18 @@ def decompose(
     Raises
     ------
     InvalidInputError
-        On a bad extent, zone list, cell size or bound.
+        On a bad extent, zone list, cell size, bound or thread count.
 
     Notes
     -----
     Paper Section III-A: a cell of side ``n <= max_cell_m`` becomes a leaf when
     ``n <= min_cell_m`` or it is in the safest zone; otherwise it splits in
     four, and units in the safest zone for it are dropped from its subtree.
+    One addition: a cell that lies entirely inside an obstacle (a filled polygon)
+    is a zone-0 leaf at once, as every cell of its subtree would be zone 0 too;
+    the free leaves are the same as with the full split, and ``locate`` still
+    reports the obstacle (issue 12). The tree is built depth first, one subtree
+    per worker task, so memory holds the leaves, not every level's cells.
 
     Examples
     --------
@@ -651,7 +523,7 @@ def decompose(
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(min_cell_m), max_cell_m=float(max_cell_m),
-        bound=b, uniform=False, progress=progress,
+        bound=b, uniform=False, progress=progress, threads=_check_threads(threads),
     )  # fmt: skip
 
 
@@ -663,6 +535,7 @@ def grid(
     zones: Sequence[float] = DEFAULT_ZONES,
     bound: Bound = "exact",
     progress: Callable[[int, int], None] | None = None,
+    threads: int | None = None,
 ) -> Decomposition:
     """The paper's fixed-grid ablation: uniform square cells of side ``cell_m`` [m].
 
@@ -678,5 +551,5 @@ def grid(
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(cell_m), max_cell_m=math.inf,
-        bound=b, uniform=True, progress=progress,
+        bound=b, uniform=True, progress=progress, threads=_check_threads(threads),
     )  # fmt: skip

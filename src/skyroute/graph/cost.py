@@ -3,6 +3,14 @@
 Edge cost ``d(q_a, q_b) = s(q_b) * |c_a - c_b|`` with the risk scale ``s >= 1``
 of the target leaf (paper Section III-B.2). The default cost model is
 ``s = 1 + 2 * upper_risk`` (NOTES.md).
+
+The planner does not store the weights: a float64 per-leaf ``s`` (8 bytes per leaf)
+is all the search needs, and its kernel computes each weight as :func:`edge_weights`
+does, bit for bit (a test checks it on every edge), so A* is identical to a search
+over stored float64 weights. Storing them would cost 8 bytes per directed edge
+(~60 bytes per free leaf); float32 weights would change route costs and ties.
+A cost model whose weights are not ``s(target) * length`` must change both
+:func:`edge_weights` and the kernel (``skyroute.graph._astar_kernel``).
 """
 
 from __future__ import annotations
@@ -14,6 +22,7 @@ from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
 from skyroute.decomposition.quadtree import Decomposition
+from skyroute.graph._adjacency_kernel import edge_weights_kernel
 from skyroute.graph.adjacency import Adjacency
 
 __all__ = ["CostModel", "default_cost", "edge_weights", "heuristic_scale", "resolve_cost"]
@@ -50,11 +59,12 @@ def resolve_cost(cost: CostModel | None, upper_risk: NDArray[np.float64]) -> NDA
 
 
 def edge_weights(dec: Decomposition, adj: Adjacency, scale: NDArray[np.float64]) -> NDArray[np.float64]:
-    """CSR edge weights ``scale[target] * |c_source - c_target|`` [m], aligned with ``adj.indices``."""
-    rows = np.repeat(np.arange(len(dec)), np.diff(adj.indptr))
-    c = dec.centers
-    dist = np.hypot(*(c[rows] - c[adj.indices]).T)
-    return np.asarray(scale[adj.indices] * dist, dtype=np.float64)
+    """CSR edge weights ``scale[target] * |c_source - c_target|`` [m], aligned with ``adj.indices``.
+
+    Computed by a compiled kernel (no per-edge temporaries); float64, 8 bytes per edge.
+    """
+    s = np.ascontiguousarray(scale, dtype=np.float64)
+    return edge_weights_kernel(adj.indptr, adj.indices, dec.centers, s)  # type: ignore[no-any-return]
 
 
 def heuristic_scale(dec: Decomposition, scale: NDArray[np.float64]) -> float:

@@ -5,21 +5,23 @@ All coordinates are the decomposition's local metric coordinates [m].
 
 from __future__ import annotations
 
+import functools
 import logging
+import math
 import time
 from collections.abc import Iterable, Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
-import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.common.validate import as_point
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph.adjacency import Adjacency, adjacency
-from skyroute.graph.astar import astar
+from skyroute.graph.astar import WorkspacePool, astar
 from skyroute.graph.cost import CostModel, edge_weights, heuristic_scale, resolve_cost
+from skyroute.route._planner_kernels import nearest_free_point
 from skyroute.route.route import Route, polyline_length
 from skyroute.route.smoothing import smooth_path, transition_points
 
@@ -47,8 +49,10 @@ class Planner:
 
     Attributes
     ----------
-    graph : scipy.sparse.csr_matrix
-        (L, L) edge costs ``d(q_a, q_b) = s(q_b) * |c_a - c_b|``; zone-0 leaves have no edges.
+    adjacency : Adjacency
+        The leaf graph (int32 CSR). Edge weights are not stored: the search computes
+        ``d(q_a, q_b) = s(q_b) * |c_a - c_b|`` from the per-leaf scale (see
+        :mod:`skyroute.graph.cost`); :attr:`weights` and :attr:`graph` build them on demand.
 
     Examples
     --------
@@ -84,13 +88,9 @@ class Planner:
         self._scale = resolve_cost(cost, leaf_risk)
         adj: Adjacency = adjacency(decomposition)
         self.adjacency = adj
-        self._weights = edge_weights(decomposition, adj, self._scale)
         self._h_scale = heuristic_scale(decomposition, self._scale)
-        free = decomposition.zones > 0
-        self.graph = scipy.sparse.csr_matrix(
-            (self._weights, adj.indices, adj.indptr), shape=(len(decomposition),) * 2
-        )
-        self._free_idx = np.flatnonzero(free)
+        decomposition.centers  # noqa: B018 - computed once here, not in the first query
+        self._workspaces = WorkspacePool(len(decomposition))
         self.build_s = time.perf_counter() - t0
         log.info("graph: %d leaves, %d edges, %.3f s", len(decomposition), adj.n_edges, self.build_s)
 
@@ -98,6 +98,21 @@ class Planner:
     def scale(self) -> NDArray[np.float64]:
         """Risk scale ``s`` of every leaf."""
         return self._scale
+
+    @functools.cached_property
+    def weights(self) -> NDArray[np.float64]:
+        """(E,) edge weights aligned with ``adjacency.indices`` [m], built on first use (8 bytes per edge)."""
+        return edge_weights(self.decomposition, self.adjacency, self._scale)
+
+    @functools.cached_property
+    def graph(self) -> Any:
+        """(L, L) ``scipy.sparse.csr_matrix`` of the edge costs, built on first use."""
+        import scipy.sparse
+
+        adj = self.adjacency
+        return scipy.sparse.csr_matrix(
+            (self.weights, adj.indices, adj.indptr), shape=(len(self.decomposition),) * 2
+        )
 
     # -- endpoints --------------------------------------------------------------
     def _endpoint(
@@ -119,23 +134,18 @@ class Planner:
                 f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell (zone 0); "
                 "move it out of the building or pass snap_m= to move it to the nearest free cell"
             )
-        free = self._free_idx
-        c = dec.centers[free]
-        h = 0.5 * dec.sizes[free]
-        # nearest point of each free closed square, pulled slightly inside it
-        # (and kept inside the extent: the root square may reach beyond it)
-        inset = np.minimum(1e-3, 0.25 * h)
-        lo = np.maximum(c - (h - inset)[:, None], [xmin, ymin])
-        hi = np.minimum(c + (h - inset)[:, None], [xmax, ymax])
-        q = np.clip(p, lo, hi)
-        d = np.where((lo <= hi).all(axis=1), np.hypot(*(q - p).T), np.inf)
-        k = int(np.argmin(d)) if len(d) else -1
-        if k < 0 or d[k] > snap_m:
+        # nearest point of each free closed square, pulled slightly inside it (and kept
+        # inside the extent: the root square may reach beyond it); one pass, no temporaries
+        k, qx, qy, d = nearest_free_point(
+            float(p[0]), float(p[1]), dec.ix, dec.iy, dec.level, dec.zones, dec.depth,
+            dec.origin[0], dec.origin[1], dec.unit_m, xmin, ymin, xmax, ymax,
+        )  # fmt: skip
+        if k < 0 or d > snap_m:
             raise InvalidInputError(
                 f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell "
                 f"is within snap_m={snap_m!r} m"
             )
-        return q[k], int(free[k]), float(d[k])
+        return np.array([qx, qy]), int(k), float(d)
 
     # -- planning -----------------------------------------------------------------
     def plan(
@@ -145,8 +155,14 @@ class Planner:
         *,
         smooth: bool = True,
         snap_m: float | None = None,
+        suboptimality: float = 0.0,
     ) -> Route:
         """Plan a route from ``start`` to ``goal`` (x, y) [m].
+
+        ``suboptimality`` = e > 0 runs weighted A* (heuristic scaled by ``1 + e``): the
+        leaf path costs at most ``(1 + e)`` times the optimum and long queries expand
+        far fewer cells; the default 0 gives the optimal path. Routes stay inside free
+        cells either way.
 
         Raises
         ------
@@ -157,6 +173,10 @@ class Planner:
             If no path of free leaves joins them.
         """
         dec = self.decomposition
+        if not (
+            isinstance(suboptimality, int | float) and math.isfinite(suboptimality) and suboptimality >= 0
+        ):
+            raise InvalidInputError(f"suboptimality must be a number >= 0, got {suboptimality!r}")
         t0 = time.perf_counter()
         s, s_leaf, s_snap = self._endpoint(start, "start", snap_m)
         g, g_leaf, g_snap = self._endpoint(goal, "goal", snap_m)
@@ -165,10 +185,14 @@ class Planner:
             cost = float(self._scale[s_leaf] * np.hypot(*(g - s)))
             expanded = 0
         else:
-            cells, cost, expanded = astar(
-                self.adjacency.indptr, self.adjacency.indices, self._weights, dec.centers,
-                s_leaf, g_leaf, h_scale=self._h_scale,
-            )  # fmt: skip
+            ws = self._workspaces.acquire()
+            try:
+                cells, cost, expanded = astar(
+                    self.adjacency.indptr, self.adjacency.indices, None, dec.centers, s_leaf, g_leaf,
+                    h_scale=self._h_scale * (1.0 + suboptimality), scale=self._scale, workspace=ws,
+                )  # fmt: skip
+            finally:
+                self._workspaces.release(ws)
             if len(cells) == 0:
                 raise NoRouteError(
                     f"no route from start ({s[0]:.6g}, {s[1]:.6g}) to goal ({g[0]:.6g}, {g[1]:.6g}): "
