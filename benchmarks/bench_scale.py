@@ -1,0 +1,198 @@
+"""Metro scale (issue 12): decomposition, graph, memory and long queries from 1 km to 10 km.
+
+Run: python benchmarks/bench_scale.py [--sizes 1,2,5,10] [--min-cells 2,4] [--queries 50]
+     [--out docs/bench-results] [--no-save]
+
+Setting: synthetic_city(size_m=S, n_buildings=200 * (S / 1 km)^2, seed=1, repulsion=100 I),
+so 20,000 buildings at 10 km; decompose(field, min_cell_m=M) with the default extent
+(the city plus the largest influence radius), exact bound. Each (S, M) runs in a fresh
+child process, one after the other, so "peak RSS" is that configuration's own peak
+(ru_maxrss: map, decomposition, graph, queries). After one warm-up of the compiled
+kernels on a small map, it times the decomposition, the graph (Planner: adjacency,
+costs), saving the build and opening it memory-mapped, and --queries seeded queries
+between free points (risk <= 0.2) at least half the city width apart: plain A*
+(optimal) and weighted A* (suboptimality 0.2). Prints one table row per
+configuration, writes scale.json and scale.png (time and memory against leaves)
+to --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _rss_gib() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20  # Linux: KiB
+
+
+def _queries(field, size_m: float, n: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    out: list[tuple[np.ndarray, np.ndarray]] = []
+    while len(out) < n:
+        cand = rng.uniform(0.0, size_m, (4096, 2))
+        cand = cand[np.asarray(field.risk(cand)) <= 0.2]
+        for a, b in zip(cand[0::2], cand[1::2], strict=False):
+            if np.hypot(*(a - b)) >= size_m / 2 and len(out) < n:
+                out.append((a, b))
+    return out
+
+
+def run_one(size_km: float, min_cell_m: float, n_queries: int, save: bool) -> dict:
+    """One configuration, in this (fresh) process."""
+    import skyroute
+    from skyroute import Planner, decompose, synthetic_city
+    from skyroute.decomposition.build_file import load_decomposition, save_decomposition
+
+    warm = synthetic_city(size_m=300.0, n_buildings=10, seed=1, repulsion=100.0)
+    wp = Planner(decompose(warm, min_cell_m=min_cell_m))
+    wp.plan((5.0, 5.0), (290.0, 290.0))
+    wp.plan((5.0, 5.0), (290.0, 290.0), suboptimality=0.2)
+    size_m = size_km * 1000.0
+    n_b = round(200 * size_km**2)
+    field = synthetic_city(size_m=size_m, n_buildings=n_b, seed=1, repulsion=100.0)
+    field.flat  # noqa: B018 - flatten outside the timed build
+    t0 = time.perf_counter()
+    dec = decompose(field, min_cell_m=min_cell_m)
+    t1 = time.perf_counter()
+    planner = Planner(dec)
+    t2 = time.perf_counter()
+    zones = np.bincount(dec.zones.astype(np.int64), minlength=dec.n_zones)
+    row = {
+        "size_km": size_km,
+        "buildings": n_b,
+        "min_cell_m": min_cell_m,
+        "smallest_leaf_m": float(dec.unit_m),
+        "leaves": len(dec),
+        "free_leaves": int(len(dec) - zones[0]),
+        "zone0_leaves": int(zones[0]),
+        "edges": planner.adjacency.n_edges,
+        "decompose_s": t1 - t0,
+        "graph_s": t2 - t1,
+        "graph_bytes": planner.adjacency.nbytes,
+        "rss_after_graph_gib": _rss_gib(),
+        "skyroute": skyroute.__version__,
+    }
+    if save:
+        with tempfile.TemporaryDirectory(dir=os.environ.get("TMPDIR")) as tmp:
+            path = Path(tmp) / "build.skyroute"
+            t = time.perf_counter()
+            save_decomposition(path, dec)
+            row["save_s"] = time.perf_counter() - t
+            row["file_bytes"] = path.stat().st_size
+            t = time.perf_counter()
+            opened, _ = load_decomposition(path, mmap=True)
+            row["open_s"] = time.perf_counter() - t
+            assert len(opened) == len(dec)
+            del opened
+    qs = _queries(field, size_m, n_queries, seed=0)
+    for key, sub in (("exact", 0.0), ("weighted", 0.2)):
+        times, lengths, costs, expanded = [], [], [], []
+        for a, b in qs:
+            t = time.perf_counter()
+            r = planner.plan(a, b, suboptimality=sub)
+            times.append(time.perf_counter() - t)
+            lengths.append(r.length_m)
+            costs.append(r.cost)
+            expanded.append(r.expanded)
+        ms = np.array(times) * 1e3
+        row[f"query_{key}_median_ms"] = float(np.median(ms))
+        row[f"query_{key}_p99_ms"] = float(np.percentile(ms, 99))
+        row[f"query_{key}_expanded_median"] = float(np.median(expanded))
+        row[f"_costs_{key}"] = costs
+    row["weighted_cost_excess_max"] = float(
+        max(w / e - 1.0 for w, e in zip(row.pop("_costs_weighted"), row.pop("_costs_exact"), strict=True))
+    )
+    row["query_min_dist_m"] = float(min(np.hypot(*(a - b)) for a, b in qs))
+    row["queries"] = len(qs)
+    row["peak_rss_gib"] = _rss_gib()
+    return row
+
+
+def _plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    for mc in sorted({r["min_cell_m"] for r in rows}):
+        rs = sorted((r for r in rows if r["min_cell_m"] == mc), key=lambda r: r["leaves"])
+        leaves = [r["leaves"] / 1e6 for r in rs]
+        ax1.plot(leaves, [r["decompose_s"] for r in rs], "o-", label=f"decomposition, min cell {mc:g} m")
+        ax1.plot(leaves, [r["graph_s"] for r in rs], "s--", label=f"graph, min cell {mc:g} m")
+        ax2.plot(leaves, [r["peak_rss_gib"] for r in rs], "o-", label=f"peak RSS, min cell {mc:g} m")
+    ax1.set(xlabel="leaves [millions]", ylabel="time [s]", title="build time vs leaves")
+    ax2.set(xlabel="leaves [millions]", ylabel="peak RSS [GiB]", title="memory vs leaves")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1,2,5,10", help="city sizes [km], comma separated")
+    ap.add_argument("--min-cells", default="2,4", help="min_cell_m values, comma separated")
+    ap.add_argument("--queries", type=int, default=50)
+    ap.add_argument("--out", default="docs/bench-results", help="folder for scale.json and scale.png")
+    ap.add_argument("--no-save", action="store_true", help="skip timing save/open of the build")
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: run one configuration, print JSON
+    args = ap.parse_args()
+    if args.one:
+        size, mc = (float(v) for v in args.one.split(":"))
+        print(json.dumps(run_one(size, mc, args.queries, not args.no_save)))
+        return
+    print(
+        f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+        f"load average at start {os.getloadavg()[0]:.1f}"
+    )
+    print(
+        "size | buildings | min cell | leaves | free | decompose | graph | peak RSS | open | "
+        "query median / p99 (A*) | (weighted 0.2) | expanded"
+    )
+    rows = []
+    for mc in (float(v) for v in args.min_cells.split(",")):
+        for size in (float(v) for v in args.sizes.split(",")):
+            cmd = [sys.executable, __file__, "--one", f"{size}:{mc}", "--queries", str(args.queries)]
+            if args.no_save:
+                cmd.append("--no-save")
+            out = subprocess.run(cmd, capture_output=True, text=True)
+            if out.returncode != 0:
+                print(f"{size:g} km, min cell {mc:g} m: failed (exit {out.returncode})\n{out.stderr[-2000:]}")
+                continue
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+            r["load_average"] = os.getloadavg()[0]
+            rows.append(r)
+            open_s = f"{r['open_s']:.2f} s" if "open_s" in r else "-"
+            print(
+                f"{size:g} km | {r['buildings']} | {mc:g} m ({r['smallest_leaf_m']:.2f}) | {r['leaves']:,} | "
+                f"{r['free_leaves']:,} | {r['decompose_s']:.1f} s | {r['graph_s']:.1f} s | "
+                f"{r['peak_rss_gib']:.2f} GiB | {open_s} | {r['query_exact_median_ms']:.0f} / "
+                f"{r['query_exact_p99_ms']:.0f} ms | {r['query_weighted_median_ms']:.0f} / "
+                f"{r['query_weighted_p99_ms']:.0f} ms (cost +{100 * r['weighted_cost_excess_max']:.1f} % max) | "
+                f"{r['query_exact_expanded_median']:.0f}",
+                flush=True,
+            )
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "scale.json").write_text(json.dumps(rows, indent=1))
+    if rows:
+        _plot(rows, out_dir / "scale.png")
+    print(f"queries: {args.queries} per configuration, each >= half the city width; wrote {out_dir}/scale.*")
+
+
+if __name__ == "__main__":
+    main()
