@@ -129,6 +129,22 @@ def test_the_result_does_not_depend_on_the_thread_count(threads):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
+def test_derived_arrays_match_their_numpy_definitions():
+    from skyroute.decomposition.morton import morton_encode
+
+    dec = decompose(MAPS["anisotropic"][0], min_cell_m=1.0)
+    span = np.left_shift(np.int64(1), dec.depth - dec.level.astype(np.int64))
+    assert np.array_equal(dec.span, span)
+    unit = dec.unit_m
+    cx = dec.origin[0] + (dec.ix.astype(np.int64) + 0.5 * span) * unit
+    cy = dec.origin[1] + (dec.iy.astype(np.int64) + 0.5 * span) * unit
+    assert np.array_equal(dec.centers, np.column_stack([cx, cy]))  # bit for bit
+    assert np.array_equal(dec.codes, morton_encode(dec.ix.astype(np.int64), dec.iy.astype(np.int64)))
+    assert np.array_equal(dec.sizes, span * unit)
+    top = np.array([1.0, 1.0, *dec.zone_bounds])
+    assert np.array_equal(dec.upper_risk, top[dec.zones])
+
+
 def test_leaf_arrays_are_compact():
     dec = decompose(MAPS["town exact"][0], min_cell_m=2.0)
     assert (dec.ix.dtype, dec.iy.dtype, dec.level.dtype, dec.zones.dtype) == (

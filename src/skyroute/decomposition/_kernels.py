@@ -736,3 +736,26 @@ def check_leaves(ix, iy, level, zones, risk_m, depth, zone_bounds):  # type: ign
         elif z >= 2 and math.exp(-r) > zone_bounds[z - 2] * (1.0 + 1e-9):
             return 7
     return 0
+
+
+@njit(cache=True, parallel=True)
+def leaf_geometry(ix, iy, level, depth, ox, oy, unit):  # type: ignore[no-untyped-def]
+    """Per-leaf ``(span, centers, codes)`` in one pass, without temporaries.
+
+    ``span = 2**(depth - level)`` (finest units), ``centers = origin + (corner + span / 2) * unit``
+    [m] (the same operations, so the same bits, as the numpy expression) and the Morton code of
+    each leaf's lower-left finest cell.
+    """
+    n = ix.shape[0]
+    span = np.empty(n, np.int64)
+    centers = np.empty((n, 2))
+    codes = np.empty(n, np.int64)
+    for i in prange(n):
+        s = np.int64(1) << (depth - np.int64(level[i]))
+        span[i] = s
+        x = np.int64(ix[i])
+        y = np.int64(iy[i])
+        centers[i, 0] = ox + (x + 0.5 * s) * unit
+        centers[i, 1] = oy + (y + 0.5 * s) * unit
+        codes[i] = morton_code(x, y)
+    return span, centers, codes

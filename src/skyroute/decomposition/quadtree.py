@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.decomposition._kernels import build_subtrees, scatter_leaves
+from skyroute.decomposition._kernels import build_subtrees, leaf_geometry, scatter_leaves
 from skyroute.decomposition.morton import MAX_DEPTH, morton_encode
 from skyroute.field.risk_field import RiskField
 
@@ -140,35 +140,33 @@ class Decomposition:
             risk_m.setflags(write=False)
         object.__setattr__(self, "risk_m", risk_m)
 
-    # Derived per-leaf arrays are computed on first use (and kept, read-only): a
-    # decomposition opened from a file, or used only for locate, pays for what it uses.
+    # Derived per-leaf arrays are computed on first use (span, centres and Morton codes are
+    # kept, read-only; 32 bytes per leaf); sizes, upper_risk and max_risk are computed on
+    # each access. A decomposition opened from a file pays for what it uses.
     def _zone_tops(self) -> NDArray[np.float64]:
-        upper = np.ones(len(self.zones))
-        b = np.asarray(self.zone_bounds)
-        z = self.zones.astype(np.int64)
-        m = z >= 2
-        upper[m] = b[z[m] - 2]
-        return upper
+        tops = np.array([1.0, 1.0, *self.zone_bounds])
+        return tops[self.zones]  # type: ignore[no-any-return]
 
     @functools.cached_property
+    def _geometry(self) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+        ox, oy = float(self.origin[0]), float(self.origin[1])
+        span, centers, codes = leaf_geometry(self.ix, self.iy, self.level, self.depth, ox, oy, self.unit_m)
+        return _frozen(span), _frozen(centers), _frozen(codes)
+
+    @property
     def span(self) -> NDArray[np.int64]:
-        """(L,) leaf sides in finest-grid units."""
-        return _frozen(np.left_shift(np.int64(1), self.depth - self.level.astype(np.int64)))
+        """(L,) leaf sides in finest-grid units (computed on first use, with centres and codes)."""
+        return self._geometry[0]
 
-    @functools.cached_property
+    @property
     def sizes(self) -> NDArray[np.float64]:
-        """(L,) leaf side lengths [m]."""
+        """(L,) leaf side lengths [m]; computed on each access."""
         return _frozen(self.span * self.unit_m)
 
-    @functools.cached_property
+    @property
     def centers(self) -> NDArray[np.float64]:
         """(L, 2) leaf centres [m]."""
-        unit = self.unit_m
-        span = self.span
-        c = np.empty((len(self), 2))
-        c[:, 0] = self.origin[0] + (self.ix + 0.5 * span) * unit
-        c[:, 1] = self.origin[1] + (self.iy + 0.5 * span) * unit
-        return _frozen(c)
+        return self._geometry[1]
 
     @property
     def upper_risk(self) -> NDArray[np.float64]:
@@ -180,9 +178,9 @@ class Decomposition:
         """(L,) each leaf's risk bound ``exp(-risk_m)``; computed on each access."""
         return _frozen(np.exp(-np.asarray(self.risk_m)))
 
-    @functools.cached_property
+    @property
     def _codes(self) -> NDArray[np.int64]:
-        return _frozen(morton_encode(self.ix.astype(np.int64), self.iy.astype(np.int64)))
+        return self._geometry[2]
 
     def stored_array(self, name: str) -> NDArray[Any]:
         """The leaf array ``name`` (``ix``, ``iy``, ``level``, ``zones`` or ``risk_m``) as stored."""

@@ -49,8 +49,9 @@ def segment_allowed(
 def transition_points(dec: Decomposition, cells: NDArray[np.int64]) -> NDArray[np.float64]:
     """Midpoint of the shared edge (or the shared corner) of each consecutive leaf pair [m]."""
     a, b = cells[:-1], cells[1:]
-    ha = 0.5 * dec.sizes[a]
-    hb = 0.5 * dec.sizes[b]
+    # sizes of the path's leaves only (span * unit, as Decomposition.sizes): no (L,) array
+    ha = 0.5 * (dec.span[a] * dec.unit_m)
+    hb = 0.5 * (dec.span[b] * dec.unit_m)
     ca, cb = dec.centers[a], dec.centers[b]
     lo = np.maximum(ca - ha[:, None], cb - hb[:, None])
     hi = np.minimum(ca + ha[:, None], cb + hb[:, None])
