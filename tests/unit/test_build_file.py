@@ -418,8 +418,9 @@ def _zip64_bomb(path, name: str, size: int, members: dict[str, bytes]) -> None:
 def test_a_zip_bomb_is_refused_before_inflating(saved, member):
     members = _members(saved)
     h = json.loads(members["header.json"])
-    if member.startswith("attachments/"):
+    if member.startswith("attachments/"):  # declared in the header, with some digest
         h["attachments"] = ["field.rgeojson"]
+        h["integrity"]["members"][member] = "0" * 64
         members["header.json"] = json.dumps(h).encode()
     members.pop(member, None)
     _zip64_bomb(saved, member, 8 << 30, members)
@@ -436,6 +437,7 @@ def test_a_real_small_bomb_in_an_attachment_stops_at_the_cap(saved, monkeypatch)
     members = _members(saved)
     h = json.loads(members["header.json"])
     h["attachments"] = ["big.txt"]
+    h["integrity"]["members"]["attachments/big.txt"] = "0" * 64
     members["header.json"] = json.dumps(h).encode()
     members["attachments/big.txt"] = bytes(4 << 20)
     _write_zip(saved, members, zipfile.ZIP_STORED)
