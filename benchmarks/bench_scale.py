@@ -63,11 +63,11 @@ def run_one(size_km: float, min_cell_m: float, n_queries: int, save: bool) -> di
     n_b = round(200 * size_km**2)
     field = synthetic_city(size_m=size_m, n_buildings=n_b, seed=1, repulsion=100.0)
     field.flat  # noqa: B018 - flatten outside the timed build
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     dec = decompose(field, min_cell_m=min_cell_m)
-    t1 = time.perf_counter()
+    c1, t1 = time.process_time(), time.perf_counter()
     planner = Planner(dec)
-    t2 = time.perf_counter()
+    c2, t2 = time.process_time(), time.perf_counter()
     zones = np.bincount(dec.zones.astype(np.int64), minlength=dec.n_zones)
     row = {
         "size_km": size_km,
@@ -80,6 +80,8 @@ def run_one(size_km: float, min_cell_m: float, n_queries: int, save: bool) -> di
         "edges": planner.adjacency.n_edges,
         "decompose_s": t1 - t0,
         "graph_s": t2 - t1,
+        "decompose_cpu_s": c1 - c0,  # CPU time of all threads: a load-independent measure
+        "graph_cpu_s": c2 - c1,
         "graph_bytes": planner.adjacency.nbytes,
         "rss_after_graph_gib": _rss_gib(),
         "skyroute": skyroute.__version__,
@@ -91,24 +93,28 @@ def run_one(size_km: float, min_cell_m: float, n_queries: int, save: bool) -> di
             save_decomposition(path, dec)
             row["save_s"] = time.perf_counter() - t
             row["file_bytes"] = path.stat().st_size
-            t = time.perf_counter()
+            c, t = time.process_time(), time.perf_counter()
             opened, _ = load_decomposition(path, mmap=True)
             row["open_s"] = time.perf_counter() - t
+            row["open_cpu_s"] = time.process_time() - c
             assert len(opened) == len(dec)
             del opened
     qs = _queries(field, size_m, n_queries, seed=0)
     for key, sub in (("exact", 0.0), ("weighted", 0.2)):
-        times, lengths, costs, expanded = [], [], [], []
+        times, cpus, lengths, costs, expanded = [], [], [], [], []
         for a, b in qs:
-            t = time.perf_counter()
+            c, t = time.process_time(), time.perf_counter()
             r = planner.plan(a, b, suboptimality=sub)
             times.append(time.perf_counter() - t)
+            cpus.append(time.process_time() - c)
             lengths.append(r.length_m)
             costs.append(r.cost)
             expanded.append(r.expanded)
         ms = np.array(times) * 1e3
         row[f"query_{key}_median_ms"] = float(np.median(ms))
         row[f"query_{key}_p99_ms"] = float(np.percentile(ms, 99))
+        row[f"query_{key}_cpu_median_ms"] = float(np.median(cpus) * 1e3)
+        row[f"query_{key}_cpu_p99_ms"] = float(np.percentile(cpus, 99) * 1e3)
         row[f"query_{key}_expanded_median"] = float(np.median(expanded))
         row[f"_costs_{key}"] = costs
     row["weighted_cost_excess_max"] = float(
@@ -184,6 +190,13 @@ def main() -> None:
                 f"{r['query_exact_p99_ms']:.0f} ms | {r['query_weighted_median_ms']:.0f} / "
                 f"{r['query_weighted_p99_ms']:.0f} ms (cost +{100 * r['weighted_cost_excess_max']:.1f} % max) | "
                 f"{r['query_exact_expanded_median']:.0f}",
+                flush=True,
+            )
+            print(
+                f"    CPU time: decompose {r['decompose_cpu_s']:.1f} s, graph {r['graph_cpu_s']:.1f} s, "
+                f"open {r.get('open_cpu_s', float('nan')):.2f} s, query median / p99 "
+                f"{r['query_exact_cpu_median_ms']:.0f} / {r['query_exact_cpu_p99_ms']:.0f} ms (A*), "
+                f"{r['query_weighted_cpu_median_ms']:.0f} / {r['query_weighted_cpu_p99_ms']:.0f} ms (weighted)",
                 flush=True,
             )
     out_dir = Path(args.out)
