@@ -16,7 +16,6 @@ import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import shared_city
 from helpers_bounds import EXTENT, leaf_boxes, random_fields
 from reference_decomposition import reference_adjacency, reference_decompose
 from skyroute import Planner, RiskField, Unit, decompose, grid, synthetic_city
@@ -273,9 +272,18 @@ def test_plan_rejects_a_bad_suboptimality(bad):
 
 def test_shared_city_matches_the_reference():
     """A real map (Marina Bay, 50 m): the same free leaves and adjacency."""
+    import os
+    from pathlib import Path
+
     from skyroute.map import load_city
 
-    path = shared_city("marina_bay")
+    root = (
+        os.environ.get("SKYROUTE_SHARED_DATA")
+        or Path(__file__).resolve().parents[3] / "shared" / "data" / "cities"
+    )
+    path = Path(root) / "marina_bay.geojson"
+    if not path.exists():
+        pytest.skip(f"shared city data {path} is absent (set SKYROUTE_SHARED_DATA to its folder)")
     city = load_city(path, altitude_m=50.0, radius_m=400.0)
     new = decompose(city.field, min_cell_m=2.0)
     ref = reference_decompose(city.field, extent=_default_extent(city.field, _ZONES), min_cell_m=2.0)
