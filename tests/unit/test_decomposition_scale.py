@@ -220,6 +220,20 @@ def test_on_the_fly_weights_are_the_stored_weights_bit_for_bit():
         assert np.array_equal(p1, p2) and c1 == c2 and e1 == e2
 
 
+def test_stored_and_computed_weights_give_the_same_routes():
+    dec = decompose(MAPS["town exact"][0], min_cell_m=2.0)
+    stored, computed = Planner(dec, store_weights=True), Planner(dec, store_weights=False)
+    assert "weights" in stored.__dict__ and "weights" not in computed.__dict__
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(10, 390, (80, 2))
+    pts = pts[dec.zones[dec.locate(pts)] > 0]
+    for a, b in zip(pts[0::2], pts[1::2], strict=False):
+        r1, r2 = stored.plan(a, b), computed.plan(a, b)
+        assert np.array_equal(r1.waypoints, r2.waypoints)
+        assert r1.cost == r2.cost and r1.expanded == r2.expanded
+    assert "weights" not in computed.__dict__  # the search never built them
+
+
 @pytest.mark.parametrize("name", ["town exact", "anisotropic", "max cell + zones"])
 def test_routes_are_identical_to_the_full_split(name):
     field, opts = MAPS[name]

@@ -25,7 +25,11 @@ from skyroute.route._planner_kernels import nearest_free_point
 from skyroute.route.route import Route, polyline_length
 from skyroute.route.smoothing import smooth_path, transition_points
 
-__all__ = ["Planner"]
+__all__ = ["STORED_WEIGHTS_MAX_EDGES", "Planner"]
+
+STORED_WEIGHTS_MAX_EDGES = 32_000_000
+"""Above this many directed edges (256 MB of float64 weights) the planner does not store edge
+weights and the search computes them (bit for bit the same, ~10 % slower per query)."""
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +50,10 @@ class Planner:
         (``upper_risk``); ``"leaf"`` passes the leaf's own risk bound before
         binning (``max_risk``), which steers routes further from facades
         (see ``benchmarks/cost_models.py``).
+    store_weights
+        Keep the float64 edge weights (8 bytes per directed edge) for the search, or let the
+        search compute them from the per-leaf scale (no memory per edge, same bits, ~10 %
+        slower). Default: stored up to :data:`STORED_WEIGHTS_MAX_EDGES` edges.
 
     Attributes
     ----------
@@ -74,6 +82,7 @@ class Planner:
         *,
         cost: CostModel | None = None,
         risk: Literal["zone", "leaf"] = "zone",
+        store_weights: bool | None = None,
     ) -> None:
         if not isinstance(decomposition, Decomposition):
             raise InvalidInputError(
@@ -91,6 +100,11 @@ class Planner:
         self._h_scale = heuristic_scale(decomposition, self._scale)
         decomposition.centers  # noqa: B018 - computed once here, not in the first query
         self._workspaces = WorkspacePool(len(decomposition))
+        if store_weights is None:
+            store_weights = adj.n_edges <= STORED_WEIGHTS_MAX_EDGES
+        self._store_weights = bool(store_weights)
+        if self._store_weights:
+            self.weights  # noqa: B018 - built now, not in the first query
         self.build_s = time.perf_counter() - t0
         log.info("graph: %d leaves, %d edges, %.3f s", len(decomposition), adj.n_edges, self.build_s)
 
@@ -188,7 +202,8 @@ class Planner:
             ws = self._workspaces.acquire()
             try:
                 cells, cost, expanded = astar(
-                    self.adjacency.indptr, self.adjacency.indices, None, dec.centers, s_leaf, g_leaf,
+                    self.adjacency.indptr, self.adjacency.indices,
+                    self.weights if self._store_weights else None, dec.centers, s_leaf, g_leaf,
                     h_scale=self._h_scale * (1.0 + suboptimality), scale=self._scale, workspace=ws,
                 )  # fmt: skip
             finally:
