@@ -49,7 +49,7 @@ def small_dec(room) -> Decomposition:
 @pytest.fixture()
 def saved(small_dec, tmp_path):
     path = tmp_path / "good.skyroute"
-    small_dec.save(path)
+    save_decomposition(path, small_dec)
     return path
 
 
@@ -78,11 +78,11 @@ def _assert_same(a: Decomposition, b: Decomposition) -> None:
 def test_save_load_is_the_identity(room, tmp_path, make, mmap):
     dec = make(room)
     path = tmp_path / "dec.skyroute"
-    dec.save(path)
-    back = Decomposition.load(path, mmap=mmap)
+    save_decomposition(path, dec)
+    back = load_decomposition(path, mmap=mmap)[0]
     _assert_same(dec, back)
-    back.save(str(tmp_path / "again.skyroute"))  # str path; saving a mapped copy
-    _assert_same(dec, Decomposition.load(str(tmp_path / "again.skyroute")))
+    save_decomposition(str(tmp_path / "again.skyroute"), back)  # str path; saving a mapped copy
+    _assert_same(dec, load_decomposition(str(tmp_path / "again.skyroute"))[0])
     assert (tmp_path / "again.skyroute").read_bytes() == path.read_bytes()  # deterministic
 
 
@@ -93,14 +93,14 @@ def test_save_load_keeps_metadata_and_attachments(room, tmp_path):
         level=dec.level, zones=dec.zones, extent=dec.extent, zone_bounds=dec.zone_bounds,
         bound=dec.bound, kind=dec.kind, metadata={"city": "room", "n": 3}, min_cell_m=2.0,
     )  # fmt: skip
-    dec.save(tmp_path / "d.skyroute", attachments={"map.rgeojson": '{"type": "x", "é": 1}'})
+    save_decomposition(tmp_path / "d.skyroute", dec, attachments={"map.rgeojson": '{"type": "x", "é": 1}'})
     back, att = load_decomposition(tmp_path / "d.skyroute")
     _assert_same(dec, back)
     assert att == {"map.rgeojson": '{"type": "x", "é": 1}'}
 
 
 def test_mapped_arrays_are_read_only_views_of_the_file(saved):
-    dec = Decomposition.load(saved, mmap=True)
+    dec = load_decomposition(saved, mmap=True)[0]
     for name in ARRAYS:
         arr = getattr(dec, name)
         base = arr
@@ -118,7 +118,7 @@ def test_another_process_opens_the_same_build(saved):
         "d, _ = L(sys.argv[1], mmap=True); print(len(d), int(d.zones.sum()))"
     )
     out = subprocess.run([sys.executable, "-c", code, str(saved)], capture_output=True, text=True, check=True)
-    dec = Decomposition.load(saved)
+    dec = load_decomposition(saved)[0]
     assert out.stdout.split() == [str(len(dec)), str(int(dec.zones.sum()))]
 
 
@@ -149,7 +149,7 @@ def test_saved_build_round_trip_parses_the_field_lazily(tmp_path):
 
 def _expect_bad(path, match: str = "") -> InvalidInputError:
     with pytest.raises(InvalidInputError) as info:
-        Decomposition.load(path)
+        load_decomposition(path)[0]
     msg = str(info.value)
     assert str(path) in msg, msg
     if match:
@@ -218,7 +218,7 @@ def test_load_with_any_single_byte_flipped(small_dec, saved, tmp_path):
         flipped[i] ^= 0x01
         bad.write_bytes(bytes(flipped))
         try:
-            back = Decomposition.load(bad)
+            back = load_decomposition(bad)[0]
         except InvalidInputError as exc:
             assert str(bad) in str(exc)
         else:  # a harmless byte (alignment padding, a CRC we do not use): content intact
@@ -573,7 +573,7 @@ def test_round_trip_keeps_arrays_field_and_reference(helsinki, helsinki_build):
 def test_a_decomposition_without_its_map_is_refused(helsinki_build, tmp_path):
     _, dec = helsinki_build
     bare = tmp_path / "bare.skyroute"
-    dec.save(bare)
+    save_decomposition(bare, dec)
     with pytest.raises(InvalidInputError, match="without its map"):
         load_build(bare)
 

@@ -14,6 +14,7 @@ import pytest
 import shapely
 
 from skyroute import RiskField, Unit, decompose, synthetic_city
+from skyroute.decomposition.build_file import load_decomposition, save_decomposition
 
 
 def reference_zones(dec, field) -> np.ndarray:
@@ -117,11 +118,9 @@ def test_leaf_max_risk_never_below_sampled_risk_for_anisotropic_a(bound):
 
 
 def test_leaf_max_risk_survives_save_and_load(tmp_path):
-    from skyroute import Decomposition
-
     dec = decompose(synthetic_city(n_buildings=10, size_m=300, seed=1), min_cell_m=2.0)
-    dec.save(tmp_path / "d.npz")
-    back = Decomposition.load(tmp_path / "d.npz")
+    save_decomposition(tmp_path / "d.npz", dec)
+    back = load_decomposition(tmp_path / "d.npz")[0]
     np.testing.assert_array_equal(back.max_risk, dec.max_risk)
     assert (dec.max_risk < dec.upper_risk).any()  # the bound is finer than the zones
 

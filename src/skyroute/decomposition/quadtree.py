@@ -16,7 +16,6 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -266,34 +265,6 @@ class Decomposition:
             "kind": self.kind,
             "build_s": float(self.build_s),
         }
-
-    # -- persistence -----------------------------------------------------------
-    def save(self, path: str | Path, *, attachments: dict[str, str] | None = None) -> None:
-        """Save to ``path`` in the saved-build format (see :mod:`~skyroute.decomposition.build_file`).
-
-        ``attachments`` are extra UTF-8 text members (for example the map's RGeoJSON).
-        No pickle: loading never runs code.
-        """
-        from skyroute.decomposition.build_file import save_decomposition
-
-        save_decomposition(path, self, attachments=attachments)
-
-    @classmethod
-    def load(cls, path: str | Path, *, mmap: bool = True) -> Decomposition:
-        """Load a file written by :meth:`save`, validating everything it reads.
-
-        With ``mmap=True`` (default) the leaf arrays are mapped read-only from the file.
-
-        Raises
-        ------
-        InvalidInputError
-            If the file is missing, not a skyroute decomposition, of an unknown
-            version, modified after it was written, or corrupted (the message names
-            the file and the problem).
-        """
-        from skyroute.decomposition.build_file import load_decomposition
-
-        return load_decomposition(path, mmap=mmap)[0]
 
 
 def _frozen(arr: NDArray[Any]) -> NDArray[Any]:
