@@ -514,7 +514,9 @@ def classify_cell(
             buf[top] = u
             top += 1
             if z == 0 and stop_inside and not inside:
-                inside = unit_contains_cell(cx, cy, half, u, seg, unit_seg, part_seg, unit_part, ell, unit_ell)
+                inside = unit_contains_cell(
+                    cx, cy, half, u, seg, unit_seg, part_seg, unit_part, ell, unit_ell
+                )
     return zmin, cell_m, child_floor, top, inside
 
 
