@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.decomposition.build_file import SavedBuild, load_build
-from skyroute.decomposition.quadtree import Decomposition, load_with_attachments
+from skyroute.decomposition.quadtree import Decomposition
 from skyroute.map.projection import LocalProjection
 from skyroute.route.metrics import evaluate_route, route_collides
 from skyroute.route.planner import Planner
@@ -94,15 +94,16 @@ def work_items(requests: Sequence[BatchRequest], indices: Sequence[int] | None =
 def open_build(path: str | os.PathLike[str]) -> SavedBuild:
     """Open a saved build for planning (the one function every worker loads builds with).
 
-    Each caller currently gets its own in-memory copy of the decomposition and the
-    field (see docs/batch.md for the measured per-worker memory).
+    The leaf arrays are memory-mapped read-only from the file, so worker processes
+    that open the same build share its pages; each parses the risk field (see
+    docs/batch.md for the measured per-worker memory).
 
     Raises
     ------
     InvalidInputError
         If the file is not a valid saved build.
     """
-    return load_build(Path(path))
+    return load_build(Path(path), mmap=True)
 
 
 _DEC_ARRAYS = ("ix", "iy", "level", "zones", "risk_m")
@@ -115,8 +116,8 @@ def build_parts(path: str | os.PathLike[str]) -> dict[str, Any]:
     hands numpy arrays to every reader on a node without a copy); rebuilt in a
     worker by :func:`build_from_parts`. The file is validated by reading it.
     """
-    dec, att = load_with_attachments(Path(path))
-    load_build(Path(path))  # full validation of the map attachments, as a worker would do
+    b = load_build(Path(path), mmap=True)  # full validation, as a worker would do
+    dec = b.decomposition
     header = {
         "origin": list(dec.origin),
         "root_size": dec.root_size,
@@ -128,13 +129,23 @@ def build_parts(path: str | os.PathLike[str]) -> dict[str, Any]:
         "build_s": dec.build_s,
         "min_cell_m": dec.min_cell_m,
         "max_cell_m": None if math.isinf(dec.max_cell_m) else dec.max_cell_m,
+        "split_risk": dec.split_risk,
         "metadata": dec.metadata,
     }
+    map_meta = {
+        "projection": b.projection.to_dict() if b.projection is not None else None,
+        "extent": list(b.extent),
+        "altitude_m": b.altitude_m,
+        "band_m": b.band_m,
+        "radius_m": b.radius_m,
+        "source": b.source,
+        "summary": b.summary,
+    }
     return {
-        "arrays": {name: np.asarray(getattr(dec, name)) for name in _DEC_ARRAYS},
+        "arrays": {name: np.array(dec.stored_array(name)) for name in _DEC_ARRAYS},
         "header": header,
-        "field_rgeojson": att["field.rgeojson"],
-        "map_json": att["map.json"],
+        "field_rgeojson": b.field_rgeojson,
+        "map_json": json.dumps(map_meta, default=str),
         "source": str(path),
     }
 
@@ -145,8 +156,6 @@ def build_from_parts(parts: dict[str, Any]) -> SavedBuild:
     The integer leaf arrays are used as given (read-only, not copied), so arrays
     that live in a shared object store stay shared.
     """
-    from skyroute.field.rgeojson import read_rgeojson
-
     h = parts["header"]
     a = parts["arrays"]
     dec = Decomposition(
@@ -166,14 +175,13 @@ def build_from_parts(parts: dict[str, Any]) -> SavedBuild:
         max_cell_m=math.inf if h["max_cell_m"] is None else float(h["max_cell_m"]),
         metadata=dict(h["metadata"] or {}),
         risk_m=a["risk_m"],
+        split_risk=h.get("split_risk"),
     )
     meta = json.loads(parts["map_json"])
     e = [float(v) for v in meta["extent"]]
     extent = (e[0], e[1], e[2], e[3])
-    field = read_rgeojson(json.loads(parts["field_rgeojson"])).replace(extent=extent)
     proj = LocalProjection.from_dict(meta["projection"]) if meta.get("projection") else None
     return SavedBuild(
-        field=field,
         decomposition=dec,
         projection=proj,
         extent=extent,
@@ -182,6 +190,8 @@ def build_from_parts(parts: dict[str, Any]) -> SavedBuild:
         radius_m=meta.get("radius_m"),
         source=str(meta.get("source", "")),
         summary=dict(meta.get("summary") or {}),
+        field_rgeojson=parts["field_rgeojson"],
+        path=str(parts.get("source", "")),
     )
 
 

@@ -8,16 +8,14 @@ cell. Leaves are stored as a struct of arrays in Morton (Z) order.
 
 from __future__ import annotations
 
-import io
-import json
+import functools
 import logging
 import math
+import os
 import time
-import zipfile
-import zlib
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numba
@@ -26,8 +24,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError, ResourceLimitError
-from skyroute.common.atomic import atomic_write_bytes
-from skyroute.decomposition._kernels import classify_level
+from skyroute.decomposition._kernels import build_subtrees, classify_level, leaf_geometry, scatter_leaves
 from skyroute.decomposition.morton import MAX_DEPTH, morton_encode
 from skyroute.field.risk_field import RiskField
 
@@ -59,14 +56,11 @@ is at most this (measured in ``benchmarks/cost_resolution.py``; docs/design.md).
 
 Bound = Literal["exact", "paper"]
 
-FORMAT_NAME = "skyroute-decomposition"
-FORMAT_VERSION = 1
-_ARRAYS = ("ix", "iy", "level", "zones")
+_DTYPES: dict[str, Any] = {"ix": np.int32, "iy": np.int32, "level": np.int8, "zones": np.int8}
+_CUT_LEVEL = 6
+"""Level at which the build hands subtrees to worker threads (up to 4**6 = 4096 of them)."""
 _PARALLEL_PAIRS = 2048
 """Levels with fewer (cell, unit) pairs than this are classified on the calling thread."""
-# what zipfile raises on a damaged member: bad CRC, broken deflate stream, cut-off data,
-# flag bits or a compression method it does not support (encrypted, patched data, ...)
-_ZIP_ERRORS = (zipfile.BadZipFile, OSError, EOFError, zlib.error, NotImplementedError, RuntimeError)
 
 
 def _validate_zones(zones: Sequence[float]) -> tuple[float, ...]:
@@ -146,9 +140,9 @@ class Decomposition:
     origin: tuple[float, float]  # lower-left corner of the root square [m]
     root_size: float  # side of the root square [m]
     depth: int  # deepest level; finest unit = root_size / 2**depth
-    ix: NDArray[np.int64]  # lower-left corner of each leaf, in finest units
-    iy: NDArray[np.int64]
-    level: NDArray[np.int64]
+    ix: NDArray[np.int32]  # lower-left corner of each leaf, in finest units
+    iy: NDArray[np.int32]
+    level: NDArray[np.int8]
     zones: NDArray[np.int8]
     extent: tuple[float, float, float, float]
     zone_bounds: tuple[float, ...]
@@ -162,45 +156,76 @@ class Decomposition:
     split_risk: float | None = None  # cost resolution the tree was built with (None: Algorithm 1)
 
     def __post_init__(self) -> None:
-        for name in _ARRAYS:
-            arr = np.ascontiguousarray(getattr(self, name))
-            arr.setflags(write=False)
+        # compact, read-only leaf arrays; arrays already in this form (a memory-mapped
+        # saved build) are kept as they are, without a copy
+        for name, dt in _DTYPES.items():
+            arr = np.asarray(getattr(self, name))
+            if arr.dtype != dt:
+                if arr.size and (arr.min() < np.iinfo(dt).min or arr.max() > np.iinfo(dt).max):
+                    raise InvalidInputError(f"leaf array {name!r} holds values outside {np.dtype(dt)}")
+                arr = arr.astype(dt)
+            arr = np.ascontiguousarray(arr)
+            if arr.flags.writeable:
+                arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        unit = self.unit_m
-        span = (1 << (self.depth - self.level)).astype(np.int64)
-        sizes = span * unit
-        cx = self.origin[0] + (self.ix + 0.5 * span) * unit
-        cy = self.origin[1] + (self.iy + 0.5 * span) * unit
-        centers = np.column_stack([cx, cy])
-        upper = np.ones(len(self.zones))
-        b = np.asarray(self.zone_bounds)
-        z = self.zones.astype(np.int64)
-        m = z >= 2
-        upper[m] = b[z[m] - 2]
-        # without stored bounds, the zone tops are the bounds
-        risk_m = -np.log(upper) if self.risk_m is None else np.array(self.risk_m, dtype=np.float64)
-        risk_m[z == 0] = 0.0
-        max_risk = np.exp(-risk_m)
-        codes = morton_encode(self.ix, self.iy)
-        for name, arr in (
-            ("span", span),
-            ("sizes", sizes),
-            ("centers", centers),
-            ("upper_risk", upper),
-            ("risk_m", risk_m),
-            ("max_risk", max_risk),
-            ("_codes", codes),
-        ):
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
+        if self.risk_m is None:  # without stored bounds, the zone tops are the bounds
+            risk_m = -np.log(self._zone_tops())
+        else:
+            risk_m = np.ascontiguousarray(self.risk_m, dtype=np.float64)
+            if (risk_m[self.zones == 0] != 0.0).any():
+                risk_m = risk_m.copy()
+                risk_m[self.zones == 0] = 0.0
+        if risk_m.flags.writeable:
+            risk_m.setflags(write=False)
+        object.__setattr__(self, "risk_m", risk_m)
 
-    # declared for type checkers; set in __post_init__
-    span: NDArray[np.int64] = field(init=False, repr=False)
-    sizes: NDArray[np.float64] = field(init=False, repr=False)
-    centers: NDArray[np.float64] = field(init=False, repr=False)
-    upper_risk: NDArray[np.float64] = field(init=False, repr=False)
-    max_risk: NDArray[np.float64] = field(init=False, repr=False)
-    _codes: NDArray[np.int64] = field(init=False, repr=False)
+    # Derived per-leaf arrays are computed on first use (span, centres and Morton codes are
+    # kept, read-only; 32 bytes per leaf); sizes, upper_risk and max_risk are computed on
+    # each access. A decomposition opened from a file pays for what it uses.
+    def _zone_tops(self) -> NDArray[np.float64]:
+        tops = np.array([1.0, 1.0, *self.zone_bounds])
+        return tops[self.zones]  # type: ignore[no-any-return]
+
+    @functools.cached_property
+    def _geometry(self) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+        ox, oy = float(self.origin[0]), float(self.origin[1])
+        span, centers, codes = leaf_geometry(self.ix, self.iy, self.level, self.depth, ox, oy, self.unit_m)
+        return _frozen(span), _frozen(centers), _frozen(codes)
+
+    @property
+    def span(self) -> NDArray[np.int64]:
+        """(L,) leaf sides in finest-grid units (computed on first use, with centres and codes)."""
+        return self._geometry[0]
+
+    @property
+    def sizes(self) -> NDArray[np.float64]:
+        """(L,) leaf side lengths [m]; computed on each access."""
+        return _frozen(self.span * self.unit_m)
+
+    @property
+    def centers(self) -> NDArray[np.float64]:
+        """(L, 2) leaf centres [m]."""
+        return self._geometry[1]
+
+    @property
+    def upper_risk(self) -> NDArray[np.float64]:
+        """(L,) top of each leaf's zone range (1.0 for zones 0 and 1); computed on each access."""
+        return _frozen(self._zone_tops())
+
+    @property
+    def max_risk(self) -> NDArray[np.float64]:
+        """(L,) each leaf's risk bound ``exp(-risk_m)``; computed on each access."""
+        return _frozen(np.exp(-np.asarray(self.risk_m)))
+
+    @property
+    def _codes(self) -> NDArray[np.int64]:
+        return self._geometry[2]
+
+    def stored_array(self, name: str) -> NDArray[Any]:
+        """The leaf array ``name`` (``ix``, ``iy``, ``level``, ``zones`` or ``risk_m``) as stored."""
+        if name not in (*_DTYPES, "risk_m"):
+            raise InvalidInputError(f"no stored leaf array {name!r}")
+        return getattr(self, name)  # type: ignore[no-any-return]
 
     @property
     def unit_m(self) -> float:
@@ -281,180 +306,10 @@ class Decomposition:
             "build_s": float(self.build_s),
         }
 
-    # -- persistence -----------------------------------------------------------
-    def save(self, path: str | Path, *, attachments: dict[str, str] | None = None) -> None:
-        """Save to ``path`` in the documented ``.npz`` format (see docs/formats.md).
 
-        The file is a zip of ``.npy`` arrays (``ix``, ``iy``, ``level``, ``zones``)
-        and ``header.json`` (format name and version, root square, extent, zone
-        bounds, bound, metadata); ``attachments`` are extra UTF-8 text members
-        (for example the map's RGeoJSON). No pickle: loading never runs code.
-        """
-        header = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "origin": list(self.origin),
-            "root_size": self.root_size,
-            "depth": self.depth,
-            "extent": list(self.extent),
-            "zone_bounds": list(self.zone_bounds),
-            "bound": self.bound,
-            "kind": self.kind,
-            "build_s": self.build_s,
-            "min_cell_m": self.min_cell_m,
-            "max_cell_m": None if math.isinf(self.max_cell_m) else self.max_cell_m,
-            "split_risk": self.split_risk,
-            "n_leaves": len(self),
-            "metadata": self.metadata,
-            "attachments": sorted(attachments or {}),
-        }
-        buf = io.BytesIO()
-        with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("header.json", json.dumps(header, indent=1, allow_nan=False))
-            for name in (*_ARRAYS, "risk_m"):
-                b = io.BytesIO()
-                np.save(b, np.asarray(getattr(self, name)), allow_pickle=False)
-                zf.writestr(f"{name}.npy", b.getvalue())
-            for name, text in (attachments or {}).items():
-                zf.writestr(f"attachments/{name}", text)
-        atomic_write_bytes(path, buf.getvalue())
-
-    @classmethod
-    def load(cls, path: str | Path) -> Decomposition:
-        """Load a file written by :meth:`save`, validating everything it reads.
-
-        Raises
-        ------
-        InvalidInputError
-            If the file is missing, not a skyroute decomposition, of an unknown
-            version, or corrupted (the message names the file and the problem).
-        """
-        return load_with_attachments(path)[0]
-
-
-def load_with_attachments(path: str | Path) -> tuple[Decomposition, dict[str, str]]:
-    """Load a saved decomposition and its text attachments (see :meth:`Decomposition.save`)."""
-    p = Path(path)
-    where = f"{p}"
-    try:
-        zf = zipfile.ZipFile(p)
-    except FileNotFoundError as exc:
-        raise InvalidInputError(f"{where}: no such file") from exc
-    except (ValueError, *_ZIP_ERRORS) as exc:
-        raise InvalidInputError(f"{where}: not a skyroute decomposition file ({exc})") from exc
-    with zf:
-        try:
-            header = json.loads(zf.read("header.json").decode("utf-8"))
-        except KeyError as exc:
-            raise InvalidInputError(f"{where}: not a skyroute decomposition file (no header.json)") from exc
-        except (ValueError, UnicodeDecodeError, *_ZIP_ERRORS) as exc:
-            raise InvalidInputError(f"{where}: corrupted header ({exc})") from exc
-        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-            raise InvalidInputError(
-                f"{where}: not a skyroute decomposition file (format is not {FORMAT_NAME!r})"
-            )
-        if header.get("version") != FORMAT_VERSION:
-            raise InvalidInputError(
-                f"{where}: unsupported format version {header.get('version')!r} "
-                f"(this skyroute reads {FORMAT_VERSION})"
-            )
-        arrays: dict[str, NDArray[Any]] = {}
-        for name in _ARRAYS:
-            try:
-                arrays[name] = np.load(io.BytesIO(zf.read(f"{name}.npy")), allow_pickle=False)
-            except KeyError as exc:
-                raise InvalidInputError(f"{where}: corrupted file, array {name!r} is missing") from exc
-            except (ValueError, *_ZIP_ERRORS) as exc:
-                raise InvalidInputError(f"{where}: corrupted array {name!r} ({exc})") from exc
-        if "risk_m.npy" in zf.namelist():  # optional: files without it get the zone tops
-            try:
-                arrays["risk_m"] = np.load(io.BytesIO(zf.read("risk_m.npy")), allow_pickle=False)
-            except (ValueError, *_ZIP_ERRORS) as exc:
-                raise InvalidInputError(f"{where}: corrupted array 'risk_m' ({exc})") from exc
-        attachments: dict[str, str] = {}
-        names = header.get("attachments", [])
-        if not isinstance(names, list):
-            raise InvalidInputError(f"{where}: corrupted header (attachments is not a list: {names!r})")
-        for name in names:
-            try:
-                attachments[str(name)] = zf.read(f"attachments/{name}").decode("utf-8")
-            except (KeyError, UnicodeDecodeError, *_ZIP_ERRORS) as exc:
-                raise InvalidInputError(f"{where}: corrupted attachment {name!r} ({exc})") from exc
-    try:
-        dec = _from_parts(header, arrays)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{where}: corrupted decomposition ({exc})") from exc
-    return dec, attachments
-
-
-def _from_parts(header: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> Decomposition:
-    depth = int(header["depth"])
-    if not 0 <= depth <= MAX_DEPTH:
-        raise ValueError(f"depth {depth} out of range")
-    n = len(arrays["zones"])
-    if n != int(header["n_leaves"]):
-        raise ValueError(f"header says {header['n_leaves']} leaves, arrays hold {n}")
-    for name in _ARRAYS:
-        a = arrays[name]
-        if a.shape != (n,) or a.dtype.kind not in "iu":
-            raise ValueError(f"array {name!r} has shape {a.shape} and dtype {a.dtype}")
-    zb = _validate_zones(header["zone_bounds"])
-    level = arrays["level"].astype(np.int64)
-    zones = arrays["zones"].astype(np.int8)
-    ix = arrays["ix"].astype(np.int64)
-    iy = arrays["iy"].astype(np.int64)
-    if n and (level.min() < 0 or level.max() > depth):
-        raise ValueError("leaf levels out of range")
-    if n and (zones.min() < 0 or zones.max() > len(zb) + 1):
-        raise ValueError("zones out of range")
-    span = np.int64(1) << (depth - level)
-    side = np.int64(1) << depth
-    # compared as ix > side - span: ix + span could overflow int64 for a corrupted ix
-    if n and ((ix < 0).any() or (iy < 0).any() or (ix > side - span).any() or (iy > side - span).any()):
-        raise ValueError("leaves outside the root square")
-    if n and ((ix % span).any() or (iy % span).any()):
-        raise ValueError("leaves not aligned to the quadtree")
-    codes = morton_encode(ix, iy)
-    if n > 1 and (np.diff(codes) <= 0).any():
-        raise ValueError("leaves not in Morton order")
-    if n > 1 and (codes[:-1] + span[:-1] ** 2 > codes[1:]).any():
-        raise ValueError("leaves overlap")
-    origin = tuple(float(v) for v in header["origin"])
-    extent = tuple(float(v) for v in header["extent"])
-    root = float(header["root_size"])
-    if len(origin) != 2 or len(extent) != 4 or not (root > 0 and math.isfinite(root)):
-        raise ValueError("bad root square or extent")
-    max_cell = header.get("max_cell_m")
-    risk_m = arrays.get("risk_m")
-    if risk_m is not None:
-        if risk_m.shape != (n,) or risk_m.dtype.kind != "f":
-            raise ValueError(f"array 'risk_m' has shape {risk_m.shape} and dtype {risk_m.dtype}")
-        if np.isnan(risk_m).any() or (risk_m < 0).any():
-            raise ValueError("array 'risk_m' holds NaN or negative values")
-        upper = np.ones(n)
-        z = zones.astype(np.int64)
-        upper[z >= 2] = np.asarray(zb)[z[z >= 2] - 2]
-        if (np.exp(-risk_m) > upper * (1 + 1e-9)).any():
-            raise ValueError("array 'risk_m' disagrees with the zones")
-    return Decomposition(
-        risk_m=risk_m,
-        origin=origin,  # type: ignore[arg-type]
-        root_size=root,
-        depth=depth,
-        ix=ix,
-        iy=iy,
-        level=level,
-        zones=zones,
-        extent=extent,  # type: ignore[arg-type]
-        zone_bounds=zb,
-        bound=_validate_bound(str(header["bound"])),
-        kind=str(header.get("kind", "quadtree")),
-        build_s=float(header.get("build_s", 0.0)),
-        min_cell_m=float(header.get("min_cell_m", 0.0)),
-        max_cell_m=math.inf if max_cell is None else float(max_cell),
-        split_risk=_validate_split_risk(header.get("split_risk"), zb),
-        metadata=dict(header.get("metadata") or {}),
-    )
+def _frozen(arr: NDArray[Any]) -> NDArray[Any]:
+    arr.setflags(write=False)
+    return arr
 
 
 # -- building ------------------------------------------------------------------
@@ -482,6 +337,14 @@ def _check_extent(extent: Any) -> tuple[float, float, float, float]:
             f"extent must be (xmin, ymin, xmax, ymax) with xmin < xmax and ymin < ymax, got {extent!r}"
         )
     return ext  # type: ignore[return-value]
+
+
+def _check_threads(threads: Any) -> int | None:
+    if threads is None:
+        return None
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise InvalidInputError(f"threads must be a positive integer, got {threads!r}")
+    return threads
 
 
 @dataclass
@@ -542,11 +405,13 @@ class _Step:
 
 
 class _Builder:
-    """The per-cell build routine of Algorithm 1, one quadtree level at a time.
+    """The per-cell build routine of Algorithm 1 (one compiled kernel, ``build_subtrees``).
 
-    A full build runs :meth:`step` from :meth:`root` until no cell splits; the live
-    airspace (:mod:`skyroute.decomposition.update`) runs the same steps on the cells
-    a change can reach, so that its result is identical to a full build.
+    A full build (:meth:`build`) runs the kernel depth first, one subtree per worker
+    task; :meth:`step` runs the same kernel on one quadtree level (each cell decided,
+    the children of the split ones returned), which is what the live airspace
+    (:mod:`skyroute.decomposition.update`) runs on the cells a change can reach, so
+    that its result is identical to a full build.
     """
 
     def __init__(
@@ -604,6 +469,12 @@ class _Builder:
         self.w = _whitening(field)
         self.nx_lim = math.ceil((xmax - ox) / self.unit - 1e-9)
         self.ny_lim = math.ceil((ymax - oy) / self.unit - 1e-9)
+        flat = self.flat
+        self._common = (
+            depth, ox - flat.origin[0], oy - flat.origin[1], self.unit, max_cell_m, uniform,
+            self.nx_lim, self.ny_lim, flat.seg, flat.unit_seg, flat.ainv, self.w, flat.part_seg,
+            flat.unit_part, flat.ell, flat.unit_ell, self.thresholds, bound == "exact", self.m_split,
+        )  # fmt: skip
 
     def root_level(self) -> _Level:
         """Level 0: one cell holding every unit."""
@@ -644,66 +515,92 @@ class _Builder:
             numba.set_num_threads(threads)
 
     def step(self, level: _Level) -> _Step:
-        """Decide every cell of ``level`` (leaf or split) and make the children of the split ones."""
+        """Decide every cell of ``level`` (leaf or split) and make the children of the split ones.
+
+        ``zone`` and ``cell_m`` of the result are set for the leaves (-1 and NaN for the
+        split cells); the children carry the units and floor the kernel handed down.
+        """
         k = level.k
-        ix, iy, pair_off, pair_unit = level.ix, level.iy, level.pair_off, level.pair_unit
-        span = 1 << (self.depth - k)
-        n = span * self.unit
-        cell_zone, _, pair_m = self.classify(level)
-        counts = np.diff(pair_off)
-        parent_of_pair = np.repeat(np.arange(len(ix)), counts)
-        has_pairs = counts > 0
-        starts_nonempty = pair_off[:-1][has_pairs]
-        cell_m = level.floor_m.copy()
-        floor_m = level.floor_m.copy()
-        if len(starts_nonempty):
-            cell_m[has_pairs] = np.minimum(
-                cell_m[has_pairs], np.minimum.reduceat(np.maximum(pair_m, 0.0), starts_nonempty)
-            )
-        if k == self.depth:
-            leaf = np.ones(len(ix), dtype=bool)
-        elif self.uniform or n > self.max_cell_m:
-            leaf = np.zeros(len(ix), dtype=bool)
-        else:
-            leaf = (cell_zone == self.safest) & (cell_m >= self.m_split)
-        split = ~leaf
-        if not split.any():
-            return _Step(leaf, cell_zone, cell_m, _Level.concat([], k + 1), np.empty(0, dtype=np.int64))
-        # children inherit the units whose bound is below m_split (pair_m is -1 in zone 0)
-        keep_pair = (pair_m < self.m_split) & split[parent_of_pair]
-        if len(starts_nonempty):  # pairs dropped here raise the floor of the children
-            dropped_m = np.where(pair_m >= self.m_split, pair_m, np.inf)
-            floor_m[has_pairs] = np.minimum(
-                floor_m[has_pairs], np.minimum.reduceat(dropped_m, starts_nonempty)
-            )
-        child_floor = np.repeat(floor_m[split], 4)
-        kept_units = pair_unit[keep_pair]
-        kept_counts = np.bincount(parent_of_pair[keep_pair], minlength=len(ix))[split]
-        starts = np.concatenate([[0], np.cumsum(kept_counts)[:-1]]).astype(np.int64)
-        child_counts = np.repeat(kept_counts, 4)
-        child_starts = np.repeat(starts, 4)
-        total = int(child_counts.sum())
-        within = np.arange(total) - np.repeat(np.cumsum(child_counts) - child_counts, child_counts)
-        child_units = kept_units[np.repeat(child_starts, child_counts) + within]
-        child_off = np.concatenate([[0], np.cumsum(child_counts)]).astype(np.int64)
-        half = span // 2
-        px, py = ix[split], iy[split]
-        cix = np.stack([px, px + half, px, px + half], axis=1).ravel()
-        ciy = np.stack([py, py, py + half, py + half], axis=1).ravel()
-        parent = np.repeat(np.flatnonzero(split), 4)
-        children = _Level(k + 1, cix, ciy, child_off, child_units, child_floor)
-        if self.uniform and len(cix):
-            keep = (cix < self.nx_lim) & (ciy < self.ny_lim)
-            if not keep.all():
-                children = children.select(keep)
-                parent = parent[keep]
-        return _Step(leaf, cell_zone, cell_m, children, parent)
+        n = len(level)
+        units = np.ascontiguousarray(level.pair_unit, dtype=np.int32)
+        r_count, _, _, _, o_z, o_m, p_ix, p_iy, p_fl, p_off, p_units = build_subtrees(
+            np.ascontiguousarray(level.ix, dtype=np.int64), np.ascontiguousarray(level.iy, dtype=np.int64),
+            np.ascontiguousarray(level.floor_m, dtype=np.float64),
+            np.ascontiguousarray(level.pair_off, dtype=np.int64), units, k, *self._common, k + 1,
+        )  # fmt: skip
+        first = np.cumsum(r_count) - r_count
+        leaf = np.zeros(n, dtype=bool)
+        if n:
+            leaf = o_z[first] >= 0  # a split cell's first output is a pending child (zone -1)
+        zone = np.full(n, -1, dtype=np.int8)
+        cell_m = np.full(n, np.nan)
+        zone[leaf] = o_z[first[leaf]]
+        cell_m[leaf] = o_m[first[leaf]]
+        parent = np.repeat(np.flatnonzero(~leaf), r_count[~leaf]).astype(np.int64)
+        children = _Level(
+            k + 1, p_ix, p_iy, p_off.astype(np.int64), p_units.astype(np.int64), p_fl.astype(np.float64)
+        )
+        return _Step(leaf, zone, cell_m, children, parent)
+
+    def build(
+        self, *, threads: int | None = None, progress: Callable[[int, int], None] | None = None
+    ) -> tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int8], NDArray[np.int8], NDArray[np.float64]]:
+        """Every leaf ``(ix, iy, level, zone, risk_m)`` in Morton order, built depth first.
+
+        Levels above :data:`_CUT_LEVEL` run in one call; the cells reaching it are the roots
+        of subtrees built by ``threads`` worker threads (the kernel releases the GIL). The
+        result does not depend on the thread count.
+        """
+        depth = self.depth
+        n_units = self.flat.n_units
+        cut = min(_CUT_LEVEL, depth) if depth > 1 else -1
+        _, t_ix, t_iy, t_lv, t_z, t_m, p_ix, p_iy, p_fl, p_off, p_units = build_subtrees(
+            np.zeros(1, np.int64), np.zeros(1, np.int64), np.full(1, np.inf),
+            np.array([0, n_units], dtype=np.int64), np.arange(n_units, dtype=np.int32), 0,
+            *self._common, cut,
+        )  # fmt: skip
+        n_pend = len(p_ix)
+        n_threads = max(1, threads if threads is not None else (os.cpu_count() or 1))
+        n_chunks = min(n_pend, 32 * n_threads)
+        bounds = np.linspace(0, n_pend, n_chunks + 1).astype(np.int64)
+
+        def run(c: int) -> tuple[NDArray[Any], ...]:
+            a, b = int(bounds[c]), int(bounds[c + 1])
+            res = build_subtrees(
+                p_ix[a:b], p_iy[a:b], p_fl[a:b], p_off[a : b + 1] - p_off[a],
+                p_units[p_off[a] : p_off[b]], cut, *self._common, -1,
+            )  # fmt: skip
+            return res[:6]  # type: ignore[no-any-return]
+
+        parts: list[tuple[NDArray[Any], ...]] = []
+        with ThreadPoolExecutor(max_workers=n_threads) as pool:
+            for done, res in enumerate(pool.map(run, range(n_chunks)), start=1):  # in order
+                parts.append(res)
+                if progress is not None:
+                    progress(done, n_chunks + 1)
+        # the top leaves, with each pending root replaced by its subtree's leaves (Morton order)
+        counts = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0, np.int64)
+        pend = np.flatnonzero(t_z < 0)
+        contrib = np.ones(len(t_z), np.int64)
+        contrib[pend] = counts
+        dest_top = np.cumsum(contrib) - contrib
+        total = int(contrib.sum())
+        sub = [np.concatenate([p[i] for p in parts]) if parts else t[:0] for i, t in
+               enumerate((t_ix, t_iy, t_lv, t_z, t_m), start=1)]  # fmt: skip
+        del parts
+        dest_sub = np.repeat(dest_top[pend] - (np.cumsum(counts) - counts), counts) + np.arange(len(sub[0]))
+        out = scatter_leaves(
+            dest_top, np.flatnonzero(t_z >= 0), t_ix, t_iy, t_lv, t_z, t_m, dest_sub, *sub, total
+        )
+        if progress is not None:
+            progress(n_chunks + 1, n_chunks + 1)
+        return out  # type: ignore[no-any-return]
 
     def decomposition(
         self,
-        ix: NDArray[np.int64],
-        iy: NDArray[np.int64],
-        level: NDArray[np.int64],
+        ix: NDArray[np.integer],
+        iy: NDArray[np.integer],
+        level: NDArray[np.integer],
         zones: NDArray[np.int8],
         risk_m: NDArray[np.float64],
         *,
@@ -745,33 +642,15 @@ def _build(
     uniform: bool,
     progress: Callable[[int, int], None] | None,
     split_risk: float | None = None,
+    threads: int | None = None,
 ) -> Decomposition:
     t0 = time.perf_counter()
     b = _Builder(
         field, extent=extent, zones=zones, min_cell_m=min_cell_m, max_cell_m=max_cell_m,
         bound=bound, uniform=uniform, split_risk=split_risk,
     )  # fmt: skip
-    level = b.root_level()
-    out_ix: list[NDArray[np.int64]] = []
-    out_iy: list[NDArray[np.int64]] = []
-    out_level: list[NDArray[np.int64]] = []
-    out_zone: list[NDArray[np.int8]] = []
-    out_m: list[NDArray[np.float64]] = []
-    while len(level):
-        st = b.step(level)
-        leaf = st.leaf
-        out_ix.append(level.ix[leaf])
-        out_iy.append(level.iy[leaf])
-        out_level.append(np.full(int(leaf.sum()), level.k, dtype=np.int64))
-        out_zone.append(st.zone[leaf])
-        out_m.append(st.cell_m[leaf])
-        if progress is not None:
-            progress(level.k + 1, b.depth + 1)
-        level = st.children
-    dec = b.decomposition(
-        np.concatenate(out_ix), np.concatenate(out_iy), np.concatenate(out_level),
-        np.concatenate(out_zone), np.concatenate(out_m), build_s=time.perf_counter() - t0,
-    )  # fmt: skip
+    ix, iy, level, zone, risk_m = b.build(threads=threads, progress=progress)
+    dec = b.decomposition(ix, iy, level, zone, risk_m, build_s=time.perf_counter() - t0, presorted=True)
     log.info(
         "decomposition (%s, %s bound): %d leaves, depth %d, %.3f s",
         dec.kind, bound, len(dec), dec.depth, dec.build_s,
@@ -790,6 +669,7 @@ def decompose(
     split_risk: float | None = DEFAULT_SPLIT_RISK,
     progress: Callable[[int, int], None] | None = None,
     max_memory_bytes: int | None = DEFAULT_MAX_MEMORY_BYTES,
+    threads: int | None = None,
 ) -> Decomposition:
     """Risk-aware multi-scale decomposition of ``field`` (paper Algorithm 1).
 
@@ -817,7 +697,14 @@ def decompose(
         In (0, the lowest zone bound]; default :data:`DEFAULT_SPLIT_RISK` (0.01). ``None``
         (or the lowest zone bound) is Algorithm 1 as written.
     progress
-        Called as ``progress(levels_done, levels_total)``.
+        Called as ``progress(steps_done, steps_total)``: the top levels, then one step
+        per batch of subtrees.
+    max_memory_bytes
+        Refuse (ResourceLimitError) a build whose estimated leaves would need more memory
+        than this (with the planner's graph, :data:`BYTES_PER_LEAF` per leaf); None: no limit.
+    threads
+        Worker threads for the subtrees (default: one per CPU). The result does not
+        depend on it.
 
     Returns
     -------
@@ -826,7 +713,9 @@ def decompose(
     Raises
     ------
     InvalidInputError
-        On a bad extent, zone list, cell size, bound or split risk.
+        On a bad extent, zone list, cell size, bound, split risk or thread count.
+    ResourceLimitError
+        If the estimate exceeds ``max_memory_bytes``.
 
     Notes
     -----
@@ -837,6 +726,12 @@ def decompose(
     of ``max_risk``). Zones and zone 0 do not depend on ``split_risk``: its tree refines
     Algorithm 1's. docs/design.md "The route objective" gives the measurement behind the
     default.
+
+    One addition (issue 12): a cell that lies entirely inside an obstacle (a filled
+    polygon) is a zone-0 leaf at once, as every cell of its subtree would be zone 0 too;
+    the free leaves are the same as with the full split, and ``locate`` still reports the
+    obstacle. The tree is built depth first, one subtree per worker task, so memory holds
+    the leaves, not every level's cells.
 
     Examples
     --------
@@ -860,7 +755,7 @@ def decompose(
                   width_m=max(ext[2] - ext[0], ext[3] - ext[1]), how="at least")  # fmt: skip
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(min_cell_m), max_cell_m=float(max_cell_m),
-        bound=b, uniform=False, progress=progress, split_risk=sr,
+        bound=b, uniform=False, progress=progress, split_risk=sr, threads=_check_threads(threads),
     )  # fmt: skip
 
 
@@ -873,6 +768,7 @@ def grid(
     bound: Bound = "exact",
     progress: Callable[[int, int], None] | None = None,
     max_memory_bytes: int | None = DEFAULT_MAX_MEMORY_BYTES,
+    threads: int | None = None,
 ) -> Decomposition:
     """The paper's fixed-grid ablation: uniform square cells of side ``cell_m`` [m].
 
@@ -891,7 +787,7 @@ def grid(
                   min_cell_m=float(cell_m), width_m=width, how="")  # fmt: skip
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(cell_m), max_cell_m=math.inf,
-        bound=b, uniform=True, progress=progress,
+        bound=b, uniform=True, progress=progress, threads=_check_threads(threads),
     )  # fmt: skip
 
 

@@ -7,8 +7,6 @@ bucket ``b`` lies in ``[table[b], table[b + 1]]`` (a few entries), found by bise
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit, prange
 
@@ -144,17 +142,3 @@ def adjacency_kernel(ix, iy, level, zones, codes, depth, table, shift2):  # type
         if zones[i] > 0:
             _row(i, ix, iy, level, zones, codes, depth, table, shift2, indices, indptr[i], True)
     return indptr, indices
-
-
-@njit(cache=True, parallel=True)
-def edge_weights_kernel(indptr, indices, centers, scale):  # type: ignore[no-untyped-def]
-    """``scale[j] * |c_i - c_j|`` for every edge i -> j, aligned with ``indices``."""
-    n = indptr.shape[0] - 1
-    w = np.empty(indices.shape[0])
-    for i in prange(n):
-        cx = centers[i, 0]
-        cy = centers[i, 1]
-        for q in range(indptr[i], indptr[i + 1]):
-            j = indices[q]
-            w[q] = scale[j] * math.hypot(cx - centers[j, 0], cy - centers[j, 1])
-    return w

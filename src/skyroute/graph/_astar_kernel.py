@@ -8,34 +8,94 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["astar_kernel"]
+from skyroute.graph._cost_kernel import half_side, objective_weight, paper_weight
+
+__all__ = ["MODE_OBJECTIVE", "MODE_PAPER", "MODE_STORED", "astar_kernel"]
+
+MODE_STORED = 0
+"""Edge weights are ``weights[q]``."""
+MODE_PAPER = 1
+"""Edge weights computed in the search: ``scale[b] |c_a - c_b|``."""
+MODE_OBJECTIVE = 2
+"""Edge weights computed in the search: ``scale[a] |c_a - p| + scale[b] |p - c_b|``."""
 
 
-@njit(cache=True)
-def astar_kernel(indptr, indices, weights, centers, start, goal, h_scale, g, parent):  # type: ignore[no-untyped-def]
+@njit(cache=True, nogil=True)
+def astar_kernel(  # type: ignore[no-untyped-def]
+    indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
+    g, parent, seen, stamp, reopen,
+):  # fmt: skip
+    """A* with lazy deletion; returns ``(path, cost, expanded)`` (empty path if unreachable).
+
+    Edge weights are ``weights[q]`` (``mode`` 0) or computed on the fly from the per-leaf
+    ``scale`` with the cost kernels' own formulas (1 paper, 2 objective; the objective
+    needs each leaf's ``level`` and the tree's ``depth`` and finest ``unit`` [m]), bit for
+    bit what :mod:`skyroute.graph.cost` stores. ``g``, ``parent`` and ``seen`` are a
+    reusable workspace: an entry is valid only where ``seen == stamp``, so a query costs
+    what it expands, not the graph size. With ``reopen`` False (weighted A*) an expanded
+    node is closed (``seen == -stamp``) and never expanded again, which keeps the
+    ``h_scale`` suboptimality bound and expands each node at most once; with an admissible,
+    consistent ``h_scale`` reopening never finds a cheaper path anyway. Releases the GIL.
+    """
     gx = centers[goal, 0]
     gy = centers[goal, 1]
     g[start] = 0.0
+    parent[start] = -1
+    seen[start] = stamp
     h0 = h_scale * math.hypot(centers[start, 0] - gx, centers[start, 1] - gy)
-    heap = [(h0, 0, start)]
+    heap = [(h0, np.int64(0), np.int64(start))]
     counter = 1
     expanded = 0
+    found = False
     while len(heap) > 0:
         f, _, node = heapq.heappop(heap)
         gn = g[node]
-        hn = h_scale * math.hypot(centers[node, 0] - gx, centers[node, 1] - gy)
-        if f > gn + hn:  # stale entry: a cheaper one was pushed later
+        cx = centers[node, 0]
+        cy = centers[node, 1]
+        if f > gn + h_scale * math.hypot(cx - gx, cy - gy):  # stale: a cheaper entry was pushed later
             continue
+        if not reopen:
+            if seen[node] == -stamp:
+                continue
+            seen[node] = -stamp
         expanded += 1
         if node == goal:
+            found = True
             break
+        if mode == MODE_OBJECTIVE:
+            hn = half_side(level[node], depth, unit)
+            sn = scale[node]
+        else:
+            hn = 0.0
+            sn = 0.0
         for q in range(indptr[node], indptr[node + 1]):
             nb = np.int64(indices[q])  # int32 CSR indices; heap entries stay int64
-            cand = gn + weights[q]
-            if cand < g[nb]:
+            if mode == MODE_STORED:
+                cand = gn + weights[q]
+            elif mode == MODE_PAPER:
+                cand = gn + paper_weight(cx, cy, centers[nb, 0], centers[nb, 1], scale[nb])
+            else:
+                hb = half_side(level[nb], depth, unit)
+                cand = gn + objective_weight(cx, cy, hn, sn, centers[nb, 0], centers[nb, 1], hb, scale[nb])
+            if not reopen and seen[nb] == -stamp:
+                continue
+            if seen[nb] != stamp or cand < g[nb]:
+                seen[nb] = stamp
                 g[nb] = cand
                 parent[nb] = node
-                hb = h_scale * math.hypot(centers[nb, 0] - gx, centers[nb, 1] - gy)
-                heapq.heappush(heap, (cand + hb, counter, nb))
+                hh = h_scale * math.hypot(centers[nb, 0] - gx, centers[nb, 1] - gy)
+                heapq.heappush(heap, (cand + hh, np.int64(counter), nb))
                 counter += 1
-    return expanded
+    if not found:
+        return np.empty(0, np.int64), math.inf, expanded
+    n = 1
+    v = np.int64(goal)
+    while v != start:
+        v = np.int64(parent[v])
+        n += 1
+    path = np.empty(n, np.int64)
+    v = np.int64(goal)
+    for k in range(n - 1, -1, -1):
+        path[k] = v
+        v = np.int64(parent[v])
+    return path, g[goal], expanded

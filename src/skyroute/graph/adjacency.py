@@ -1,11 +1,15 @@
-"""Leaf adjacency of a decomposition, as CSR arrays (paper Section III-B.1).
+"""Leaf adjacency of a decomposition, as compact CSR arrays (paper Section III-B.1).
 
 Two leaves are adjacent when their closed squares touch, along an edge segment
 or at a single corner (8-connectivity across sizes). Zone-0 leaves have no
-edges. Built in O(L log L): every free leaf probes the 8 finest-grid cells
-just outside its edge midpoints and corners and locates them by Morton code;
-each adjacency is found from its smaller (or equal) side, because quadtree
-leaves are dyadic squares.
+edges. Built by a compiled kernel in two parallel passes (count, fill) without
+temporaries larger than the result: every free leaf walks the finest-grid cells
+just outside each of its edges (one Morton lookup per neighbour met) and probes
+its 4 corners. Rows are sorted, so the arrays do not depend on the thread count.
+
+Memory: ``indptr`` is int64 (L + 1), ``indices`` int32 (one per directed edge);
+about 7.5 directed edges per free leaf on city maps, so ~38 bytes per free leaf.
+Edge weights are not stored (see :mod:`skyroute.graph.cost`).
 """
 
 from __future__ import annotations
@@ -23,7 +27,10 @@ __all__ = ["Adjacency", "adjacency", "edge_keys", "from_keys", "probe_edges"]
 
 @dataclass(frozen=True, eq=False)
 class Adjacency:
-    """Symmetric leaf adjacency in CSR form: neighbours of ``i`` are ``indices[indptr[i]:indptr[i+1]]``."""
+    """Symmetric leaf adjacency in CSR form: neighbours of ``i`` are ``indices[indptr[i]:indptr[i+1]]``.
+
+    ``indptr`` is int64 (L + 1,), ``indices`` int32 (E,), both read-only; each row is sorted.
+    """
 
     indptr: NDArray[np.int64]
     indices: NDArray[np.integer]  # int32 from adjacency(), int64 from from_keys()
@@ -97,12 +104,22 @@ def adjacency(dec: Decomposition) -> Adjacency:
     outside each of its edges and probes its 4 corners; rows are sorted, so the arrays
     equal :func:`from_keys` of :func:`probe_edges` (tested) and do not depend on the
     thread count. ``indices`` are int32 (4 bytes per directed edge).
+
+    Examples
+    --------
+    >>> from skyroute import synthetic_city, decompose
+    >>> from skyroute.graph import adjacency
+    >>> adj = adjacency(decompose(synthetic_city(n_buildings=5, size_m=200), min_cell_m=8.0))
+    >>> adj.indices.dtype.name, bool(adj.n_edges > 0)
+    ('int32', True)
     """
     if len(dec) >= 2**31 - 1:
         raise ValueError(f"{len(dec)} leaves do not fit int32 indices")
     level = min(dec.depth, _BUCKET_LEVEL)
     shift2 = 2 * (dec.depth - level)
-    codes = np.ascontiguousarray(dec.codes)
+    codes = dec.codes
     table = bucket_table(codes, shift2, 1 << (2 * level))
     indptr, indices = adjacency_kernel(dec.ix, dec.iy, dec.level, dec.zones, codes, dec.depth, table, shift2)
+    indptr.setflags(write=False)
+    indices.setflags(write=False)
     return Adjacency(indptr=indptr, indices=indices)

@@ -13,6 +13,12 @@ Two cost models (docs/design.md "The route objective"):
 
 Every weight is at least the centre distance times the smallest scale of a free leaf, so
 A* with that scale times the Euclidean heuristic is consistent.
+
+Memory: the planner stores the float64 weights (8 bytes per directed edge, ~60 bytes per free
+leaf) up to ``STORED_WEIGHTS_MAX_EDGES`` edges (:mod:`skyroute.route.planner`); above that the
+A* kernel computes each weight during the search from the per-leaf scale (8 bytes per leaf),
+with the same compiled formula as the stored weights (``skyroute.graph._cost_kernel``), so the
+search is the same bit for bit (tested). float32 weights would change route costs and ties.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
 from skyroute.decomposition.quadtree import Decomposition
+from skyroute.graph._cost_kernel import objective_weights_kernel, paper_weights_kernel
 from skyroute.graph.adjacency import Adjacency
 
 __all__ = [
@@ -72,18 +79,11 @@ def objective_edge_weights(
     dec: Decomposition, adj: Adjacency, scale: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """CSR edge weights ``scale[a] |c_a - p| + scale[b] |p - c_b|`` [m] (``p`` the midpoint of
-    the shared edge or corner), aligned with ``adj.indices``; symmetric."""
-    a = np.repeat(np.arange(len(dec)), np.diff(adj.indptr))
-    b = adj.indices
-    c = dec.centers
-    ha = 0.5 * dec.sizes[a]
-    hb = 0.5 * dec.sizes[b]
-    p = 0.5 * (
-        np.maximum(c[a] - ha[:, None], c[b] - hb[:, None])
-        + np.minimum(c[a] + ha[:, None], c[b] + hb[:, None])
-    )
-    return np.asarray(
-        np.hypot(*(c[a] - p).T) * scale[a] + np.hypot(*(p - c[b]).T) * scale[b], dtype=np.float64
+    the shared edge or corner), aligned with ``adj.indices``; symmetric. Compiled kernel, no
+    per-edge temporaries."""
+    s = np.ascontiguousarray(scale, dtype=np.float64)
+    return objective_weights_kernel(  # type: ignore[no-any-return]
+        adj.indptr, adj.indices, dec.centers, dec.level, np.int64(dec.depth), float(dec.unit_m), s
     )
 
 
@@ -116,11 +116,12 @@ def resolve_cost(cost: CostModel | None, upper_risk: NDArray[np.float64]) -> NDA
 
 
 def edge_weights(dec: Decomposition, adj: Adjacency, scale: NDArray[np.float64]) -> NDArray[np.float64]:
-    """CSR edge weights ``scale[target] * |c_source - c_target|`` [m], aligned with ``adj.indices``."""
-    rows = np.repeat(np.arange(len(dec)), np.diff(adj.indptr))
-    c = dec.centers
-    dist = np.hypot(*(c[rows] - c[adj.indices]).T)
-    return np.asarray(scale[adj.indices] * dist, dtype=np.float64)
+    """CSR edge weights ``scale[target] * |c_source - c_target|`` [m], aligned with ``adj.indices``.
+
+    Compiled kernel (no per-edge temporaries); float64, 8 bytes per edge.
+    """
+    s = np.ascontiguousarray(scale, dtype=np.float64)
+    return paper_weights_kernel(adj.indptr, adj.indices, dec.centers, s)  # type: ignore[no-any-return]
 
 
 def heuristic_scale(dec: Decomposition, scale: NDArray[np.float64]) -> float:

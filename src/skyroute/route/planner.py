@@ -6,13 +6,13 @@ All coordinates are the decomposition's local metric coordinates [m].
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import time
 from collections.abc import Iterable, Sequence
 from typing import Any, Literal
 
 import numpy as np
-import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
@@ -20,7 +20,7 @@ from skyroute.common.validate import as_point, is_finite_number
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.field.risk_field import RiskField
 from skyroute.graph.adjacency import Adjacency, adjacency
-from skyroute.graph.astar import astar
+from skyroute.graph.astar import WorkspacePool, astar
 from skyroute.graph.cost import (
     COST_NAMES,
     DEFAULT_RISK_WEIGHT,
@@ -32,11 +32,16 @@ from skyroute.graph.cost import (
     objective_scale,
     resolve_cost,
 )
+from skyroute.route._planner_kernels import nearest_free_point
 from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route import Route, Snap, polyline_length
 from skyroute.route.smoothing import smooth_path, transition_points
 
-__all__ = ["Planner"]
+__all__ = ["STORED_WEIGHTS_MAX_EDGES", "Planner"]
+
+STORED_WEIGHTS_MAX_EDGES = 32_000_000
+"""Above this many directed edges (256 MB of float64 weights) the planner does not store edge
+weights and the search computes them (bit for bit the same, slower per query)."""
 
 log = logging.getLogger(__name__)
 
@@ -69,11 +74,22 @@ class Planner:
         Refine smoothed routes against ``field`` (default: when ``field`` is given and the cost
         is the objective). Refinement never increases ``J`` and keeps every segment in free
         leaves.
+    store_weights
+        Keep the float64 edge weights (8 bytes per directed edge) for the search, or let the
+        search compute them from the per-leaf scale (no memory per edge, same bits, slower).
+        Default: stored up to :data:`STORED_WEIGHTS_MAX_EDGES` edges.
 
     Attributes
     ----------
+    adjacency : Adjacency
+        The leaf graph (int64 indptr, int32 indices); zone-0 leaves have no edges.
+    weights : (E,) float array
+        Edge costs aligned with ``adjacency.indices`` (built on first use when not stored).
     graph : scipy.sparse.csr_matrix
-        (L, L) edge costs; zone-0 leaves have no edges.
+        (L, L) edge costs, built on first use.
+
+    Memory per leaf: the per-leaf scale (8 B) and, per concurrent search, a 16 B workspace;
+    the adjacency ~38 B per free leaf; stored weights ~60 B per free leaf.
 
     Notes
     -----
@@ -103,6 +119,7 @@ class Planner:
         risk: Literal["zone", "leaf"] = "zone",
         field: RiskField | None = None,
         refine: bool | None = None,
+        store_weights: bool | None = None,
     ) -> None:
         if not isinstance(decomposition, Decomposition):
             raise InvalidInputError(
@@ -116,6 +133,8 @@ class Planner:
             raise InvalidInputError(f"field must be a RiskField, got {type(field).__name__}")
         if refine is not None and not isinstance(refine, bool):
             raise InvalidInputError(f"refine must be True, False or None, got {refine!r}")
+        if store_weights is not None and not isinstance(store_weights, bool):
+            raise InvalidInputError(f"store_weights must be True, False or None, got {store_weights!r}")
         t0 = time.perf_counter()
         self.decomposition = decomposition
         self.risk = risk
@@ -130,18 +149,18 @@ class Planner:
         self.adjacency = adj
         if objective:
             self._scale = objective_scale(decomposition, risk_weight=self.risk_weight)
-            self._weights = objective_edge_weights(decomposition, adj, self._scale)
         else:
             leaf_risk = decomposition.upper_risk if risk == "zone" else decomposition.max_risk
             self._scale = resolve_cost(None if cost == "paper" else cost, leaf_risk)  # type: ignore[arg-type]
-            self._weights = edge_weights(decomposition, adj, self._scale)
         self._refine_options = RefineOptions(sample_m=auto_sample_m(field)) if field is not None else None
         self._h_scale = heuristic_scale(decomposition, self._scale)
-        free = decomposition.zones > 0
-        self.graph = scipy.sparse.csr_matrix(
-            (self._weights, adj.indices, adj.indptr), shape=(len(decomposition),) * 2
-        )
-        self._free_idx = np.flatnonzero(free)
+        decomposition.centers  # noqa: B018 - computed once here, not in the first query
+        self._workspaces = WorkspacePool(len(decomposition))
+        if store_weights is None:
+            store_weights = adj.n_edges <= STORED_WEIGHTS_MAX_EDGES
+        self._store_weights = bool(store_weights)
+        if self._store_weights:
+            self.weights  # noqa: B018 - built now, not in the first query
         self.build_s = time.perf_counter() - t0
         log.info("graph: %d leaves, %d edges, %.3f s", len(decomposition), adj.n_edges, self.build_s)
 
@@ -149,6 +168,23 @@ class Planner:
     def scale(self) -> NDArray[np.float64]:
         """Cost per metre in every leaf: ``1 + w * max_risk`` (objective) or the risk scale ``s``."""
         return self._scale
+
+    @functools.cached_property
+    def weights(self) -> NDArray[np.float64]:
+        """(E,) edge weights aligned with ``adjacency.indices`` [m], built on first use (8 bytes per edge)."""
+        if self.cost == "objective":
+            return objective_edge_weights(self.decomposition, self.adjacency, self._scale)
+        return edge_weights(self.decomposition, self.adjacency, self._scale)
+
+    @functools.cached_property
+    def graph(self) -> Any:
+        """(L, L) ``scipy.sparse.csr_matrix`` of the edge costs, built on first use."""
+        import scipy.sparse
+
+        adj = self.adjacency
+        return scipy.sparse.csr_matrix(
+            (self.weights, adj.indices, adj.indptr), shape=(len(self.decomposition),) * 2
+        )
 
     # -- endpoints --------------------------------------------------------------
     def _endpoint(
@@ -171,23 +207,18 @@ class Planner:
                 "move it out of the building, or give snap_m (a distance [m]) to move it to the "
                 "nearest free cell"
             )
-        free = self._free_idx
-        c = dec.centers[free]
-        h = 0.5 * dec.sizes[free]
-        # nearest point of each free closed square, pulled slightly inside it
-        # (and kept inside the extent: the root square may reach beyond it)
-        inset = np.minimum(1e-3, 0.25 * h)
-        lo = np.maximum(c - (h - inset)[:, None], [xmin, ymin])
-        hi = np.minimum(c + (h - inset)[:, None], [xmax, ymax])
-        q = np.clip(p, lo, hi)
-        d = np.where((lo <= hi).all(axis=1), np.hypot(*(q - p).T), np.inf)
-        k = int(np.argmin(d)) if len(d) else -1
-        if k < 0 or d[k] > snap_m:
+        # nearest point of each free closed square, pulled slightly inside it (and kept
+        # inside the extent: the root square may reach beyond it); one pass, no temporaries
+        k, qx, qy, d = nearest_free_point(
+            float(p[0]), float(p[1]), dec.ix, dec.iy, dec.level, dec.zones, dec.depth,
+            dec.origin[0], dec.origin[1], dec.unit_m, xmin, ymin, xmax, ymax,
+        )  # fmt: skip
+        if k < 0 or d > snap_m:
             raise InvalidInputError(
                 f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell "
                 f"is within snap_m = {snap_m:g} m"
             )
-        return q[k], int(free[k]), float(d[k])
+        return np.array([qx, qy]), int(k), float(d)
 
     # -- planning -----------------------------------------------------------------
     def plan(
@@ -198,18 +229,22 @@ class Planner:
         smooth: bool = True,
         snap_m: float | None = None,
         refine: bool | None = None,
+        suboptimality: float = 0.0,
     ) -> Route:
         """Plan a route from ``start`` to ``goal`` (x, y) [m].
 
         ``smooth`` applies line-of-sight smoothing; ``refine`` (default: the planner's
         :attr:`refine`) then refines the smoothed route against the field.
+        ``suboptimality`` = e > 0 runs weighted A* (heuristic scaled by ``1 + e``): the leaf
+        path costs at most ``(1 + e)`` times the optimum and long queries expand far fewer
+        cells; the default 0 gives the optimal path. Routes stay inside free cells either way.
 
         Raises
         ------
         InvalidInputError
             If an endpoint is outside the extent, or in a zone-0 leaf and no
             free leaf is within ``snap_m`` [m], or ``snap_m`` is not None or a
-            finite number >= 0.
+            finite number >= 0, or ``suboptimality`` is not a finite number >= 0.
         NoRouteError
             If no path of free leaves joins them.
 
@@ -221,6 +256,8 @@ class Planner:
         dec = self.decomposition
         t0 = time.perf_counter()
         snap_m = _check_snap(snap_m)
+        if not (is_finite_number(suboptimality) and suboptimality >= 0):
+            raise InvalidInputError(f"suboptimality must be a finite number >= 0, got {suboptimality!r}")
         s, s_leaf, s_snap = self._endpoint(start, "start", snap_m)
         g, g_leaf, g_snap = self._endpoint(goal, "goal", snap_m)
         snaps = tuple(
@@ -238,10 +275,18 @@ class Planner:
             cost = float(self._scale[s_leaf] * np.hypot(*(g - s)))
             expanded = 0
         else:
-            cells, cost, expanded = astar(
-                self.adjacency.indptr, self.adjacency.indices, self._weights, dec.centers,
-                s_leaf, g_leaf, h_scale=self._h_scale,
-            )  # fmt: skip
+            ws = self._workspaces.acquire()
+            try:
+                cells, cost, expanded = astar(
+                    self.adjacency.indptr, self.adjacency.indices,
+                    self.weights if self._store_weights else None, dec.centers, s_leaf, g_leaf,
+                    h_scale=self._h_scale * (1.0 + float(suboptimality)), scale=self._scale,
+                    computed="objective" if self.cost == "objective" else "paper",
+                    level=dec.level, depth=dec.depth, unit_m=dec.unit_m, workspace=ws,
+                    reopen=suboptimality == 0,
+                )  # fmt: skip
+            finally:
+                self._workspaces.release(ws)
             if len(cells) == 0:
                 raise NoRouteError(
                     f"no route from start ({s[0]:.6g}, {s[1]:.6g}) to goal ({g[0]:.6g}, {g[1]:.6g}): "
@@ -288,6 +333,7 @@ class Planner:
         snap_m: float | None = None,
         errors: Literal["raise", "return"] = "raise",
         refine: bool | None = None,
+        suboptimality: float = 0.0,
     ) -> list[Route | SkyrouteError]:
         """Plan many (start, goal) pairs over the same graph (no per-query rebuild).
 
@@ -299,7 +345,11 @@ class Planner:
         out: list[Route | SkyrouteError] = []
         for start, goal in pairs:
             try:
-                out.append(self.plan(start, goal, smooth=smooth, snap_m=snap_m, refine=refine))
+                out.append(
+                    self.plan(
+                        start, goal, smooth=smooth, snap_m=snap_m, refine=refine, suboptimality=suboptimality
+                    )
+                )
             except SkyrouteError as exc:
                 if errors == "raise":
                     raise
@@ -313,13 +363,14 @@ class Planner:
         smooth: bool = True,
         snap_m: float | None = None,
         refine: bool | None = None,
+        suboptimality: float = 0.0,
     ) -> Route:
         """A route through ``points`` in order (start, vias..., goal), legs joined."""
         if len(points) < 2:
             raise InvalidInputError(f"plan_via needs at least 2 points, got {len(points)}")
         snap_m = _check_snap(snap_m)
         legs = [
-            self.plan(a, b, smooth=smooth, snap_m=snap_m, refine=refine)
+            self.plan(a, b, smooth=smooth, snap_m=snap_m, refine=refine, suboptimality=suboptimality)
             for a, b in zip(points[:-1], points[1:], strict=True)
         ]
         way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
