@@ -81,7 +81,7 @@ class Progress:
 
         def update(done: int, total: int) -> None:
             if "bar" not in bar:
-                bar["bar"] = tqdm(total=total, desc=desc, unit="level", leave=False, delay=1.0)
+                bar["bar"] = tqdm(total=total, desc=desc, unit="step", leave=False, delay=1.0)
             b = bar["bar"]
             b.total = total
             b.update(done - b.n)
