@@ -7,7 +7,8 @@ port; ``reference_adjacency`` the probe-and-sort adjacency. The library now
 builds depth first, stops splitting cells inside obstacles and builds the graph in a
 kernel; the tests compare it with these: free leaves, zones, bounds, adjacency and
 routes must be identical. Kept verbatim (only renamed) from skyroute 0.1 at commit
-d060269, plus the split-risk rule of main at 303d790 (``_Builder.step``); they share the per-unit bound functions (tested on their own against
+d060269, plus the split-risk rule of main at 303d790 (``_Builder.step``); they
+share the per-unit bound functions (tested on their own against
 brute force in test_zone_kernels.py).
 """
 
@@ -115,7 +116,7 @@ def reference_build(
                 oy - flat.origin[1] + (iy + 0.5 * span) * unit,
             ]
         )
-        cell_zone, pair_zone, pair_m = classify_level(
+        cell_zone, _, pair_m = classify_level(
             centers, n, pair_off, pair_unit, flat.seg, flat.unit_seg, flat.ainv, w,
             flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, thresholds, bound == "exact",
         )  # fmt: skip

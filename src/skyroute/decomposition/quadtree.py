@@ -589,7 +589,7 @@ class _Builder:
                enumerate((t_ix, t_iy, t_lv, t_z, t_m), start=1)]  # fmt: skip
         del parts
         dest_sub = np.repeat(dest_top[pend] - (np.cumsum(counts) - counts), counts) + np.arange(len(sub[0]))
-        out = scatter_leaves(
+        out = scatter_leaves(  # type: ignore[call-arg]
             dest_top, np.flatnonzero(t_z >= 0), t_ix, t_iy, t_lv, t_z, t_m, dest_sub, *sub, total
         )
         if progress is not None:
@@ -598,9 +598,9 @@ class _Builder:
 
     def decomposition(
         self,
-        ix: NDArray[np.integer],
-        iy: NDArray[np.integer],
-        level: NDArray[np.integer],
+        ix: NDArray[Any],
+        iy: NDArray[Any],
+        level: NDArray[Any],
         zones: NDArray[np.int8],
         risk_m: NDArray[np.float64],
         *,
