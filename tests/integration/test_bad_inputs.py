@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -116,6 +117,61 @@ def test_tiny_min_cell_is_refused_with_the_options_to_change(capsys):
     _assert_one_error(err, "--min-cell", "--radius", "--max-memory", "leaves")
 
 
+def test_max_memory_lets_a_user_allow_more(capsys):
+    from skyroute import default_map_path
+
+    argv = ["plan", str(default_map_path()), "--altitude", "20", "--radius", "200",
+            "--from", "60.1717,24.9431", "--to", "60.1710,24.9460", "--min-cell", "1", "-q"]  # fmt: skip
+    # refused by the estimate made before decomposing (a lower bound from the obstacle
+    # boundaries: 5.9e3 leaves, about 3.4 MB, for this map and --min-cell 1)
+    code, _, err = _run(capsys, *argv, "--max-memory", "2M")
+    assert code == 2
+    _assert_one_error(err, "more than the 0.00195 GiB allowed", "--min-cell", "--max-memory")
+    code, _, err = _run(capsys, *argv, "--max-memory", "2G", "--snap", "5")
+    assert code == 0, err
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "piece"),
+    [
+        ("--snap", "nan", "--snap must be >= 0"),
+        ("--snap", "inf", "--snap must be >= 0"),
+        ("--snap", "-1", "--snap must be >= 0"),
+        ("--clearance", "-0.5", "--clearance must be >= 0"),
+        ("--clearance", "nan", "--clearance must be >= 0"),
+        ("--unknown-height", "tall", "--unknown-height must be 'obstacle' or 'assume:M'"),
+        ("--unknown-height", "assume:-3", "--unknown-height must be 'obstacle' or 'assume:M'"),
+        ("--unknown-height", "ignore", "--unknown-height must be 'obstacle' or 'assume:M'"),
+        ("--max-memory", "lots", "--max-memory must be a size"),
+        ("--max-memory", "0", "--max-memory must be at least 1 byte"),
+        ("--band", "-2", "--band must be >= 0"),
+        ("--altitude", "nan", "--altitude must be > 0"),
+    ],
+)
+def test_bad_options_exit_2(capsys, option, value, piece):
+    from skyroute import default_map_path
+
+    argv = [
+        "plan",
+        str(default_map_path()),
+        "--altitude",
+        "20",
+        "--from",
+        "60.17,24.94",
+        "--to",
+        "60.171,24.941",
+    ]
+    if option == "--altitude":
+        argv[3] = value
+    else:
+        argv += [option, value]
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    _, err = capsys.readouterr()
+    assert piece in err and "Traceback" not in err
+
+
 def test_demo_output_that_is_a_file(tmp_path, capsys):
     target = tmp_path / "taken"
     target.write_text("keep me", encoding="utf-8")
@@ -123,3 +179,56 @@ def test_demo_output_that_is_a_file(tmp_path, capsys):
     assert code == 2
     _assert_one_error(err, "is not a folder")
     assert target.read_text(encoding="utf-8") == "keep me"
+
+
+def test_output_equal_to_the_input_map_is_refused(tmp_path, capsys):
+    from skyroute import default_map_path
+
+    src = tmp_path / "map.geojson"
+    src.write_bytes(default_map_path().read_bytes())
+    before = src.read_bytes()
+    code, _, err = _run(
+        capsys, "plan", str(src), "--altitude", "20", "--from", "60.1705,24.9410", "--to", "60.1690,24.9480",
+        "-o", str(src), "-q",
+    )  # fmt: skip
+    assert code == 2
+    _assert_one_error(err, "is the input")
+    assert src.read_bytes() == before
+
+
+def test_output_that_is_a_symlink_is_refused(tmp_path, capsys):
+    from skyroute import default_map_path
+
+    real = tmp_path / "real.geojson"
+    real.write_text("{}", encoding="utf-8")
+    link = tmp_path / "link.geojson"
+    os.symlink(real, link)
+    code, _, err = _run(
+        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
+        "--to", "60.1690,24.9480", "-o", str(link), "-q",
+    )  # fmt: skip
+    assert code == 2
+    _assert_one_error(err, "symbolic link")
+    assert link.is_symlink() and real.read_text(encoding="utf-8") == "{}"
+
+
+def test_same_start_and_goal_is_refused(capsys):
+    from skyroute import default_map_path
+
+    code, _, err = _run(
+        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
+        "--to", "60.1705,24.9410", "-q",
+    )  # fmt: skip
+    assert code == 2
+    _assert_one_error(err, "same point")
+
+
+def test_format_without_output_is_refused(capsys):
+    from skyroute import default_map_path
+
+    code, _, err = _run(
+        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
+        "--to", "60.1690,24.9480", "--format", "kml", "-q",
+    )  # fmt: skip
+    assert code == 2
+    _assert_one_error(err, "--format kml needs -o")

@@ -6,8 +6,10 @@ parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.dem
 (render, view), :mod:`~skyroute.cli.serve` (serve), :mod:`~skyroute.cli.zones` (zones) and
 :mod:`~skyroute.cli.batch` (batch).
 Coordinates on the command line are ``LAT,LON`` (as map apps show them); every Python
-API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 1 anything
-else. Errors are one line; ``--debug`` adds a traceback.
+API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 4 a route
+failed the exact safety check (nothing written), 1 anything else. Coordinates with a
+minus sign may follow their option directly (``--from -16.8,179.99``) or with ``=``
+(``--from=-16.8,179.99``). Errors are one line; ``--debug`` adds a traceback.
 """
 
 from __future__ import annotations

@@ -56,6 +56,7 @@ __all__ = [
     "size_arg",
     "to_local_checked",
     "verify_or_refuse",
+    "with_origin",
 ]
 
 log = logging.getLogger("skyroute")
@@ -434,6 +435,10 @@ def load_map_with_airspace(
             raise InvalidInputError(
                 f"{path} is a saved build; --zones needs the building map (zones change the build)"
             )
+        if getattr(args, "origin", None) is not None:
+            raise InvalidInputError(
+                f"--origin is for RGeoJSON map files without a geographic reference; {path} is a saved build"
+            )
         b = build_file.load_build(path)
         return b, b.decomposition, None
     if args.altitude is None:
@@ -454,6 +459,8 @@ def load_map_with_airspace(
         clearance_m=_option(args, "clearance"),
     )
     log.info("loaded %s in %.2f s", path, time.perf_counter() - t0)
+    if getattr(args, "origin", None) is not None:
+        city = with_origin(city, args.origin, path=path)
     city = fence_clip_circle(city)
     zones = read_cli_zones(args)
     if zones:
@@ -485,6 +492,24 @@ def load_map_with_airspace(
         max_memory_bytes=_option(args, "max_memory"),
     )
     return city, dec, None
+
+
+def with_origin(city: Any, origin: str, *, path: str) -> Any:
+    """A map in local metres without a geographic reference, placed with ``--origin LAT,LON``.
+
+    The local (0, 0) of an RGeoJSON map is put at ``origin``; the map then has the
+    same local projection as a geographic map centred there, so ``LAT,LON`` points
+    work and routes can be written as (lon, lat) files.
+    """
+    from skyroute.map import CityMap
+    from skyroute.map.projection import LocalProjection
+
+    if not isinstance(city, CityMap) or city.projection is not None:
+        raise InvalidInputError(
+            f"--origin is for RGeoJSON maps without a geographic reference; {path} has one"
+        )
+    lon, lat = parse_latlon(origin, what="--origin")
+    return dataclasses.replace(city, projection=LocalProjection.from_center(lon, lat), center=(lon, lat))
 
 
 def fence_clip_circle(city: Any) -> Any:

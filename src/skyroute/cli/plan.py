@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 import skyroute
 from skyroute._errors import InvalidInputError, NoRouteError
@@ -14,11 +17,14 @@ from skyroute.cli.common import (
     Progress,
     add_map_options,
     check_not_in_building,
+    check_output_path,
+    describe_heights,
     field_summary,
     is_saved_build,
     load_map,
     load_map_with_airspace,
     nonnegative_arg,
+    on_map,
     parse_latlon,
     positive_arg,
     to_local_checked,
@@ -43,12 +49,28 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("map", metavar="MAP", help="building map (GeoJSON, .osm, .osm.bz2, .osm.pbf, Overpass), "
                    "RGeoJSON field, or a file saved by `skyroute build`")  # fmt: skip
     add_map_options(p, altitude_required=False)
-    p.add_argument("--from", dest="start", required=True, metavar="LAT,LON")
-    p.add_argument("--to", dest="goal", required=True, metavar="LAT,LON")
-    p.add_argument("--via", action="append", default=[], metavar="LAT,LON")
     p.add_argument(
-        "--snap", type=float, default=None, help="move endpoints in obstacle cells up to this far [m]"
+        "--from", dest="start", metavar="LAT,LON", help="start (a minus sign is fine: --from -16.8,179.99)"
     )
+    p.add_argument("--to", dest="goal", metavar="LAT,LON", help="goal")
+    p.add_argument(
+        "--via", action="append", default=[], metavar="LAT,LON", help="waypoint to pass (repeatable)"
+    )
+    p.add_argument(
+        "--from-xy", dest="start_xy", metavar="X,Y", help="start in the map's local metres (RGeoJSON)"
+    )
+    p.add_argument("--to-xy", dest="goal_xy", metavar="X,Y", help="goal in the map's local metres (RGeoJSON)")
+    p.add_argument("--via-xy", action="append", default=[], metavar="X,Y", help="waypoint in local metres")
+    p.add_argument(
+        "--origin", metavar="LAT,LON",
+        help="for RGeoJSON maps (local metres, no geographic reference): where the local origin (0, 0) "
+             "is, so LAT,LON points work and routes can be written",
+    )  # fmt: skip
+    p.add_argument(
+        "--snap", type=nonnegative_arg("--snap"), default=None, metavar="M",
+        help="move points inside an obstacle cell to the nearest free cell up to M metres away "
+             "(every move is reported; default: refuse such points)",
+    )  # fmt: skip
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
     p.add_argument("--risk-weight", type=nonnegative_arg("--risk-weight"), default=DEFAULT_RISK_WEIGHT,
                    help="w of the objective J = integral of (1 + w r) ds: metres of detour per "
@@ -57,8 +79,11 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
                    help="objective (default) or the paper's zone-scaled cost")  # fmt: skip
     p.add_argument("--no-refine", action="store_true",
                    help="do not refine the smoothed route against the risk field")  # fmt: skip
-    p.add_argument("-o", "--output", help="write the route here")
-    p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"), help="default: from -o's extension")
+    p.add_argument("-o", "--output", help="write the route here ('-' for standard output)")
+    p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"),
+                   help="output format (default: from -o's extension; geojson for '-')")  # fmt: skip
+    p.add_argument("--firmware", choices=("px4", "ardupilot"), default="px4",
+                   help="autopilot of a .plan mission (default: px4)")  # fmt: skip
 
     p.set_defaults(run=cmd_plan)
 
@@ -85,16 +110,107 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
     }
 
 
-def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
-    from skyroute.export import write_route
+def parse_xy(text: str, *, what: str) -> NDArray[np.float64]:
+    """``"X,Y"`` (local metres) -> a (2,) array, finite."""
+    parts = [q.strip() for q in str(text).split(",")]
+    try:
+        x, y = (float(q) for q in parts)
+    except ValueError as exc:
+        raise InvalidInputError(f"{what} must be X,Y in metres (two numbers), got {text!r}") from exc
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise InvalidInputError(f"{what} must be finite, got {text!r}")
+    return np.array([x, y])
 
+
+def _points(city: Any, args: argparse.Namespace) -> tuple[list[str], list[str], list[NDArray[np.float64]]]:
+    """(option names, texts, local points) of the start, vias and goal, checked on the map."""
+    if (args.start is None) == (args.start_xy is None):
+        raise InvalidInputError("give the start with exactly one of --from LAT,LON and --from-xy X,Y")
+    if (args.goal is None) == (args.goal_xy is None):
+        raise InvalidInputError("give the goal with exactly one of --to LAT,LON and --to-xy X,Y")
+    if args.via and args.via_xy:
+        raise InvalidInputError("give the waypoints with --via or with --via-xy, not both")
+    geo = getattr(city, "projection", None) is not None
+    spec = [("--from", args.start, "--from-xy", args.start_xy)]
+    spec += [("--via", v, "--via-xy", None) for v in args.via]
+    spec += [("--via", None, "--via-xy", v) for v in args.via_xy]
+    spec.append(("--to", args.goal, "--to-xy", args.goal_xy))
+    names, texts, pts = [], [], []
+    for ll_name, ll_text, xy_name, xy_text in spec:
+        if ll_text is not None:
+            if not geo:
+                raise InvalidInputError(
+                    f"{ll_name} {ll_text}: {args.map} is in local metres with no geographic reference "
+                    f"(RGeoJSON); give {xy_name} X,Y, or --origin LAT,LON for its (0, 0)"
+                )
+            names.append(ll_name)
+            texts.append(ll_text)
+            pts.append(to_local_checked(city, parse_latlon(ll_text, what=ll_name), ll_name))
+        else:
+            xy = parse_xy(xy_text, what=xy_name)
+            if not on_map(city, xy):
+                x0, y0, x1, y1 = city.extent
+                raise InvalidInputError(
+                    f"{xy_name} {xy_text} is outside the map area (x {x0:.1f} to {x1:.1f}, "
+                    f"y {y0:.1f} to {y1:.1f} m)"
+                )
+            names.append(xy_name)
+            texts.append(xy_text)
+            pts.append(xy)
+    return names, texts, pts
+
+
+def _lonlat_list(city: Any, xy: Any) -> list[float]:
+    lon, lat = (float(v) for v in np.asarray(city.to_lonlat(np.asarray(xy, dtype=float))).reshape(-1)[:2])
+    return [round(lon, 8), round(lat, 8)]
+
+
+def _latlon_text(city: Any, xy: Any) -> str:
+    if getattr(city, "projection", None) is None:
+        return f"x={float(xy[0]):.2f}, y={float(xy[1]):.2f} m"
+    lon, lat = (float(v) for v in np.asarray(city.to_lonlat(np.asarray(xy, dtype=float))).reshape(-1)[:2])
+    return f"{lat:.6f},{lon:.6f}"
+
+
+def _write_stdout(
+    fmt: str | None, lonlat: Any, *, altitude: float, props: dict[str, Any], firmware: str
+) -> None:
+    import json
+
+    from skyroute import export as rx
+
+    fmt = fmt or "geojson"
+    if fmt == "geojson":
+        text = json.dumps(rx.route_geojson(lonlat, altitude_m=altitude, properties=props), indent=1)
+    elif fmt == "plan":
+        text = json.dumps(rx.route_plan(lonlat, altitude_m=altitude, firmware=firmware), indent=1)  # type: ignore[arg-type]
+    elif fmt == "kml":
+        text = rx.route_kml(lonlat, altitude_m=altitude, properties=props)
+    else:
+        text = rx.route_gpx(lonlat, altitude_m=altitude, properties=props)
+    sys.stdout.write(text if text.endswith("\n") else text + "\n")
+
+
+def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
+    from skyroute.export import MissionOptions, write_route
+
+    if args.output is None and args.format is not None:
+        raise InvalidInputError(f"--format {args.format} needs -o FILE (or -o - for standard output)")
+    if args.output is not None:
+        check_output_path(args.output, inputs=[args.map, args.restrictions])
     city, dec, live = load_map_with_airspace(args, progress)
-    pts_ll = [parse_latlon(args.start, what="--from")]
-    pts_ll += [parse_latlon(v, what="--via") for v in args.via]
-    pts_ll.append(parse_latlon(args.goal, what="--to"))
-    names = ["--from"] + ["--via"] * len(args.via) + ["--to"]
-    texts = [args.start, *args.via, args.goal]
-    pts = [to_local_checked(city, ll, n) for ll, n in zip(pts_ll, names, strict=True)]
+    names, texts, pts = _points(city, args)
+    for i in range(1, len(pts)):
+        if np.array_equal(pts[i], pts[i - 1]):
+            raise InvalidInputError(
+                f"{names[i - 1]} and {names[i]} are the same point ({texts[i]}); a route needs two "
+                "different points"
+            )
+    if args.output is not None and getattr(city, "projection", None) is None:
+        raise InvalidInputError(
+            f"{args.map} has no geographic reference (RGeoJSON, local metres): give --origin LAT,LON "
+            "(where x = y = 0 lies) to write the route as a lon/lat file"
+        )
     if live is not None:
         for xy, n, t in zip(pts, names, texts, strict=True):
             inside = live.check_route([xy])
@@ -106,42 +222,96 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
             check_not_in_building(city, xy, n, t)
+            leaf = int(dec.locate(xy))
+            if leaf >= 0 and dec.zones[leaf] == 0:
+                size = float(dec.sizes[leaf])
+                raise InvalidInputError(
+                    f"{n} {t} is in open air but its cell ({size:.2f} m) touches an obstacle; give "
+                    f"--snap M (e.g. --snap {max(1, round(size))}) to move it to the nearest free cell, "
+                    "or a smaller --min-cell"
+                )
+    heights = describe_heights(city)
+    if heights and not args.quiet:
+        print(heights, file=sys.stderr if args.output == "-" else sys.stdout)
     refine = not args.no_refine and not args.no_smooth and args.cost == "objective"
     planner = skyroute.Planner(
         dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine
     )
-    route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
-    if (
-        live is not None
-    ):  # the exact zone check; the planner never enters a zone-0 cell, so this is a safety net
-        check = live.check_route(route)
+    try:
+        route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
+    except InvalidInputError as exc:
+        raise InvalidInputError(str(exc).replace("snap_m = ", "--snap ").replace("snap_m", "--snap")) from exc
+    snaps = [
+        {
+            "point": names[sn.point],
+            "from_lonlat": None if city.projection is None else _lonlat_list(city, sn.from_xy),
+            "from_xy": [round(v, 3) for v in sn.from_xy],
+            "to_xy": [round(v, 3) for v in sn.to_xy],
+            "distance_m": round(sn.distance_m, 3),
+        }
+        for sn in route.snaps
+    ]
+    for sn, info in zip(route.snaps, snaps, strict=True):
+        print(
+            f"snapped {info['point']} {texts[sn.point]} by {sn.distance_m:.2f} m out of an obstacle cell, "
+            f"to {_latlon_text(city, sn.to_xy)}",
+            file=sys.stderr,
+        )
+    # what is written is what is verified: waypoints rounded to 1e-8 degrees (about 1 mm)
+    # and projected back, so "24.939999999999998" never reaches a file
+    lonlat = None
+    waypoints = route.waypoints
+    if getattr(city, "projection", None) is not None:
+        lonlat = np.round(np.asarray(city.to_lonlat(route.waypoints), dtype=float), 8)
+        waypoints = np.asarray(city.to_local(lonlat), dtype=float)
+    if live is not None:  # the exact zone check; the planner never enters a zone-0 cell: a safety net
+        check = live.check_route(waypoints)
         if not check.clear:
             raise NoRouteError(f"the planned route fails the zone check, refusing it: {check.summary()}")
         if not args.quiet:
             print(
                 f"zones at {live.at.isoformat()}: {len(live.active)} apply"
                 + (f" ({', '.join(live.active)})" if live.active else "")
-                + "".join(f"; crosses conditional zone {a.zone!r}" for a in check.advisories)
+                + "".join(f"; crosses conditional zone {a.zone!r}" for a in check.advisories),
+                file=sys.stderr if args.output == "-" else sys.stdout,
             )
     # the exact safety check against the map's footprints and restrictions: exit 4, nothing written
-    verify_or_refuse(route.waypoints, city)
-    metrics = skyroute.evaluate_route(route.waypoints, city.field)
+    report = verify_or_refuse(waypoints, city)
+    metrics = skyroute.evaluate_route(waypoints, city.field)
     altitude = float(getattr(city, "altitude_m", None) or args.altitude)
     props = route_properties(
         route, metrics,
         {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
          "cost": args.cost, "risk_weight": args.risk_weight, "refined": route.refined,
+         "clearance_m": report.clearance_m, "snaps": snaps,
          **({} if live is None else {"zones_at": live.at.isoformat(), "zones_applied": list(live.active)})},
     )  # fmt: skip
+    # the exact distance to the obstacles as read (not to the field's grown geometry)
+    props["min_clearance_m"] = round(report.min_clearance_m, 3)
+    if getattr(city, "summary", None) is not None and callable(city.summary):
+        s = city.summary()
+        if s.get("unknown_heights"):
+            props["unknown_heights"] = int(s["unknown_heights"])
+            props["unknown_height"] = s.get("unknown_height")
     if not args.quiet:
         print(
-            f"route: {len(route.waypoints)} waypoints, {metrics.length_m:.1f} m, peak risk "
+            f"route: {len(waypoints)} waypoints, {metrics.length_m:.1f} m, peak risk "
             f"{metrics.peak_risk:.3f}, cumulative risk {metrics.cumulative_risk:.2f}, "
-            f"clearance {metrics.min_clearance_m:.1f} m, {route.time_s * 1e3:.1f} ms"
+            f"{route.time_s * 1e3:.1f} ms; verified clearance {report.min_clearance_m:.2f} m to the nearest "
+            f"obstacle (required {report.clearance_m:g} m)",
+            file=sys.stderr if args.output == "-" else sys.stdout,
         )
     if args.output:
-        lonlat = np.asarray(city.to_lonlat(route.waypoints))
-        write_route(args.output, lonlat, format=args.format, altitude_m=altitude, properties=props)
+        if lonlat is None:
+            raise InvalidInputError(
+                f"{args.map} has no geographic reference (RGeoJSON, local metres): routes on it "
+                "cannot be written as lon/lat files"
+            )
+        if args.output == "-":
+            _write_stdout(args.format, lonlat, altitude=altitude, props=props, firmware=args.firmware)
+            return EXIT_OK
+        write_route(args.output, lonlat, format=args.format, altitude_m=altitude, properties=props,
+                    mission=MissionOptions(firmware=args.firmware))  # fmt: skip
         if not args.quiet:
             print(f"wrote {args.output}")
     return EXIT_OK
@@ -152,7 +322,13 @@ def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
 
     if is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is already a saved build; give a map file")
+    check_output_path(args.output, inputs=[args.map, getattr(args, "restrictions", None)])
+    if args.output == "-":
+        raise InvalidInputError("-o -: a saved build is a binary file; give a file name")
     city, dec = load_map(args, progress)
+    heights = describe_heights(city)
+    if heights and not args.quiet:
+        print(heights)
     build_file.save_build(args.output, city, dec)
     if not args.quiet:
         st = dec.stats()

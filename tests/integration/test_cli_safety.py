@@ -1,0 +1,213 @@
+"""The CLI's safety behaviour (issue 10): verification before writing, saved builds that
+refuse map options, unknown heights, clearance, snapping reports, coordinates."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+
+from skyroute.cli import main
+from skyroute.cli.common import join_negative_coordinates
+from skyroute.decomposition import build_file
+from skyroute.demo import delivery_points
+from skyroute.map import default_map_path, load_city
+
+MAP = str(default_map_path())
+GOOD = Path(__file__).resolve().parents[1] / "data" / "good"
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def city():
+    return load_city(default_map_path(), altitude_m=20.0, radius_m=300.0, clearance_m=1.0)
+
+
+@pytest.fixture(scope="module")
+def endpoints(city):
+    depot, customers = delivery_points(city, 1, seed=5, min_separation_m=150.0)
+    a, b = city.to_lonlat(np.array([depot, customers[0]]))
+    return f"{a[1]:.7f},{a[0]:.7f}", f"{b[1]:.7f},{b[0]:.7f}"
+
+
+def plan(endpoints, *extra: str) -> list[str]:
+    a, b = endpoints
+    return ["plan", MAP, "--altitude", "20", "--radius", "300", "--from", a, "--to", b, *extra]
+
+
+@pytest.fixture(scope="module")
+def saved_build(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("build") / "helsinki.skyroute"
+    assert main(["build", MAP, "--altitude", "20", "--radius", "300", "-o", str(out), "-q"]) == 0
+    return out
+
+
+def test_plan_reports_heights_and_verification(tmp_path, capsys, endpoints):
+    out = tmp_path / "r.geojson"
+    code, stdout, _ = run(capsys, *plan(endpoints, "-o", str(out)))
+    assert code == 0
+    assert "have no usable height tag; treated as obstacles at every altitude" in stdout
+    assert "verified clearance" in stdout and "(required 1 m)" in stdout
+    props = json.loads(out.read_text())["properties"]
+    assert props["clearance_m"] == 1.0 and props["min_clearance_m"] >= 1.0
+    assert props["unknown_height"] == "obstacle" and props["unknown_heights"] > 0
+    assert props["snaps"] == []
+    coords = json.loads(out.read_text())["geometry"]["coordinates"]
+    assert all(len(repr(c)) <= 14 for p in coords for c in p[:2])  # no 24.939999999999998
+
+
+def test_assumed_heights_are_reported(capsys, endpoints):
+    code, stdout, _ = run(capsys, *plan(endpoints, "--unknown-height", "assume:9"))
+    assert code == 0 and "assumed 9 m tall (--unknown-height assume:9)" in stdout
+
+
+def test_clearance_is_kept_and_reported(tmp_path, capsys, endpoints, city):
+    out = tmp_path / "r.geojson"
+    code, _, err = run(capsys, *plan(endpoints, "--clearance", "4", "-o", str(out), "-q"))
+    assert code == 0, err
+    feature = json.loads(out.read_text())
+    lonlat = np.array(feature["geometry"]["coordinates"])[:, :2]
+    line = shapely.LineString(city.to_local(lonlat))
+    fp = city.buildings.footprints[city.buildings.blocking]
+    assert float(shapely.distance(line, fp).min()) >= 4.0 - 1e-6
+    assert feature["properties"]["clearance_m"] == 4.0
+
+
+def test_saved_build_refuses_map_options(capsys, saved_build, endpoints):
+    a, b = endpoints
+    for extra in (["--altitude", "30"], ["--min-cell", "1"], ["--bound", "paper"], ["--clearance", "2"],
+                  ["--unknown-height", "assume:5"]):  # fmt: skip
+        code, _, err = run(capsys, "plan", str(saved_build), "--from", a, "--to", b, *extra)
+        assert code == 2, extra
+        assert "is a saved build" in err and extra[0] in err and "cannot be applied" in err
+    code, _, err = run(capsys, "plan", str(saved_build), "--from", a, "--to", b, "-q")
+    assert code == 0, err
+
+
+def _across_a_building(city) -> tuple[str, str]:
+    """Two free points whose straight line crosses a blocking building."""
+    from skyroute import verify_route
+
+    fp = city.buildings.footprints[city.buildings.blocking]
+    for k in np.argsort(-shapely.area(fp)):
+        c = fp[k].centroid
+        x0, _, x1, _ = fp[k].bounds
+        a, b = np.array([x0 - 12.0, c.y]), np.array([x1 + 12.0, c.y])
+        if all(verify_route(p[None], city, check_area=False).ok for p in (a, b)) and np.hypot(*a) < 280:
+            (la, pa), (lb, pb) = city.to_lonlat(np.array([a, b]))
+            return f"{pa:.7f},{la:.7f}", f"{pb:.7f},{lb:.7f}"
+    raise AssertionError("no building to fly across")
+
+
+def test_tampered_build_is_caught_by_verification(tmp_path, capsys, saved_build, city, monkeypatch):
+    """Zones edited to 'safe' make the planner fly through buildings: exit 4, no file."""
+    real = build_file.load_build(saved_build)
+    dec = real.decomposition
+    safe = dataclasses.replace(dec, zones=np.full(len(dec), dec.safest_zone, dtype=dec.zones.dtype))
+    monkeypatch.setattr(build_file, "load_build", lambda path: dataclasses.replace(real, decomposition=safe))
+    a, b = _across_a_building(city)
+    out = tmp_path / "route.plan"
+    code, _, err = run(capsys, "plan", str(saved_build), "--from", a, "--to", b, "-o", str(out), "-q")
+    assert code == 4, err
+    assert "failed the safety check" in err and "(LAT,LON)" in err and "enters" in err
+    assert not out.exists()
+
+
+def test_snaps_are_reported_on_the_cli_and_in_the_file(tmp_path, capsys, city, endpoints):
+    fp = city.buildings.footprints[city.buildings.blocking]
+    solid = [g for g in fp if g.geom_type == "Polygon" and not g.interiors and 200 < g.area < 3000]
+    a, _ = endpoints
+    out = tmp_path / "r.geojson"
+    planned = 0
+    for g in solid[:10]:  # some buildings snap into a yard enclosed by others: no route there
+        inner = shapely.get_coordinates(shapely.point_on_surface(g))[0]
+        lon, lat = city.to_lonlat(inner)
+        argv = [
+            "plan",
+            MAP,
+            "--altitude",
+            "20",
+            "--radius",
+            "300",
+            "--from",
+            a,
+            "--to",
+            f"{lat:.7f},{lon:.7f}",
+        ]
+        code, _, err = run(capsys, *argv, "-q")
+        assert code == 2 and "inside building" in err and "--snap" in err
+        code, _, err = run(capsys, *argv, "--snap", "200", "-o", str(out), "-q")
+        if code == 3:
+            continue
+        assert code == 0, err
+        assert f"snapped --to {lat:.7f},{lon:.7f} by" in err and "out of an obstacle cell" in err
+        (snap,) = json.loads(out.read_text())["properties"]["snaps"]
+        assert snap["point"] == "--to" and snap["distance_m"] > 0
+        assert snap["from_lonlat"] == pytest.approx([lon, lat], abs=1e-7)
+        planned += 1
+    assert planned >= 3
+
+
+def test_standard_output_and_firmware(capsys, endpoints):
+    code, stdout, err = run(
+        capsys, *plan(endpoints, "-o", "-", "--format", "plan", "--firmware", "ardupilot")
+    )
+    assert code == 0, err
+    mission = json.loads(stdout)
+    assert mission["mission"]["firmwareType"] == 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert "route:" in err  # the summary goes to stderr, the document to stdout
+
+
+def test_negative_coordinates_and_the_antimeridian(tmp_path, capsys):
+    """A Fiji map across lon 180: typed with plain minus signs, centred on the right side."""
+    feats = []
+    for i, lon in enumerate([179.995, -179.995]):
+        ring = [[lon, -16.8], [lon + 0.001, -16.8], [lon + 0.001, -16.799], [lon, -16.799], [lon, -16.8]]
+        feats.append({"type": "Feature", "properties": {"height": 30, "osm_id": f"way/{i}"},
+                      "geometry": {"type": "Polygon", "coordinates": [ring]}})  # fmt: skip
+    path = tmp_path / "fiji.geojson"
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
+    c = load_city(path, altitude_m=20.0)
+    assert abs(abs(c.center[0]) - 180.0) < 0.01  # not lon 0
+    out = tmp_path / "r.geojson"
+    code, _, err = run(capsys, "plan", str(path), "--altitude", "20", "--from", "-16.7995,179.9975",
+                       "--to", "-16.7995,-179.9975", "-o", str(out), "-q")  # fmt: skip
+    assert code == 0, err
+    coords = json.loads(out.read_text())["geometry"]["coordinates"]
+    assert coords[0][:2] == [179.9975, -16.7995] and coords[-1][:2] == [-179.9975, -16.7995]
+
+
+def test_join_negative_coordinates():
+    argv = ["plan", "m", "--from", "-1.5,-2", "--via", "-.5,3", "--snap", "-1"]
+    assert join_negative_coordinates(argv) == ["plan", "m", "--from=-1.5,-2", "--via=-.5,3", "--snap", "-1"]
+    assert join_negative_coordinates(["--to", "--from"]) == ["--to", "--from"]
+    assert join_negative_coordinates(["--", "--from", "-1,2"]) == ["--", "--from", "-1,2"]
+
+
+def test_rgeojson_maps_plan_with_local_points(tmp_path, capsys):
+    field = str(GOOD / "all_kinds.rgeojson")
+    code, stdout, err = run(
+        capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70"
+    )
+    assert code == 0, err and "verified clearance" in stdout
+    code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from", "1,2", "--to-xy", "120,70")
+    assert code == 2 and "--from-xy" in err and "--origin" in err
+    code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70",
+                       "-o", str(tmp_path / "r.geojson"))  # fmt: skip
+    assert code == 2 and "--origin" in err
+    out = tmp_path / "r.gpx"
+    code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70",
+                       "--origin", "1.29,103.85", "-o", str(out), "-q")  # fmt: skip
+    assert code == 0, err and out.exists()
+    code, _, err = run(capsys, "plan", MAP, "--altitude", "20", "--origin", "1,2", "--from-xy", "0,0",
+                       "--to-xy", "10,0")  # fmt: skip
+    assert code == 2 and "--origin is for RGeoJSON maps" in err
