@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
 import sys
 import time
+import urllib.error
 import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from skyroute import default_map_path
 from skyroute.cli import main as cli_main
 from skyroute.cli.serve import is_loopback
 
@@ -21,15 +26,17 @@ from live_helpers import free_port
 SRC = Path(__file__).resolve().parents[2] / "src"
 
 
-def test_serve_command_serves_the_default_map(tmp_path: Path) -> None:
+@contextlib.contextmanager
+def _serve(args: list[str], tmp_path: Path) -> Iterator[str]:
+    """``python -m skyroute serve ARGS`` on a free 127.0.0.1 port until healthy; yields its URL."""
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    cmd = [sys.executable, "-m", "skyroute", "serve", "--port", str(port), "--min-cell", "6", "-q"]
+    cmd = [sys.executable, "-m", "skyroute", "serve", "--port", str(port), *args, "-q"]
     log = tmp_path / "serve.log"
     with log.open("w") as err_file:
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err_file)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 180
         while True:
             try:
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/healthz", timeout=2) as r:
@@ -42,13 +49,47 @@ def test_serve_command_serves_the_default_map(tmp_path: Path) -> None:
                     err = log.read_text()[-2000:]
                     pytest.fail(f"skyroute serve did not come up (exit {proc.returncode}): {err}")
                 time.sleep(0.3)
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/v1/maps", timeout=10) as r:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def _post(url: str, body: object) -> tuple[int, dict]:
+    req = urllib.request.Request(
+        url, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}
+    )
+    try:
+        with urllib.request.urlopen(req, timeout=60) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+def test_serve_command_serves_the_default_map_with_the_routes_of_skyroute_plan(tmp_path: Path) -> None:
+    with _serve(["--min-cell", "6"], tmp_path) as url:
+        with urllib.request.urlopen(f"{url}/v1/maps", timeout=10) as r:
             maps = json.loads(r.read())["maps"]
         assert [m["id"] for m in maps] == ["helsinki"] and maps[0]["altitude_m"] == 20.0
         assert maps[0]["radius_m"] == 500.0
-    finally:
-        proc.terminate()
-        proc.wait(timeout=20)
+        # the same request to the service and to `skyroute plan` (same map options): the same route
+        a, b = (24.938886, 60.171586), (24.949694, 60.171586)  # (lon, lat): open air, >= 14 m from buildings
+        routes = {}
+        for weight in (None, 25.0):
+            body = {"from": list(a), "to": list(b), **({} if weight is None else {"risk_weight": weight})}
+            status, feature = _post(f"{url}/v1/maps/helsinki/routes", body)
+            assert status == 200, feature
+            routes[weight] = np.array(feature["geometry"]["coordinates"])[:, :2]
+    for weight, served in routes.items():
+        out = tmp_path / f"plan-{weight}.geojson"
+        argv = ["plan", str(default_map_path()), "--altitude", "20", "--radius", "500", "--min-cell", "6",
+                "--from", f"{a[1]},{a[0]}", "--to", f"{b[1]},{b[0]}", "-o", str(out), "-q",
+                *([] if weight is None else ["--risk-weight", str(weight)])]  # fmt: skip
+        assert cli_main(argv) == 0
+        cli = np.array(json.loads(out.read_text())["geometry"]["coordinates"])[:, :2]
+        assert cli.shape == served.shape, (weight, cli.shape, served.shape)
+        np.testing.assert_allclose(served, cli, rtol=0, atol=1.5e-7)  # the service rounds to 1e-7 degrees
+    assert routes[None].shape != routes[25.0].shape or not np.allclose(routes[None], routes[25.0])
 
 
 def test_serve_refuses_an_open_bind_without_a_key(capsys: pytest.CaptureFixture[str],

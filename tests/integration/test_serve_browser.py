@@ -146,7 +146,7 @@ def test_plan_on_the_map_in_chromium(
     page.fill("#snap", "0")
     page.mouse.click(*_pixel(page, inside))
     page.wait_for_function("document.body.dataset.routeStatus === '422'", timeout=30_000)
-    assert "inside a building" in page.inner_text("#status")
+    assert "inside building " in page.inner_text("#status")
 
     # keyboard: + zooms in, an arrow pans; the zoom-in button is disabled at the zoom limit
     z0 = page.evaluate("window.skyroute.map.getZoom()")

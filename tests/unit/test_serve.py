@@ -216,7 +216,7 @@ def test_invalid_input_names_the_field(client: TestClient, served: ServedMap) ->
     pt = served.field[0].geometry.representative_point()
     inside = [float(v) for v in served.geo.to_lonlat(np.array([pt.x, pt.y]))]
     body = _problem(client.post(url, json={"from": a, "via": [inside], "to": b}), 422, "invalid-input")
-    assert _fields(body) == ["via.0"] and "inside a building" in body["detail"]
+    assert _fields(body) == ["via.0"] and "inside building " in body["detail"]
     assert client.post(url, json={"from": a, "to": inside, "snap_m": 60}).status_code == 200
 
 
@@ -294,14 +294,47 @@ def test_body_too_large_is_413(client: TestClient, served: ServedMap) -> None:
     assert client.get("/healthz").status_code == 200  # the service is fine afterwards
 
 
-def test_refuses_a_route_that_fails_verification(client: TestClient, served: ServedMap,
-                                                 monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
-    a, b = _free_points(served, 2, seed=8)
-    # every route touches an obstacle (a single point, the endpoint check, still passes)
-    monkeypatch.setattr(skyroute, "route_collides", lambda waypoints, field: len(waypoints) > 1)
-    body = _problem(client.post("/v1/maps/helsinki/routes", json={"from": a, "to": b}), 500,
-                    "route-failed-verification")  # fmt: skip
-    assert "geometry" not in body and "refused" in body["detail"]
+def _across(served: ServedMap) -> tuple[int, list[np.ndarray]]:
+    """A large blocking building and two open-air points facing each other across it [m]."""
+    field = served.field
+    for i in sorted(range(len(field)), key=lambda i: -field[i].geometry.area)[:20]:
+        g = field[i].geometry
+        x0, y0, x1, y1 = g.bounds
+        for y in np.linspace(y0, y1, 9)[1:-1]:
+            for off in (3.0, 6.0, 10.0, 15.0):
+                ends = [np.array([x0 - off, y]), np.array([x1 + off, y])]
+                try:
+                    for p in ends:
+                        served.to_local(served.geo.to_lonlat(p), "from")
+                        served.check_point(p, "from")
+                except skyroute.InvalidInputError:
+                    continue
+                if shapely.LineString(ends).intersection(g).length < 0.5 * (x1 - x0):
+                    continue
+                try:
+                    served.planner(6.0).plan(*ends)  # the two points are joined on the true map
+                except (skyroute.NoRouteError, skyroute.InvalidInputError):
+                    continue  # walled in, or in a cell the decomposition closes
+                return i, ends
+    raise AssertionError("no building with open air on both sides")
+
+
+def test_refuses_a_route_that_fails_verification(served: ServedMap) -> None:
+    # a tampered map: its decomposition lacks one building, which the exact check still has
+    city = served.geo
+    big, ends = _across(served)
+    footprint = city.field[big].geometry
+    hidden = city.field.replace(units=[u for i, u in enumerate(city.field.units) if i != big])
+    dec = skyroute.decompose(hidden, min_cell_m=4.0)
+    tampered = ServedMap("tampered", city, dec)
+    route = tampered.planner(6.0).plan(*ends)
+    assert shapely.LineString(route.waypoints).intersects(footprint)  # the planner flies through it
+    with TestClient(create_app([tampered])) as c:
+        body = _problem(c.post("/v1/maps/tampered/routes",
+                               json={"from": [float(v) for v in city.to_lonlat(ends[0])],
+                                     "to": [float(v) for v in city.to_lonlat(ends[1])]}),
+                        500, "route-failed-verification")  # fmt: skip
+    assert "geometry" not in body and "refused" in body["detail"] and "enters building" in body["detail"]
 
 
 def test_internal_errors_carry_no_traceback(client: TestClient, served: ServedMap,

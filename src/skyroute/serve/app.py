@@ -18,8 +18,10 @@ Errors are RFC 9457 problem details (:mod:`skyroute.serve.problem`): 400 malform
 JSON, 422 invalid input (the ``errors`` member names each field), 401 missing or
 wrong API key, 404 unknown map or path, 409 no route, 413 body too large, 500
 (never with a traceback). Planning runs in a thread pool, never on the event
-loop. Every route returned has been checked against the map's exact blocking
-geometry (:meth:`skyroute.serve.catalog.ServedMap.verify`).
+loop. Routes are planned as ``skyroute plan`` plans them (the library's default
+objective), and every route returned has been verified against the map's exact
+blocking geometry (:func:`skyroute.route.verify.verify_route`, through
+:meth:`skyroute.serve.catalog.ServedMap.verify`).
 """
 
 from __future__ import annotations
@@ -75,7 +77,8 @@ Lon = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-180.0, le=180
 Lat = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-90.0, le=90.0)]
 LonLat = tuple[Lon, Lat]
 _WEIGHT = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
-                description="risk weight w of the cost s = 1 + w risk (default 2)")  # fmt: skip
+                description="risk weight w of the objective J = integral of (1 + w r) ds, as "
+                f"`skyroute plan --risk-weight` (default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
 _SNAP = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
               description="move endpoints in obstacle cells this far at most [m]")  # fmt: skip
 

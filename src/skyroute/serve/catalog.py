@@ -3,9 +3,12 @@
 A :class:`ServedMap` holds a loaded map (a CityMap or a saved build), its
 decomposition and its planners (one per risk weight asked for, built once and
 cached). :meth:`ServedMap.plan` takes WGS84 (lon, lat) points, plans in the
-map's local metres, checks the route against the exact blocking geometry of
-the map (every building and no-fly polygon of its risk field) and refuses a
-route that touches any, then returns the route in (lon, lat) with its metrics.
+map's local metres with the library's default objective (the same
+:class:`~skyroute.Planner` as ``skyroute plan``, so the service and the CLI give
+the same route for the same request), verifies the route with
+:func:`skyroute.route.verify.verify_route` against the exact blocking geometry
+of the map (its blocking footprints and no-fly restrictions) and refuses a
+route that fails, then returns the route in (lon, lat) with its metrics.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from numpy.typing import NDArray
 import skyroute
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.decomposition import Decomposition
+from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
+from skyroute.route.verify import RouteVerification, verify_route
 from skyroute.serve import layers
 
 __all__ = [
@@ -40,8 +45,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RISK_WEIGHT = 2.0
-"""Risk weight ``w`` of the cost ``s = 1 + w * risk`` when a request gives none (NOTES.md)."""
 DEFAULT_CRUISE_SPEED_M_S = 15.0
 """Cruise speed [m/s] used for the flight time estimate (QGroundControl's default)."""
 _PLANNER_CACHE = 8  # planners kept per map (one per distinct risk weight)
@@ -129,8 +132,7 @@ class ServedMap:
     def warm(self) -> None:
         """Build the default planner and the verification index now, not on the first request."""
         self.planner(DEFAULT_RISK_WEIGHT)
-        x0, y0, x1, y1 = self.decomposition.extent
-        skyroute.route_collides(np.array([[x0, y0], [x1, y1]]), self.field)
+        verify_route(np.zeros((1, 2)), self.geo, check_area=False)  # builds the cached obstacle index
 
     # -- facts --------------------------------------------------------------------------------
     @property
@@ -200,14 +202,18 @@ class ServedMap:
 
     # -- planning -----------------------------------------------------------------------------
     def planner(self, risk_weight: float) -> skyroute.Planner:
-        """The planner of cost ``s = 1 + risk_weight * risk`` (built once per weight, LRU of 8)."""
+        """The planner of the objective ``J = integral of (1 + risk_weight * r) ds`` (LRU of 8 weights).
+
+        The same planner as ``skyroute plan --risk-weight W`` builds: the library's
+        default objective, refined against the map's risk field.
+        """
         w = float(risk_weight)
         with self._lock:
             p = self._planners.get(w)
             if p is not None:
                 self._planners.move_to_end(w)
                 return p
-        p = skyroute.Planner(self.decomposition, cost=lambda r: 1.0 + w * r)
+        p = skyroute.Planner(self.decomposition, risk_weight=w, field=self.field)
         with self._lock:
             self._planners[w] = p
             while len(self._planners) > _PLANNER_CACHE:
@@ -265,13 +271,7 @@ class ServedMap:
         field = self.field
         if not snap_m:
             for xy, n in zip(pts, names, strict=True):
-                if skyroute.route_collides(xy[None, :], field):  # exact: in or on a unit's geometry
-                    u = field[int(field.nearest_unit(xy))]
-                    what = u.properties.get("name") or u.properties.get("osm_id") or "a building"
-                    kind = "a no-fly zone" if u.properties.get("restriction") else f"a building ({what})"
-                    raise PointError(
-                        n, f"the point is inside {kind}; pick a point in open air or give snap_m"
-                    )
+                self.check_point(xy, n)
         planner = self.planner(risk_weight)
         legs = []
         for i in range(len(pts) - 1):
@@ -285,7 +285,7 @@ class ServedMap:
                 raise PointError(which, msg.split(" ", 1)[1] if " " in msg else msg) from exc
         way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
         search_s = sum(leg.time_s for leg in legs)
-        self.verify(way)
+        report = self.verify(way)
         m = skyroute.evaluate_route(way, field)
         lonlat = np.asarray(self.geo.to_lonlat(way), dtype=np.float64)
         alt = self.altitude_m
@@ -297,6 +297,10 @@ class ServedMap:
             "peak_risk": round(m.peak_risk, 6),
             "cumulative_risk": round(m.cumulative_risk, 4),
             "min_clearance_m": round(m.min_clearance_m, 3) if math.isfinite(m.min_clearance_m) else None,
+            "verified_clearance_m": (
+                round(report.min_clearance_m, 3) if math.isfinite(report.min_clearance_m) else None
+            ),
+            "required_clearance_m": report.clearance_m,
             "flight_time_s": round(m.length_m / DEFAULT_CRUISE_SPEED_M_S, 1),
             "cruise_speed_m_s": DEFAULT_CRUISE_SPEED_M_S,
             "planning_time_s": round(time.perf_counter() - t0, 6),
@@ -310,14 +314,40 @@ class ServedMap:
         return PlannedRoute(waypoints_m=way, waypoints_lonlat=lonlat, altitude_m=alt if math.isfinite(alt)
                             else 0.0, properties=props)  # fmt: skip
 
-    def verify(self, waypoints_m: NDArray[np.float64]) -> None:
-        """Refuse a route that touches or crosses any unit of the map's risk field (exact geometry)."""
-        if skyroute.route_collides(waypoints_m, self.field):
-            log.error("map %s: a planned route touches the blocking geometry; refused", self.map_id)
+    def check_point(self, xy: NDArray[np.float64], field_name: str) -> None:
+        """Refuse a point (local metres) inside an obstacle or its clearance margin, naming the obstacle.
+
+        The check of ``skyroute plan`` (:func:`~skyroute.route.verify.verify_route` on the point).
+        """
+        report = verify_route(np.asarray(xy, dtype=np.float64).reshape(1, 2), self.geo, check_area=False)
+        if report.ok:
+            return
+        v = report.violations[0]
+        if v.distance_m > 0:
+            where = f"within the {report.clearance_m:g} m clearance of {v.label}"
+        else:
+            where = f"inside {v.label}"
+        raise PointError(field_name, f"the point is {where}; pick a point in open air or give snap_m")
+
+    def verify(self, waypoints_m: NDArray[np.float64]) -> RouteVerification:
+        """Verify a route exactly (:func:`~skyroute.route.verify.verify_route`); refuse it if it fails.
+
+        Returns the verification report of a safe route.
+
+        Raises
+        ------
+        RouteVerificationError
+            With the report's violations, when the route touches a building or
+            no-fly restriction, comes closer than the map's clearance, or leaves the map.
+        """
+        report = verify_route(waypoints_m, self.geo)
+        if not report.ok:
+            text = report.message(what="the planned route", to_lonlat=self.geo.to_lonlat)
+            log.error("map %s: %s", self.map_id, text)
             raise RouteVerificationError(
-                "the planned route touches a building or no-fly zone of the map; it was refused "
-                "(this is a planner defect: please report it with the request)"
+                f"{text}\nit was refused (this is a planner defect: please report it with the request)"
             )
+        return report
 
 
 class MapCatalog:

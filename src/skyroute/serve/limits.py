@@ -27,8 +27,8 @@ class ServiceLimits:
     max_snap_m
         Largest ``snap_m`` a request may ask for [m].
     max_risk_weight
-        Largest ``risk_weight`` a request may ask for (the cost is
-        ``s = 1 + risk_weight * risk``; the planner's default is 2).
+        Largest ``risk_weight`` a request may ask for (the objective is
+        ``J = integral of (1 + risk_weight * r) ds``; the planner's default is 6).
     planning_threads
         Threads of the planning pool (0: one per CPU core, at least 2).
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.serve import layers
 
 __all__ = ["STATIC_FILES", "file_page", "page_html", "service_page"]
@@ -80,7 +81,7 @@ def page_html(config: Mapping[str, Any], *, title: str, inline: bool) -> str:
               "licence text in skyroute/serve/static/vendor/maplibre-gl/LICENSE.txt")  # fmt: skip
     # one pass over the template: a placeholder inside the filled-in text is never replaced again
     parts = {"@@TITLE@@": t, "@@HEAD@@": head, "@@TAIL@@": tail, "@@DATA@@": _json_block(config),
-             "@@NOTICE@@": html.escape(notice)}  # fmt: skip
+             "@@NOTICE@@": html.escape(notice), "@@WEIGHT@@": f"{DEFAULT_RISK_WEIGHT:g}"}  # fmt: skip
     template = _static("page.html").split("\n", 1)[1]
     return re.sub("@@[A-Z]+@@", lambda m: parts[m.group(0)], template)
 

@@ -213,7 +213,8 @@
     if (!f) { return; }
     var p = f.properties;
     if (p.touches_obstacle) {
-      setStatus("this route touches a building or no-fly zone: it is not safe to fly, and no file is offered",
+      setStatus("this route failed the safety check against the map's buildings and no-fly zones" +
+                (p.safety ? " (" + p.safety + ")" : "") + ": it is not safe to fly, and no file is offered",
                 "error");
     }
     $("downloads").hidden = !SERVICE && !Object.keys(f.exports || {}).length;
