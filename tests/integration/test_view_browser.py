@@ -16,6 +16,7 @@ import pytest
 
 import skyroute
 from skyroute import DEFAULT_MAP_ALTITUDE_M, default_map_path, load_city
+from skyroute.cli.common import fence_clip_circle
 from skyroute.viz.html import write_html_map
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="needs the playwright package (pip)")
@@ -38,15 +39,16 @@ def page_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object, l
     folder = tmp_path_factory.mktemp("view")
     src = folder / "helsinki.geojson"
     src.write_text(json.dumps(doc), encoding="utf-8")
-    city = load_city(src, altitude_m=DEFAULT_MAP_ALTITUDE_M, center=city0.center, radius_m=250.0)
+    # fenced at its clip circle as the CLI loads maps: routes stay where the map is known (verify_route)
+    city = fence_clip_circle(
+        load_city(src, altitude_m=DEFAULT_MAP_ALTITUDE_M, center=city0.center, radius_m=250.0)
+    )
     dec = skyroute.decompose(city.field, min_cell_m=4.0)
     planner = skyroute.Planner(dec)
-    r1 = planner.plan(np.array([-200.0, -150.0]), np.array([200.0, 150.0]), snap_m=60.0)
-    r2 = planner.plan(np.array([-200.0, 150.0]), np.array([150.0, -200.0]), snap_m=60.0)
+    r1 = planner.plan(np.array([-150.0, -150.0]), np.array([0.0, -200.0]), snap_m=60.0)
+    r2 = planner.plan(np.array([-200.0, 0.0]), np.array([0.0, 200.0]), snap_m=60.0)
     path = folder / "map.html"
-    write_html_map(
-        city, path, routes=[{"waypoints": r1.waypoints, "name": "north-east"}, r2], decomposition=dec
-    )
+    write_html_map(city, path, routes=[{"waypoints": r1.waypoints, "name": "south"}, r2], decomposition=dec)
     return path, city, [r1, r2]
 
 
@@ -83,7 +85,7 @@ def test_view_file_in_chromium(page_file: tuple[Path, object, list], browser: ob
     for layer in ("cells-fill", "buildings-fill", "buildings-blocking", "routes-casing", "routes-line"):
         assert page.evaluate("id => Boolean(window.skyroute.map.getLayer(id))", layer), layer
     assert page.locator("#route-list li").count() == 2
-    assert "north-east" in page.inner_text("#metrics")  # the first route is selected at first
+    assert "south" in page.inner_text("#metrics")  # the first route is selected at first
 
     # clicking the second route on the map selects it and shows its figures
     w = routes[1].waypoints

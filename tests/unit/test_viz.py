@@ -488,7 +488,8 @@ def _page_data(page: str) -> dict:
 
 def test_html_map_is_self_contained(helsinki, tmp_path: Path) -> None:
     city, dec = helsinki
-    free = np.flatnonzero(dec.zones == dec.safest_zone)
+    # open cells well inside the map's clip circle (beyond it the map is unknown: verify_route refuses)
+    free = np.flatnonzero((dec.zones == dec.safest_zone) & (np.hypot(*dec.centers.T) < 400.0))
     a, b = (
         dec.centers[free[np.argmin(dec.centers[free, 0])]],
         dec.centers[free[np.argmax(dec.centers[free, 0])]],
@@ -523,6 +524,7 @@ def test_html_map_is_self_contained(helsinki, tmp_path: Path) -> None:
     assert np.allclose(city.to_local(lonlat), route.waypoints, atol=0.2)  # written to ~0.1 m
     # the straight segment crosses blocking buildings: drawn, flagged, no files offered
     assert r1["properties"]["touches_obstacle"] is True and r1["exports"] == {}
+    assert r1["properties"]["safety"].startswith("enters building")  # verify_route's first violation
     assert r1["properties"]["length_m"] == pytest.approx(x1 - x0 + 10.0, abs=0.01)
     without = viz.html_map(city, decomposition=dec, max_cells=100)
     assert _page_data(without)["layers"]["map"]["cells"] is None and "left out" in without

@@ -116,18 +116,6 @@ FIELD_SCALES = ("auto", "linear", "log", "distance")
 KEY_SIDES = ("right", "bottom")
 
 
-# Old private names, kept for skyroute.viz.html until its replacement imports skyroute.viz.style.
-def _buildings(obj: Any) -> tuple[list[Any], NDArray[np.float64], NDArray[np.bool_]]:
-    geoms, heights, blocking, _sources = building_arrays(obj)
-    return geoms, heights, blocking
-
-
-_extent_of = extent_of
-_field_of = field_of
-_geo = geo_of
-_zone_label = zone_label
-_check_extent = check_extent
-
 _ROUTE_LW = 1.4  # [pt]
 _GREYS = (0.12, 0.88)  # part of "Greys" used for the height classes, low to tall
 _CANDIDATES = (

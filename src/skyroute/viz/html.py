@@ -13,9 +13,11 @@ a route (on the map or in the list) to select it. Scale bar, zoom buttons
 zoom, tooltips with units, and a phone layout (full-screen map, collapsible
 panel) come with the page. No online tile layer is drawn.
 
-Every route drawn is checked against the map's exact blocking geometry
-(:func:`skyroute.route_collides`): a route that touches a building or no-fly
-zone is drawn and flagged (``touches_obstacle``), and its files are not offered.
+Every route drawn is verified against the map's exact blocking geometry
+(:func:`skyroute.route.verify.verify_route`: blocking footprints, no-fly
+restrictions, the map's clearance and its area): a route that fails is drawn
+and flagged (``touches_obstacle``, with the first violation in ``safety``), and
+its files are not offered.
 
 Page element ids (stable, used by tests): ``map``, ``panel``, ``panel-toggle``,
 ``metrics``, ``downloads``, ``route-list``, ``toggle-cells``,
@@ -43,8 +45,10 @@ from skyroute._errors import InvalidInputError
 from skyroute.common.atomic import atomic_write_text
 from skyroute.decomposition import Decomposition
 from skyroute.map.projection import LocalProjection
+from skyroute.route.verify import verify_route
 from skyroute.serve.catalog import ServedMap
 from skyroute.serve.page import file_page
+from skyroute.viz.style import extent_of, field_of
 
 __all__ = ["DEFAULT_MAX_CELLS", "html_map", "write_html_map"]
 
@@ -79,29 +83,8 @@ class _LocalGeo:
         return self.projection.to_lonlat(xy)
 
 
-def _field_of(obj: Any) -> skyroute.RiskField:
-    if isinstance(obj, skyroute.RiskField):
-        return obj
-    f = getattr(obj, "field", None)
-    if isinstance(f, skyroute.RiskField):
-        return f
-    raise InvalidInputError(
-        f"expected a RiskField, a CityMap or a saved build (Bundle), got {type(obj).__name__}"
-    )
-
-
-def _extent_of(obj: Any, field: skyroute.RiskField) -> tuple[float, float, float, float]:
-    ext = getattr(obj, "extent", None)
-    if ext is None:
-        x0, y0, x1, y1 = field.bounds
-        pad = max(x1 - x0, y1 - y0, 1.0) * 0.05
-        ext = (x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-    x0, y0, x1, y1 = (float(v) for v in ext)
-    return x0, y0, x1, y1
-
-
-def _route_items(routes: Any, field: skyroute.RiskField, decimals: int) -> list[dict[str, Any]]:
-    """Routes -> {"name", "waypoints" (K, 2) m, "properties"}: validated, with metrics and collision check."""
+def _route_items(routes: Any, city: Any, field: skyroute.RiskField) -> list[dict[str, Any]]:
+    """Routes -> {"name", "waypoints" (K, 2) m, "properties"}: validated, with metrics and verification."""
     if routes is None:
         return []
     if isinstance(routes, np.ndarray) or hasattr(routes, "waypoints") or isinstance(routes, Mapping):
@@ -136,7 +119,11 @@ def _route_items(routes: Any, field: skyroute.RiskField, decimals: int) -> list[
         shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in shown.items()
                  if not (isinstance(v, float) and not math.isfinite(v))}  # fmt: skip
         shown["waypoints"] = len(arr)
-        shown["touches_obstacle"] = bool(skyroute.route_collides(arr, field))
+        report = verify_route(arr, city)
+        shown["touches_obstacle"] = not report.ok
+        if not report.ok:
+            to_lonlat = city.to_lonlat if getattr(city, "projection", None) is not None else None
+            shown["safety"] = report.violations[0].describe(to_lonlat)
         out.append({"name": str(name or props.get("name") or f"route {i + 1}"), "waypoints": arr,
                     "properties": shown})  # fmt: skip
     if problems:
@@ -220,17 +207,17 @@ def html_map(
         raise InvalidInputError(f"precision_m must be 0.01, 0.1 or 1, got {precision_m!r}")
     if decomposition is not None and not isinstance(decomposition, Decomposition):
         raise InvalidInputError(f"decomposition must be a Decomposition, got {type(decomposition).__name__}")
-    field = _field_of(city)
-    items = _route_items(routes, field, decimals)
+    field = field_of(city)
+    items = _route_items(routes, city, field)
     georeferenced = getattr(city, "projection", None) is not None
-    geo = city if georeferenced else _LocalGeo(field, _extent_of(city, field), name=None)
+    geo = city if georeferenced else _LocalGeo(field, extent_of(city), name=None)
     name = (
         title or getattr(city, "name", None) or Path(str(getattr(city, "source", "") or "skyroute map")).name
     )
     with_cells = decomposition is not None and len(decomposition) <= max_cells
     dec = decomposition
     if dec is None:  # the page needs one for its zone legend; a coarse one is cheap
-        dec = skyroute.decompose(field, extent=_extent_of(geo, field), min_cell_m=_coarse_cell(geo, field))
+        dec = skyroute.decompose(field, extent=extent_of(geo), min_cell_m=_coarse_cell(geo, field))
     served = ServedMap("map", geo, dec, name=str(name))
     alt = getattr(city, "altitude_m", None)
     altitude = float(alt) if isinstance(alt, int | float) and alt > 0 else None
@@ -253,7 +240,7 @@ def html_map(
 
 
 def _coarse_cell(geo: Any, field: skyroute.RiskField) -> float:
-    x0, y0, x1, y1 = _extent_of(geo, field)
+    x0, y0, x1, y1 = extent_of(geo)
     return max(_DEFAULT_CELL_M, max(x1 - x0, y1 - y0) / 256.0)
 
 
