@@ -25,6 +25,7 @@ from skyroute.batch import (
 )
 from skyroute.cli import main
 from skyroute.decomposition import load_build, save_build
+from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.projection import LocalProjection
 
 CENTER = (24.94, 60.17)  # (lon, lat)
@@ -125,12 +126,9 @@ def _reference(build: Path, requests: list[BatchRequest]) -> list[np.ndarray | N
         if r.error is not None:
             out.append(None)
             continue
-        cost = None if r.risk_weight is None else (lambda u, w=r.risk_weight: 1.0 + w * np.asarray(u))
-        planner = (
-            skyroute.Planner(b.decomposition)
-            if cost is None
-            else skyroute.Planner(b.decomposition, cost=cost)
-        )
+        # as `skyroute plan --risk-weight W` plans on the build: the objective, refined against its field
+        w = DEFAULT_RISK_WEIGHT if r.risk_weight is None else r.risk_weight
+        planner = skyroute.Planner(b.decomposition, risk_weight=w, field=b.field)
         try:
             route = planner.plan_via([b.to_local(np.array(p)) for p in r.points])
         except skyroute.SkyrouteError:
@@ -160,7 +158,7 @@ def test_in_process_matches_planner_and_reports_errors(scene: dict[str, Path]) -
     results = plan_batch(reqs, scene["build"], workers=1, chunk_size=5)
     _check_against_reference(results, reqs, _reference(scene["build"], reqs))
     by_kind = {r.id.rsplit("-", 1)[0]: r for r in results}
-    assert "inside a building" in by_kind["in-building"].error and "b0" in by_kind["in-building"].error
+    assert "inside building way/0 (b0)" in by_kind["in-building"].error
     assert "outside the map" in by_kind["off-map"].error
     assert by_kind["unreadable"].error.startswith("requests.csv line 9")
     # a higher risk weight never brings the route closer to the blocks
@@ -180,7 +178,9 @@ def test_verification_refuses_routes_through_geometry_the_build_hides(scene: dic
     ]
     results = plan_batch(reqs, scene["tampered"], workers=1)
     assert [r.status for r in results] == ["unsafe", "ok"]
-    assert "blocking geometry" in results[0].error and results[0].waypoints_m is None
+    assert "failed the safety check" in results[0].error
+    assert "enters building way/4 (b4)" in results[0].error  # the wall
+    assert results[0].waypoints_m is None
     b = load_build(scene["tampered"])
     assert results[1].waypoints_m is not None
     assert not skyroute.route_collides(results[1].waypoints_m, b.field)
@@ -310,6 +310,24 @@ def test_cli_batch_writes_routes_and_status(scene: dict[str, Path], tmp_path: Pa
         assert f["properties"]["customer"].startswith("c")  # passed through
         assert f["properties"]["verified"] is True
     assert not list(tmp_path.glob("*.partial"))
+
+
+def test_batch_routes_equal_skyroute_plan_routes(scene: dict[str, Path], tmp_path: Path) -> None:
+    # a request's risk_weight means what `skyroute plan --risk-weight` means: the same route
+    a, b = _ll(-150, 0), _ll(150, -100)
+    reqs = [BatchRequest("careful", (a, b), risk_weight=20.0), BatchRequest("default", (a, b))]
+    results = plan_batch(reqs, scene["build"], workers=1)
+    assert [r.status for r in results] == ["ok", "ok"]
+    for res, weight in zip(results, (["--risk-weight", "20"], []), strict=True):
+        out = tmp_path / f"{res.id}.geojson"
+        argv = ["plan", str(scene["build"]), "--from", f"{a[1]},{a[0]}", "--to", f"{b[1]},{b[0]}",
+                *weight, "-o", str(out), "--quiet"]  # fmt: skip
+        assert main(argv) == 0
+        cli = np.array(json.loads(out.read_text())["geometry"]["coordinates"])[:, :2]
+        assert res.lonlat is not None and cli.shape == res.lonlat.shape
+        np.testing.assert_allclose(cli, res.lonlat, rtol=0, atol=1e-9)  # [degrees]
+    # and the weight matters: the careful route is another route
+    assert not np.array_equal(results[0].waypoints_m, results[1].waypoints_m)
 
 
 def test_cli_batch_from_a_map_file_and_geojson_requests(scene: dict[str, Path], tmp_path: Path) -> None:

@@ -103,7 +103,7 @@ def test_resume_refuses_other_runs_and_foreign_files(tmp_path: Path) -> None:
     out = tmp_path / "routes.geojson"
     with BatchWriter(out, fingerprint=FP, altitude_m=25.0) as w:
         w.write(_req(0), _ok(0))
-    with pytest.raises(InvalidInputError, match=r"different map or options.*map_sha256"):
+    with pytest.raises(InvalidInputError, match=r"different map, options or skyroute version.*map_sha256"):
         BatchWriter(out, fingerprint={**FP, "map_sha256": "cd34"}, altitude_m=25.0)
     fresh = BatchWriter(out, fingerprint={**FP, "map_sha256": "cd34"}, altitude_m=25.0, resume=False)
     assert fresh.done == {}
@@ -113,6 +113,24 @@ def test_resume_refuses_other_runs_and_foreign_files(tmp_path: Path) -> None:
     status_path_for(foreign).write_text("index,id\n")
     with pytest.raises(InvalidInputError, match="not written by `skyroute batch`"):
         BatchWriter(foreign, fingerprint=FP, altitude_m=25.0)
+
+
+def test_resume_refuses_another_skyroute_version(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import skyroute
+    from skyroute.batch import writer as writer_module
+
+    out = tmp_path / "routes.geojson"
+    with BatchWriter(out, fingerprint=FP, altitude_m=25.0) as w:
+        w.write(_req(0), _ok(0))
+    head = json.loads(out.read_text())["skyroute_batch"]
+    assert head["skyroute_version"] == skyroute.__version__
+    monkeypatch.setattr(writer_module, "__version__", "999.0")
+    with pytest.raises(InvalidInputError, match=r"skyroute version \(differs in: skyroute_version\)"):
+        BatchWriter(out, fingerprint=FP, altitude_m=25.0)
+    monkeypatch.undo()
+    again = BatchWriter(out, fingerprint=FP, altitude_m=25.0)  # the same version resumes
+    assert again.done == {"r0": "ok"}
+    again.abort()
 
 
 def test_exception_inside_with_keeps_partials(tmp_path: Path) -> None:

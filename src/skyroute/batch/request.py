@@ -40,8 +40,8 @@ class BatchRequest:
     points : tuple of (lon, lat)
         Start, vias in order, goal (WGS84 degrees); empty when ``error`` is set.
     risk_weight : float or None
-        ``w`` of the risk scale ``s = 1 + w * risk`` for this request (None: the
-        planner's default cost, ``w = 2``).
+        ``w`` of the objective ``J = integral of (1 + w r) ds`` for this request, as
+        ``skyroute plan --risk-weight`` (None: the library's default, 6).
     properties : dict
         Extra CSV columns or the GeoJSON feature's properties, passed through to the output.
     source : str

@@ -25,9 +25,11 @@ from numpy.typing import NDArray
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.decomposition.build_file import SavedBuild, load_build
 from skyroute.decomposition.quadtree import Decomposition
+from skyroute.graph.cost import DEFAULT_RISK_WEIGHT, check_risk_weight
 from skyroute.map.projection import LocalProjection
-from skyroute.route.metrics import evaluate_route, route_collides
+from skyroute.route.metrics import evaluate_route
 from skyroute.route.planner import Planner
+from skyroute.route.verify import verify_route
 
 from .request import BatchRequest
 from .result import BatchResult
@@ -217,23 +219,24 @@ class PlanningContext:
             )
         self.build = build
         self.options = options or BatchOptions()
-        self._planners: collections.OrderedDict[float | None, Planner] = collections.OrderedDict()
+        self._planners: collections.OrderedDict[float, Planner] = collections.OrderedDict()
 
     def planner(self, risk_weight: float | None) -> Planner:
-        """The planner for a risk weight ``w`` (cost ``s = 1 + w * risk``; None: the default)."""
-        p = self._planners.get(risk_weight)
+        """The planner for a risk weight ``w`` (None: :data:`~skyroute.graph.cost.DEFAULT_RISK_WEIGHT`).
+
+        ``Planner(decomposition, risk_weight=w, field=build.field)``: the library's
+        objective ``J = integral of (1 + w r) ds``, refined against the build's
+        field, exactly as ``skyroute plan --risk-weight w`` on the same build.
+        """
+        w = check_risk_weight(DEFAULT_RISK_WEIGHT if risk_weight is None else risk_weight)
+        p = self._planners.get(w)
         if p is None:
-            dec = self.build.decomposition
-            if risk_weight is None:
-                p = Planner(dec)
-            else:
-                w = float(risk_weight)
-                p = Planner(dec, cost=lambda r: 1.0 + w * np.asarray(r))
-            self._planners[risk_weight] = p
+            p = Planner(self.build.decomposition, risk_weight=w, field=self.build.field)
+            self._planners[w] = p
             while len(self._planners) > _PLANNER_CACHE:
                 self._planners.popitem(last=False)
         else:
-            self._planners.move_to_end(risk_weight)
+            self._planners.move_to_end(w)
         return p
 
     def _local(self, lonlat: tuple[float, float], what: str) -> NDArray[np.float64]:
@@ -247,14 +250,15 @@ class PlanningContext:
             raise InvalidInputError(
                 f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is outside the map area"
             )
-        if self.options.snap_m is None and route_collides(xy[None, :], b.field):
-            field = b.field
-            u = field[int(field.nearest_unit(xy))]
-            name = u.properties.get("name") or u.properties.get("osm_id") or "a building"
-            raise InvalidInputError(
-                f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is inside a building or no-fly "
-                f"area ({name}); pick a point in open air"
-            )
+        if self.options.snap_m is None:
+            report = verify_route(xy[None, :], b, check_area=False)
+            if not report.ok:
+                v = report.violations[0]
+                where = f"within {report.clearance_m:g} m of" if v.distance_m > 0 else "inside"
+                raise InvalidInputError(
+                    f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is {where} {v.label}; "
+                    "pick a point in open air"
+                )
         return xy
 
     def plan(self, item: WorkItem) -> BatchResult:
@@ -276,12 +280,14 @@ class PlanningContext:
             return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")
         try:
             field = self.build.field
-            if route_collides(route.waypoints, field):
+            report = verify_route(route.waypoints, self.build)
+            if not report.ok:
+                text = report.message(what="the planned route", to_lonlat=self.build.to_lonlat)
                 return BatchResult(
                     index=index,
                     id=rid,
                     status="unsafe",
-                    error="the planned route touches the blocking geometry (exact check); not written",
+                    error=f"{text.replace(chr(10), ' ')}; not written",
                 )
             m = evaluate_route(route.waypoints, field, step_m=opts.metrics_step_m)
             lonlat = np.asarray(self.build.to_lonlat(route.waypoints), dtype=np.float64)

@@ -16,7 +16,7 @@ The routes file is written one feature per line::
     ]}
 
 which is ordinary GeoJSON (``skyroute_batch`` is a foreign member holding the
-run's fingerprint: map file digest and options) that can also be read back a
+run's fingerprint: map file digest, options and skyroute version) that can also be read back a
 line at a time. Re-running with the same ``OUT`` resumes: requests with a
 status row (other than ``error``) are kept and skipped; a truncated last line of
 an interrupted run is dropped and that request planned again. A different map or
@@ -35,6 +35,7 @@ import os
 from pathlib import Path
 from typing import IO, Any
 
+from skyroute import __version__
 from skyroute._errors import InvalidInputError
 from skyroute.common.atomic import atomic_write
 
@@ -82,7 +83,8 @@ class BatchWriter:
         The routes GeoJSON path; the status CSV goes beside it (:func:`status_path_for`).
     fingerprint
         JSON-able description of the run (map digest, map and planning options);
-        resuming needs the same one.
+        resuming needs the same one. The skyroute version is added to it
+        (``skyroute_version``): a run is never resumed by another version.
     altitude_m
         Flight altitude [m] above ground, the third coordinate of every position.
     resume
@@ -104,7 +106,10 @@ class BatchWriter:
     ) -> None:
         self.out = Path(out)
         self.status_path = status_path_for(self.out)
-        self.fingerprint = json.loads(json.dumps(fingerprint, allow_nan=False))
+        # the version that plans belongs to the run: planner defaults may change between versions
+        self.fingerprint = json.loads(
+            json.dumps({**fingerprint, "skyroute_version": __version__}, allow_nan=False)
+        )
         if not (isinstance(altitude_m, int | float) and math.isfinite(altitude_m)):
             raise InvalidInputError(f"altitude_m must be a finite number, got {altitude_m!r}")
         self.altitude_m = float(altitude_m)
@@ -199,7 +204,8 @@ class BatchWriter:
                     k for k in set(theirs) | set(self.fingerprint) if theirs.get(k) != self.fingerprint.get(k)
                 )
                 raise InvalidInputError(
-                    f"cannot resume: {routes_src} was written for a different map or options "
+                    f"cannot resume: {routes_src} was written for a different map, options or "
+                    "skyroute version "
                     f"(differs in: {', '.join(diff)}); choose another output or pass --restart"
                 )
             for row in self._read_status(status_src):
