@@ -74,7 +74,8 @@ def test_plan_to_every_format(tmp_path, capsys, endpoints):
             assert doc["geometry"]["type"] == "LineString"
             np.testing.assert_allclose(coords[0, :2], a, atol=1e-7)  # lon, lat order
             np.testing.assert_allclose(coords[-1, :2], b, atol=1e-7)
-            assert (coords[:, 2] == DEFAULT_MAP_ALTITUDE_M).all()
+            assert coords.shape[1] == 2  # no z without --ground-wgs84 (RFC 7946 z is ellipsoidal)
+            assert doc["properties"]["altitude_m"] == DEFAULT_MAP_ALTITUDE_M
             assert doc["properties"]["length_m"] > 0 and "peak_risk" in doc["properties"]
         elif fmt == "plan":
             doc = json.loads(text)

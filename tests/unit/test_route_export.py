@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from skyroute._errors import InvalidInputError
+from skyroute.airspace import Ground
 from skyroute.export import (
     route_geojson,
     route_gpx,
@@ -27,6 +28,7 @@ from skyroute.export import (
     write_routes,
 )
 from skyroute.export import writer as route_export
+from skyroute.export.gpx import SKYROUTE_GPX_NS
 
 KML = "{http://www.opengis.net/kml/2.2}"
 GPX = "{http://www.topografix.com/GPX/1/1}"
@@ -74,11 +76,21 @@ def test_geojson_feature_lon_lat_order_altitude_and_properties() -> None:
     assert geometry["type"] == "LineString"
     coords = geometry["coordinates"]
     assert len(coords) == len(WAYPOINTS)
-    assert coords[0] == [103.85, 1.29, ALT]  # lon first
-    assert coords[-1] == [*WAYPOINTS[-1], ALT]
-    assert [tuple(c[:2]) for c in coords] == WAYPOINTS
-    assert all(c[2] == ALT for c in coords)
-    assert doc["properties"] == {**EXPECTED_PROPS, "name": "SG demo"}
+    assert coords[0] == [103.85, 1.29]  # lon first; no z: RFC 7946 z is above the ellipsoid
+    assert coords[-1] == list(WAYPOINTS[-1])
+    assert [tuple(c) for c in coords] == WAYPOINTS
+    assert doc["properties"] == {**EXPECTED_PROPS, "name": "SG demo"}  # altitude above take-off
+
+
+def test_geojson_z_is_the_ellipsoidal_height_when_the_ground_is_known() -> None:
+    doc = route_geojson(WAYPOINTS, altitude_m=ALT, ground=Ground(amsl_m=5.0, wgs84_m=21.5))
+    assert [c[2] for c in doc["geometry"]["coordinates"]] == [21.5 + ALT] * len(WAYPOINTS)
+    assert doc["properties"]["ground_wgs84_m"] == 21.5 and doc["properties"]["altitude_m"] == ALT
+    # a height above sea level alone does not give RFC 7946's z
+    doc = route_geojson(WAYPOINTS, altitude_m=ALT, ground=Ground(amsl_m=5.0))
+    assert all(len(c) == 2 for c in doc["geometry"]["coordinates"])
+    with pytest.raises(InvalidInputError, match=r"ground must be a skyroute\.airspace\.Ground"):
+        route_geojson(WAYPOINTS, altitude_m=ALT, ground=12.0)  # type: ignore[arg-type]
 
 
 def test_geojson_always_has_altitude_and_copies_properties() -> None:
@@ -138,7 +150,9 @@ def test_routes_geojson_feature_collection_in_order() -> None:
     first, second = fc["features"]
     assert first["properties"] == {"name": "first", "altitude_m": 60.0}
     assert second["properties"] == {"k": 1, "name": "skyroute route 2", "altitude_m": 90.0}
-    assert second["geometry"]["coordinates"][0] == [*WAYPOINTS[-1], 90.0]
+    assert second["geometry"]["coordinates"][0] == list(WAYPOINTS[-1])
+    fc = routes_geojson(routes, ground=Ground(wgs84_m=-3.0))
+    assert [f["geometry"]["coordinates"][0][2] for f in fc["features"]] == [57.0, 87.0]
 
 
 # --------------------------------------------------------------------------- QGC plan
@@ -307,7 +321,30 @@ def test_gpx_document_parsed_back() -> None:
     assert got == WAYPOINTS
     assert points[0].get("lat") == "1.29"
     assert points[0].get("lon") == "103.85"
-    assert [float(p.findtext(f"{GPX}ele", "nan")) for p in points] == [ALT] * len(WAYPOINTS)
+    # <ele> is above mean sea level: unknown here, so absent; the relative altitude is an extension
+    assert all(p.find(f"{GPX}ele") is None for p in points)
+    assert rte.findtext(f"{GPX}extensions/{{{SKYROUTE_GPX_NS}}}altitude_above_takeoff_m") == f"{ALT:g}"
+    assert list(rte).index(rte.find(f"{GPX}extensions")) < list(rte).index(points[0])  # rteType order
+
+
+def test_gpx_ele_is_above_sea_level_when_the_ground_is_known() -> None:
+    root = ET.fromstring(route_gpx(WAYPOINTS, altitude_m=ALT, ground=Ground(amsl_m=12.5, wgs84_m=30.0)))
+    points = root.findall(f"{GPX}rte/{GPX}rtept")
+    assert [float(p.findtext(f"{GPX}ele", "nan")) for p in points] == [12.5 + ALT] * len(WAYPOINTS)
+    assert root.findtext(f"{GPX}rte/{GPX}extensions/{{{SKYROUTE_GPX_NS}}}ground_amsl_m") == "12.5"
+    root = ET.fromstring(
+        routes_gpx([{"waypoints_lonlat": WAYPOINTS, "altitude_m": 30.0}], ground=Ground(amsl_m=1.0))
+    )
+    assert {p.findtext(f"{GPX}ele") for p in root.iter(f"{GPX}rtept")} == {"31"}
+
+
+def test_write_route_passes_the_ground_on(tmp_path: Path) -> None:
+    out = tmp_path / "r.geojson"
+    write_route(out, WAYPOINTS, altitude_m=ALT, ground=Ground(wgs84_m=10.0))
+    assert json.loads(out.read_text())["geometry"]["coordinates"][0] == [103.85, 1.29, 10.0 + ALT]
+    out = tmp_path / "r.gpx"
+    write_routes(out, [{"waypoints_lonlat": WAYPOINTS, "altitude_m": ALT}], ground=Ground(amsl_m=2.0))
+    assert f"<ele>{2.0 + ALT:g}</ele>" in out.read_text()
 
 
 def test_gpx_writes_lon_180_as_minus_180_and_never_exponents() -> None:

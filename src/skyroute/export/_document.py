@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
 from skyroute.common.validate import is_number
+from skyroute.map.geozone import Ground
 
 __all__: list[str] = []  # package-internal: the exporters share these
 
@@ -206,6 +207,18 @@ def _check_route(
                     f"{where}text {text!r} holds the character {bad.group()!r}, which XML cannot represent"
                 )
     return _Route(lonlat=lonlat, altitude_m=altitude, properties=props, name=name)
+
+
+def _ground(ground: Any, context: str) -> Ground:
+    """The :class:`~skyroute.map.geozone.Ground` of an export (None: elevation unknown)."""
+    if ground is None:
+        return Ground()
+    if not isinstance(ground, Ground):
+        raise InvalidInputError(
+            f"{context}: ground must be a skyroute.airspace.Ground (elevation of the take-off "
+            f"ground, amsl_m / wgs84_m [m]) or None, got {type(ground).__name__}"
+        )
+    return ground
 
 
 def _raise_if(problems: list[str], context: str) -> None:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import shapely
 
+from skyroute._errors import InvalidInputError
 from skyroute.common.geojson import Context, load_document, parse_features
 
 __all__ = ["read_routes"]
@@ -21,6 +22,47 @@ __all__ = ["read_routes"]
 log = logging.getLogger(__name__)
 
 _ROUTE_TYPES = ("LineString", "MultiLineString")
+_HINT = "routes are read from GeoJSON LineStrings in (lon, lat), as `skyroute plan -o route.geojson` writes"
+_XML_ROOTS = {b"<gpx": "a GPX file", b"<kml": "a KML file", b"<osm": "an OpenStreetMap XML map"}
+
+
+def _refuse_other_formats(path: str | os.PathLike[str]) -> None:
+    """Name the format of a file that is not GeoJSON (GPX, KML, .plan, OSM) instead of a JSON syntax error."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return  # load_document reports it
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    what = None
+    if text.startswith(b"<"):
+        low = text.lower()
+        what = next((w for tag, w in _XML_ROOTS.items() if tag in low), "an XML file")
+    elif text.startswith(b"PK\x03\x04"):
+        what = "a zip archive (a saved build or KMZ?)"
+    elif text.startswith(b"{") and b'"fileType"' in text and b'"Plan"' in text:
+        what = "a QGroundControl .plan mission"
+    if what is not None:
+        raise InvalidInputError(f"{os.fspath(path)}: is {what}, not GeoJSON; {_HINT}")
+
+
+def _refuse_maps(doc: Any, source: str) -> None:
+    """A GeoJSON document with polygons and no line: a building map given as routes."""
+    if not isinstance(doc, Mapping):
+        return
+    feats = doc.get("features") if doc.get("type") == "FeatureCollection" else [doc]
+    if not isinstance(feats, list) or not feats:
+        return
+    geometries = [f.get("geometry") if isinstance(f, Mapping) else None for f in feats]
+    kinds = [g.get("type") if isinstance(g, Mapping) else None for g in geometries]
+    if any(k in _ROUTE_TYPES for k in kinds):
+        return
+    polygons = sum(k in ("Polygon", "MultiPolygon") for k in kinds)
+    if polygons:
+        raise InvalidInputError(
+            f"{source}: holds {polygons} polygon feature(s) and no LineString: a building map or "
+            f"zones, not routes; {_HINT}"
+        )
 
 
 def read_routes(path_or_dict: str | os.PathLike[str] | Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -41,7 +83,9 @@ def read_routes(path_or_dict: str | os.PathLike[str] | Mapping[str, Any]) -> lis
     Raises
     ------
     InvalidInputError
-        For an unreadable file, a geometry that is not a LineString, a route with
+        For an unreadable file, a file in another format (GPX, KML, a
+        QGroundControl plan, OpenStreetMap: named as such, with what to do), a
+        building map (polygons only), a geometry that is not a LineString, a route with
         fewer than two positions, coordinates that are not (lon, lat) degrees, or
         no route at all; every problem is listed with its feature path.
 
@@ -58,7 +102,10 @@ def read_routes(path_or_dict: str | os.PathLike[str] | Mapping[str, Any]) -> lis
     skyroute._errors.InvalidInputError: <dict>: invalid GeoJSON routes (1 problem)
       - geometry.type: unknown geometry type 'Point'; expected one of LineString, MultiLineString
     """
+    if isinstance(path_or_dict, str | os.PathLike):
+        _refuse_other_formats(path_or_dict)
     doc, source = load_document(path_or_dict, "GeoJSON routes")
+    _refuse_maps(doc, source)
     ctx = Context(
         source=source,
         fmt="GeoJSON routes",

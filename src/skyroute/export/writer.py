@@ -11,13 +11,19 @@ point / ground level*, not above sea level:
 ========  ==============================================  =====================
 format    geometry                                        altitude reference
 ========  ==============================================  =====================
-geojson   ``Feature`` / ``FeatureCollection`` of           third coordinate
-          ``LineString`` ``[lon, lat, alt]``               (see note below)
+geojson   ``Feature`` / ``FeatureCollection`` of           ``properties``; z only
+          ``LineString`` ``[lon, lat(, z)]``               above the ellipsoid
 plan      QGroundControl mission, ``SimpleItem`` per       ``MAV_FRAME_GLOBAL_
           waypoint, ``params[4:7] = lat, lon, alt``        RELATIVE_ALT`` (home)
 kml       ``Placemark`` with a ``LineString``              ``relativeToGround``
-gpx       ``<rte>`` of ``<rtept lat= lon=><ele>``          ``<ele>`` (relative)
+gpx       ``<rte>`` of ``<rtept lat= lon=>[<ele>]``        extensions; ``<ele>``
+                                                           only above sea level
 ========  ==============================================  =====================
+
+GeoJSON's third coordinate (RFC 7946: above the WGS 84 ellipsoid) and GPX's
+``<ele>`` (above mean sea level) are written only when the take-off ground's
+elevation in that reference is known (``ground=``,
+:class:`~skyroute.airspace.Ground`): then they hold ground + ``altitude_m``.
 
 Pure builders (:func:`route_geojson`, :func:`route_plan`, :func:`route_kml`,
 :func:`route_gpx` and the several-route :func:`routes_geojson`,
@@ -43,6 +49,7 @@ from skyroute.common.atomic import atomic_write_text
 from skyroute.export._document import (
     _DEFAULT_NAME,
     _dumps,
+    _ground,
     _many_routes,
     _one_route,
     _Route,
@@ -51,6 +58,7 @@ from skyroute.export.geojson import _feature, _feature_collection
 from skyroute.export.gpx import _gpx
 from skyroute.export.kml import _kml
 from skyroute.export.mission import MissionOptions, _plan
+from skyroute.map.geozone import Ground
 
 __all__ = ["FORMATS", "ExportFormat", "write_route", "write_routes"]
 
@@ -94,6 +102,7 @@ def write_route(
     properties: Mapping[str, Any] | None = None,
     name: str = _DEFAULT_NAME,
     mission: MissionOptions | None = None,
+    ground: Ground | None = None,
 ) -> None:
     """Write one route to ``path`` as GeoJSON, QGroundControl plan, KML or GPX.
 
@@ -115,6 +124,10 @@ def write_route(
     mission
         How the plan format makes a mission (:class:`~skyroute.export.MissionOptions`;
         default ``MissionOptions()``: PX4, take-off, land); used only by the plan format.
+    ground
+        Elevation of the take-off ground (:class:`~skyroute.airspace.Ground`), for
+        GeoJSON's z (``wgs84_m``) and GPX's ``<ele>`` (``amsl_m``); see
+        :func:`route_geojson` and :func:`route_gpx`.
 
     Raises
     ------
@@ -139,10 +152,11 @@ def write_route(
     fmt = _resolve_format(path, format)
     context = f"cannot write {fmt} route to {os.fspath(path)!r}"
     options = _mission_options(mission, context)
+    checked = _ground(ground, context)
     route = _one_route(
         waypoints_lonlat, altitude_m, properties, name, xml=fmt in ("kml", "gpx"), context=context
     )
-    _write(path, fmt, [route], options, document_name=route.name, collection=False)
+    _write(path, fmt, [route], options, document_name=route.name, collection=False, ground=checked)
 
 
 def write_routes(
@@ -151,6 +165,7 @@ def write_routes(
     *,
     format: ExportFormat | None = None,
     mission: MissionOptions | None = None,
+    ground: Ground | None = None,
 ) -> None:
     """Write several routes to one file: a FeatureCollection, KML Document or GPX.
 
@@ -166,6 +181,8 @@ def write_routes(
         As in :func:`write_route`.
     mission
         As in :func:`write_route`; used only by the plan format.
+    ground
+        As in :func:`write_route`, for every route.
 
     Raises
     ------
@@ -179,13 +196,14 @@ def write_routes(
     fmt = _resolve_format(path, format)
     context = f"cannot write {fmt} routes to {os.fspath(path)!r}"
     options = _mission_options(mission, context)
+    elevation = _ground(ground, context)
     checked = _many_routes(routes, xml=fmt in ("kml", "gpx"), context=context)
     if fmt == "plan" and len(checked) > 1:
         raise InvalidInputError(
             f"{context}: a QGroundControl plan holds one mission, got {len(checked)} routes; "
             "write each route with write_route, or use the geojson, kml or gpx format"
         )
-    _write(path, fmt, checked, options, document_name="skyroute routes", collection=True)
+    _write(path, fmt, checked, options, document_name="skyroute routes", collection=True, ground=elevation)
 
 
 def _write(
@@ -196,10 +214,11 @@ def _write(
     *,
     document_name: str,
     collection: bool,
+    ground: Ground,
 ) -> None:
     """Serialise validated routes in full, then write the text atomically."""
     if fmt == "geojson":
-        text = _dumps(_feature_collection(routes) if collection else _feature(routes[0]))
+        text = _dumps(_feature_collection(routes, ground) if collection else _feature(routes[0], ground))
     elif fmt == "plan":
         if any(route.properties.keys() - {"name", "altitude_m"} for route in routes):
             logger.debug("the plan format has no place for route properties; dropped")
@@ -207,7 +226,7 @@ def _write(
     elif fmt == "kml":
         text = _kml(routes, document_name)
     else:
-        text = _gpx(routes)
+        text = _gpx(routes, ground)
     atomic_write_text(path, text)
     logger.debug("wrote %d route(s) as %s to %s", len(routes), fmt, os.fspath(path))
 
