@@ -11,6 +11,7 @@ __all__ = [
     "MapDataError",
     "MissingDependencyError",
     "NoRouteError",
+    "OpenSkyError",
     "ResourceLimitError",
     "SkyrouteError",
     "UnsafeRouteError",
@@ -73,6 +74,23 @@ class NoRouteError(SkyrouteError):
 
 class MapDataError(SkyrouteError):
     """A map holds no usable data (for example no buildings in the area)."""
+
+
+class OpenSkyError(MapDataError):
+    """Nothing blocks at the flight altitude: the map has buildings, but none reaches it.
+
+    There is no obstacle to build a risk field from, so :func:`skyroute.load_city`
+    refuses the map; every straight line inside the map's area is then clear of
+    buildings, which the CLI uses to plan the straight route. ``area`` describes
+    that area: ``projection`` (the local projection, lon/lat to metres),
+    ``extent`` (x0, y0, x1, y1) [m], ``radius_m`` (clip circle or None),
+    ``altitude_m``, ``buildings`` (count in the area), ``tallest_m`` and
+    ``tallest_id`` (None when no height is known).
+    """
+
+    def __init__(self, message: str, *, area: dict[str, object] | None = None) -> None:
+        self.area: dict[str, object] = dict(area or {})
+        super().__init__(message)
 
 
 class MissingDependencyError(SkyrouteError, ImportError):

@@ -115,7 +115,7 @@ def run_demo(
     results: list[Delivery] = []
     for i, c in enumerate(customers, start=1):
         route = planner.plan(depot, c)
-        metrics = skyroute.evaluate_route(route.waypoints, city.field)
+        metrics = skyroute.evaluate_route(route.waypoints, city)  # clearance to the footprints as read
         # the exact safety check, against the footprints as read: a failure writes nothing
         check = verify_route(route.waypoints, city)
         check.raise_for_violations(what=f"delivery-{i}", to_lonlat=city.to_lonlat)

@@ -198,7 +198,8 @@ def test_rgeojson_maps_plan_with_local_points(tmp_path, capsys):
     code, stdout, err = run(
         capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70"
     )
-    assert code == 0, err and "verified clearance" in stdout
+    assert code == 0, err
+    assert "verified clearance" in stdout
     code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from", "1,2", "--to-xy", "120,70")
     assert code == 2 and "--from-xy" in err and "--origin" in err
     code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70",
@@ -207,7 +208,129 @@ def test_rgeojson_maps_plan_with_local_points(tmp_path, capsys):
     out = tmp_path / "r.gpx"
     code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70",
                        "--origin", "1.29,103.85", "-o", str(out), "-q")  # fmt: skip
-    assert code == 0, err and out.exists()
+    assert code == 0, err
+    assert out.exists()
     code, _, err = run(capsys, "plan", MAP, "--altitude", "20", "--origin", "1,2", "--from-xy", "0,0",
                        "--to-xy", "10,0")  # fmt: skip
     assert code == 2 and "--origin is for RGeoJSON maps" in err
+
+
+# -- issue 10, the rest: open sky, enclosed points, ground elevations, info, --routes, bench --help
+
+LON0, LAT0 = 24.94, 60.17
+DX, DY = 1 / (111320 * np.cos(np.radians(LAT0))), 1 / 110574  # [deg per m], near enough here
+
+
+def _latlon(x: float, y: float) -> str:
+    return f"{LAT0 + y * DY:.7f},{LON0 + x * DX:.7f}"
+
+
+def _box(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]
+    return [[LON0 + x * DX, LAT0 + y * DY] for x, y in corners]
+
+
+def _map(tmp_path: Path, rings: list[tuple[list[list[list[float]]], dict]], name: str = "m.geojson") -> str:
+    feats = [{"type": "Feature", "properties": props, "geometry": {"type": "Polygon", "coordinates": r}}
+             for r, props in rings]  # fmt: skip
+    path = tmp_path / name
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
+    return str(path)
+
+
+def test_open_sky_gives_the_straight_route(tmp_path, capsys):
+    low = _map(tmp_path, [([_box(x, x, x + 20, x + 20)], {"height": h, "osm_id": f"way/{i}"})
+                          for i, (x, h) in enumerate([(0, 8), (50, 15), (100, 12)])])  # fmt: skip
+    out = tmp_path / "r.geojson"
+    a, v, b = _latlon(5, 60), _latlon(60, 100), _latlon(110, 10)  # the map's extent is x, y 0..120 m
+    code, stdout, err = run(capsys, "plan", low, "--altitude", "20", "--from", a, "--via", v, "--to", b,
+                            "-o", str(out))  # fmt: skip
+    assert code == 0, err
+    assert "open sky: no building" in stdout and "15 m (way/1)" in stdout
+    feature = json.loads(out.read_text())
+    typed = [[float(t.split(",")[1]), float(t.split(",")[0])] for t in (a, v, b)]
+    assert feature["geometry"]["coordinates"] == typed  # exactly the three points, in order
+    assert feature["properties"]["open_sky"] is True and feature["properties"]["altitude_m"] == 20.0
+    # at 12 m two of them block: a real plan, no open sky
+    code, stdout, err = run(capsys, "plan", low, "--altitude", "12", "--from", a, "--to", b, "--snap", "5")
+    assert code == 0, err
+    assert "open sky" not in stdout and "verified clearance" in stdout
+    # a point outside the map area is still refused, and so is a building of unknown height
+    code, _, err = run(capsys, "plan", low, "--altitude", "20", "--from", a, "--to", _latlon(400, 0))
+    assert code == 2 and "outside the map area" in err
+    rings = [([_box(0, 0, 20, 20)], {"height": 5}), ([_box(50, 0, 70, 20)], {"building": "yes"})]
+    unknown = _map(tmp_path, rings, name="unknown.geojson")
+    code, stdout, err = run(capsys, "plan", unknown, "--altitude", "20", "--from", _latlon(25, 10),
+                            "--to", _latlon(45, 10), "--snap", "5")  # fmt: skip
+    assert code == 0, err
+    assert "open sky" not in stdout  # the untagged one is an obstacle
+    code, _, err = run(capsys, "build", low, "--altitude", "20", "-o", str(tmp_path / "b.skyroute"))
+    assert code == 2 and "no building reaches altitude 20 m" in err and "--altitude" in err
+
+
+def test_enclosed_goal_is_named_with_its_buildings(tmp_path, capsys):
+    yard = _box(0, 0, 100, 100), _box(30, 30, 70, 70)[::-1]
+    path = _map(tmp_path, [([*yard], {"height": 30, "osm_id": "way/1", "name": "Yard block"}),
+                           ([_box(-150, -150, -140, -140)], {"height": 30, "osm_id": "way/2"}),
+                           ([_box(200, 200, 210, 210)], {"height": 30, "osm_id": "way/3"})])  # fmt: skip
+    inside, outside = _latlon(50, 50), _latlon(-100, -100)
+    code, _, err = run(capsys, "plan", path, "--altitude", "20", "--from", outside, "--to", inside)
+    assert code == 3, err
+    assert f"--to {inside} is enclosed by buildings (building way/1 (Yard block))" in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    code, _, err = run(capsys, "plan", path, "--altitude", "20", "--from", inside, "--to", outside)
+    assert code == 3 and f"--from {inside} is enclosed by buildings" in err
+
+
+def test_ground_elevations_give_standard_heights(tmp_path, capsys, endpoints):
+    gpx, geo = tmp_path / "r.gpx", tmp_path / "r.geojson"
+    code, _, err = run(capsys, *plan(endpoints, "-o", str(gpx), "-q"))
+    assert code == 0, err
+    assert "<ele>" not in gpx.read_text() and "altitude_above_takeoff_m>20<" in gpx.read_text()
+    code, _, err = run(capsys, *plan(endpoints, "-o", str(gpx), "--home-elevation", "12.5", "-q"))
+    assert code == 0, err
+    assert "<ele>32.5</ele>" in gpx.read_text()
+    code, _, err = run(capsys, *plan(endpoints, "-o", str(geo), "--home-elevation", "12.5", "-q"))
+    coords = json.loads(geo.read_text())["geometry"]["coordinates"]
+    assert code == 0 and all(len(c) == 2 for c in coords)  # sea level is not the ellipsoid
+    code, _, err = run(capsys, *plan(endpoints, "-o", str(geo), "--ground-wgs84", "30", "-q"))
+    feature = json.loads(geo.read_text())
+    assert code == 0 and {c[2] for c in feature["geometry"]["coordinates"]} == {50.0}
+    assert feature["properties"]["ground_wgs84_m"] == 30.0
+    both = ("--home-elevation", "12", "--ground-amsl", "15")
+    code, _, err = run(capsys, *plan(endpoints, "-o", str(gpx), *both))
+    assert code == 2 and "disagree" in err
+
+
+def test_info_without_altitude_summarises_the_buildings(capsys):
+    code, stdout, err = run(capsys, "info", MAP)
+    assert code == 0, err
+    blocking = load_city(default_map_path(), altitude_m=20.0, unknown_height="ignore").summary()["blocking"]
+    assert "572 buildings" in stdout and "306 without a usable height" in stdout
+    assert f"{blocking} at 20 m" in stdout and "give --altitude" in stdout
+    code, _, err = run(capsys, "info", MAP, "--radius", "100")
+    assert code == 2 and "--altitude" in err
+
+
+def test_routes_that_are_not_geojson_are_named(tmp_path, capsys, endpoints):
+    gpx = tmp_path / "r.gpx"
+    assert run(capsys, *plan(endpoints, "-o", str(gpx), "-q"))[0] == 0
+    mission = tmp_path / "r.plan"
+    assert run(capsys, *plan(endpoints, "-o", str(mission), "-q"))[0] == 0
+    view = ["view", MAP, "--altitude", "20", "--radius", "300", "-o", str(tmp_path / "v.html"), "-q"]
+    for path, what in ((gpx, "is a GPX file, not GeoJSON"), (mission, "is a QGroundControl .plan mission"),
+                       (Path(MAP), "572 polygon feature(s) and no LineString")):  # fmt: skip
+        code, _, err = run(capsys, *view, "--routes", str(path))
+        assert code == 2 and what in err and "Traceback" not in err, err
+        assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "v.html").exists()
+
+
+def test_bench_help_says_where_the_shared_maps_are(capsys):
+    from skyroute.bench.scenarios import shared_cities_dir
+
+    with pytest.raises(SystemExit):
+        main(["bench", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "$SKYROUTE_SHARED_DATA" in text and "../shared/data/cities" in text
+    assert str(shared_cities_dir()) in text.replace(" ", "") or str(shared_cities_dir()) in text

@@ -197,3 +197,32 @@ def test_verdict_matches_shapely_distance(hall, pts, clearance):
 @pytest.fixture(scope="module")
 def city_map() -> skyroute.CityMap:
     return skyroute.load_city(skyroute.default_map_path(), altitude_m=20.0, radius_m=300.0)
+
+
+def test_one_clearance_definition_for_metrics_and_verification(tmp_path):
+    """evaluate_route, route_clearance and verify_route measure the same distance to the same
+    obstacles; given the field of a map grown by its clearance, the distance is to the grown
+    geometry, about the margin less."""
+    from skyroute import decompose, evaluate_route, load_city
+    from skyroute.demo import delivery_points
+    from skyroute.map import default_map_path
+    from skyroute.map.repair import clearance_buffer_m
+    from skyroute.route.metrics import route_clearance
+    from skyroute.route.verify import nearest_obstacle
+
+    city = load_city(default_map_path(), altitude_m=20.0, radius_m=300.0, clearance_m=2.0)
+    planner = skyroute.Planner(decompose(city.field, min_cell_m=3.0), field=city.field)
+    depot, customers = delivery_points(city, 1, seed=5, min_separation_m=150.0)
+    route = planner.plan(depot, customers[0])
+    exact = verify_route(route.waypoints, city)
+    assert exact.ok
+    m = evaluate_route(route.waypoints, city)
+    assert m.min_clearance_m == exact.min_clearance_m == route_clearance(route.waypoints, city)
+    assert nearest_obstacle(route.waypoints, city) == (exact.min_clearance_m, exact.nearest)
+    grown = evaluate_route(route.waypoints, city.field).min_clearance_m
+    assert grown == route_clearance(route.waypoints, city.field)
+    # footprints are grown by clearance_buffer_m(2) (a little over 2 m: round joins circumscribe)
+    assert 2.0 - 1e-6 <= exact.min_clearance_m - grown <= clearance_buffer_m(2.0) + 1e-6
+    assert m.peak_risk == evaluate_route(route.waypoints, city.field).peak_risk
+    with pytest.raises(InvalidInputError, match="field must be a RiskField or a map"):
+        evaluate_route(route.waypoints, object())

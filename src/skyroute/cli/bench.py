@@ -54,8 +54,12 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> argparse
         description="Run adaptive, adaptive-paper, grid, M-APF and Informed RRT* on the same seeded "
         "queries and write queries.json, results.csv, summary.json, table.md and plots.",
     )
+    shared = scenarios.shared_cities_dir()
+    here = str(shared).replace("%", "%%") + ("" if shared.is_dir() else ", absent")
     p.add_argument("maps", nargs="*", metavar="MAP",
-                   help="building files (default: every shared city file and the embedded map)")  # fmt: skip
+                   help="building files (default: every *.geojson in the shared city folder, then the "
+                   "embedded map; the folder is $SKYROUTE_SHARED_DATA, else ../shared/data/cities "
+                   f"beside the checkout: here {here})")  # fmt: skip
     p.add_argument("--altitude", type=positive_arg("--altitude"), default=None,
                    help="flight altitude [m] for the named maps (default: the paper's, else 50)")  # fmt: skip
     p.add_argument("--radius", type=positive_arg("--radius"), default=None,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -12,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import skyroute
-from skyroute._errors import InvalidInputError, NoRouteError
+from skyroute._errors import InvalidInputError, NoRouteError, OpenSkyError, UnsafeRouteError
 from skyroute.cli.common import (
     EXIT_OK,
     Progress,
@@ -32,6 +33,7 @@ from skyroute.cli.common import (
     verify_or_refuse,
 )
 from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
+from skyroute.map.load import DEFAULT_CLEARANCE_M
 
 __all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]
 
@@ -40,9 +42,11 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     """Register ``info``, ``plan`` and ``build`` on the CLI's subparsers."""
     p = sub.add_parser("info", parents=[common], help="summarise a map, a field or a saved build")
     p.add_argument("map", metavar="FILE")
-    p.add_argument("--altitude", type=positive_arg("--altitude"), default=None, help="for building maps [m]")
-    p.add_argument("--center")
-    p.add_argument("--radius", type=positive_arg("--radius"))
+    p.add_argument("--altitude", type=positive_arg("--altitude"), default=None,
+                   help="flight altitude [m]: show which buildings block and the risk field "
+                   "(default: summarise the file's buildings and heights)")  # fmt: skip
+    p.add_argument("--center", metavar="LAT,LON", help="clip to a circle around LAT,LON (with --altitude)")
+    p.add_argument("--radius", type=positive_arg("--radius"), help="clip radius [m] (with --altitude)")
 
     p.set_defaults(run=cmd_info)
 
@@ -85,6 +89,13 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
                    help="output format (default: from -o's extension; geojson for '-')")  # fmt: skip
     p.add_argument("--firmware", choices=("px4", "ardupilot"), default="px4",
                    help="autopilot of a .plan mission (default: px4)")  # fmt: skip
+    p.add_argument(
+        "--home-elevation", type=float, default=None, metavar="M",
+        help="elevation of the take-off point above mean sea level [m]: GPX <ele> is then written "
+             "(M + altitude, above sea level as GPX means it); GeoJSON z needs --ground-wgs84 (height "
+             "above the WGS84 ellipsoid). Without them, files carry the altitude above take-off only "
+             "(GeoJSON properties, GPX extensions; .plan and KML are relative to home/ground anyway)",
+    )  # fmt: skip
 
     p.set_defaults(run=cmd_plan)
 
@@ -174,7 +185,7 @@ def _latlon_text(city: Any, xy: Any) -> str:
 
 
 def _write_stdout(
-    fmt: str | None, lonlat: Any, *, altitude: float, props: dict[str, Any], firmware: str
+    fmt: str | None, lonlat: Any, *, altitude: float, props: dict[str, Any], firmware: str, ground: Any
 ) -> None:
     import json
 
@@ -182,31 +193,46 @@ def _write_stdout(
 
     fmt = fmt or "geojson"
     if fmt == "geojson":
-        text = json.dumps(rx.route_geojson(lonlat, altitude_m=altitude, properties=props), indent=1)
+        doc = rx.route_geojson(lonlat, altitude_m=altitude, properties=props, ground=ground)
+        text = json.dumps(doc, indent=1)
     elif fmt == "plan":
         text = json.dumps(rx.route_plan(lonlat, altitude_m=altitude, firmware=firmware), indent=1)  # type: ignore[arg-type]
     elif fmt == "kml":
         text = rx.route_kml(lonlat, altitude_m=altitude, properties=props)
     else:
-        text = rx.route_gpx(lonlat, altitude_m=altitude, properties=props)
+        text = rx.route_gpx(lonlat, altitude_m=altitude, properties=props, ground=ground)
     sys.stdout.write(text if text.endswith("\n") else text + "\n")
 
 
-def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
-    from skyroute.export import MissionOptions, write_route
+def _explain_no_route(
+    city: Any, pts: list[NDArray[np.float64]], names: list[str], texts: list[str], *, snapped: bool
+) -> NoRouteError:
+    """The planner found no route: say which point is shut in, and by what (exact geometry)."""
+    from skyroute.route.enclosure import find_enclosure
 
+    found = find_enclosure(np.array(pts), city)
+    legs = " -> ".join(f"{n} {t}" for n, t in zip(names, texts, strict=True))
+    if found is None:
+        moved = "; or a point --snap moved lies in a yard enclosed by buildings" if snapped else ""
+        return NoRouteError(
+            f"no route {legs}: the free space joins the points, but only through gaps narrower than the "
+            f"decomposition's cells; give a smaller --min-cell (or a smaller --clearance){moved}"
+        )
+    labelled = [f"{n} {t}" for n, t in zip(names, texts, strict=True)]
+    return NoRouteError(f"no route: {labelled[found.point]} {found.describe(labelled)}")
+
+
+def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.output is None and args.format is not None:
         raise InvalidInputError(f"--format {args.format} needs -o FILE (or -o - for standard output)")
     if args.output is not None:
         check_output_path(args.output, inputs=[args.map, args.restrictions])
-    city, dec, live = load_map_with_airspace(args, progress)
+    try:
+        city, dec, live = load_map_with_airspace(args, progress)
+    except OpenSkyError as exc:
+        return _plan_open_sky(args, exc)
     names, texts, pts = _points(city, args)
-    for i in range(1, len(pts)):
-        if np.array_equal(pts[i], pts[i - 1]):
-            raise InvalidInputError(
-                f"{names[i - 1]} and {names[i]} are the same point ({texts[i]}); a route needs two "
-                "different points"
-            )
+    _refuse_repeated_points(names, texts, pts)
     if args.output is not None and getattr(city, "projection", None) is None:
         raise InvalidInputError(
             f"{args.map} has no geographic reference (RGeoJSON, local metres): give --origin LAT,LON "
@@ -242,6 +268,8 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
     except InvalidInputError as exc:
         raise InvalidInputError(str(exc).replace("snap_m = ", "--snap ").replace("snap_m", "--snap")) from exc
+    except NoRouteError as exc:
+        raise _explain_no_route(city, pts, names, texts, snapped=args.snap is not None) from exc
     snaps = [
         {
             "point": names[sn.point],
@@ -278,7 +306,8 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
             )
     # the exact safety check against the map's footprints and restrictions: exit 4, nothing written
     report = verify_or_refuse(waypoints, city)
-    metrics = skyroute.evaluate_route(waypoints, city.field)
+    # risk from the field; clearance to the exact obstacles, the verification's own number
+    metrics = skyroute.evaluate_route(waypoints, city)
     altitude = float(getattr(city, "altitude_m", None) or args.altitude)
     props = route_properties(
         route, metrics,
@@ -287,8 +316,6 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
          "clearance_m": report.clearance_m, "snaps": snaps,
          **({} if live is None else {"zones_at": live.at.isoformat(), "zones_applied": list(live.active)})},
     )  # fmt: skip
-    # the exact distance to the obstacles as read (not to the field's grown geometry)
-    props["min_clearance_m"] = round(report.min_clearance_m, 3)
     if getattr(city, "summary", None) is not None and callable(city.summary):
         s = city.summary()
         if s.get("unknown_heights"):
@@ -308,13 +335,111 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
                 f"{args.map} has no geographic reference (RGeoJSON, local metres): routes on it "
                 "cannot be written as lon/lat files"
             )
-        if args.output == "-":
-            _write_stdout(args.format, lonlat, altitude=altitude, props=props, firmware=args.firmware)
-            return EXIT_OK
-        write_route(args.output, lonlat, format=args.format, altitude_m=altitude, properties=props,
-                    mission=MissionOptions(firmware=args.firmware))  # fmt: skip
-        if not args.quiet:
-            print(f"wrote {args.output}")
+        _emit(args, lonlat, altitude=altitude, props=props)
+    return EXIT_OK
+
+
+def _ground(args: argparse.Namespace) -> Any:
+    """The take-off ground's elevations: ``--home-elevation`` (or ``--ground-amsl``), ``--ground-wgs84``."""
+    from skyroute.airspace import Ground
+
+    home, amsl = getattr(args, "home_elevation", None), getattr(args, "ground_amsl", None)
+    for name, v in (("--home-elevation", home), ("--ground-amsl", amsl),
+                    ("--ground-wgs84", getattr(args, "ground_wgs84", None))):  # fmt: skip
+        if v is not None and not math.isfinite(v):
+            raise InvalidInputError(f"{name} must be a finite number of metres, got {v!r}")
+    if home is not None and amsl is not None and home != amsl:
+        raise InvalidInputError(
+            f"--home-elevation {home:g} and --ground-amsl {amsl:g} disagree; both are the take-off "
+            "ground's elevation above mean sea level: give one"
+        )
+    return Ground(amsl_m=home if home is not None else amsl, wgs84_m=getattr(args, "ground_wgs84", None))
+
+
+def _emit(
+    args: argparse.Namespace, lonlat: NDArray[np.float64], *, altitude: float, props: dict[str, Any]
+) -> None:
+    """Write the verified route to ``-o`` (atomically) or to standard output (``-o -``)."""
+    from skyroute.export import MissionOptions, write_route
+
+    ground = _ground(args)
+    if args.output == "-":
+        _write_stdout(
+            args.format, lonlat, altitude=altitude, props=props, firmware=args.firmware, ground=ground
+        )
+        return
+    write_route(args.output, lonlat, format=args.format, altitude_m=altitude, properties=props,
+                mission=MissionOptions(firmware=args.firmware), ground=ground)  # fmt: skip
+    if not args.quiet:
+        print(f"wrote {args.output}")
+
+
+def _refuse_repeated_points(names: list[str], texts: list[str], pts: list[NDArray[np.float64]]) -> None:
+    for i in range(1, len(pts)):
+        if np.array_equal(pts[i], pts[i - 1]):
+            raise InvalidInputError(
+                f"{names[i - 1]} and {names[i]} are the same point ({texts[i]}); a route needs two "
+                "different points"
+            )
+
+
+@dataclasses.dataclass(frozen=True)
+class _OpenSky:
+    """The area of a map where nothing blocks at the altitude (from :class:`~skyroute.OpenSkyError`)."""
+
+    projection: Any
+    extent: tuple[float, float, float, float]
+    radius_m: float | None
+
+    def to_local(self, lonlat: Any) -> NDArray[np.float64]:
+        return np.asarray(self.projection.to_local(lonlat), dtype=float)
+
+    def to_lonlat(self, xy: Any) -> NDArray[np.float64]:
+        return np.asarray(self.projection.to_lonlat(xy), dtype=float)
+
+
+def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError) -> int:
+    """No building reaches the altitude: the straight route through the points, checked and written.
+
+    The map's area (its clip circle or its extent) is convex, so a straight leg between two
+    points inside it stays inside it; nothing inside it blocks at the altitude (load_city
+    found no building reaching it, unknown heights included under the active policy).
+    """
+    a = exc.area
+    if getattr(args, "zones", None):
+        raise InvalidInputError(
+            f"{args.map}: no building reaches --altitude {a['altitude_m']:g} m, and --zones needs a map "
+            "with at least one obstacle; lower --altitude, or plan without --zones"
+        ) from exc
+    sky = _OpenSky(a["projection"], tuple(a["extent"]), a["radius_m"])  # type: ignore[arg-type]
+    names, texts, pts = _points(sky, args)
+    _refuse_repeated_points(names, texts, pts)
+    lonlat = np.round(sky.to_lonlat(np.array(pts)), 8)
+    waypoints = sky.to_local(lonlat)
+    outside = [i for i, xy in enumerate(waypoints) if not on_map(sky, xy)]
+    if outside:  # rounding moved a point on the area's edge out of it
+        raise UnsafeRouteError(
+            f"route refused: {names[outside[0]]} {texts[outside[0]]} lies on the map's edge"
+        )
+    length = float(np.hypot(*np.diff(waypoints, axis=0).T).sum())
+    tallest = (
+        f"the tallest of its {a['buildings']} buildings is {a['tallest_m']:g} m ({a['tallest_id']})"
+        if a.get("tallest_m") is not None else f"none of its {a['buildings']} buildings has a known height"
+    )  # fmt: skip
+    altitude = float(a["altitude_m"])  # type: ignore[arg-type]
+    out = sys.stderr if args.output == "-" else sys.stdout
+    if not args.quiet:
+        print(f"open sky: no building in {args.map} reaches {altitude:g} m ({tallest}); "
+              "the straight route is clear", file=out)  # fmt: skip
+        print(f"route: {len(waypoints)} waypoints, {length:.1f} m, straight (open sky)", file=out)
+    props = {
+        "length_m": round(length, 3), "peak_risk": 0.0, "cumulative_risk": 0.0, "open_sky": True,
+        "planner": f"skyroute {skyroute.__version__}", "altitude_m": altitude,
+        "clearance_m": float(getattr(args, "clearance", None) or DEFAULT_CLEARANCE_M),
+        "tallest_building_m": a.get("tallest_m"), "snaps": [],
+    }  # fmt: skip
+    if args.output:
+        _emit(args, lonlat, altitude=altitude, props=props)
     return EXIT_OK
 
 
@@ -375,11 +500,26 @@ def cmd_info(args: argparse.Namespace, progress: Progress) -> int:
         print(field_summary(read_rgeojson(args.map), title=args.map))
         return EXIT_OK
     if args.altitude is None:
-        raise InvalidInputError(f"{args.map}: a building map needs --altitude to tell which buildings block")
+        from skyroute.map.load import buildings_summary_text, summarize_buildings
+
+        if args.center or args.radius:
+            raise InvalidInputError(
+                "--center and --radius clip the map's field: give --altitude with them "
+                "(without --altitude, info summarises the whole file)"
+            )
+        print(buildings_summary_text(summarize_buildings(args.map)))
+        return EXIT_OK
     from skyroute.map import load_city
 
     center = parse_latlon(args.center, what="--center") if args.center else None
-    city = load_city(args.map, altitude_m=args.altitude, center=center, radius_m=args.radius)
+    try:
+        city = load_city(args.map, altitude_m=args.altitude, center=center, radius_m=args.radius)
+    except OpenSkyError as exc:
+        from skyroute.map.load import buildings_summary_text, summarize_buildings
+
+        print("\n".join(buildings_summary_text(summarize_buildings(args.map)).splitlines()[:-1]))
+        print(f"open sky at {args.altitude:g} m: {str(exc).split(';')[0]}; plan flies straight routes")
+        return EXIT_OK
     print(city.summary_text())
     print(field_summary(city.field, title="risk field"))
     return EXIT_OK

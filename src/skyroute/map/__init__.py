@@ -12,7 +12,7 @@ only network code, :mod:`~skyroute.map.fetch`. Geographic input is (lon, lat) WG
 from skyroute.map.city_map import TABLE_HEIGHT_SOURCES, BuildingTable, CityMap
 from skyroute.map.embedded import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path
 from skyroute.map.format import FORMATS, sniff_format
-from skyroute.map.load import UNKNOWN_HEIGHT_MODES, load_city, read_buildings
+from skyroute.map.load import UNKNOWN_HEIGHT_MODES, load_city, read_buildings, summarize_buildings
 from skyroute.map.projection import LocalProjection
 
 __all__ = [
@@ -28,4 +28,5 @@ __all__ = [
     "load_city",
     "read_buildings",
     "sniff_format",
+    "summarize_buildings",
 ]

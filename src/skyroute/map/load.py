@@ -26,7 +26,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from skyroute._errors import InvalidInputError, MapDataError
+from skyroute._errors import InvalidInputError, MapDataError, OpenSkyError
 from skyroute.common.validate import is_finite_number
 from skyroute.field.risk_field import RiskField
 from skyroute.field.unit import Unit, validate_repulsion
@@ -39,7 +39,16 @@ from skyroute.map.projection import LocalProjection
 from skyroute.map.repair import clip_to_circle, grow_by_clearance, repair_footprints, simplify_outward
 from skyroute.map.restriction import restriction_units
 
-__all__ = ["DEFAULT_CLEARANCE_M", "UNKNOWN_HEIGHT_MODES", "load_city", "read_buildings", "read_sniffed"]
+__all__ = [
+    "DEFAULT_CLEARANCE_M",
+    "SUMMARY_ALTITUDES_M",
+    "UNKNOWN_HEIGHT_MODES",
+    "buildings_summary_text",
+    "load_city",
+    "read_buildings",
+    "read_sniffed",
+    "summarize_buildings",
+]
 
 log = logging.getLogger(__name__)
 
@@ -91,6 +100,95 @@ def read_sniffed(path: Path, fmt: str, compression: str | None, data: Any) -> Bu
         f"{path}: {fmt} holds no geographic building footprints; "
         "RGeoJSON is read with skyroute.field.rgeojson.read_rgeojson"
     )
+
+
+SUMMARY_ALTITUDES_M = (10.0, 20.0, 30.0, 50.0, 80.0, 120.0)
+"""Flight altitudes [m] at which :func:`summarize_buildings` counts the buildings that block."""
+
+
+def summarize_buildings(path: str | os.PathLike[str], *, level_height_m: float = 3.5) -> dict[str, Any]:
+    """What a geographic building file holds, before any flight altitude is chosen.
+
+    Parameters
+    ----------
+    path
+        A GeoJSON, Overpass JSON, OSM XML or PBF building file (as
+        :func:`read_buildings`).
+    level_height_m
+        Height of one level [m], as in :func:`load_city`.
+
+    Returns
+    -------
+    dict
+        ``source``, ``format``, ``name``, ``buildings``, ``skipped``,
+        ``heights`` (counts by source: ``tagged``, ``levels``, ``unknown``),
+        ``tallest_m`` / ``tallest_id`` (None without a known height),
+        ``bounds_lonlat`` (lon_min, lat_min, lon_max, lat_max) [degrees, WGS84]
+        and ``blocking`` (altitude [m] -> number of buildings of known height
+        that block a flight at that altitude, bottom below it and top at or
+        above it, for :data:`SUMMARY_ALTITUDES_M`). Buildings of unknown
+        height are not counted there: :func:`load_city` treats them as
+        obstacles at every altitude by default.
+
+    Raises
+    ------
+    InvalidInputError
+        As :func:`read_buildings` (RGeoJSON files included: they have no heights).
+
+    Examples
+    --------
+    >>> from skyroute.map import default_map_path
+    >>> s = summarize_buildings(default_map_path())
+    >>> s["buildings"], s["heights"]["unknown"], s["blocking"][20.0]
+    (572, 306, 88)
+    """
+    records = read_buildings(path)
+    heights = [building_height(t, level_height_m=level_height_m) for t in records.tags]
+    tops = np.array([np.nan if h.top_m is None else h.top_m for h in heights], dtype=float)
+    bottoms = np.array([h.bottom_m for h in heights], dtype=float)
+    counts = {src: sum(h.source == src for h in heights) for src in ("tagged", "levels", "unknown")}
+    known = np.isfinite(tops)
+    tallest_m, tallest_id = None, None
+    if known.any():
+        j = int(np.nanargmax(tops))
+        tallest_m, tallest_id = float(tops[j]), records.ids[j]
+    bounds = tuple(float(v) for v in shapely.total_bounds(records.geometries)) if len(records) else None
+    return {
+        "source": str(path),
+        "format": records.format,
+        "name": records.metadata.get("name"),
+        "buildings": len(records),
+        "skipped": records.skipped,
+        "heights": counts,
+        "tallest_m": tallest_m,
+        "tallest_id": tallest_id,
+        "bounds_lonlat": bounds,
+        "blocking": {a: int(((tops[known] >= a) & (bottoms[known] < a)).sum()) for a in SUMMARY_ALTITUDES_M},
+    }
+
+
+def buildings_summary_text(summary: Mapping[str, Any]) -> str:
+    """Lines describing a :func:`summarize_buildings` result (for ``skyroute info MAP``)."""
+    s = summary
+    h = s["heights"]
+    lines = [
+        f"{s['name'] or Path(s['source']).name} [{s['format']}] {s['source']}",
+        f"{s['buildings']} buildings" + (f" ({s['skipped']} elements skipped)" if s["skipped"] else ""),
+        f"heights: {h['tagged']} tagged, {h['levels']} from levels, {h['unknown']} without a usable height "
+        "(obstacles at every altitude unless --unknown-height assume:M)",
+    ]
+    if s["tallest_m"] is not None:
+        lines.append(f"tallest known: {s['tallest_m']:g} m ({s['tallest_id']})")
+    if s["bounds_lonlat"] is not None:
+        x0, y0, x1, y1 = s["bounds_lonlat"]
+        lines.append(f"bounds: lat {y0:.6f} to {y1:.6f}, lon {x0:.6f} to {x1:.6f}")
+    if not s["buildings"]:
+        lines.append("no building footprints: plan and build refuse this file")
+        return "\n".join(lines)
+    block = ", ".join(f"{n} at {a:g} m" for a, n in s["blocking"].items())
+    lines.append(f"buildings of known height that block a flight: {block}")
+    lines.append("give --altitude M for the obstacles and the risk field at that flight altitude")
+    return "\n".join(lines)
 
 
 # -- validation -------------------------------------------------------------------
@@ -247,8 +345,11 @@ def load_city(
         would fall on the map says so), a missing, unknown or malformed file
         (named, with the feature index), or a bad restriction file.
     MapDataError
-        If there are no buildings in the area, or none reaches the flight band
-        and there are no restrictions (the tallest height found is named).
+        If there are no buildings in the area.
+    OpenSkyError
+        (a :class:`MapDataError`) If none reaches the flight band and there
+        are no restrictions (the tallest height found is named; the error's
+        ``area`` holds the projection and extent for a straight route).
 
     Notes
     -----
@@ -270,7 +371,7 @@ def load_city(
     >>> load_city(default_map_path(), altitude_m=2000.0, unknown_height="assume:12")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    skyroute._errors.MapDataError: no building reaches altitude 2000 m in the area: ...
+    skyroute._errors.OpenSkyError: no building reaches altitude 2000 m in the area: ...
     """
     t0 = time.perf_counter()
     altitude, band, lonlat, radius, simplify, clearance = _validate(
@@ -389,15 +490,6 @@ def load_city(
         extra = [dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance), kind="")
                  for u in extra]  # fmt: skip
     stats["restrictions"] = len(extra)
-    if not units and not extra:
-        tallest = (
-            f"the tallest of the {len(idx)} buildings is {stats['tallest_m']:g} m "
-            f"({stats['tallest_id']})" if "tallest_m" in stats else "no building has a height"
-        )  # fmt: skip
-        raise MapDataError(
-            f"no building reaches altitude {altitude:g} m in the area: {tallest}; the planner "
-            "needs at least one obstacle: lower altitude_m, or add restrictions"
-        )
     if radius is not None:
         extent = (-radius, -radius, radius, radius)
     else:
@@ -405,6 +497,21 @@ def load_city(
         if x1 - x0 < 1.0 or y1 - y0 < 1.0:
             x0, y0, x1, y1 = x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0
         extent = (x0, y0, x1, y1)
+    if not units and not extra:
+        tallest = (
+            f"the tallest of the {len(idx)} buildings is {stats['tallest_m']:g} m "
+            f"({stats['tallest_id']})" if "tallest_m" in stats else "no building has a height"
+        )  # fmt: skip
+        raise OpenSkyError(
+            f"no building reaches altitude {altitude:g} m in the area: {tallest}; the planner "
+            "needs at least one obstacle: lower altitude_m (CLI --altitude), or add restrictions "
+            "(every straight line in the area is clear: skyroute plan flies it)",
+            area={
+                "source": str(source), "projection": projection, "extent": extent, "radius_m": radius,
+                "altitude_m": altitude, "buildings": len(idx), "tallest_m": stats.get("tallest_m"),
+                "tallest_id": stats.get("tallest_id"),
+            },
+        )  # fmt: skip
     name = records.metadata.get("name")
     attribution = records.metadata.get("attribution")
     if attribution is None and fmt != "geojson":

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
@@ -18,6 +19,7 @@ from skyroute.common.validate import as_waypoints
 from skyroute.decomposition.quadtree import DEFAULT_ZONES
 from skyroute.field.risk_field import RiskField
 from skyroute.field.unit import Unit
+from skyroute.route.verify import nearest_obstacle
 
 __all__ = ["CUMULATIVE_RTOL", "RouteMetrics", "evaluate_route", "route_clearance", "route_collides"]
 
@@ -76,20 +78,23 @@ def _length_above(
     return tuple(out)
 
 
-def route_clearance(waypoints: ArrayLike, field: RiskField) -> float:
-    """Smallest distance [m] from a polyline (K, 2) [m] to the nearest blocking footprint (the
-    field's unit geometries): exact (shapely, STRtree nearest), 0 when it touches one."""
+def route_clearance(waypoints: ArrayLike, field: Any) -> float:
+    """Smallest distance [m] from a polyline (K, 2) [m] to the nearest obstacle: exact (shapely,
+    STRtree nearest), 0 when it touches one, inf without obstacles.
+
+    ``field`` is a :class:`~skyroute.RiskField` (its unit geometries) or a map
+    (:class:`~skyroute.CityMap`: its blocking footprints exactly as read and its
+    restrictions; a saved build: its field). The one definition,
+    :func:`skyroute.route.verify.nearest_obstacle`, which
+    :func:`~skyroute.verify_route` reports as ``min_clearance_m`` too.
+    """
     w = as_waypoints(waypoints)
-    geoms, tree = _geometries(field)
-    length = float(np.hypot(*np.diff(w, axis=0).T).sum()) if len(w) > 1 else 0.0
-    line = shapely.LineString(w) if len(w) > 1 and length > 0 else shapely.Point(w[0])
-    nearest = tree.query_nearest(line, all_matches=False)
-    return float(shapely.distance(line, geoms[nearest]).min()) if len(nearest) else math.inf
+    return nearest_obstacle(w, field)[0]
 
 
 def evaluate_route(
     waypoints: ArrayLike,
-    field: RiskField,
+    field: Any,
     *,
     step_m: float = 0.25,
     zone_bounds: Sequence[float] = DEFAULT_ZONES,
@@ -101,7 +106,10 @@ def evaluate_route(
     waypoints
         (K, 2) polyline in the field's local metric coordinates [m].
     field
-        The risk field.
+        The risk field, or a map (:class:`~skyroute.CityMap` or a saved build):
+        then the risk is its field's and ``min_clearance_m`` is measured to its
+        exact obstacles (see :func:`route_clearance`), the same number
+        :func:`~skyroute.verify_route` gives.
     step_m
         Spacing [m] of the uniform samples (segment end points included) whose
         maximum, with the quadrature nodes', is ``peak_risk``, and on which
@@ -116,11 +124,11 @@ def evaluate_route(
         (7-15) quadrature to a relative error of about :data:`CUMULATIVE_RTOL`
         (its own error estimate; measured against closed forms in the tests),
         independent of ``step_m``. ``min_clearance_m`` is exact
-        (:func:`route_clearance`: shapely distance to the blocking footprints, the
-        unit geometries; for an Ellipse unit, to its circumscribed polygon, up to
-        0.12 % closer than the ellipse). ``length_above_m[i]`` is the length [m]
-        where the risk, linearly interpolated between the uniform samples, exceeds
-        ``zone_bounds[i]``.
+        (:func:`route_clearance`: shapely distance to the obstacles, for a field
+        its unit geometries, for an Ellipse unit its circumscribed polygon, up to
+        0.12 % closer than the ellipse; for a map its footprints as read).
+        ``length_above_m[i]`` is the length [m] where the risk, linearly
+        interpolated between the uniform samples, exceeds ``zone_bounds[i]``.
 
     Examples
     --------
@@ -132,6 +140,13 @@ def evaluate_route(
     (1.493648, 1.493648)
     """
     w = as_waypoints(waypoints)
+    obstacles = field
+    if not isinstance(field, RiskField):
+        field = getattr(field, "field", None)
+        if not isinstance(field, RiskField):
+            raise InvalidInputError(
+                f"field must be a RiskField or a map with a .field, got {type(obstacles).__name__}"
+            )
     try:
         bounds = tuple(float(b) for b in zone_bounds)
     except (TypeError, ValueError) as exc:
@@ -162,7 +177,7 @@ def evaluate_route(
         peak_risk=peak,
         cumulative_risk=cum,
         length_m=length,
-        min_clearance_m=route_clearance(w, field),
+        min_clearance_m=route_clearance(w, obstacles),
         zone_bounds=bounds,
         length_above_m=above,
     )

@@ -36,6 +36,8 @@ __all__ = [
     "VIOLATION_KINDS",
     "RouteVerification",
     "Violation",
+    "area_geometry",
+    "nearest_obstacle",
     "obstacle_geometries",
     "verify_route",
 ]
@@ -284,6 +286,39 @@ def obstacle_geometries(city_or_field: Any) -> tuple[NDArray[np.object_], tuple[
     return obs.geoms, obs.kinds, obs.labels
 
 
+def _nearest(line: shapely.Geometry, geoms: NDArray[np.object_], labels: Sequence[str],
+             tree: shapely.STRtree) -> tuple[float, str | None]:  # fmt: skip
+    if not len(geoms):
+        return math.inf, None
+    idx, dist = tree.query_nearest(line, return_distance=True, all_matches=False)
+    if not len(idx):
+        return math.inf, None
+    return float(dist[0]), labels[int(idx[0])]
+
+
+def _line(w: NDArray[np.float64]) -> shapely.Geometry:
+    return shapely.LineString(w) if len(w) > 1 and np.ptp(w, axis=0).any() else shapely.Point(w[0])
+
+
+def nearest_obstacle(waypoints_xy: ArrayLike, city_or_field: Any) -> tuple[float, str | None]:
+    """The route's clearance: exact distance [m] to the nearest obstacle, and that obstacle's label.
+
+    This is the one clearance definition of skyroute: the shapely distance from
+    the polyline to the obstacles of :func:`obstacle_geometries` (for a
+    :class:`~skyroute.CityMap`, its blocking footprints exactly as read, not
+    grown by its clearance, and its restrictions; for a saved build or a
+    :class:`~skyroute.RiskField`, the unit geometries). 0 when the route
+    touches one; ``(inf, None)`` without obstacles. It is
+    :attr:`RouteVerification.min_clearance_m` and, given the same object,
+    :func:`skyroute.route_clearance` and ``evaluate_route(...).min_clearance_m``.
+    """
+    w, _ = as_xy(waypoints_xy, "waypoints_xy")
+    if len(w) < 1:
+        raise InvalidInputError("waypoints_xy must hold at least one point, got none")
+    obs = _map_obstacles(city_or_field)
+    return _nearest(_line(w), obs.geoms, obs.labels, obs.tree)
+
+
 # -- the check ------------------------------------------------------------------
 
 
@@ -299,6 +334,22 @@ def _area(obj: Any) -> tuple[Literal["circle", "box"], tuple[float, ...]] | None
     if extent is None:
         return None
     return "box", tuple(float(v) for v in extent)
+
+
+def area_geometry(city_or_field: Any) -> shapely.Polygon | None:
+    """The area a map covers (its clip circle, else its extent) as a polygon [m], or None.
+
+    The circle is a 256-gon circumscribing the clip circle (its vertices lie a
+    little outside), so every point of the circle is inside it.
+    """
+    area = _area(city_or_field)
+    if area is None:
+        return None
+    kind, params = area
+    if kind == "circle":
+        r = params[0] / math.cos(math.pi / 256)
+        return shapely.Point(0.0, 0.0).buffer(r, quad_segs=64)
+    return shapely.box(*params)
 
 
 def _segment_of(w: NDArray[np.float64], p: NDArray[np.float64]) -> int:
@@ -423,13 +474,10 @@ def verify_route(
         geoms = np.concatenate([geoms, np.array([*extra_g, None], dtype=object)[:-1]])
         kinds, labels = kinds + tuple(extra_k), labels + tuple(extra_l)
         tree = shapely.STRtree(geoms)
-    line = shapely.LineString(w) if len(w) > 1 and np.ptp(w, axis=0).any() else shapely.Point(w[0])
+    line = _line(w)
     violations: list[Violation] = []
-    min_clear, nearest = math.inf, None
+    min_clear, nearest = _nearest(line, geoms, labels, tree)
     if len(geoms):
-        idx, dist = tree.query_nearest(line, return_distance=True, all_matches=False)
-        if len(idx):
-            min_clear, nearest = float(dist[0]), labels[int(idx[0])]
         limit = max(0.0, clearance - CLEARANCE_TOLERANCE_M)
         if limit > 0.0:
             cand = tree.query(line, predicate="dwithin", distance=limit)
