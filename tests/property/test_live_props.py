@@ -41,8 +41,13 @@ def unit_strategy(draw):
     x = draw(st.floats(-20, 340))
     y = draw(st.floats(-20, 340))
     a = draw(st.sampled_from([4.0, 20.0, 150.0, ((30.0, 12.0), (12.0, 10.0))]))
-    kind = draw(st.sampled_from(["circle", "box", "point", "line"]))
+    kind = draw(st.sampled_from(["circle", "box", "point", "line", "ellipse"]))
     r = draw(st.floats(2.0, 70.0))
+    if kind == "ellipse":  # exact ellipse units (the ellipse table, no segments)
+        t = draw(st.floats(0.0, math.pi))
+        b = draw(st.floats(1.0, 40.0))
+        rot = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
+        return Unit.ellipse((x, y), rot @ np.diag([r, b]), np.asarray(a, dtype=float))
     if kind == "circle":
         g = shapely.Point(x, y).buffer(r, quad_segs=draw(st.integers(2, 8)))
     elif kind == "box":

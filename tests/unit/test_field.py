@@ -223,3 +223,25 @@ def test_small_and_large_batches_give_identical_risk_and_gradient(monkeypatch):
     np.testing.assert_array_equal(r_par, r_ser)
     np.testing.assert_array_equal(g_par, g_ser)
     np.testing.assert_array_equal(field.risk(pts[:5]), r_par[:5])
+
+
+def test_extended_field_equals_a_fresh_field_of_all_units():
+    base = synthetic_city(size_m=300.0, n_buildings=8, seed=4)
+    extra = [
+        Unit(shapely.Point(40.0, 60.0).buffer(15.0), 30.0),
+        Unit.ellipse((200.0, 80.0), [[20.0, 5.0], [0.0, 8.0]], 12.0),
+        Unit(shapely.LineString([(0.0, 0.0), (50.0, 10.0)]), 4.0),
+    ]
+    ext = base.extended(extra)
+    o = base.flat.origin
+    fresh = RiskField(
+        [*base.units, *extra], extent=base.extent, tolerance=base.tolerance, origin=(float(o[0]), float(o[1]))
+    )
+    for name in ext.flat.__dataclass_fields__:
+        assert np.array_equal(getattr(ext.flat, name), getattr(fresh.flat, name)), name
+    assert np.array_equal(ext.influence_radii, fresh.influence_radii)
+    pts = np.random.default_rng(1).uniform(-20.0, 320.0, (500, 2))
+    assert np.array_equal(ext.risk(pts), fresh.risk(pts))
+    assert base.extended([]).units == base.units
+    with pytest.raises(InvalidInputError, match=r"units\[0\]"):
+        base.extended(["not a unit"])

@@ -246,3 +246,18 @@ def test_scale_and_edge_weights_follow_the_cost_model(planner):
     assert h == pytest.approx(float(planner.scale[free].min()))
     assert (planner.graph.data >= h * dist - 1e-9).all()
     assert repr(planner).startswith(f"Planner({len(dec)} leaves")
+
+
+def test_planner_takes_a_given_adjacency_and_checks_it():
+    from skyroute import synthetic_city
+    from skyroute.graph import adjacency
+
+    dec = decompose(synthetic_city(size_m=300.0, n_buildings=10, seed=2), min_cell_m=4.0)
+    adj = adjacency(dec)
+    given = Planner(dec, adjacency=adj)
+    assert given.adjacency is adj
+    a, b = (5.0, 5.0), (290.0, 290.0)
+    assert np.array_equal(given.plan(a, b).waypoints, Planner(dec).plan(a, b).waypoints)
+    other = decompose(synthetic_city(size_m=300.0, n_buildings=10, seed=2), min_cell_m=8.0)
+    with pytest.raises(InvalidInputError, match="adjacency"):
+        Planner(other, adjacency=adj)

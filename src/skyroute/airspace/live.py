@@ -249,6 +249,13 @@ class LiveAirspace:
             u = self._unit_now(z)
             if u is not None:
                 self._units[z.identifier] = u
+        self._static_field = RiskField(
+            self._static,
+            extent=city.field.extent,
+            metadata=city.field.metadata,
+            origin=self._origin,
+            tolerance=city.field.tolerance,
+        )
         self._field = self._make_field()
         self._dec, self._adj = self._full()
 
@@ -314,13 +321,8 @@ class LiveAirspace:
         )  # fmt: skip
 
     def _make_field(self) -> RiskField:
-        return RiskField(
-            [*self._static, *self._units.values()],
-            extent=self.city.field.extent,
-            metadata=self.city.field.metadata,
-            origin=self._origin,
-            tolerance=self.city.field.tolerance,
-        )
+        # the map's units are flattened once; each change flattens only the zones' units
+        return self._static_field.extended(list(self._units.values()))
 
     def _full(self) -> tuple[Decomposition, Adjacency]:
         dec = decompose(self._field, **self._opts)
@@ -452,7 +454,9 @@ class LiveAirspace:
     def planner(self) -> Planner:
         """A planner over the current decomposition (cached until the next update)."""
         if self._planner is None:
-            self._planner = Planner(self._dec, cost=self._cost, risk=self._risk, field=self._field)
+            self._planner = Planner(
+                self._dec, cost=self._cost, risk=self._risk, field=self._field, adjacency=self._adj
+            )
         return self._planner
 
     def plan(self, start: ArrayLike, goal: ArrayLike, **options: Any) -> Route:

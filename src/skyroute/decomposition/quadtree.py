@@ -96,12 +96,10 @@ def _validate_bound(bound: str) -> Bound:
 
 def _whitening(field: RiskField) -> NDArray[np.float64]:
     """(U, 3) entries of W = A^-1/2 (symmetric) for every unit."""
-    out = np.empty((len(field), 3))
-    for i, u in enumerate(field.units):
-        vals, vecs = np.linalg.eigh(u.repulsion)
-        w = (vecs * (1.0 / np.sqrt(vals))) @ vecs.T
-        out[i] = (w[0, 0], 0.5 * (w[0, 1] + w[1, 0]), w[1, 1])
-    return out
+    a = np.array([u.repulsion for u in field.units], dtype=np.float64).reshape(-1, 2, 2)
+    vals, vecs = np.linalg.eigh(a)  # one batched call: the same LAPACK routine per matrix
+    w = np.matmul(vecs * (1.0 / np.sqrt(vals))[:, None, :], np.swapaxes(vecs, 1, 2))
+    return np.ascontiguousarray(np.column_stack([w[:, 0, 0], 0.5 * (w[:, 0, 1] + w[:, 1, 0]), w[:, 1, 1]]))
 
 
 @dataclass(frozen=True, eq=False)

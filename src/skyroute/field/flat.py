@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from skyroute.field.unit import Unit
 
-__all__ = ["FlatField", "flatten"]
+__all__ = ["FlatField", "concat_flat", "flatten"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,4 +160,30 @@ def flatten(units: Sequence[Unit], origin: NDArray[np.float64]) -> FlatField:
         ell=np.ascontiguousarray(ell),
         ell_unit=np.array(ell_unit, dtype=np.int64),
         unit_ell=np.array(unit_ell, dtype=np.int64),
+    )
+
+
+def concat_flat(a: FlatField, b: FlatField) -> FlatField:
+    """The flat view of ``a``'s units followed by ``b``'s (same origin), without re-flattening.
+
+    Equal, array for array, to :func:`flatten` of the concatenated units: every unit's rows
+    are computed from that unit alone, so only the offsets and unit indices shift.
+    """
+    if not np.array_equal(a.origin, b.origin):
+        raise ValueError("concat_flat needs two flat views with the same origin")
+    nu, ns, npart, ne = a.n_units, len(a.seg), len(a.part_seg), len(a.ell)
+    return FlatField(
+        origin=a.origin.copy(),
+        seg=np.ascontiguousarray(np.vstack([a.seg, b.seg])),
+        seg_unit=np.concatenate([a.seg_unit, b.seg_unit + nu]),
+        unit_seg=np.concatenate([a.unit_seg, b.unit_seg[1:] + ns]),
+        ainv=np.vstack([a.ainv, b.ainv]),
+        part_seg=np.vstack([a.part_seg, b.part_seg + ns]).reshape(-1, 2),
+        part_unit=np.concatenate([a.part_unit, b.part_unit + nu]),
+        part_bbox=np.vstack([a.part_bbox, b.part_bbox]).reshape(-1, 4),
+        unit_part=np.concatenate([a.unit_part, b.unit_part[1:] + npart]),
+        unit_bbox=np.vstack([a.unit_bbox, b.unit_bbox]),
+        ell=np.ascontiguousarray(np.vstack([a.ell, b.ell]).reshape(-1, 10)),
+        ell_unit=np.concatenate([a.ell_unit, b.ell_unit + nu]),
+        unit_ell=np.concatenate([a.unit_ell, b.unit_ell[1:] + ne]),
     )

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from skyroute._errors import InvalidInputError
 from skyroute.common.validate import as_xy
 from skyroute.field import kernels as _kernels
-from skyroute.field.flat import FlatField, flatten
+from skyroute.field.flat import FlatField, concat_flat, flatten
 from skyroute.field.unit import Unit, influence_radius
 
 __all__ = ["DEFAULT_TOLERANCE", "RiskField"]
@@ -76,6 +76,7 @@ class RiskField:
         tolerance: float = DEFAULT_TOLERANCE,
         metadata: Mapping[str, Any] | None = None,
         origin: tuple[float, float] | None = None,
+        _flat: FlatField | None = None,
     ) -> None:
         units = tuple(units)
         if not units:
@@ -113,8 +114,8 @@ class RiskField:
             if center.shape != (2,) or not np.isfinite(center).all():
                 raise InvalidInputError(f"origin must be a finite (x, y) pair [m], got {origin!r}")
         self._origin = center if origin is not None else None
-        self._flat = flatten(units, center)
-        self._radii = np.array([influence_radius(u.repulsion, self._tolerance) for u in units])
+        self._flat = flatten(units, center) if _flat is None else _flat
+        self._radii = _influence_radii(units, self._tolerance)
         ai = self._flat.ainv  # largest eigenvalue of A^-1 = 1 / smallest of A
         lam = 0.5 * (ai[:, 0] + ai[:, 2]) + np.hypot(0.5 * (ai[:, 0] - ai[:, 2]), ai[:, 1])
         self._length_scale = float(1.0 / math.sqrt(lam.max()))
@@ -337,6 +338,23 @@ class RiskField:
             out[u.kind] = out.get(u.kind, 0) + 1
         return out
 
+    def extended(self, units: Sequence[Unit]) -> RiskField:
+        """This field's units followed by ``units``: same extent, tolerance, metadata and origin.
+
+        Equal to ``RiskField(field.units + units, origin=field.flat.origin, ...)``, but only
+        the new units are flattened (the live airspace adds zones to a city this way).
+        """
+        extra = tuple(units)
+        for i, u in enumerate(extra):
+            if not isinstance(u, Unit):
+                raise InvalidInputError(f"units[{i}] must be a skyroute Unit, got {type(u).__name__}")
+        origin = self._flat.origin
+        flat = concat_flat(self._flat, flatten(extra, origin)) if extra else self._flat
+        return RiskField(
+            self._units + extra, extent=self._extent, tolerance=self._tolerance, metadata=self._metadata,
+            origin=(float(origin[0]), float(origin[1])), _flat=flat,
+        )  # fmt: skip
+
     def replace(
         self,
         *,
@@ -361,3 +379,12 @@ class RiskField:
     def __repr__(self) -> str:
         kinds = ", ".join(f"{k}={v}" for k, v in sorted(self.kind_counts().items()))
         return f"RiskField({len(self)} units: {kinds}; bounds={tuple(round(v, 2) for v in self._bounds)})"
+
+
+def _influence_radii(units: Sequence[Unit], tolerance: float) -> NDArray[np.float64]:
+    """:func:`~skyroute.field.unit.influence_radius` of every unit, in one batched eigen solve."""
+    if tolerance <= 0 or tolerance >= 1:
+        return np.array([influence_radius(u.repulsion, tolerance) for u in units], dtype=np.float64)
+    a = np.array([u.repulsion for u in units], dtype=np.float64).reshape(-1, 2, 2)
+    lam_max = np.linalg.eigvalsh(a)[:, -1]
+    return np.sqrt(lam_max * math.log(1.0 / tolerance))

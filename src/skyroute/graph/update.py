@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from skyroute.decomposition.morton import morton_encode
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.decomposition.update import LeafPatch, cell_ranges, expand_ranges
+from skyroute.graph._adjacency_kernel import merge_rows_kernel
 from skyroute.graph.adjacency import Adjacency, edge_keys, from_keys, probe_edges
 
 __all__ = ["patch_adjacency", "touching_leaves"]
@@ -53,23 +54,23 @@ def touching_leaves(dec: Decomposition, regions: NDArray[np.int64]) -> NDArray[n
 
 
 def patch_adjacency(old: Adjacency, patch: LeafPatch) -> Adjacency:
-    """The adjacency of ``patch.decomposition`` from ``old``, the adjacency of the old one."""
+    """The adjacency of ``patch.decomposition`` from ``old``, the adjacency of the old one.
+
+    Old rows are renumbered and merged with the edges probed around the changed region
+    in one compiled pass; no per-edge temporaries.
+    """
     dec = patch.decomposition
     n = len(dec)
-    kept = patch.kept
-    rows = np.repeat(np.arange(len(kept), dtype=np.int64), np.diff(old.indptr))
-    r = kept[rows]
-    c = kept[old.indices]
-    ok = (r >= 0) & (c >= 0)
-    old_keys = r[ok] * np.int64(n) + c[ok]  # sorted: kept is increasing
+    kept = np.ascontiguousarray(patch.kept, dtype=np.int64)
+    old_of_new = np.full(n, -1, dtype=np.int64)
+    k = np.flatnonzero(kept >= 0)
+    old_of_new[kept[k]] = k
     sources = np.union1d(patch.added, touching_leaves(dec, patch.regions))
     src, dst = probe_edges(dec, sources)
-    new_keys = edge_keys(src, dst, n)
-    if len(old_keys):
-        pos = np.searchsorted(old_keys, new_keys)
-        present = (pos < len(old_keys)) & (old_keys[np.minimum(pos, len(old_keys) - 1)] == new_keys)
-        add = new_keys[~present]
-    else:
-        add = new_keys
-    merged = np.insert(old_keys, np.searchsorted(old_keys, add), add)
-    return from_keys(merged, n)
+    add = from_keys(edge_keys(src, dst, n), n)
+    indptr, indices = merge_rows_kernel(
+        old.indptr, old.indices, kept, old_of_new, add.indptr, np.ascontiguousarray(add.indices)
+    )
+    indptr.setflags(write=False)
+    indices.setflags(write=False)
+    return Adjacency(indptr=indptr, indices=indices)

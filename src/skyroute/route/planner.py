@@ -19,7 +19,8 @@ from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.common.validate import as_point, is_finite_number
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.field.risk_field import RiskField
-from skyroute.graph.adjacency import Adjacency, adjacency
+from skyroute.graph.adjacency import Adjacency
+from skyroute.graph.adjacency import adjacency as build_adjacency
 from skyroute.graph.astar import WorkspacePool, astar
 from skyroute.graph.cost import (
     COST_NAMES,
@@ -78,6 +79,10 @@ class Planner:
         Keep the float64 edge weights (8 bytes per directed edge) for the search, or let the
         search compute them from the per-leaf scale (no memory per edge, same bits, slower).
         Default: stored up to :data:`STORED_WEIGHTS_MAX_EDGES` edges.
+    adjacency
+        The decomposition's leaf graph when the caller already has it (the live airspace
+        patches it after each change); default: built here
+        (:func:`~skyroute.graph.adjacency.adjacency`).
 
     Attributes
     ----------
@@ -120,6 +125,7 @@ class Planner:
         field: RiskField | None = None,
         refine: bool | None = None,
         store_weights: bool | None = None,
+        adjacency: Adjacency | None = None,
     ) -> None:
         if not isinstance(decomposition, Decomposition):
             raise InvalidInputError(
@@ -145,7 +151,12 @@ class Planner:
         if refine and (field is None or not objective):
             raise InvalidInputError("refine=True needs field= and the 'objective' cost")
         self.refine = bool(objective and field is not None) if refine is None else refine
-        adj: Adjacency = adjacency(decomposition)
+        if adjacency is None:
+            adj: Adjacency = build_adjacency(decomposition)
+        elif not isinstance(adjacency, Adjacency) or len(adjacency.indptr) != len(decomposition) + 1:
+            raise InvalidInputError("adjacency must be the Adjacency of this decomposition (a row per leaf)")
+        else:
+            adj = adjacency
         self.adjacency = adj
         if objective:
             self._scale = objective_scale(decomposition, risk_weight=self.risk_weight)
