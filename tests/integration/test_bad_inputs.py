@@ -232,3 +232,35 @@ def test_format_without_output_is_refused(capsys):
     )  # fmt: skip
     assert code == 2
     _assert_one_error(err, "--format kml needs -o")
+
+
+def test_output_with_an_unknown_extension_is_refused_before_planning(tmp_path, capsys):
+    from skyroute import default_map_path
+
+    out = tmp_path / "route.shp"
+    code, stdout, err = _run(
+        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
+        "--to", "60.1690,24.9480", "-o", str(out),
+    )  # fmt: skip
+    assert code == 2
+    _assert_one_error(err, "-o ", "'.shp'", "--format")
+    assert "route:" not in stdout and "format=" not in err and not out.exists()
+    code, _, err = _run(
+        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
+        "--to", "60.1690,24.9480", "-o", str(out), "--format", "gpx", "-q",
+    )  # fmt: skip
+    assert code == 0, err
+    assert out.read_text(encoding="utf-8").startswith("<?xml") and "<gpx" in out.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("option", ["--home-elevation", "--ground-amsl", "--ground-wgs84"])
+@pytest.mark.parametrize("value", ["nan", "inf", "high"])
+def test_bad_ground_elevations_exit_2(capsys, option, value):
+    from skyroute import default_map_path
+
+    argv = ["plan", str(default_map_path()), "--altitude", "20", "--from", "60.17,24.94"]
+    with pytest.raises(SystemExit) as info:
+        main([*argv, "--to", "60.171,24.941", option, value])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"{option} must be a" in err and "Traceback" not in err

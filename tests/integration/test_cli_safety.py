@@ -334,3 +334,20 @@ def test_bench_help_says_where_the_shared_maps_are(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "$SKYROUTE_SHARED_DATA" in text and "../shared/data/cities" in text
     assert str(shared_cities_dir()) in text.replace(" ", "") or str(shared_cities_dir()) in text
+
+
+def test_a_gate_narrower_than_the_cells_or_the_clearance(tmp_path, capsys):
+    """A yard with a 2 m gate: too narrow for 3 m cells (say so, and what to change), shut by a
+    1.5 m clearance (enclosed), flown with 0.5 m cells."""
+    walls = [(0, 0, 10, 100), (90, 0, 100, 100), (10, 90, 90, 100), (10, 0, 49, 10), (51, 0, 90, 10),
+             (-150, -150, -140, -140), (200, 200, 210, 210)]  # fmt: skip
+    path = _map(tmp_path, [([_box(*w)], {"height": 30, "osm_id": f"way/{i}"}) for i, w in enumerate(walls)])
+    base = ["plan", path, "--altitude", "20", "--from", _latlon(-100, -100), "--to", _latlon(50, 50)]
+    code, _, err = run(capsys, *base, "--clearance", "0", "--min-cell", "3")
+    assert code == 3 and "only through gaps narrower than the decomposition's cells" in err
+    assert "--min-cell" in err and "enclosed" not in err
+    code, _, err = run(capsys, *base, "--clearance", "1.5")
+    assert code == 3 and "is enclosed by buildings (" in err and "building way/3" in err
+    code, stdout, err = run(capsys, *base, "--clearance", "0", "--min-cell", "0.5")
+    assert code == 0, err
+    assert "verified clearance" in stdout

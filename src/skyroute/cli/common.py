@@ -43,6 +43,7 @@ __all__ = [
     "describe_heights",
     "fence_clip_circle",
     "field_summary",
+    "finite_arg",
     "is_saved_build",
     "join_negative_coordinates",
     "load_map",
@@ -143,6 +144,21 @@ def nonnegative_arg(name: str) -> Callable[[str], float]:
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
         if not (math.isfinite(v) and v >= 0):
             raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {text!r}")
+        return v
+
+    return conv
+
+
+def finite_arg(name: str) -> Callable[[str], float]:
+    """An argparse ``type`` accepting any finite number (negative too); errors name the option."""
+
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number, got {text!r}")
         return v
 
     return conv
@@ -340,10 +356,18 @@ def add_zone_options(p: argparse.ArgumentParser) -> None:
         help="identifier of a REQ_AUTHORISATION zone the operator may enter; repeatable",
     )  # fmt: skip
     p.add_argument(
-        "--ground-amsl", type=float, default=None, help="ground elevation above mean sea level [m]"
+        "--ground-amsl",
+        type=finite_arg("--ground-amsl"),
+        default=None,
+        metavar="M",
+        help="ground elevation above mean sea level [m], for zones given above MSL and plan's GPX <ele>",
     )
     p.add_argument(
-        "--ground-wgs84", type=float, default=None, help="ground height above the WGS84 ellipsoid [m]"
+        "--ground-wgs84",
+        type=finite_arg("--ground-wgs84"),
+        default=None,
+        metavar="M",
+        help="ground height above the WGS84 ellipsoid [m], for zones given above it and plan's GeoJSON z",
     )
 
 

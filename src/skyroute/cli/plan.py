@@ -22,6 +22,7 @@ from skyroute.cli.common import (
     check_output_path,
     describe_heights,
     field_summary,
+    finite_arg,
     is_saved_build,
     load_map,
     load_map_with_airspace,
@@ -90,7 +91,7 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--firmware", choices=("px4", "ardupilot"), default="px4",
                    help="autopilot of a .plan mission (default: px4)")  # fmt: skip
     p.add_argument(
-        "--home-elevation", type=float, default=None, metavar="M",
+        "--home-elevation", type=finite_arg("--home-elevation"), default=None, metavar="M",
         help="elevation of the take-off point above mean sea level [m]: GPX <ele> is then written "
              "(M + altitude, above sea level as GPX means it); GeoJSON z needs --ground-wgs84 (height "
              "above the WGS84 ellipsoid). Without them, files carry the altitude above take-off only "
@@ -227,6 +228,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         raise InvalidInputError(f"--format {args.format} needs -o FILE (or -o - for standard output)")
     if args.output is not None:
         check_output_path(args.output, inputs=[args.map, args.restrictions])
+        _check_output_format(args.output, args.format)
     try:
         city, dec, live = load_map_with_airspace(args, progress)
     except OpenSkyError as exc:
@@ -344,16 +346,26 @@ def _ground(args: argparse.Namespace) -> Any:
     from skyroute.airspace import Ground
 
     home, amsl = getattr(args, "home_elevation", None), getattr(args, "ground_amsl", None)
-    for name, v in (("--home-elevation", home), ("--ground-amsl", amsl),
-                    ("--ground-wgs84", getattr(args, "ground_wgs84", None))):  # fmt: skip
-        if v is not None and not math.isfinite(v):
-            raise InvalidInputError(f"{name} must be a finite number of metres, got {v!r}")
     if home is not None and amsl is not None and home != amsl:
         raise InvalidInputError(
             f"--home-elevation {home:g} and --ground-amsl {amsl:g} disagree; both are the take-off "
             "ground's elevation above mean sea level: give one"
         )
     return Ground(amsl_m=home if home is not None else amsl, wgs84_m=getattr(args, "ground_wgs84", None))
+
+
+def _check_output_format(output: str, fmt: str | None) -> None:
+    """Refuse, before any planning, an ``-o`` whose extension names no format when ``--format`` is absent."""
+    from pathlib import Path
+
+    from skyroute.export import EXTENSIONS
+
+    if fmt is not None or output == "-" or Path(output).suffix.lower() in EXTENSIONS:
+        return
+    raise InvalidInputError(
+        f"-o {output}: cannot tell the route format from the extension {Path(output).suffix!r}; name the "
+        f"file {', '.join(EXTENSIONS)}, or give --format geojson|plan|kml|gpx"
+    )
 
 
 def _emit(

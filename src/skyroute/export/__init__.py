@@ -14,9 +14,10 @@ from skyroute.export.gpx import route_gpx, routes_gpx
 from skyroute.export.kml import route_kml, routes_kml
 from skyroute.export.mission import Firmware, MissionOptions, route_plan
 from skyroute.export.reader import read_routes
-from skyroute.export.writer import FORMATS, ExportFormat, write_route, write_routes
+from skyroute.export.writer import EXTENSIONS, FORMATS, ExportFormat, write_route, write_routes
 
 __all__ = [
+    "EXTENSIONS",
     "FORMATS",
     "ExportFormat",
     "Firmware",

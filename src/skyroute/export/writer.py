@@ -40,6 +40,7 @@ import logging
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Literal
 
 from numpy.typing import ArrayLike
@@ -60,7 +61,7 @@ from skyroute.export.kml import _kml
 from skyroute.export.mission import MissionOptions, _plan
 from skyroute.map.geozone import Ground
 
-__all__ = ["FORMATS", "ExportFormat", "write_route", "write_routes"]
+__all__ = ["EXTENSIONS", "FORMATS", "ExportFormat", "write_route", "write_routes"]
 
 logger = logging.getLogger(__name__)
 
@@ -68,13 +69,15 @@ ExportFormat = Literal["geojson", "plan", "kml", "gpx"]
 
 #: Export formats, in the order error messages list them.
 FORMATS: tuple[str, ...] = ("geojson", "plan", "kml", "gpx")
-_EXTENSIONS: dict[str, str] = {
+EXTENSIONS: Mapping[str, str] = MappingProxyType({
     ".geojson": "geojson",
     ".json": "geojson",
     ".plan": "plan",
     ".kml": "kml",
     ".gpx": "gpx",
-}
+})  # fmt: skip
+"""File extension (lower case) -> the export format :func:`write_route` picks for it."""
+_EXTENSIONS = EXTENSIONS
 
 
 def _resolve_format(path: str | os.PathLike[str], format: str | None) -> str:
