@@ -31,6 +31,7 @@ MODULES = [
     "skyroute.serve.limits",
     "skyroute.serve.metrics",
     "skyroute.serve.problem",
+    "skyroute.serve.zones",
     "skyroute.viz.html",
     "skyroute.cli.serve",
     "skyroute.map.geozone",

@@ -12,11 +12,18 @@ Endpoints (JSON, versioned under ``/v1``; the OpenAPI document is at
   :attr:`ServiceLimits.max_batch` pairs.
 - ``GET /v1/maps/{id}/cells?bbox=minlon,minlat,maxlon,maxlat``: the leaves meeting the box (GeoJSON).
 - ``GET /v1/maps/{id}/buildings``: the buildings (GeoJSON) the web page draws.
+- ``GET /v1/maps/{id}/zones``: the live no-fly zones (GeoJSON, lon/lat); ``POST`` the same
+  path with a zone document (GeoJSON no-fly areas, ED-269 or ED-318, as
+  :func:`skyroute.map.geozone_file.read_zones` reads) adds its zones (201);
+  ``DELETE /v1/maps/{id}/zones/{zone_id}`` removes one. Plans that start after the
+  answer avoid the new zones and are verified against their exact shapes
+  (:mod:`skyroute.serve.zones`).
 - ``GET /healthz``, ``GET /metrics`` (Prometheus text), ``GET /`` (the web planner page).
 
 Errors are RFC 9457 problem details (:mod:`skyroute.serve.problem`): 400 malformed
 JSON, 422 invalid input (the ``errors`` member names each field), 401 missing or
-wrong API key, 404 unknown map or path, 409 no route, 413 body too large, 500
+wrong API key, 404 unknown map, zone or path, 409 no route (or a zone identifier
+already held, or live zones on a saved build), 413 body too large, 500
 (never with a traceback). Planning runs in a thread pool, never on the event
 loop. Routes are planned as ``skyroute plan`` plans them (the library's default
 objective), and every route returned has been verified against the map's exact
@@ -51,9 +58,16 @@ from skyroute.serve.catalog import (
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.metrics import Metrics
 from skyroute.serve.problem import PROBLEM_JSON, ServiceProblem, problem_body, problem_bytes
+from skyroute.serve.zones import (
+    LiveZones,
+    UnknownZoneError,
+    ZoneConflictError,
+    ZoneInputError,
+    ZonesUnavailableError,
+)
 
 try:
-    from fastapi import FastAPI, Query, Request
+    from fastapi import Body, FastAPI, Query, Request
     from fastapi.exceptions import RequestValidationError
     from fastapi.responses import HTMLResponse, PlainTextResponse, Response
     from fastapi.staticfiles import StaticFiles
@@ -465,7 +479,8 @@ def create_app(
             return _json(await run(m.cells_compact))
 
         def work() -> dict[str, Any]:
-            return layers.cells_geojson(m.decomposition, m.geo, box_m=box_m, max_cells=limits.max_cells)
+            dec = m.view().decomposition  # with the live zones
+            return layers.cells_geojson(dec, m.geo, box_m=box_m, max_cells=limits.max_cells)
 
         try:
             doc = await run(work)
@@ -534,6 +549,62 @@ def create_app(
         ok = sum(1 for r in results if r["status"] == 200)
         return _json({"map": m.map_id, "count": len(results), "ok": ok, "failed": len(results) - ok,
                       "results": results})  # fmt: skip
+
+    # -- live zones ---------------------------------------------------------------------------
+    def zones_of(m: ServedMap) -> LiveZones:
+        try:
+            return m.zones
+        except ZonesUnavailableError as exc:
+            raise ServiceProblem(409, "zones-unavailable", str(exc)) from exc
+
+    zone_responses: dict[int | str, dict[str, Any]] = {
+        400: {"description": "malformed JSON"}, 401: {"description": "API key missing or wrong"},
+        404: {"description": "unknown map or zone"},
+        409: {"description": "a zone with that identifier is held, or the map takes no live zones"},
+        413: {"description": "body too large"}, 422: {"description": "invalid zone (see errors[].field)"},
+    }  # fmt: skip
+
+    @app.get("/v1/maps/{map_id}/zones", tags=["zones"], summary="the live no-fly zones (GeoJSON, lon/lat)",
+             responses=zone_responses)  # fmt: skip
+    async def list_zones(map_id: str) -> Response:
+        zones = zones_of(get_map(map_id))
+        return _json(await run(zones.listing), media_type="application/geo+json")
+
+    @app.post("/v1/maps/{map_id}/zones", tags=["zones"], summary="add live no-fly zones", status_code=201,
+              responses={201: {"description": "the zones added (GeoJSON Features, lon/lat)"},
+                         **zone_responses})  # fmt: skip
+    async def add_zones(
+        map_id: str,
+        body: Annotated[
+            Any,
+            Body(description="a zone document: GeoJSON no-fly areas (a Feature or FeatureCollection: "
+                 "Polygon, MultiPolygon, or Point with radius_m; optional id, name, restriction, "
+                 "lower_m, upper_m, start, end), an ED-269 UASZoneList or an ED-318 FeatureCollection; "
+                 "WGS84 [lon, lat]"),
+        ],
+    ) -> Response:  # fmt: skip
+        m = get_map(map_id)
+        zones = zones_of(m)
+        try:
+            out = await run(lambda: zones.add(body, warm_risk_weight=DEFAULT_RISK_WEIGHT))
+        except ZoneInputError as exc:
+            raise ServiceProblem(422, "invalid-zone", str(exc), errors=exc.errors) from exc
+        except ZoneConflictError as exc:
+            raise ServiceProblem(409, "zone-exists", str(exc)) from exc
+        log.info("map %s: zones added: %s", m.map_id, ", ".join(f["id"] for f in out["zones"]))
+        return _json({"map": m.map_id, **out}, status=201)
+
+    @app.delete("/v1/maps/{map_id}/zones/{zone_id:path}", tags=["zones"], summary="remove a live zone",
+                responses=zone_responses)  # fmt: skip
+    async def delete_zone(map_id: str, zone_id: str) -> Response:
+        m = get_map(map_id)
+        zones = zones_of(m)
+        try:
+            out = await run(lambda: zones.remove(zone_id, warm_risk_weight=DEFAULT_RISK_WEIGHT))
+        except UnknownZoneError as exc:
+            raise ServiceProblem(404, "unknown-zone", str(exc)) from exc
+        log.info("map %s: zone removed: %s", m.map_id, zone_id)
+        return _json({"map": m.map_id, **out})
 
     if page:
         from skyroute.serve import page as _page

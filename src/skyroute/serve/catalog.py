@@ -18,7 +18,6 @@ import math
 import re
 import threading
 import time
-from collections import OrderedDict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,8 +29,10 @@ import skyroute
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.decomposition import Decomposition
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
+from skyroute.map.city_map import CityMap
 from skyroute.route.verify import RouteVerification, verify_route
 from skyroute.serve import layers
+from skyroute.serve.zones import AirspaceView, LiveZones, ZoneStore, ZonesUnavailableError
 
 __all__ = [
     "DEFAULT_CRUISE_SPEED_M_S",
@@ -100,15 +101,21 @@ class ServedMap:
         Its decomposition (local metres).
     name
         Display name.
+    zone_store
+        Where live zones posted to this map are recorded (default: in this
+        process; a file for several service processes). Live zones need a
+        :class:`~skyroute.CityMap`; a saved build takes none.
     """
 
     map_id: str
     geo: Any
     decomposition: Decomposition
     name: str = ""
-    _planners: OrderedDict[float, skyroute.Planner] = field(default_factory=OrderedDict, repr=False)
+    zone_store: ZoneStore | None = field(default=None, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _cache: dict[str, Any] = field(default_factory=dict, repr=False)
+    _static: AirspaceView | None = field(default=None, init=False, repr=False)
+    _zones: LiveZones | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.map_id, str) or not _ID_RE.match(self.map_id):
@@ -128,6 +135,32 @@ class ServedMap:
             )
         if not self.name:
             self.name = str(getattr(self.geo, "name", None) or self.map_id)
+        self._static = AirspaceView(0, self.decomposition, self.geo.field)
+        if isinstance(self.geo, CityMap):
+            self._zones = LiveZones(self.geo, self.decomposition, store=self.zone_store)
+
+    @property
+    def zones(self) -> LiveZones:
+        """The map's live zones.
+
+        Raises
+        ------
+        ZonesUnavailableError
+            For a saved build (zones change the decomposition: serve the map file).
+        """
+        if self._zones is None:
+            raise ZonesUnavailableError(
+                f"map {self.map_id!r} is a saved build: live zones need the building map itself "
+                "(serve the map file instead of its build)"
+            )
+        return self._zones
+
+    def view(self) -> AirspaceView:
+        """The airspace plans see now: the map with its live zones (see :mod:`skyroute.serve.zones`)."""
+        if self._zones is not None:
+            return self._zones.view()
+        assert self._static is not None
+        return self._static
 
     def warm(self) -> None:
         """Build the default planner and the verification index now, not on the first request."""
@@ -185,11 +218,14 @@ class ServedMap:
             return self._cache["buildings"]  # type: ignore[no-any-return]
 
     def cells_compact(self) -> dict[str, Any]:
-        """Every leaf in the page's compact form (:func:`skyroute.serve.layers.cells_compact`), built once."""
+        """Every leaf of the current airspace (compact form: :func:`~skyroute.serve.layers.cells_compact`)."""
+        view = self.view()
         with self._lock:
-            if "cells" not in self._cache:
-                self._cache["cells"] = layers.cells_compact(self.decomposition, self.geo)
-            return self._cache["cells"]  # type: ignore[no-any-return]
+            cached = self._cache.get("cells")
+            if cached is None or cached[0] is not view:  # the live zones changed the leaves
+                cached = (view, layers.cells_compact(view.decomposition, self.geo))
+                self._cache["cells"] = cached
+            return cached[1]  # type: ignore[no-any-return]
 
     def height_legend(self) -> list[dict[str, Any]]:
         table = getattr(self.geo, "buildings", None)
@@ -202,23 +238,13 @@ class ServedMap:
 
     # -- planning -----------------------------------------------------------------------------
     def planner(self, risk_weight: float) -> skyroute.Planner:
-        """The planner of the objective ``J = integral of (1 + risk_weight * r) ds`` (LRU of 8 weights).
+        """The planner of the objective ``J = integral of (1 + risk_weight * r) ds`` on the current airspace.
 
         The same planner as ``skyroute plan --risk-weight W`` builds: the library's
-        default objective, refined against the map's risk field.
+        default objective, refined against the map's risk field (with its live zones).
+        Built once per weight and airspace (LRU of 8 weights).
         """
-        w = float(risk_weight)
-        with self._lock:
-            p = self._planners.get(w)
-            if p is not None:
-                self._planners.move_to_end(w)
-                return p
-        p = skyroute.Planner(self.decomposition, risk_weight=w, field=self.field)
-        with self._lock:
-            self._planners[w] = p
-            while len(self._planners) > _PLANNER_CACHE:
-                self._planners.popitem(last=False)
-        return p
+        return self.view().planner(risk_weight)
 
     def to_local(self, lonlat: tuple[float, float], field_name: str) -> NDArray[np.float64]:
         """Project a (lon, lat) point and check it lies on the map."""
@@ -268,11 +294,11 @@ class ServedMap:
         if len(points_lonlat) < 2 or len(names) != len(points_lonlat):
             raise InvalidInputError(f"a route needs at least 2 points, got {len(points_lonlat)}")
         pts = [self.to_local(p, n) for p, n in zip(points_lonlat, names, strict=True)]
-        field = self.field
-        if not snap_m:
-            for xy, n in zip(pts, names, strict=True):
-                self.check_point(xy, n)
-        planner = self.planner(risk_weight)
+        view = self.view()  # one airspace for the whole request, even if a zone changes meanwhile
+        field = view.field
+        for xy, n in zip(pts, names, strict=True):
+            self.check_point(xy, n, view=view, zones_only=bool(snap_m))
+        planner = view.planner(risk_weight)
         legs = []
         for i in range(len(pts) - 1):
             try:
@@ -285,7 +311,7 @@ class ServedMap:
                 raise PointError(which, msg.split(" ", 1)[1] if " " in msg else msg) from exc
         way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
         search_s = sum(leg.time_s for leg in legs)
-        report = self.verify(way)
+        report = self.verify(way, view=view)
         m = skyroute.evaluate_route(way, field)
         lonlat = np.asarray(self.geo.to_lonlat(way), dtype=np.float64)
         alt = self.altitude_m
@@ -309,17 +335,36 @@ class ServedMap:
             "risk_weight": float(risk_weight),
             "snapped_m": [round(legs[0].snapped_m[0], 3), round(legs[-1].snapped_m[1], 3)],
             "verified": True,
+            "airspace_version": view.version,
+            "zones_applied": list(view.zones),
             "planner": f"skyroute {skyroute.__version__}",
         }
         return PlannedRoute(waypoints_m=way, waypoints_lonlat=lonlat, altitude_m=alt if math.isfinite(alt)
                             else 0.0, properties=props)  # fmt: skip
 
-    def check_point(self, xy: NDArray[np.float64], field_name: str) -> None:
-        """Refuse a point (local metres) inside an obstacle or its clearance margin, naming the obstacle.
+    def check_point(
+        self,
+        xy: NDArray[np.float64],
+        field_name: str,
+        *,
+        view: AirspaceView | None = None,
+        zones_only: bool = False,
+    ) -> None:
+        """Refuse a point (local metres) inside an obstacle or its clearance margin, or inside a zone.
 
-        The check of ``skyroute plan`` (:func:`~skyroute.route.verify.verify_route` on the point).
+        The check of ``skyroute plan`` (:func:`~skyroute.route.verify.verify_route` on
+        the point), plus the live zones of ``view`` (default: the current airspace).
+        With ``zones_only`` (a request with ``snap_m``) only the zones are checked:
+        the planner moves a point out of a building, never out of a no-fly zone.
         """
-        report = verify_route(np.asarray(xy, dtype=np.float64).reshape(1, 2), self.geo, check_area=False)
+        view = view if view is not None else self.view()
+        pt = np.asarray(xy, dtype=np.float64).reshape(1, 2)
+        if not zones_only:
+            report = view.verify(pt, self.geo, check_area=False)
+        elif view.blocking is not None:
+            report = verify_route(pt, view.blocking, clearance_m=0.0, check_area=False)
+        else:
+            return
         if report.ok:
             return
         v = report.violations[0]
@@ -327,20 +372,27 @@ class ServedMap:
             where = f"within the {report.clearance_m:g} m clearance of {v.label}"
         else:
             where = f"inside {v.label}"
-        raise PointError(field_name, f"the point is {where}; pick a point in open air or give snap_m")
+        hint = "" if zones_only else " or give snap_m"
+        raise PointError(field_name, f"the point is {where}; pick a point in open air{hint}")
 
-    def verify(self, waypoints_m: NDArray[np.float64]) -> RouteVerification:
+    def verify(
+        self, waypoints_m: NDArray[np.float64], *, view: AirspaceView | None = None
+    ) -> RouteVerification:
         """Verify a route exactly (:func:`~skyroute.route.verify.verify_route`); refuse it if it fails.
 
-        Returns the verification report of a safe route.
+        Checked against the map's exact blocking geometry and the blocking live
+        zones of ``view`` (default: the current airspace). Returns the report of a
+        safe route.
 
         Raises
         ------
         RouteVerificationError
-            With the report's violations, when the route touches a building or
-            no-fly restriction, comes closer than the map's clearance, or leaves the map.
+            With the report's violations, when the route touches a building,
+            no-fly restriction or zone, comes closer than the map's clearance, or
+            leaves the map.
         """
-        report = verify_route(waypoints_m, self.geo)
+        view = view if view is not None else self.view()
+        report = view.verify(waypoints_m, self.geo)
         if not report.ok:
             text = report.message(what="the planned route", to_lonlat=self.geo.to_lonlat)
             log.error("map %s: %s", self.map_id, text)
