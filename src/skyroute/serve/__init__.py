@@ -7,6 +7,9 @@
 - :mod:`skyroute.serve.page`: the web planner page (MapLibre GL JS, vendored
   under ``static/vendor``), served at ``/`` or written as one self-contained
   file by ``skyroute view``.
+- :mod:`skyroute.serve.zones`: live no-fly zones of a served map
+  (:class:`LiveZones` on :class:`~skyroute.airspace.LiveAirspace`, immutable
+  airspace views, :class:`ZoneStore` shared by the service's processes).
 - :mod:`skyroute.serve.layers`: the page's map layers as GeoJSON / JSON.
 - :mod:`skyroute.serve.limits`, :mod:`skyroute.serve.metrics`,
   :mod:`skyroute.serve.problem`: request limits, Prometheus metrics and
@@ -21,8 +24,9 @@ from typing import Any
 
 from skyroute.serve.catalog import MapCatalog, PlannedRoute, ServedMap
 from skyroute.serve.limits import ServiceLimits
+from skyroute.serve.zones import LiveZones, ZoneStore
 
-__all__ = ["MapCatalog", "PlannedRoute", "ServedMap", "ServiceLimits", "create_app"]
+__all__ = ["LiveZones", "MapCatalog", "PlannedRoute", "ServedMap", "ServiceLimits", "ZoneStore", "create_app"]
 
 
 def __getattr__(name: str) -> Any:
