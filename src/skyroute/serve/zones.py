@@ -48,6 +48,7 @@ from skyroute.common.atomic import atomic_write_text
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.field.risk_field import RiskField
 from skyroute.field.unit import Unit
+from skyroute.graph.adjacency import Adjacency
 from skyroute.map.city_map import CityMap
 from skyroute.map.geozone import Zone
 from skyroute.map.geozone_file import read_zones
@@ -191,6 +192,9 @@ class AirspaceView:
         Identifiers of the zones that apply (blocking or conditional).
     at
         The time the zones were evaluated at (UTC), or None before any zone.
+    adjacency
+        The decomposition's leaf adjacency when already known (the live
+        airspace patches it), else None (each planner builds it).
     """
 
     version: int
@@ -199,6 +203,7 @@ class AirspaceView:
     blocking: RiskField | None = None
     zones: tuple[str, ...] = ()
     at: dt.datetime | None = None
+    adjacency: Adjacency | None = None
     _planners: OrderedDict[float, Planner] = dataclasses.field(default_factory=OrderedDict, repr=False)
     _lock: threading.Lock = dataclasses.field(default_factory=threading.Lock, repr=False)
 
@@ -210,7 +215,7 @@ class AirspaceView:
             if p is not None:
                 self._planners.move_to_end(w)
                 return p
-        p = Planner(self.decomposition, risk_weight=w, field=self.field)
+        p = Planner(self.decomposition, risk_weight=w, field=self.field, adjacency=self.adjacency)
         with self._lock:
             self._planners[w] = p
             while len(self._planners) > _PLANNER_CACHE:
@@ -354,8 +359,9 @@ class LiveZones:
             props = {"restriction": True, "id": ident, "name": z.name, "zone_restriction": z.restriction}
             units.append(Unit(live.zone_shape(ident), unit.repulsion, properties=props))
         blocking = RiskField(units, extent=self.city.field.extent) if units else None
-        view = AirspaceView(version, live.decomposition, live.field, blocking, tuple(live.active), live.at)
-        return view
+        return AirspaceView(
+            version, live.decomposition, live.field, blocking, tuple(live.active), live.at, live.adjacency
+        )
 
     def _sync(self) -> None:
         """Bring the live airspace to the store's record (call with the lock held)."""
