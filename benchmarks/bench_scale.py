@@ -1,7 +1,7 @@
 """Metro scale (issue 12): decomposition, graph, memory and long queries from 1 km to 10 km.
 
 Run: python benchmarks/bench_scale.py [--sizes 1,2,5,10] [--min-cells 2,4] [--queries 50]
-     [--out docs/bench-results] [--no-save]
+     [--exact-queries 50] [--suboptimality 0.2,0.5] [--out docs/bench-results] [--no-save]
 
 Setting: synthetic_city(size_m=S, n_buildings=200 * (S / 1 km)^2, seed=1, repulsion=100 I),
 so 20,000 buildings at 10 km; decompose(field, min_cell_m=M) with the default extent
@@ -11,7 +11,9 @@ child process, one after the other, so "peak RSS" is that configuration's own pe
 kernels on a small map, it times the decomposition, the graph (Planner: adjacency,
 costs), saving the build and opening it memory-mapped, and --queries seeded queries
 between free points (risk <= 0.2) at least half the city width apart: plain A*
-(optimal) and weighted A* (suboptimality 0.2). Prints one table row per
+(optimal; the first --exact-queries of them) and weighted A* at each --suboptimality
+(``Planner.plan(..., suboptimality=e)``: leaf-path cost at most (1 + e) x the optimum;
+the measured excess over the optimum is printed). Prints one table row per
 configuration, writes scale.json and scale.png (time and memory against leaves)
 to --out.
 """
@@ -49,7 +51,9 @@ def _queries(field, size_m: float, n: int, seed: int) -> list[tuple[np.ndarray, 
     return out
 
 
-def run_one(size_km: float, min_cell_m: float, n_queries: int, save: bool) -> dict:
+def run_one(
+    size_km: float, min_cell_m: float, n_queries: int, save: bool, n_exact: int, subs: list[float]
+) -> dict:
     """One configuration, in this (fresh) process."""
     import skyroute
     from skyroute import Planner, decompose, synthetic_city
@@ -100,26 +104,33 @@ def run_one(size_km: float, min_cell_m: float, n_queries: int, save: bool) -> di
             assert len(opened) == len(dec)
             del opened
     qs = _queries(field, size_m, n_queries, seed=0)
-    for key, sub in (("exact", 0.0), ("weighted", 0.2)):
-        times, cpus, lengths, costs, expanded = [], [], [], [], []
-        for a, b in qs:
+    costs: dict[str, list[float]] = {}
+    row["modes"] = []
+    for key, sub in (("exact", 0.0), *((f"w{e:g}", e) for e in subs)):
+        times, cpus, cost, expanded = [], [], [], []
+        for a, b in qs[:n_exact] if key == "exact" else qs:
             c, t = time.process_time(), time.perf_counter()
             r = planner.plan(a, b, suboptimality=sub)
             times.append(time.perf_counter() - t)
             cpus.append(time.process_time() - c)
-            lengths.append(r.length_m)
-            costs.append(r.cost)
+            cost.append(r.cost)
             expanded.append(r.expanded)
+        if not times:
+            continue
         ms = np.array(times) * 1e3
+        row["modes"].append(key)
+        row[f"query_{key}_n"] = len(times)
         row[f"query_{key}_median_ms"] = float(np.median(ms))
         row[f"query_{key}_p99_ms"] = float(np.percentile(ms, 99))
         row[f"query_{key}_cpu_median_ms"] = float(np.median(cpus) * 1e3)
         row[f"query_{key}_cpu_p99_ms"] = float(np.percentile(cpus, 99) * 1e3)
         row[f"query_{key}_expanded_median"] = float(np.median(expanded))
-        row[f"_costs_{key}"] = costs
-    row["weighted_cost_excess_max"] = float(
-        max(w / e - 1.0 for w, e in zip(row.pop("_costs_weighted"), row.pop("_costs_exact"), strict=True))
-    )
+        costs[key] = cost
+    for key in row["modes"]:
+        if key != "exact" and "exact" in costs:
+            ex = np.array(costs[key][: len(costs["exact"])]) / np.array(costs["exact"]) - 1.0
+            row[f"query_{key}_cost_excess_max"] = float(ex.max())
+            row[f"query_{key}_cost_excess_mean"] = float(ex.mean())
     row["query_min_dist_m"] = float(min(np.hypot(*(a - b)) for a, b in qs))
     row["queries"] = len(qs)
     row["peak_rss_gib"] = _rss_gib()
@@ -153,26 +164,32 @@ def main() -> None:
     ap.add_argument("--sizes", default="1,2,5,10", help="city sizes [km], comma separated")
     ap.add_argument("--min-cells", default="2,4", help="min_cell_m values, comma separated")
     ap.add_argument("--queries", type=int, default=50)
+    ap.add_argument(
+        "--exact-queries", type=int, default=None, help="how many of them also run plain A* (default: all)"
+    )
+    ap.add_argument("--suboptimality", default="0.2,0.5", help="weighted A* settings, comma separated")
     ap.add_argument("--out", default="docs/bench-results", help="folder for scale.json and scale.png")
     ap.add_argument("--no-save", action="store_true", help="skip timing save/open of the build")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: run one configuration, print JSON
     args = ap.parse_args()
     if args.one:
         size, mc = (float(v) for v in args.one.split(":"))
-        print(json.dumps(run_one(size, mc, args.queries, not args.no_save)))
+        n_exact = args.queries if args.exact_queries is None else args.exact_queries
+        subs = [float(v) for v in args.suboptimality.split(",") if v.strip()]
+        print(json.dumps(run_one(size, mc, args.queries, not args.no_save, n_exact, subs)))
         return
     print(
         f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
         f"load average at start {os.getloadavg()[0]:.1f}"
     )
-    print(
-        "size | buildings | min cell | leaves | free | decompose | graph | peak RSS | open | "
-        "query median / p99 (A*) | (weighted 0.2) | expanded"
-    )
+    print("size | buildings | min cell | leaves | free | decompose | graph | peak RSS | open")
     rows = []
     for mc in (float(v) for v in args.min_cells.split(",")):
         for size in (float(v) for v in args.sizes.split(",")):
-            cmd = [sys.executable, __file__, "--one", f"{size}:{mc}", "--queries", str(args.queries)]
+            cmd = [sys.executable, __file__, "--one", f"{size}:{mc}", "--queries", str(args.queries),
+                   "--suboptimality", args.suboptimality]  # fmt: skip
+            if args.exact_queries is not None:
+                cmd += ["--exact-queries", str(args.exact_queries)]
             if args.no_save:
                 cmd.append("--no-save")
             out = subprocess.run(cmd, capture_output=True, text=True)
@@ -186,19 +203,29 @@ def main() -> None:
             print(
                 f"{size:g} km | {r['buildings']} | {mc:g} m ({r['smallest_leaf_m']:.2f}) | {r['leaves']:,} | "
                 f"{r['free_leaves']:,} | {r['decompose_s']:.1f} s | {r['graph_s']:.1f} s | "
-                f"{r['peak_rss_gib']:.2f} GiB | {open_s} | {r['query_exact_median_ms']:.0f} / "
-                f"{r['query_exact_p99_ms']:.0f} ms | {r['query_weighted_median_ms']:.0f} / "
-                f"{r['query_weighted_p99_ms']:.0f} ms (cost +{100 * r['weighted_cost_excess_max']:.1f} % max) | "
-                f"{r['query_exact_expanded_median']:.0f}",
+                f"{r['peak_rss_gib']:.2f} GiB | {open_s}",
                 flush=True,
             )
             print(
                 f"    CPU time: decompose {r['decompose_cpu_s']:.1f} s, graph {r['graph_cpu_s']:.1f} s, "
-                f"open {r.get('open_cpu_s', float('nan')):.2f} s, query median / p99 "
-                f"{r['query_exact_cpu_median_ms']:.0f} / {r['query_exact_cpu_p99_ms']:.0f} ms (A*), "
-                f"{r['query_weighted_cpu_median_ms']:.0f} / {r['query_weighted_cpu_p99_ms']:.0f} ms (weighted)",
+                f"open {r.get('open_cpu_s', float('nan')):.2f} s",
                 flush=True,
             )
+            for key in r["modes"]:
+                name = "A* (optimal)" if key == "exact" else f"weighted A*, suboptimality {key[1:]}"
+                excess = (
+                    f"; cost over the optimum +{100 * r[f'query_{key}_cost_excess_mean']:.1f} % mean, "
+                    f"+{100 * r[f'query_{key}_cost_excess_max']:.1f} % max"
+                    if f"query_{key}_cost_excess_max" in r
+                    else ""
+                )
+                print(
+                    f"    queries, {name}: {r[f'query_{key}_n']} of >= {r['query_min_dist_m']:.0f} m, "
+                    f"median {r[f'query_{key}_median_ms']:.0f} ms, p99 {r[f'query_{key}_p99_ms']:.0f} ms "
+                    f"(CPU {r[f'query_{key}_cpu_median_ms']:.0f} / {r[f'query_{key}_cpu_p99_ms']:.0f} ms), "
+                    f"expanded median {r[f'query_{key}_expanded_median']:.0f}{excess}",
+                    flush=True,
+                )
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "scale.json").write_text(json.dumps(rows, indent=1))
