@@ -8,7 +8,7 @@ back (or with ``--think-s`` between requests) for T seconds, and stop. Prints
 requests/s, latency percentiles, the status counts and errors (transport
 failures and any status other than 200).
 
-    python benchmarks/load_service.py --clients 200 --seconds 60
+    python benchmarks/load_service.py --clients 200 --seconds 60 [--workers 2]
 
 Bounded: at most 2000 clients and 600 s; only 127.0.0.1 is ever contacted. The
 client runs in this process (asyncio, raw HTTP/1.1), the server in another, on
@@ -44,10 +44,11 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def start_server(port: int, min_cell_m: float) -> subprocess.Popen[bytes]:
+def start_server(port: int, min_cell_m: float, workers: int, threads: int | None) -> subprocess.Popen[bytes]:
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")}
     cmd = [sys.executable, "-m", "skyroute", "serve", "--host", "127.0.0.1", "--port", str(port),
-           "--min-cell", str(min_cell_m), "-q"]  # fmt: skip
+           "--min-cell", str(min_cell_m), "--workers", str(workers), "-q",
+           *([] if threads is None else ["--threads", str(threads)])]  # fmt: skip
     return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
@@ -173,6 +174,10 @@ def main() -> None:
     ap.add_argument("--think-s", type=float, default=0.0, help="pause of each client between requests [s]")
     ap.add_argument("--url", help="a service already running on 127.0.0.1 (default: start one)")
     ap.add_argument("--min-cell", type=float, default=3.0, help="min cell [m] of the started service's map")
+    ap.add_argument("--workers", type=int, default=1, help="worker processes of the started service")
+    ap.add_argument(
+        "--threads", type=int, default=None, help="planning threads per worker of the started service"
+    )
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     if not (1 <= args.clients <= MAX_CLIENTS and 0 < args.seconds <= MAX_SECONDS and args.think_s >= 0):
@@ -186,7 +191,7 @@ def main() -> None:
     else:
         port = free_port()
         url = f"http://127.0.0.1:{port}"
-        proc = start_server(port, args.min_cell)
+        proc = start_server(port, args.min_cell, args.workers, args.threads)
     try:
         wait_healthy(url, proc)
         map_id, bodies = route_bodies(url, 1000, args.seed)
@@ -203,8 +208,9 @@ def main() -> None:
     ms = np.array(lat) * 1e3
     n = len(lat)
     errors = sum(v for k, v in statuses.items() if k != "200")
+    served = "" if args.url else f" ({args.workers} worker(s), min cell {args.min_cell:g} m)"
     print(f"load_service: {args.clients} clients x {args.seconds:g} s (think {args.think_s:g} s) "
-          f"against {url}{path}, {os.cpu_count()} CPU cores")  # fmt: skip
+          f"against {url}{path}{served}, {os.cpu_count()} CPU cores, load {os.getloadavg()[0]:.2f}")  # fmt: skip
     print(f"  requests      {n} in {wall:.1f} s = {n / wall:.1f} req/s")
     if n:
         p50, p90, p99, p999 = np.percentile(ms, [50, 90, 99, 99.9])

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 
-from skyroute import default_map_path
+from skyroute import default_map_path, load_city
 from skyroute.cli import main as cli_main
 from skyroute.cli.serve import is_loopback
 
@@ -90,6 +91,51 @@ def test_serve_command_serves_the_default_map_with_the_routes_of_skyroute_plan(t
         assert cli.shape == served.shape, (weight, cli.shape, served.shape)
         np.testing.assert_allclose(served, cli, rtol=0, atol=1.5e-7)  # the service rounds to 1e-7 degrees
     assert routes[None].shape != routes[25.0].shape or not np.allclose(routes[None], routes[25.0])
+
+
+def _get(url: str) -> dict:
+    with urllib.request.urlopen(url, timeout=60) as r:
+        return json.loads(r.read())
+
+
+def test_serve_workers_share_live_zones(tmp_path: Path) -> None:
+    a, b = (24.938886, 60.171586), (24.949694, 60.171586)  # (lon, lat), as above
+    with _serve(["--min-cell", "6", "--workers", "2"], tmp_path) as url:
+        pids: set[int] = set()
+        for _ in range(200):  # each request on a new connection: the kernel hands them to either worker
+            pids.add(_get(f"{url}/healthz")["pid"])
+            if len(pids) == 2:
+                break
+        assert len(pids) == 2, pids
+        status, free = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)})
+        assert status == 200
+        coords = free["geometry"]["coordinates"]
+        centre = coords[len(coords) // 2][:2]
+        zone = {"type": "Feature", "properties": {"id": "crane", "radius_m": 40},
+                "geometry": {"type": "Point", "coordinates": centre}}  # fmt: skip
+        status, added = _post(f"{url}/v1/maps/helsinki/zones", zone)
+        assert status == 201, added
+        # whichever worker answers, plans after the change know the zone and go around it
+        seen = {}
+        for _ in range(24):
+            status, route = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)})
+            assert status == 200 and route["properties"]["zones_applied"] == ["crane"], route
+            seen[tuple(map(tuple, route["geometry"]["coordinates"]))] = route
+            assert _get(f"{url}/v1/maps/helsinki/zones")["features"][0]["id"] == "crane"
+        assert len(seen) == 1  # every worker plans the same route on the same airspace
+        # the same identifier is refused by any worker
+        assert _post(f"{url}/v1/maps/helsinki/zones", zone)[0] == 409
+        req = urllib.request.Request(f"{url}/v1/maps/helsinki/zones/crane", method="DELETE")
+        with urllib.request.urlopen(req, timeout=60) as r:
+            assert r.status == 200
+        for _ in range(12):
+            status, route = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)})
+            assert status == 200 and route["properties"]["zones_applied"] == []
+            assert route["geometry"]["coordinates"] == free["geometry"]["coordinates"]
+    # the zone-aware route keeps out of the 40 m circle (its polygon is within 1 % of it)
+    city = load_city(default_map_path(), altitude_m=20.0, radius_m=500.0)
+    line = shapely.LineString(city.to_local(np.array(next(iter(seen)))[:, :2]))
+    assert line.distance(shapely.Point(city.to_local(np.array(centre)))) >= 0.99 * 40.0
 
 
 def test_serve_refuses_an_open_bind_without_a_key(capsys: pytest.CaptureFixture[str],

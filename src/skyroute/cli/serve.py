@@ -6,26 +6,36 @@ start-up; with none, the embedded default map. Binds to 127.0.0.1 unless told
 otherwise; binding beyond loopback needs an API key (``--api-key`` or the
 ``SKYROUTE_API_KEY`` environment variable), sent by clients in the
 ``X-API-Key`` header. CORS is off unless ``--cors-origin`` names origins.
+
+``--workers N`` runs N uvicorn worker processes (:func:`worker_app` is their app
+factory): the planning kernels hold Python's GIL, so threads of one process do not
+plan in parallel but processes do. Each worker loads the maps (a saved build is a
+file they all read); live zones posted to any worker are recorded in one store file
+per map (:class:`~skyroute.serve.ZoneStore`) that every worker follows before it plans.
 """
 
 from __future__ import annotations
 
 import argparse
 import ipaddress
+import json
 import logging
 import os
 import re
+import tempfile
 from pathlib import Path
 from typing import Any
 
 from skyroute._errors import InvalidInputError, MissingDependencyError
-from skyroute.cli.common import EXIT_OK, Progress, add_map_options, load_map, positive_arg
+from skyroute.cli.common import EXIT_OK, Progress, add_map_options, count_arg, load_map, positive_arg
 
-__all__ = ["add_parser", "cmd_serve", "is_loopback"]
+__all__ = ["add_parser", "cmd_serve", "is_loopback", "served_maps", "worker_app"]
 
 log = logging.getLogger(__name__)
 
 API_KEY_ENV = "SKYROUTE_API_KEY"
+_CONFIG_ENV = "SKYROUTE_SERVE_CONFIG"  # the arguments, for worker processes (see worker_app)
+_KEY_ENV = "SKYROUTE_SERVE_WORKER_KEY"  # the API key, for worker processes (never in the config)
 
 
 def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
@@ -46,7 +56,11 @@ def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--max-batch", type=positive_arg("--max-batch"), default=None,
                    help="most pairs per batch request (default 100)")  # fmt: skip
     p.add_argument("--threads", type=positive_arg("--threads"), default=None,
-                   help="planning threads (default: one per CPU core, at least 2)")  # fmt: skip
+                   help="planning threads per process (default: one per CPU core, at least 2)")  # fmt: skip
+    p.add_argument("--workers", type=count_arg, default=None,
+                   help="service processes (uvicorn workers; default 1): the planning kernels hold "
+                   "Python's GIL, so processes plan in parallel where threads do not; each loads "
+                   "the maps, live zones are shared")  # fmt: skip
     p.set_defaults(run=cmd_serve)
 
 
@@ -76,29 +90,19 @@ def _map_id(path: str, taken: set[str]) -> str:
     return ident
 
 
-def cmd_serve(args: argparse.Namespace, progress: Progress) -> int:
-    """Load the maps, then serve them until interrupted."""
-    try:
-        import uvicorn
+def served_maps(
+    args: argparse.Namespace, progress: Progress | None, *, zone_dir: Path | None = None
+) -> list[Any]:
+    """The :class:`~skyroute.serve.ServedMap` objects of ``skyroute serve``'s arguments.
 
-        from skyroute.serve.app import create_app
-    except ImportError as exc:
-        raise MissingDependencyError(
-            getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve"
-        ) from exc
+    Each map (default: the embedded one at its default altitude and radius) is
+    loaded as every command loads maps (:func:`~skyroute.cli.common.load_map`).
+    With ``zone_dir``, the live zones of each map are recorded in a
+    :class:`~skyroute.serve.ZoneStore` file there (shared by worker processes).
+    """
     from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path
-    from skyroute.serve import ServedMap, ServiceLimits
+    from skyroute.serve import ServedMap, ZoneStore
 
-    if not 0 < args.port < 65536:
-        raise InvalidInputError(f"--port must be in 1..65535, got {args.port!r}")
-    key = args.api_key or os.environ.get(API_KEY_ENV) or None
-    if not is_loopback(args.host) and key is None:
-        raise InvalidInputError(
-            f"--host {args.host} accepts connections from other machines: give an API key "
-            f"(--api-key KEY or ${API_KEY_ENV}); clients send it in the X-API-Key header"
-        )
-    if key is not None and len(key) < 8:
-        raise InvalidInputError("the API key must be at least 8 characters")
     paths = list(args.maps)
     default = not paths
     if default:
@@ -115,18 +119,89 @@ def cmd_serve(args: argparse.Namespace, progress: Progress) -> int:
         args.map = path
         geo, dec = load_map(args, progress)
         ident = "helsinki" if default else _map_id(path, taken)
-        served.append(ServedMap(ident, geo, dec))
+        store = ZoneStore(zone_dir / f"{ident}.zones.json") if zone_dir is not None else None
+        served.append(ServedMap(ident, geo, dec, zone_store=store))
         log.info("map %s: %s, %d leaves", ident, path, len(dec))
-    limits = ServiceLimits(
+    return served
+
+
+def _limits(args: argparse.Namespace) -> Any:
+    from skyroute.serve import ServiceLimits
+
+    return ServiceLimits(
         **({"max_batch": int(args.max_batch)} if args.max_batch else {}),
         **({"planning_threads": int(args.threads)} if args.threads else {}),
     )
-    app = create_app(served, limits=limits, api_key=key, cors_origins=args.cors_origin)
-    if not args.quiet:
-        shown = f"[{args.host}]" if ":" in args.host else args.host
-        names = ", ".join(m.map_id for m in served)
-        print(
-            f"skyroute serve: {len(served)} map(s) ({names}) at http://{shown}:{args.port}/  (Ctrl-C stops)"
+
+
+def _api_key(args: argparse.Namespace) -> str | None:
+    key = args.api_key or os.environ.get(API_KEY_ENV) or None
+    if not is_loopback(args.host) and key is None:
+        raise InvalidInputError(
+            f"--host {args.host} accepts connections from other machines: give an API key "
+            f"(--api-key KEY or ${API_KEY_ENV}); clients send it in the X-API-Key header"
         )
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning" if args.quiet else "info")
+    if key is not None and len(key) < 8:
+        raise InvalidInputError("the API key must be at least 8 characters")
+    return key
+
+
+def worker_app() -> Any:
+    """The app factory of ``skyroute serve --workers N``: each uvicorn worker process builds its app.
+
+    Reads the command's arguments from ``$SKYROUTE_SERVE_CONFIG`` (set by
+    :func:`cmd_serve`), loads the maps itself and shares live zones with the
+    other workers through the zone store files of the run.
+    """
+    from skyroute.serve.app import create_app
+
+    config = json.loads(os.environ[_CONFIG_ENV])
+    args = argparse.Namespace(**config["args"])
+    key = os.environ.get(_KEY_ENV) or None
+    served = served_maps(args, None, zone_dir=Path(config["zone_dir"]))
+    log.info("worker %d: %d map(s) loaded", os.getpid(), len(served))
+    return create_app(served, limits=_limits(args), api_key=key, cors_origins=args.cors_origin)
+
+
+def cmd_serve(args: argparse.Namespace, progress: Progress) -> int:
+    """Load the maps, then serve them until interrupted (in ``--workers`` processes)."""
+    try:
+        import uvicorn
+
+        from skyroute.serve.app import create_app
+    except ImportError as exc:
+        raise MissingDependencyError(
+            getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve"
+        ) from exc
+
+    if not 0 < args.port < 65536:
+        raise InvalidInputError(f"--port must be in 1..65535, got {args.port!r}")
+    key = _api_key(args)
+    workers = int(args.workers or 1)
+    log_level = "warning" if args.quiet else "info"
+    shown = f"[{args.host}]" if ":" in args.host else args.host
+    if workers == 1:
+        served = served_maps(args, progress)
+        app = create_app(served, limits=_limits(args), api_key=key, cors_origins=args.cors_origin)
+        if not args.quiet:
+            names = ", ".join(m.map_id for m in served)
+            print(f"skyroute serve: {len(served)} map(s) ({names}) at http://{shown}:{args.port}/  "
+                  "(Ctrl-C stops)")  # fmt: skip
+        uvicorn.run(app, host=args.host, port=args.port, log_level=log_level)
+        return EXIT_OK
+    # several processes: each loads the maps (checked here first, so a bad map fails once, now);
+    # live zones are shared through one store file per map in a folder of this run
+    served = served_maps(argparse.Namespace(**vars(args)), progress)
+    names = ", ".join(m.map_id for m in served)
+    del served
+    with tempfile.TemporaryDirectory(prefix="skyroute-serve-") as zone_dir:
+        plain = {k: v for k, v in vars(args).items() if k not in ("run", "api_key")}
+        os.environ[_CONFIG_ENV] = json.dumps({"args": plain, "zone_dir": zone_dir})
+        if key is not None:
+            os.environ[_KEY_ENV] = key
+        if not args.quiet:
+            print(f"skyroute serve: {names} at http://{shown}:{args.port}/ in {workers} worker processes "
+                  "(Ctrl-C stops)")  # fmt: skip
+        uvicorn.run("skyroute.cli.serve:worker_app", factory=True, workers=workers, host=args.host,
+                    port=args.port, log_level=log_level)  # fmt: skip
     return EXIT_OK

@@ -437,7 +437,7 @@ def create_app(
     # -- endpoints --------------------------------------------------------------------------------
     @app.get("/healthz", tags=["service"], summary="liveness")
     async def healthz() -> Response:
-        return _json({"status": "ok", "maps": len(catalog), "version": __version__})
+        return _json({"status": "ok", "maps": len(catalog), "version": __version__, "pid": os.getpid()})
 
     @app.get("/metrics", tags=["service"], summary="Prometheus metrics", response_class=PlainTextResponse)
     async def metrics_text() -> Response:
