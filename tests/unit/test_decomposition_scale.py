@@ -303,3 +303,28 @@ def test_shared_city_matches_the_reference():
     ref = reference_decompose(city.field, extent=_default_extent(city.field, _ZONES), min_cell_m=2.0)
     _same_free_leaves(new, ref)
     _same_adjacency(new, ref, adjacency(new), *reference_adjacency(ref))
+
+
+@pytest.mark.parametrize("cost", ["objective", "paper"])
+def test_implicit_graph_search_equals_the_csr_search(cost):
+    """A planner that stores no edges (metro maps) returns the same routes, bit for bit."""
+    dec = decompose(MAPS["town exact"][0], min_cell_m=2.0)
+    csr, imp = Planner(dec, cost=cost, graph="csr"), Planner(dec, cost=cost, graph="implicit")
+    assert "implicit graph" in repr(imp)
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(5, 395, (80, 2))
+    pts = pts[dec.zones[dec.locate(pts)] > 0]
+    n = 0
+    for a, b in zip(pts[0::2], pts[1::2], strict=False):
+        for sub in (0.0, 0.5):
+            ra, rb = csr.plan(a, b, suboptimality=sub), imp.plan(a, b, suboptimality=sub)
+            assert np.array_equal(ra.cells, rb.cells) and ra.cost == rb.cost and ra.expanded == rb.expanded
+            assert np.array_equal(ra.waypoints, rb.waypoints)
+            n += 1
+    assert n >= 40
+    # the CSR arrays are still there on demand, equal to the stored graph's
+    assert np.array_equal(imp.adjacency.indices, csr.adjacency.indices)
+    with pytest.raises(ValueError, match="store_weights"):
+        Planner(dec, graph="implicit", store_weights=True)
+    with pytest.raises(ValueError, match="graph"):
+        Planner(dec, graph="sparse")

@@ -12,7 +12,7 @@ from numba import njit, prange
 
 from skyroute.decomposition.morton import morton_code
 
-__all__ = ["adjacency_kernel", "bucket_table", "locate_cell", "merge_rows_kernel"]
+__all__ = ["adjacency_kernel", "bucket_table", "free_neighbours", "locate_cell", "merge_rows_kernel"]
 
 
 @njit(cache=True)
@@ -55,7 +55,7 @@ def locate_cell(cx, cy, codes, level, depth, table, shift2):  # type: ignore[no-
 
 
 @njit(cache=True, inline="always")
-def _row(i, ix, iy, level, zones, codes, depth, table, shift2, out, pos, write):  # type: ignore[no-untyped-def]
+def free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, out, pos, write):  # type: ignore[no-untyped-def]
     """Free neighbours of leaf ``i``: leaves along each edge (walked), then the 4 corners.
 
     Written sorted at ``out[pos:]`` when ``write``; returns their number.
@@ -134,13 +134,15 @@ def adjacency_kernel(ix, iy, level, zones, codes, depth, table, shift2):  # type
     none = np.empty(0, np.int32)
     for i in prange(n_leaves):
         if zones[i] > 0:
-            indptr[i + 1] = _row(i, ix, iy, level, zones, codes, depth, table, shift2, none, 0, False)
+            indptr[i + 1] = free_neighbours(
+                i, ix, iy, level, zones, codes, depth, table, shift2, none, 0, False
+            )
     for i in range(n_leaves):
         indptr[i + 1] += indptr[i]
     indices = np.empty(indptr[n_leaves], np.int32)
     for i in prange(n_leaves):
         if zones[i] > 0:
-            _row(i, ix, iy, level, zones, codes, depth, table, shift2, indices, indptr[i], True)
+            free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, indices, indptr[i], True)
     return indptr, indices
 
 

@@ -8,6 +8,7 @@ import math
 import numpy as np
 from numba import njit
 
+from skyroute.graph._adjacency_kernel import free_neighbours
 from skyroute.graph._cost_kernel import half_side, objective_weight, paper_weight
 
 __all__ = ["MODE_OBJECTIVE", "MODE_PAPER", "MODE_STORED", "astar_kernel"]
@@ -23,7 +24,7 @@ MODE_OBJECTIVE = 2
 @njit(cache=True, nogil=True)
 def astar_kernel(  # type: ignore[no-untyped-def]
     indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
-    g, parent, seen, stamp, reopen,
+    g, parent, seen, stamp, reopen, implicit, ix, iy, zones, codes, table, shift2,
 ):  # fmt: skip
     """A* with lazy deletion; returns ``(path, cost, expanded)`` (empty path if unreachable).
 
@@ -32,7 +33,11 @@ def astar_kernel(  # type: ignore[no-untyped-def]
     needs each leaf's ``level`` and the tree's ``depth`` and finest ``unit`` [m]), bit for
     bit what :mod:`skyroute.graph.cost` stores. ``g``, ``parent`` and ``seen`` are a
     reusable workspace: an entry is valid only where ``seen == stamp``, so a query costs
-    what it expands, not the graph size. With ``reopen`` False (weighted A*) an expanded
+    what it expands, not the graph size. With ``implicit`` the graph is not stored: the
+    free neighbours of an expanded leaf are found by Morton lookups (``ix``, ``iy``,
+    ``level``, ``zones``, ``codes`` and the bucket ``table``), in the order the CSR
+    adjacency stores them, so the search is the same as over the CSR arrays (``indptr``,
+    ``indices`` unused). With ``reopen`` False (weighted A*) an expanded
     node is closed (``seen == -stamp``) and never expanded again, which keeps the
     ``h_scale`` suboptimality bound and expands each node at most once; with an admissible,
     consistent ``h_scale`` reopening never finds a cheaper path anyway. Releases the GIL.
@@ -47,6 +52,7 @@ def astar_kernel(  # type: ignore[no-untyped-def]
     counter = 1
     expanded = 0
     found = False
+    nbuf = np.empty(64 if implicit else 0, np.int32)
     while len(heap) > 0:
         f, _, node = heapq.heappop(heap)
         gn = g[node]
@@ -68,8 +74,19 @@ def astar_kernel(  # type: ignore[no-untyped-def]
         else:
             hn = 0.0
             sn = 0.0
-        for q in range(indptr[node], indptr[node + 1]):
-            nb = np.int64(indices[q])  # int32 CSR indices; heap entries stay int64
+        if implicit:
+            q0 = np.int64(0)
+            q1 = np.int64(
+                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
+            )
+            if q1 > nbuf.shape[0]:
+                nbuf = np.empty(2 * q1, np.int32)
+            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
+        else:
+            q0 = np.int64(indptr[node])
+            q1 = np.int64(indptr[node + 1])
+        for q in range(q0, q1):
+            nb = np.int64(nbuf[q]) if implicit else np.int64(indices[q])  # heap entries stay int64
             if mode == MODE_STORED:
                 cand = gn + weights[q]
             elif mode == MODE_PAPER:

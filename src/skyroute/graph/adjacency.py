@@ -22,7 +22,15 @@ from numpy.typing import NDArray
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph._adjacency_kernel import adjacency_kernel, bucket_table
 
-__all__ = ["Adjacency", "adjacency", "edge_keys", "from_keys", "probe_edges"]
+__all__ = [
+    "Adjacency",
+    "ImplicitAdjacency",
+    "adjacency",
+    "edge_keys",
+    "from_keys",
+    "implicit_adjacency",
+    "probe_edges",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,3 +131,37 @@ def adjacency(dec: Decomposition) -> Adjacency:
     indptr.setflags(write=False)
     indices.setflags(write=False)
     return Adjacency(indptr=indptr, indices=indices)
+
+
+@dataclass(frozen=True, eq=False)
+class ImplicitAdjacency:
+    """The leaf graph of ``decomposition`` without stored edges (for metro-size maps).
+
+    The search finds an expanded leaf's free neighbours with the adjacency kernel's own
+    routine (Morton lookups through the bucket ``table``), in the order :func:`adjacency`
+    stores them, so A* over it returns what it returns over the CSR arrays. Memory: the
+    bucket table (at most ``4**11 + 1`` int64, 32 MiB), none per edge; each expansion
+    costs a few lookups more than reading a CSR row.
+    """
+
+    decomposition: Decomposition
+    table: NDArray[np.int64]
+    shift2: int
+
+    @property
+    def n_leaves(self) -> int:
+        return len(self.decomposition)
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held [bytes] (the bucket table; the leaf arrays belong to the decomposition)."""
+        return int(self.table.nbytes)
+
+
+def implicit_adjacency(dec: Decomposition) -> ImplicitAdjacency:
+    """The :class:`ImplicitAdjacency` of ``dec`` (builds the bucket table)."""
+    level = min(dec.depth, _BUCKET_LEVEL)
+    shift2 = 2 * (dec.depth - level)
+    table = bucket_table(np.ascontiguousarray(dec.codes), shift2, 1 << (2 * level))
+    table.setflags(write=False)
+    return ImplicitAdjacency(decomposition=dec, table=table, shift2=shift2)

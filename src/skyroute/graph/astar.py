@@ -23,11 +23,14 @@ from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
 from skyroute.graph._astar_kernel import MODE_OBJECTIVE, MODE_PAPER, MODE_STORED, astar_kernel
+from skyroute.graph.adjacency import ImplicitAdjacency
 
 __all__ = ["SearchWorkspace", "WorkspacePool", "astar"]
 
 _EMPTY_F = np.empty(0, dtype=np.float64)
 _EMPTY_I8 = np.empty(0, dtype=np.int8)
+_EMPTY_I4 = np.empty(0, dtype=np.int32)
+_EMPTY_I64 = np.empty(0, dtype=np.int64)
 
 
 class SearchWorkspace:
@@ -87,6 +90,7 @@ def astar(
     unit_m: float = 0.0,
     workspace: SearchWorkspace | None = None,
     reopen: bool | None = None,
+    implicit: ImplicitAdjacency | None = None,
 ) -> tuple[NDArray[np.int64], float, int]:
     """A* from leaf ``start`` to leaf ``goal`` over CSR arrays.
 
@@ -104,9 +108,12 @@ def astar(
     (what the planner uses for weighted searches) an expanded node is closed and
     expanded once: the path cost stays within ``h_scale / (smallest admissible scale)``
     of the optimum, and inflated searches stop expanding nodes many times over.
+    With ``implicit`` (an :class:`~skyroute.graph.adjacency.ImplicitAdjacency`) the graph
+    is not stored: ``indptr`` and ``indices`` are ignored, neighbours are found during
+    the search, and the edge weights must be computed (``weights=None``).
     Returns ``(path, cost, expanded)``; an empty path when the goal is unreachable.
     """
-    n = len(indptr) - 1
+    n = len(indptr) - 1 if implicit is None else implicit.n_leaves
     lv: NDArray[np.integer] = _EMPTY_I8
     if weights is not None:
         mode, w, s = MODE_STORED, np.asarray(weights, dtype=np.float64), _EMPTY_F
@@ -120,11 +127,21 @@ def astar(
         mode, w, s, lv = MODE_OBJECTIVE, _EMPTY_F, np.asarray(scale, dtype=np.float64), level
     else:
         raise InvalidInputError(f"computed must be 'paper' or 'objective', got {computed!r}")
+    if implicit is not None:
+        if mode == MODE_STORED:
+            raise InvalidInputError("astar over an implicit graph computes its weights: give scale=")
+        d = implicit.decomposition
+        if mode != MODE_OBJECTIVE:
+            lv = d.level
+        codes = np.ascontiguousarray(d.codes)
+        graph = (True, d.ix, d.iy, d.zones, codes, implicit.table, np.int64(implicit.shift2))
+    else:
+        graph = (False, _EMPTY_I4, _EMPTY_I4, _EMPTY_I8, _EMPTY_I64, _EMPTY_I64, np.int64(0))
     ws = workspace if workspace is not None else SearchWorkspace(n)
     path, cost, expanded = astar_kernel(
         indptr, indices, w, mode, s, lv, np.int64(depth), float(unit_m), centers, np.int64(start),
         np.int64(goal), float(h_scale), ws.g, ws.parent, ws.seen, ws.next_stamp(),
-        True if reopen is None else bool(reopen),
+        True if reopen is None else bool(reopen), *graph,
     )  # fmt: skip
     if len(path) == 0:
         return path, math.inf, int(expanded)

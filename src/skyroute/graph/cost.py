@@ -72,7 +72,11 @@ def check_risk_weight(risk_weight: object) -> float:
 def objective_scale(dec: Decomposition, *, risk_weight: float = DEFAULT_RISK_WEIGHT) -> NDArray[np.float64]:
     """Per-leaf ``1 + risk_weight * max_risk``: the objective's cost per metre in each leaf."""
     w = check_risk_weight(risk_weight)
-    return np.asarray(1.0 + w * dec.max_risk, dtype=np.float64)
+    s = np.negative(np.asarray(dec.risk_m, dtype=np.float64))  # one (L,) array, updated in place:
+    np.exp(s, out=s)  # the same bits as 1 + w * max_risk
+    s *= w
+    s += 1.0
+    return s
 
 
 def objective_edge_weights(
@@ -127,4 +131,4 @@ def edge_weights(dec: Decomposition, adj: Adjacency, scale: NDArray[np.float64])
 def heuristic_scale(dec: Decomposition, scale: NDArray[np.float64]) -> float:
     """Smallest risk scale of a free leaf: the admissible (and consistent) A* heuristic factor."""
     free = dec.zones > 0
-    return float(scale[free].min()) if free.any() else 1.0
+    return float(np.min(scale, where=free, initial=np.inf)) if free.any() else 1.0

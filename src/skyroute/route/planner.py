@@ -19,7 +19,7 @@ from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.common.validate import as_point, is_finite_number
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.field.risk_field import RiskField
-from skyroute.graph.adjacency import Adjacency
+from skyroute.graph.adjacency import Adjacency, implicit_adjacency
 from skyroute.graph.adjacency import adjacency as build_adjacency
 from skyroute.graph.astar import WorkspacePool, astar
 from skyroute.graph.cost import (
@@ -38,7 +38,13 @@ from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route import Route, Snap, polyline_length
 from skyroute.route.smoothing import smooth_path, transition_points
 
-__all__ = ["STORED_WEIGHTS_MAX_EDGES", "Planner"]
+__all__ = ["IMPLICIT_GRAPH_MIN_LEAVES", "STORED_WEIGHTS_MAX_EDGES", "Planner"]
+
+IMPLICIT_GRAPH_MIN_LEAVES = 20_000_000
+"""From this many leaves the planner stores no graph by default (the CSR arrays would take
+~0.8 GB and more); its search finds neighbours by Morton lookups instead (issue 12)."""
+
+_NO_CSR = Adjacency(indptr=np.zeros(1, dtype=np.int64), indices=np.zeros(0, dtype=np.int32))
 
 STORED_WEIGHTS_MAX_EDGES = 32_000_000
 """Above this many directed edges (256 MB of float64 weights) the planner does not store edge
@@ -83,6 +89,11 @@ class Planner:
         The decomposition's leaf graph when the caller already has it (the live airspace
         patches it after each change); default: built here
         (:func:`~skyroute.graph.adjacency.adjacency`).
+    graph
+        ``"csr"``: store the leaf graph (int32 CSR, ~38 B per free leaf); ``"implicit"``: store
+        no edges, the search finds each expanded leaf's neighbours by Morton lookups (same
+        routes, slower per expansion; for metro-size maps). Default: implicit from
+        :data:`IMPLICIT_GRAPH_MIN_LEAVES` leaves, else CSR.
 
     Attributes
     ----------
@@ -126,6 +137,7 @@ class Planner:
         refine: bool | None = None,
         store_weights: bool | None = None,
         adjacency: Adjacency | None = None,
+        graph: Literal["csr", "implicit"] | None = None,
     ) -> None:
         if not isinstance(decomposition, Decomposition):
             raise InvalidInputError(
@@ -141,6 +153,11 @@ class Planner:
             raise InvalidInputError(f"refine must be True, False or None, got {refine!r}")
         if store_weights is not None and not isinstance(store_weights, bool):
             raise InvalidInputError(f"store_weights must be True, False or None, got {store_weights!r}")
+        if graph not in (None, "csr", "implicit"):
+            raise InvalidInputError(f"graph must be 'csr', 'implicit' or None, got {graph!r}")
+        if graph is None:
+            small = adjacency is not None or len(decomposition) < IMPLICIT_GRAPH_MIN_LEAVES
+            graph = "csr" if small else "implicit"
         t0 = time.perf_counter()
         self.decomposition = decomposition
         self.risk = risk
@@ -151,13 +168,15 @@ class Planner:
         if refine and (field is None or not objective):
             raise InvalidInputError("refine=True needs field= and the 'objective' cost")
         self.refine = bool(objective and field is not None) if refine is None else refine
-        if adjacency is None:
-            adj: Adjacency = build_adjacency(decomposition)
-        elif not isinstance(adjacency, Adjacency) or len(adjacency.indptr) != len(decomposition) + 1:
+        if adjacency is not None and (
+            not isinstance(adjacency, Adjacency) or len(adjacency.indptr) != len(decomposition) + 1
+        ):
             raise InvalidInputError("adjacency must be the Adjacency of this decomposition (a row per leaf)")
-        else:
-            adj = adjacency
-        self.adjacency = adj
+        self.graph_kind = graph
+        self._implicit = implicit_adjacency(decomposition) if graph == "implicit" else None
+        if adjacency is None and graph == "csr":
+            adjacency = build_adjacency(decomposition)
+        self._adjacency = adjacency
         if objective:
             self._scale = objective_scale(decomposition, risk_weight=self.risk_weight)
         else:
@@ -167,13 +186,26 @@ class Planner:
         self._h_scale = heuristic_scale(decomposition, self._scale)
         decomposition.centers  # noqa: B018 - computed once here, not in the first query
         self._workspaces = WorkspacePool(len(decomposition))
+        if store_weights and graph == "implicit":
+            raise InvalidInputError("store_weights=True needs the CSR graph (graph='csr')")
         if store_weights is None:
-            store_weights = adj.n_edges <= STORED_WEIGHTS_MAX_EDGES
+            n_edges = self._adjacency.n_edges if self._adjacency is not None else STORED_WEIGHTS_MAX_EDGES + 1
+            store_weights = n_edges <= STORED_WEIGHTS_MAX_EDGES
         self._store_weights = bool(store_weights)
         if self._store_weights:
             self.weights  # noqa: B018 - built now, not in the first query
         self.build_s = time.perf_counter() - t0
-        log.info("graph: %d leaves, %d edges, %.3f s", len(decomposition), adj.n_edges, self.build_s)
+        log.info(
+            "graph (%s): %d leaves, %s edges, %.3f s", graph, len(decomposition),
+            "implicit" if self._adjacency is None else self._adjacency.n_edges, self.build_s,
+        )  # fmt: skip
+
+    @property
+    def adjacency(self) -> Adjacency:
+        """The leaf graph as CSR arrays (built on first use by an implicit-graph planner)."""
+        if self._adjacency is None:
+            self._adjacency = build_adjacency(self.decomposition)
+        return self._adjacency
 
     @property
     def scale(self) -> NDArray[np.float64]:
@@ -288,13 +320,14 @@ class Planner:
         else:
             ws = self._workspaces.acquire()
             try:
+                adj = _NO_CSR if self._implicit is not None or self._adjacency is None else self._adjacency
                 cells, cost, expanded = astar(
-                    self.adjacency.indptr, self.adjacency.indices,
+                    adj.indptr, adj.indices,
                     self.weights if self._store_weights else None, dec.centers, s_leaf, g_leaf,
                     h_scale=self._h_scale * (1.0 + float(suboptimality)), scale=self._scale,
                     computed="objective" if self.cost == "objective" else "paper",
                     level=dec.level, depth=dec.depth, unit_m=dec.unit_m, workspace=ws,
-                    reopen=suboptimality == 0,
+                    reopen=suboptimality == 0, implicit=self._implicit,
                 )  # fmt: skip
             finally:
                 self._workspaces.release(ws)
@@ -407,7 +440,8 @@ class Planner:
         )  # fmt: skip
 
     def __repr__(self) -> str:
-        return f"Planner({len(self.decomposition)} leaves, {self.adjacency.n_edges} edges)"
+        edges = "implicit graph" if self._adjacency is None else f"{self._adjacency.n_edges} edges"
+        return f"Planner({len(self.decomposition)} leaves, {edges})"
 
 
 def _check_snap(snap_m: Any) -> float | None:
