@@ -211,3 +211,40 @@ def test_phone_layout_and_pinch_zoom(live: LiveServer, browser: object) -> None:
     assert abs(p["x"] - cx) < 25 and abs(p["y"] - cy) < 25, (p, cx, cy)
     ctx.close()
     assert not watch.errors, watch.errors
+
+
+@pytest.mark.slow
+def test_live_zones_are_drawn_in_chromium(browser: object) -> None:
+    import urllib.request
+
+    from skyroute.cli.common import fence_clip_circle
+
+    city = fence_clip_circle(load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=250.0))
+    served = ServedMap("helsinki", city, skyroute.decompose(city.field, min_cell_m=8.0))
+    centre = _free_lonlat(served, (0.0, 0.0))
+    zone = {"type": "Feature", "properties": {"id": "crane", "radius_m": 30},
+            "geometry": {"type": "Point", "coordinates": centre}}  # fmt: skip
+    with LiveServer(create_app([served])) as srv:
+        req = urllib.request.Request(srv.url + "/v1/maps/helsinki/zones", data=json.dumps(zone).encode(),
+                                     headers={"Content-Type": "application/json"})  # fmt: skip
+        with urllib.request.urlopen(req, timeout=60) as resp:
+            assert resp.status == 201
+        ctx = browser.new_context(viewport={"width": 1000, "height": 700})
+        page = ctx.new_page()
+        watch = Watch(page)
+        page.goto(srv.url + "/")
+        page.wait_for_function(READY, timeout=90_000)
+        assert page.evaluate("document.body.dataset.zones") == "1"
+        x, y = _pixel(page, centre)
+        hits = page.evaluate(
+            "p => window.skyroute.map.queryRenderedFeatures([p[0], p[1]], {layers: ['zones-fill']})"
+            ".map(f => f.properties.id)", [x, y],
+        )  # fmt: skip
+        assert hits == ["crane"]
+        far = _pixel(page, _free_lonlat(served, (-180.0, 0.0)))
+        assert page.evaluate(
+            "p => window.skyroute.map.queryRenderedFeatures([p[0], p[1]], {layers: ['zones-fill']}).length",
+            list(far),
+        ) == 0  # fmt: skip
+        assert not watch.errors, watch.errors
+        ctx.close()

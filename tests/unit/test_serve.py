@@ -409,3 +409,31 @@ def test_service_setup_errors(served: ServedMap, tmp_path: Path) -> None:
         ServedMap("local", field, skyroute.decompose(field, min_cell_m=5.0))
     with pytest.raises(skyroute.InvalidInputError, match="max_via"):
         ServiceLimits(max_via=-1)
+
+
+def test_a_timed_zone_switches_on_and_off_with_the_clock() -> None:
+    import datetime as dt
+    import time
+
+    from skyroute.cli.common import fence_clip_circle
+
+    city = fence_clip_circle(load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=250.0))
+    m = ServedMap("timed", city, skyroute.decompose(city.field, min_cell_m=8.0))
+    dec = m.decomposition
+    free = np.flatnonzero((dec.zones == dec.safest_zone) & (np.hypot(*dec.centers.T) < 200))
+    a = [float(v) for v in city.to_lonlat(dec.centers[free[0]])]
+    b = [float(v) for v in city.to_lonlat(dec.centers[free[-1]])]
+    start = dt.datetime.now(dt.UTC).replace(microsecond=0) + dt.timedelta(seconds=2)
+    end = start + dt.timedelta(seconds=2)
+    props = {"id": "event", "radius_m": 20, "start": start.isoformat(), "end": end.isoformat()}
+    zone = {"type": "Feature", "geometry": {"type": "Point", "coordinates": a}, "properties": props}
+    with TestClient(create_app([m])) as c:
+        added = c.post("/v1/maps/timed/zones", json=zone)
+        assert added.status_code == 201 and added.json()["zones"][0]["properties"]["applies"] is False
+        assert c.post("/v1/maps/timed/routes", json={"from": a, "to": b}).status_code == 200  # not yet
+        time.sleep(max(0.0, (start - dt.datetime.now(dt.UTC)).total_seconds()) + 1.2)
+        inside = c.post("/v1/maps/timed/routes", json={"from": a, "to": b})  # in force: `from` is inside
+        assert inside.status_code == 422 and "event" in inside.json()["detail"], inside.text
+        time.sleep(max(0.0, (end - dt.datetime.now(dt.UTC)).total_seconds()) + 1.2)
+        after = c.post("/v1/maps/timed/routes", json={"from": a, "to": b})  # expired
+        assert after.status_code == 200 and after.json()["properties"]["zones_applied"] == []

@@ -17,7 +17,7 @@
 
   var state = {
     info: null, start: null, goal: null, startMarker: null, goalMarker: null,
-    routes: [], selected: -1, planning: 0, layersOn: { cells: true, buildings: true, routes: true }
+    routes: [], selected: -1, planning: 0, airspace: null, layersOn: { cells: true, buildings: true, routes: true }
   };
 
   // -- DOM helpers (text only) --------------------------------------------------------------
@@ -279,10 +279,13 @@
           return;
         }
         r.body.properties.name = "route";
+        if (r.body.properties.airspace_version !== state.airspace) { loadZones(); }
         state.routes = [r.body];
         state.selected = 0;
         drawRoutes();
-        setStatus("route planned and verified against the buildings", "ok");
+        var zones = r.body.properties.zones_applied || [];
+        setStatus("route planned and verified against the buildings" +
+                  (zones.length ? " and " + zones.length + " live no-fly zone(s)" : ""), "ok");
         document.body.dataset.routeStatus = "200";
       })
       .catch(function (err) {
@@ -466,6 +469,17 @@
     map.getContainer().addEventListener("keydown", onKey);
   }
 
+  // live no-fly zones (service only): drawn at load and whenever a route was planned on a newer airspace
+  function loadZones() {
+    if (!SERVICE) { return Promise.resolve(); }
+    return getJson("/zones").then(function (fc) {
+      state.airspace = fc.version;
+      var src = map.getSource("zones");
+      if (src) { src.setData(fc); }
+      document.body.dataset.zones = String(fc.features.length);
+    }).catch(function () { document.body.dataset.zones = "none"; }); // a saved build takes no zones
+  }
+
   function loadData() {
     if (!SERVICE) {
       var l = cfg.layers[info.id];
@@ -484,6 +498,8 @@
         state.selected = state.routes.length ? 0 : -1;
       }
       drawRoutes();
+      return loadZones();
+    }).then(function () {
       map.once("idle", function () { document.body.dataset.ready = "1"; });
     }).catch(function (err) {
       setStatus("could not load the map layers: " + err.message, "error");
