@@ -56,10 +56,9 @@ def _serve(args: list[str], tmp_path: Path) -> Iterator[str]:
         proc.wait(timeout=30)
 
 
-def _post(url: str, body: object) -> tuple[int, dict]:
-    req = urllib.request.Request(
-        url, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}
-    )
+def _post(url: str, body: object, key: str | None = None) -> tuple[int, dict]:
+    headers = {"Content-Type": "application/json", **({"X-API-Key": key} if key else {})}
+    req = urllib.request.Request(url, data=json.dumps(body).encode(), headers=headers)
     try:
         with urllib.request.urlopen(req, timeout=60) as r:
             return r.status, json.loads(r.read())
@@ -93,43 +92,50 @@ def test_serve_command_serves_the_default_map_with_the_routes_of_skyroute_plan(t
     assert routes[None].shape != routes[25.0].shape or not np.allclose(routes[None], routes[25.0])
 
 
-def _get(url: str) -> dict:
-    with urllib.request.urlopen(url, timeout=60) as r:
+def _get(url: str, key: str | None = None) -> dict:
+    req = urllib.request.Request(url, headers={"X-API-Key": key} if key else {})
+    with urllib.request.urlopen(req, timeout=60) as r:
         return json.loads(r.read())
 
 
 def test_serve_workers_share_live_zones(tmp_path: Path) -> None:
     a, b = (24.938886, 60.171586), (24.949694, 60.171586)  # (lon, lat), as above
-    with _serve(["--min-cell", "6", "--workers", "2"], tmp_path) as url:
+    key = "workers-share-this-key"
+    with _serve(["--min-cell", "6", "--workers", "2", "--api-key", key], tmp_path) as url:
         pids: set[int] = set()
         for _ in range(200):  # each request on a new connection: the kernel hands them to either worker
             pids.add(_get(f"{url}/healthz")["pid"])
             if len(pids) == 2:
                 break
         assert len(pids) == 2, pids
-        status, free = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)})
+        # every worker holds the key (it reaches them outside the arguments' JSON): no key, no plan
+        for _ in range(20):
+            assert _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)})[0] == 401
+        status, free = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)}, key)
         assert status == 200
         coords = free["geometry"]["coordinates"]
         centre = coords[len(coords) // 2][:2]
         zone = {"type": "Feature", "properties": {"id": "crane", "radius_m": 40},
                 "geometry": {"type": "Point", "coordinates": centre}}  # fmt: skip
-        status, added = _post(f"{url}/v1/maps/helsinki/zones", zone)
+        status, added = _post(f"{url}/v1/maps/helsinki/zones", zone, key)
         assert status == 201, added
         # whichever worker answers, plans after the change know the zone and go around it
         seen = {}
         for _ in range(24):
-            status, route = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)})
+            status, route = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)}, key)
             assert status == 200 and route["properties"]["zones_applied"] == ["crane"], route
             seen[tuple(map(tuple, route["geometry"]["coordinates"]))] = route
-            assert _get(f"{url}/v1/maps/helsinki/zones")["features"][0]["id"] == "crane"
+            assert _get(f"{url}/v1/maps/helsinki/zones", key)["features"][0]["id"] == "crane"
         assert len(seen) == 1  # every worker plans the same route on the same airspace
         # the same identifier is refused by any worker
-        assert _post(f"{url}/v1/maps/helsinki/zones", zone)[0] == 409
-        req = urllib.request.Request(f"{url}/v1/maps/helsinki/zones/crane", method="DELETE")
+        assert _post(f"{url}/v1/maps/helsinki/zones", zone, key)[0] == 409
+        req = urllib.request.Request(
+            f"{url}/v1/maps/helsinki/zones/crane", method="DELETE", headers={"X-API-Key": key}
+        )
         with urllib.request.urlopen(req, timeout=60) as r:
             assert r.status == 200
         for _ in range(12):
-            status, route = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)})
+            status, route = _post(f"{url}/v1/maps/helsinki/routes", {"from": list(a), "to": list(b)}, key)
             assert status == 200 and route["properties"]["zones_applied"] == []
             assert route["geometry"]["coordinates"] == free["geometry"]["coordinates"]
     # the zone-aware route keeps out of the 40 m circle (its polygon is within 1 % of it)

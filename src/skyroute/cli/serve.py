@@ -12,6 +12,7 @@ factory): the planning kernels hold Python's GIL, so threads of one process do n
 plan in parallel but processes do. Each worker loads the maps (a saved build is a
 file they all read); live zones posted to any worker are recorded in one store file
 per map (:class:`~skyroute.serve.ZoneStore`) that every worker follows before it plans.
+``/metrics`` counts the requests of the worker that answers it (one process's figures).
 """
 
 from __future__ import annotations

@@ -485,7 +485,3 @@ class LiveZones:
             idents = [z.identifier for z in live.zones] if live is not None else []
             d = self._describe(idents)
         return {"type": "FeatureCollection", "version": d["version"], "at": d["at"], "features": d["zones"]}
-
-    @property
-    def count(self) -> int:
-        return 0 if self._live is None else len(self._live.zones)
