@@ -81,7 +81,10 @@ def test_health_and_maps(client: TestClient, served: ServedMap) -> None:
     assert m["blocking_buildings"] == int(served.geo.buildings.blocking.sum())
     doc = client.get("/openapi.json").json()
     assert {"/v1/maps", "/v1/maps/{map_id}/routes", "/v1/maps/{map_id}/routes:batch",
-            "/v1/maps/{map_id}/cells", "/healthz", "/metrics"} <= set(doc["paths"])  # fmt: skip
+            "/v1/maps/{map_id}/cells", "/healthz", "/metrics", "/v1/maps/{map_id}/zones",
+            "/v1/maps/{map_id}/zones/{zone_id}"} <= set(doc["paths"])  # fmt: skip
+    assert {"get", "post"} <= set(doc["paths"]["/v1/maps/{map_id}/zones"])
+    assert "delete" in doc["paths"]["/v1/maps/{map_id}/zones/{zone_id}"]
 
 
 def test_route_is_a_verified_geojson_feature(client: TestClient, served: ServedMap) -> None:
