@@ -79,17 +79,22 @@ def test_serve_command_serves_the_default_map_with_the_routes_of_skyroute_plan(t
             body = {"from": list(a), "to": list(b), **({} if weight is None else {"risk_weight": weight})}
             status, feature = _post(f"{url}/v1/maps/helsinki/routes", body)
             assert status == 200, feature
-            routes[weight] = np.array(feature["geometry"]["coordinates"])[:, :2]
-    for weight, served in routes.items():
+            routes[weight] = feature
+    for weight, feature in routes.items():
+        served = np.array(feature["geometry"]["coordinates"])[:, :2]
         out = tmp_path / f"plan-{weight}.geojson"
         argv = ["plan", str(default_map_path()), "--altitude", "20", "--radius", "500", "--min-cell", "6",
                 "--from", f"{a[1]},{a[0]}", "--to", f"{b[1]},{b[0]}", "-o", str(out), "-q",
                 *([] if weight is None else ["--risk-weight", str(weight)])]  # fmt: skip
         assert cli_main(argv) == 0
-        cli = np.array(json.loads(out.read_text())["geometry"]["coordinates"])[:, :2]
-        assert cli.shape == served.shape, (weight, cli.shape, served.shape)
-        np.testing.assert_allclose(served, cli, rtol=0, atol=1.5e-7)  # the service rounds to 1e-7 degrees
-    assert routes[None].shape != routes[25.0].shape or not np.allclose(routes[None], routes[25.0])
+        written = json.loads(out.read_text())
+        cli = np.array(written["geometry"]["coordinates"])[:, :2]
+        # both write the waypoints rounded to 1e-8 degrees, verify and measure those: the same numbers
+        np.testing.assert_array_equal(served, cli)
+        for key in ("length_m", "peak_risk", "cumulative_risk", "min_clearance_m"):
+            assert feature["properties"][key] == written["properties"][key], key
+    a_line, b_line = (routes[w]["geometry"]["coordinates"] for w in (None, 25.0))
+    assert a_line != b_line  # and the weight matters
 
 
 def _get(url: str, key: str | None = None) -> dict:

@@ -37,6 +37,7 @@ from skyroute.serve.zones import AirspaceView, LiveZones, ZoneStore, ZonesUnavai
 __all__ = [
     "DEFAULT_CRUISE_SPEED_M_S",
     "DEFAULT_RISK_WEIGHT",
+    "ROUTE_DECIMALS",
     "MapCatalog",
     "PlannedRoute",
     "PointError",
@@ -46,6 +47,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+ROUTE_DECIMALS = 8
+"""Decimals of the (lon, lat) [degrees] of returned routes (about 1 mm, as ``skyroute plan`` writes);
+the rounded waypoints are the ones verified."""
 DEFAULT_CRUISE_SPEED_M_S = 15.0
 """Cruise speed [m/s] used for the flight time estimate (QGroundControl's default)."""
 _PLANNER_CACHE = 8  # planners kept per map (one per distinct risk weight)
@@ -76,8 +80,7 @@ class PlannedRoute:
 
     def feature(self) -> dict[str, Any]:
         """GeoJSON Feature: LineString of (lon, lat, altitude [m above ground]) and the properties."""
-        coords = [[round(float(lon), layers.LONLAT_DECIMALS), round(float(lat), layers.LONLAT_DECIMALS),
-                   self.altitude_m] for lon, lat in self.waypoints_lonlat]  # fmt: skip
+        coords = [[float(lon), float(lat), self.altitude_m] for lon, lat in self.waypoints_lonlat]
         return {"type": "Feature", "properties": dict(self.properties),
                 "geometry": {"type": "LineString", "coordinates": coords}}  # fmt: skip
 
@@ -295,7 +298,6 @@ class ServedMap:
             raise InvalidInputError(f"a route needs at least 2 points, got {len(points_lonlat)}")
         pts = [self.to_local(p, n) for p, n in zip(points_lonlat, names, strict=True)]
         view = self.view()  # one airspace for the whole request, even if a zone changes meanwhile
-        field = view.field
         for xy, n in zip(pts, names, strict=True):
             self.check_point(xy, n, view=view, zones_only=bool(snap_m))
         planner = view.planner(risk_weight)
@@ -311,9 +313,12 @@ class ServedMap:
                 raise PointError(which, msg.split(" ", 1)[1] if " " in msg else msg) from exc
         way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
         search_s = sum(leg.time_s for leg in legs)
+        # what is returned is what is verified: the waypoints as written, rounded to ~1 mm (as the CLI)
+        lonlat = np.asarray(np.round(self.geo.to_lonlat(way), ROUTE_DECIMALS), dtype=np.float64)
+        way = np.asarray(self.geo.to_local(lonlat), dtype=np.float64)
         report = self.verify(way, view=view)
-        m = skyroute.evaluate_route(way, field)
-        lonlat = np.asarray(self.geo.to_lonlat(way), dtype=np.float64)
+        # risk from the airspace's field, clearance to the map's exact obstacles (as `skyroute plan`)
+        m = skyroute.evaluate_route(way, view.metrics_map(self.geo))
         alt = self.altitude_m
         props = {
             "name": "skyroute route",

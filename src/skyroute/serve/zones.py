@@ -205,6 +205,7 @@ class AirspaceView:
     at: dt.datetime | None = None
     adjacency: Adjacency | None = None
     _planners: OrderedDict[float, Planner] = dataclasses.field(default_factory=OrderedDict, repr=False)
+    _maps: dict[int, Any] = dataclasses.field(default_factory=dict, repr=False)
     _lock: threading.Lock = dataclasses.field(default_factory=threading.Lock, repr=False)
 
     def planner(self, risk_weight: float) -> Planner:
@@ -221,6 +222,21 @@ class AirspaceView:
             while len(self._planners) > _PLANNER_CACHE:
                 self._planners.popitem(last=False)
         return p
+
+    def metrics_map(self, geo: Any) -> Any:
+        """What :func:`~skyroute.evaluate_route` measures a route on: the map, with this view's field.
+
+        The map itself while no zone applies (its exact obstacles give the clearance, as
+        ``skyroute plan``); with zones, a copy of a :class:`~skyroute.CityMap` holding the
+        field with their units (built once per view).
+        """
+        if self.field is getattr(geo, "field", None) or not isinstance(geo, CityMap):
+            return geo
+        with self._lock:
+            m = self._maps.get(id(geo))
+            if m is None:
+                m = self._maps[id(geo)] = dataclasses.replace(geo, field=self.field)
+            return m
 
     def verify(
         self, waypoints_m: NDArray[np.float64], geo: Any, *, check_area: bool = True
