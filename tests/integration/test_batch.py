@@ -134,7 +134,8 @@ def _reference(build: Path, requests: list[BatchRequest]) -> list[np.ndarray | N
         except skyroute.SkyrouteError:
             out.append(None)
             continue
-        out.append(route.waypoints)
+        # written (and verified) as (lon, lat) rounded to 1e-8 degrees
+        out.append(b.to_local(np.round(b.to_lonlat(route.waypoints), 8)))
     return out
 
 
@@ -325,7 +326,7 @@ def test_batch_routes_equal_skyroute_plan_routes(scene: dict[str, Path], tmp_pat
         assert main(argv) == 0
         cli = np.array(json.loads(out.read_text())["geometry"]["coordinates"])[:, :2]
         assert res.lonlat is not None and cli.shape == res.lonlat.shape
-        np.testing.assert_allclose(cli, res.lonlat, rtol=0, atol=6e-9)  # the CLI writes 1e-8 degrees
+        np.testing.assert_array_equal(cli, res.lonlat)  # both write 1e-8 degrees
     # and the weight matters: the careful route is another route
     assert not np.array_equal(results[0].waypoints_m, results[1].waypoints_m)
 

@@ -35,6 +35,7 @@ from .request import BatchRequest
 from .result import BatchResult
 
 __all__ = [
+    "LONLAT_DECIMALS",
     "BatchOptions",
     "PlanningContext",
     "WorkItem",
@@ -51,6 +52,9 @@ WorkItem = tuple[int, str, tuple[tuple[float, float], ...], float | None, str | 
 """(index, id, (lon, lat) points, risk weight, read error): what a worker receives per request."""
 
 _PLANNER_CACHE = 8  # planners kept per worker, one per distinct risk weight
+LONLAT_DECIMALS = 8
+"""Decimals of the written (lon, lat) [degrees] (about 1 mm, as ``skyroute plan``); the rounded
+route is the one verified and measured."""
 
 
 @dataclass(frozen=True)
@@ -279,8 +283,13 @@ class PlanningContext:
             log.exception("request %r (index %d) failed", rid, index)
             return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")
         try:
-            field = self.build.field
-            report = verify_route(route.waypoints, self.build)
+            # what is written is what is verified: (lon, lat) rounded to 1e-8 degrees (~1 mm), as
+            # `skyroute plan` writes them, and the route those rounded waypoints describe
+            lonlat = np.asarray(
+                np.round(self.build.to_lonlat(route.waypoints), LONLAT_DECIMALS), dtype=np.float64
+            )
+            way = np.asarray(self.build.to_local(lonlat), dtype=np.float64)
+            report = verify_route(way, self.build)
             if not report.ok:
                 text = report.message(what="the planned route", to_lonlat=self.build.to_lonlat)
                 return BatchResult(
@@ -289,8 +298,8 @@ class PlanningContext:
                     status="unsafe",
                     error=f"{text.replace(chr(10), ' ')}; not written",
                 )
-            m = evaluate_route(route.waypoints, field, step_m=opts.metrics_step_m)
-            lonlat = np.asarray(self.build.to_lonlat(route.waypoints), dtype=np.float64)
+            # risk from the build's field, clearance to its exact obstacles (as `skyroute plan`)
+            m = evaluate_route(way, self.build, step_m=opts.metrics_step_m)
         except Exception as exc:
             log.exception("request %r (index %d): verification failed", rid, index)
             return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")
@@ -298,7 +307,7 @@ class PlanningContext:
             index=index,
             id=rid,
             status="ok",
-            waypoints_m=route.waypoints,
+            waypoints_m=way,
             lonlat=lonlat,
             length_m=m.length_m,
             peak_risk=m.peak_risk,
