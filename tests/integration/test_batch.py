@@ -304,8 +304,8 @@ def test_cli_batch_writes_routes_and_status(scene: dict[str, Path], tmp_path: Pa
     ref = dict(zip([r.id for r in reqs], _reference(scene["build"], reqs), strict=True))
     for f in doc["features"]:
         coords = np.array(f["geometry"]["coordinates"])
-        assert coords.shape[1] == 3 and (coords[:, 2] == ALTITUDE_M).all()
-        xy = b.to_local(coords[:, :2])
+        assert coords.shape[1] == 2 and f["properties"]["altitude_m"] == ALTITUDE_M  # RFC 7946 [lon, lat]
+        xy = b.to_local(coords)
         np.testing.assert_allclose(xy, ref[f["id"]], atol=1e-6)
         assert not skyroute.route_collides(xy, b.field)
         assert f["properties"]["customer"].startswith("c")  # passed through

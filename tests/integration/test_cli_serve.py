@@ -91,6 +91,7 @@ def test_serve_command_serves_the_default_map_with_the_routes_of_skyroute_plan(t
         cli = np.array(written["geometry"]["coordinates"])[:, :2]
         # both write the waypoints rounded to 1e-8 degrees, verify and measure those: the same numbers
         np.testing.assert_array_equal(served, cli)
+        assert feature["geometry"] == written["geometry"]  # one GeoJSON writer: the same document
         for key in ("length_m", "peak_risk", "cumulative_risk", "min_clearance_m"):
             assert feature["properties"][key] == written["properties"][key], key
     a_line, b_line = (routes[w]["geometry"]["coordinates"] for w in (None, 25.0))

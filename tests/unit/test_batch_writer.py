@@ -62,7 +62,8 @@ def test_outputs_appear_only_when_complete(tmp_path: Path) -> None:
     assert doc["skyroute_batch"]["map_sha256"] == "ab12"
     assert [f["id"] for f in doc["features"]] == ["r0", "r2"]
     f0 = doc["features"][0]
-    assert f0["geometry"]["coordinates"][1] == [24.905, 60.104, 25.0]
+    assert f0["geometry"]["coordinates"][1] == [24.905, 60.104]  # RFC 7946 [lon, lat]
+    assert f0["properties"]["altitude_m"] == 25.0  # above ground
     assert f0["properties"]["customer"] == "c0" and f0["properties"]["length_m"] == 100.0
     rows = _rows(status_path_for(out))
     assert [(r["id"], r["status"], r["error"]) for r in rows] == [

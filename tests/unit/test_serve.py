@@ -95,7 +95,8 @@ def test_route_is_a_verified_geojson_feature(client: TestClient, served: ServedM
     f = resp.json()
     assert f["type"] == "Feature" and f["geometry"]["type"] == "LineString"
     coords = np.array(f["geometry"]["coordinates"])
-    assert coords.shape[1] == 3 and (coords[:, 2] == DEFAULT_MAP_ALTITUDE_M).all()
+    # RFC 7946 positions (no ellipsoidal height known); the altitude above ground is a property
+    assert coords.shape[1] == 2 and f["properties"]["altitude_m"] == DEFAULT_MAP_ALTITUDE_M
     assert np.allclose(coords[0, :2], a, atol=1e-6) and np.allclose(coords[-1, :2], b, atol=1e-6)
     # the route, projected back, is clear of every building and its metrics are the library's
     xy = served.geo.to_local(coords[:, :2])

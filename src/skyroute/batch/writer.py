@@ -1,8 +1,9 @@
 """Incremental, atomic and resumable batch output: routes GeoJSON plus a status CSV.
 
 ``OUT`` (for example ``routes.geojson``) is a GeoJSON FeatureCollection of the
-verified routes, (lon, lat, altitude) WGS84 with the altitude in metres above
-ground; ``routes.status.csv`` beside it has one row per request (status,
+verified routes, RFC 7946 LineStrings of WGS84 [lon, lat] (as ``skyroute plan``
+writes them) with the altitude in metres above ground in ``properties["altitude_m"]``;
+``routes.status.csv`` beside it has one row per request (status,
 error, metrics). Both are written as they go to ``OUT.partial`` and
 ``routes.status.csv.partial`` (flushed every chunk) and renamed over the final
 names only when the batch is complete, so an interrupted batch never leaves a
@@ -38,6 +39,7 @@ from typing import IO, Any
 from skyroute import __version__
 from skyroute._errors import InvalidInputError
 from skyroute.common.atomic import atomic_write
+from skyroute.export.geojson import route_geojson
 
 from .request import BatchRequest
 from .result import BatchResult
@@ -86,7 +88,7 @@ class BatchWriter:
         resuming needs the same one. The skyroute version is added to it
         (``skyroute_version``): a run is never resumed by another version.
     altitude_m
-        Flight altitude [m] above ground, the third coordinate of every position.
+        Flight altitude [m] above ground (``properties["altitude_m"]`` of every route).
     resume
         Keep the results of an earlier run with the same ``out`` (default); False starts afresh.
 
@@ -242,9 +244,14 @@ class BatchWriter:
 
     # -- writing -------------------------------------------------------------------
     def feature(self, request: BatchRequest, result: BatchResult) -> dict[str, Any]:
-        """The GeoJSON Feature of an ``ok`` result: (lon, lat, altitude [m]) and properties."""
+        """The RFC 7946 GeoJSON Feature of an ``ok`` result, as ``skyroute plan`` writes routes.
+
+        A LineString of [lon, lat] (:func:`skyroute.export.route_geojson`: the third
+        coordinate would be a height above the WGS 84 ellipsoid, unknown here); the
+        altitude above ground is ``properties["altitude_m"]``, the request's own
+        properties come first.
+        """
         assert result.lonlat is not None
-        coords = [[float(lon), float(lat), self.altitude_m] for lon, lat in result.lonlat]
         props = {
             **request.properties,
             "request_id": result.id,
@@ -254,16 +261,18 @@ class BatchWriter:
             "peak_risk": _num(result.peak_risk, 6),
             "cumulative_risk": _num(result.cumulative_risk, 4),
             "min_clearance_m": _num(result.min_clearance_m, 3),
-            "waypoints": len(coords),
+            "waypoints": len(result.lonlat),
             "planning_time_s": round(result.time_s, 6),
             "altitude_m": self.altitude_m,
             "verified": True,
         }
+        name = str(props.pop("name", None) or f"route {result.id}")
+        doc = route_geojson(result.lonlat, altitude_m=self.altitude_m, properties=props, name=name)
         return {
             "type": "Feature",
             "id": result.id,
-            "geometry": {"type": "LineString", "coordinates": coords},
-            "properties": props,
+            "geometry": doc["geometry"],
+            "properties": doc["properties"],
         }
 
     def write(self, request: BatchRequest, result: BatchResult) -> None:

@@ -37,8 +37,8 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
         parents=[common],
         help="plan many routes from a CSV or GeoJSON request file (local processes or Ray)",
         description="Plan every request of REQUESTS over one map; write the verified routes (GeoJSON, "
-        "lon, lat, alt) to OUT and one status row per request to OUT's .status.csv. Re-running with the "
-        "same OUT resumes where it stopped.",
+        "lon, lat; the altitude above ground in properties) to OUT and one status row per request to "
+        "OUT's .status.csv. Re-running with the same OUT resumes where it stopped.",
     )
     p.add_argument(
         "requests",

@@ -5,7 +5,8 @@ Endpoints (JSON, versioned under ``/v1``; the OpenAPI document is at
 
 - ``GET /v1/maps``: every map's id, name, altitude, (lon, lat) extent and leaf statistics.
 - ``POST /v1/maps/{id}/routes``: ``{"from": [lon, lat], "to": [lon, lat], "via": [[lon, lat], ...],
-  "risk_weight": w, "snap_m": m}`` -> a GeoJSON Feature (LineString of lon, lat, altitude) with
+  "risk_weight": w, "snap_m": m}`` -> an RFC 7946 GeoJSON Feature (LineString of [lon, lat], as
+  ``skyroute plan`` writes it; ``properties.altitude_m`` is the altitude above ground) with
   the route's metrics; ``?format=plan|kml|gpx`` returns that file instead.
 - ``POST /v1/maps/{id}/routes:batch``: ``{"pairs": [{"from", "to", "via"?}, ...], "risk_weight"?,
   "snap_m"?}`` -> one result per pair (a Feature, or a problem object), at most
@@ -379,8 +380,9 @@ def create_app(
         version=__version__,
         description=(
             "Risk-aware drone route planning over city maps. Coordinates in and out are WGS84 "
-            "[lon, lat] degrees; altitudes are metres above ground. Errors are RFC 9457 problem "
-            f"details. When started with an API key, /v1 and /metrics need the {API_KEY_HEADER} header."
+            "[lon, lat] degrees; altitudes (properties.altitude_m) are metres above ground. Errors are "
+            "RFC 9457 problem details. When started with an API key, /v1 and /metrics need the "
+            f"{API_KEY_HEADER} header."
         ),
         lifespan=lifespan,
     )

@@ -79,10 +79,25 @@ class PlannedRoute:
     properties: dict[str, Any]
 
     def feature(self) -> dict[str, Any]:
-        """GeoJSON Feature: LineString of (lon, lat, altitude [m above ground]) and the properties."""
-        coords = [[float(lon), float(lat), self.altitude_m] for lon, lat in self.waypoints_lonlat]
-        return {"type": "Feature", "properties": dict(self.properties),
-                "geometry": {"type": "LineString", "coordinates": coords}}  # fmt: skip
+        """RFC 7946 GeoJSON Feature, as ``skyroute plan`` writes it (:func:`skyroute.export.route_geojson`).
+
+        A LineString of [lon, lat] (RFC 7946's third coordinate is a height above the
+        WGS 84 ellipsoid, unknown here); the altitude above ground is ``properties["altitude_m"]``.
+        """
+        from skyroute.export import route_geojson
+
+        props = dict(self.properties)
+        if math.isfinite(self.altitude_m) and self.altitude_m > 0:
+            name = str(props.pop("name", "skyroute route"))
+            return route_geojson(
+                self.waypoints_lonlat, altitude_m=self.altitude_m, properties=props, name=name
+            )
+        coords = [[float(lon), float(lat)] for lon, lat in self.waypoints_lonlat]
+        return {
+            "type": "Feature",
+            "properties": props,
+            "geometry": {"type": "LineString", "coordinates": coords},
+        }
 
 
 def _finite(v: Any) -> float | None:
@@ -344,8 +359,7 @@ class ServedMap:
             "zones_applied": list(view.zones),
             "planner": f"skyroute {skyroute.__version__}",
         }
-        return PlannedRoute(waypoints_m=way, waypoints_lonlat=lonlat, altitude_m=alt if math.isfinite(alt)
-                            else 0.0, properties=props)  # fmt: skip
+        return PlannedRoute(waypoints_m=way, waypoints_lonlat=lonlat, altitude_m=alt, properties=props)
 
     def check_point(
         self,
