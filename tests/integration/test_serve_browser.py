@@ -241,6 +241,11 @@ def test_live_zones_are_drawn_in_chromium(browser: object) -> None:
             ".map(f => f.properties.id)", [x, y],
         )  # fmt: skip
         assert hits == ["crane"]
+        page.mouse.move(x, y)  # the tooltip names it (as text)
+        page.wait_for_function("!document.getElementById('tooltip').hidden", timeout=10_000)
+        tip = page.inner_text("#tooltip")
+        assert "no-fly zone crane" in tip and "applies now" in tip
+        assert "Live no-fly zones" in page.inner_text("#legend")
         far = _pixel(page, _free_lonlat(served, (-180.0, 0.0)))
         assert page.evaluate(
             "p => window.skyroute.map.queryRenderedFeatures([p[0], p[1]], {layers: ['zones-fill']}).length",

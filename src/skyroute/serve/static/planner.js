@@ -378,6 +378,10 @@
       });
     }
     if (info.cells_note) { box.appendChild(el("p", { "class": "note" }, info.cells_note)); }
+    if (SERVICE) {
+      box.appendChild(el("h3", null, "Live no-fly zones"));
+      box.appendChild(legendRow("#d7191c", "zone added to the service (routes avoid it)"));
+    }
     box.appendChild(el("h3", null, "Route"));
     box.appendChild(legendRow(ROUTE_COLORS[0], "route (white casing); A start, B goal"));
   }
@@ -401,6 +405,10 @@
       lines.push(p.blocking ? "blocks the flight level" : "below the flight level");
       return lines;
     }
+    if (f.layer.id === "zones-fill") {
+      return ["no-fly zone " + String(p.name || p.id), String(p.restriction) + ", " + String(p.time),
+              p.applies ? "applies now: routes avoid it" : "does not apply now"];
+    }
     if (f.layer.id === "cells-fill") {
       var z = info.zones[p.zone];
       return ["cell " + fmt(p.size_m, 1, "m") + " wide", "zone " + (z ? z.label : p.zone)];
@@ -409,7 +417,9 @@
   }
   function onMove(e) {
     if (GEO) { $("coords").textContent = "lon " + e.lngLat.lng.toFixed(6) + ", lat " + e.lngLat.lat.toFixed(6); }
-    var ids = ["routes-hit", "buildings-fill", "cells-fill"].filter(function (id) { return map.getLayer(id); });
+    var ids = ["routes-hit", "zones-fill", "buildings-fill", "cells-fill"].filter(function (id) {
+      return map.getLayer(id);
+    });
     var feats = map.queryRenderedFeatures(e.point, { layers: ids });
     map.getCanvas().style.cursor = feats.length && feats[0].layer.id === "routes-hit" ? "pointer" : "";
     var lines = feats.length ? tooltipLines(feats[0]) : null;
