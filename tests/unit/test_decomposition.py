@@ -323,3 +323,23 @@ def test_split_risk_survives_save_and_load(tmp_path):
     save_decomposition(tmp_path / "d.npz", dec)
     back = load_decomposition(tmp_path / "d.npz")[0]
     assert back.split_risk == 0.02
+
+
+def test_a_build_that_outgrows_its_memory_budget_stops_while_building():
+    from skyroute._errors import ResourceLimitError
+    from skyroute.decomposition.quadtree import (
+        _default_extent,
+        bytes_for_leaves,
+        estimate_leaves,
+    )
+
+    field = synthetic_city(size_m=300.0, n_buildings=12, seed=3)
+    ext = _default_extent(field, (0.8, 0.6, 0.4, 0.2))
+    est = estimate_leaves(field, extent=ext, min_cell_m=1.0, stop_risk=0.01)
+    full = decompose(field, min_cell_m=1.0, max_memory_bytes=None)
+    assert 0 < est < len(full)  # an estimate from below
+    budget = int(bytes_for_leaves(0.5 * (est + len(full))))  # passes the estimate, not the build
+    with pytest.raises(ResourceLimitError, match=r"passed .* leaves .*--min-cell"):
+        decompose(field, min_cell_m=1.0, max_memory_bytes=budget)
+    ok = decompose(field, min_cell_m=1.0, max_memory_bytes=int(bytes_for_leaves(1.05 * len(full))))
+    assert np.array_equal(ok.ix, full.ix)

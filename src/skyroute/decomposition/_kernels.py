@@ -534,6 +534,7 @@ def build_subtrees(  # type: ignore[no-untyped-def]
     root_ix, root_iy, root_floor, root_off, root_units, level0,
     depth, ox, oy, unit, max_cell_m, uniform, nx_lim, ny_lim,
     seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell, thresholds, exact, m_split, cut,
+    counter, max_leaves,
 ):  # fmt: skip
     """Algorithm 1, depth first, below each of the given cells (all at level ``level0``).
 
@@ -551,7 +552,10 @@ def build_subtrees(  # type: ignore[no-untyped-def]
 
     Coordinates are finest-grid units; ``(ox, oy)`` is the root square's corner
     relative to the field origin [m]. Returns the leaves ``(count per root, ix, iy,
-    level, zone, m)`` and the pending roots ``(ix, iy, floor, offsets, units)``.
+    level, zone, m)``, the pending roots ``(ix, iy, floor, offsets, units)`` and whether
+    the build stopped early: ``counter[0]`` (shared by concurrent calls, updated without
+    locks, so approximate) adds up the leaves made, and a call stops once it passes
+    ``max_leaves`` (the caller's memory budget).
     """
     cap = 1024
     o_ix = np.empty(cap, np.int32)
@@ -581,6 +585,8 @@ def build_subtrees(  # type: ignore[no-untyped-def]
     s_a = np.empty(st_n, np.int64)
     s_b = np.empty(st_n, np.int64)
     r_count = np.zeros(n_roots, np.int64)
+    reported = 0
+    aborted = False
     for r in range(n_roots):
         start_out = n_out
         a0 = root_off[r]
@@ -603,6 +609,11 @@ def build_subtrees(  # type: ignore[no-untyped-def]
             a = s_a[sp]
             b = s_b[sp]
             if n_out == o_ix.shape[0]:
+                counter[0] += n_out - reported
+                reported = n_out
+                if counter[0] > max_leaves:
+                    aborted = True
+                    break
                 o_ix = _grow(o_ix, n_out)
                 o_iy = _grow(o_iy, n_out)
                 o_lv = _grow(o_lv, n_out)
@@ -667,10 +678,13 @@ def build_subtrees(  # type: ignore[no-untyped-def]
                 s_b[sp] = top
                 sp += 1
         r_count[r] = n_out - start_out
+        if aborted:
+            break
+    counter[0] += n_out - reported - n_pend  # pending roots are placeholders, not leaves
     return (
         r_count, o_ix[:n_out].copy(), o_iy[:n_out].copy(), o_lv[:n_out].copy(), o_z[:n_out].copy(),
         o_m[:n_out].copy(), p_ix[:n_pend].copy(), p_iy[:n_pend].copy(), p_fl[:n_pend].copy(),
-        p_off[: n_pend + 1].copy(), p_units[: p_off[n_pend]].copy(),
+        p_off[: n_pend + 1].copy(), p_units[: p_off[n_pend]].copy(), aborted,
     )  # fmt: skip
 
 

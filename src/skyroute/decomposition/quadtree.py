@@ -30,9 +30,11 @@ from skyroute.field.risk_field import RiskField
 
 __all__ = [
     "BYTES_PER_LEAF",
+    "BYTES_PER_LEAF_IMPLICIT",
     "DEFAULT_MAX_MEMORY_BYTES",
     "DEFAULT_SPLIT_RISK",
     "DEFAULT_ZONES",
+    "IMPLICIT_GRAPH_MIN_LEAVES",
     "Decomposition",
     "decompose",
     "estimate_leaves",
@@ -41,12 +43,37 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-BYTES_PER_LEAF = 600
-"""Peak memory [bytes] per leaf of a decomposition plus the planner's graph over it
-(measured: about 360 for :func:`decompose`, 460-560 with a Planner, Helsinki at 0.25-2 m cells)."""
+BYTES_PER_LEAF = 170
+"""Peak memory [bytes] per leaf of a decomposition plus the planner's graph and a query over it
+(issue 12, process peak RSS / leaves on the 10 km synthetic city: 166 with the CSR graph at
+min cell 4 m, 11.9 M leaves; 72 with the implicit graph at min cell 2 m, 43.7 M leaves)."""
+
+BYTES_PER_LEAF_IMPLICIT = 80
+"""The same for decompositions of :data:`IMPLICIT_GRAPH_MIN_LEAVES` leaves or more, whose planner
+stores no graph (measured 72, see :data:`BYTES_PER_LEAF`)."""
+
+IMPLICIT_GRAPH_MIN_LEAVES = 20_000_000
+"""From this many leaves the planner stores no graph by default (the CSR arrays would take
+~0.8 GB and more); its search finds neighbours by Morton lookups instead (issue 12)."""
 
 DEFAULT_MAX_MEMORY_BYTES = 4 * 2**30
-"""Default memory budget of :func:`decompose` and :func:`grid` (4 GiB, about 7 million leaves)."""
+"""Default memory budget of :func:`decompose` and :func:`grid` (4 GiB: about 20 million leaves with
+the planner's CSR graph, 53 million with its implicit graph)."""
+
+
+def bytes_for_leaves(leaves: float) -> float:
+    """Peak memory [bytes] of a decomposition of ``leaves`` leaves plus the planner over it."""
+    per = BYTES_PER_LEAF if leaves < IMPLICIT_GRAPH_MIN_LEAVES else BYTES_PER_LEAF_IMPLICIT
+    return float(leaves) * per
+
+
+def leaves_within(budget_bytes: int) -> int:
+    """The most leaves whose :func:`bytes_for_leaves` fits in ``budget_bytes``."""
+    implicit = budget_bytes // BYTES_PER_LEAF_IMPLICIT
+    if implicit >= IMPLICIT_GRAPH_MIN_LEAVES:
+        return int(implicit)
+    return int(min(budget_bytes // BYTES_PER_LEAF, IMPLICIT_GRAPH_MIN_LEAVES - 1))
+
 
 DEFAULT_ZONES = (0.8, 0.6, 0.4, 0.2)
 """Default zone boundaries (risk levels, descending), as in NOTES.md."""
@@ -521,10 +548,11 @@ class _Builder:
         k = level.k
         n = len(level)
         units = np.ascontiguousarray(level.pair_unit, dtype=np.int32)
-        r_count, _, _, _, o_z, o_m, p_ix, p_iy, p_fl, p_off, p_units = build_subtrees(
+        r_count, _, _, _, o_z, o_m, p_ix, p_iy, p_fl, p_off, p_units, _ = build_subtrees(
             np.ascontiguousarray(level.ix, dtype=np.int64), np.ascontiguousarray(level.iy, dtype=np.int64),
             np.ascontiguousarray(level.floor_m, dtype=np.float64),
             np.ascontiguousarray(level.pair_off, dtype=np.int64), units, k, *self._common, k + 1,
+            np.zeros(1, np.int64), np.int64(2**62),
         )  # fmt: skip
         first = np.cumsum(r_count) - r_count
         leaf = np.zeros(n, dtype=bool)
@@ -541,22 +569,31 @@ class _Builder:
         return _Step(leaf, zone, cell_m, children, parent)
 
     def build(
-        self, *, threads: int | None = None, progress: Callable[[int, int], None] | None = None
+        self,
+        *,
+        threads: int | None = None,
+        progress: Callable[[int, int], None] | None = None,
+        max_leaves: int | None = None,
     ) -> tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int8], NDArray[np.int8], NDArray[np.float64]]:
         """Every leaf ``(ix, iy, level, zone, risk_m)`` in Morton order, built depth first.
 
         Levels above :data:`_CUT_LEVEL` run in one call; the cells reaching it are the roots
         of subtrees built by ``threads`` worker threads (the kernel releases the GIL). The
-        result does not depend on the thread count.
+        result does not depend on the thread count. With ``max_leaves`` the build stops
+        (ResourceLimitError) once it has made about that many leaves.
         """
         depth = self.depth
         n_units = self.flat.n_units
         cut = min(_CUT_LEVEL, depth) if depth > 1 else -1
-        _, t_ix, t_iy, t_lv, t_z, t_m, p_ix, p_iy, p_fl, p_off, p_units = build_subtrees(
+        counter = np.zeros(1, np.int64)
+        cap = np.int64(2**62 if max_leaves is None else max_leaves)
+        _, t_ix, t_iy, t_lv, t_z, t_m, p_ix, p_iy, p_fl, p_off, p_units, stop = build_subtrees(
             np.zeros(1, np.int64), np.zeros(1, np.int64), np.full(1, np.inf),
             np.array([0, n_units], dtype=np.int64), np.arange(n_units, dtype=np.int32), 0,
-            *self._common, cut,
+            *self._common, cut, counter, cap,
         )  # fmt: skip
+        if stop:
+            self._too_many(int(counter[0]), max_leaves)
         n_pend = len(p_ix)
         n_threads = max(1, threads if threads is not None else (os.cpu_count() or 1))
         n_chunks = min(n_pend, 32 * n_threads)
@@ -566,16 +603,20 @@ class _Builder:
             a, b = int(bounds[c]), int(bounds[c + 1])
             res = build_subtrees(
                 p_ix[a:b], p_iy[a:b], p_fl[a:b], p_off[a : b + 1] - p_off[a],
-                p_units[p_off[a] : p_off[b]], cut, *self._common, -1,
+                p_units[p_off[a] : p_off[b]], cut, *self._common, -1, counter, cap,
             )  # fmt: skip
-            return res[:6]  # type: ignore[no-any-return]
+            return (*res[:6], res[11])  # type: ignore[no-any-return]
 
         parts: list[tuple[NDArray[Any], ...]] = []
+        stopped = False
         with ThreadPoolExecutor(max_workers=n_threads) as pool:
             for done, res in enumerate(pool.map(run, range(n_chunks)), start=1):  # in order
-                parts.append(res)
+                parts.append(res[:6])
+                stopped |= bool(res[6])
                 if progress is not None:
                     progress(done, n_chunks + 1)
+        if stopped or int(counter[0]) > cap:
+            self._too_many(int(counter[0]), max_leaves)
         # the top leaves, with each pending root replaced by its subtree's leaves (Morton order)
         counts = np.concatenate([p[0] for p in parts]) if parts else np.zeros(0, np.int64)
         pend = np.flatnonzero(t_z < 0)
@@ -593,6 +634,17 @@ class _Builder:
         if progress is not None:
             progress(n_chunks + 1, n_chunks + 1)
         return out  # type: ignore[no-any-return]
+
+    def _too_many(self, made: int, max_leaves: int | None) -> None:
+        raise ResourceLimitError(
+            f"the decomposition passed {made:.3g} leaves (the memory budget allows {max_leaves:.3g} with "
+            f"the planner's graph) for min_cell_m={self.min_cell_m:g} m "
+            f"over an extent {max(self.extent[2] - self.extent[0], self.extent[3] - self.extent[1]):.6g} m "
+            "wide: raise the smallest cell (CLI --min-cell), clip a smaller area (--radius), or allow more "
+            "memory (max_memory_bytes, CLI --max-memory)",
+            needed_bytes=int(bytes_for_leaves(made)),
+            limit_bytes=int(bytes_for_leaves(max_leaves or 0)),
+        )
 
     def decomposition(
         self,
@@ -641,13 +693,15 @@ def _build(
     progress: Callable[[int, int], None] | None,
     split_risk: float | None = None,
     threads: int | None = None,
+    max_memory_bytes: int | None = None,
 ) -> Decomposition:
     t0 = time.perf_counter()
     b = _Builder(
         field, extent=extent, zones=zones, min_cell_m=min_cell_m, max_cell_m=max_cell_m,
         bound=bound, uniform=uniform, split_risk=split_risk,
     )  # fmt: skip
-    ix, iy, level, zone, risk_m = b.build(threads=threads, progress=progress)
+    max_leaves = None if max_memory_bytes is None else max(1, leaves_within(max_memory_bytes))
+    ix, iy, level, zone, risk_m = b.build(threads=threads, progress=progress, max_leaves=max_leaves)
     dec = b.decomposition(ix, iy, level, zone, risk_m, build_s=time.perf_counter() - t0, presorted=True)
     log.info(
         "decomposition (%s, %s bound): %d leaves, depth %d, %.3f s",
@@ -699,7 +753,8 @@ def decompose(
         per batch of subtrees.
     max_memory_bytes
         Refuse (ResourceLimitError) a build whose estimated leaves would need more memory
-        than this (with the planner's graph, :data:`BYTES_PER_LEAF` per leaf); None: no limit.
+        than this (with the planner's graph, :func:`bytes_for_leaves`), and stop one
+        that passes it while building; None: no limit.
     threads
         Worker threads for the subtrees (default: one per CPU). The result does not
         depend on it.
@@ -748,12 +803,15 @@ def decompose(
         raise InvalidInputError(f"max_cell_m must be >= min_cell_m ({min_cell_m!r}), got {max_cell_m!r}")
     sr = _validate_split_risk(split_risk, z)
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
-    _check_memory(estimate_leaves(field, extent=ext, min_cell_m=float(min_cell_m)),
-                  max_memory_bytes=_check_budget(max_memory_bytes), min_cell_m=float(min_cell_m),
+    budget = _check_budget(max_memory_bytes)
+    stop_risk = z[-1] if sr is None else sr
+    _check_memory(estimate_leaves(field, extent=ext, min_cell_m=float(min_cell_m), stop_risk=stop_risk),
+                  max_memory_bytes=budget, min_cell_m=float(min_cell_m),
                   width_m=max(ext[2] - ext[0], ext[3] - ext[1]), how="at least")  # fmt: skip
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(min_cell_m), max_cell_m=float(max_cell_m),
         bound=b, uniform=False, progress=progress, split_risk=sr, threads=_check_threads(threads),
+        max_memory_bytes=budget,
     )  # fmt: skip
 
 
@@ -781,11 +839,12 @@ def grid(
         raise InvalidInputError(f"cell_m must be > 0, got {cell_m!r}")
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
     width = max(ext[2] - ext[0], ext[3] - ext[1])
-    _check_memory(float(_grid_cells(ext, cell_m)), max_memory_bytes=_check_budget(max_memory_bytes),
+    budget = _check_budget(max_memory_bytes)
+    _check_memory(float(_grid_cells(ext, cell_m)), max_memory_bytes=budget,
                   min_cell_m=float(cell_m), width_m=width, how="")  # fmt: skip
     return _build(
         field, extent=ext, zones=z, min_cell_m=float(cell_m), max_cell_m=math.inf,
-        bound=b, uniform=True, progress=progress, threads=_check_threads(threads),
+        bound=b, uniform=True, progress=progress, threads=_check_threads(threads), max_memory_bytes=budget,
     )  # fmt: skip
 
 
@@ -815,7 +874,7 @@ def _check_memory(
     """Refuse a decomposition whose leaves (and the planner graph over them) exceed the budget."""
     if max_memory_bytes is None:
         return
-    need = leaves * BYTES_PER_LEAF
+    need = bytes_for_leaves(leaves)
     if need > max_memory_bytes:
         raise ResourceLimitError(
             f"the decomposition would need {how} {leaves:.3g} leaves (about {_gib(need)} with the "
@@ -827,12 +886,23 @@ def _check_memory(
         )
 
 
-def estimate_leaves(field: RiskField, *, extent: tuple[float, float, float, float], min_cell_m: float) -> int:
-    """A lower bound on the leaves :func:`decompose` makes, computed before decomposing.
+def estimate_leaves(
+    field: RiskField,
+    *,
+    extent: tuple[float, float, float, float],
+    min_cell_m: float,
+    stop_risk: float | None = None,
+) -> int:
+    """An estimate, from below, of the leaves :func:`decompose` makes, computed before decomposing.
 
-    Every cell that meets an obstacle's boundary is split down to the finest
-    level, and a curve of length ``P`` meets at least ``P / (sqrt(2) u)`` cells
-    of side ``u``, the finest cell side for ``min_cell_m``.
+    The larger of two figures. (1) A strict lower bound: every cell that meets an
+    obstacle's boundary is split down to the finest level, and a curve of length ``P``
+    meets at least ``P / (sqrt(2) u)`` cells of side ``u``, the finest cell side for
+    ``min_cell_m``. (2) Every point whose risk exceeds ``stop_risk`` (the split risk, or
+    the lowest zone bound; outside the obstacles) lies in a finest-level leaf, as no
+    larger cell there can stop splitting: half of that area, sampled on a 256 x 256 grid
+    over the extent, divided by ``u^2``. The in-build budget check of :func:`decompose`
+    catches what the estimate misses.
     """
     xmin, ymin, xmax, ymax = extent
     width = max(xmax - xmin, ymax - ymin)
@@ -841,4 +911,13 @@ def estimate_leaves(field: RiskField, *, extent: tuple[float, float, float, floa
     geoms = np.array([u.geometry for u in field.units], dtype=object)
     box = shapely.box(xmin, ymin, xmax, ymax)
     perimeter = float(shapely.length(shapely.intersection(shapely.boundary(geoms), box)).sum())
-    return int(perimeter / (math.sqrt(2.0) * unit))
+    bound = perimeter / (math.sqrt(2.0) * unit)
+    if stop_risk is not None:
+        n = 256
+        gx, gy = np.meshgrid(
+            xmin + (np.arange(n) + 0.5) * (xmax - xmin) / n, ymin + (np.arange(n) + 0.5) * (ymax - ymin) / n
+        )
+        r = np.asarray(field.risk(np.column_stack([gx.ravel(), gy.ravel()])))
+        frac = float(np.mean((r > stop_risk) & (r < 1.0)))
+        bound = max(bound, 0.5 * frac * (xmax - xmin) * (ymax - ymin) / unit**2)
+    return int(min(bound, 2.0**62))

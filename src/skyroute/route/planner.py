@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.common.validate import as_point, is_finite_number
-from skyroute.decomposition.quadtree import Decomposition
+from skyroute.decomposition.quadtree import IMPLICIT_GRAPH_MIN_LEAVES, Decomposition
 from skyroute.field.risk_field import RiskField
 from skyroute.graph.adjacency import Adjacency, implicit_adjacency
 from skyroute.graph.adjacency import adjacency as build_adjacency
@@ -40,9 +40,6 @@ from skyroute.route.smoothing import smooth_path, transition_points
 
 __all__ = ["IMPLICIT_GRAPH_MIN_LEAVES", "STORED_WEIGHTS_MAX_EDGES", "Planner"]
 
-IMPLICIT_GRAPH_MIN_LEAVES = 20_000_000
-"""From this many leaves the planner stores no graph by default (the CSR arrays would take
-~0.8 GB and more); its search finds neighbours by Morton lookups instead (issue 12)."""
 
 _NO_CSR = Adjacency(indptr=np.zeros(1, dtype=np.int64), indices=np.zeros(0, dtype=np.int32))
 
