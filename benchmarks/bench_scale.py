@@ -72,7 +72,7 @@ def run_one(
     c1, t1 = time.process_time(), time.perf_counter()
     planner = Planner(dec)
     c2, t2 = time.process_time(), time.perf_counter()
-    zones = np.bincount(dec.zones.astype(np.int64), minlength=dec.n_zones)
+    zones = np.bincount(dec.zones, minlength=dec.n_zones)
     row = {
         "size_km": size_km,
         "buildings": n_b,
@@ -81,12 +81,14 @@ def run_one(
         "leaves": len(dec),
         "free_leaves": int(len(dec) - zones[0]),
         "zone0_leaves": int(zones[0]),
-        "edges": planner.adjacency.n_edges,
+        "graph": planner.graph_kind,  # "implicit" from IMPLICIT_GRAPH_MIN_LEAVES leaves: no edges stored
+        # (reading planner.adjacency would build the CSR arrays of an implicit-graph planner)
+        "edges": planner.adjacency.n_edges if planner.graph_kind == "csr" else None,
         "decompose_s": t1 - t0,
         "graph_s": t2 - t1,
         "decompose_cpu_s": c1 - c0,  # CPU time of all threads: a load-independent measure
         "graph_cpu_s": c2 - c1,
-        "graph_bytes": planner.adjacency.nbytes,
+        "graph_bytes": planner.adjacency.nbytes if planner.graph_kind == "csr" else 0,
         "rss_after_graph_gib": _rss_gib(),
         "skyroute": skyroute.__version__,
     }
@@ -203,12 +205,13 @@ def main() -> None:
             print(
                 f"{size:g} km | {r['buildings']} | {mc:g} m ({r['smallest_leaf_m']:.2f}) | {r['leaves']:,} | "
                 f"{r['free_leaves']:,} | {r['decompose_s']:.1f} s | {r['graph_s']:.1f} s | "
-                f"{r['peak_rss_gib']:.2f} GiB | {open_s}",
+                f"{r['peak_rss_gib']:.2f} GiB | {open_s} | {r['graph']}",
                 flush=True,
             )
             print(
                 f"    CPU time: decompose {r['decompose_cpu_s']:.1f} s, graph {r['graph_cpu_s']:.1f} s, "
-                f"open {r.get('open_cpu_s', float('nan')):.2f} s",
+                f"open {r.get('open_cpu_s', float('nan')):.2f} s; peak RSS after the graph "
+                f"{r['rss_after_graph_gib']:.2f} GiB (then save, open, queries)",
                 flush=True,
             )
             for key in r["modes"]:
