@@ -96,10 +96,15 @@ def fmt_mem(mem: dict[int, dict[str, int]]) -> str:
 
 
 def build_demo(tmp: Path) -> Path:
-    city = skyroute.load_city(
-        skyroute.default_map_path(),
-        altitude_m=skyroute.DEFAULT_MAP_ALTITUDE_M,
-        radius_m=skyroute.DEFAULT_MAP_RADIUS_M,
+    """The demo map as ``skyroute build`` makes it (clip circle fenced, so routes stay on the map)."""
+    from skyroute.cli.common import fence_clip_circle
+
+    city = fence_clip_circle(
+        skyroute.load_city(
+            skyroute.default_map_path(),
+            altitude_m=skyroute.DEFAULT_MAP_ALTITUDE_M,
+            radius_m=skyroute.DEFAULT_MAP_RADIUS_M,
+        )
     )
     dec = skyroute.decompose(city.field, min_cell_m=3.0)
     path = tmp / "demo.skyroute"
@@ -217,7 +222,9 @@ def part2(args: argparse.Namespace, tmp: Path) -> None:
         return
     src = cities[0]
     t0 = time.perf_counter()
-    city = skyroute.load_city(src, altitude_m=args.big_altitude, radius_m=args.big_radius)
+    from skyroute.cli.common import fence_clip_circle
+
+    city = fence_clip_circle(skyroute.load_city(src, altitude_m=args.big_altitude, radius_m=args.big_radius))
     dec = skyroute.decompose(city.field, min_cell_m=3.0)
     build = tmp / "big.skyroute"
     save_build(build, city, dec)

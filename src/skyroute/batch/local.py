@@ -17,7 +17,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any
 
 from .result import BatchResult
-from .worker import BatchOptions, PlanningContext, WorkItem, memory_usage, timed_open
+from .worker import BatchOptions, PlanningContext, WorkItem, memory_usage, single_threaded_kernels, timed_open
 
 __all__ = ["LocalEngine", "chunked"]
 
@@ -41,6 +41,7 @@ def chunked(items: Iterable[WorkItem], size: int) -> Iterator[list[WorkItem]]:
 def _init_worker(build_path: str, options: BatchOptions, level: int) -> None:
     global _CONTEXT
     logging.getLogger("skyroute").setLevel(level)
+    single_threaded_kernels()
     _CONTEXT, took = timed_open(build_path, options)
     log.debug("worker %d opened %s in %.2f s", os.getpid(), build_path, took)
 

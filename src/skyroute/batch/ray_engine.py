@@ -22,7 +22,15 @@ from skyroute._errors import MissingDependencyError, SkyrouteError
 
 from .local import chunked
 from .result import BatchResult
-from .worker import BatchOptions, PlanningContext, WorkItem, build_from_parts, build_parts, memory_usage
+from .worker import (
+    BatchOptions,
+    PlanningContext,
+    WorkItem,
+    build_from_parts,
+    build_parts,
+    memory_usage,
+    single_threaded_kernels,
+)
 
 __all__ = ["RayEngine", "import_ray"]
 
@@ -42,6 +50,7 @@ class _RayWorker:
     """Actor body: rebuilds the build from the object store once, then plans chunks."""
 
     def __init__(self, arrays: dict[str, Any], rest: dict[str, Any], options: BatchOptions) -> None:
+        single_threaded_kernels()
         self.context = PlanningContext(build_from_parts({"arrays": arrays, **rest}), options=options)
         self.context.planner(None)
 

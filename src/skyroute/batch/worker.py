@@ -43,6 +43,7 @@ __all__ = [
     "build_parts",
     "memory_usage",
     "open_build",
+    "single_threaded_kernels",
     "work_items",
 ]
 
@@ -95,6 +96,19 @@ def work_items(requests: Sequence[BatchRequest], indices: Sequence[int] | None =
 
 
 # -- opening a build -------------------------------------------------------------
+
+
+def single_threaded_kernels() -> None:
+    """Run the compiled kernels on one thread in this process (a batch worker process).
+
+    The engines run one worker process per core; numba's own threads on top of them
+    would oversubscribe the cores, and its parallel kernels slow down many-fold when
+    their threads wait for a core (measured: 10,000 demo requests took minutes instead
+    of 20 s with two workers of two threads each on 2 cores).
+    """
+    import numba
+
+    numba.set_num_threads(1)
 
 
 def open_build(path: str | os.PathLike[str]) -> SavedBuild:

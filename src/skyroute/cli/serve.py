@@ -154,8 +154,13 @@ def worker_app() -> Any:
     :func:`cmd_serve`), loads the maps itself and shares live zones with the
     other workers through the zone store files of the run.
     """
+    import numba
+
     from skyroute.serve.app import create_app
 
+    # one worker process per core: numba's own threads on top would oversubscribe the cores
+    # (its parallel kernels slow down many-fold when their threads wait for a core)
+    numba.set_num_threads(1)
     config = json.loads(os.environ[_CONFIG_ENV])
     args = argparse.Namespace(**config["args"])
     key = os.environ.get(_KEY_ENV) or None
