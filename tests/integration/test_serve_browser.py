@@ -141,7 +141,8 @@ def test_plan_on_the_map_in_chromium(
     assert feature["geometry"]["type"] == "LineString" and feature["properties"]["verified"] is True
 
     # a goal inside a building: the problem's message is shown, no route is drawn
-    big = max(served.field.units, key=lambda u: u.geometry.area).geometry.representative_point()
+    buildings = [u for u in served.field.units if not u.properties.get("fence")]
+    big = max(buildings, key=lambda u: u.geometry.area).geometry.representative_point()
     inside = [float(v) for v in served.geo.to_lonlat(np.array([big.x, big.y]))]
     page.fill("#snap", "0")
     page.mouse.click(*_pixel(page, inside))

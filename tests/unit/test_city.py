@@ -544,3 +544,25 @@ def test_embedded_map_has_real_obstacles(default_city):
                                    DEFAULT_MAP_RADIUS_M, DEFAULT_MAP_RADIUS_M)  # fmt: skip
     whole = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M)
     assert whole.summary()["buildings"] == 572
+
+
+def test_a_map_clipped_to_a_circle_is_fenced_outside_it():
+    """load_city(radius_m=) adds the no-fly fence outside the circle: routes stay on the map."""
+    import skyroute
+    from skyroute.map import default_map_path, load_city
+    from skyroute.route.verify import verify_route
+
+    city = load_city(default_map_path(), altitude_m=20.0, radius_m=250.0)
+    fences = [u for u in city.field.units if u.properties.get("fence")]
+    assert len(fences) == 1 and fences[0].properties["restriction"] is True
+    assert fences[0].geometry.distance(shapely.Point(0.0, 0.0)) >= 249.0  # the circle is free
+    assert fences[0].geometry.contains(shapely.Point(245.0, 245.0))  # the square's corner is not
+    from skyroute.cli.common import fence_clip_circle
+
+    assert fence_clip_circle(city) is city  # idempotent: no second fence
+    planner = skyroute.Planner(skyroute.decompose(city.field, min_cell_m=4.0), field=city.field)
+    # across the circle between two points near its rim: the straight-ish route would clip the square
+    a, b = (-170.0, -170.0), (170.0, 170.0)
+    route = planner.plan(a, b, snap_m=30.0)
+    assert (np.hypot(*route.waypoints.T) <= 250.0).all()
+    assert verify_route(route.waypoints, city).ok

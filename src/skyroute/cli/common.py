@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import shapely
 
 import skyroute
 from skyroute._errors import InvalidInputError, MissingDependencyError, SkyrouteError
@@ -543,22 +542,19 @@ def fence_clip_circle(city: Any) -> Any:
     were dropped), but its field's extent is the circle's bounding square: without
     a fence the planner may cut through the square's corners, and
     :func:`~skyroute.route.verify.verify_route` then refuses the route
-    (``outside_map``). The fence (property ``restriction: True``, name ``outside
-    the map``) makes the planner stay inside; the exact footprints and
-    restrictions that the verification checks are unchanged.
+    (``outside_map``). The fence (:func:`skyroute.map.load.clip_fence`) makes the
+    planner stay inside; the exact footprints and restrictions that the verification
+    checks are unchanged. ``load_city`` fences clipped maps itself, so this only adds
+    a fence to a map whose field has none (idempotent).
     """
-    from skyroute.field.unit import Unit
     from skyroute.map import CityMap
+    from skyroute.map.load import clip_fence
 
     if not isinstance(city, CityMap) or city.radius_m is None or city.projection is None:
         return city
-    radius = city.radius_m
-    x0, y0, x1, y1 = city.extent
-    pad = 0.05 * radius
-    circle = shapely.Point(0.0, 0.0).buffer(radius, quad_segs=64)
-    ring = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad).difference(circle)
-    repulsion = city.field.units[0].repulsion
-    fence = Unit(ring, repulsion, properties={"restriction": True, "name": "outside the map", "fence": True})
+    if any(u.properties.get("fence") for u in city.field.units):  # load_city fences clipped maps
+        return city
+    fence = clip_fence(city.extent, city.radius_m, city.field.units[0].repulsion)
     field = city.field.replace(units=[*city.field.units, fence])
     return dataclasses.replace(city, field=field)
 

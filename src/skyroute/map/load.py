@@ -529,7 +529,8 @@ def load_city(
         "unknown_height": stats["unknown_height"],
         "attribution": attribution,
     }
-    field = RiskField([*units, *extra], extent=extent, metadata=metadata)
+    fence = [] if radius is None else [clip_fence(extent, radius, a)]
+    field = RiskField([*units, *extra, *fence], extent=extent, metadata=metadata)
     city = CityMap(
         field=field,
         buildings=table,
@@ -552,6 +553,23 @@ def load_city(
         source, time.perf_counter() - t0, len(table), len(units), altitude, len(field),
     )  # fmt: skip
     return city
+
+
+def clip_fence(extent: tuple[float, float, float, float], radius_m: float, repulsion: ArrayLike) -> Unit:
+    """The no-fly unit outside a map's clip circle (local metres, centre at the origin).
+
+    A map clipped to ``radius_m`` knows nothing beyond its circle (buildings there were
+    dropped), but its extent is the circle's bounding square: the fence (the square, padded,
+    minus the circle drawn inside the true one; property ``restriction: True``, name
+    ``outside the map``, ``fence: True``) keeps routes inside, which the exact verification
+    (``outside_map``) demands. The exact footprints and restrictions are unchanged.
+    """
+    x0, y0, x1, y1 = extent
+    pad = 0.05 * radius_m
+    circle = shapely.Point(0.0, 0.0).buffer(radius_m, quad_segs=64)
+    ring = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad).difference(circle)
+    a = validate_repulsion(repulsion)
+    return Unit(ring, a, properties={"restriction": True, "name": "outside the map", "fence": True})
 
 
 def _choose_center(
