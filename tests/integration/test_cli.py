@@ -261,3 +261,19 @@ def test_plan_with_the_paper_cost_and_without_refinement(tmp_path, capsys, endpo
         code, _, err = run(capsys, *plan_args(endpoints, *extra, "-o", str(out_file)))
         assert code == 0, err
         assert json.loads(out_file.read_text())["properties"]["refined"] is False
+
+
+def test_plan_with_weighted_search(tmp_path, capsys, endpoints):
+    """--suboptimality runs weighted A*: a verified route whose J is not far above the optimal one."""
+    exact, fast = tmp_path / "exact.geojson", tmp_path / "fast.geojson"
+    code, _, err = run(capsys, *plan_args(endpoints, "-o", str(exact)))
+    assert code == 0, err
+    code, _, err = run(capsys, *plan_args(endpoints, "-o", str(fast), "--suboptimality", "0.5"))
+    assert code == 0, err
+    a = json.loads(exact.read_text())["properties"]
+    b = json.loads(fast.read_text())["properties"]  # exit 0: the route passed the exact check
+    assert a["length_m"] <= 1.5 * b["length_m"] and b["length_m"] <= 1.5 * a["length_m"]
+    assert b["cumulative_risk"] >= 0.0
+    with pytest.raises(SystemExit) as exc:  # argparse refuses it, naming the option
+        run(capsys, *plan_args(endpoints, "--suboptimality", "nan"))
+    assert exc.value.code == 2 and "--suboptimality must be >= 0" in capsys.readouterr().err

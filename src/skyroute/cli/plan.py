@@ -85,6 +85,9 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
                    help="objective (default) or the paper's zone-scaled cost")  # fmt: skip
     p.add_argument("--no-refine", action="store_true",
                    help="do not refine the smoothed route against the risk field")  # fmt: skip
+    p.add_argument("--suboptimality", type=nonnegative_arg("--suboptimality"), default=0.0,
+                   help="weighted A* for long routes on metro-size maps: the cell path costs at most "
+                   "(1 + E) x the optimum and is found much faster (default 0: optimal)")  # fmt: skip
     p.add_argument("-o", "--output", help="write the route here ('-' for standard output)")
     p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"),
                    help="output format (default: from -o's extension; geojson for '-')")  # fmt: skip
@@ -267,7 +270,9 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine
     )
     try:
-        route = planner.plan_via(pts, smooth=not args.no_smooth, snap_m=args.snap)
+        route = planner.plan_via(
+            pts, smooth=not args.no_smooth, snap_m=args.snap, suboptimality=args.suboptimality
+        )
     except InvalidInputError as exc:
         raise InvalidInputError(str(exc).replace("snap_m = ", "--snap ").replace("snap_m", "--snap")) from exc
     except NoRouteError as exc:
