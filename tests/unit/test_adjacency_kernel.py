@@ -5,44 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
-from numpy.typing import NDArray
 
+from reference_decomposition import reference_adjacency
 from skyroute import RiskField, Unit, decompose, grid, synthetic_city
-from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph import adjacency
-
-
-def reference_adjacency(dec: Decomposition) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Adjacency of the free (zone > 0) leaves of ``dec``."""
-    n_leaves = len(dec)
-    free = np.flatnonzero(dec.zones > 0)
-    x0 = dec.ix[free]
-    y0 = dec.iy[free]
-    s = dec.span[free]
-    h = s // 2
-    side = np.int64(1) << dec.depth
-    probes_x = np.stack([x0 - 1, x0 + s, x0 + h, x0 + h, x0 - 1, x0 + s, x0 - 1, x0 + s], axis=1)
-    probes_y = np.stack([y0 + h, y0 + h, y0 - 1, y0 + s, y0 - 1, y0 - 1, y0 + s, y0 + s], axis=1)
-    src = np.repeat(free, 8)
-    px = probes_x.ravel()
-    py = probes_y.ravel()
-    ok = (px >= 0) & (py >= 0) & (px < side) & (py < side)
-    src, px, py = src[ok], px[ok], py[ok]
-    dst = dec.locate_cells(px, py)
-    ok = dst >= 0
-    src, dst = src[ok], dst[ok]
-    ok = dec.zones[dst] > 0
-    src, dst = src[ok], dst[ok]
-    a = np.concatenate([src, dst])
-    b = np.concatenate([dst, src])
-    key = np.sort(a * np.int64(n_leaves) + b)
-    if len(key):
-        key = key[np.concatenate([[True], key[1:] != key[:-1]])]
-    rows = key // n_leaves
-    cols = key % n_leaves
-    indptr = np.zeros(n_leaves + 1, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=n_leaves), out=indptr[1:])
-    return indptr, cols.astype(np.int64)
 
 
 def _maps():
