@@ -103,3 +103,47 @@ def test_rotation_invariance(field, pts, theta):
         ]
     )
     np.testing.assert_allclose(rotated.risk(pts @ q.T), field.risk(pts), rtol=0, atol=1e-9)
+
+
+@st.composite
+def fenced_fields(draw):
+    """Random units plus, sometimes, a large polygon with a many-sided hole (a clip fence)."""
+    n = draw(st.integers(1, 6))
+    units = [Unit(draw(geometry()), draw(spd())) for _ in range(n)]
+    if draw(st.booleans()):
+        r = draw(st.floats(20, 45))
+        hole = shapely.Point(draw(coord) / 5, draw(coord) / 5).buffer(r, quad_segs=draw(st.integers(4, 40)))
+        fence = shapely.Polygon(shapely.box(-60, -60, 60, 60).exterior.coords, [hole.exterior.coords[::-1]])
+        units.append(Unit(fence, draw(spd())))
+    tol = draw(st.sampled_from([1e-3, 1e-6, 1e-9]))
+    return RiskField(units, tolerance=tol)
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(fenced_fields(), st.integers(0, 2**31 - 1))
+def test_pruned_candidate_lists_give_the_same_bits_as_the_full_lists(field, seed):
+    """The pruned grid (segments that cannot be nearest, parts that hold no point of a cell)
+    changes no output of the evaluation kernel, at random points and at points on and
+    next to the grid's cell edges."""
+    full = RiskField(field.units, tolerance=field.tolerance)
+    full._build_grid(prune=False)
+    full._grid_ready = True
+    field._ensure_grid()
+    assert len(field._cell_seg[1]) <= len(full._cell_seg[1])
+    assert len(field._cell_part[1]) <= len(full._cell_part[1])
+    rng = np.random.default_rng(seed)
+    pts = [rng.uniform(-70, 70, size=(300, 2))]
+    if field._nx:
+        ix = rng.integers(0, field._nx + 1, size=200)
+        iy = rng.integers(0, field._ny + 1, size=200)
+        edge = np.column_stack([field._gx0 + ix * field._h, field._gy0 + iy * field._h])
+        origin = field.flat.origin
+        for d in (0.0, 1e-12, -1e-12, 1e-7, -1e-7):
+            pts.append(edge + origin + d)
+            pts.append(edge + origin + np.array([d, 0.37 * field._h]))
+    p = np.vstack(pts)
+    for exact in (False, True):
+        got = field._run(p, exact=exact)[:4]
+        ref = full._run(p, exact=exact)[:4]
+        for g, r in zip(got, ref, strict=True):
+            np.testing.assert_array_equal(g, r)

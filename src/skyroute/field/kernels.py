@@ -20,6 +20,8 @@ __all__ = [
     "gradient",
     "gradient_serial",
     "point_in_part",
+    "prune_grid_lists",
+    "prune_part_lists",
     "segment_d2",
 ]
 
@@ -117,6 +119,208 @@ def build_grid_lists(lo, hi, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-de
                 idx[fill[cell]] = k
                 fill[cell] += 1
     return offsets, idx
+
+
+@njit(cache=True, inline="always")
+def _point_segment_d2(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
+    """Squared Euclidean distance from a point to the segment 1-2."""
+    _, vx, vy = _segment_foot(px, py, x1, y1, x2, y2)
+    return vx * vx + vy * vy
+
+
+@njit(cache=True, inline="always")
+def _box_segment_d2_range(x0, y0, x1, y1, sx1, sy1, sx2, sy2):  # type: ignore[no-untyped-def]
+    """(min, max) over the box [x0, x1] x [y0, y1] of the squared distance to segment s.
+
+    The maximum of a convex function over the box is at a corner; the minimum is 0 when
+    the segment meets the box (separating axes x, y and the segment's normal), else it
+    is attained at a vertex of one of the two (a segment end or a box corner).
+    """
+    c0 = _point_segment_d2(x0, y0, sx1, sy1, sx2, sy2)
+    c1 = _point_segment_d2(x1, y0, sx1, sy1, sx2, sy2)
+    c2 = _point_segment_d2(x0, y1, sx1, sy1, sx2, sy2)
+    c3 = _point_segment_d2(x1, y1, sx1, sy1, sx2, sy2)
+    hi = max(max(c0, c1), max(c2, c3))
+    meets = min(sx1, sx2) <= x1 and max(sx1, sx2) >= x0 and min(sy1, sy2) <= y1 and max(sy1, sy2) >= y0
+    if meets:
+        nx = sy2 - sy1
+        ny = sx1 - sx2
+        s0 = nx * (x0 - sx1) + ny * (y0 - sy1)
+        s1 = nx * (x1 - sx1) + ny * (y0 - sy1)
+        s2 = nx * (x0 - sx1) + ny * (y1 - sy1)
+        s3 = nx * (x1 - sx1) + ny * (y1 - sy1)
+        lo_s = min(min(s0, s1), min(s2, s3))
+        hi_s = max(max(s0, s1), max(s2, s3))
+        if lo_s <= 0.0 <= hi_s:
+            return 0.0, hi
+    lo = min(min(c0, c1), min(c2, c3))
+    for qx, qy in ((sx1, sy1), (sx2, sy2)):
+        dx = max(x0 - qx, 0.0, qx - x1)
+        dy = max(y0 - qy, 0.0, qy - y1)
+        lo = min(lo, dx * dx + dy * dy)
+    return lo, hi
+
+
+@njit(cache=True, parallel=True)
+def prune_grid_lists(offsets, idx, seg, seg_unit, lam_min, lam_max, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-def]
+    """Drop from each cell's segment list the segments that cannot be nearest anywhere in it.
+
+    For a segment ``k`` of unit ``u`` and a point ``x`` at Euclidean distance ``e`` from
+    it, ``lam_min[u] e^2 <= d~^2 <= lam_max[u] e^2`` (the eigenvalues of ``A_u^-1``; the
+    paper's repulsion vector runs from the segment's closest point). Over the cell,
+    ``U = min_k lam_max (e_centre + half diagonal)^2`` bounds the smallest ``d~^2`` from
+    above everywhere, so a segment whose lower bound ``lam_min e_min^2`` exceeds ``U`` is
+    never the minimum, nor tied with it: evaluation gives the same bits with the shorter
+    lists. The cell is taken slightly larger than its grid square and the comparison has
+    a margin, so rounding never drops a candidate. Order within each list is kept.
+    """
+    n_cells = nx * ny
+    keep = np.zeros(idx.shape[0], dtype=np.bool_)
+    counts = np.zeros(n_cells + 1, dtype=np.int64)
+    for cell in prange(n_cells):
+        a = offsets[cell]
+        b = offsets[cell + 1]
+        if b == a:
+            continue
+        ix = cell % nx
+        iy = cell // nx
+        x0 = gx0 + ix * h
+        y0 = gy0 + iy * h
+        eps = 1e-9 * (h + abs(x0) + abs(y0))
+        x0 -= eps
+        y0 -= eps
+        x1 = x0 + h + 2.0 * eps
+        y1 = y0 + h + 2.0 * eps
+        cx = 0.5 * (x0 + x1)
+        cy = 0.5 * (y0 + y1)
+        half_diag = 0.5 * math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
+        upper = np.inf
+        for q in range(a, b):
+            k = idx[q]
+            e = math.sqrt(_point_segment_d2(cx, cy, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3]))
+            upper = min(upper, lam_max[seg_unit[k]] * (e + half_diag) ** 2)
+        limit = upper * (1.0 + 1e-9) + 1e-12
+        c = 0
+        for q in range(a, b):
+            k = idx[q]
+            lm = lam_min[seg_unit[k]] * (1.0 - 1e-9)
+            # the segment's box first (a lower bound of its distance), then the segment
+            dx = max(x0 - max(seg[k, 0], seg[k, 2]), 0.0, min(seg[k, 0], seg[k, 2]) - x1)
+            dy = max(y0 - max(seg[k, 1], seg[k, 3]), 0.0, min(seg[k, 1], seg[k, 3]) - y1)
+            if lm * (dx * dx + dy * dy) > limit:
+                continue
+            dlo, _ = _box_segment_d2_range(x0, y0, x1, y1, seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3])
+            if lm * dlo <= limit:
+                keep[q] = True
+                c += 1
+        counts[cell + 1] = c
+    new_off = np.cumsum(counts)
+    new_idx = np.empty(new_off[-1], dtype=np.int64)
+    for cell in prange(n_cells):
+        w = new_off[cell]
+        for q in range(offsets[cell], offsets[cell + 1]):
+            if keep[q]:
+                new_idx[w] = idx[q]
+                w += 1
+    return new_off, new_idx
+
+
+@njit(cache=True)
+def prune_part_lists(offsets, idx, seg, part_seg, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-def]
+    """Drop from each cell's polygon-part list the parts that hold no point of the cell.
+
+    A cell that no ring segment of part ``p`` meets lies in one face of ``p``'s rings,
+    so every point of it is inside ``p`` exactly when its centre is (the even-odd rule of
+    :func:`point_in_part`, evaluated here by one scan line per cell row). Such cells
+    outside ``p`` lose ``p``; cells the rings cross, and cells inside, keep it. A large
+    polygon with a hole (the fence outside a clipped map) then costs nothing where
+    routes fly. Cells are taken slightly larger than their grid squares, so points
+    rounded across a cell edge are still covered. Order within each list is kept.
+    """
+    keep = np.ones(idx.shape[0], dtype=np.bool_)
+    n_parts = part_seg.shape[0]
+    for p in range(n_parts):
+        s0 = part_seg[p, 0]
+        s1 = part_seg[p, 1]
+        if s1 - s0 < 8:
+            continue  # small rings: the test in the kernel is cheap
+        bx0 = np.inf
+        by0 = np.inf
+        bx1 = -np.inf
+        by1 = -np.inf
+        for k in range(s0, s1):
+            bx0 = min(bx0, seg[k, 0], seg[k, 2])
+            bx1 = max(bx1, seg[k, 0], seg[k, 2])
+            by0 = min(by0, seg[k, 1], seg[k, 3])
+            by1 = max(by1, seg[k, 1], seg[k, 3])
+        ix0 = max(0, min(nx - 1, int(math.floor((bx0 - gx0) / h))))
+        iy0 = max(0, min(ny - 1, int(math.floor((by0 - gy0) / h))))
+        ix1 = max(0, min(nx - 1, int(math.floor((bx1 - gx0) / h))))
+        iy1 = max(0, min(ny - 1, int(math.floor((by1 - gy0) / h))))
+        mx = ix1 - ix0 + 1
+        my = iy1 - iy0 + 1
+        if mx * my <= 4:
+            continue
+        crossed = np.zeros((my, mx), dtype=np.bool_)
+        for k in range(s0, s1):
+            ax, ay, cx, cy = seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3]
+            jx0 = max(ix0, min(ix1, int(math.floor((min(ax, cx) - gx0) / h)) - 1))
+            jx1 = max(ix0, min(ix1, int(math.floor((max(ax, cx) - gx0) / h)) + 1))
+            jy0 = max(iy0, min(iy1, int(math.floor((min(ay, cy) - gy0) / h)) - 1))
+            jy1 = max(iy0, min(iy1, int(math.floor((max(ay, cy) - gy0) / h)) + 1))
+            for iy in range(jy0, jy1 + 1):
+                for ix in range(jx0, jx1 + 1):
+                    if crossed[iy - iy0, ix - ix0]:
+                        continue
+                    x0 = gx0 + ix * h
+                    y0 = gy0 + iy * h
+                    eps = 1e-9 * (h + abs(x0) + abs(y0))
+                    dlo, _ = _box_segment_d2_range(
+                        x0 - eps, y0 - eps, x0 + h + eps, y0 + h + eps, ax, ay, cx, cy
+                    )
+                    if dlo == 0.0:
+                        crossed[iy - iy0, ix - ix0] = True
+        xs = np.empty(s1 - s0)
+        for iy in range(iy0, iy1 + 1):
+            py = gy0 + (iy + 0.5) * h
+            m = 0
+            for k in range(s0, s1):  # the crossings of point_in_part's scan line at this row
+                y1 = seg[k, 1]
+                y2 = seg[k, 3]
+                if (y1 > py) != (y2 > py):
+                    x1 = seg[k, 0]
+                    x2 = seg[k, 2]
+                    xs[m] = x1 + (py - y1) * (x2 - x1) / (y2 - y1)
+                    m += 1
+            for ix in range(ix0, ix1 + 1):
+                if crossed[iy - iy0, ix - ix0]:
+                    continue
+                px = gx0 + (ix + 0.5) * h
+                inside = False
+                for q in range(m):
+                    if px < xs[q]:
+                        inside = not inside
+                if inside:
+                    continue
+                cell = iy * nx + ix
+                for q in range(offsets[cell], offsets[cell + 1]):
+                    if idx[q] == p:
+                        keep[q] = False
+    counts = np.zeros(nx * ny + 1, dtype=np.int64)
+    for cell in range(nx * ny):
+        c = 0
+        for q in range(offsets[cell], offsets[cell + 1]):
+            if keep[q]:
+                c += 1
+        counts[cell + 1] = c
+    new_off = np.cumsum(counts)
+    new_idx = np.empty(new_off[-1], dtype=np.int64)
+    w = 0
+    for q in range(idx.shape[0]):
+        if keep[q]:
+            new_idx[w] = idx[q]
+            w += 1
+    return new_off, new_idx
 
 
 @njit(cache=True, inline="always")

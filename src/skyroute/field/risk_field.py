@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
@@ -30,6 +31,8 @@ DEFAULT_TOLERANCE = 1e-12
 """Units whose risk at a point is provably below this are skipped by :meth:`RiskField.risk`."""
 
 _MAX_GRID_CELLS = 4_000_000
+_GRID_CELL_RADII = 0.25
+"""Side of the candidate grid's cells in median influence radii (before the cell cap)."""
 
 
 class RiskField:
@@ -119,14 +122,29 @@ class RiskField:
         ai = self._flat.ainv  # largest eigenvalue of A^-1 = 1 / smallest of A
         lam = 0.5 * (ai[:, 0] + ai[:, 2]) + np.hypot(0.5 * (ai[:, 0] - ai[:, 2]), ai[:, 1])
         self._length_scale = float(1.0 / math.sqrt(lam.max()))
-        self._build_grid()
-        log.debug(
-            "risk field: %d units, %d segments, %d polygon parts, grid %dx%d (h=%.3g m)",
-            len(units), len(self._flat.seg), len(self._flat.part_seg), self._nx, self._ny, self._h,
-        )  # fmt: skip
+        # the candidate grid of point evaluation is built on first use (a field that is only
+        # decomposed, as each live-airspace state is, never pays for it)
+        self._grid_lock = threading.Lock()
+        self._grid_ready = False
 
     # -- construction helpers -------------------------------------------------
-    def _build_grid(self) -> None:
+    def _ensure_grid(self) -> None:
+        if not self._grid_ready:
+            with self._grid_lock:
+                if not self._grid_ready:
+                    self._build_grid()
+                    self._grid_ready = True
+
+    def _build_grid(self, *, prune: bool = True) -> None:
+        """The candidate lists of point evaluation: per grid cell, the units' parts that may matter.
+
+        Segments and ellipses are listed in the cells their boxes, grown by the unit's
+        influence radius, overlap; polygon parts in the cells their boxes overlap. The
+        lists are then pruned to what can change a result in the cell
+        (:func:`~skyroute.field.kernels.prune_grid_lists`,
+        :func:`~skyroute.field.kernels.prune_part_lists`): evaluation returns the same bits
+        as over the full lists, with fewer tests.
+        """
         flat = self._flat
         finite = np.isfinite(self._radii)
         empty = np.zeros(1, dtype=np.int64)
@@ -153,20 +171,47 @@ class RiskField:
         gx0, gy0 = all_lo.min(axis=0)
         gx1, gy1 = all_hi.max(axis=0)
         w, hgt = max(gx1 - gx0, 1e-9), max(gy1 - gy0, 1e-9)
-        h = max(0.5 * float(np.median(self._radii)), 1e-6)
+        h = max(_GRID_CELL_RADII * float(np.median(self._radii)), 1e-6)
         h = max(h, math.sqrt(w * hgt / _MAX_GRID_CELLS))
         nx = max(1, math.ceil(w / h))
         ny = max(1, math.ceil(hgt / h))
         self._gx0, self._gy0, self._h, self._nx, self._ny = float(gx0), float(gy0), h, nx, ny
-        self._cell_seg = _kernels.build_grid_lists(lo_e, hi_e, self._gx0, self._gy0, h, nx, ny)
+        cell_seg = _kernels.build_grid_lists(lo_e, hi_e, self._gx0, self._gy0, h, nx, ny)
+        if not prune:  # the full lists (tests compare against them)
+            self._cell_seg = cell_seg
+        else:  # only the segments that can be the nearest somewhere in a cell
+            self._cell_seg = self._pruned_segments(cell_seg)
         pb = flat.part_bbox
-        self._cell_part = _kernels.build_grid_lists(
+        cell_part = _kernels.build_grid_lists(
             np.ascontiguousarray(pb[:, :2]), np.ascontiguousarray(pb[:, 2:]),
             self._gx0, self._gy0, h, nx, ny,
         )  # fmt: skip
+        # only the parts that hold some point of a cell (fewer ring scans)
+        self._cell_part = cell_part if not prune else _kernels.prune_part_lists(
+            cell_part[0], cell_part[1], flat.seg, flat.part_seg, self._gx0, self._gy0, h, nx, ny
+        )  # fmt: skip
         self._cell_ell = _kernels.build_grid_lists(ell_lo, ell_hi, self._gx0, self._gy0, h, nx, ny)
+        log.debug(
+            "risk field: %d units, %d segments, %d polygon parts, grid %dx%d (h=%.3g m), "
+            "%d segment and %d part entries",
+            len(self._units), len(flat.seg), len(flat.part_seg), nx, ny, h, len(self._cell_seg[1]),
+            len(self._cell_part[1]),
+        )  # fmt: skip
+
+    def _pruned_segments(self, cell_seg: tuple[NDArray[np.int64], NDArray[np.int64]]) -> Any:
+        flat = self._flat
+        ai = flat.ainv  # eigenvalues of each A^-1, rounded outwards
+        mid = 0.5 * (ai[:, 0] + ai[:, 2])
+        rad = np.hypot(0.5 * (ai[:, 0] - ai[:, 2]), ai[:, 1])
+        lam_min = np.maximum((mid - rad) * (1.0 - 1e-9) - 1e-12 * mid, 0.0)
+        lam_max = (mid + rad) * (1.0 + 1e-9)
+        return _kernels.prune_grid_lists(
+            cell_seg[0], cell_seg[1], flat.seg, flat.seg_unit, lam_min, lam_max,
+            self._gx0, self._gy0, self._h, self._nx, self._ny,
+        )  # fmt: skip
 
     def _run(self, pts: NDArray[np.float64], *, exact: bool):
+        self._ensure_grid()
         flat = self._flat
         local = np.ascontiguousarray(pts - flat.origin)
         n = len(local)
