@@ -351,3 +351,23 @@ def test_a_gate_narrower_than_the_cells_or_the_clearance(tmp_path, capsys):
     code, stdout, err = run(capsys, *base, "--clearance", "0", "--min-cell", "0.5")
     assert code == 0, err
     assert "verified clearance" in stdout
+
+
+def test_progress_bars_show_on_a_terminal_only(monkeypatch):
+    """No bar lines in a log file or a pipe; a bar on a terminal (unless --quiet)."""
+    import io
+    import sys
+
+    from skyroute.cli.common import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    for stream, shown in ((io.StringIO(), False), (Terminal(), True)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        bar = Progress(quiet=False).iterate(range(3), "steps")
+        assert bool(bar.disable) is (not shown)
+        list(bar)
+        bar.close()
+        assert Progress(quiet=True).iterate([1], "steps") == [1]

@@ -68,7 +68,8 @@ DEFAULT_MIN_CELL_M = 3.0
 
 
 class Progress:
-    """tqdm progress bars for long steps, silent with --quiet or when stderr is not a terminal."""
+    """tqdm progress bars for long steps, silent with --quiet or when stderr is not a terminal
+    (tqdm's ``disable=None``: logs and pipes get no bar lines)."""
 
     def __init__(self, quiet: bool) -> None:
         self.quiet = quiet
@@ -82,7 +83,7 @@ class Progress:
 
         def update(done: int, total: int) -> None:
             if "bar" not in bar:
-                bar["bar"] = tqdm(total=total, desc=desc, unit="step", leave=False, delay=1.0)
+                bar["bar"] = tqdm(total=total, desc=desc, unit="step", leave=False, delay=1.0, disable=None)
             b = bar["bar"]
             b.total = total
             b.update(done - b.n)
@@ -96,7 +97,7 @@ class Progress:
             return items
         from tqdm import tqdm
 
-        return tqdm(items, desc=desc, leave=False, delay=1.0)
+        return tqdm(items, desc=desc, leave=False, delay=1.0, disable=None)
 
 
 def parse_latlon(text: str, *, what: str) -> tuple[float, float]:
