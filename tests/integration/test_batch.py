@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import gc
 import json
+import math
 import os
 import warnings
 from pathlib import Path
@@ -118,7 +119,9 @@ EXPECTED = {
 }
 
 
-def _reference(build: Path, requests: list[BatchRequest]) -> list[np.ndarray | None]:
+def _reference(
+    build: Path, requests: list[BatchRequest], suboptimality: float = 0.0
+) -> list[np.ndarray | None]:
     """What Planner.plan_via gives for each request (None where it raises)."""
     b = load_build(build)
     out: list[np.ndarray | None] = []
@@ -130,7 +133,7 @@ def _reference(build: Path, requests: list[BatchRequest]) -> list[np.ndarray | N
         w = DEFAULT_RISK_WEIGHT if r.risk_weight is None else r.risk_weight
         planner = skyroute.Planner(b.decomposition, risk_weight=w, field=b.field)
         try:
-            route = planner.plan_via([b.to_local(np.array(p)) for p in r.points])
+            route = planner.plan_via([b.to_local(np.array(p)) for p in r.points], suboptimality=suboptimality)
         except skyroute.SkyrouteError:
             out.append(None)
             continue
@@ -170,6 +173,17 @@ def test_local_workers_match_planner_in_order(scene: dict[str, Path]) -> None:
     reqs = _requests()
     results = plan_batch(reqs, load_build(scene["build"]), workers=2, chunk_size=3)
     _check_against_reference(results, reqs, _reference(scene["build"], reqs))
+
+
+def test_weighted_search_option_plans_as_the_planner_does(scene: dict[str, Path]) -> None:
+    """BatchOptions(suboptimality=e) gives Planner.plan_via(..., suboptimality=e)'s routes."""
+    reqs = _requests()[:8]
+    opts = BatchOptions(suboptimality=0.5)
+    results = plan_batch(reqs, scene["build"], workers=1, options=opts)
+    _check_against_reference(results, reqs, _reference(scene["build"], reqs, suboptimality=0.5))
+    for bad in (-0.1, math.inf, True):
+        with pytest.raises(skyroute.InvalidInputError, match="suboptimality"):
+            BatchOptions(suboptimality=bad)  # type: ignore[arg-type]
 
 
 def test_verification_refuses_routes_through_geometry_the_build_hides(scene: dict[str, Path]) -> None:

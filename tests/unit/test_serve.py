@@ -122,6 +122,29 @@ def test_route_through_via_points_and_risk_weight(client: TestClient, served: Se
     assert cautious["properties"]["cumulative_risk"] <= direct["properties"]["cumulative_risk"] + 1e-6
 
 
+def test_weighted_search_is_offered_and_stays_within_its_bound(client: TestClient, served: ServedMap) -> None:
+    """``suboptimality`` e runs weighted A*, and the Feature says which search ran. The bound
+    1 + e holds for the leaf paths; the verified routes (both smoothed and refined the same way)
+    are checked against it too, as a sanity check of what reaches the client."""
+    url = "/v1/maps/helsinki/routes"
+    done = 0
+    for seed in range(20, 40):
+        a, b = _free_points(served, 2, seed=seed)
+        exact = client.post(url, json={"from": a, "to": b})
+        fast = client.post(url, json={"from": a, "to": b, "suboptimality": 0.5})
+        if exact.status_code != 200:
+            assert fast.status_code == exact.status_code
+            continue
+        p0, p1 = exact.json()["properties"], fast.json()["properties"]
+        assert p0["suboptimality"] == 0.0 and p1["suboptimality"] == 0.5 and p1["verified"] is True
+        w = p0["risk_weight"]
+        j0 = p0["length_m"] + w * p0["cumulative_risk"]
+        j1 = p1["length_m"] + w * p1["cumulative_risk"]
+        assert j1 <= 1.5 * j0 + 1e-6
+        done += 1
+    assert done >= 10
+
+
 def test_route_file_formats(client: TestClient, served: ServedMap) -> None:
     a, b = _free_points(served, 2, seed=3)
     body = {"from": a, "to": b}
@@ -208,6 +231,9 @@ def test_invalid_input_names_the_field(client: TestClient, served: ServedMap) ->
                             "invalid-input")) == ["snap_m"]  # fmt: skip
     assert _fields(_problem(client.post(url, json={"from": a, "to": b, "risk_weight": 1e6}), 422,
                             "invalid-input")) == ["risk_weight"]  # fmt: skip
+    for bad in (-0.5, 3.0, "0.5"):
+        assert _fields(_problem(client.post(url, json={"from": a, "to": b, "suboptimality": bad}), 422,
+                                "invalid-input")) == ["suboptimality"]  # fmt: skip
     assert _fields(_problem(client.post(url, json={"from": a, "to": b, "via": [a] * 4}), 422,
                             "invalid-input")) == ["via"]  # fmt: skip
     assert _fields(_problem(client.post(url, json=[1, 2]), 422, "invalid-input")) == ["body"]

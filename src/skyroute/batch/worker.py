@@ -74,11 +74,16 @@ class BatchOptions:
         length and clearance are exact, cumulative risk is integrated by quadrature).
         Default 1 m: the field's exact risk cost ~70 µs per sample on the demo map
         when measured, so the 0.25 m of ``skyroute plan`` cost ten times the planning.
+    suboptimality : float
+        e > 0 plans by weighted A* (each leg's leaf path costs at most ``1 + e`` times the
+        optimum; far fewer cells expanded on long routes over large maps); 0 (default) is
+        optimal, as ``skyroute plan --suboptimality``.
     """
 
     snap_m: float | None = None
     smooth: bool = True
     metrics_step_m: float = 1.0
+    suboptimality: float = 0.0
 
     def __post_init__(self) -> None:
         if self.snap_m is not None and not (math.isfinite(self.snap_m) and self.snap_m >= 0):
@@ -87,6 +92,9 @@ class BatchOptions:
             raise InvalidInputError(f"smooth must be a bool, got {self.smooth!r}")
         if not (math.isfinite(self.metrics_step_m) and self.metrics_step_m > 0):
             raise InvalidInputError(f"metrics_step_m must be > 0, got {self.metrics_step_m!r}")
+        e = self.suboptimality
+        if isinstance(e, bool) or not (isinstance(e, int | float) and math.isfinite(e) and e >= 0):
+            raise InvalidInputError(f"suboptimality must be a finite number >= 0, got {e!r}")
 
 
 def work_items(requests: Sequence[BatchRequest], indices: Sequence[int] | None = None) -> list[WorkItem]:
@@ -288,7 +296,9 @@ class PlanningContext:
         try:
             names = ["start"] + [f"via {k}" for k in range(len(points) - 2)] + ["goal"]
             xy = [self._local(p, n) for p, n in zip(points, names, strict=True)]
-            route = self.planner(weight).plan_via(xy, smooth=opts.smooth, snap_m=opts.snap_m)
+            route = self.planner(weight).plan_via(
+                xy, smooth=opts.smooth, snap_m=opts.snap_m, suboptimality=opts.suboptimality
+            )
         except NoRouteError as exc:
             return BatchResult(index=index, id=rid, status="no_route", error=str(exc))
         except SkyrouteError as exc:  # invalid input: off the map, in a building, ...

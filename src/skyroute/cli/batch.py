@@ -30,7 +30,7 @@ def _workers(text: str) -> int:
 
 def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
     """Register the ``batch`` command."""
-    from skyroute.cli.common import add_map_options, positive_arg
+    from skyroute.cli.common import add_map_options, nonnegative_arg, positive_arg
 
     p = sub.add_parser(
         name,
@@ -79,6 +79,14 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
         default=1.0,
         help="sampling step of each route's peak risk [m] (default 1)",
     )
+    p.add_argument(
+        "--suboptimality",
+        type=nonnegative_arg("--suboptimality"),
+        default=0.0,
+        metavar="E",
+        help="weighted A*: each leg's cell path costs at most (1 + E) times the optimum, far faster "
+        "on long routes over large maps (default 0: optimal)",
+    )
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
     p.add_argument("--restart", action="store_true", help="ignore an earlier run's OUT instead of resuming")
     p.set_defaults(run=run_batch)
@@ -101,13 +109,17 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
     if args.address is not None and args.engine != "ray":
         raise InvalidInputError("--address is a Ray cluster address; add --engine ray")
     requests = read_requests(args.requests)
-    options = BatchOptions(snap_m=args.snap, smooth=not args.no_smooth, metrics_step_m=args.metrics_step)
+    options = BatchOptions(
+        snap_m=args.snap, smooth=not args.no_smooth, metrics_step_m=args.metrics_step,
+        suboptimality=args.suboptimality,
+    )  # fmt: skip
     fingerprint: dict[str, Any] = {
         "map": Path(args.map).name,
         "map_sha256": _digest(args.map) if Path(args.map).is_file() else None,
         "snap_m": options.snap_m,
         "smooth": options.smooth,
         "metrics_step_m": options.metrics_step_m,
+        "suboptimality": options.suboptimality,
     }
     with tempfile.TemporaryDirectory(prefix="skyroute-batch-") as tmp:
         t0 = time.perf_counter()

@@ -5,11 +5,12 @@ Endpoints (JSON, versioned under ``/v1``; the OpenAPI document is at
 
 - ``GET /v1/maps``: every map's id, name, altitude, (lon, lat) extent and leaf statistics.
 - ``POST /v1/maps/{id}/routes``: ``{"from": [lon, lat], "to": [lon, lat], "via": [[lon, lat], ...],
-  "risk_weight": w, "snap_m": m}`` -> an RFC 7946 GeoJSON Feature (LineString of [lon, lat], as
-  ``skyroute plan`` writes it; ``properties.altitude_m`` is the altitude above ground) with
-  the route's metrics; ``?format=plan|kml|gpx`` returns that file instead.
+  "risk_weight": w, "snap_m": m, "suboptimality": e}`` -> an RFC 7946 GeoJSON Feature
+  (LineString of [lon, lat], as ``skyroute plan`` writes it; ``properties.altitude_m`` is the
+  altitude above ground) with the route's metrics; ``?format=plan|kml|gpx`` returns that file
+  instead.
 - ``POST /v1/maps/{id}/routes:batch``: ``{"pairs": [{"from", "to", "via"?}, ...], "risk_weight"?,
-  "snap_m"?}`` -> one result per pair (a Feature, or a problem object), at most
+  "snap_m"?, "suboptimality"?}`` -> one result per pair (a Feature, or a problem object), at most
   :attr:`ServiceLimits.max_batch` pairs.
 - ``GET /v1/maps/{id}/cells?bbox=minlon,minlat,maxlon,maxlat``: the leaves meeting the box (GeoJSON).
 - ``GET /v1/maps/{id}/buildings``: the buildings (GeoJSON) the web page draws.
@@ -96,6 +97,10 @@ _WEIGHT = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
                 f"`skyroute plan --risk-weight` (default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
 _SNAP = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
               description="move endpoints in obstacle cells this far at most [m]")  # fmt: skip
+_SUBOPT = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
+                description="weighted A* for long routes on large maps: the leaf path costs at "
+                "most (1 + e) times the optimum, as `skyroute plan --suboptimality` "
+                "(default 0: optimal)")  # fmt: skip
 
 
 class RouteRequest(BaseModel):
@@ -108,6 +113,7 @@ class RouteRequest(BaseModel):
     via: list[LonLat] = Field(default_factory=list, description="points to pass, in order")
     risk_weight: float | None = _WEIGHT
     snap_m: float | None = _SNAP
+    suboptimality: float | None = _SUBOPT
 
 
 class RoutePair(BaseModel):
@@ -128,6 +134,7 @@ class BatchRequest(BaseModel):
     pairs: list[RoutePair] = Field(min_length=1)
     risk_weight: float | None = _WEIGHT
     snap_m: float | None = _SNAP
+    suboptimality: float | None = _SUBOPT
 
 
 # -- helpers ---------------------------------------------------------------------------------------
@@ -150,16 +157,21 @@ def _field_of(loc: Iterable[Any]) -> str:
 
 
 def _options(
-    catalog_limits: ServiceLimits, risk_weight: float | None, snap_m: float | None
-) -> tuple[float, float | None]:
+    catalog_limits: ServiceLimits, body: RouteRequest | BatchRequest
+) -> tuple[float, float | None, float]:
+    """(risk weight, snap [m], suboptimality) of a request, checked against the limits."""
+    risk_weight, snap_m, sub = body.risk_weight, body.snap_m, body.suboptimality
     errors = []
     if risk_weight is not None and risk_weight > catalog_limits.max_risk_weight:
         errors.append(("risk_weight", f"must be <= {catalog_limits.max_risk_weight:g}, got {risk_weight!r}"))
     if snap_m is not None and snap_m > catalog_limits.max_snap_m:
         errors.append(("snap_m", f"must be <= {catalog_limits.max_snap_m:g} m, got {snap_m!r}"))
+    if sub is not None and sub > catalog_limits.max_suboptimality:
+        errors.append(("suboptimality", f"must be <= {catalog_limits.max_suboptimality:g}, got {sub!r}"))
     if errors:
         raise ServiceProblem(422, "invalid-input", "; ".join(f"{f} {m}" for f, m in errors), errors=errors)
-    return (DEFAULT_RISK_WEIGHT if risk_weight is None else float(risk_weight)), snap_m
+    weight = DEFAULT_RISK_WEIGHT if risk_weight is None else float(risk_weight)
+    return weight, snap_m, 0.0 if sub is None else float(sub)
 
 
 def _points(
@@ -508,11 +520,13 @@ def create_app(
         ] = "geojson",
     ) -> Response:
         m = get_map(map_id)
-        weight, snap = _options(limits, body.risk_weight, body.snap_m)
+        weight, snap, sub = _options(limits, body)
         pts, names = _points(body, limits)
         t0 = time.perf_counter()
         try:
-            route = await run(lambda: m.plan(pts, names=names, risk_weight=weight, snap_m=snap))
+            route = await run(
+                lambda: m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
+            )
         except Exception as exc:
             problem = _plan_problem(exc)
             metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
@@ -529,7 +543,7 @@ def create_app(
         if len(body.pairs) > limits.max_batch:
             msg = f"at most {limits.max_batch} pairs, got {len(body.pairs)}"
             raise ServiceProblem(422, "invalid-input", f"pairs: {msg}", errors=[("pairs", msg)])
-        weight, snap = _options(limits, body.risk_weight, body.snap_m)
+        weight, snap, sub = _options(limits, body)
         jobs = [_points(p, limits, prefix=f"pairs.{i}.") for i, p in enumerate(body.pairs)]
 
         def work() -> list[dict[str, Any]]:
@@ -537,7 +551,9 @@ def create_app(
             for i, (pts, names) in enumerate(jobs):
                 t0 = time.perf_counter()
                 try:
-                    feat = m.plan(pts, names=names, risk_weight=weight, snap_m=snap).feature()
+                    feat = m.plan(
+                        pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub
+                    ).feature()
                     metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
                     out.append({"index": i, "status": 200, "route": feat})
                 except Exception as exc:

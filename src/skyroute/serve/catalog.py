@@ -293,8 +293,12 @@ class ServedMap:
         names: Sequence[str] | None = None,
         risk_weight: float = DEFAULT_RISK_WEIGHT,
         snap_m: float | None = None,
+        suboptimality: float = 0.0,
     ) -> PlannedRoute:
         """Plan through ``points_lonlat`` (start, vias..., goal; WGS84 (lon, lat) [degrees]).
+
+        ``suboptimality`` = e > 0 plans each leg by weighted A* (leaf path cost at most
+        ``1 + e`` times the optimum; :meth:`skyroute.Planner.plan`); 0 is optimal.
 
         Raises
         ------
@@ -319,7 +323,9 @@ class ServedMap:
         legs = []
         for i in range(len(pts) - 1):
             try:
-                legs.append(planner.plan(pts[i], pts[i + 1], snap_m=snap_m or None))
+                legs.append(
+                    planner.plan(pts[i], pts[i + 1], snap_m=snap_m or None, suboptimality=suboptimality)
+                )
             except NoRouteError as exc:
                 raise NoRouteError(f"no route from {names[i]} to {names[i + 1]}: {exc}") from exc
             except InvalidInputError as exc:
@@ -353,6 +359,7 @@ class ServedMap:
             "search_time_s": round(search_s, 6),
             "waypoints": len(way),
             "risk_weight": float(risk_weight),
+            "suboptimality": float(suboptimality),
             "snapped_m": [round(legs[0].snapped_m[0], 3), round(legs[-1].snapped_m[1], 3)],
             "verified": True,
             "airspace_version": view.version,

@@ -29,6 +29,9 @@ class ServiceLimits:
     max_risk_weight
         Largest ``risk_weight`` a request may ask for (the objective is
         ``J = integral of (1 + risk_weight * r) ds``; the planner's default is 6).
+    max_suboptimality
+        Largest ``suboptimality`` (weighted A*: the leaf path costs at most ``1 + e`` times
+        the optimum) a request may ask for.
     planning_threads
         Threads of the planning pool (0: one per CPU core, at least 2).
 
@@ -49,6 +52,7 @@ class ServiceLimits:
     max_cells: int = 60_000
     max_snap_m: float = 500.0
     max_risk_weight: float = 1000.0
+    max_suboptimality: float = 2.0
     planning_threads: int = 0
 
     def __post_init__(self) -> None:
@@ -60,7 +64,7 @@ class ServiceLimits:
         t = self.planning_threads
         if isinstance(t, bool) or not isinstance(t, int) or t < 0:
             problems.append(f"planning_threads must be an integer >= 0, got {t!r}")
-        for name in ("max_snap_m", "max_risk_weight"):
+        for name in ("max_snap_m", "max_risk_weight", "max_suboptimality"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
                 problems.append(f"{name} must be a finite number > 0, got {v!r}")
