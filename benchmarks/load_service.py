@@ -8,7 +8,10 @@ back (or with ``--think-s`` between requests) for T seconds, and stop. Prints
 requests/s, latency percentiles, the status counts and errors (transport
 failures and any status other than 200).
 
-    python benchmarks/load_service.py --clients 200 --seconds 60 [--workers 2]
+    python benchmarks/load_service.py --clients 200 --seconds 60 [--workers 2] [--target healthz]
+
+``--target healthz`` sends ``GET /healthz`` instead of routes: the HTTP stack alone (uvicorn,
+FastAPI, this client), the ceiling no planning speed-up can pass on the same machine.
 
 Bounded: at most 2000 clients and 600 s; only 127.0.0.1 is ever contacted. The
 client runs in this process (asyncio, raw HTTP/1.1), the server in another, on
@@ -116,10 +119,13 @@ async def client(host: str, port: int, path: str, bodies: list[bytes], start: in
     reader = writer = None
     k = start
     while time.perf_counter() < stop_at:
-        body = bodies[k % len(bodies)]
-        k += 7
-        req = (f"POST {path} HTTP/1.1\r\nHost: {host}:{port}\r\nContent-Type: application/json\r\n"
-               f"Content-Length: {len(body)}\r\n\r\n").encode() + body  # fmt: skip
+        if bodies:
+            body = bodies[k % len(bodies)]
+            k += 7
+            req = (f"POST {path} HTTP/1.1\r\nHost: {host}:{port}\r\nContent-Type: application/json\r\n"
+                   f"Content-Length: {len(body)}\r\n\r\n").encode() + body  # fmt: skip
+        else:
+            req = f"GET {path} HTTP/1.1\r\nHost: {host}:{port}\r\n\r\n".encode()
         t0 = time.perf_counter()
         try:
             if writer is None:
@@ -179,6 +185,8 @@ def main() -> None:
         "--threads", type=int, default=None, help="planning threads per worker of the started service"
     )
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--target", choices=("routes", "healthz"), default="routes",
+                    help="what the clients ask: random routes (default) or GET /healthz (the HTTP stack alone)")  # fmt: skip
     args = ap.parse_args()
     if not (1 <= args.clients <= MAX_CLIENTS and 0 < args.seconds <= MAX_SECONDS and args.think_s >= 0):
         raise SystemExit(f"--clients must be 1..{MAX_CLIENTS} and --seconds in (0, {MAX_SECONDS:g}]")
@@ -194,8 +202,11 @@ def main() -> None:
         proc = start_server(port, args.min_cell, args.workers, args.threads)
     try:
         wait_healthy(url, proc)
-        map_id, bodies = route_bodies(url, 1000, args.seed)
-        path = f"/v1/maps/{map_id}/routes"
+        if args.target == "routes":
+            map_id, bodies = route_bodies(url, 1000, args.seed)
+            path = f"/v1/maps/{map_id}/routes"
+        else:
+            bodies, path = [], "/healthz"
         # warm-up: a few requests so one-time work is not in the figures
         asyncio.run(run_load(url, path, bodies, 4, 2.0, 0.0))
         lat, statuses, wall = asyncio.run(
