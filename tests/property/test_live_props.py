@@ -32,6 +32,8 @@ def assert_same(dec, adj, full, full_adj, where=""):
     for name in ARRAYS:
         a, b = getattr(dec, name), getattr(full, name)
         assert np.array_equal(a, b), f"{where}: {name} differs at {np.flatnonzero(a != b)[:5]}"
+    for name in ("span", "centers", "codes"):  # per-leaf geometry (the patch may make it itself)
+        assert np.array_equal(getattr(dec, name), getattr(full, name)), f"{where}: {name} differs"
     assert np.array_equal(adj.indptr, full_adj.indptr), where
     assert np.array_equal(adj.indices, full_adj.indices), where
 

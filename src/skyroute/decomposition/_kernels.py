@@ -50,6 +50,7 @@ __all__ = [
     "ellipse_box_m",
     "ellipse_contains_box",
     "ellipse_meets_box",
+    "is_leaf",
     "scatter_leaves",
     "unit_contains_cell",
 ]
@@ -523,6 +524,21 @@ def classify_cell(
 
 
 @njit(cache=True, inline="always")
+def is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):  # type: ignore[no-untyped-def]
+    """Algorithm 1's leaf rule for a classified cell of level ``k`` and side ``n`` [m].
+
+    A leaf at the deepest level; never while larger than ``max_cell_m`` (or in a grid);
+    otherwise when it is in the safest zone with its ``d~^2`` bound at ``m_split`` or
+    more (no candidate unit kept), or it lies inside an obstacle.
+    """
+    if k == depth:
+        return True
+    if uniform or n > max_cell_m:
+        return False
+    return (zone == safest and cell_m >= m_split) or inside
+
+
+@njit(cache=True, inline="always")
 def _grow(arr, n):  # type: ignore[no-untyped-def]
     out = np.empty(2 * arr.shape[0], arr.dtype)
     out[:n] = arr[:n]
@@ -650,13 +666,8 @@ def build_subtrees(  # type: ignore[no-untyped-def]
                 cx, cy, n, floor_m, buf, a, b, b, seg, unit_seg, ainv, w, part_seg, unit_part,
                 ell, unit_ell, thresholds, exact, m_split, not uniform and n <= max_cell_m,
             )  # fmt: skip
-            if k == depth:
-                leaf = True
-            elif uniform or n > max_cell_m:
-                leaf = False
-            else:
-                leaf = (zone == thresholds.shape[0] + 1 and cell_m >= m_split) or inside
-            if leaf:
+            safest = thresholds.shape[0] + 1
+            if is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):
                 o_ix[n_out] = ix
                 o_iy[n_out] = iy
                 o_lv[n_out] = k

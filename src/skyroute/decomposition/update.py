@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
+from skyroute.decomposition._update_kernel import add_unit_kernel, splice_leaves
 from skyroute.decomposition.morton import morton_encode
 from skyroute.decomposition.quadtree import Decomposition, _Builder, _Level
 from skyroute.field.risk_field import RiskField
@@ -207,6 +208,24 @@ def _patch_unit(
     return _splice(dec, builder, out, regions, floors, added=added, visited=visited)
 
 
+def _add_unit(dec: Decomposition, builder: _Builder, unit: int) -> LeafPatch:
+    """Update ``dec`` after ``unit`` was added to its field: one compiled descent and splice."""
+    *leaves, visited = add_unit_kernel(dec.level, dec.zones, _risk(dec), dec.codes, unit, *builder._common)
+    ix, iy, lv, zone, risk_m, span, centers, codes, kept, added, changed, regions = splice_leaves(  # type: ignore[call-arg]
+        dec.ix, dec.iy, dec.level, dec.zones, _risk(dec), dec.span, dec.centers, dec.codes, *leaves,
+        dec.depth, float(dec.origin[0]), float(dec.origin[1]), dec.unit_m,
+    )  # fmt: skip
+    new_dec = builder.decomposition(ix, iy, lv, zone, risk_m, build_s=0.0, presorted=True)
+    for arr in (span, centers, codes):
+        arr.setflags(write=False)
+    # the per-leaf geometry, made by the splice as Decomposition would make it on first use
+    new_dec.__dict__["_geometry"] = (span, centers, codes)
+    return LeafPatch(
+        decomposition=new_dec, kept=kept, added=added, regions=regions, risk_changed=changed,
+        visited=int(visited),
+    )  # fmt: skip
+
+
 def _splice(
     dec: Decomposition,
     builder: _Builder,
@@ -355,5 +374,6 @@ def update_decomposition(
             "build both with the same RiskField(origin=...)"
         )
     new_builder = _builder(dec, field)
-    unit_builder = new_builder if added is not None else _builder(dec, ref)
-    return _patch_unit(dec, new_builder, int(idx), unit_builder=unit_builder, added=added is not None)
+    if added is not None:
+        return _add_unit(dec, new_builder, int(idx))
+    return _patch_unit(dec, new_builder, int(idx), unit_builder=_builder(dec, ref), added=False)

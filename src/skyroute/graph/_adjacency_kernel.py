@@ -12,7 +12,7 @@ from numba import njit, prange
 
 from skyroute.decomposition.morton import morton_code
 
-__all__ = ["adjacency_kernel", "bucket_table", "free_neighbours", "locate_cell", "merge_rows_kernel"]
+__all__ = ["adjacency_kernel", "bucket_table", "free_neighbours", "locate_cell"]
 
 
 @njit(cache=True)
@@ -143,59 +143,4 @@ def adjacency_kernel(ix, iy, level, zones, codes, depth, table, shift2):  # type
     for i in prange(n_leaves):
         if zones[i] > 0:
             free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, indices, indptr[i], True)
-    return indptr, indices
-
-
-@njit(cache=True)
-def merge_rows_kernel(old_indptr, old_indices, kept, old_of_new, add_indptr, add_indices):  # type: ignore[no-untyped-def]
-    """CSR of the new leaf graph: each kept leaf's old row (renumbered) merged with its new edges.
-
-    ``kept[j]`` is the new index of old leaf ``j`` (-1 if replaced; increasing where
-    kept, so renumbered rows stay sorted); ``old_of_new[i]`` the old index of new leaf
-    ``i`` (-1 for an added leaf); ``add_indptr`` / ``add_indices`` (sorted rows) the
-    edges probed around the changed region, which may repeat old edges. Two passes
-    (count, fill); returns ``(indptr, indices)`` with int32 indices and sorted rows.
-    """
-    n = old_of_new.shape[0]
-    indptr = np.zeros(n + 1, np.int64)
-    for p in range(2):
-        if p == 1:
-            for i in range(n):
-                indptr[i + 1] += indptr[i]
-            indices = np.empty(indptr[n], np.int32)
-        else:
-            indices = np.empty(0, np.int32)
-        for i in range(n):
-            j = old_of_new[i]
-            a, a_end = (old_indptr[j], old_indptr[j + 1]) if j >= 0 else (0, 0)
-            b, b_end = add_indptr[i], add_indptr[i + 1]
-            out = indptr[i] if p == 1 else 0
-            count = 0
-            while a < a_end or b < b_end:
-                va = np.int64(-1)
-                while a < a_end:  # next kept old neighbour
-                    va = kept[old_indices[a]]
-                    if va >= 0:
-                        break
-                    a += 1
-                if a >= a_end:
-                    va = np.int64(-1)
-                vb = np.int64(add_indices[b]) if b < b_end else np.int64(-1)
-                if va < 0 and vb < 0:
-                    break
-                if vb < 0 or (va >= 0 and va < vb):
-                    v = va
-                    a += 1
-                elif va < 0 or vb < va:
-                    v = vb
-                    b += 1
-                else:  # the same edge on both sides
-                    v = va
-                    a += 1
-                    b += 1
-                if p == 1:
-                    indices[out + count] = v
-                count += 1
-            if p == 0:
-                indptr[i + 1] = count
     return indptr, indices

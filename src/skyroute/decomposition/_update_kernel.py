@@ -1,0 +1,435 @@
+"""Compiled kernel of :mod:`skyroute.decomposition.update`: one unit added, in one pass (numba).
+
+Why one unit's bound decides everything (the build's rule, :func:`build_subtrees`): a
+cell's floor (the bound of the units its ancestors dropped) is never below the build's
+split level ``m_split``, so a cell of side ``n <= max_cell_m`` above the deepest level
+is a leaf exactly when none of its candidate units stays below ``m_split`` or it lies
+inside an obstacle. Adding unit ``u`` leaves every other unit's bound unchanged, so
+
+- an old internal cell where ``u`` is dropped keeps its subtree; only its leaves'
+  bounds become ``min(bound, m_u)`` (a floor);
+- an old internal cell where ``u`` is kept still splits, unless it lies inside ``u``:
+  then it becomes one zone-0 leaf;
+- an old leaf of zone > 0 above the deepest level had no kept unit, so its new state
+  is decided by ``u`` alone with its stored bound as floor, and if it now splits, its
+  children's only candidate is ``u`` (with that floor): a one-unit build below it;
+- a deepest-level leaf takes ``min`` of the zones and bounds; a zone-0 leaf is unchanged.
+
+The descent visits cells in Morton order, calling the build's own per-cell routine
+(:func:`classify_cell`) and leaf rule (:func:`is_leaf`) on ``u`` only, so the leaves are
+those of a full build of the new field (the property tests compare them).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from skyroute.decomposition._kernels import (
+    _EPS_M,
+    _bin,
+    _pt_seg_d2,
+    _seg_hits_box,
+    classify_cell,
+    ellipse_box_m,
+    ellipse_meets_box,
+    is_leaf,
+    unit_contains_cell,
+)
+from skyroute.decomposition.morton import morton_code
+from skyroute.field.kernels import point_in_part
+
+__all__ = ["add_unit_kernel", "splice_leaves"]
+
+_FLOOR, _REPLACE = 0, 1
+_CULL_REL = 1e-6
+"""Relative and absolute margin [d~^2] by which a segment's lower bound must exceed the best
+distance so far before the segment is skipped (far above the rounding of either)."""
+
+
+@njit(cache=True)
+def _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint):  # type: ignore[no-untyped-def]
+    """:func:`skyroute.decomposition._kernels._unit_exact_m`, the same value, skipping far segments.
+
+    ``sig2`` is at most the smallest eigenvalue of ``A^-1``, so ``sig2 * e^2`` (``e`` the
+    Euclidean distance from the square to a segment's bounding box) bounds that
+    segment's whitened squared distance from below. A segment is skipped only when that
+    bound exceeds the best distance so far by a margin, so the minimum is the same
+    number; a segment that may touch the square (``e`` within ``2 _EPS_M``) is never
+    skipped, so zone 0 is found as before. The segments are taken from ``hint[0]`` on
+    (where the last call found its minimum; updated): the order changes which segments
+    are skipped, never the minimum.
+    """
+    xmin = cx - half
+    xmax = cx + half
+    ymin = cy - half
+    ymax = cy + half
+    ell_best = np.inf
+    for j in range(unit_ell[u], unit_ell[u + 1]):
+        if ellipse_meets_box(xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M, ell[j]):
+            return -1.0
+        m = ellipse_box_m(xmin, ymin, xmax, ymax, ell[j], w[u, 0], w[u, 1], w[u, 2])
+        if m < ell_best:
+            ell_best = m
+    for p in range(unit_part[u], unit_part[u + 1]):
+        if point_in_part(cx, cy, seg, part_seg[p, 0], part_seg[p, 1]):
+            return -1.0
+    w00 = w[u, 0]
+    w01 = w[u, 1]
+    w11 = w[u, 2]
+    qx = np.empty(4)
+    qy = np.empty(4)
+    for k in range(4):
+        x = xmin if (k == 0 or k == 3) else xmax
+        y = ymin if k < 2 else ymax
+        qx[k] = w00 * x + w01 * y
+        qy[k] = w01 * x + w11 * y
+    best = np.inf
+    near2 = (2.0 * _EPS_M) ** 2
+    s0 = unit_seg[u]
+    n_seg = unit_seg[u + 1] - s0
+    start = hint[0] if 0 <= hint[0] < n_seg else 0
+    for t in range(n_seg):
+        k = s0 + (start + t) % n_seg  # from the segment nearest to the previous cell: far ones are skipped
+        x1 = seg[k, 0]
+        y1 = seg[k, 1]
+        x2 = seg[k, 2]
+        y2 = seg[k, 3]
+        ex = max(0.0, min(x1, x2) - xmax, xmin - max(x1, x2))
+        ey = max(0.0, min(y1, y2) - ymax, ymin - max(y1, y2))
+        e2 = ex * ex + ey * ey
+        if e2 > near2 and sig2 * e2 > best + _CULL_REL * (1.0 + best):
+            continue
+        if _seg_hits_box(x1, y1, x2, y2, xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M):
+            return -1.0
+        a1 = w00 * x1 + w01 * y1
+        b1 = w01 * x1 + w11 * y1
+        a2 = w00 * x2 + w01 * y2
+        b2 = w01 * x2 + w11 * y2
+        for e in range(4):
+            f = (e + 1) % 4
+            d = _pt_seg_d2(a1, b1, qx[e], qy[e], qx[f], qy[f])
+            if d < best:
+                best = d
+            d = _pt_seg_d2(a2, b2, qx[e], qy[e], qx[f], qy[f])
+            if d < best:
+                best = d
+            d = _pt_seg_d2(qx[e], qy[e], a1, b1, a2, b2)
+            if d < best:
+                best = d
+                hint[0] = k - s0
+    return min(best, ell_best)
+
+
+@njit(cache=True)
+def _classify_one(  # type: ignore[no-untyped-def]
+    cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell,
+    thresholds, exact, m_split, stop_inside, sig2, hint,
+):  # fmt: skip
+    """:func:`classify_cell` with ``u`` as the only candidate (``nu == 1``) or none (``nu == 0``).
+
+    Same results; with the exact bound the unit's bound comes from :func:`_exact_m_culled`.
+    Returns ``(zone, cell_m, child_floor, kept, inside)``.
+    """
+    if nu == 0 or not exact or sig2 <= 0.0:
+        buf[0] = u
+        zone, cell_m, child_floor, top, inside = classify_cell(
+            cx, cy, n, floor_m, buf, 0, nu, nu, seg, unit_seg, ainv, w, part_seg, unit_part,
+            ell, unit_ell, thresholds, exact, m_split, stop_inside,
+        )  # fmt: skip
+        return zone, cell_m, child_floor, top > nu, inside
+    half = 0.5 * n
+    m = _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint)
+    zone = 0 if m < 0.0 else _bin(m, thresholds)
+    mm = m if m > 0.0 else 0.0
+    cell_m = floor_m
+    if mm < cell_m:
+        cell_m = mm
+    child_floor = floor_m
+    inside = False
+    kept = False
+    if m >= m_split:
+        if m < child_floor:
+            child_floor = m
+    else:
+        kept = True
+        if zone == 0 and stop_inside:
+            inside = unit_contains_cell(cx, cy, half, u, seg, unit_seg, part_seg, unit_part, ell, unit_ell)
+    return zone, cell_m, child_floor, kept, inside
+
+
+@njit(cache=True, inline="always")
+def _grow(arr, n):  # type: ignore[no-untyped-def]
+    out = np.empty(2 * arr.shape[0], arr.dtype)
+    out[:n] = arr[:n]
+    return out
+
+
+@njit(cache=True)
+def add_unit_kernel(  # type: ignore[no-untyped-def]
+    o_lv, o_z, o_m, o_codes, u,
+    depth, ox, oy, unit, max_cell_m, uniform, nx_lim, ny_lim,
+    seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell, thresholds, exact, m_split,
+):  # fmt: skip
+    """What adding unit ``u`` changes in the old leaves (Morton order), decided from ``u`` alone.
+
+    The arguments after ``u`` are the build's (``_Builder._common``; ``nx_lim`` and
+    ``ny_lim`` unused). Returns the new leaves ``(ix, iy, level, zone, m)`` of the
+    replaced cells, in Morton order; the operations on ranges of old leaves for
+    :func:`splice_leaves` ``(kind, lo, hi, m, new, cell)``; the number of cells decided.
+    A leaf is replaced when its square or its zone changes; a kept leaf may get a lower
+    bound (a floor operation).
+    """
+    safest = thresholds.shape[0] + 1
+    buf = np.empty(2, np.int32)
+    hint = np.zeros(1, np.int64)
+    # smallest eigenvalue of A^-1 (a little less, for rounding): whitened d^2 >= sig2 * d^2
+    a00, a01, a11 = ainv[u, 0], ainv[u, 1], ainv[u, 2]
+    sig2 = 0.999 * (0.5 * (a00 + a11) - np.hypot(0.5 * (a00 - a11), a01))
+    # new leaves (of replaced cells), in Morton order
+    cap = 256
+    n_ix = np.empty(cap, np.int32)
+    n_iy = np.empty(cap, np.int32)
+    n_lv = np.empty(cap, np.int8)
+    n_z = np.empty(cap, np.int8)
+    n_m = np.empty(cap, np.float64)
+    n_new = 0
+    # operations on ranges of old leaves, in Morton order
+    ocap = 256
+    op_kind = np.empty(ocap, np.int8)
+    op_lo = np.empty(ocap, np.int64)
+    op_hi = np.empty(ocap, np.int64)
+    op_m = np.empty(ocap, np.float64)
+    op_new = np.empty(ocap, np.int64)
+    op_cell = np.empty((ocap, 3), np.int64)
+    n_op = 0
+    st_n = 4 * (depth + 1) + 4
+    s_ix = np.empty(st_n, np.int64)
+    s_iy = np.empty(st_n, np.int64)
+    s_lv = np.empty(st_n, np.int64)
+    s_fresh = np.empty(st_n, np.bool_)
+    s_nu = np.empty(st_n, np.int64)
+    s_fl = np.empty(st_n, np.float64)
+    s_ix[0] = 0
+    s_iy[0] = 0
+    s_lv[0] = 0
+    s_fresh[0] = False
+    s_nu[0] = 1
+    s_fl[0] = np.inf
+    sp = 1
+    visited = 0
+    while sp > 0:
+        sp -= 1
+        ix = s_ix[sp]
+        iy = s_iy[sp]
+        k = s_lv[sp]
+        fresh = s_fresh[sp]
+        nu = s_nu[sp]
+        floor_m = s_fl[sp]
+        span = np.int64(1) << (depth - k)
+        n = span * unit
+        cx = ox + (ix + 0.5 * span) * unit
+        cy = oy + (iy + 0.5 * span) * unit
+        stop_inside = not uniform and n <= max_cell_m
+        if n_new + 1 >= n_ix.shape[0]:
+            n_ix = _grow(n_ix, n_new)
+            n_iy = _grow(n_iy, n_new)
+            n_lv = _grow(n_lv, n_new)
+            n_z = _grow(n_z, n_new)
+            n_m = _grow(n_m, n_new)
+        if n_op + 1 >= op_kind.shape[0]:
+            op_kind = _grow(op_kind, n_op)
+            op_lo = _grow(op_lo, n_op)
+            op_hi = _grow(op_hi, n_op)
+            op_m = _grow(op_m, n_op)
+            op_new = _grow(op_new, n_op)
+            grown = np.empty((2 * op_cell.shape[0], 3), np.int64)
+            grown[:n_op] = op_cell[:n_op]
+            op_cell = grown
+        split = False
+        child_floor = floor_m
+        child_nu = 0
+        if fresh:  # below a replaced old leaf: the build's own step with u as the only candidate
+            zone, cell_m, child_floor, kept_u, inside = _classify_one(
+                cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
+                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint,
+            )  # fmt: skip
+            visited += 1
+            if is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):
+                n_ix[n_new] = ix
+                n_iy[n_new] = iy
+                n_lv[n_new] = k
+                n_z[n_new] = zone
+                n_m[n_new] = cell_m
+                n_new += 1
+            else:
+                split = True
+                child_nu = 1 if kept_u else 0
+        else:
+            code = morton_code(ix, iy)
+            j = np.searchsorted(o_codes, code)  # the first old leaf inside the cell starts at its corner
+            old_leaf = np.int64(o_lv[j]) == k
+            if old_leaf and o_z[j] == 0:
+                continue  # zone 0 stays zone 0 with bound 0
+            ro = o_m[j] if old_leaf else np.inf
+            zu, cell_m, child_floor, kept_u, inside = _classify_one(
+                cx, cy, n, ro, u, 1, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
+                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint,
+            )  # fmt: skip
+            visited += 1
+            kind = -1  # the operation on the old leaves of this cell, if any
+            hi = j + 1
+            if old_leaf:  # no kept unit before (or the deepest level): u decides, with ro as floor
+                zo = o_z[j]
+                zone = min(zo, zu)
+                if is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):
+                    if zone != zo:  # one new leaf, same square
+                        kind = _REPLACE
+                        n_ix[n_new] = ix
+                        n_iy[n_new] = iy
+                        n_lv[n_new] = k
+                        n_z[n_new] = zone
+                        n_m[n_new] = cell_m
+                        n_new += 1
+                    elif cell_m != ro:
+                        kind = _FLOOR
+                    else:
+                        continue
+                else:  # replaced by a one-unit subtree, whose leaves come next
+                    kind = _REPLACE
+                    split = True
+                    child_nu = 1 if kept_u else 0
+            else:  # an old internal cell
+                hi = np.searchsorted(o_codes, code + span * span)
+                if not kept_u:  # u dropped here: only the leaves' floor changes
+                    kind = _FLOOR
+                    cell_m = child_floor
+                elif k == depth or (not (uniform or n > max_cell_m) and inside):
+                    kind = _REPLACE  # inside u: one zone-0 leaf
+                    n_ix[n_new] = ix
+                    n_iy[n_new] = iy
+                    n_lv[n_new] = k
+                    n_z[n_new] = 0
+                    n_m[n_new] = 0.0
+                    n_new += 1
+                else:
+                    split = True
+            if kind >= 0:
+                op_kind[n_op] = kind
+                op_lo[n_op] = j
+                op_hi[n_op] = hi
+                op_m[n_op] = cell_m
+                op_new[n_op] = n_new - 1 if (kind == _REPLACE and not split) else n_new
+                op_cell[n_op, 0] = ix
+                op_cell[n_op, 1] = iy
+                op_cell[n_op, 2] = k
+                n_op += 1
+            fresh = old_leaf
+        if split:
+            h = span // 2
+            for ch in range(3, -1, -1):  # pushed in reverse: child 0 is visited first
+                s_ix[sp] = ix + (ch & 1) * h
+                s_iy[sp] = iy + (ch >> 1) * h
+                s_lv[sp] = k + 1
+                s_fresh[sp] = fresh
+                s_nu[sp] = child_nu
+                s_fl[sp] = child_floor
+                sp += 1
+    return (
+        n_ix[:n_new], n_iy[:n_new], n_lv[:n_new], n_z[:n_new], n_m[:n_new], op_kind[:n_op], op_lo[:n_op],
+        op_hi[:n_op], op_m[:n_op], op_new[:n_op], op_cell[:n_op], visited,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def splice_leaves(  # type: ignore[no-untyped-def]
+    o_ix, o_iy, o_lv, o_z, o_m, o_span, o_centers, o_codes,
+    n_ix, n_iy, n_lv, n_z, n_m, op_kind, op_lo, op_hi, op_m, op_new, op_cell, depth, ox, oy, unit,
+):  # fmt: skip
+    """The new leaf arrays: the old ones with the operations of :func:`add_unit_kernel` applied.
+
+    Operation ``q`` (in Morton order) either lowers the bound of old leaves
+    ``[op_lo[q], op_hi[q])`` to at most ``op_m[q]`` (a floor) or replaces them with the new
+    leaves ``[op_new[q], op_new[q + 1])``; the other old leaves are copied. Also makes
+    each leaf's span, centre [m] (root corner ``(ox, oy)``, finest cell ``unit`` [m]) and
+    Morton code, as :func:`leaf_geometry` does (copied for old leaves). Returns ``(ix, iy,
+    level, zone, m, span, centers, codes, kept, added, risk_changed, regions)``.
+    """
+    n_old = o_ix.shape[0]
+    n_new = n_ix.shape[0]
+    n_op = op_kind.shape[0]
+    total = n_old
+    n_regions = 0
+    for q in range(n_op):
+        if op_kind[q] == _REPLACE:
+            end = op_new[q + 1] if q + 1 < n_op else n_new
+            total += (end - op_new[q]) - (op_hi[q] - op_lo[q])
+            n_regions += 1
+    ix_out = np.empty(total, np.int32)
+    iy_out = np.empty(total, np.int32)
+    lv_out = np.empty(total, np.int8)
+    z_out = np.empty(total, np.int8)
+    m_out = np.empty(total, np.float64)
+    span_out = np.empty(total, np.int64)
+    c_out = np.empty((total, 2))
+    code_out = np.empty(total, np.int64)
+    kept = np.empty(n_old, np.int64)
+    added = np.empty(n_new, np.int64)
+    changed = np.empty(n_old, np.int64)
+    n_changed = 0
+    regions = np.empty((n_regions, 3), np.int64)
+    r = 0
+    pos = 0
+    cur = 0
+    for q in range(n_op + 1):
+        lo = op_lo[q] if q < n_op else n_old
+        hi = op_hi[q] if q < n_op else n_old
+        floor = q < n_op and op_kind[q] == _FLOOR
+        m = op_m[q] if floor else np.inf
+        for i in range(cur, hi if floor else lo):  # copied (a floor lowers the bound)
+            ix_out[pos] = o_ix[i]
+            iy_out[pos] = o_iy[i]
+            lv_out[pos] = o_lv[i]
+            z_out[pos] = o_z[i]
+            span_out[pos] = o_span[i]
+            c_out[pos, 0] = o_centers[i, 0]
+            c_out[pos, 1] = o_centers[i, 1]
+            code_out[pos] = o_codes[i]
+            v = o_m[i]
+            if i >= lo and m < v:
+                v = m
+                changed[n_changed] = pos
+                n_changed += 1
+            m_out[pos] = v
+            kept[i] = pos
+            pos += 1
+        if q == n_op:
+            break
+        if not floor:
+            for i in range(lo, hi):
+                kept[i] = -1
+            end = op_new[q + 1] if q + 1 < n_op else n_new
+            for t in range(op_new[q], end):
+                x = np.int64(n_ix[t])
+                y = np.int64(n_iy[t])
+                sp = np.int64(1) << (depth - np.int64(n_lv[t]))
+                ix_out[pos] = n_ix[t]
+                iy_out[pos] = n_iy[t]
+                lv_out[pos] = n_lv[t]
+                z_out[pos] = n_z[t]
+                m_out[pos] = n_m[t]
+                span_out[pos] = sp
+                c_out[pos, 0] = ox + (x + 0.5 * sp) * unit
+                c_out[pos, 1] = oy + (y + 0.5 * sp) * unit
+                code_out[pos] = morton_code(x, y)
+                added[t] = pos
+                pos += 1
+            regions[r, 0] = op_cell[q, 0]
+            regions[r, 1] = op_cell[q, 1]
+            regions[r, 2] = op_cell[q, 2]
+            r += 1
+        cur = hi
+    return (
+        ix_out, iy_out, lv_out, z_out, m_out, span_out, c_out, code_out, kept, added,
+        changed[:n_changed].copy(), regions,
+    )  # fmt: skip
