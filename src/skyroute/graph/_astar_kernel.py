@@ -10,6 +10,7 @@ from numba import njit
 
 from skyroute.graph._adjacency_kernel import free_neighbours
 from skyroute.graph._cost_kernel import half_side, objective_weight, paper_weight
+from skyroute.graph._landmarks_kernel import landmark_bound
 
 __all__ = ["MODE_OBJECTIVE", "MODE_PAPER", "MODE_STORED", "astar_kernel"]
 
@@ -21,10 +22,22 @@ MODE_OBJECTIVE = 2
 """Edge weights computed in the search: ``scale[a] |c_a - p| + scale[b] |p - c_b|``."""
 
 
+@njit(cache=True, inline="always")
+def heuristic(h_scale, x, y, gx, gy, node, lm, lm_steps, lm_cols, goal_levels):  # type: ignore[no-untyped-def]
+    """``h_scale`` x the Euclidean distance to the goal, or the landmark bound if larger."""
+    h = h_scale * math.hypot(x - gx, y - gy)
+    if lm_cols.shape[0] > 0:
+        b = landmark_bound(lm, lm_steps, lm_cols, node, goal_levels)
+        if b > h:
+            h = b
+    return h
+
+
 @njit(cache=True, nogil=True)
 def astar_kernel(  # type: ignore[no-untyped-def]
     indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
     g, parent, seen, stamp, reopen, implicit, ix, iy, zones, codes, table, shift2,
+    lm, lm_steps, lm_cols,
 ):  # fmt: skip
     """A* with lazy deletion; returns ``(path, cost, expanded)`` (empty path if unreachable).
 
@@ -40,14 +53,26 @@ def astar_kernel(  # type: ignore[no-untyped-def]
     ``indices`` unused). With ``reopen`` False (weighted A*) an expanded
     node is closed (``seen == -stamp``) and never expanded again, which keeps the
     ``h_scale`` suboptimality bound and expands each node at most once; with an admissible,
-    consistent ``h_scale`` reopening never finds a cheaper path anyway. Releases the GIL.
+    consistent ``h_scale`` reopening never finds a cheaper path anyway. With landmark columns
+    ``lm_cols`` (of the (L, K) uint16 ``lm`` levels, ``lm_steps`` [m] per level) the heuristic
+    is the larger of that and the ALT bound
+    (:func:`~skyroute.graph._landmarks_kernel.landmark_bound`): admissible, possibly
+    inconsistent by a level step, so the optimal search (``reopen``) stays optimal; a leaf
+    the landmarks prove cut off from the goal is never queued. Releases the GIL.
     """
     gx = centers[goal, 0]
     gy = centers[goal, 1]
     g[start] = 0.0
     parent[start] = -1
     seen[start] = stamp
-    h0 = h_scale * math.hypot(centers[start, 0] - gx, centers[start, 1] - gy)
+    goal_levels = np.empty(lm_cols.shape[0], np.int64)
+    for j in range(lm_cols.shape[0]):
+        goal_levels[j] = lm[goal, lm_cols[j]]
+    h0 = heuristic(
+        h_scale, centers[start, 0], centers[start, 1], gx, gy, start, lm, lm_steps, lm_cols, goal_levels
+    )
+    if h0 == math.inf:  # the landmarks prove the goal unreachable
+        return np.empty(0, np.int64), math.inf, 0
     heap = [(h0, np.int64(0), np.int64(start))]
     counter = 1
     expanded = 0
@@ -58,7 +83,8 @@ def astar_kernel(  # type: ignore[no-untyped-def]
         gn = g[node]
         cx = centers[node, 0]
         cy = centers[node, 1]
-        if f > gn + h_scale * math.hypot(cx - gx, cy - gy):  # stale: a cheaper entry was pushed later
+        h_node = heuristic(h_scale, cx, cy, gx, gy, node, lm, lm_steps, lm_cols, goal_levels)
+        if f > gn + h_node:  # stale: a cheaper entry was pushed later
             continue
         if not reopen:
             if seen[node] == -stamp:
@@ -100,7 +126,11 @@ def astar_kernel(  # type: ignore[no-untyped-def]
                 seen[nb] = stamp
                 g[nb] = cand
                 parent[nb] = node
-                hh = h_scale * math.hypot(centers[nb, 0] - gx, centers[nb, 1] - gy)
+                hh = heuristic(
+                    h_scale, centers[nb, 0], centers[nb, 1], gx, gy, nb, lm, lm_steps, lm_cols, goal_levels
+                )
+                if hh == math.inf:
+                    continue
                 heapq.heappush(heap, (cand + hh, np.int64(counter), nb))
                 counter += 1
     if not found:

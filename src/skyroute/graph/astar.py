@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from skyroute._errors import InvalidInputError
 from skyroute.graph._astar_kernel import MODE_OBJECTIVE, MODE_PAPER, MODE_STORED, astar_kernel
 from skyroute.graph.adjacency import ImplicitAdjacency
+from skyroute.graph.landmarks import Landmarks
 
 __all__ = ["SearchWorkspace", "WorkspacePool", "astar"]
 
@@ -31,6 +32,7 @@ _EMPTY_F = np.empty(0, dtype=np.float64)
 _EMPTY_I8 = np.empty(0, dtype=np.int8)
 _EMPTY_I4 = np.empty(0, dtype=np.int32)
 _EMPTY_I64 = np.empty(0, dtype=np.int64)
+_EMPTY_LM = np.empty((0, 0), dtype=np.uint16)
 
 
 class SearchWorkspace:
@@ -91,6 +93,8 @@ def astar(
     workspace: SearchWorkspace | None = None,
     reopen: bool | None = None,
     implicit: ImplicitAdjacency | None = None,
+    landmarks: Landmarks | None = None,
+    active_landmarks: int | None = None,
 ) -> tuple[NDArray[np.int64], float, int]:
     """A* from leaf ``start`` to leaf ``goal`` over CSR arrays.
 
@@ -111,6 +115,13 @@ def astar(
     With ``implicit`` (an :class:`~skyroute.graph.adjacency.ImplicitAdjacency`) the graph
     is not stored: ``indptr`` and ``indices`` are ignored, neighbours are found during
     the search, and the edge weights must be computed (``weights=None``).
+    With ``landmarks`` (:class:`~skyroute.graph.landmarks.Landmarks` of this graph's
+    objective cost) the heuristic is also bounded below by the landmark (ALT) bound: still
+    admissible, so with ``reopen`` the cost is the optimum, and long queries expand far
+    fewer leaves; ``active_landmarks`` (default all) uses only that many landmarks, the
+    ones with the largest bound between ``start`` and ``goal``. Landmarks need the
+    reopening search (an inflated ``h_scale`` with ``reopen=False`` is refused with them:
+    their floored bound is not consistent, so the weighted bound would not hold).
     Returns ``(path, cost, expanded)``; an empty path when the goal is unreachable.
     """
     n = len(indptr) - 1 if implicit is None else implicit.n_leaves
@@ -137,11 +148,26 @@ def astar(
         graph = (True, d.ix, d.iy, d.zones, codes, implicit.table, np.int64(implicit.shift2))
     else:
         graph = (False, _EMPTY_I4, _EMPTY_I4, _EMPTY_I8, _EMPTY_I64, _EMPTY_I64, np.int64(0))
+    do_reopen = True if reopen is None else bool(reopen)
+    if landmarks is not None:
+        if not isinstance(landmarks, Landmarks) or landmarks.n_leaves != n:
+            raise InvalidInputError(f"landmarks must be the Landmarks of this graph ({n} leaves)")
+        if not do_reopen:
+            raise InvalidInputError("landmarks need the optimal search (reopen=True)")
+        k = landmarks.count if active_landmarks is None else int(active_landmarks)
+        cols = (
+            np.arange(landmarks.count, dtype=np.int64)
+            if k >= landmarks.count
+            else landmarks.best(start, goal, k)
+        )
+        lm = (landmarks.levels, landmarks.step_m, cols)
+    else:
+        lm = (_EMPTY_LM, _EMPTY_F, _EMPTY_I64)
     ws = workspace if workspace is not None else SearchWorkspace(n)
     path, cost, expanded = astar_kernel(
         indptr, indices, w, mode, s, lv, np.int64(depth), float(unit_m), centers, np.int64(start),
         np.int64(goal), float(h_scale), ws.g, ws.parent, ws.seen, ws.next_stamp(),
-        True if reopen is None else bool(reopen), *graph,
+        do_reopen, *graph, *lm,
     )  # fmt: skip
     if len(path) == 0:
         return path, math.inf, int(expanded)

@@ -33,6 +33,8 @@ from skyroute.graph.cost import (
     objective_scale,
     resolve_cost,
 )
+from skyroute.graph.landmarks import Landmarks
+from skyroute.graph.landmarks import landmarks as build_landmarks
 from skyroute.route._planner_kernels import nearest_free_point
 from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route import Route, Snap, polyline_length
@@ -100,6 +102,8 @@ class Planner:
         Edge costs aligned with ``adjacency.indices`` (built on first use when not stored).
     graph : scipy.sparse.csr_matrix
         (L, L) edge costs, built on first use.
+    landmarks : Landmarks or None
+        The ALT landmark distances optimal queries use (``landmarks=``).
 
     Memory per leaf: the per-leaf scale (8 B) and, per concurrent search, a 16 B workspace;
     the adjacency ~38 B per free leaf; stored weights ~60 B per free leaf.
@@ -135,6 +139,7 @@ class Planner:
         store_weights: bool | None = None,
         adjacency: Adjacency | None = None,
         graph: Literal["csr", "implicit"] | None = None,
+        landmarks: int | Landmarks | None = None,
     ) -> None:
         if not isinstance(decomposition, Decomposition):
             raise InvalidInputError(
@@ -152,6 +157,21 @@ class Planner:
             raise InvalidInputError(f"store_weights must be True, False or None, got {store_weights!r}")
         if graph not in (None, "csr", "implicit"):
             raise InvalidInputError(f"graph must be 'csr', 'implicit' or None, got {graph!r}")
+        if landmarks is not None:
+            if cost != "objective":
+                raise InvalidInputError(
+                    f"landmarks need the 'objective' cost (symmetric edges), got cost {cost!r}"
+                )
+            if isinstance(landmarks, Landmarks):
+                if landmarks.n_leaves != len(decomposition):
+                    raise InvalidInputError(
+                        f"landmarks cover {landmarks.n_leaves} leaves, "
+                        f"the decomposition has {len(decomposition)}"
+                    )
+            elif isinstance(landmarks, bool) or not isinstance(landmarks, int) or not 1 <= landmarks <= 64:
+                raise InvalidInputError(
+                    f"landmarks must be None, an integer from 1 to 64 or a Landmarks, got {landmarks!r}"
+                )
         if graph is None:
             small = adjacency is not None or len(decomposition) < IMPLICIT_GRAPH_MIN_LEAVES
             graph = "csr" if small else "implicit"
@@ -191,6 +211,13 @@ class Planner:
         self._store_weights = bool(store_weights)
         if self._store_weights:
             self.weights  # noqa: B018 - built now, not in the first query
+        if isinstance(landmarks, int):
+            g_obj = self._implicit if self._implicit is not None else self.adjacency
+            landmarks = build_landmarks(
+                decomposition, self._scale, count=landmarks, graph=g_obj,
+                weights=self.weights if self._store_weights else None,
+            )  # fmt: skip
+        self.landmarks: Landmarks | None = landmarks
         self.build_s = time.perf_counter() - t0
         log.info(
             "graph (%s): %d leaves, %s edges, %.3f s", graph, len(decomposition),
@@ -325,6 +352,7 @@ class Planner:
                     computed="objective" if self.cost == "objective" else "paper",
                     level=dec.level, depth=dec.depth, unit_m=dec.unit_m, workspace=ws,
                     reopen=suboptimality == 0, implicit=self._implicit,
+                    landmarks=self.landmarks if suboptimality == 0 else None,
                 )  # fmt: skip
             finally:
                 self._workspaces.release(ws)
