@@ -1,7 +1,8 @@
 """Metro scale (issue 12): decomposition, graph, memory and long queries from 1 km to 10 km.
 
 Run: python benchmarks/bench_scale.py [--sizes 1,2,5,10] [--min-cells 2,4] [--queries 50]
-     [--exact-queries 50] [--suboptimality 0.2,0.5] [--out docs/bench-results] [--no-save]
+     [--exact-queries 50] [--suboptimality 0.2,0.5] [--landmarks K] [--out docs/bench-results]
+     [--no-save]
 
 Setting: synthetic_city(size_m=S, n_buildings=200 * (S / 1 km)^2, seed=1, repulsion=100 I),
 so 20,000 buildings at 10 km; decompose(field, min_cell_m=M) with the default extent
@@ -13,7 +14,10 @@ costs), saving the build and opening it memory-mapped, and --queries seeded quer
 between free points (risk <= 0.2) at least half the city width apart: plain A*
 (optimal; the first --exact-queries of them) and weighted A* at each --suboptimality
 (``Planner.plan(..., suboptimality=e)``: leaf-path cost at most (1 + e) x the optimum;
-the measured excess over the optimum is printed). Prints one table row per
+the measured excess over the optimum is printed). With --landmarks K the planner also
+computes ALT landmark distances from K boundary leaves (``Planner(dec, landmarks=K)``;
+their time and memory are printed, not counted in "graph") and the optimal queries use
+them (same costs, fewer expansions). Prints one table row per
 configuration, writes scale.json and scale.png (time and memory against leaves)
 to --out.
 """
@@ -52,7 +56,13 @@ def _queries(field, size_m: float, n: int, seed: int) -> list[tuple[np.ndarray, 
 
 
 def run_one(
-    size_km: float, min_cell_m: float, n_queries: int, save: bool, n_exact: int, subs: list[float]
+    size_km: float,
+    min_cell_m: float,
+    n_queries: int,
+    save: bool,
+    n_exact: int,
+    subs: list[float],
+    n_landmarks: int = 0,
 ) -> dict:
     """One configuration, in this (fresh) process."""
     import skyroute
@@ -63,6 +73,9 @@ def run_one(
     wp = Planner(decompose(warm, min_cell_m=min_cell_m))
     wp.plan((5.0, 5.0), (290.0, 290.0))
     wp.plan((5.0, 5.0), (290.0, 290.0), suboptimality=0.2)
+    if n_landmarks:
+        Planner(wp.decomposition, landmarks=2).plan((5.0, 5.0), (290.0, 290.0))
+        Planner(wp.decomposition, landmarks=2, graph="implicit").plan((5.0, 5.0), (290.0, 290.0))
     size_m = size_km * 1000.0
     n_b = round(200 * size_km**2)
     field = synthetic_city(size_m=size_m, n_buildings=n_b, seed=1, repulsion=100.0)
@@ -70,7 +83,7 @@ def run_one(
     c0, t0 = time.process_time(), time.perf_counter()
     dec = decompose(field, min_cell_m=min_cell_m)
     c1, t1 = time.process_time(), time.perf_counter()
-    planner = Planner(dec)
+    planner = Planner(dec, landmarks=n_landmarks or None)
     c2, t2 = time.process_time(), time.perf_counter()
     zones = np.bincount(dec.zones, minlength=dec.n_zones)
     row = {
@@ -85,9 +98,12 @@ def run_one(
         # (reading planner.adjacency would build the CSR arrays of an implicit-graph planner)
         "edges": planner.adjacency.n_edges if planner.graph_kind == "csr" else None,
         "decompose_s": t1 - t0,
-        "graph_s": t2 - t1,
+        "graph_s": t2 - t1 - planner.landmarks_s,
+        "landmarks": n_landmarks,
+        "landmarks_s": planner.landmarks_s,
+        "landmarks_bytes": planner.landmarks.nbytes if planner.landmarks is not None else 0,
         "decompose_cpu_s": c1 - c0,  # CPU time of all threads: a load-independent measure
-        "graph_cpu_s": c2 - c1,
+        "graph_cpu_s": c2 - c1,  # includes the landmarks when --landmarks
         "graph_bytes": planner.adjacency.nbytes if planner.graph_kind == "csr" else 0,
         "rss_after_graph_gib": _rss_gib(),
         "skyroute": skyroute.__version__,
@@ -170,6 +186,9 @@ def main() -> None:
         "--exact-queries", type=int, default=None, help="how many of them also run plain A* (default: all)"
     )
     ap.add_argument("--suboptimality", default="0.2,0.5", help="weighted A* settings, comma separated")
+    ap.add_argument(
+        "--landmarks", type=int, default=0, help="ALT landmarks for the optimal queries (0: none)"
+    )
     ap.add_argument("--out", default="docs/bench-results", help="folder for scale.json and scale.png")
     ap.add_argument("--no-save", action="store_true", help="skip timing save/open of the build")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: run one configuration, print JSON
@@ -178,7 +197,7 @@ def main() -> None:
         size, mc = (float(v) for v in args.one.split(":"))
         n_exact = args.queries if args.exact_queries is None else args.exact_queries
         subs = [float(v) for v in args.suboptimality.split(",") if v.strip()]
-        print(json.dumps(run_one(size, mc, args.queries, not args.no_save, n_exact, subs)))
+        print(json.dumps(run_one(size, mc, args.queries, not args.no_save, n_exact, subs, args.landmarks)))
         return
     print(
         f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
@@ -189,7 +208,7 @@ def main() -> None:
     for mc in (float(v) for v in args.min_cells.split(",")):
         for size in (float(v) for v in args.sizes.split(",")):
             cmd = [sys.executable, __file__, "--one", f"{size}:{mc}", "--queries", str(args.queries),
-                   "--suboptimality", args.suboptimality]  # fmt: skip
+                   "--suboptimality", args.suboptimality, "--landmarks", str(args.landmarks)]  # fmt: skip
             if args.exact_queries is not None:
                 cmd += ["--exact-queries", str(args.exact_queries)]
             if args.no_save:
@@ -209,13 +228,22 @@ def main() -> None:
                 flush=True,
             )
             print(
-                f"    CPU time: decompose {r['decompose_cpu_s']:.1f} s, graph {r['graph_cpu_s']:.1f} s, "
+                f"    CPU time: decompose {r['decompose_cpu_s']:.1f} s, graph "
+                f"{'+ landmarks ' if r['landmarks'] else ''}{r['graph_cpu_s']:.1f} s, "
                 f"open {r.get('open_cpu_s', float('nan')):.2f} s; peak RSS after the graph "
                 f"{r['rss_after_graph_gib']:.2f} GiB (then save, open, queries)",
                 flush=True,
             )
+            if r["landmarks"]:
+                print(
+                    f"    landmarks: {r['landmarks']}, {r['landmarks_s']:.1f} s, "
+                    f"{r['landmarks_bytes'] / 2**20:.0f} MiB ({r['landmarks_bytes'] / r['leaves']:.0f} B per leaf)",
+                    flush=True,
+                )
             for key in r["modes"]:
                 name = "A* (optimal)" if key == "exact" else f"weighted A*, suboptimality {key[1:]}"
+                if key == "exact" and r["landmarks"]:
+                    name = f"A* (optimal, {r['landmarks']} landmarks)"
                 excess = (
                     f"; cost over the optimum +{100 * r[f'query_{key}_cost_excess_mean']:.1f} % mean, "
                     f"+{100 * r[f'query_{key}_cost_excess_max']:.1f} % max"

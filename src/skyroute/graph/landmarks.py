@@ -228,7 +228,8 @@ def landmarks(
             raise InvalidInputError("graph must be the ImplicitAdjacency of this decomposition")
         if weights is not None:
             raise InvalidInputError("weights need the CSR graph (an implicit graph stores no edges)")
-        indptr, indices = np.zeros(1, dtype=np.int64), _EMPTY_I4
+        indptr: NDArray[np.int64] = np.zeros(1, dtype=np.int64)
+        indices: NDArray[np.integer] = _EMPTY_I4
         codes = np.ascontiguousarray(dec.codes)
         extra = (True, dec.ix, dec.iy, dec.zones, codes, graph.table, np.int64(graph.shift2))
     elif isinstance(graph, Adjacency):

@@ -104,6 +104,8 @@ class Planner:
         (L, L) edge costs, built on first use.
     landmarks : Landmarks or None
         The ALT landmark distances optimal queries use (``landmarks=``).
+    build_s, landmarks_s : float
+        Wall time [s] of the constructor, and of the landmark distances within it.
 
     Memory per leaf: the per-leaf scale (8 B) and, per concurrent search, a 16 B workspace;
     the adjacency ~38 B per free leaf; stored weights ~60 B per free leaf.
@@ -211,6 +213,7 @@ class Planner:
         self._store_weights = bool(store_weights)
         if self._store_weights:
             self.weights  # noqa: B018 - built now, not in the first query
+        t_lm = time.perf_counter()
         if isinstance(landmarks, int):
             g_obj = self._implicit if self._implicit is not None else self.adjacency
             landmarks = build_landmarks(
@@ -218,6 +221,7 @@ class Planner:
                 weights=self.weights if self._store_weights else None,
             )  # fmt: skip
         self.landmarks: Landmarks | None = landmarks
+        self.landmarks_s = time.perf_counter() - t_lm if isinstance(landmarks, Landmarks) else 0.0
         self.build_s = time.perf_counter() - t0
         log.info(
             "graph (%s): %d leaves, %s edges, %.3f s", graph, len(decomposition),
