@@ -31,7 +31,7 @@ DEFAULT_TOLERANCE = 1e-12
 """Units whose risk at a point is provably below this are skipped by :meth:`RiskField.risk`."""
 
 _MAX_GRID_CELLS = 4_000_000
-_GRID_CELL_RADII = 0.25
+_GRID_CELL_RADII = 0.5
 """Side of the candidate grid's cells in median influence radii (before the cell cap)."""
 
 
