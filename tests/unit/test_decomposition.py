@@ -343,3 +343,16 @@ def test_a_build_that_outgrows_its_memory_budget_stops_while_building():
         decompose(field, min_cell_m=1.0, max_memory_bytes=budget)
     ok = decompose(field, min_cell_m=1.0, max_memory_bytes=int(bytes_for_leaves(1.05 * len(full))))
     assert np.array_equal(ok.ix, full.ix)
+
+
+def test_paper_bound_blocks_a_cell_whose_corner_touches_a_line_end():
+    """Found by Hypothesis: the line ends exactly at the corner two cells share, at exactly
+    n / sqrt 2 from their centres; in the field's origin-relative coordinates that distance
+    came out a few ulps larger, and the paper bound freed both cells."""
+    field = RiskField([Unit(shapely.LineString([(8, 8.923905959589288), (8, 41)]), np.eye(2) * 2.0)],
+                      tolerance=1e-12)  # fmt: skip
+    dec = decompose(field, extent=(0.0, 0.0, 64.0, 64.0), min_cell_m=1.0, bound="paper")
+    meets = leaves_meeting_geometry(dec, field)
+    corner = np.flatnonzero(meets & np.all(np.isin(leaf_boxes(dec)[:, [1, 3]], [41.0, 42.0]), axis=1))
+    assert len(corner) >= 2
+    assert (dec.zones[meets] == 0).all()

@@ -3,7 +3,8 @@
 Two bounds of a unit's risk over a square cell (centre ``(cx, cy)``, side ``n``):
 
 - ``paper``: Algorithm 2 of the paper, exactly (zone 0 when the Euclidean
-  length of the unit's repulsion vector at the centre is at most ``n / sqrt 2``;
+  length of the unit's repulsion vector at the centre is at most ``n / sqrt 2``,
+  plus the ``_EPS_M`` margin against rounding;
   otherwise the risk at the point ``c`` of the circumscribed circle along the
   repulsion vector, binned).
 - ``exact``: zone 0 if and only if the closed square intersects the unit's
@@ -366,10 +367,17 @@ def _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_e
 
 @njit(cache=True)
 def _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
-    """Algorithm 2: -1 (zone 0) when |xbar(centre)|^2 <= n^2 / 2, else d~^2 at the point c."""
+    """Algorithm 2: -1 (zone 0) when |xbar(centre)| <= n / sqrt 2, else d~^2 at the point c.
+
+    The radius has the ``_EPS_M`` margin of the exact bound's box test, so a cell whose
+    corner just touches the geometry is not freed by rounding (the field's coordinates
+    are relative to its origin: a distance of exactly ``n / sqrt 2`` may come out a few
+    ulps larger).
+    """
     _, vx, vy = _unit_d2_at(cx, cy, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell)
     e2 = vx * vx + vy * vy
-    if e2 <= 0.5 * n * n:
+    lim = n / math.sqrt(2.0) + _EPS_M
+    if e2 <= lim * lim:
         return -1.0
     scale = n / (math.sqrt(2.0) * math.sqrt(e2))
     px = cx - scale * vx
