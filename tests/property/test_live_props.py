@@ -70,9 +70,10 @@ def unit_strategy(draw):
     min_cell_m=st.sampled_from([2.0, 3.0, 5.0]),
     max_cell_m=st.sampled_from([math.inf, 40.0]),
     bound=st.sampled_from(["exact", "paper"]),
+    threads=st.sampled_from([1, 2, 3]),
 )
 def test_random_adds_and_removes_equal_full_rebuilds(
-    seed, n_buildings, extra, ops, min_cell_m, max_cell_m, bound
+    seed, n_buildings, extra, ops, min_cell_m, max_cell_m, bound, threads
 ):
     base = skyroute.synthetic_city(n_buildings=n_buildings, size_m=320, seed=seed)
     static = list(base.units)
@@ -92,7 +93,7 @@ def test_random_adds_and_removes_equal_full_rebuilds(
         else:
             active.append(inactive[op % len(inactive)])
             field = RiskField(static + [extra[i] for i in active], extent=EXTENT, origin=ORIGIN)
-            patch = update_decomposition(dec, field, added=len(field) - 1)
+            patch = update_decomposition(dec, field, added=len(field) - 1, threads=threads)
         adj = patch_adjacency(adj, patch)
         dec = patch.decomposition
         full = skyroute.decompose(field, **opts)
@@ -112,6 +113,23 @@ def test_removing_restores_the_previous_build_exactly():
     assert len(p1.added) > 0  # the zone changed the tree
     p2 = update_decomposition(p1.decomposition, field0, removed=len(field1) - 1, old_field=field1)
     assert_same(p2.decomposition, patch_adjacency(patch_adjacency(adj0, p1), p2), dec0, adj0, "restore")
+
+
+@pytest.mark.parametrize("threads", [2, 3, 7])
+def test_an_addition_does_not_depend_on_the_thread_count(threads):
+    """Cut into Morton windows for the threads, an addition equals the one-thread one (and a rebuild)."""
+    base = skyroute.synthetic_city(n_buildings=30, size_m=320, seed=11)
+    field0 = RiskField(list(base.units), extent=EXTENT, origin=ORIGIN)
+    dec0 = skyroute.decompose(field0, min_cell_m=2.0, extent=EXTENT)
+    adj0 = adjacency(dec0)
+    zone = Unit(shapely.Point(170, 150).buffer(90, quad_segs=16), 20.0)  # 64 segments: many windows
+    field1 = RiskField([*base.units, zone], extent=EXTENT, origin=ORIGIN)
+    one = update_decomposition(dec0, field1, added=len(field1) - 1, threads=1)
+    many = update_decomposition(dec0, field1, added=len(field1) - 1, threads=threads)
+    full = skyroute.decompose(field1, min_cell_m=2.0, extent=EXTENT)
+    assert_same(many.decomposition, patch_adjacency(adj0, many), full, adjacency(full), f"{threads} threads")
+    for name in ("kept", "added", "risk_changed", "regions"):
+        assert np.array_equal(getattr(one, name), getattr(many, name)), name
 
 
 def _zone(rng, city, i):

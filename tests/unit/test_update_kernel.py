@@ -60,9 +60,18 @@ def test_culled_bound_is_the_builds_bound_exactly(seed):
             hint[0] = rng.integers(0, max(n_seg, 1))
             got = _exact_m_culled(
                 cx, cy, half, u, flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
-                flat.unit_ell, sig2, hint,
+                flat.unit_ell, sig2, hint, False,
             )  # fmt: skip
             differ += got != ref
+            if ref >= 0.0:  # outside the unit: a square inside this one is outside too
+                sub = _exact_m_culled(
+                    cx + 0.25 * half, cy - 0.25 * half, 0.5 * half, u, flat.seg, flat.unit_seg, w,
+                    flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, sig2, hint, True,
+                )  # fmt: skip
+                differ += sub != _unit_exact_m(
+                    cx + 0.25 * half, cy - 0.25 * half, 0.5 * half, u, flat.seg, flat.unit_seg, w,
+                    flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell,
+                )  # fmt: skip
             culled_some += ref > 0
     assert differ == 0
     assert culled_some > 100  # most cells are outside the units: culling had work to do
@@ -80,6 +89,6 @@ def test_culling_never_hides_a_touching_segment():
         hint[0] = start
         m = _exact_m_culled(
             x0 + 1.0, y0, 1.0, 0, flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
-            flat.unit_ell, 0.999 / 20.0, hint,
+            flat.unit_ell, 0.999 / 20.0, hint, False,
         )  # fmt: skip
         assert m == -1.0

@@ -48,7 +48,7 @@ distance so far before the segment is skipped (far above the rounding of either)
 
 
 @njit(cache=True)
-def _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint):  # type: ignore[no-untyped-def]
+def _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside):  # type: ignore[no-untyped-def]
     """:func:`skyroute.decomposition._kernels._unit_exact_m`, the same value, skipping far segments.
 
     ``sig2`` is at most the smallest eigenvalue of ``A^-1``, so ``sig2 * e^2`` (``e`` the
@@ -58,7 +58,9 @@ def _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell,
     number; a segment that may touch the square (``e`` within ``2 _EPS_M``) is never
     skipped, so zone 0 is found as before. The segments are taken from ``hint[0]`` on
     (where the last call found its minimum; updated): the order changes which segments
-    are skipped, never the minimum.
+    are skipped, never the minimum. ``outside`` says the square is known to lie outside
+    the unit's polygons (it is inside a square that met none of the unit's segments and
+    whose centre was outside): the point-in-polygon test is skipped, as it would say no.
     """
     xmin = cx - half
     xmax = cx + half
@@ -71,9 +73,10 @@ def _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell,
         m = ellipse_box_m(xmin, ymin, xmax, ymax, ell[j], w[u, 0], w[u, 1], w[u, 2])
         if m < ell_best:
             ell_best = m
-    for p in range(unit_part[u], unit_part[u + 1]):
-        if point_in_part(cx, cy, seg, part_seg[p, 0], part_seg[p, 1]):
-            return -1.0
+    if not outside:
+        for p in range(unit_part[u], unit_part[u + 1]):
+            if point_in_part(cx, cy, seg, part_seg[p, 0], part_seg[p, 1]):
+                return -1.0
     w00 = w[u, 0]
     w01 = w[u, 1]
     w11 = w[u, 2]
@@ -124,12 +127,13 @@ def _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell,
 @njit(cache=True)
 def _classify_one(  # type: ignore[no-untyped-def]
     cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell,
-    thresholds, exact, m_split, stop_inside, sig2, hint,
+    thresholds, exact, m_split, stop_inside, sig2, hint, outside,
 ):  # fmt: skip
     """:func:`classify_cell` with ``u`` as the only candidate (``nu == 1``) or none (``nu == 0``).
 
     Same results; with the exact bound the unit's bound comes from :func:`_exact_m_culled`.
-    Returns ``(zone, cell_m, child_floor, kept, inside)``.
+    Returns ``(zone, cell_m, child_floor, kept, inside, children_outside)``: the last says
+    the closed square lies outside the unit (so do its children).
     """
     if nu == 0 or not exact or sig2 <= 0.0:
         buf[0] = u
@@ -137,9 +141,9 @@ def _classify_one(  # type: ignore[no-untyped-def]
             cx, cy, n, floor_m, buf, 0, nu, nu, seg, unit_seg, ainv, w, part_seg, unit_part,
             ell, unit_ell, thresholds, exact, m_split, stop_inside,
         )  # fmt: skip
-        return zone, cell_m, child_floor, top > nu, inside
+        return zone, cell_m, child_floor, top > nu, inside, False
     half = 0.5 * n
-    m = _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint)
+    m = _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside)
     zone = 0 if m < 0.0 else _bin(m, thresholds)
     mm = m if m > 0.0 else 0.0
     cell_m = floor_m
@@ -155,7 +159,7 @@ def _classify_one(  # type: ignore[no-untyped-def]
         kept = True
         if zone == 0 and stop_inside:
             inside = unit_contains_cell(cx, cy, half, u, seg, unit_seg, part_seg, unit_part, ell, unit_ell)
-    return zone, cell_m, child_floor, kept, inside
+    return zone, cell_m, child_floor, kept, inside, m >= 0.0
 
 
 @njit(cache=True, inline="always")
@@ -165,9 +169,9 @@ def _grow(arr, n):  # type: ignore[no-untyped-def]
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def add_unit_kernel(  # type: ignore[no-untyped-def]
-    o_lv, o_z, o_m, o_codes, u,
+    o_lv, o_z, o_m, o_codes, u, c_lo, c_hi,
     depth, ox, oy, unit, max_cell_m, uniform, nx_lim, ny_lim,
     seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell, thresholds, exact, m_split,
 ):  # fmt: skip
@@ -179,8 +183,15 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
     :func:`splice_leaves` ``(kind, lo, hi, m, new, cell)``; the number of cells decided.
     A leaf is replaced when its square or its zone changes; a kept leaf may get a lower
     bound (a floor operation).
+
+    Only the part of the root square with Morton codes in ``[c_lo, c_hi)`` is done (both
+    the codes of old leaves' corners, or 0 and ``4**depth``): cells outside it are skipped
+    and operations are clipped to it, so the outputs of consecutive windows, put one after
+    the other, are those of the whole square (the worker threads of :mod:`update`).
     """
     safest = thresholds.shape[0] + 1
+    i_lo = np.searchsorted(o_codes, c_lo)
+    i_hi = np.searchsorted(o_codes, c_hi)
     buf = np.empty(2, np.int32)
     hint = np.zeros(1, np.int64)
     # smallest eigenvalue of A^-1 (a little less, for rounding): whitened d^2 >= sig2 * d^2
@@ -209,12 +220,14 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
     s_lv = np.empty(st_n, np.int64)
     s_fresh = np.empty(st_n, np.bool_)
     s_nu = np.empty(st_n, np.int64)
+    s_out = np.empty(st_n, np.bool_)
     s_fl = np.empty(st_n, np.float64)
     s_ix[0] = 0
     s_iy[0] = 0
     s_lv[0] = 0
     s_fresh[0] = False
     s_nu[0] = 1
+    s_out[0] = False
     s_fl[0] = np.inf
     sp = 1
     visited = 0
@@ -225,8 +238,13 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
         k = s_lv[sp]
         fresh = s_fresh[sp]
         nu = s_nu[sp]
+        outside = s_out[sp]
         floor_m = s_fl[sp]
         span = np.int64(1) << (depth - k)
+        code = morton_code(ix, iy)
+        if code + span * span <= c_lo or code >= c_hi:
+            continue  # outside the window
+        starts_here = code >= c_lo  # (a cell straddling the window's start belongs to the window before)
         n = span * unit
         cx = ox + (ix + 0.5 * span) * unit
         cy = oy + (iy + 0.5 * span) * unit
@@ -248,11 +266,12 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
             op_cell = grown
         split = False
         child_floor = floor_m
+        child_out = False
         child_nu = 0
         if fresh:  # below a replaced old leaf: the build's own step with u as the only candidate
-            zone, cell_m, child_floor, kept_u, inside = _classify_one(
+            zone, cell_m, child_floor, kept_u, inside, child_out = _classify_one(
                 cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
-                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint,
+                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside,
             )  # fmt: skip
             visited += 1
             if is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):
@@ -266,15 +285,14 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                 split = True
                 child_nu = 1 if kept_u else 0
         else:
-            code = morton_code(ix, iy)
             j = np.searchsorted(o_codes, code)  # the first old leaf inside the cell starts at its corner
             old_leaf = np.int64(o_lv[j]) == k
             if old_leaf and o_z[j] == 0:
                 continue  # zone 0 stays zone 0 with bound 0
             ro = o_m[j] if old_leaf else np.inf
-            zu, cell_m, child_floor, kept_u, inside = _classify_one(
+            zu, cell_m, child_floor, kept_u, inside, child_out = _classify_one(
                 cx, cy, n, ro, u, 1, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
-                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint,
+                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside,
             )  # fmt: skip
             visited += 1
             kind = -1  # the operation on the old leaves of this cell, if any
@@ -305,24 +323,25 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                     kind = _FLOOR
                     cell_m = child_floor
                 elif k == depth or (not (uniform or n > max_cell_m) and inside):
-                    kind = _REPLACE  # inside u: one zone-0 leaf
-                    n_ix[n_new] = ix
-                    n_iy[n_new] = iy
-                    n_lv[n_new] = k
-                    n_z[n_new] = 0
-                    n_m[n_new] = 0.0
-                    n_new += 1
+                    kind = _REPLACE  # inside u: one zone-0 leaf (made by the window it starts in)
+                    if starts_here:
+                        n_ix[n_new] = ix
+                        n_iy[n_new] = iy
+                        n_lv[n_new] = k
+                        n_z[n_new] = 0
+                        n_m[n_new] = 0.0
+                        n_new += 1
                 else:
                     split = True
             if kind >= 0:
                 op_kind[n_op] = kind
-                op_lo[n_op] = j
-                op_hi[n_op] = hi
+                op_lo[n_op] = max(j, i_lo)
+                op_hi[n_op] = min(hi, i_hi)
                 op_m[n_op] = cell_m
-                op_new[n_op] = n_new - 1 if (kind == _REPLACE and not split) else n_new
+                op_new[n_op] = n_new - 1 if (kind == _REPLACE and not split and starts_here) else n_new
                 op_cell[n_op, 0] = ix
                 op_cell[n_op, 1] = iy
-                op_cell[n_op, 2] = k
+                op_cell[n_op, 2] = k if starts_here else -1  # the region is the window's it starts in
                 n_op += 1
             fresh = old_leaf
         if split:
@@ -333,6 +352,7 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                 s_lv[sp] = k + 1
                 s_fresh[sp] = fresh
                 s_nu[sp] = child_nu
+                s_out[sp] = child_out
                 s_fl[sp] = child_floor
                 sp += 1
     return (
@@ -341,7 +361,7 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def splice_leaves(  # type: ignore[no-untyped-def]
     o_ix, o_iy, o_lv, o_z, o_m, o_span, o_centers, o_codes,
     n_ix, n_iy, n_lv, n_z, n_m, op_kind, op_lo, op_hi, op_m, op_new, op_cell, depth, ox, oy, unit,
@@ -364,7 +384,8 @@ def splice_leaves(  # type: ignore[no-untyped-def]
         if op_kind[q] == _REPLACE:
             end = op_new[q + 1] if q + 1 < n_op else n_new
             total += (end - op_new[q]) - (op_hi[q] - op_lo[q])
-            n_regions += 1
+            if op_cell[q, 2] >= 0:
+                n_regions += 1
     ix_out = np.empty(total, np.int32)
     iy_out = np.empty(total, np.int32)
     lv_out = np.empty(total, np.int8)
@@ -424,10 +445,11 @@ def splice_leaves(  # type: ignore[no-untyped-def]
                 code_out[pos] = morton_code(x, y)
                 added[t] = pos
                 pos += 1
-            regions[r, 0] = op_cell[q, 0]
-            regions[r, 1] = op_cell[q, 1]
-            regions[r, 2] = op_cell[q, 2]
-            r += 1
+            if op_cell[q, 2] >= 0:
+                regions[r, 0] = op_cell[q, 0]
+                regions[r, 1] = op_cell[q, 1]
+                regions[r, 2] = op_cell[q, 2]
+                r += 1
         cur = hi
     return (
         ix_out, iy_out, lv_out, z_out, m_out, span_out, c_out, code_out, kept, added,

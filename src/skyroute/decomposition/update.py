@@ -21,8 +21,11 @@ whatever the per-cell routine does (the property tests compare them).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -208,9 +211,59 @@ def _patch_unit(
     return _splice(dec, builder, out, regions, floors, added=added, visited=visited)
 
 
-def _add_unit(dec: Decomposition, builder: _Builder, unit: int) -> LeafPatch:
-    """Update ``dec`` after ``unit`` was added to its field: one compiled descent and splice."""
-    *leaves, visited = add_unit_kernel(dec.level, dec.zones, _risk(dec), dec.codes, unit, *builder._common)
+_WINDOWS_PER_THREAD = 3
+"""An addition is cut into this many Morton windows per worker thread (taken in turn, so a
+thread that finishes early takes the next one)."""
+
+
+def _windows(dec: Decomposition, builder: _Builder, unit: int, n: int) -> NDArray[np.int64]:
+    """``n + 1`` increasing Morton codes cutting the root square into windows of about equal work.
+
+    The work lies along the unit's outline, so the cuts are quantiles of the codes of its
+    segments' end points (and its ellipses' centres), moved back to the start of the old
+    leaf holding them: no old leaf straddles two windows.
+    """
+    flat = builder.flat
+    end = np.int64(1) << (2 * dec.depth)
+    a, b = int(flat.unit_seg[unit]), int(flat.unit_seg[unit + 1])
+    e0, e1 = int(flat.unit_ell[unit]), int(flat.unit_ell[unit + 1])
+    pts = np.vstack([flat.seg[a:b, :2], flat.seg[a:b, 2:], flat.ell[e0:e1, :2]])
+    if n <= 1 or len(pts) < 2 * n:
+        return np.array([0, end], dtype=np.int64)
+    ox, oy = builder._common[1], builder._common[2]
+    side = (1 << dec.depth) - 1
+    fx = np.clip(np.floor((pts[:, 0] - ox) / builder.unit), 0, side).astype(np.int64)
+    fy = np.clip(np.floor((pts[:, 1] - oy) / builder.unit), 0, side).astype(np.int64)
+    q = np.sort(morton_encode(fx, fy))[(np.arange(1, n) * len(pts)) // n]
+    codes = dec.codes
+    cut = codes[np.maximum(np.searchsorted(codes, q, side="right") - 1, 0)]
+    return np.unique(np.concatenate([[0], cut, [end]]))
+
+
+def _add_unit(dec: Decomposition, builder: _Builder, unit: int, threads: int) -> LeafPatch:
+    """Update ``dec`` after ``unit`` was added to its field: compiled descents (threads) and one splice.
+
+    The root square is cut into Morton windows (:func:`_windows`) done by ``threads`` worker
+    threads; the result does not depend on their number.
+    """
+    bounds = _windows(dec, builder, unit, _WINDOWS_PER_THREAD * threads if threads > 1 else 1)
+    old = (dec.level, dec.zones, _risk(dec), dec.codes, unit)
+
+    def run(w: int) -> tuple[NDArray[Any], ...]:
+        return add_unit_kernel(*old, bounds[w], bounds[w + 1], *builder._common)  # type: ignore[no-any-return]
+
+    if len(bounds) > 2:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            parts = list(pool.map(run, range(len(bounds) - 1)))
+    else:
+        parts = [run(0)]
+    visited = sum(int(p[-1]) for p in parts)
+    if len(parts) == 1:
+        leaves = list(parts[0][:-1])
+    else:
+        base = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+        leaves = [np.concatenate([p[i] for p in parts]) for i in range(11)]
+        leaves[9] = np.concatenate([p[9] + b for p, b in zip(parts, base, strict=True)])  # new-leaf offsets
     ix, iy, lv, zone, risk_m, span, centers, codes, kept, added, changed, regions = splice_leaves(  # type: ignore[call-arg]
         dec.ix, dec.iy, dec.level, dec.zones, _risk(dec), dec.span, dec.centers, dec.codes, *leaves,
         dec.depth, float(dec.origin[0]), float(dec.origin[1]), dec.unit_m,
@@ -221,9 +274,8 @@ def _add_unit(dec: Decomposition, builder: _Builder, unit: int) -> LeafPatch:
     # the per-leaf geometry, made by the splice as Decomposition would make it on first use
     new_dec.__dict__["_geometry"] = (span, centers, codes)
     return LeafPatch(
-        decomposition=new_dec, kept=kept, added=added, regions=regions, risk_changed=changed,
-        visited=int(visited),
-    )  # fmt: skip
+        decomposition=new_dec, kept=kept, added=added, regions=regions, risk_changed=changed, visited=visited
+    )
 
 
 def _splice(
@@ -327,6 +379,7 @@ def update_decomposition(
     added: int | None = None,
     removed: int | None = None,
     old_field: RiskField | None = None,
+    threads: int | None = None,
 ) -> LeafPatch:
     """The decomposition of ``field``, from ``dec`` (of the old field) and one changed unit.
 
@@ -342,6 +395,9 @@ def update_decomposition(
         Index in ``field`` of the added unit.
     removed
         Index in ``old_field`` of the removed unit (give ``old_field`` too).
+    threads
+        Worker threads of an addition (default: numba's thread count, so a process that
+        runs its kernels on one thread patches on one too). The result does not depend on it.
 
     Returns
     -------
@@ -354,10 +410,13 @@ def update_decomposition(
     ------
     InvalidInputError
         If not exactly one of ``added`` / ``removed`` is given, the index is out of
-        range, ``dec`` is a grid, or the fields do not share an origin.
+        range, ``dec`` is a grid, the fields do not share an origin, or ``threads`` is
+        not a positive integer.
     """
     if (added is None) == (removed is None):
         raise InvalidInputError("give exactly one of added= or removed=")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise InvalidInputError(f"threads must be a positive integer, got {threads!r}")
     if dec.kind != "quadtree":
         raise InvalidInputError(f"only quadtree decompositions can be updated, got kind {dec.kind!r}")
     if removed is not None:
@@ -375,5 +434,6 @@ def update_decomposition(
         )
     new_builder = _builder(dec, field)
     if added is not None:
-        return _add_unit(dec, new_builder, int(idx))
+        n_threads = max(1, numba.get_num_threads()) if threads is None else threads
+        return _add_unit(dec, new_builder, int(idx), n_threads)
     return _patch_unit(dec, new_builder, int(idx), unit_builder=_builder(dec, ref), added=False)

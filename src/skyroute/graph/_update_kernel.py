@@ -2,8 +2,9 @@
 
 A kept leaf (same square, same zone) whose old neighbours were all kept and which
 no added free leaf touches has the same neighbours as before, so its row is its old
-row renumbered; every other free leaf's row is found again with the adjacency
-kernel's own routine (:func:`free_neighbours`), so rows equal those of a full build.
+row renumbered (by one shift when no replaced leaf lies between its first and last
+neighbour); every other free leaf's row is found again with the adjacency kernel's own
+routine (:func:`free_neighbours`), so rows equal those of a full build.
 """
 
 from __future__ import annotations
@@ -30,9 +31,16 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
     n = ix.shape[0]
     n_old = kept.shape[0]
     old_of_new = np.full(n, -1, np.int64)
+    # removed[j]: old leaves replaced before j; kept leaves with equal counts are renumbered
+    # by the same shift (new leaves only stand where old ones were replaced)
+    removed = np.empty(n_old, np.int64)
+    r = 0
     for j in range(n_old):
+        removed[j] = r
         if kept[j] >= 0:
             old_of_new[kept[j]] = j
+        else:
+            r += 1
     dirty = np.zeros(n, np.bool_)
     for t in range(added.shape[0]):
         dirty[added[t]] = True
@@ -68,28 +76,31 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
                     dirty[buf[q]] = True
             used += c
             n_dirty += 1
+    # one pass: offsets and rows (into an array sized for the old edges plus the rows found again)
     indptr = np.zeros(n + 1, np.int64)
+    indices = np.empty(old_indices.shape[0] + used, np.int32)
+    p = 0
     for i in range(n):
-        c = 0
         if zones[i] > 0:
             if row_at[i] >= 0:
-                c = row_len[i]
+                a = row_at[i]
+                for q in range(row_len[i]):
+                    indices[p + q] = buf[a + q]
+                p += row_len[i]
             else:
                 j = old_of_new[i]
-                c = old_indptr[j + 1] - old_indptr[j]
-        indptr[i + 1] = indptr[i] + c
-    indices = np.empty(indptr[n], np.int32)
-    for i in range(n):
-        if zones[i] == 0:
-            continue
-        p = indptr[i]
-        if row_at[i] >= 0:
-            a = row_at[i]
-            for q in range(row_len[i]):
-                indices[p + q] = buf[a + q]
-        else:
-            j = old_of_new[i]
-            for a in range(old_indptr[j], old_indptr[j + 1]):
-                indices[p] = kept[old_indices[a]]
-                p += 1
+                a = old_indptr[j]
+                b = old_indptr[j + 1]
+                if b > a:
+                    first = old_indices[a]
+                    if removed[first] == removed[old_indices[b - 1]]:  # one shift for the whole (sorted) row
+                        d = np.int32(kept[first] - first)
+                        for q in range(b - a):
+                            indices[p + q] = old_indices[a + q] + d
+                    else:
+                        for q in range(b - a):
+                            indices[p + q] = kept[old_indices[a + q]]
+                    p += b - a
+        indptr[i + 1] = p
+    indices = indices[:p]
     return indptr, indices, n_dirty
