@@ -48,7 +48,9 @@ distance so far before the segment is skipped (far above the rounding of either)
 
 
 @njit(cache=True)
-def _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside):  # type: ignore[no-untyped-def]
+def _exact_m_culled(  # type: ignore[no-untyped-def]
+    cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside
+):
     """:func:`skyroute.decomposition._kernels._unit_exact_m`, the same value, skipping far segments.
 
     ``sig2`` is at most the smallest eigenvalue of ``A^-1``, so ``sig2 * e^2`` (``e`` the
@@ -143,7 +145,9 @@ def _classify_one(  # type: ignore[no-untyped-def]
         )  # fmt: skip
         return zone, cell_m, child_floor, top > nu, inside, False
     half = 0.5 * n
-    m = _exact_m_culled(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside)
+    m = _exact_m_culled(
+        cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside
+    )
     zone = 0 if m < 0.0 else _bin(m, thresholds)
     mm = m if m > 0.0 else 0.0
     cell_m = floor_m
