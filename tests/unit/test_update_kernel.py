@@ -15,9 +15,11 @@ import pytest
 import shapely
 
 from skyroute.decomposition._kernels import _unit_exact_m
-from skyroute.decomposition._update_kernel import _exact_m_culled
+from skyroute.decomposition._update_kernel import _exact_m_culled, group_boxes
 from skyroute.decomposition.quadtree import _whitening
 from skyroute.field import RiskField, Unit
+
+SCRATCH = (np.empty(4), np.empty(4))
 
 
 def _units(rng: np.random.Generator) -> list[Unit]:
@@ -50,6 +52,7 @@ def test_culled_bound_is_the_builds_bound_exactly(seed):
     for u in range(len(field)):
         sig2 = 0.999 * (0.5 * (ai[u, 0] + ai[u, 2]) - math.hypot(0.5 * (ai[u, 0] - ai[u, 2]), ai[u, 1]))
         n_seg = int(flat.unit_seg[u + 1] - flat.unit_seg[u])
+        gbox = group_boxes(flat.seg, flat.unit_seg[u], flat.unit_seg[u + 1])
         for _ in range(150):
             cx, cy = rng.uniform(-170, 170, 2)
             half = float(rng.choice([0.5, 1.0, 4.0, 16.0, 64.0]))
@@ -60,13 +63,13 @@ def test_culled_bound_is_the_builds_bound_exactly(seed):
             hint[0] = rng.integers(0, max(n_seg, 1))
             got = _exact_m_culled(
                 cx, cy, half, u, flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
-                flat.unit_ell, sig2, hint, False,
+                flat.unit_ell, sig2, hint, False, *SCRATCH, gbox,
             )  # fmt: skip
             differ += got != ref
             if ref >= 0.0:  # outside the unit: a square inside this one is outside too
                 sub = _exact_m_culled(
                     cx + 0.25 * half, cy - 0.25 * half, 0.5 * half, u, flat.seg, flat.unit_seg, w,
-                    flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, sig2, hint, True,
+                    flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, sig2, hint, True, *SCRATCH, gbox,
                 )  # fmt: skip
                 differ += sub != _unit_exact_m(
                     cx + 0.25 * half, cy - 0.25 * half, 0.5 * half, u, flat.seg, flat.unit_seg, w,
@@ -85,10 +88,11 @@ def test_culling_never_hides_a_touching_segment():
     w = _whitening(field)
     hint = np.zeros(1, np.int64)
     x0, y0 = ring.exterior.coords[5]
+    gbox = group_boxes(flat.seg, flat.unit_seg[0], flat.unit_seg[1])
     for start in range(int(flat.unit_seg[1])):
         hint[0] = start
         m = _exact_m_culled(
             x0 + 1.0, y0, 1.0, 0, flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
-            flat.unit_ell, 0.999 / 20.0, hint, False,
+            flat.unit_ell, 0.999 / 20.0, hint, False, *SCRATCH, gbox,
         )  # fmt: skip
         assert m == -1.0

@@ -39,17 +39,37 @@ from skyroute.decomposition._kernels import (
 from skyroute.decomposition.morton import morton_code
 from skyroute.field.kernels import point_in_part
 
-__all__ = ["add_unit_kernel", "splice_leaves"]
+__all__ = ["add_unit_kernel", "group_boxes", "splice_leaves"]
 
 _FLOOR, _REPLACE = 0, 1
 _CULL_REL = 1e-6
 """Relative and absolute margin [d~^2] by which a segment's lower bound must exceed the best
 distance so far before the segment is skipped (far above the rounding of either)."""
+_GROUP = 8
+"""Segments per group of :func:`group_boxes` (consecutive segments of a ring lie close together)."""
+
+
+@njit(cache=True)
+def group_boxes(seg, s0, s1):  # type: ignore[no-untyped-def]
+    """(G, 4) bounding boxes (xmin, ymin, xmax, ymax) of ``seg[s0:s1]`` in groups of :data:`_GROUP`."""
+    n_grp = (s1 - s0 + _GROUP - 1) // _GROUP
+    out = np.empty((n_grp, 4))
+    for g in range(n_grp):
+        out[g, 0] = np.inf
+        out[g, 1] = np.inf
+        out[g, 2] = -np.inf
+        out[g, 3] = -np.inf
+        for k in range(s0 + g * _GROUP, min(s0 + (g + 1) * _GROUP, s1)):
+            out[g, 0] = min(out[g, 0], seg[k, 0], seg[k, 2])
+            out[g, 1] = min(out[g, 1], seg[k, 1], seg[k, 3])
+            out[g, 2] = max(out[g, 2], seg[k, 0], seg[k, 2])
+            out[g, 3] = max(out[g, 3], seg[k, 1], seg[k, 3])
+    return out
 
 
 @njit(cache=True)
 def _exact_m_culled(  # type: ignore[no-untyped-def]
-    cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside
+    cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside, qx, qy, gbox
 ):
     """:func:`skyroute.decomposition._kernels._unit_exact_m`, the same value, skipping far segments.
 
@@ -63,6 +83,9 @@ def _exact_m_culled(  # type: ignore[no-untyped-def]
     are skipped, never the minimum. ``outside`` says the square is known to lie outside
     the unit's polygons (it is inside a square that met none of the unit's segments and
     whose centre was outside): the point-in-polygon test is skipped, as it would say no.
+    ``qx``, ``qy`` are scratch arrays of 4 (the whitened corners); ``gbox`` holds the
+    bounding boxes of the unit's segments in groups of :data:`_GROUP` (:func:`group_boxes`),
+    tested before their segments.
     """
     xmin = cx - half
     xmax = cx + half
@@ -82,8 +105,6 @@ def _exact_m_culled(  # type: ignore[no-untyped-def]
     w00 = w[u, 0]
     w01 = w[u, 1]
     w11 = w[u, 2]
-    qx = np.empty(4)
-    qy = np.empty(4)
     for k in range(4):
         x = xmin if (k == 0 or k == 3) else xmax
         y = ymin if k < 2 else ymax
@@ -93,43 +114,50 @@ def _exact_m_culled(  # type: ignore[no-untyped-def]
     near2 = (2.0 * _EPS_M) ** 2
     s0 = unit_seg[u]
     n_seg = unit_seg[u + 1] - s0
-    start = hint[0] if 0 <= hint[0] < n_seg else 0
-    for t in range(n_seg):
-        k = s0 + (start + t) % n_seg  # from the segment nearest to the previous cell: far ones are skipped
-        x1 = seg[k, 0]
-        y1 = seg[k, 1]
-        x2 = seg[k, 2]
-        y2 = seg[k, 3]
-        ex = max(0.0, min(x1, x2) - xmax, xmin - max(x1, x2))
-        ey = max(0.0, min(y1, y2) - ymax, ymin - max(y1, y2))
-        e2 = ex * ex + ey * ey
-        if e2 > near2 and sig2 * e2 > best + _CULL_REL * (1.0 + best):
-            continue
-        if _seg_hits_box(x1, y1, x2, y2, xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M):
-            return -1.0
-        a1 = w00 * x1 + w01 * y1
-        b1 = w01 * x1 + w11 * y1
-        a2 = w00 * x2 + w01 * y2
-        b2 = w01 * x2 + w11 * y2
-        for e in range(4):
-            f = (e + 1) % 4
-            d = _pt_seg_d2(a1, b1, qx[e], qy[e], qx[f], qy[f])
-            if d < best:
-                best = d
-            d = _pt_seg_d2(a2, b2, qx[e], qy[e], qx[f], qy[f])
-            if d < best:
-                best = d
-            d = _pt_seg_d2(qx[e], qy[e], a1, b1, a2, b2)
-            if d < best:
-                best = d
-                hint[0] = k - s0
+    n_grp = gbox.shape[0]
+    g0 = hint[0] // _GROUP if 0 <= hint[0] < n_seg else 0
+    for tg in range(n_grp):
+        g = (g0 + tg) % n_grp  # from the group nearest to the previous cell: far ones are skipped
+        gx = max(0.0, gbox[g, 0] - xmax, xmin - gbox[g, 2])
+        gy = max(0.0, gbox[g, 1] - ymax, ymin - gbox[g, 3])
+        ge2 = gx * gx + gy * gy
+        if ge2 > near2 and sig2 * ge2 > best + _CULL_REL * (1.0 + best):
+            continue  # (a group's box holds its segments: each would be skipped)
+        for k in range(s0 + g * _GROUP, s0 + min((g + 1) * _GROUP, n_seg)):
+            x1 = seg[k, 0]
+            y1 = seg[k, 1]
+            x2 = seg[k, 2]
+            y2 = seg[k, 3]
+            ex = max(0.0, min(x1, x2) - xmax, xmin - max(x1, x2))
+            ey = max(0.0, min(y1, y2) - ymax, ymin - max(y1, y2))
+            e2 = ex * ex + ey * ey
+            if e2 > near2 and sig2 * e2 > best + _CULL_REL * (1.0 + best):
+                continue
+            if _seg_hits_box(x1, y1, x2, y2, xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M):
+                return -1.0
+            a1 = w00 * x1 + w01 * y1
+            b1 = w01 * x1 + w11 * y1
+            a2 = w00 * x2 + w01 * y2
+            b2 = w01 * x2 + w11 * y2
+            for e in range(4):
+                f = (e + 1) % 4
+                d = _pt_seg_d2(a1, b1, qx[e], qy[e], qx[f], qy[f])
+                if d < best:
+                    best = d
+                d = _pt_seg_d2(a2, b2, qx[e], qy[e], qx[f], qy[f])
+                if d < best:
+                    best = d
+                d = _pt_seg_d2(qx[e], qy[e], a1, b1, a2, b2)
+                if d < best:
+                    best = d
+                    hint[0] = k - s0
     return min(best, ell_best)
 
 
 @njit(cache=True)
 def _classify_one(  # type: ignore[no-untyped-def]
     cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell,
-    thresholds, exact, m_split, stop_inside, sig2, hint, outside,
+    thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
 ):  # fmt: skip
     """:func:`classify_cell` with ``u`` as the only candidate (``nu == 1``) or none (``nu == 0``).
 
@@ -146,8 +174,9 @@ def _classify_one(  # type: ignore[no-untyped-def]
         return zone, cell_m, child_floor, top > nu, inside, False
     half = 0.5 * n
     m = _exact_m_culled(
-        cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside
-    )
+        cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside, qx, qy,
+        gbox,
+    )  # fmt: skip
     zone = 0 if m < 0.0 else _bin(m, thresholds)
     mm = m if m > 0.0 else 0.0
     cell_m = floor_m
@@ -198,6 +227,9 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
     i_hi = np.searchsorted(o_codes, c_hi)
     buf = np.empty(2, np.int32)
     hint = np.zeros(1, np.int64)
+    qx = np.empty(4)
+    qy = np.empty(4)
+    gbox = group_boxes(seg, unit_seg[u], unit_seg[u + 1])
     # smallest eigenvalue of A^-1 (a little less, for rounding): whitened d^2 >= sig2 * d^2
     a00, a01, a11 = ainv[u, 0], ainv[u, 1], ainv[u, 2]
     sig2 = 0.999 * (0.5 * (a00 + a11) - np.hypot(0.5 * (a00 - a11), a01))
@@ -225,6 +257,8 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
     s_fresh = np.empty(st_n, np.bool_)
     s_nu = np.empty(st_n, np.int64)
     s_out = np.empty(st_n, np.bool_)
+    s_lo = np.empty(st_n, np.int64)  # the old leaves of a (non-fresh) cell lie in [s_lo, s_hi)
+    s_hi = np.empty(st_n, np.int64)
     s_fl = np.empty(st_n, np.float64)
     s_ix[0] = 0
     s_iy[0] = 0
@@ -232,6 +266,8 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
     s_fresh[0] = False
     s_nu[0] = 1
     s_out[0] = False
+    s_lo[0] = 0
+    s_hi[0] = o_codes.shape[0]
     s_fl[0] = np.inf
     sp = 1
     visited = 0
@@ -243,6 +279,8 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
         fresh = s_fresh[sp]
         nu = s_nu[sp]
         outside = s_out[sp]
+        r_lo = s_lo[sp]
+        r_hi = s_hi[sp]
         floor_m = s_fl[sp]
         span = np.int64(1) << (depth - k)
         code = morton_code(ix, iy)
@@ -271,11 +309,13 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
         split = False
         child_floor = floor_m
         child_out = False
+        j = r_lo
+        hi = r_hi
         child_nu = 0
         if fresh:  # below a replaced old leaf: the build's own step with u as the only candidate
             zone, cell_m, child_floor, kept_u, inside, child_out = _classify_one(
                 cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
-                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside,
+                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
             )  # fmt: skip
             visited += 1
             if is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):
@@ -289,18 +329,19 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                 split = True
                 child_nu = 1 if kept_u else 0
         else:
-            j = np.searchsorted(o_codes, code)  # the first old leaf inside the cell starts at its corner
+            # the first old leaf inside the cell starts at its corner
+            j = r_lo + np.searchsorted(o_codes[r_lo:r_hi], code)
             old_leaf = np.int64(o_lv[j]) == k
             if old_leaf and o_z[j] == 0:
                 continue  # zone 0 stays zone 0 with bound 0
             ro = o_m[j] if old_leaf else np.inf
             zu, cell_m, child_floor, kept_u, inside, child_out = _classify_one(
                 cx, cy, n, ro, u, 1, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
-                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside,
+                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
             )  # fmt: skip
             visited += 1
             kind = -1  # the operation on the old leaves of this cell, if any
-            hi = j + 1
+            hi = j + 1  # (an old leaf)
             if old_leaf:  # no kept unit before (or the deepest level): u decides, with ro as floor
                 zo = o_z[j]
                 zone = min(zo, zu)
@@ -322,7 +363,7 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                     split = True
                     child_nu = 1 if kept_u else 0
             else:  # an old internal cell
-                hi = np.searchsorted(o_codes, code + span * span)
+                hi = j + np.searchsorted(o_codes[j:r_hi], code + span * span)
                 if not kept_u:  # u dropped here: only the leaves' floor changes
                     kind = _FLOOR
                     cell_m = child_floor
@@ -357,6 +398,8 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                 s_fresh[sp] = fresh
                 s_nu[sp] = child_nu
                 s_out[sp] = child_out
+                s_lo[sp] = j
+                s_hi[sp] = hi
                 s_fl[sp] = child_floor
                 sp += 1
     return (
