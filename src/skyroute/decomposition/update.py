@@ -14,9 +14,13 @@ removing a unit ``u`` therefore changes
    leaves whose bound *was* ``m_u(c)``, and those (only) are re-run from ``c``'s
    children.
 
-The descent runs the build's own :meth:`_Builder.step` on the cells it visits, so
-the leaves, zones and bounds are identical to a full build of the new field
-whatever the per-cell routine does (the property tests compare them).
+A removal runs the build's own :meth:`_Builder.step` (all candidate units) on the
+cells it visits, level by level. An addition needs less: a cell's other units keep
+their bounds, so the added unit's bound alone decides what changes
+(:mod:`skyroute.decomposition._update_kernel`: one compiled descent over Morton
+windows, with the build's per-cell routine and leaf rule). Both end in one compiled
+splice of the leaf arrays. The leaves, zones and bounds are identical to a full build
+of the new field (the property tests compare them).
 """
 
 from __future__ import annotations
@@ -115,15 +119,8 @@ def expand_ranges(lo: NDArray[np.int64], hi: NDArray[np.int64]) -> NDArray[np.in
     return starts + np.arange(total, dtype=np.int64)
 
 
-def _patch_unit(
-    dec: Decomposition,
-    builder: _Builder,
-    unit: int,
-    *,
-    unit_builder: _Builder,
-    added: bool,
-) -> LeafPatch:
-    """Update ``dec`` after one unit was added to or removed from its field.
+def _remove_unit(dec: Decomposition, builder: _Builder, unit: int, *, unit_builder: _Builder) -> LeafPatch:
+    """Update ``dec`` after one unit was removed from its field (the build's steps, level by level).
 
     Parameters
     ----------
@@ -132,12 +129,9 @@ def _patch_unit(
     builder
         The build routine of the NEW field.
     unit
-        The changed unit's index in ``unit_builder``'s field.
+        The removed unit's index in ``unit_builder``'s field.
     unit_builder
-        The build routine of the field that holds the unit: the new field when it
-        was added, the old one when it was removed.
-    added
-        True for an addition, False for a removal.
+        The build routine of the old field, which holds the unit.
     """
     m_split = builder.m_split
     depth = builder.depth
@@ -147,7 +141,6 @@ def _patch_unit(
     mode = np.full(1, _DIFF, dtype=np.int64)
     out: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.int8], NDArray[np.float64]]] = []
     regions: list[tuple[NDArray[np.int64], NDArray[np.int64], int]] = []
-    floors: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.float64]]] = []
     target_codes = np.empty(0, dtype=np.int64)
     visited = 0
     while len(level):
@@ -178,14 +171,13 @@ def _patch_unit(
                 um = np.zeros(len(level))
                 um[diff] = um_pairs
                 fx, fy, fm = level.ix[floor_cells], level.iy[floor_cells], um[floor_cells]
-                floors.append((fx, fy, k, fm))
-                if not added:  # leaves whose bound was this unit's floor are re-run from here
-                    lo, hi = cell_ranges(old_codes, morton_encode(fx, fy), np.full(len(fx), span))
-                    cand = expand_ranges(lo, hi)
-                    which = np.repeat(np.arange(len(fx)), hi - lo)
-                    hit = cand[old_risk[cand] == fm[which]]
-                    if len(hit):
-                        target_codes = np.union1d(target_codes, old_codes[hit])
+                # leaves whose bound was this unit's floor are re-run from here
+                lo, hi = cell_ranges(old_codes, morton_encode(fx, fy), np.full(len(fx), span))
+                cand = expand_ranges(lo, hi)
+                which = np.repeat(np.arange(len(fx)), hi - lo)
+                hit = cand[old_risk[cand] == fm[which]]
+                if len(hit):
+                    target_codes = np.union1d(target_codes, old_codes[hit])
         # which children go on
         go = split & ((mode == _NEW) | (status == _LEAF) | (diff & u_kept) | ((mode == _TARGET) & split))
         child_mode_of_parent = np.where((mode == _NEW) | (status == _LEAF), _NEW, mode)
@@ -208,7 +200,7 @@ def _patch_unit(
             keep &= ~((mode[parent] == _TARGET) & ~has_target)
         level = ch.select(keep)
         mode = cmode[keep]
-    return _splice(dec, builder, out, regions, floors, added=added, visited=visited)
+    return _splice(dec, builder, out, regions, visited=visited)
 
 
 _WINDOWS_PER_THREAD = 3
@@ -264,18 +256,7 @@ def _add_unit(dec: Decomposition, builder: _Builder, unit: int, threads: int) ->
         base = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
         leaves = [np.concatenate([p[i] for p in parts]) for i in range(11)]
         leaves[9] = np.concatenate([p[9] + b for p, b in zip(parts, base, strict=True)])  # new-leaf offsets
-    ix, iy, lv, zone, risk_m, span, centers, codes, kept, added, changed, regions = splice_leaves(  # type: ignore[call-arg]
-        dec.ix, dec.iy, dec.level, dec.zones, _risk(dec), dec.span, dec.centers, dec.codes, *leaves,
-        dec.depth, float(dec.origin[0]), float(dec.origin[1]), dec.unit_m,
-    )  # fmt: skip
-    new_dec = builder.decomposition(ix, iy, lv, zone, risk_m, build_s=0.0, presorted=True)
-    for arr in (span, centers, codes):
-        arr.setflags(write=False)
-    # the per-leaf geometry, made by the splice as Decomposition would make it on first use
-    new_dec.__dict__["_geometry"] = (span, centers, codes)
-    return LeafPatch(
-        decomposition=new_dec, kept=kept, added=added, regions=regions, risk_changed=changed, visited=visited
-    )
+    return _spliced(dec, builder, tuple(leaves[:5]), tuple(leaves[5:]), visited)
 
 
 def _splice(
@@ -283,31 +264,25 @@ def _splice(
     builder: _Builder,
     out: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.int8], NDArray[np.float64]]],
     regions: list[tuple[NDArray[np.int64], NDArray[np.int64], int]],
-    floors: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.float64]]],
     *,
-    added: bool,
     visited: int,
 ) -> LeafPatch:
+    """The patch of a removal: the old leaves of every replaced region give way to the new leaves.
+
+    The regions are disjoint cells and hold every new leaf, so in Morton order they are the
+    replace operations of :func:`splice_leaves`, each followed by the new leaves it holds.
+    """
     depth = builder.depth
-    codes = dec.codes
-    n_old = len(dec)
-    removed = np.zeros(n_old, dtype=bool)
-    reg_rows = []
-    for rx, ry, k in regions:
-        span = np.int64(1) << (depth - k)
-        lo, hi = cell_ranges(codes, morton_encode(rx, ry), np.full(len(rx), span))
-        removed[expand_ranges(lo, hi)] = True
-        reg_rows.append(np.column_stack([rx, ry, np.full(len(rx), k)]))
-    risk = _risk(dec).copy()
-    for fx, fy, k, fm in floors:
-        if not added:
-            continue  # removal: the affected leaves were re-run (and replaced)
-        span = np.int64(1) << (depth - k)
-        lo, hi = cell_ranges(codes, morton_encode(fx, fy), np.full(len(fx), span))
-        idx = expand_ranges(lo, hi)
-        m = np.repeat(fm, hi - lo)
-        np.minimum.at(risk, idx, m)
-    keep_idx = np.flatnonzero(~removed)
+    if regions:
+        rx = np.concatenate([r[0] for r in regions])
+        ry = np.concatenate([r[1] for r in regions])
+        rk = np.concatenate([np.full(len(r[0]), r[2], dtype=np.int64) for r in regions])
+    else:
+        rx = ry = rk = np.empty(0, dtype=np.int64)
+    rcode = morton_encode(rx, ry)
+    order = np.argsort(rcode, kind="stable")
+    rx, ry, rk, rcode = rx[order], ry[order], rk[order], rcode[order]
+    lo, hi = cell_ranges(dec.codes, rcode, np.int64(1) << (depth - rk))
     if out:
         nix = np.concatenate([o[0] for o in out])
         niy = np.concatenate([o[1] for o in out])
@@ -319,48 +294,38 @@ def _splice(
         nzone = np.empty(0, dtype=np.int8)
         nm = np.empty(0)
     ncode = morton_encode(nix, niy)
-    order = np.argsort(ncode, kind="stable")
-    nix, niy, nlev, nzone, nm, ncode = (
-        nix[order],
-        niy[order],
-        nlev[order],
-        nzone[order],
-        nm[order],
-        ncode[order],
-    )
-    kcodes = codes[keep_idx]
-    pos = np.searchsorted(kcodes, ncode)
-    total = len(keep_idx) + len(nix)
-    is_new = np.zeros(total, dtype=bool)
-    new_pos = pos + np.arange(len(nix))
-    is_new[new_pos] = True
-    old_pos = np.flatnonzero(~is_new)
+    norder = np.argsort(ncode, kind="stable")
+    first_new = np.searchsorted(ncode[norder], rcode).astype(np.int64)  # each region's first new leaf
+    ops = (
+        np.full(len(rx), 1, dtype=np.int8), lo.astype(np.int64), hi.astype(np.int64), np.zeros(len(rx)),
+        first_new, np.column_stack([rx, ry, rk]).astype(np.int64),
+    )  # fmt: skip
+    new = (
+        nix[norder].astype(np.int32), niy[norder].astype(np.int32), nlev[norder].astype(np.int8),
+        nzone[norder], nm[norder].astype(np.float64),
+    )  # fmt: skip
+    return _spliced(dec, builder, new, ops, visited)
 
-    def merge(old_vals: NDArray, new_vals: NDArray) -> NDArray:
-        res = np.empty(total, dtype=np.result_type(old_vals, new_vals))
-        res[old_pos] = old_vals
-        res[new_pos] = new_vals
-        return res
 
-    new_dec = builder.decomposition(
-        merge(dec.ix[keep_idx], nix),
-        merge(dec.iy[keep_idx], niy),
-        merge(dec.level[keep_idx], nlev),
-        merge(dec.zones[keep_idx], nzone).astype(np.int8),
-        merge(risk[keep_idx], nm),
-        build_s=0.0,
-        presorted=True,
-    )
-    kept = np.full(n_old, -1, dtype=np.int64)
-    kept[keep_idx] = old_pos
-    changed = keep_idx[risk[keep_idx] != _risk(dec)[keep_idx]]
+def _spliced(
+    dec: Decomposition,
+    builder: _Builder,
+    new: tuple[NDArray[Any], ...],
+    ops: tuple[NDArray[Any], ...],
+    visited: int,
+) -> LeafPatch:
+    """The :class:`LeafPatch` of the old leaves, new leaves and operations (:func:`splice_leaves`)."""
+    ix, iy, lv, zone, risk_m, span, centers, codes, kept, added, changed, regions = splice_leaves(  # type: ignore[call-arg]
+        dec.ix, dec.iy, dec.level, dec.zones, _risk(dec), dec.span, dec.centers, dec.codes, *new, *ops,
+        dec.depth, float(dec.origin[0]), float(dec.origin[1]), dec.unit_m,
+    )  # fmt: skip
+    new_dec = builder.decomposition(ix, iy, lv, zone, risk_m, build_s=0.0, presorted=True)
+    for arr in (span, centers, codes):
+        arr.setflags(write=False)
+    # the per-leaf geometry, made by the splice as Decomposition would make it on first use
+    new_dec.__dict__["_geometry"] = (span, centers, codes)
     return LeafPatch(
-        decomposition=new_dec,
-        kept=kept,
-        added=new_pos.astype(np.int64),
-        regions=np.concatenate(reg_rows) if reg_rows else np.empty((0, 3), dtype=np.int64),
-        risk_changed=kept[changed],
-        visited=visited,
+        decomposition=new_dec, kept=kept, added=added, regions=regions, risk_changed=changed, visited=visited
     )
 
 
@@ -436,4 +401,4 @@ def update_decomposition(
     if added is not None:
         n_threads = max(1, numba.get_num_threads()) if threads is None else threads
         return _add_unit(dec, new_builder, int(idx), n_threads)
-    return _patch_unit(dec, new_builder, int(idx), unit_builder=_builder(dec, ref), added=False)
+    return _remove_unit(dec, new_builder, int(idx), unit_builder=_builder(dec, ref))
