@@ -94,7 +94,7 @@ def test_random_adds_and_removes_equal_full_rebuilds(
             active.append(inactive[op % len(inactive)])
             field = RiskField(static + [extra[i] for i in active], extent=EXTENT, origin=ORIGIN)
             patch = update_decomposition(dec, field, added=len(field) - 1, threads=threads)
-        adj = patch_adjacency(adj, patch)
+        adj = patch_adjacency(adj, patch, threads=threads)
         dec = patch.decomposition
         full = skyroute.decompose(field, **opts)
         assert_same(dec, adj, full, adjacency(full), f"step {step}")
@@ -127,7 +127,8 @@ def test_an_addition_does_not_depend_on_the_thread_count(threads):
     one = update_decomposition(dec0, field1, added=len(field1) - 1, threads=1)
     many = update_decomposition(dec0, field1, added=len(field1) - 1, threads=threads)
     full = skyroute.decompose(field1, min_cell_m=2.0, extent=EXTENT)
-    assert_same(many.decomposition, patch_adjacency(adj0, many), full, adjacency(full), f"{threads} threads")
+    adj = patch_adjacency(adj0, many, threads=threads)
+    assert_same(many.decomposition, adj, full, adjacency(full), f"{threads} threads")
     for name in ("kept", "added", "risk_changed", "regions"):
         assert np.array_equal(getattr(one, name), getattr(many, name)), name
 

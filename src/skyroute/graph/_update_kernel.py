@@ -14,19 +14,20 @@ from numba import njit
 
 from skyroute.graph._adjacency_kernel import free_neighbours
 
-__all__ = ["patch_rows_kernel"]
+__all__ = ["patch_fill_kernel", "patch_rows_kernel"]
 
 
 @njit(cache=True)
 def patch_rows_kernel(  # type: ignore[no-untyped-def]
     old_indptr, old_indices, kept, added, ix, iy, level, zones, codes, depth, table, shift2
 ):
-    """CSR ``(indptr int64, indices int32, n_dirty)`` of the new leaf graph.
+    """Row offsets of the new leaf graph and what :func:`patch_fill_kernel` needs to fill the rows.
 
     ``kept[j]`` is the new index of old leaf ``j`` (-1 if replaced; increasing where
     kept); ``added`` the new indices of the other leaves; ``ix`` ... ``codes`` the new
     leaf arrays with the bucket ``table`` of :func:`skyroute.graph.adjacency.adjacency`.
-    ``n_dirty`` is the number of rows found again.
+    Returns ``(indptr, old_of_new, removed, row_at, row_len, buf, n_dirty)``: the rows found
+    again are ``buf[row_at[i]:row_at[i] + row_len[i]]``; ``n_dirty`` counts them.
     """
     n = ix.shape[0]
     n_old = kept.shape[0]
@@ -76,31 +77,48 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
                     dirty[buf[q]] = True
             used += c
             n_dirty += 1
-    # one pass: offsets and rows (into an array sized for the old edges plus the rows found again)
+    # row offsets
     indptr = np.zeros(n + 1, np.int64)
-    indices = np.empty(old_indices.shape[0] + used, np.int32)
-    p = 0
     for i in range(n):
+        c = 0
         if zones[i] > 0:
             if row_at[i] >= 0:
-                a = row_at[i]
-                for q in range(row_len[i]):
-                    indices[p + q] = buf[a + q]
-                p += row_len[i]
+                c = row_len[i]
             else:
                 j = old_of_new[i]
-                a = old_indptr[j]
-                b = old_indptr[j + 1]
-                if b > a:
-                    first = old_indices[a]
-                    if removed[first] == removed[old_indices[b - 1]]:  # one shift for the whole (sorted) row
-                        d = np.int32(kept[first] - first)
-                        for q in range(b - a):
-                            indices[p + q] = old_indices[a + q] + d
-                    else:
-                        for q in range(b - a):
-                            indices[p + q] = kept[old_indices[a + q]]
-                    p += b - a
-        indptr[i + 1] = p
-    indices = indices[:p]
-    return indptr, indices, n_dirty
+                c = old_indptr[j + 1] - old_indptr[j]
+        indptr[i + 1] = indptr[i] + c
+    return indptr, old_of_new, removed, row_at, row_len, buf[:used], n_dirty
+
+
+@njit(cache=True, nogil=True)
+def patch_fill_kernel(  # type: ignore[no-untyped-def]
+    i0, i1, indptr, indices, old_indptr, old_indices, kept, zones, old_of_new, removed, row_at, row_len, buf
+):
+    """Write rows ``[i0, i1)`` of the new CSR ``indices`` (the outputs of :func:`patch_rows_kernel`).
+
+    Rows found again are copied from ``buf``; the others are old rows renumbered (by one
+    shift when no replaced leaf lies between their first and last neighbour). Rows are
+    independent, so ranges may be written by concurrent threads.
+    """
+    for i in range(i0, i1):
+        if zones[i] == 0:
+            continue
+        p = indptr[i]
+        if row_at[i] >= 0:
+            a = row_at[i]
+            for q in range(row_len[i]):
+                indices[p + q] = buf[a + q]
+        else:
+            j = old_of_new[i]
+            a = old_indptr[j]
+            b = old_indptr[j + 1]
+            if b > a:
+                first = old_indices[a]
+                if removed[first] == removed[old_indices[b - 1]]:  # one shift for the whole (sorted) row
+                    d = np.int32(kept[first] - first)
+                    for q in range(b - a):
+                        indices[p + q] = old_indices[a + q] + d
+                else:
+                    for q in range(b - a):
+                        indices[p + q] = kept[old_indices[a + q]]
