@@ -91,7 +91,7 @@ def main() -> int:
     rng = np.random.default_rng(args.seed)
     lim = args.radius - args.zone_radius
     spots = [(float(x), float(y)) for x, y in rng.uniform(-lim, lim, (args.repeats, 2)) * 0.7]
-    add_ms, remove_ms, full_ms, leaves_added = [], [], [], []
+    add_ms, remove_ms, full_ms, leaves_added, leaves_removed = [], [], [], [], []
     restored = True
     for k, xy in enumerate(spots):
         zone = circle_zone(city, f"Z{k}", xy, args.zone_radius)
@@ -99,6 +99,7 @@ def main() -> int:
         live.add(zone)
         add_ms.append(1e3 * (time.perf_counter() - t0))
         leaves_added.append(live.last_update.leaves_added)
+        leaves_removed.append(live.last_update.leaves_removed)
         t0 = time.perf_counter()
         dec, adj = live.rebuild()
         full_ms.append(1e3 * (time.perf_counter() - t0))
@@ -112,7 +113,9 @@ def main() -> int:
     med_add, med_full = statistics.median(add_ms), statistics.median(full_ms)
     print(
         f"\nadd one {args.zone_radius:g} m zone ({args.repeats} places): median {med_add:.1f} ms "
-        f"(min {min(add_ms):.1f}, max {max(add_ms):.1f}), {statistics.median(leaves_added):.0f} leaves added"
+        f"(min {min(add_ms):.1f}, max {max(add_ms):.1f}), {statistics.median(leaves_added):.0f} leaves added, "
+        f"{statistics.median(leaves_removed):.0f} replaced "
+        f"({100 * statistics.median(leaves_removed) / len(base_dec):.1f} % of the map's leaves)"
     )
     print(
         f"  remove it: median {statistics.median(remove_ms):.1f} ms; restores the previous build exactly: {restored}"
