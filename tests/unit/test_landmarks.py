@@ -11,7 +11,14 @@ from skyroute import InvalidInputError, NoRouteError, Planner, decompose, synthe
 from skyroute.graph._landmarks_kernel import UNREACHED, landmark_bound
 from skyroute.graph.adjacency import implicit_adjacency
 from skyroute.graph.astar import astar
-from skyroute.graph.landmarks import Landmarks, boundary_landmarks, landmarks
+from skyroute.graph.landmarks import (
+    Landmarks,
+    boundary_landmarks,
+    cost_fingerprint,
+    landmarks,
+    load_landmarks,
+    save_landmarks,
+)
 
 
 @pytest.fixture(scope="module")
@@ -164,8 +171,37 @@ def test_bad_landmark_options(planner, lm_planner):
         boundary_landmarks(dec, 0)
     lm = lm_planner.landmarks
     with pytest.raises(InvalidInputError, match="uint16"):
-        Landmarks(leaves=lm.leaves, levels=lm.levels.astype(np.int32), step_m=lm.step_m)
+        Landmarks(leaves=lm.leaves, levels=lm.levels.astype(np.int32), step_m=lm.step_m, fingerprint="")
     # weighted queries keep working and do not use the landmarks
     pts = free_points(dec, np.random.default_rng(1), 2)
     r = lm_planner.plan(pts[0], pts[1], suboptimality=0.5, smooth=False)
     assert r.cost == planner.plan(pts[0], pts[1], suboptimality=0.5, smooth=False).cost
+
+
+def test_save_load_and_the_fingerprint(planner, lm_planner, tmp_path):
+    dec = planner.decomposition
+    lm = lm_planner.landmarks
+    assert lm.fingerprint == cost_fingerprint(dec, planner.scale)
+    path = tmp_path / "town.landmarks.npz"
+    save_landmarks(path, lm)
+    back = load_landmarks(path)
+    assert np.array_equal(back.levels, lm.levels) and np.array_equal(back.step_m, lm.step_m)
+    assert np.array_equal(back.leaves, lm.leaves) and back.fingerprint == lm.fingerprint
+    pts = free_points(dec, np.random.default_rng(2), 2)
+    again = Planner(dec, landmarks=back).plan(pts[0], pts[1], smooth=False)
+    assert again.cost == lm_planner.plan(pts[0], pts[1], smooth=False).cost
+    # the same leaves with another risk weight: other edge costs, so other distances: refused
+    with pytest.raises(InvalidInputError, match="fingerprint differs"):
+        Planner(dec, risk_weight=2.0, landmarks=back)
+    # not a landmarks file, a wrong member type, a missing file: errors naming the file
+    np.savez(tmp_path / "other.npz", leaves=lm.leaves)
+    with pytest.raises(InvalidInputError, match=r"other\.npz: not a landmarks file"):
+        load_landmarks(tmp_path / "other.npz")
+    np.savez(
+        tmp_path / "bad.npz", leaves=lm.leaves, levels=lm.levels.astype(np.int32), step_m=lm.step_m,
+        fingerprint=np.frombuffer(b"x", dtype=np.uint8),
+    )  # fmt: skip
+    with pytest.raises(InvalidInputError, match=r"bad\.npz: levels must be uint16"):
+        load_landmarks(tmp_path / "bad.npz")
+    with pytest.raises(InvalidInputError, match=r"missing\.npz: cannot read"):
+        load_landmarks(tmp_path / "missing.npz")

@@ -16,6 +16,12 @@ floored bound may be inconsistent by up to one step per edge; the optimal search
 a node when it finds a cheaper path to it, so the cost stays the optimum (tested against
 plain A* and Dijkstra).
 
+Landmarks belong to one decomposition and cost: :func:`cost_fingerprint` (SHA-256 of the
+leaves and their cost scale) is stored with them and checked by the planner, so the
+distances of another map or risk weight are refused instead of silently breaking
+optimality. :func:`save_landmarks` / :func:`load_landmarks` keep them in a ``.npz`` file
+(plain arrays, no pickle), so the preprocessing runs once per build.
+
 Memory: ``2 * count`` bytes per leaf (all leaves, zone 0 included, so lookups index by
 leaf), e.g. 32 B per leaf with 16 landmarks; building adds one float64 distance array
 (8 B per leaf) and a heap per thread. The paper cost (``s(b) |c_a - c_b|``) is not
@@ -24,9 +30,11 @@ symmetric: landmarks serve the objective cost only.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import time
+import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -34,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
+from skyroute.common.atomic import atomic_write
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph._landmarks_kernel import (
     UNREACHED,
@@ -43,7 +52,15 @@ from skyroute.graph._landmarks_kernel import (
 )
 from skyroute.graph.adjacency import Adjacency, ImplicitAdjacency
 
-__all__ = ["UNREACHED", "Landmarks", "boundary_landmarks", "landmarks"]
+__all__ = [
+    "UNREACHED",
+    "Landmarks",
+    "boundary_landmarks",
+    "cost_fingerprint",
+    "landmarks",
+    "load_landmarks",
+    "save_landmarks",
+]
 
 log = logging.getLogger(__name__)
 
@@ -66,11 +83,14 @@ class Landmarks:
         landmark ``k`` cannot reach ``n`` (zone 0, another component).
     step_m : (K,) float64
         Distance per level of each landmark [m of objective cost].
+    fingerprint : str
+        :func:`cost_fingerprint` of the decomposition and cost scale they were computed on.
     """
 
     leaves: NDArray[np.int64]
     levels: NDArray[np.uint16]
     step_m: NDArray[np.float64]
+    fingerprint: str
 
     def __post_init__(self) -> None:
         k = len(self.leaves)
@@ -80,6 +100,10 @@ class Landmarks:
             )
         if self.step_m.shape != (k,) or not (np.isfinite(self.step_m).all() and (self.step_m > 0).all()):
             raise InvalidInputError(f"step_m must be {k} finite values > 0, got {self.step_m!r}")
+        if self.leaves.ndim != 1 or ((self.leaves < 0) | (self.leaves >= self.levels.shape[0])).any():
+            raise InvalidInputError("leaves must be leaf indices below the number of rows of levels")
+        if not isinstance(self.fingerprint, str):
+            raise InvalidInputError(f"fingerprint must be a str, got {type(self.fingerprint).__name__}")
 
     @property
     def count(self) -> int:
@@ -123,6 +147,63 @@ class Landmarks:
         v = np.maximum(np.abs(a - b) - 1, 0) * self.step_m
         v[(a == UNREACHED) | (b == UNREACHED)] = -1.0
         return np.sort(np.argsort(-v, kind="stable")[: max(1, int(count))]).astype(np.int64)
+
+
+def cost_fingerprint(dec: Decomposition, scale: NDArray[np.float64]) -> str:
+    """SHA-256 (hex) of the leaves (``ix``, ``iy``, ``level``, ``zones``, depth) and their cost ``scale``.
+
+    Equal fingerprints mean the same leaf graph with the same edge costs, so the same landmark
+    distances.
+    """
+    h = hashlib.sha256(f"skyroute-landmarks-v1 depth={int(dec.depth)} leaves={len(dec)}".encode())
+    for a in (dec.ix, dec.iy, dec.level, dec.zones, np.asarray(scale, dtype=np.float64)):
+        h.update(np.ascontiguousarray(a).data)
+    return h.hexdigest()
+
+
+def save_landmarks(path: str | os.PathLike[str], lm: Landmarks) -> None:
+    """Write ``lm`` to ``path`` (an uncompressed ``.npz`` of plain arrays), atomically."""
+    if not isinstance(lm, Landmarks):
+        raise InvalidInputError(f"lm must be a Landmarks, got {type(lm).__name__}")
+    with atomic_write(path, "wb") as fh:
+        np.savez(
+            fh, leaves=lm.leaves, levels=lm.levels, step_m=lm.step_m,
+            fingerprint=np.frombuffer(lm.fingerprint.encode("ascii"), dtype=np.uint8),
+        )  # fmt: skip
+
+
+def load_landmarks(path: str | os.PathLike[str]) -> Landmarks:
+    """Read a file written by :func:`save_landmarks` (no pickle; every array's type is checked).
+
+    Raises
+    ------
+    InvalidInputError
+        If the file is missing or is not such a file (names the file and the problem).
+    """
+    want = {"leaves": np.int64, "levels": np.uint16, "step_m": np.float64, "fingerprint": np.uint8}
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = sorted(set(want) - set(z.files))
+            if missing:
+                raise InvalidInputError(f"{path}: not a landmarks file (missing {', '.join(missing)})")
+            arrays = {k: z[k] for k in want}
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        if isinstance(exc, InvalidInputError):
+            raise
+        raise InvalidInputError(f"{path}: cannot read landmarks: {exc}") from exc
+    for k, dt in want.items():
+        if arrays[k].dtype != dt:
+            raise InvalidInputError(f"{path}: {k} must be {np.dtype(dt)}, got {arrays[k].dtype}")
+    try:
+        lm = Landmarks(
+            leaves=arrays["leaves"], levels=arrays["levels"], step_m=arrays["step_m"],
+            fingerprint=arrays["fingerprint"].tobytes().decode("ascii"),
+        )  # fmt: skip
+    except (InvalidInputError, UnicodeDecodeError) as exc:
+        raise InvalidInputError(f"{path}: {exc}") from exc
+    for a in (lm.leaves, lm.levels, lm.step_m):
+        a.setflags(write=False)
+    return lm
 
 
 def boundary_landmarks(dec: Decomposition, count: int) -> NDArray[np.int64]:
@@ -275,7 +356,7 @@ def landmarks(
         time.perf_counter() - t0,
         levels.nbytes / 2**20,
     )
-    return Landmarks(leaves=src, levels=levels, step_m=steps)
+    return Landmarks(leaves=src, levels=levels, step_m=steps, fingerprint=cost_fingerprint(dec, scale))
 
 
 def _check_count(count: object) -> int:

@@ -33,7 +33,7 @@ from skyroute.graph.cost import (
     objective_scale,
     resolve_cost,
 )
-from skyroute.graph.landmarks import Landmarks
+from skyroute.graph.landmarks import Landmarks, cost_fingerprint
 from skyroute.graph.landmarks import landmarks as build_landmarks
 from skyroute.route._planner_kernels import nearest_free_point
 from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
@@ -220,6 +220,13 @@ class Planner:
                 decomposition, self._scale, count=landmarks, graph=g_obj,
                 weights=self.weights if self._store_weights else None,
             )  # fmt: skip
+        elif isinstance(landmarks, Landmarks) and landmarks.fingerprint != cost_fingerprint(
+            decomposition, self._scale
+        ):
+            raise InvalidInputError(
+                "landmarks were computed on another decomposition or cost (risk weight): "
+                "their fingerprint differs; compute them for this planner (landmarks=K)"
+            )
         self.landmarks: Landmarks | None = landmarks
         self.landmarks_s = time.perf_counter() - t_lm if isinstance(landmarks, Landmarks) else 0.0
         self.build_s = time.perf_counter() - t0
