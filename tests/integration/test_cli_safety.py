@@ -93,6 +93,17 @@ def test_saved_build_refuses_map_options(capsys, saved_build, endpoints):
     assert code == 0, err
 
 
+def test_saved_build_says_its_obstacles_are_grown(tmp_path, capsys, saved_build, endpoints):
+    """A build keeps the footprints grown by the map's clearance (1 m by default): the clearance
+    is verified to those, and the report says so instead of a bare "required 0 m"."""
+    a, b = endpoints
+    out = tmp_path / "r.geojson"
+    code, stdout, err = run(capsys, "plan", str(saved_build), "--from", a, "--to", b, "-o", str(out))
+    assert code == 0, err
+    assert "to the nearest obstacle grown by the build's 1 m clearance (required 0 m)" in stdout
+    assert json.loads(out.read_text())["properties"]["obstacles_grown_m"] == 1.0
+
+
 def _across_a_building(city) -> tuple[str, str]:
     """Two free points whose straight line crosses a blocking building."""
     from skyroute import verify_route

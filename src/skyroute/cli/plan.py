@@ -328,12 +328,20 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         if s.get("unknown_heights"):
             props["unknown_heights"] = int(s["unknown_heights"])
             props["unknown_height"] = s.get("unknown_height")
+    # a saved build keeps its field's geometry, the footprints already grown by the map's clearance:
+    # the clearance is verified and measured to those grown obstacles (say so)
+    saved = getattr(city, "summary", None)
+    grown_m = float(saved.get("clearance_m") or 0.0) if isinstance(saved, dict) else 0.0
+    to_what = "obstacle"
+    if grown_m > 0 and report.clearance_m == 0:
+        props["obstacles_grown_m"] = grown_m
+        to_what = f"obstacle grown by the build's {grown_m:g} m clearance"
     if not args.quiet:
         print(
             f"route: {len(waypoints)} waypoints, {metrics.length_m:.1f} m, peak risk "
             f"{metrics.peak_risk:.3f}, cumulative risk {metrics.cumulative_risk:.2f}, "
             f"{route.time_s * 1e3:.1f} ms; verified clearance {report.min_clearance_m:.2f} m to the nearest "
-            f"obstacle (required {report.clearance_m:g} m)",
+            f"{to_what} (required {report.clearance_m:g} m)",
             file=sys.stderr if args.output == "-" else sys.stdout,
         )
     if args.output:
