@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
+from skyroute.decomposition._kernels import build_subtrees
 from skyroute.decomposition._update_kernel import add_unit_kernel, splice_leaves
 from skyroute.decomposition.morton import morton_encode
 from skyroute.decomposition.quadtree import Decomposition, _Builder, _Level
@@ -139,7 +140,7 @@ def _remove_unit(dec: Decomposition, builder: _Builder, unit: int, *, unit_build
     old_risk = _risk(dec)
     level = builder.root_level()
     mode = np.full(1, _DIFF, dtype=np.int64)
-    out: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.int8], NDArray[np.float64]]] = []
+    out: list[tuple[NDArray[Any], NDArray[Any], Any, NDArray[np.int8], NDArray[np.float64]]] = []
     regions: list[tuple[NDArray[np.int64], NDArray[np.int64], int]] = []
     target_codes = np.empty(0, dtype=np.int64)
     visited = 0
@@ -200,6 +201,11 @@ def _remove_unit(dec: Decomposition, builder: _Builder, unit: int, *, unit_build
             keep &= ~((mode[parent] == _TARGET) & ~has_target)
         level = ch.select(keep)
         mode = cmode[keep]
+        fresh_next = mode == _NEW
+        if fresh_next.any():  # below old leaves that now split: whole subtrees of the build at once
+            visited += _build_fresh(builder, level.select(fresh_next), out)
+            level = level.select(~fresh_next)
+            mode = mode[~fresh_next]
     return _splice(dec, builder, out, regions, visited=visited)
 
 
@@ -259,10 +265,31 @@ def _add_unit(dec: Decomposition, builder: _Builder, unit: int, threads: int) ->
     return _spliced(dec, builder, tuple(leaves[:5]), tuple(leaves[5:]), visited)
 
 
+def _build_fresh(
+    builder: _Builder,
+    roots: _Level,
+    out: list[tuple[NDArray[Any], NDArray[Any], Any, NDArray[np.int8], NDArray[np.float64]]],
+) -> int:
+    """Build the subtrees below ``roots`` (one level, with their candidates and floors) to the leaves.
+
+    The build's own kernel (:func:`build_subtrees`, depth first, no cut): the leaves are
+    appended to ``out``; returns how many cells it decided (each split cell adds 3 to the leaves).
+    """
+    _, ix, iy, lv, zone, m, *_ = build_subtrees(
+        np.ascontiguousarray(roots.ix, dtype=np.int64), np.ascontiguousarray(roots.iy, dtype=np.int64),
+        np.ascontiguousarray(roots.floor_m, dtype=np.float64),
+        np.ascontiguousarray(roots.pair_off, dtype=np.int64),
+        np.ascontiguousarray(roots.pair_unit, dtype=np.int32), roots.k, *builder._common, -1,
+        np.zeros(1, np.int64), np.int64(2**62),
+    )  # fmt: skip
+    out.append((ix, iy, lv, zone, m))
+    return len(ix) + (len(ix) - len(roots)) // 3
+
+
 def _splice(
     dec: Decomposition,
     builder: _Builder,
-    out: list[tuple[NDArray[np.int64], NDArray[np.int64], int, NDArray[np.int8], NDArray[np.float64]]],
+    out: list[tuple[NDArray[Any], NDArray[Any], Any, NDArray[np.int8], NDArray[np.float64]]],
     regions: list[tuple[NDArray[np.int64], NDArray[np.int64], int]],
     *,
     visited: int,
@@ -286,7 +313,7 @@ def _splice(
     if out:
         nix = np.concatenate([o[0] for o in out])
         niy = np.concatenate([o[1] for o in out])
-        nlev = np.concatenate([np.full(len(o[0]), o[2], dtype=np.int64) for o in out])
+        nlev = np.concatenate([np.broadcast_to(np.asarray(o[2], dtype=np.int64), len(o[0])) for o in out])
         nzone = np.concatenate([o[3] for o in out]).astype(np.int8)
         nm = np.concatenate([o[4] for o in out])
     else:
