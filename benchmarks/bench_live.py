@@ -14,7 +14,23 @@ Usage::
     python benchmarks/bench_live.py [--min-cell 2] [--steps 100] [--repeats 7] [--no-verify]
 
 Prints figures only; nothing is written. The machine's load is printed too:
-timings on a shared 2-core machine vary with what else runs.
+timings on a shared 2-core machine vary with what else runs. The rebuild runs on
+every core and suffers most from other jobs, so the ratio grows with the load; the
+add is mostly one thread.
+
+Measured (2026-12-15 10:46 UTC, main 072cc31, load average 2.4: another job held about
+one core), ``python benchmarks/bench_live.py --steps 30``::
+
+    base build: 214612 leaves, 1009890 directed edges
+    add one 200 m zone (7 places): median 24.2 ms (min 22.7, max 76.9), 4315 leaves added,
+      8569 replaced (4.0 % of the map's leaves)
+      remove it: median 79.9 ms; restores the previous build exactly: True
+      full rebuild (decomposition + graph): median 899.7 ms -> add is 37.2x faster
+    30 random adds/removes (radius 20-200 m): median 27.9 ms, 90th percentile 42.7 ms,
+      max 84.3 ms; identical to a full rebuild at every step: True
+
+The same morning on a quiet machine (load 0.1, 10:03 UTC, before the compiled add) the
+rebuild took 473 ms: against that the 24 ms add is 20x.
 """
 
 from __future__ import annotations
