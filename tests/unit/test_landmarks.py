@@ -205,3 +205,13 @@ def test_save_load_and_the_fingerprint(planner, lm_planner, tmp_path):
         load_landmarks(tmp_path / "bad.npz")
     with pytest.raises(InvalidInputError, match=r"missing\.npz: cannot read"):
         load_landmarks(tmp_path / "missing.npz")
+
+
+def test_lower_bound_in_chunks_is_the_same(lm_planner, monkeypatch):
+    import skyroute.graph.landmarks as mod
+
+    lm = lm_planner.landmarks
+    goal = int(lm.leaves[1])
+    whole = lm.lower_bound(goal)
+    monkeypatch.setattr(mod, "_CHUNK", 1000)
+    assert np.array_equal(lm.lower_bound(goal), whole) and whole.max() > 0

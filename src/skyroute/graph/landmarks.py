@@ -64,6 +64,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+_CHUNK = 1 << 16
 _EMPTY_F = np.empty(0, dtype=np.float64)
 _EMPTY_I4 = np.empty(0, dtype=np.int32)
 _EMPTY_I8 = np.empty(0, dtype=np.int8)
@@ -128,13 +129,17 @@ class Landmarks:
         """
         if not (0 <= int(goal) < self.n_leaves):
             raise InvalidInputError(f"goal must be a leaf index in [0, {self.n_leaves}), got {goal!r}")
-        lv = self.levels.astype(np.int64)
-        gl = lv[int(goal)]
-        bound = np.maximum(np.abs(lv - gl) - 1, 0) * self.step_m
-        cut = (lv == UNREACHED) != (gl == UNREACHED)
-        bound[(lv == UNREACHED) | (gl == UNREACHED)] = 0.0
-        bound[cut] = np.inf
-        return bound.max(axis=1) if self.count else np.zeros(self.n_leaves)  # type: ignore[no-any-return]
+        out = np.zeros(self.n_leaves)
+        gl = self.levels[int(goal)].astype(np.int64)
+        for i in range(0, self.n_leaves, _CHUNK):  # bounded temporaries on metro-size maps
+            lv = self.levels[i : i + _CHUNK].astype(np.int64)
+            bound = np.maximum(np.abs(lv - gl) - 1, 0) * self.step_m
+            cut = (lv == UNREACHED) != (gl == UNREACHED)
+            bound[(lv == UNREACHED) | (gl == UNREACHED)] = 0.0
+            bound[cut] = np.inf
+            if self.count:
+                out[i : i + _CHUNK] = bound.max(axis=1)
+        return out
 
     def best(self, start: int, goal: int, count: int) -> NDArray[np.int64]:
         """Columns of the ``count`` landmarks with the largest bound between ``start`` and ``goal``.
