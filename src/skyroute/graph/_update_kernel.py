@@ -43,6 +43,8 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
         else:
             r += 1
     dirty = np.zeros(n, np.bool_)
+    todo = np.empty(n, np.int64)  # the dirty kept leaves, in the order they were found
+    n_todo = 0
     for t in range(added.shape[0]):
         dirty[added[t]] = True
     # kept leaves that lost a neighbour (a replaced free leaf lists them)
@@ -50,8 +52,10 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
         if kept[j] < 0:
             for a in range(old_indptr[j], old_indptr[j + 1]):
                 v = kept[old_indices[a]]
-                if v >= 0:
+                if v >= 0 and not dirty[v]:
                     dirty[v] = True
+                    todo[n_todo] = v
+                    n_todo += 1
     # rows found again (each once), in a scratch CSR: added free leaves first, as they also
     # mark the kept leaves that gain a neighbour
     row_at = np.full(n, -1, np.int64)
@@ -60,9 +64,9 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
     used = 0
     n_dirty = 0
     for phase in range(2):
-        for t in range(added.shape[0] if phase == 0 else n):
-            i = added[t] if phase == 0 else t
-            if zones[i] == 0 or row_at[i] >= 0 or (phase == 1 and not dirty[i]):
+        for t in range(added.shape[0] if phase == 0 else n_todo):
+            i = added[t] if phase == 0 else todo[t]
+            if zones[i] == 0 or row_at[i] >= 0:
                 continue
             need = used + 4 * (np.int64(1) << (depth - np.int64(level[i]))) + 4
             if need > buf.shape[0]:
@@ -74,7 +78,11 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
             row_len[i] = c
             if phase == 0:
                 for q in range(used, used + c):
-                    dirty[buf[q]] = True
+                    v = buf[q]
+                    if not dirty[v]:
+                        dirty[v] = True
+                        todo[n_todo] = v
+                        n_todo += 1
             used += c
             n_dirty += 1
     # row offsets
@@ -101,7 +109,44 @@ def patch_fill_kernel(  # type: ignore[no-untyped-def]
     shift when no replaced leaf lies between their first and last neighbour). Rows are
     independent, so ranges may be written by concurrent threads.
     """
-    for i in range(i0, i1):
+    # consecutive rows renumbered by the same shift, from consecutive old rows, are copied as
+    # one block (run_* : the pending block: new rows from run_i, old entries from run_a)
+    run_i = i0
+    run_a = np.int64(0)
+    run_d = np.int32(0)
+    run_j = np.int64(-2)  # old row of the block's last row (-2: no block)
+    for i in range(i0, i1 + 1):
+        j = old_of_new[i] if i < i1 else np.int64(-1)
+        plain = i < i1 and row_at[i] < 0 and j >= 0
+        d = np.int32(0)
+        if plain:
+            a = old_indptr[j]
+            b = old_indptr[j + 1]
+            if b > a:
+                first = old_indices[a]
+                if removed[first] == removed[old_indices[b - 1]]:  # one shift for the whole (sorted) row
+                    d = np.int32(kept[first] - first)
+                else:
+                    plain = False
+            else:
+                d = run_d  # an empty row joins any block
+        if plain and run_j >= 0 and j == run_j + 1 and d == run_d:
+            run_j = j
+            continue
+        if run_j >= 0:  # flush the block
+            p0 = indptr[run_i]
+            n_entries = indptr[i] - p0
+            for q in range(n_entries):
+                indices[p0 + q] = old_indices[run_a + q] + run_d
+            run_j = -2
+        if i == i1:
+            break
+        if plain:
+            run_i = i
+            run_a = old_indptr[j]
+            run_d = d
+            run_j = j
+            continue
         if zones[i] == 0:
             continue
         p = indptr[i]
