@@ -138,7 +138,7 @@ def patch_fill_kernel(  # type: ignore[no-untyped-def]
             n_entries = indptr[i] - p0
             for q in range(n_entries):
                 indices[p0 + q] = old_indices[run_a + q] + run_d
-            run_j = -2
+            run_j = np.int64(-2)
         if i == i1:
             break
         if plain:
