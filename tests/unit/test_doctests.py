@@ -39,6 +39,7 @@ MODULES = [
     "skyroute.map.restriction",
     "skyroute.airspace.live",
     "skyroute.batch.request",
+    "skyroute.common.pool",
 ]
 
 

@@ -5,7 +5,8 @@
   leaves a partial or clobbered output);
 - :mod:`~skyroute.common.geojson`: the one strict GeoJSON parser (JSON value
   checks, geometries, features, problems collected with their paths) that the
-  field readers build on.
+  field readers build on;
+- :mod:`~skyroute.common.pool`: worker threads shared by short parallel steps.
 """
 
 __all__: list[str] = []

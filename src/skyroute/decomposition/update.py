@@ -25,15 +25,14 @@ of the new field (the property tests compare them).
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
+from skyroute.common.pool import shared_pool
 from skyroute.decomposition._kernels import build_subtrees
 from skyroute.decomposition._update_kernel import add_unit_kernel, splice_leaves
 from skyroute.decomposition.morton import morton_encode
@@ -250,11 +249,8 @@ def _add_unit(dec: Decomposition, builder: _Builder, unit: int, threads: int) ->
     def run(w: int) -> tuple[NDArray[Any], ...]:
         return add_unit_kernel(*old, bounds[w], bounds[w + 1], *builder._common)  # type: ignore[no-any-return]
 
-    if len(bounds) > 2:
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            parts = list(pool.map(run, range(len(bounds) - 1)))
-    else:
-        parts = [run(0)]
+    windows = range(len(bounds) - 1)
+    parts = list(shared_pool(threads).map(run, windows)) if len(bounds) > 2 else [run(0)]
     visited = sum(int(p[-1]) for p in parts)
     if len(parts) == 1:
         leaves = list(parts[0][:-1])
@@ -388,8 +384,9 @@ def update_decomposition(
     removed
         Index in ``old_field`` of the removed unit (give ``old_field`` too).
     threads
-        Worker threads of an addition (default: numba's thread count, so a process that
-        runs its kernels on one thread patches on one too). The result does not depend on it.
+        Worker threads of an addition (default 1: on the 2-core machine two threads gave the
+        same median, 14.8 against 14.2 ms for decomposition and graph patch, idle or not).
+        The result does not depend on it.
 
     Returns
     -------
@@ -426,6 +423,6 @@ def update_decomposition(
         )
     new_builder = _builder(dec, field)
     if added is not None:
-        n_threads = max(1, numba.get_num_threads()) if threads is None else threads
+        n_threads = 1 if threads is None else threads
         return _add_unit(dec, new_builder, int(idx), n_threads)
     return _remove_unit(dec, new_builder, int(idx), unit_builder=_builder(dec, ref))

@@ -8,12 +8,10 @@ identical to :func:`skyroute.graph.adjacency` of the new decomposition.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
-import numba
 import numpy as np
 
 from skyroute._errors import InvalidInputError
+from skyroute.common.pool import shared_pool
 from skyroute.decomposition.update import LeafPatch
 from skyroute.graph._adjacency_kernel import bucket_table
 from skyroute.graph._update_kernel import patch_fill_kernel, patch_rows_kernel
@@ -31,7 +29,8 @@ def patch_adjacency(old: Adjacency, patch: LeafPatch, *, threads: int | None = N
     """The adjacency of ``patch.decomposition`` from ``old``, the adjacency of the old one.
 
     Compiled passes (:func:`patch_rows_kernel`, then :func:`patch_fill_kernel` over ranges of
-    rows on ``threads`` worker threads, default numba's thread count): rows of kept leaves
+    rows on ``threads`` worker threads, default 1, as in
+    :func:`~skyroute.decomposition.update.update_decomposition`): rows of kept leaves
     that neither lost nor gained a neighbour are their old rows renumbered; the rows of
     added leaves and of the kept leaves around them are found again as
     :func:`skyroute.graph.adjacency` finds them. Equal to ``adjacency(patch.decomposition)``,
@@ -39,7 +38,7 @@ def patch_adjacency(old: Adjacency, patch: LeafPatch, *, threads: int | None = N
     """
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
         raise InvalidInputError(f"threads must be a positive integer, got {threads!r}")
-    n_threads = max(1, numba.get_num_threads()) if threads is None else threads
+    n_threads = 1 if threads is None else threads
     dec = patch.decomposition
     level = min(dec.depth, _TABLE_LEVEL)
     shift2 = 2 * (dec.depth - level)
@@ -61,8 +60,7 @@ def patch_adjacency(old: Adjacency, patch: LeafPatch, *, threads: int | None = N
         def run(t: int) -> None:
             patch_fill_kernel(bounds[t], bounds[t + 1], indptr, indices, *rest)
 
-        with ThreadPoolExecutor(max_workers=n_threads) as pool:
-            list(pool.map(run, range(n_threads)))
+        list(shared_pool(n_threads).map(run, range(n_threads)))
     else:
         patch_fill_kernel(0, n, indptr, indices, *rest)
     indptr.setflags(write=False)
