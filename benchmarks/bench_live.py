@@ -18,19 +18,19 @@ timings on a shared 2-core machine vary with what else runs. The rebuild runs on
 every core and suffers most from other jobs, so the ratio grows with the load; the
 add is mostly one thread.
 
-Measured (2026-12-15 10:46 UTC, main 072cc31, load average 2.4: another job held about
-one core), ``python benchmarks/bench_live.py --steps 30``::
+Measured (2026-12-15 10:58 UTC, main c016674, load average 1.1, nothing else running),
+``python benchmarks/bench_live.py --steps 30``::
 
     base build: 214612 leaves, 1009890 directed edges
-    add one 200 m zone (7 places): median 24.2 ms (min 22.7, max 76.9), 4315 leaves added,
+    add one 200 m zone (7 places): median 19.8 ms (min 17.9, max 84.8), 4315 leaves added,
       8569 replaced (4.0 % of the map's leaves)
-      remove it: median 79.9 ms; restores the previous build exactly: True
-      full rebuild (decomposition + graph): median 899.7 ms -> add is 37.2x faster
-    30 random adds/removes (radius 20-200 m): median 27.9 ms, 90th percentile 42.7 ms,
-      max 84.3 ms; identical to a full rebuild at every step: True
+      remove it: median 46.7 ms; restores the previous build exactly: True
+      full rebuild (decomposition + graph): median 459.8 ms -> add is 23.3x faster
+    30 random adds/removes (radius 20-200 m): median 19.6 ms, 90th percentile 39.3 ms,
+      max 81.8 ms; identical to a full rebuild at every step: True
 
-The same morning on a quiet machine (load 0.1, 10:03 UTC, before the compiled add) the
-rebuild took 473 ms: against that the 24 ms add is 20x.
+Four minutes earlier (load 1.0) the same command gave 23.5 ms against 495.4 ms (21.1x);
+with another job on one core (10:46, load 2.4) 24.2 ms against 899.7 ms (37.2x).
 """
 
 from __future__ import annotations
