@@ -30,7 +30,10 @@ Measured (2026-12-15 10:58 UTC, main c016674, load average 1.1, nothing else run
       max 81.8 ms; identical to a full rebuild at every step: True
 
 Four minutes earlier (load 1.0) the same command gave 23.5 ms against 495.4 ms (21.1x);
-with another job on one core (10:46, load 2.4) 24.2 ms against 899.7 ms (37.2x).
+with another job on one core (10:46, load 2.4) 24.2 ms against 899.7 ms (37.2x). With the
+defaults (``python benchmarks/bench_live.py``, 11:01 UTC, load 1.7): add 18.9 ms against
+476.2 ms (25.2x); 100 random adds/removes: median 22.1 ms, 90th percentile 54.1 ms, 16 zones
+active at the end, identical to a full rebuild at every step.
 """
 
 from __future__ import annotations
