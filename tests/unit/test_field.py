@@ -240,6 +240,7 @@ def test_extended_field_equals_a_fresh_field_of_all_units():
     for name in ext.flat.__dataclass_fields__:
         assert np.array_equal(getattr(ext.flat, name), getattr(fresh.flat, name)), name
     assert np.array_equal(ext.influence_radii, fresh.influence_radii)
+    assert ext.bounds == fresh.bounds and np.array_equal(ext._unit_bounds, fresh._unit_bounds)
     pts = np.random.default_rng(1).uniform(-20.0, 320.0, (500, 2))
     assert np.array_equal(ext.risk(pts), fresh.risk(pts))
     assert base.extended([]).units == base.units

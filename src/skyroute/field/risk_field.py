@@ -80,6 +80,8 @@ class RiskField:
         metadata: Mapping[str, Any] | None = None,
         origin: tuple[float, float] | None = None,
         _flat: FlatField | None = None,
+        _unit_bounds: NDArray[np.float64] | None = None,
+        _radii: NDArray[np.float64] | None = None,
     ) -> None:
         units = tuple(units)
         if not units:
@@ -92,7 +94,9 @@ class RiskField:
         self._units = units
         self._tolerance = float(tolerance)
         self._metadata = dict(metadata or {})
-        b = np.array([u.geometry.bounds for u in units])
+        # per-unit boxes and influence radii: given by extended() for the units it keeps
+        b = np.array([u.geometry.bounds for u in units]) if _unit_bounds is None else _unit_bounds
+        self._unit_bounds = b
         self._bounds = (
             float(b[:, 0].min()),
             float(b[:, 1].min()),
@@ -118,7 +122,7 @@ class RiskField:
                 raise InvalidInputError(f"origin must be a finite (x, y) pair [m], got {origin!r}")
         self._origin = center if origin is not None else None
         self._flat = flatten(units, center) if _flat is None else _flat
-        self._radii = _influence_radii(units, self._tolerance)
+        self._radii = _influence_radii(units, self._tolerance) if _radii is None else _radii
         ai = self._flat.ainv  # largest eigenvalue of A^-1 = 1 / smallest of A
         lam = 0.5 * (ai[:, 0] + ai[:, 2]) + np.hypot(0.5 * (ai[:, 0] - ai[:, 2]), ai[:, 1])
         self._length_scale = float(1.0 / math.sqrt(lam.max()))
@@ -394,10 +398,20 @@ class RiskField:
             if not isinstance(u, Unit):
                 raise InvalidInputError(f"units[{i}] must be a skyroute Unit, got {type(u).__name__}")
         origin = self._flat.origin
-        flat = concat_flat(self._flat, flatten(extra, origin)) if extra else self._flat
+        if not extra:
+            return RiskField(
+                self._units, extent=self._extent, tolerance=self._tolerance, metadata=self._metadata,
+                origin=(float(origin[0]), float(origin[1])), _flat=self._flat,
+                _unit_bounds=self._unit_bounds, _radii=self._radii,
+            )  # fmt: skip
+        # only the new units are flattened, boxed and sized (each unit's values do not depend
+        # on the others, so these equal a fresh field's)
+        flat = concat_flat(self._flat, flatten(extra, origin))
+        bounds = np.vstack([self._unit_bounds, np.array([u.geometry.bounds for u in extra])])
+        radii = np.concatenate([self._radii, _influence_radii(extra, self._tolerance)])
         return RiskField(
             self._units + extra, extent=self._extent, tolerance=self._tolerance, metadata=self._metadata,
-            origin=(float(origin[0]), float(origin[1])), _flat=flat,
+            origin=(float(origin[0]), float(origin[1])), _flat=flat, _unit_bounds=bounds, _radii=radii,
         )  # fmt: skip
 
     def replace(
