@@ -7,6 +7,7 @@ The plain-Python reference these are tested against lives in
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
@@ -505,9 +506,26 @@ def gradient(pts, comp, unit, seg, ainv, ell, out):  # type: ignore[no-untyped-d
 
 
 # Serial twins for small inputs: a parallel region costs more than the work below a few
-# thousand points (and on a loaded machine far more), so the wrappers pick by size.
-PARALLEL_MIN_POINTS = 4096
+# hundred points on an idle 2-core machine (2026-12-15, on the 2 km
+# synthetic city: 0.117 serial vs 0.122 us per point at 200 points a call, 0.088 vs 0.067 at
+# 600, 0.079 vs 0.049 at 1500), so the wrappers pick by size. Processes that plan in parallel
+# (batch and service workers) run one numba thread.
+PARALLEL_MIN_POINTS = 512
 """Inputs with fewer points run the serial kernels (results are identical)."""
 
-evaluate_serial = njit(cache=True)(evaluate.py_func)
-gradient_serial = njit(cache=True)(gradient.py_func)
+
+def _twin(func, name):  # type: ignore[no-untyped-def]
+    """A copy of ``func`` under another name, so numba caches its serial compilation apart.
+
+    numba names a cache entry after the function's qualified name and first line: a twin
+    made from ``evaluate.py_func`` itself shared ``evaluate``'s entry, and the two could load
+    each other's machine code (the "serial" kernel then ran in parallel, or the reverse).
+    """
+    twin = types.FunctionType(func.__code__.replace(co_name=name, co_qualname=name), func.__globals__, name)
+    twin.__qualname__ = name
+    twin.__doc__ = func.__doc__
+    return twin
+
+
+evaluate_serial = njit(cache=True)(_twin(evaluate.py_func, "evaluate_serial"))
+gradient_serial = njit(cache=True)(_twin(gradient.py_func, "gradient_serial"))

@@ -22,15 +22,12 @@ MODE_OBJECTIVE = 2
 """Edge weights computed in the search: ``scale[a] |c_a - p| + scale[b] |p - c_b|``."""
 
 
-@njit(cache=True, inline="always")
-def heuristic(h_scale, x, y, gx, gy, node, lm, lm_steps, lm_cols, goal_levels):  # type: ignore[no-untyped-def]
-    """``h_scale`` x the Euclidean distance to the goal, or the landmark bound if larger."""
-    h = h_scale * math.hypot(x - gx, y - gy)
-    if lm_cols.shape[0] > 0:
-        b = landmark_bound(lm, lm_steps, lm_cols, node, goal_levels)
-        if b > h:
-            h = b
-    return h
+@njit(cache=True, nogil=True)
+def _with_landmarks(h, lm, lm_steps, lm_cols, node, goal_levels):  # type: ignore[no-untyped-def]
+    """``h`` or the landmark bound if larger (a call of its own: searches without landmarks
+    keep the plain kernel's loop, which the inlined bound slowed by about 15 %)."""
+    b = landmark_bound(lm, lm_steps, lm_cols, node, goal_levels)
+    return b if b > h else h
 
 
 @njit(cache=True, nogil=True)
@@ -68,11 +65,12 @@ def astar_kernel(  # type: ignore[no-untyped-def]
     goal_levels = np.empty(lm_cols.shape[0], np.int64)
     for j in range(lm_cols.shape[0]):
         goal_levels[j] = lm[goal, lm_cols[j]]
-    h0 = heuristic(
-        h_scale, centers[start, 0], centers[start, 1], gx, gy, start, lm, lm_steps, lm_cols, goal_levels
-    )
-    if h0 == math.inf:  # the landmarks prove the goal unreachable
-        return np.empty(0, np.int64), math.inf, 0
+    use_lm = lm_cols.shape[0] > 0
+    h0 = h_scale * math.hypot(centers[start, 0] - gx, centers[start, 1] - gy)
+    if use_lm:
+        h0 = _with_landmarks(h0, lm, lm_steps, lm_cols, start, goal_levels)
+        if h0 == math.inf:  # the landmarks prove the goal unreachable
+            return np.empty(0, np.int64), math.inf, 0
     heap = [(h0, np.int64(0), np.int64(start))]
     counter = 1
     expanded = 0
@@ -83,7 +81,9 @@ def astar_kernel(  # type: ignore[no-untyped-def]
         gn = g[node]
         cx = centers[node, 0]
         cy = centers[node, 1]
-        h_node = heuristic(h_scale, cx, cy, gx, gy, node, lm, lm_steps, lm_cols, goal_levels)
+        h_node = h_scale * math.hypot(cx - gx, cy - gy)
+        if use_lm:
+            h_node = _with_landmarks(h_node, lm, lm_steps, lm_cols, node, goal_levels)
         if f > gn + h_node:  # stale: a cheaper entry was pushed later
             continue
         if not reopen:
@@ -126,11 +126,11 @@ def astar_kernel(  # type: ignore[no-untyped-def]
                 seen[nb] = stamp
                 g[nb] = cand
                 parent[nb] = node
-                hh = heuristic(
-                    h_scale, centers[nb, 0], centers[nb, 1], gx, gy, nb, lm, lm_steps, lm_cols, goal_levels
-                )
-                if hh == math.inf:
-                    continue
+                hh = h_scale * math.hypot(centers[nb, 0] - gx, centers[nb, 1] - gy)
+                if use_lm:
+                    hh = _with_landmarks(hh, lm, lm_steps, lm_cols, nb, goal_levels)
+                    if hh == math.inf:
+                        continue
                 heapq.heappush(heap, (cand + hh, np.int64(counter), nb))
                 counter += 1
     if not found:
