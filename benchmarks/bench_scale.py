@@ -126,6 +126,8 @@ def run_one(
     row["modes"] = []
     for key, sub in (("exact", 0.0), *((f"w{e:g}", e) for e in subs)):
         times, cpus, cost, expanded = [], [], [], []
+        if qs:  # warm-up, untimed: a fresh kernel cache compiles on the first search
+            planner.plan(*qs[0], suboptimality=sub)
         for a, b in qs[:n_exact] if key == "exact" else qs:
             c, t = time.process_time(), time.perf_counter()
             r = planner.plan(a, b, suboptimality=sub)
