@@ -68,6 +68,7 @@ def run_one(
     import skyroute
     from skyroute import Planner, decompose, synthetic_city
     from skyroute.decomposition.build_file import load_decomposition, save_decomposition
+    from skyroute.route.refine import route_objective
 
     warm = synthetic_city(size_m=300.0, n_buildings=10, seed=1, repulsion=100.0)
     wp = Planner(decompose(warm, min_cell_m=min_cell_m))
@@ -125,7 +126,7 @@ def run_one(
     costs: dict[str, list[float]] = {}
     row["modes"] = []
     for key, sub in (("exact", 0.0), *((f"w{e:g}", e) for e in subs)):
-        times, cpus, cost, expanded = [], [], [], []
+        times, cpus, cost, expanded, route_j = [], [], [], [], []
         if qs:  # warm-up, untimed: a fresh kernel cache compiles on the first search
             planner.plan(*qs[0], suboptimality=sub)
         for a, b in qs[:n_exact] if key == "exact" else qs:
@@ -135,6 +136,8 @@ def run_one(
             cpus.append(time.process_time() - c)
             cost.append(r.cost)
             expanded.append(r.expanded)
+            # the smoothed route's objective against the true field (what a user flies), untimed
+            route_j.append(route_objective(r.waypoints, field, risk_weight=planner.risk_weight))
         if not times:
             continue
         ms = np.array(times) * 1e3
@@ -146,11 +149,15 @@ def run_one(
         row[f"query_{key}_cpu_p99_ms"] = float(np.percentile(cpus, 99) * 1e3)
         row[f"query_{key}_expanded_median"] = float(np.median(expanded))
         costs[key] = cost
+        costs[key + ":J"] = route_j
     for key in row["modes"]:
         if key != "exact" and "exact" in costs:
             ex = np.array(costs[key][: len(costs["exact"])]) / np.array(costs["exact"]) - 1.0
             row[f"query_{key}_cost_excess_max"] = float(ex.max())
             row[f"query_{key}_cost_excess_mean"] = float(ex.mean())
+            jx = np.array(costs[key + ":J"][: len(costs["exact:J"])]) / np.array(costs["exact:J"]) - 1.0
+            row[f"query_{key}_route_j_excess_max"] = float(jx.max())
+            row[f"query_{key}_route_j_excess_mean"] = float(jx.mean())
     row["query_min_dist_m"] = float(min(np.hypot(*(a - b)) for a, b in qs))
     row["queries"] = len(qs)
     row["peak_rss_gib"] = _rss_gib()
@@ -248,8 +255,10 @@ def main() -> None:
                     name = f"A* (optimal, {r['landmarks']} landmarks)"
                 excess = (
                     f"; cost over the optimum +{100 * r[f'query_{key}_cost_excess_mean']:.1f} % mean, "
-                    f"+{100 * r[f'query_{key}_cost_excess_max']:.1f} % max"
-                    if f"query_{key}_cost_excess_max" in r
+                    f"+{100 * r[f'query_{key}_cost_excess_max']:.1f} % max; smoothed route's J "
+                    f"+{100 * r[f'query_{key}_route_j_excess_mean']:.1f} % mean, "
+                    f"+{100 * r[f'query_{key}_route_j_excess_max']:.1f} % max"
+                    if f"query_{key}_route_j_excess_max" in r
                     else ""
                 )
                 print(
