@@ -506,10 +506,9 @@ def gradient(pts, comp, unit, seg, ainv, ell, out):  # type: ignore[no-untyped-d
 
 
 # Serial twins for small inputs: on an idle 2-core machine a parallel region breaks even near
-# 200 points a call (2026-12-15, the 2 km synthetic city: 0.117 serial vs 0.122
-# us per point at 200 points, 0.088 vs 0.067 at 600, 0.079 vs 0.049 at 1500; bench_planner's
-# refined queries 7.7-8.3 ms median with 128 here, 8.8-9.1 ms with 4096), so the wrappers pick
-# by size. Processes that plan in parallel (batch and service workers) run one numba thread.
+# 200 points a call and pays above (2026-12-15: `python benchmarks/bench_planner.py`'s refined
+# queries took 7.7-8.3 ms median with 128 here, 8.8-9.1 ms with 4096), so the wrappers pick by
+# size. Processes that plan in parallel (batch and service workers) run one numba thread.
 PARALLEL_MIN_POINTS = 128
 """Inputs with fewer points run the serial kernels (results are identical)."""
 
