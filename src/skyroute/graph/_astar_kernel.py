@@ -10,9 +10,9 @@ from numba import njit
 
 from skyroute.graph._adjacency_kernel import free_neighbours
 from skyroute.graph._cost_kernel import half_side, objective_weight, paper_weight
-from skyroute.graph._landmarks_kernel import landmark_bound
+from skyroute.graph._landmarks_kernel import UNREACHED, landmark_bound
 
-__all__ = ["MODE_OBJECTIVE", "MODE_PAPER", "MODE_STORED", "astar_kernel"]
+__all__ = ["MODE_OBJECTIVE", "MODE_PAPER", "MODE_STORED", "astar_kernel", "bidirectional_kernel"]
 
 MODE_STORED = 0
 """Edge weights are ``weights[q]``."""
@@ -146,3 +146,220 @@ def astar_kernel(  # type: ignore[no-untyped-def]
         path[k] = v
         v = np.int64(parent[v])
     return path, g[goal], expanded
+
+
+@njit(cache=True, nogil=True)
+def _average_potential(node, centers, sx, sy, gx, gy, h_scale, lm, cols, steps, start_levels, goal_levels):  # type: ignore[no-untyped-def]
+    """``(h_goal(node) - h_start(node)) / 2``: each ``h`` the larger of the Euclidean bound and
+    the landmark bound over ``cols`` (levels of landmarks that reach both ends, so of every leaf
+    either search labels: no unreached level is read)."""
+    cx = centers[node, 0]
+    cy = centers[node, 1]
+    ht = h_scale * math.hypot(cx - gx, cy - gy)
+    hs = h_scale * math.hypot(cx - sx, cy - sy)
+    bt = 0.0
+    bs = 0.0
+    for j in range(cols.shape[0]):
+        a = np.int64(lm[node, cols[j]])
+        vt = (abs(a - goal_levels[j]) - 1) * steps[j]
+        vs = (abs(a - start_levels[j]) - 1) * steps[j]
+        bt = max(bt, vt)
+        bs = max(bs, vs)
+    return 0.5 * (max(ht, bt) - max(hs, bs))
+
+
+@njit(cache=True, nogil=True)
+def _edge_weight(mode, weights, q, scale, level, depth, unit, centers, a, b):  # type: ignore[no-untyped-def]
+    """The objective weight of edge ``a -> b`` (CSR slot ``q`` when stored), as the searches add it."""
+    if mode == MODE_STORED:
+        return weights[q]
+    return objective_weight(
+        centers[a, 0], centers[a, 1], half_side(level[a], depth, unit), scale[a],
+        centers[b, 0], centers[b, 1], half_side(level[b], depth, unit), scale[b],
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def bidirectional_kernel(  # type: ignore[no-untyped-def]
+    indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
+    g_f, parent_f, seen_f, stamp_f, g_r, parent_r, seen_r, stamp_r, pot, implicit, ix, iy, zones,
+    codes, table, shift2, lm, lm_steps, lm_cols,
+):  # fmt: skip
+    """Bidirectional A* for a symmetric cost; returns ``(path, cost, expanded)`` like :func:`astar_kernel`.
+
+    Both searches run on the reduced costs of the average potential ``p(n) = (h_goal(n) -
+    h_start(n)) / 2`` (Goldberg and Harrelson; Ikeda et al.): the forward search orders by
+    ``g_f + p``, the reverse one (from the goal, over the same symmetric edges) by ``g_r - p``;
+    each ``h`` is the larger of the Euclidean bound (``h_scale``) and, with landmark columns,
+    the ALT bound. Each step expands the side whose smallest key is smaller; every label that
+    improves is queued again (a node is reopened when a cheaper path reaches it), and a node
+    labelled from both sides offers the meeting cost ``mu = g_f + g_r``. The search stops when
+    the two smallest keys sum to at least ``mu + slack`` (or a side runs out).
+
+    Exact: with consistent bounds ``p`` is consistent and ``slack = 0`` suffices. Stored
+    landmark levels are floored, so each ALT bound lies less than two level steps below the
+    exact (consistent) one; ``p`` then differs from a consistent potential by less than the
+    largest step ``s``, so ``p(a) - p(b) <= d(a, b) + 2 s`` for any two leaves. While the
+    optimal path is not found, it holds an open leaf with an optimal forward label before
+    (or at) one with an optimal reverse label, whose keys sum to at most the optimum plus
+    ``2 s``: ``slack = 2 s`` keeps the proof. A landmark that reaches exactly one end proves
+    the ends disconnected (empty path at once); one that reaches neither is not used.
+
+    The cost returned is the path's forward sum, as :func:`astar_kernel` adds it. ``mode`` is
+    0 (``weights`` aligned with the CSR slots, symmetric) or 2 (objective weights computed);
+    ``g_f``, ``parent_f``, ``seen_f``, ``stamp_f`` and the ``_r`` ones are two
+    :func:`astar_kernel` workspaces; ``pot`` (a float per leaf) keeps each labelled leaf's
+    potential (valid where either side's label is). ``expanded`` counts both sides.
+    Releases the GIL.
+    """
+    if start == goal:
+        path = np.empty(1, np.int64)
+        path[0] = start
+        return path, 0.0, 0
+    sx = centers[start, 0]
+    sy = centers[start, 1]
+    gx = centers[goal, 0]
+    gy = centers[goal, 1]
+    # landmarks that reach both ends; one that reaches exactly one of them proves no path
+    k = 0
+    for j in range(lm_cols.shape[0]):
+        a = lm[start, lm_cols[j]]
+        b = lm[goal, lm_cols[j]]
+        if (a == UNREACHED) != (b == UNREACHED):
+            return np.empty(0, np.int64), math.inf, 0
+        if a != UNREACHED:
+            k += 1
+    cols = np.empty(k, np.int64)
+    steps = np.empty(k, np.float64)
+    start_levels = np.empty(k, np.int64)
+    goal_levels = np.empty(k, np.int64)
+    slack = 0.0
+    i = 0
+    for j in range(lm_cols.shape[0]):
+        c = lm_cols[j]
+        if lm[start, c] != UNREACHED:
+            cols[i] = c
+            steps[i] = lm_steps[c]
+            start_levels[i] = lm[start, c]
+            goal_levels[i] = lm[goal, c]
+            slack = max(slack, 2.0 * lm_steps[c])
+            i += 1
+    ends = (sx, sy, gx, gy, h_scale, lm, cols, steps, start_levels, goal_levels)
+    p0 = _average_potential(start, centers, *ends)
+    p1 = _average_potential(goal, centers, *ends)
+    pot[start] = p0
+    pot[goal] = p1
+    g_f[start] = 0.0
+    parent_f[start] = -1
+    seen_f[start] = stamp_f
+    g_r[goal] = 0.0
+    parent_r[goal] = -1
+    seen_r[goal] = stamp_r
+    heap_f = [(p0, np.int64(0), np.int64(start), 0.0)]
+    heap_r = [(-p1, np.int64(1), np.int64(goal), 0.0)]
+    counter = 2
+    expanded = 0
+    mu = math.inf
+    meet = np.int64(-1)
+    nbuf = np.empty(64 if implicit else 0, np.int32)
+    while len(heap_f) > 0 and len(heap_r) > 0:
+        top_f = heap_f[0][0]
+        top_r = heap_r[0][0]
+        if top_f + top_r >= mu + slack + 1e-12 * abs(mu):
+            break
+        fwd = top_f <= top_r
+        if fwd:
+            _, _, node, gp = heapq.heappop(heap_f)
+            if gp > g_f[node]:  # stale: a cheaper entry was pushed later
+                continue
+        else:
+            _, _, node, gp = heapq.heappop(heap_r)
+            if gp > g_r[node]:
+                continue
+        expanded += 1
+        if implicit:
+            q0 = np.int64(0)
+            q1 = np.int64(
+                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
+            )
+            if q1 > nbuf.shape[0]:
+                nbuf = np.empty(2 * q1, np.int32)
+            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
+        else:
+            q0 = np.int64(indptr[node])
+            q1 = np.int64(indptr[node + 1])
+        for q in range(q0, q1):
+            nb = np.int64(nbuf[q]) if implicit else np.int64(indices[q])
+            cand = gp + _edge_weight(mode, weights, q, scale, level, depth, unit, centers, node, nb)
+            if fwd:
+                if seen_f[nb] == stamp_f:
+                    if cand >= g_f[nb]:
+                        continue
+                    p = pot[nb]
+                elif seen_r[nb] == stamp_r:
+                    p = pot[nb]
+                else:
+                    p = _average_potential(
+                        nb, centers, sx, sy, gx, gy, h_scale, lm, cols, steps, start_levels, goal_levels
+                    )
+                    pot[nb] = p
+                seen_f[nb] = stamp_f
+                g_f[nb] = cand
+                parent_f[nb] = node
+                heapq.heappush(heap_f, (cand + p, np.int64(counter), nb, cand))
+                if seen_r[nb] == stamp_r and cand + g_r[nb] < mu:
+                    mu = cand + g_r[nb]
+                    meet = nb
+            else:
+                if seen_r[nb] == stamp_r:
+                    if cand >= g_r[nb]:
+                        continue
+                    p = pot[nb]
+                elif seen_f[nb] == stamp_f:
+                    p = pot[nb]
+                else:
+                    p = _average_potential(
+                        nb, centers, sx, sy, gx, gy, h_scale, lm, cols, steps, start_levels, goal_levels
+                    )
+                    pot[nb] = p
+                seen_r[nb] = stamp_r
+                g_r[nb] = cand
+                parent_r[nb] = node
+                heapq.heappush(heap_r, (cand - p, np.int64(counter), nb, cand))
+                if seen_f[nb] == stamp_f and cand + g_f[nb] < mu:
+                    mu = cand + g_f[nb]
+                    meet = nb
+            counter += 1
+    if meet < 0:
+        return np.empty(0, np.int64), math.inf, expanded
+    n = 1
+    v = meet
+    while v != start:
+        v = np.int64(parent_f[v])
+        n += 1
+    m = n
+    v = meet
+    while v != goal:
+        v = np.int64(parent_r[v])
+        n += 1
+    path = np.empty(n, np.int64)
+    v = meet
+    for i in range(m - 1, -1, -1):
+        path[i] = v
+        v = np.int64(parent_f[v])
+    v = meet
+    for i in range(m, n):
+        v = np.int64(parent_r[v])
+        path[i] = v
+    cost = 0.0
+    for i in range(n - 1):
+        a = path[i]
+        b = path[i + 1]
+        slot = np.int64(-1)
+        if mode == MODE_STORED:
+            for qq in range(indptr[a], indptr[a + 1]):
+                if indices[qq] == b:
+                    slot = np.int64(qq)
+                    break
+        cost += _edge_weight(mode, weights, slot, scale, level, depth, unit, centers, a, b)
+    return path, cost, expanded

@@ -22,7 +22,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.graph._astar_kernel import MODE_OBJECTIVE, MODE_PAPER, MODE_STORED, astar_kernel
+from skyroute.graph._astar_kernel import (
+    MODE_OBJECTIVE,
+    MODE_PAPER,
+    MODE_STORED,
+    astar_kernel,
+    bidirectional_kernel,
+)
 from skyroute.graph.adjacency import ImplicitAdjacency
 from skyroute.graph.landmarks import Landmarks
 
@@ -48,6 +54,13 @@ class SearchWorkspace:
         self.parent = np.empty(n_nodes, dtype=np.int32)
         self.seen = np.zeros(n_nodes, dtype=np.int32)
         self._stamp = 0
+        self._extra: NDArray[np.float64] | None = None
+
+    def g_extra(self) -> NDArray[np.float64]:
+        """A second float per node (allocated on first use: the bidirectional search's potentials)."""
+        if self._extra is None:
+            self._extra = np.empty(len(self.g), dtype=np.float64)
+        return self._extra
 
     def next_stamp(self) -> np.int32:
         if self._stamp >= 2**31 - 2:
@@ -95,6 +108,8 @@ def astar(
     implicit: ImplicitAdjacency | None = None,
     landmarks: Landmarks | None = None,
     active_landmarks: int | None = None,
+    bidirectional: bool = False,
+    reverse_workspace: SearchWorkspace | None = None,
 ) -> tuple[NDArray[np.int64], float, int]:
     """A* from leaf ``start`` to leaf ``goal`` over CSR arrays.
 
@@ -122,6 +137,13 @@ def astar(
     ones with the largest bound between ``start`` and ``goal``. Landmarks need the
     reopening search (an inflated ``h_scale`` with ``reopen=False`` is refused with them:
     their floored bound is not consistent, so the weighted bound would not hold).
+    With ``bidirectional`` (symmetric objective cost only: ``computed="objective"``, or
+    ``weights`` that are the objective's) a forward and a reverse search meet in the middle,
+    both ordered by the average of the two directions' bounds
+    (:func:`~skyroute.graph._astar_kernel.bidirectional_kernel`): the same optimal cost,
+    fewer expansions on long queries; the path may differ from the one-way search's where
+    several paths cost the same. It needs the optimal search and uses ``reverse_workspace``
+    (default: a new one) for the reverse labels.
     Returns ``(path, cost, expanded)``; an empty path when the goal is unreachable.
     """
     n = len(indptr) - 1 if implicit is None else implicit.n_leaves
@@ -164,6 +186,25 @@ def astar(
     else:
         lm = (_EMPTY_LM, _EMPTY_F, _EMPTY_I64)
     ws = workspace if workspace is not None else SearchWorkspace(n)
+    if bidirectional:
+        if not do_reopen:
+            raise InvalidInputError("bidirectional search needs the optimal search (reopen=True)")
+        if mode == MODE_PAPER:
+            raise InvalidInputError(
+                "bidirectional search needs a symmetric cost: computed='objective' or the objective's weights"
+            )
+        wr = reverse_workspace if reverse_workspace is not None else SearchWorkspace(n)
+        if wr is ws:
+            raise InvalidInputError("reverse_workspace must not be the forward workspace")
+        path, cost, expanded = bidirectional_kernel(
+            indptr, indices, w, mode, s, lv, np.int64(depth), float(unit_m), centers, np.int64(start),
+            np.int64(goal), float(h_scale), ws.g, ws.parent, ws.seen, ws.next_stamp(),
+            wr.g, wr.parent, wr.seen, wr.next_stamp(), wr.g_extra(),
+            *graph, *lm,
+        )  # fmt: skip
+        if len(path) == 0:
+            return path, math.inf, int(expanded)
+        return path, float(cost), int(expanded)
     path, cost, expanded = astar_kernel(
         indptr, indices, w, mode, s, lv, np.int64(depth), float(unit_m), centers, np.int64(start),
         np.int64(goal), float(h_scale), ws.g, ws.parent, ws.seen, ws.next_stamp(),

@@ -93,6 +93,20 @@ class Planner:
         no edges, the search finds each expanded leaf's neighbours by Morton lookups (same
         routes, slower per expansion; for metro-size maps). Default: implicit from
         :data:`IMPLICIT_GRAPH_MIN_LEAVES` leaves, else CSR.
+    landmarks
+        ALT landmarks for optimal queries: a count (1 to 64; computed here from that many
+        boundary leaves, :func:`~skyroute.graph.landmarks.landmarks`) or
+        :class:`~skyroute.graph.landmarks.Landmarks` computed for this decomposition and risk
+        weight (their fingerprint is checked). Objective cost only. Same optimal costs, far
+        fewer expansions on long queries; 2 B per leaf and landmark.
+    bidirectional
+        Optimal queries search from both ends at once, meeting in the middle
+        (:func:`~skyroute.graph.astar.astar` ``bidirectional=True``; objective cost only):
+        the same optimal cost; on long queries with landmarks about a third of the one-way
+        search's expansions. Default: with landmarks. Where several routes cost the same
+        the two searches may return different ones. Weighted searches
+        (``suboptimality > 0``) are always one-way. A bidirectional search uses a second
+        16 B per leaf workspace and 8 B per leaf of potentials.
 
     Attributes
     ----------
@@ -104,6 +118,8 @@ class Planner:
         (L, L) edge costs, built on first use.
     landmarks : Landmarks or None
         The ALT landmark distances optimal queries use (``landmarks=``).
+    bidirectional : bool
+        Whether optimal queries search from both ends (``bidirectional=``).
     build_s, landmarks_s : float
         Wall time [s] of the constructor, and of the landmark distances within it.
 
@@ -142,6 +158,7 @@ class Planner:
         adjacency: Adjacency | None = None,
         graph: Literal["csr", "implicit"] | None = None,
         landmarks: int | Landmarks | None = None,
+        bidirectional: bool | None = None,
     ) -> None:
         if not isinstance(decomposition, Decomposition):
             raise InvalidInputError(
@@ -159,6 +176,12 @@ class Planner:
             raise InvalidInputError(f"store_weights must be True, False or None, got {store_weights!r}")
         if graph not in (None, "csr", "implicit"):
             raise InvalidInputError(f"graph must be 'csr', 'implicit' or None, got {graph!r}")
+        if bidirectional is not None and not isinstance(bidirectional, bool):
+            raise InvalidInputError(f"bidirectional must be True, False or None, got {bidirectional!r}")
+        if bidirectional and cost != "objective":
+            raise InvalidInputError(
+                f"bidirectional search needs the 'objective' cost (symmetric edges), got cost {cost!r}"
+            )
         if landmarks is not None:
             if cost != "objective":
                 raise InvalidInputError(
@@ -228,6 +251,7 @@ class Planner:
                 "their fingerprint differs; compute them for this planner (landmarks=K)"
             )
         self.landmarks: Landmarks | None = landmarks
+        self.bidirectional = landmarks is not None if bidirectional is None else bidirectional
         self.landmarks_s = time.perf_counter() - t_lm if isinstance(landmarks, Landmarks) else 0.0
         self.build_s = time.perf_counter() - t0
         log.info(
@@ -354,6 +378,7 @@ class Planner:
             expanded = 0
         else:
             ws = self._workspaces.acquire()
+            wr = self._workspaces.acquire() if self.bidirectional and suboptimality == 0 else None
             try:
                 adj = _NO_CSR if self._implicit is not None or self._adjacency is None else self._adjacency
                 cells, cost, expanded = astar(
@@ -364,9 +389,12 @@ class Planner:
                     level=dec.level, depth=dec.depth, unit_m=dec.unit_m, workspace=ws,
                     reopen=suboptimality == 0, implicit=self._implicit,
                     landmarks=self.landmarks if suboptimality == 0 else None,
+                    bidirectional=self.bidirectional and suboptimality == 0, reverse_workspace=wr,
                 )  # fmt: skip
             finally:
                 self._workspaces.release(ws)
+                if wr is not None:
+                    self._workspaces.release(wr)
             if len(cells) == 0:
                 raise NoRouteError(
                     f"no route from start ({s[0]:.6g}, {s[1]:.6g}) to goal ({g[0]:.6g}, {g[1]:.6g}): "
