@@ -25,6 +25,7 @@ from skyroute import Decomposition, InvalidInputError, RiskField, Unit, decompos
 from skyroute.decomposition import SavedBuild, build_file
 from skyroute.decomposition.build_file import (
     ARRAYS,
+    LANDMARKS_MEMBER,
     load_build,
     load_decomposition,
     save_build,
@@ -174,7 +175,14 @@ def _npy(arr) -> bytes:
     return b.getvalue()
 
 
-def _resign(path, *, header: dict | None = None, arrays: dict | None = None, raw: dict | None = None) -> None:
+def _resign(
+    path,
+    *,
+    header: dict | None = None,
+    arrays: dict | None = None,
+    raw: dict | None = None,
+    levels: np.ndarray | None = None,
+) -> None:
     """Rewrite a saved file with changed header values / arrays and a *recomputed* digest.
 
     What an attacker who knows the format can do: the digest then matches, and only
@@ -185,7 +193,11 @@ def _resign(path, *, header: dict | None = None, arrays: dict | None = None, raw
     arrs = {k: np.load(io.BytesIO(members[f"{k}.npy"])) for k in ARRAYS}
     arrs.update(arrays or {})
     texts = {n[len("attachments/") :]: d for n, d in members.items() if n.startswith("attachments/")}
-    digest, member_digests = build_file._digest(h, arrs, texts)
+    if levels is not None:
+        members[LANDMARKS_MEMBER] = _npy(levels)
+    elif LANDMARKS_MEMBER in members:
+        levels = np.load(io.BytesIO(members[LANDMARKS_MEMBER]))
+    digest, member_digests = build_file._digest(h, arrs, texts, levels)
     h["integrity"] = {"algorithm": "sha256", "members": member_digests, "digest": digest}
     members["header.json"] = json.dumps(h).encode()
     for k, a in (arrays or {}).items():
@@ -270,7 +282,9 @@ def test_a_version_1_file_asks_for_a_rebuild(saved):
     [
         ("format", "something-else", "format"),
         ("format", None, "format"),
-        ("version", 3, "version 3"),
+        ("version", 4, "version 4"),
+        ("version", 2.0, "version 2.0"),
+        ("landmarks", {"count": 2}, "'landmarks' must be null or an object"),
         ("version", "2", "version"),
         ("depth", -1, "depth"),
         ("depth", 99, "depth"),
@@ -598,3 +612,227 @@ def test_a_file_that_is_not_a_zip_is_refused(tmp_path):
     p.write_bytes(b"PK\x03\x04 but not really a zip")
     with pytest.raises(InvalidInputError):
         load_build(p)
+
+
+# -- the landmarks section (format version 3) ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def lm_scene():
+    """A small city, its decomposition and 4 landmarks at risk weight 6 (a planner's own)."""
+    from skyroute import Planner
+
+    field = synthetic_city(size_m=300.0, n_buildings=10, seed=2).replace(extent=(0.0, 0.0, 300.0, 300.0))
+    dec = decompose(field, min_cell_m=8.0)
+    return field, dec, Planner(dec, risk_weight=6.0, landmarks=4).landmarks
+
+
+@pytest.fixture()
+def lm_build(lm_scene, tmp_path):
+    field, dec, lm = lm_scene
+    path = tmp_path / "lm.skyroute"
+    save_build(path, _city(field), dec, landmarks=lm, landmarks_risk_weight=6.0)
+    return path
+
+
+def _expect_bad_build(path, match: str) -> InvalidInputError:
+    with pytest.raises(InvalidInputError) as info:
+        load_build(path)
+    msg = str(info.value)
+    assert str(path) in msg and match in msg, msg
+    return info.value
+
+
+@pytest.mark.parametrize("mmap", [True, False])
+def test_landmarks_round_trip(lm_scene, lm_build, mmap):
+    _, dec, lm = lm_scene
+    b = load_build(lm_build, mmap=mmap)
+    got = b.landmarks
+    assert got is not None and b.landmarks_risk_weight == 6.0
+    np.testing.assert_array_equal(got.levels, lm.levels)
+    assert got.levels.dtype == np.uint16 and got.levels.shape == (len(dec), 4)
+    np.testing.assert_array_equal(got.leaves, lm.leaves)
+    np.testing.assert_array_equal(got.step_m, lm.step_m)  # exact: JSON keeps every float64 bit
+    assert got.fingerprint == lm.fingerprint
+    for a in (got.levels, got.leaves, got.step_m):
+        assert not a.flags.writeable
+    assert isinstance(got.levels, np.memmap) == mmap  # mapped from the file, not copied
+    assert "landmarks: 4 (risk weight 6" in b.summary_text()
+
+
+def test_landmark_levels_are_mapped_aligned_from_the_file(lm_build):
+    b = load_build(lm_build)
+    levels = b.landmarks.levels
+    assert levels.offset % 64 == 0
+    raw = lm_build.read_bytes()
+    assert raw[levels.offset : levels.offset + levels.nbytes] == np.asarray(levels).tobytes()
+
+
+def test_a_planner_on_the_loaded_landmarks_finds_the_same_costs(lm_scene, lm_build):
+    from helpers_bounds import free_points
+    from skyroute import Planner
+
+    _, dec, _ = lm_scene
+    b = load_build(lm_build)
+    with_lm = Planner(b.decomposition, landmarks=b.landmarks_for(6.0))
+    assert with_lm.landmarks is b.landmarks
+    plain = Planner(b.decomposition)
+    pts = free_points(dec, np.random.default_rng(3), 16)
+    for s, g in zip(pts[::2], pts[1::2], strict=True):
+        assert with_lm.plan(s, g, smooth=False).cost == pytest.approx(plain.plan(s, g, smooth=False).cost,
+                                                                       rel=1e-12)  # fmt: skip
+
+
+def test_landmarks_for_a_planner_that_cannot_use_them(lm_build, caplog):
+    b = load_build(lm_build)
+    with caplog.at_level("INFO", logger="skyroute.decomposition.build_file"):
+        assert b.landmarks_for(6.0) is b.landmarks
+        assert b.landmarks_for(25.0) is None
+        assert b.landmarks_for(6.0, cost="paper") is None
+    text = caplog.text
+    assert "for risk weight 6, the planner uses 25" in text and "not 'paper'" in text
+
+
+def test_a_build_without_landmarks_loads_without_them(saved_build):
+    b = load_build(saved_build)
+    assert b.landmarks is None and b.landmarks_risk_weight is None
+    assert b.landmarks_for(6.0) is None
+    assert json.loads(_members(saved_build)["header.json"])["landmarks"] is None
+    assert LANDMARKS_MEMBER not in _members(saved_build)
+
+
+def test_a_version_2_file_still_opens(saved_build):
+    """Files written before the landmarks section (version 2: no 'landmarks' key) open as before."""
+    h = json.loads(_members(saved_build)["header.json"])
+    h["version"] = 2
+    del h["landmarks"]
+    _resign(saved_build, header=h)
+    b = load_build(saved_build)
+    assert b.landmarks is None and len(b.decomposition) > 0
+    h["landmarks"] = None  # a version 2 header never had the key
+    _resign(saved_build, header=h)
+    _expect_bad_build(saved_build, "'landmarks' is not part of format version 2")
+    h["version"] = 3
+    del h["landmarks"]
+    _resign(saved_build, header=h)
+    _expect_bad_build(saved_build, "'landmarks' is missing")
+
+
+def test_tampered_landmark_levels_are_refused(lm_build):
+    members = _members(lm_build)
+    levels = np.load(io.BytesIO(members[LANDMARKS_MEMBER]))
+    levels = levels.copy()
+    levels[levels < 65535] //= 2  # "closer" everywhere: an inadmissible bound, same size
+    members[LANDMARKS_MEMBER] = _npy(levels)
+    _write_zip(lm_build, members)
+    _expect_bad_build(lm_build, f"integrity check failed: {LANDMARKS_MEMBER} changed")
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("step_m", lambda v: [2.0 * x for x in v]), ("risk_weight", lambda v: 25.0),
+     ("leaves", lambda v: v[::-1]), ("fingerprint", lambda v: "0" * 64)],
+)  # fmt: skip
+def test_tampered_landmark_header_values_are_refused(lm_build, key, value):
+    members = _members(lm_build)
+    h = json.loads(members["header.json"])
+    h["landmarks"][key] = value(h["landmarks"][key])
+    members["header.json"] = json.dumps(h).encode()
+    _write_zip(lm_build, members)
+    _expect_bad_build(lm_build, "integrity check failed: header.json")
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("count", 0, "'landmarks.count' must be an integer from 1 to 64"),
+        ("count", 65, "'landmarks.count'"),
+        ("count", True, "'landmarks.count'"),
+        ("cost", "paper", "'landmarks.cost' must be 'objective'"),
+        ("risk_weight", -1.0, "'landmarks.risk_weight'"),
+        ("risk_weight", "6", "'landmarks.risk_weight'"),
+        ("leaves", [0, 1, 2], "'landmarks.leaves' must be 4 distinct leaf indices"),
+        ("leaves", [0, 1, 2, 10**9], "'landmarks.leaves'"),
+        ("leaves", [3, 3, 4, 5], "'landmarks.leaves'"),
+        ("step_m", [1.0, 1.0, 1.0, -1.0], "'landmarks.step_m' must be 4 finite numbers > 0"),
+        ("step_m", [1.0, 1.0, 1.0], "'landmarks.step_m'"),
+        ("fingerprint", "abc", "'landmarks.fingerprint' must be 64 hex digits"),
+        ("levels", {"dtype": "<i2", "shape": [1, 4]}, "'landmarks.levels' must be"),
+        ("extra", 1, "must be null or an object with keys"),
+    ],
+)
+def test_bad_landmark_header_values_are_refused(lm_build, key, value, match):
+    h = json.loads(_members(lm_build)["header.json"])
+    h["landmarks"][key] = value
+    _resign(lm_build, header=h)  # re-signed: the header checks must catch it
+    _expect_bad_build(lm_build, match)
+
+
+def test_a_landmark_on_an_obstacle_leaf_is_refused(lm_scene, lm_build):
+    _, dec, _ = lm_scene
+    h = json.loads(_members(lm_build)["header.json"])
+    h["landmarks"]["leaves"][0] = int(np.flatnonzero(np.asarray(dec.zones) == 0)[0])
+    _resign(lm_build, header=h)
+    _expect_bad_build(lm_build, "names an obstacle leaf")
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda a: a[:, :3], "holds"),  # a landmark fewer: the size disagrees with the header
+        (lambda a: a[:-1], "has shape"),
+        (lambda a: a.astype(np.int16), "has shape"),  # same size, another dtype
+        (lambda a: a.astype(">u2"), "has shape"),
+        (lambda a: np.asfortranarray(a), "Fortran order"),
+        (lambda a: a.reshape(-1), "has shape"),
+        (lambda a: a.reshape(4, -1), "has shape"),
+        (lambda a: b"not an npy file" + a.tobytes(), "bad .npy preamble"),
+    ],
+)
+def test_landmark_levels_of_a_bad_shape_or_dtype_are_refused(lm_build, make, match):
+    members = _members(lm_build)
+    levels = np.load(io.BytesIO(members[LANDMARKS_MEMBER]))
+    bad = make(levels)
+    members[LANDMARKS_MEMBER] = bad if isinstance(bad, bytes) else _npy(bad)
+    _write_zip(lm_build, members)
+    err = _expect_bad_build(lm_build, match)
+    assert f"'{LANDMARKS_MEMBER}'" in str(err)
+
+
+def test_a_missing_or_compressed_landmark_member_is_refused(lm_build):
+    members = _members(lm_build)
+    with zipfile.ZipFile(lm_build, "w") as zf:  # only the landmark member deflated
+        for name, data in members.items():
+            zf.writestr(name, data, zipfile.ZIP_DEFLATED if name == LANDMARKS_MEMBER else zipfile.ZIP_STORED)
+    _expect_bad_build(lm_build, f"'{LANDMARKS_MEMBER}' is compressed")
+    del members[LANDMARKS_MEMBER]
+    _write_zip(lm_build, members)
+    _expect_bad_build(lm_build, f"'{LANDMARKS_MEMBER}' is missing")
+
+
+def test_saving_landmarks_that_do_not_fit_is_refused(lm_scene, tmp_path):
+    field, dec, lm = lm_scene
+    path = tmp_path / "x.skyroute"
+    with pytest.raises(InvalidInputError, match="fingerprint differs"):
+        save_build(path, _city(field), dec, landmarks=lm, landmarks_risk_weight=25.0)
+    other = decompose(field, min_cell_m=16.0)
+    with pytest.raises(InvalidInputError, match="cover the decomposition's"):
+        save_build(path, _city(field), other, landmarks=lm, landmarks_risk_weight=6.0)
+    with pytest.raises(InvalidInputError, match="landmarks_risk_weight is required"):
+        save_build(path, _city(field), dec, landmarks=lm)
+    with pytest.raises(InvalidInputError, match="landmarks=, which is None"):
+        save_build(path, _city(field), dec, landmarks_risk_weight=6.0)
+    with pytest.raises(InvalidInputError, match="must be a Landmarks"):
+        save_build(path, _city(field), dec, landmarks=lm.levels, landmarks_risk_weight=6.0)  # type: ignore[arg-type]
+    assert not path.exists()  # nothing written
+
+
+def test_a_saved_build_saves_again_with_its_landmarks(lm_scene, lm_build, tmp_path):
+    b = load_build(lm_build)
+    again = tmp_path / "again.skyroute"
+    save_build(
+        again, b, b.decomposition, landmarks=b.landmarks, landmarks_risk_weight=b.landmarks_risk_weight
+    )
+    c = load_build(again)
+    np.testing.assert_array_equal(c.landmarks.levels, b.landmarks.levels)
+    assert c.landmarks_risk_weight == 6.0
