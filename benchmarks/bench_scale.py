@@ -1,8 +1,8 @@
 """Metro scale (issue 12): decomposition, graph, memory and long queries from 1 km to 10 km.
 
 Run: python benchmarks/bench_scale.py [--sizes 1,2,5,10] [--min-cells 2,4] [--queries 50]
-     [--exact-queries 50] [--suboptimality 0.2,0.5] [--landmarks K] [--out docs/bench-results]
-     [--no-save]
+     [--exact-queries 50] [--suboptimality 0.2,0.5] [--landmarks K] [--one-way]
+     [--out docs/bench-results] [--no-save]
 
 Setting: synthetic_city(size_m=S, n_buildings=200 * (S / 1 km)^2, seed=1, repulsion=100 I),
 so 20,000 buildings at 10 km; decompose(field, min_cell_m=M) with the default extent
@@ -17,7 +17,8 @@ between free points (risk <= 0.2) at least half the city width apart: plain A*
 the measured excess over the optimum is printed). With --landmarks K the planner also
 computes ALT landmark distances from K boundary leaves (``Planner(dec, landmarks=K)``;
 their time and memory are printed, not counted in "graph") and the optimal queries use
-them (same costs, fewer expansions). Prints one table row per
+them (same costs, fewer expansions), searching from both ends (the planner's default with
+landmarks; --one-way: the one-way search, for comparison). Prints one table row per
 configuration, writes scale.json and scale.png (time and memory against leaves)
 to --out.
 """
@@ -63,6 +64,7 @@ def run_one(
     n_exact: int,
     subs: list[float],
     n_landmarks: int = 0,
+    one_way: bool = False,
 ) -> dict:
     """One configuration, in this (fresh) process."""
     import skyroute
@@ -84,7 +86,7 @@ def run_one(
     c0, t0 = time.process_time(), time.perf_counter()
     dec = decompose(field, min_cell_m=min_cell_m)
     c1, t1 = time.process_time(), time.perf_counter()
-    planner = Planner(dec, landmarks=n_landmarks or None)
+    planner = Planner(dec, landmarks=n_landmarks or None, bidirectional=False if one_way else None)
     c2, t2 = time.process_time(), time.perf_counter()
     zones = np.bincount(dec.zones, minlength=dec.n_zones)
     row = {
@@ -101,6 +103,7 @@ def run_one(
         "decompose_s": t1 - t0,
         "graph_s": t2 - t1 - planner.landmarks_s,
         "landmarks": n_landmarks,
+        "bidirectional": planner.bidirectional,
         "landmarks_s": planner.landmarks_s,
         "landmarks_bytes": planner.landmarks.nbytes if planner.landmarks is not None else 0,
         "decompose_cpu_s": c1 - c0,  # CPU time of all threads: a load-independent measure
@@ -198,6 +201,11 @@ def main() -> None:
     ap.add_argument(
         "--landmarks", type=int, default=0, help="ALT landmarks for the optimal queries (0: none)"
     )
+    ap.add_argument(
+        "--one-way",
+        action="store_true",
+        help="optimal queries search one way (default: both ways with landmarks)",
+    )
     ap.add_argument("--out", default="docs/bench-results", help="folder for scale.json and scale.png")
     ap.add_argument("--no-save", action="store_true", help="skip timing save/open of the build")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: run one configuration, print JSON
@@ -206,7 +214,8 @@ def main() -> None:
         size, mc = (float(v) for v in args.one.split(":"))
         n_exact = args.queries if args.exact_queries is None else args.exact_queries
         subs = [float(v) for v in args.suboptimality.split(",") if v.strip()]
-        print(json.dumps(run_one(size, mc, args.queries, not args.no_save, n_exact, subs, args.landmarks)))
+        row = run_one(size, mc, args.queries, not args.no_save, n_exact, subs, args.landmarks, args.one_way)
+        print(json.dumps(row))
         return
     print(
         f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
@@ -222,6 +231,8 @@ def main() -> None:
                 cmd += ["--exact-queries", str(args.exact_queries)]
             if args.no_save:
                 cmd.append("--no-save")
+            if args.one_way:
+                cmd.append("--one-way")
             out = subprocess.run(cmd, capture_output=True, text=True)
             if out.returncode != 0:
                 print(f"{size:g} km, min cell {mc:g} m: failed (exit {out.returncode})\n{out.stderr[-2000:]}")
@@ -252,7 +263,8 @@ def main() -> None:
             for key in r["modes"]:
                 name = "A* (optimal)" if key == "exact" else f"weighted A*, suboptimality {key[1:]}"
                 if key == "exact" and r["landmarks"]:
-                    name = f"A* (optimal, {r['landmarks']} landmarks)"
+                    name = f"A* (optimal, {r['landmarks']} landmarks"
+                    name += ", bidirectional)" if r.get("bidirectional") else ")"
                 excess = (
                     f"; cost over the optimum +{100 * r[f'query_{key}_cost_excess_mean']:.1f} % mean, "
                     f"+{100 * r[f'query_{key}_cost_excess_max']:.1f} % max; smoothed route's J "
