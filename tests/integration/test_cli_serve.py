@@ -98,6 +98,25 @@ def test_serve_command_serves_the_default_map_with_the_routes_of_skyroute_plan(t
     assert a_line != b_line  # and the weight matters
 
 
+def test_serve_a_build_with_landmarks_gives_the_routes_of_skyroute_plan_on_it(tmp_path: Path) -> None:
+    """A saved build with landmarks (``skyroute build --landmarks``): service and CLI plan with them."""
+    build = tmp_path / "lm.skyroute"
+    argv = ["build", str(default_map_path()), "--altitude", "20", "--radius", "500", "--min-cell", "6",
+            "--landmarks", "4", "-o", str(build), "-q"]  # fmt: skip
+    assert cli_main(argv) == 0
+    a, b = (24.938886, 60.171586), (24.949694, 60.171586)  # (lon, lat), as above
+    with _serve([str(build)], tmp_path) as url:
+        status, feature = _post(f"{url}/v1/maps/lm/routes", {"from": list(a), "to": list(b)})
+    assert status == 200, feature
+    out = tmp_path / "plan.geojson"
+    assert cli_main(["plan", str(build), "--from", f"{a[1]},{a[0]}", "--to", f"{b[1]},{b[0]}", "-o", str(out),
+                     "-q"]) == 0  # fmt: skip
+    written = json.loads(out.read_text())
+    assert feature["geometry"] == written["geometry"]
+    for key in ("length_m", "peak_risk", "cumulative_risk", "min_clearance_m"):
+        assert feature["properties"][key] == written["properties"][key], key
+
+
 def _get(url: str, key: str | None = None) -> dict:
     req = urllib.request.Request(url, headers={"X-API-Key": key} if key else {})
     with urllib.request.urlopen(req, timeout=60) as r:

@@ -78,7 +78,10 @@ def iter_batch(
             context = PlanningContext(build, options=opts) if in_process else None
             path = Path(tmp) / "build.skyroute"
             if not in_process:  # workers open a file: write the in-memory build once
-                save_build(path, build, build.decomposition)
+                save_build(
+                    path, build, build.decomposition, landmarks=build.landmarks,
+                    landmarks_risk_weight=build.landmarks_risk_weight,
+                )  # fmt: skip
         else:
             path = Path(os.fspath(build))
             if not path.is_file():

@@ -26,6 +26,7 @@ from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.decomposition.build_file import SavedBuild, load_build
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT, check_risk_weight
+from skyroute.graph.landmarks import Landmarks
 from skyroute.map.projection import LocalProjection
 from skyroute.route.metrics import evaluate_route
 from skyroute.route.planner import Planner
@@ -169,8 +170,18 @@ def build_parts(path: str | os.PathLike[str]) -> dict[str, Any]:
         "source": b.source,
         "summary": b.summary,
     }
+    arrays = {name: np.array(dec.stored_array(name)) for name in _DEC_ARRAYS}
+    lm = b.landmarks
+    if lm is not None:  # the (L, K) levels travel with the leaf arrays (shared by the object store)
+        arrays["landmark_levels"] = np.array(lm.levels)
+        header["landmarks"] = {
+            "leaves": [int(v) for v in lm.leaves],
+            "step_m": [float(v) for v in lm.step_m],
+            "fingerprint": lm.fingerprint,
+            "risk_weight": b.landmarks_risk_weight,
+        }
     return {
-        "arrays": {name: np.array(dec.stored_array(name)) for name in _DEC_ARRAYS},
+        "arrays": arrays,
         "header": header,
         "field_rgeojson": b.field_rgeojson,
         "map_json": json.dumps(map_meta, default=str),
@@ -205,6 +216,14 @@ def build_from_parts(parts: dict[str, Any]) -> SavedBuild:
         risk_m=a["risk_m"],
         split_risk=h.get("split_risk"),
     )
+    lm = weight = None
+    if h.get("landmarks") is not None:
+        lh = h["landmarks"]
+        lm = Landmarks(
+            leaves=np.array(lh["leaves"], dtype=np.int64), levels=a["landmark_levels"],
+            step_m=np.array(lh["step_m"], dtype=np.float64), fingerprint=str(lh["fingerprint"]),
+        )  # fmt: skip
+        weight = float(lh["risk_weight"])
     meta = json.loads(parts["map_json"])
     e = [float(v) for v in meta["extent"]]
     extent = (e[0], e[1], e[2], e[3])
@@ -220,6 +239,8 @@ def build_from_parts(parts: dict[str, Any]) -> SavedBuild:
         summary=dict(meta.get("summary") or {}),
         field_rgeojson=parts["field_rgeojson"],
         path=str(parts.get("source", "")),
+        landmarks=lm,
+        landmarks_risk_weight=weight,
     )
 
 
@@ -252,12 +273,14 @@ class PlanningContext:
 
         ``Planner(decomposition, risk_weight=w, field=build.field)``: the library's
         objective ``J = integral of (1 + w r) ds``, refined against the build's
-        field, exactly as ``skyroute plan --risk-weight w`` on the same build.
+        field, exactly as ``skyroute plan --risk-weight w`` on the same build (with the
+        build's landmarks when they are for ``w``: :meth:`SavedBuild.landmarks_for`).
         """
         w = check_risk_weight(DEFAULT_RISK_WEIGHT if risk_weight is None else risk_weight)
         p = self._planners.get(w)
         if p is None:
-            p = Planner(self.build.decomposition, risk_weight=w, field=self.build.field)
+            b = self.build
+            p = Planner(b.decomposition, risk_weight=w, field=b.field, landmarks=b.landmarks_for(w))
             self._planners[w] = p
             while len(self._planners) > _PLANNER_CACHE:
                 self._planners.popitem(last=False)

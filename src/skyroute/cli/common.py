@@ -45,6 +45,7 @@ __all__ = [
     "finite_arg",
     "is_saved_build",
     "join_negative_coordinates",
+    "landmarks_arg",
     "load_map",
     "load_map_with_airspace",
     "missing_extra",
@@ -162,6 +163,19 @@ def finite_arg(name: str) -> Callable[[str], float]:
         return v
 
     return conv
+
+
+def landmarks_arg(text: str) -> int:
+    """An argparse ``type`` for ``--landmarks K``: an integer from 0 (none) to 64."""
+    try:
+        v = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"--landmarks must be an integer from 0 (none) to 64, got {text!r}"
+        ) from exc
+    if not 0 <= v <= 64:
+        raise argparse.ArgumentTypeError(f"--landmarks must be an integer from 0 (none) to 64, got {text!r}")
+    return v
 
 
 def count_arg(text: str) -> int:

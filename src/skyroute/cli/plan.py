@@ -24,6 +24,7 @@ from skyroute.cli.common import (
     field_summary,
     finite_arg,
     is_saved_build,
+    landmarks_arg,
     load_map,
     load_map_with_airspace,
     nonnegative_arg,
@@ -107,6 +108,17 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("map", metavar="MAP")
     add_map_options(p, altitude_required=True)
     p.add_argument("-o", "--output", required=True, help="output file (.skyroute)")
+    p.add_argument(
+        "--landmarks", type=landmarks_arg, default=0, metavar="K",
+        help="also compute K ALT landmarks (1-64; default 0: none) and store them in the build: exact "
+             "queries on it (plan, batch, serve) are then much faster on long routes; 2 B per leaf "
+             "and landmark. They serve the objective cost at one risk weight (--risk-weight)",
+    )  # fmt: skip
+    p.add_argument(
+        "--risk-weight", type=nonnegative_arg("--risk-weight"), default=None, metavar="W",
+        help="the risk weight the landmarks are for (with --landmarks; default "
+             f"{DEFAULT_RISK_WEIGHT:g}, as `skyroute plan`): plans at another weight do without them",
+    )  # fmt: skip
     p.set_defaults(run=cmd_build)
 
 
@@ -267,8 +279,9 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         print(heights, file=sys.stderr if args.output == "-" else sys.stdout)
     refine = not args.no_refine and not args.no_smooth and args.cost == "objective"
     planner = skyroute.Planner(
-        dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine
-    )
+        dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine,
+        landmarks=_build_landmarks(city, dec, risk_weight=args.risk_weight, cost=args.cost),
+    )  # fmt: skip
     try:
         route = planner.plan_via(
             pts, smooth=not args.no_smooth, snap_m=args.snap, suboptimality=args.suboptimality
@@ -399,6 +412,18 @@ def _emit(
         print(f"wrote {args.output}")
 
 
+def _build_landmarks(city: Any, dec: Any, *, risk_weight: float, cost: str) -> Any:
+    """A saved build's landmarks for a planner on its decomposition at ``risk_weight`` and ``cost``, or None.
+
+    See :meth:`~skyroute.decomposition.SavedBuild.landmarks_for` (it logs why it gives none).
+    """
+    from skyroute.decomposition import SavedBuild
+
+    if not isinstance(city, SavedBuild) or dec is not city.decomposition:
+        return None
+    return city.landmarks_for(risk_weight, cost=cost)
+
+
 def _refuse_repeated_points(names: list[str], texts: list[str], pts: list[NDArray[np.float64]]) -> None:
     for i in range(1, len(pts)):
         if np.array_equal(pts[i], pts[i - 1]):
@@ -486,13 +511,31 @@ def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
     check_output_path(args.output, inputs=[args.map, getattr(args, "restrictions", None)])
     if args.output == "-":
         raise InvalidInputError("-o -: a saved build is a binary file; give a file name")
+    if args.risk_weight is not None and not args.landmarks:
+        raise InvalidInputError(
+            "--risk-weight is the risk weight the build's landmarks are computed for: give --landmarks K "
+            "too (plans choose their own risk weight)"
+        )
+    weight = DEFAULT_RISK_WEIGHT if args.risk_weight is None else float(args.risk_weight)
     t0 = time.perf_counter()
     city, dec = load_map(args, progress)
     t1 = time.perf_counter()
     heights = describe_heights(city)
     if heights and not args.quiet:
         print(heights)
-    build_file.save_build(args.output, city, dec)
+    lm = None
+    if args.landmarks:
+        if not args.quiet:
+            print(
+                f"computing {args.landmarks} landmarks over {len(dec)} leaves (risk weight {weight:g}) ...",
+                file=sys.stderr, flush=True,
+            )  # fmt: skip
+        # the planner's own computation (its graph, weights and cost): the fingerprint plans check
+        lm = skyroute.Planner(dec, risk_weight=weight, landmarks=args.landmarks).landmarks
+    t_lm = time.perf_counter()
+    build_file.save_build(
+        args.output, city, dec, landmarks=lm, landmarks_risk_weight=None if lm is None else weight
+    )
     t2 = time.perf_counter()
     if not args.quiet:
         st = dec.stats()
@@ -503,9 +546,15 @@ def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
         )
         counts = np.bincount(dec.level.astype(np.int64), minlength=dec.depth + 1)
         print("  leaves by level: " + ", ".join(f"{k}: {int(c)}" for k, c in enumerate(counts) if c))
+        if lm is not None:
+            print(
+                f"  landmarks: {lm.count} (risk weight {weight:g}), {t_lm - t1:.2f} s, "
+                f"{lm.levels.nbytes / 2**20:.1f} MiB ({2 * lm.count} B per leaf)"
+            )
         print(
             f"  time: map + decomposition {t1 - t0:.2f} s (decomposition {dec.build_s:.2f} s), "
-            f"write {t2 - t1:.2f} s; peak memory {peak_rss_bytes() / 2**30:.2f} GiB"
+            + (f"landmarks {t_lm - t1:.2f} s, " if lm is not None else "")
+            + f"write {t2 - t_lm:.2f} s; peak memory {peak_rss_bytes() / 2**30:.2f} GiB"
         )
     return EXIT_OK
 

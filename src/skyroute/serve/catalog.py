@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 import skyroute
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
-from skyroute.decomposition import Decomposition
+from skyroute.decomposition import Decomposition, SavedBuild
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.city_map import CityMap
 from skyroute.route.verify import RouteVerification, verify_route
@@ -153,7 +153,12 @@ class ServedMap:
             )
         if not self.name:
             self.name = str(getattr(self.geo, "name", None) or self.map_id)
-        self._static = AirspaceView(0, self.decomposition, self.geo.field)
+        build = (
+            self.geo
+            if isinstance(self.geo, SavedBuild) and self.geo.decomposition is self.decomposition
+            else None
+        )
+        self._static = AirspaceView(0, self.decomposition, self.geo.field, build=build)
         if isinstance(self.geo, CityMap):
             self._zones = LiveZones(self.geo, self.decomposition, store=self.zone_store)
 

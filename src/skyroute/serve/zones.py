@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError, SkyrouteError
 from skyroute.common.atomic import atomic_write_text
+from skyroute.decomposition.build_file import SavedBuild
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.field.risk_field import RiskField
 from skyroute.field.unit import Unit
@@ -195,6 +196,9 @@ class AirspaceView:
     adjacency
         The decomposition's leaf adjacency when already known (the live
         airspace patches it), else None (each planner builds it).
+    build
+        The saved build whose decomposition this view plans on, or None: its landmarks go to
+        the planners they serve (:meth:`~skyroute.decomposition.SavedBuild.landmarks_for`).
     """
 
     version: int
@@ -204,19 +208,30 @@ class AirspaceView:
     zones: tuple[str, ...] = ()
     at: dt.datetime | None = None
     adjacency: Adjacency | None = None
+    build: SavedBuild | None = dataclasses.field(default=None, repr=False)
     _planners: OrderedDict[float, Planner] = dataclasses.field(default_factory=OrderedDict, repr=False)
     _maps: dict[int, Any] = dataclasses.field(default_factory=dict, repr=False)
     _lock: threading.Lock = dataclasses.field(default_factory=threading.Lock, repr=False)
 
+    def __post_init__(self) -> None:
+        if self.build is not None and self.build.decomposition is not self.decomposition:
+            raise InvalidInputError("build must be the saved build whose decomposition the view holds")
+
     def planner(self, risk_weight: float) -> Planner:
-        """``Planner(decomposition, risk_weight=w, field=field)``, built once per weight (LRU of 8)."""
+        """``Planner(decomposition, risk_weight=w, field=field)``, built once per weight (LRU of 8).
+
+        With ``build``, its landmarks when they are for ``w``, as ``skyroute plan`` on the build.
+        """
         w = float(risk_weight)
         with self._lock:
             p = self._planners.get(w)
             if p is not None:
                 self._planners.move_to_end(w)
                 return p
-        p = Planner(self.decomposition, risk_weight=w, field=self.field, adjacency=self.adjacency)
+        lm = self.build.landmarks_for(w) if self.build is not None else None
+        p = Planner(
+            self.decomposition, risk_weight=w, field=self.field, adjacency=self.adjacency, landmarks=lm
+        )
         with self._lock:
             self._planners[w] = p
             while len(self._planners) > _PLANNER_CACHE:
