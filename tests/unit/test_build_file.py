@@ -836,3 +836,23 @@ def test_a_saved_build_saves_again_with_its_landmarks(lm_scene, lm_build, tmp_pa
     c = load_build(again)
     np.testing.assert_array_equal(c.landmarks.levels, b.landmarks.levels)
     assert c.landmarks_risk_weight == 6.0
+
+
+def test_the_landmark_member_is_hashed_in_blocks(lm_scene, tmp_path, monkeypatch):
+    """Block digests (several blocks, a short last one): round trip, and a change in any block is caught."""
+    field, dec, lm = lm_scene
+    monkeypatch.setattr(build_file, "_HASH_BLOCK", 1000)  # 16 KB of levels: 17 blocks, the last short
+    path = tmp_path / "blocks.skyroute"
+    save_build(path, _city(field), dec, landmarks=lm, landmarks_risk_weight=6.0)
+    np.testing.assert_array_equal(load_build(path).landmarks.levels, lm.levels)
+    members = _members(path)
+    for byte in (10, 5000, lm.levels.nbytes - 1):  # first, a middle and the last block
+        levels = np.array(lm.levels)
+        levels.view(np.uint8).reshape(-1)[byte] ^= 1
+        members[LANDMARKS_MEMBER] = _npy(levels)
+        _write_zip(path, members)
+        _expect_bad_build(path, f"integrity check failed: {LANDMARKS_MEMBER} changed")
+    monkeypatch.setattr(build_file, "_HASH_BLOCK", 1 << 25)  # another block size: another digest
+    members[LANDMARKS_MEMBER] = _npy(lm.levels)
+    _write_zip(path, members)
+    _expect_bad_build(path, f"integrity check failed: {LANDMARKS_MEMBER} changed")
