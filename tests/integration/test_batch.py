@@ -74,13 +74,17 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     dec = skyroute.decompose(city.field, min_cell_m=2.0)
     build = d / "town.skyroute"
     save_build(build, city, dec)
+    # the same build with 4 landmarks (for the default risk weight), as `skyroute build --landmarks 4`
+    lm_build = d / "town-lm.skyroute"
+    lm = skyroute.Planner(dec, landmarks=4).landmarks
+    save_build(lm_build, city, dec, landmarks=lm, landmarks_risk_weight=DEFAULT_RISK_WEIGHT)
     # a tampered build: the field holds a wall the decomposition does not know about
     wall_map = d / "walled.geojson"
     _write_map(wall_map, extra=[shapely.box(-2, -190, 2, 190)])
     walled = skyroute.load_city(wall_map, altitude_m=ALTITUDE_M, center=CENTER, radius_m=200.0)
     tampered = d / "tampered.skyroute"
     save_build(tampered, walled, dec)
-    return {"dir": d, "map": map_path, "build": build, "tampered": tampered}
+    return {"dir": d, "map": map_path, "build": build, "lm_build": lm_build, "tampered": tampered}
 
 
 def _requests() -> list[BatchRequest]:
@@ -129,9 +133,12 @@ def _reference(
         if r.error is not None:
             out.append(None)
             continue
-        # as `skyroute plan --risk-weight W` plans on the build: the objective, refined against its field
+        # as `skyroute plan --risk-weight W` plans on the build: the objective, refined against its
+        # field, with the build's landmarks where they are for W
         w = DEFAULT_RISK_WEIGHT if r.risk_weight is None else r.risk_weight
-        planner = skyroute.Planner(b.decomposition, risk_weight=w, field=b.field)
+        planner = skyroute.Planner(
+            b.decomposition, risk_weight=w, field=b.field, landmarks=b.landmarks_for(w)
+        )
         try:
             route = planner.plan_via([b.to_local(np.array(p)) for p in r.points], suboptimality=suboptimality)
         except skyroute.SkyrouteError:
@@ -262,6 +269,17 @@ def test_ray_engine_matches_planner_in_order(scene: dict[str, Path], ray_instanc
     assert [r.status for r in results2] == [r.status for r in results[:4]]
     assert ray_instance.is_initialized()
     assert len(seen[0].worker_memory) >= 1  # type: ignore[attr-defined]
+
+
+def test_engines_plan_with_the_landmarks_of_a_build(scene: dict[str, Path], ray_instance) -> None:  # type: ignore[no-untyped-def]
+    """A build with landmarks: local worker processes and Ray actors plan as the planner with them."""
+    assert load_build(scene["lm_build"]).landmarks is not None
+    reqs = _requests()
+    ref = _reference(scene["lm_build"], reqs)
+    _check_against_reference(plan_batch(reqs, scene["lm_build"], workers=2, chunk_size=3), reqs, ref)
+    _check_against_reference(
+        plan_batch(reqs, scene["lm_build"], engine="ray", workers=2, chunk_size=4), reqs, ref
+    )
 
 
 # -- CLI, output files and resume -------------------------------------------------

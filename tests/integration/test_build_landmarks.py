@@ -146,3 +146,13 @@ def test_cli_batch_and_service_plan_the_same_route_on_a_landmark_build(
         np.testing.assert_array_equal(res.lonlat, cli)
         np.testing.assert_array_equal(from_parts.lonlat, cli)
         np.testing.assert_array_equal(service.waypoints_lonlat, cli)
+
+
+def test_a_view_takes_landmarks_only_from_the_build_it_plans_on(builds: dict[str, Path]) -> None:
+    from skyroute.serve.zones import AirspaceView
+
+    lm, plain = load_build(builds["lm"]), load_build(builds["plain"])
+    with pytest.raises(skyroute.InvalidInputError, match="whose decomposition the view holds"):
+        AirspaceView(0, plain.decomposition, plain.field, build=lm)
+    assert AirspaceView(0, lm.decomposition, lm.field, build=lm).planner(6.0).landmarks is lm.landmarks
+    assert AirspaceView(0, lm.decomposition, lm.field).planner(6.0).landmarks is None
