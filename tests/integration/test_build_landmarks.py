@@ -47,6 +47,11 @@ def test_build_stores_the_landmarks_and_says_so(builds: dict[str, Path], capsys,
     np.testing.assert_array_equal(b.decomposition.zones, plain.decomposition.zones)  # the same build
     # the fingerprint is the planner's own: a planner at the default weight takes them as they are
     assert skyroute.Planner(b.decomposition, landmarks=b.landmarks).landmarks is b.landmarks
+    # computed a few at a time (for the progress bar), they are the planner's own, bit for bit
+    own = skyroute.Planner(b.decomposition, landmarks=4).landmarks
+    np.testing.assert_array_equal(b.landmarks.levels, own.levels)
+    np.testing.assert_array_equal(b.landmarks.step_m, own.step_m)
+    np.testing.assert_array_equal(b.landmarks.leaves, own.leaves)
     out = tmp_path / "w.skyroute"
     argv = ["build", str(default_map_path()), *MAP, "--landmarks", "2", "--risk-weight", "25", "-o", str(out)]
     assert main(argv) == 0
