@@ -267,15 +267,15 @@ def bidirectional_kernel(  # type: ignore[no-untyped-def]
         top_r = heap_r[0][0]
         if top_f + top_r >= mu + slack + 1e-12 * abs(mu):
             break
-        fwd = top_f <= top_r
-        if fwd:
-            _, _, node, gp = heapq.heappop(heap_f)
-            if gp > g_f[node]:  # stale: a cheaper entry was pushed later
-                continue
+        if top_f <= top_r:  # this side's labels (o) and the other side's (x)
+            heap, g_o, seen_o, st_o, par_o, sign = heap_f, g_f, seen_f, stamp_f, parent_f, 1.0
+            g_x, seen_x, st_x = g_r, seen_r, stamp_r
         else:
-            _, _, node, gp = heapq.heappop(heap_r)
-            if gp > g_r[node]:
-                continue
+            heap, g_o, seen_o, st_o, par_o, sign = heap_r, g_r, seen_r, stamp_r, parent_r, -1.0
+            g_x, seen_x, st_x = g_f, seen_f, stamp_f
+        _, _, node, gp = heapq.heappop(heap)
+        if gp > g_o[node]:  # stale: a cheaper entry was pushed later
+            continue
         expanded += 1
         if implicit:
             q0 = np.int64(0)
@@ -291,45 +291,23 @@ def bidirectional_kernel(  # type: ignore[no-untyped-def]
         for q in range(q0, q1):
             nb = np.int64(nbuf[q]) if implicit else np.int64(indices[q])
             cand = gp + _edge_weight(mode, weights, q, scale, level, depth, unit, centers, node, nb)
-            if fwd:
-                if seen_f[nb] == stamp_f:
-                    if cand >= g_f[nb]:
-                        continue
-                    p = pot[nb]
-                elif seen_r[nb] == stamp_r:
-                    p = pot[nb]
-                else:
-                    p = _average_potential(
-                        nb, centers, sx, sy, gx, gy, h_scale, lm, cols, steps, start_levels, goal_levels
-                    )
-                    pot[nb] = p
-                seen_f[nb] = stamp_f
-                g_f[nb] = cand
-                parent_f[nb] = node
-                heapq.heappush(heap_f, (cand + p, np.int64(counter), nb, cand))
-                if seen_r[nb] == stamp_r and cand + g_r[nb] < mu:
-                    mu = cand + g_r[nb]
-                    meet = nb
+            if seen_o[nb] == st_o:
+                if cand >= g_o[nb]:
+                    continue
+                p = pot[nb]
+            elif seen_x[nb] == st_x:
+                p = pot[nb]
             else:
-                if seen_r[nb] == stamp_r:
-                    if cand >= g_r[nb]:
-                        continue
-                    p = pot[nb]
-                elif seen_f[nb] == stamp_f:
-                    p = pot[nb]
-                else:
-                    p = _average_potential(
-                        nb, centers, sx, sy, gx, gy, h_scale, lm, cols, steps, start_levels, goal_levels
-                    )
-                    pot[nb] = p
-                seen_r[nb] = stamp_r
-                g_r[nb] = cand
-                parent_r[nb] = node
-                heapq.heappush(heap_r, (cand - p, np.int64(counter), nb, cand))
-                if seen_f[nb] == stamp_f and cand + g_f[nb] < mu:
-                    mu = cand + g_f[nb]
-                    meet = nb
+                p = _average_potential(nb, centers, *ends)
+                pot[nb] = p
+            seen_o[nb] = st_o
+            g_o[nb] = cand
+            par_o[nb] = node
+            heapq.heappush(heap, (cand + sign * p, np.int64(counter), nb, cand))
             counter += 1
+            if seen_x[nb] == st_x and cand + g_x[nb] < mu:
+                mu = cand + g_x[nb]
+                meet = nb
     if meet < 0:
         return np.empty(0, np.int64), math.inf, expanded
     n = 1
