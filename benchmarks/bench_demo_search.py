@@ -1,4 +1,4 @@
-"""Search time on the demo map with and without ALT landmarks (plain A* vs ``landmarks=16``).
+"""Search time on the demo map with and without ALT landmarks (plain A*, one-way and bidirectional ALT).
 
 Run: python benchmarks/bench_demo_search.py [--pairs 150] [--landmarks 16] [--seed 1]
 Setting: the map ``skyroute serve`` loads by default (embedded Helsinki, default altitude and
@@ -35,15 +35,17 @@ def main() -> None:
     plain = skyroute.Planner(dec)
     skyroute.Planner(dec, landmarks=2)  # compile the landmark kernels outside the timing
     t0 = time.perf_counter()
-    alt = skyroute.Planner(dec, landmarks=args.landmarks)
+    alt = skyroute.Planner(dec, landmarks=args.landmarks)  # bidirectional: the default with landmarks
     lm_s = time.perf_counter() - t0
+    one_way = skyroute.Planner(dec, landmarks=alt.landmarks, bidirectional=False)
     free = np.flatnonzero(np.asarray(dec.zones) != 0)
     centres = np.asarray(dec.centers)
     rng = np.random.default_rng(args.seed)
     pairs = [centres[rng.choice(free, 2, replace=False)] for _ in range(args.pairs)]
     print(f"demo map search: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; "
           f"{len(dec)} leaves; {args.landmarks} landmarks in {lm_s:.2f} s")  # fmt: skip
-    for name, planner in (("plain A*", plain), (f"ALT {args.landmarks}", alt)):
+    k = args.landmarks
+    for name, planner in (("plain A*", plain), (f"ALT {k} one-way", one_way), (f"ALT {k} both ways", alt)):
         for a, b in pairs[:5]:  # warm-up
             with contextlib.suppress(skyroute.SkyrouteError):
                 planner.plan(a, b, refine=False)
@@ -57,7 +59,7 @@ def main() -> None:
             times.append(time.perf_counter() - t)
             expanded.append(r.expanded)
         ms = np.array(times) * 1e3
-        print(f"  {name:10s}: {len(ms)} routes, median {np.median(ms):.2f} ms, mean {ms.mean():.2f} ms, "
+        print(f"  {name:17s}: {len(ms)} routes, median {np.median(ms):.2f} ms, mean {ms.mean():.2f} ms, "
               f"expanded median {np.median(expanded):.0f}")  # fmt: skip
 
 

@@ -559,44 +559,9 @@ def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
 
 
 def _compute_landmarks(dec: Any, count: int, *, risk_weight: float, progress: Progress | None) -> Any:
-    """What ``Planner(dec, risk_weight=w, landmarks=count).landmarks`` computes, with a progress bar.
-
-    The same boundary landmarks, objective cost and graph as the planner's defaults, computed a
-    few landmarks (one per core) at a time so the bar moves: each landmark's distances do not
-    depend on which others are computed with it, so the result is the planner's, bit for bit.
-    """
-    import os
-
-    from skyroute.decomposition.quadtree import IMPLICIT_GRAPH_MIN_LEAVES
-    from skyroute.graph.adjacency import adjacency, implicit_adjacency
-    from skyroute.graph.cost import objective_edge_weights, objective_scale
-    from skyroute.graph.landmarks import Landmarks, boundary_landmarks, landmarks
-    from skyroute.route.planner import STORED_WEIGHTS_MAX_EDGES
-
-    scale = objective_scale(dec, risk_weight=risk_weight)
-    weights = None
-    if len(dec) < IMPLICIT_GRAPH_MIN_LEAVES:
-        graph: Any = adjacency(dec)
-        if graph.n_edges <= STORED_WEIGHTS_MAX_EDGES:
-            weights = objective_edge_weights(dec, graph, scale)
-    else:
-        graph = implicit_adjacency(dec)
-    sources = boundary_landmarks(dec, count)
-    k, per = len(sources), max(1, os.cpu_count() or 1)
-    levels = np.empty((len(dec), k), dtype=np.uint16)
-    steps = np.empty(k, dtype=np.float64)
+    """What ``Planner(dec, risk_weight=w, landmarks=count)`` computes (its graph and cost), with a bar."""
     update = progress.levels("landmarks") if progress is not None else None
-    fingerprint = ""
-    for i in range(0, k, per):
-        part = landmarks(dec, scale, graph=graph, weights=weights, sources=sources[i : i + per])
-        levels[:, i : i + per] = part.levels
-        steps[i : i + per] = part.step_m
-        fingerprint = part.fingerprint
-        if update is not None:
-            update(min(i + per, k), k)
-    for a in (levels, steps):
-        a.setflags(write=False)
-    return Landmarks(leaves=sources, levels=levels, step_m=steps, fingerprint=fingerprint)
+    return skyroute.Planner(dec, risk_weight=risk_weight).compute_landmarks(count, progress=update)
 
 
 def cmd_info(args: argparse.Namespace, progress: Progress) -> int:

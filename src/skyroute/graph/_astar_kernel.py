@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
@@ -10,6 +9,7 @@ from numba import njit
 
 from skyroute.graph._adjacency_kernel import free_neighbours
 from skyroute.graph._cost_kernel import half_side, objective_weight, paper_weight
+from skyroute.graph._heap_kernel import heap_grow, heap_pop, heap_push
 from skyroute.graph._landmarks_kernel import UNREACHED, landmark_bound
 
 __all__ = ["MODE_OBJECTIVE", "MODE_PAPER", "MODE_STORED", "astar_kernel", "bidirectional_kernel"]
@@ -20,6 +20,8 @@ MODE_PAPER = 1
 """Edge weights computed in the search: ``scale[b] |c_a - c_b|``."""
 MODE_OBJECTIVE = 2
 """Edge weights computed in the search: ``scale[a] |c_a - p| + scale[b] |p - c_b|``."""
+
+_HEAP_ROWS = 1024  # initial queue capacity (doubled when full)
 
 
 @njit(cache=True, nogil=True)
@@ -71,13 +73,18 @@ def astar_kernel(  # type: ignore[no-untyped-def]
         h0 = _with_landmarks(h0, lm, lm_steps, lm_cols, start, goal_levels)
         if h0 == math.inf:  # the landmarks prove the goal unreachable
             return np.empty(0, np.int64), math.inf, 0
-    heap = [(h0, np.int64(0), np.int64(start))]
+    hp = np.empty((1, _HEAP_ROWS, 4), np.float64)
+    heap_push(hp, 0, 0, h0, 0.0, float(start), 0.0)
+    size = 1
     counter = 1
     expanded = 0
     found = False
     nbuf = np.empty(64 if implicit else 0, np.int32)
-    while len(heap) > 0:
-        f, _, node = heapq.heappop(heap)
+    while size > 0:
+        f = hp[0, 0, 0]
+        node = np.int64(hp[0, 0, 2])
+        heap_pop(hp, 0, size)
+        size -= 1
         gn = g[node]
         cx = centers[node, 0]
         cy = centers[node, 1]
@@ -131,7 +138,10 @@ def astar_kernel(  # type: ignore[no-untyped-def]
                     hh = _with_landmarks(hh, lm, lm_steps, lm_cols, nb, goal_levels)
                     if hh == math.inf:
                         continue
-                heapq.heappush(heap, (cand + hh, np.int64(counter), nb))
+                if size == hp.shape[1]:
+                    hp = heap_grow(hp)
+                heap_push(hp, 0, size, cand + hh, float(counter), float(nb), 0.0)
+                size += 1
                 counter += 1
     if not found:
         return np.empty(0, np.int64), math.inf, expanded
@@ -255,25 +265,30 @@ def bidirectional_kernel(  # type: ignore[no-untyped-def]
     g_r[goal] = 0.0
     parent_r[goal] = -1
     seen_r[goal] = stamp_r
-    heap_f = [(p0, np.int64(0), np.int64(start), 0.0)]
-    heap_r = [(-p1, np.int64(1), np.int64(goal), 0.0)]
+    hp = np.empty((2, _HEAP_ROWS, 4), np.float64)  # plane 0 forward, 1 reverse
+    heap_push(hp, 0, 0, p0, 0.0, float(start), 0.0)
+    heap_push(hp, 1, 0, -p1, 1.0, float(goal), 0.0)
+    sizes = np.ones(2, np.int64)
     counter = 2
     expanded = 0
     mu = math.inf
     meet = np.int64(-1)
     nbuf = np.empty(64 if implicit else 0, np.int32)
-    while len(heap_f) > 0 and len(heap_r) > 0:
-        top_f = heap_f[0][0]
-        top_r = heap_r[0][0]
+    while sizes[0] > 0 and sizes[1] > 0:
+        top_f = hp[0, 0, 0]
+        top_r = hp[1, 0, 0]
         if top_f + top_r >= mu + slack + 1e-12 * abs(mu):
             break
         if top_f <= top_r:  # this side's labels (o) and the other side's (x)
-            heap, g_o, seen_o, st_o, par_o, sign = heap_f, g_f, seen_f, stamp_f, parent_f, 1.0
+            side, g_o, seen_o, st_o, par_o, sign = 0, g_f, seen_f, stamp_f, parent_f, 1.0
             g_x, seen_x, st_x = g_r, seen_r, stamp_r
         else:
-            heap, g_o, seen_o, st_o, par_o, sign = heap_r, g_r, seen_r, stamp_r, parent_r, -1.0
+            side, g_o, seen_o, st_o, par_o, sign = 1, g_r, seen_r, stamp_r, parent_r, -1.0
             g_x, seen_x, st_x = g_f, seen_f, stamp_f
-        _, _, node, gp = heapq.heappop(heap)
+        node = np.int64(hp[side, 0, 2])
+        gp = hp[side, 0, 3]
+        heap_pop(hp, side, sizes[side])
+        sizes[side] -= 1
         if gp > g_o[node]:  # stale: a cheaper entry was pushed later
             continue
         expanded += 1
@@ -303,7 +318,10 @@ def bidirectional_kernel(  # type: ignore[no-untyped-def]
             seen_o[nb] = st_o
             g_o[nb] = cand
             par_o[nb] = node
-            heapq.heappush(heap, (cand + sign * p, np.int64(counter), nb, cand))
+            if sizes[side] == hp.shape[1]:
+                hp = heap_grow(hp)
+            heap_push(hp, side, sizes[side], cand + sign * p, float(counter), float(nb), cand)
+            sizes[side] += 1
             counter += 1
             if seen_x[nb] == st_x and cand + g_x[nb] < mu:
                 mu = cand + g_x[nb]

@@ -33,9 +33,11 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import threading
 import time
 import zipfile
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import numpy as np
@@ -254,6 +256,7 @@ def landmarks(
     weights: NDArray[np.float64] | None = None,
     sources: NDArray[np.integer] | None = None,
     threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Landmarks:
     """Distances from ``count`` boundary landmarks to every leaf under the objective cost.
 
@@ -276,6 +279,9 @@ def landmarks(
     threads
         Worker threads (the Dijkstra kernel releases the GIL); default one per CPU. The
         result does not depend on it.
+    progress
+        Called as ``progress(done, total)`` in the calling thread after each landmark's
+        distances (for a progress bar).
 
     Returns
     -------
@@ -336,21 +342,25 @@ def landmarks(
     centers, level, depth, unit = dec.centers, dec.level, np.int64(dec.depth), float(dec.unit_m)
     t0 = time.perf_counter()
 
-    def work(cols: list[int]) -> None:
-        dist = np.empty(n, dtype=np.float64)
-        for c in cols:
-            reached = dijkstra_kernel(
-                indptr, indices, w, scale, level, depth, unit, centers, np.int64(src[c]), dist, *extra
-            )
-            steps[c] = quantise_kernel(dist, levels, np.int64(c))
-            log.debug("landmark %d (leaf %d): %d leaves reached", c, src[c], reached)
+    local = threading.local()
+
+    def work(c: int) -> None:
+        dist = getattr(local, "dist", None)
+        if dist is None:  # one distance buffer per worker thread
+            dist = local.dist = np.empty(n, dtype=np.float64)
+        reached = dijkstra_kernel(
+            indptr, indices, w, scale, level, depth, unit, centers, np.int64(src[c]), dist, *extra
+        )
+        steps[c] = quantise_kernel(dist, levels, np.int64(c))
+        log.debug("landmark %d (leaf %d): %d leaves reached", c, src[c], reached)
 
     n_threads = max(1, min(k, threads if threads is not None else (os.cpu_count() or 1)))
-    if n_threads == 1:
-        work(list(range(k)))
-    else:
-        with ThreadPoolExecutor(max_workers=n_threads) as pool:
-            list(pool.map(work, [list(range(i, k, n_threads)) for i in range(n_threads)]))
+    with ThreadPoolExecutor(max_workers=n_threads) as pool:
+        futures = [pool.submit(work, c) for c in range(k)]
+        for done, fut in enumerate(as_completed(futures), start=1):
+            fut.result()
+            if progress is not None:
+                progress(done, k)
     levels.setflags(write=False)
     steps.setflags(write=False)
     src.setflags(write=False)

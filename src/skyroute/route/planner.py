@@ -9,7 +9,7 @@ import dataclasses
 import functools
 import logging
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -238,11 +238,7 @@ class Planner:
             self.weights  # noqa: B018 - built now, not in the first query
         t_lm = time.perf_counter()
         if isinstance(landmarks, int):
-            g_obj = self._implicit if self._implicit is not None else self.adjacency
-            landmarks = build_landmarks(
-                decomposition, self._scale, count=landmarks, graph=g_obj,
-                weights=self.weights if self._store_weights else None,
-            )  # fmt: skip
+            landmarks = self.compute_landmarks(landmarks)
         elif isinstance(landmarks, Landmarks) and landmarks.fingerprint != cost_fingerprint(
             decomposition, self._scale
         ):
@@ -257,6 +253,27 @@ class Planner:
         log.info(
             "graph (%s): %d leaves, %s edges, %.3f s", graph, len(decomposition),
             "implicit" if self._adjacency is None else self._adjacency.n_edges, self.build_s,
+        )  # fmt: skip
+
+    def compute_landmarks(
+        self, count: int, *, progress: Callable[[int, int], None] | None = None
+    ) -> Landmarks:
+        """ALT landmarks for this planner's graph and objective cost (what ``landmarks=count`` computes).
+
+        ``count`` boundary landmarks (1 to 64, :func:`~skyroute.graph.landmarks.landmarks`) over
+        the planner's own graph (CSR or implicit) and stored weights, if any; ``progress(done,
+        total)`` is called after each landmark. The result can be saved with a build
+        (``skyroute build --landmarks``) and given to planners of the same decomposition and
+        risk weight (``landmarks=``). Does not change this planner.
+        """
+        if self.cost != "objective":
+            raise InvalidInputError(
+                f"landmarks need the 'objective' cost (symmetric edges), got cost {self.cost!r}"
+            )
+        g_obj = self._implicit if self._implicit is not None else self.adjacency
+        return build_landmarks(
+            self.decomposition, self._scale, count=count, graph=g_obj,
+            weights=self.weights if self._store_weights else None, progress=progress,
         )  # fmt: skip
 
     @property
