@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
@@ -10,6 +9,7 @@ from numba import njit
 
 from skyroute.graph._adjacency_kernel import free_neighbours
 from skyroute.graph._cost_kernel import half_side, objective_weight
+from skyroute.graph._heap_kernel import heap_grow, heap_pop, heap_push
 
 __all__ = [
     "MAX_LEVEL",
@@ -41,12 +41,17 @@ def dijkstra_kernel(  # type: ignore[no-untyped-def]
     """
     dist[:] = math.inf
     dist[source] = 0.0
-    heap = [(0.0, np.int64(source))]
+    hp = np.empty((1, 1024, 4), np.float64)  # rows (d, node, node, 0): heapq's (d, node) order
+    heap_push(hp, 0, 0, 0.0, float(source), float(source), 0.0)
+    size = 1
     settled = 0
     stored = weights.shape[0] > 0
     nbuf = np.empty(64 if implicit else 0, np.int32)
-    while len(heap) > 0:
-        d, node = heapq.heappop(heap)
+    while size > 0:
+        d = hp[0, 0, 0]
+        node = np.int64(hp[0, 0, 2])
+        heap_pop(hp, 0, size)
+        size -= 1
         if d > dist[node]:  # stale: settled through a cheaper entry
             continue
         settled += 1
@@ -74,7 +79,10 @@ def dijkstra_kernel(  # type: ignore[no-untyped-def]
                 c = d + objective_weight(cx, cy, hn, sn, centers[nb, 0], centers[nb, 1], hb, scale[nb])
             if c < dist[nb]:
                 dist[nb] = c
-                heapq.heappush(heap, (c, nb))
+                if size == hp.shape[1]:
+                    hp = heap_grow(hp)
+                heap_push(hp, 0, size, c, float(nb), float(nb), 0.0)
+                size += 1
     return settled
 
 
