@@ -285,6 +285,51 @@ def ellipse_box_m(xmin, ymin, xmax, ymax, e, w00, w01, w11):  # type: ignore[no-
     return max(m1, m2)
 
 
+@njit(cache=True, inline="always")
+def _ellipses_m(xmin, ymin, xmax, ymax, u, w, ell, unit_ell):  # type: ignore[no-untyped-def]
+    """Smallest whitened d~^2 from the square to unit ``u``'s ellipses; -1 when the square meets one."""
+    best = np.inf
+    for j in range(unit_ell[u], unit_ell[u + 1]):
+        if ellipse_meets_box(xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M, ell[j]):
+            return -1.0
+        m = ellipse_box_m(xmin, ymin, xmax, ymax, ell[j], w[u, 0], w[u, 1], w[u, 2])
+        if m < best:
+            best = m
+    return best
+
+
+@njit(cache=True, inline="always")
+def _whiten_corners(xmin, ymin, xmax, ymax, w00, w01, w11, qx, qy):  # type: ignore[no-untyped-def]
+    """Write the whitened corners of the square, in order (a parallelogram), to ``qx``, ``qy``."""
+    for k in range(4):
+        x = xmin if (k == 0 or k == 3) else xmax
+        y = ymin if k < 2 else ymax
+        qx[k] = w00 * x + w01 * y
+        qy[k] = w01 * x + w11 * y
+
+
+@njit(cache=True, inline="always")
+def _seg_square_d2(x1, y1, x2, y2, w00, w01, w11, qx, qy):  # type: ignore[no-untyped-def]
+    """Whitened squared distances between a segment and the whitened square's boundary.
+
+    Returns ``(ends, edges)``: the smallest over the segment's two ends to the square's
+    edges, and over the square's corners to the segment (their minimum is the distance
+    when the two do not cross; crossing is tested before, in unwhitened coordinates).
+    """
+    a1 = w00 * x1 + w01 * y1
+    b1 = w01 * x1 + w11 * y1
+    a2 = w00 * x2 + w01 * y2
+    b2 = w01 * x2 + w11 * y2
+    ends = np.inf
+    edges = np.inf
+    for e in range(4):
+        f = (e + 1) % 4
+        ends = min(ends, _pt_seg_d2(a1, b1, qx[e], qy[e], qx[f], qy[f]))
+        ends = min(ends, _pt_seg_d2(a2, b2, qx[e], qy[e], qx[f], qy[f]))
+        edges = min(edges, _pt_seg_d2(qx[e], qy[e], a1, b1, a2, b2))
+    return ends, edges
+
+
 @njit(cache=True)
 def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Minimum over the closed square of the unit's true d~^2; -1 when the square meets it."""
@@ -292,27 +337,18 @@ def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, u
     xmax = cx + half
     ymin = cy - half
     ymax = cy + half
-    ell_best = np.inf
-    for j in range(unit_ell[u], unit_ell[u + 1]):
-        if ellipse_meets_box(xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M, ell[j]):
-            return -1.0
-        m = ellipse_box_m(xmin, ymin, xmax, ymax, ell[j], w[u, 0], w[u, 1], w[u, 2])
-        if m < ell_best:
-            ell_best = m
+    ell_best = _ellipses_m(xmin, ymin, xmax, ymax, u, w, ell, unit_ell)
+    if ell_best < 0.0:
+        return -1.0
     for p in range(unit_part[u], unit_part[u + 1]):
         if point_in_part(cx, cy, seg, part_seg[p, 0], part_seg[p, 1]):
             return -1.0
     w00 = w[u, 0]
     w01 = w[u, 1]
     w11 = w[u, 2]
-    # whitened corners of the square, in order (a parallelogram)
     qx = np.empty(4)
     qy = np.empty(4)
-    for k in range(4):
-        x = xmin if (k == 0 or k == 3) else xmax
-        y = ymin if k < 2 else ymax
-        qx[k] = w00 * x + w01 * y
-        qy[k] = w01 * x + w11 * y
+    _whiten_corners(xmin, ymin, xmax, ymax, w00, w01, w11, qx, qy)
     best = np.inf
     for k in range(unit_seg[u], unit_seg[u + 1]):
         x1 = seg[k, 0]
@@ -321,21 +357,8 @@ def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, u
         y2 = seg[k, 3]
         if _seg_hits_box(x1, y1, x2, y2, xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M):
             return -1.0
-        a1 = w00 * x1 + w01 * y1
-        b1 = w01 * x1 + w11 * y1
-        a2 = w00 * x2 + w01 * y2
-        b2 = w01 * x2 + w11 * y2
-        for e in range(4):
-            f = (e + 1) % 4
-            d = _pt_seg_d2(a1, b1, qx[e], qy[e], qx[f], qy[f])
-            if d < best:
-                best = d
-            d = _pt_seg_d2(a2, b2, qx[e], qy[e], qx[f], qy[f])
-            if d < best:
-                best = d
-            d = _pt_seg_d2(qx[e], qy[e], a1, b1, a2, b2)
-            if d < best:
-                best = d
+        ends, edges = _seg_square_d2(x1, y1, x2, y2, w00, w01, w11, qx, qy)
+        best = min(best, ends, edges)
     return min(best, ell_best)
 
 

@@ -28,11 +28,11 @@ from numba import njit
 from skyroute.decomposition._kernels import (
     _EPS_M,
     _bin,
-    _pt_seg_d2,
+    _ellipses_m,
     _seg_hits_box,
+    _seg_square_d2,
+    _whiten_corners,
     classify_cell,
-    ellipse_box_m,
-    ellipse_meets_box,
     is_leaf,
     unit_contains_cell,
 )
@@ -91,13 +91,9 @@ def _exact_m_culled(  # type: ignore[no-untyped-def]
     xmax = cx + half
     ymin = cy - half
     ymax = cy + half
-    ell_best = np.inf
-    for j in range(unit_ell[u], unit_ell[u + 1]):
-        if ellipse_meets_box(xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M, ell[j]):
-            return -1.0
-        m = ellipse_box_m(xmin, ymin, xmax, ymax, ell[j], w[u, 0], w[u, 1], w[u, 2])
-        if m < ell_best:
-            ell_best = m
+    ell_best = _ellipses_m(xmin, ymin, xmax, ymax, u, w, ell, unit_ell)
+    if ell_best < 0.0:
+        return -1.0
     if not outside:
         for p in range(unit_part[u], unit_part[u + 1]):
             if point_in_part(cx, cy, seg, part_seg[p, 0], part_seg[p, 1]):
@@ -105,11 +101,7 @@ def _exact_m_culled(  # type: ignore[no-untyped-def]
     w00 = w[u, 0]
     w01 = w[u, 1]
     w11 = w[u, 2]
-    for k in range(4):
-        x = xmin if (k == 0 or k == 3) else xmax
-        y = ymin if k < 2 else ymax
-        qx[k] = w00 * x + w01 * y
-        qy[k] = w01 * x + w11 * y
+    _whiten_corners(xmin, ymin, xmax, ymax, w00, w01, w11, qx, qy)
     best = np.inf
     near2 = (2.0 * _EPS_M) ** 2
     s0 = unit_seg[u]
@@ -135,22 +127,11 @@ def _exact_m_culled(  # type: ignore[no-untyped-def]
                 continue
             if _seg_hits_box(x1, y1, x2, y2, xmin - _EPS_M, ymin - _EPS_M, xmax + _EPS_M, ymax + _EPS_M):
                 return -1.0
-            a1 = w00 * x1 + w01 * y1
-            b1 = w01 * x1 + w11 * y1
-            a2 = w00 * x2 + w01 * y2
-            b2 = w01 * x2 + w11 * y2
-            for e in range(4):
-                f = (e + 1) % 4
-                d = _pt_seg_d2(a1, b1, qx[e], qy[e], qx[f], qy[f])
-                if d < best:
-                    best = d
-                d = _pt_seg_d2(a2, b2, qx[e], qy[e], qx[f], qy[f])
-                if d < best:
-                    best = d
-                d = _pt_seg_d2(qx[e], qy[e], a1, b1, a2, b2)
-                if d < best:
-                    best = d
-                    hint[0] = k - s0
+            ends, edges = _seg_square_d2(x1, y1, x2, y2, w00, w01, w11, qx, qy)
+            best = min(best, ends)
+            if edges < best:
+                best = edges
+                hint[0] = k - s0
     return min(best, ell_best)
 
 
