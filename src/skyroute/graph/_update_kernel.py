@@ -99,6 +99,16 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
     return indptr, old_of_new, removed, row_at, row_len, buf[:used], n_dirty
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _row_shift(a, b, old_indices, removed, kept):  # type: ignore[no-untyped-def]
+    """``(uniform, d)`` for the non-empty old row ``old_indices[a:b]`` (sorted): ``uniform`` when no
+    replaced leaf lies between its first and last neighbour, so one shift ``d`` renumbers it all."""
+    first = old_indices[a]
+    if removed[first] == removed[old_indices[b - 1]]:
+        return True, np.int32(kept[first] - first)
+    return False, np.int32(0)
+
+
 @njit(cache=True, nogil=True)
 def patch_fill_kernel(  # type: ignore[no-untyped-def]
     i0, i1, indptr, indices, old_indptr, old_indices, kept, zones, old_of_new, removed, row_at, row_len, buf
@@ -123,11 +133,7 @@ def patch_fill_kernel(  # type: ignore[no-untyped-def]
             a = old_indptr[j]
             b = old_indptr[j + 1]
             if b > a:
-                first = old_indices[a]
-                if removed[first] == removed[old_indices[b - 1]]:  # one shift for the whole (sorted) row
-                    d = np.int32(kept[first] - first)
-                else:
-                    plain = False
+                plain, d = _row_shift(a, b, old_indices, removed, kept)
             else:
                 d = run_d  # an empty row joins any block
         if plain and run_j >= 0 and j == run_j + 1 and d == run_d:
@@ -159,9 +165,8 @@ def patch_fill_kernel(  # type: ignore[no-untyped-def]
             a = old_indptr[j]
             b = old_indptr[j + 1]
             if b > a:
-                first = old_indices[a]
-                if removed[first] == removed[old_indices[b - 1]]:  # one shift for the whole (sorted) row
-                    d = np.int32(kept[first] - first)
+                uniform, d = _row_shift(a, b, old_indices, removed, kept)
+                if uniform:
                     for q in range(b - a):
                         indices[p + q] = old_indices[a + q] + d
                 else:
