@@ -215,3 +215,16 @@ def test_lower_bound_in_chunks_is_the_same(lm_planner, monkeypatch):
     whole = lm.lower_bound(goal)
     monkeypatch.setattr(mod, "_CHUNK", 1000)
     assert np.array_equal(lm.lower_bound(goal), whole) and whole.max() > 0
+
+
+def test_progress_callback_and_compute_landmarks(planner):
+    dec = planner.decomposition
+    calls: list[tuple[int, int]] = []
+    lm = planner.compute_landmarks(3, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(1, 3), (2, 3), (3, 3)]  # once per landmark, in the calling thread's order
+    same = Planner(dec, landmarks=3).landmarks
+    assert np.array_equal(lm.levels, same.levels) and lm.fingerprint == same.fingerprint
+    with pytest.raises(InvalidInputError, match="progress must be"):
+        landmarks(dec, planner.scale, count=2, graph=planner.adjacency, progress="bar")
+    with pytest.raises(InvalidInputError, match="'objective' cost"):
+        Planner(dec, cost="paper").compute_landmarks(2)

@@ -305,6 +305,8 @@ def landmarks(
         raise InvalidInputError(f"scale must have one value per leaf ({n}), got shape {scale.shape}")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
         raise InvalidInputError(f"threads must be None or an integer >= 1, got {threads!r}")
+    if progress is not None and not callable(progress):
+        raise InvalidInputError(f"progress must be None or a callable (done, total), got {progress!r}")
     if sources is None:
         src = boundary_landmarks(dec, count)
     else:
