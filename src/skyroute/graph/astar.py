@@ -196,20 +196,16 @@ def astar(
         wr = reverse_workspace if reverse_workspace is not None else SearchWorkspace(n)
         if wr is ws:
             raise InvalidInputError("reverse_workspace must not be the forward workspace")
-        path, cost, expanded = bidirectional_kernel(
-            indptr, indices, w, mode, s, lv, np.int64(depth), float(unit_m), centers, np.int64(start),
-            np.int64(goal), float(h_scale), ws.g, ws.parent, ws.seen, ws.next_stamp(),
-            wr.g, wr.parent, wr.seen, wr.next_stamp(), wr.g_extra(),
-            *graph, *lm,
-        )  # fmt: skip
-        if len(path) == 0:
-            return path, math.inf, int(expanded)
-        return path, float(cost), int(expanded)
-    path, cost, expanded = astar_kernel(
+    common = (
         indptr, indices, w, mode, s, lv, np.int64(depth), float(unit_m), centers, np.int64(start),
         np.int64(goal), float(h_scale), ws.g, ws.parent, ws.seen, ws.next_stamp(),
-        do_reopen, *graph, *lm,
     )  # fmt: skip
+    if bidirectional:
+        path, cost, expanded = bidirectional_kernel(
+            *common, wr.g, wr.parent, wr.seen, wr.next_stamp(), wr.g_extra(), *graph, *lm
+        )
+    else:
+        path, cost, expanded = astar_kernel(*common, do_reopen, *graph, *lm)
     if len(path) == 0:
         return path, math.inf, int(expanded)
     return path, float(cost), int(expanded)
