@@ -130,6 +130,12 @@ def test_bad_options(town):
     with pytest.raises(InvalidInputError, match="must not be the forward workspace"):
         astar(adj.indptr, adj.indices, p.weights, dec.centers, s, g, workspace=ws, reverse_workspace=ws,
               bidirectional=True)  # fmt: skip
+    for kw in (
+        {"workspace": SearchWorkspace(len(dec) + 1)},
+        {"reverse_workspace": SearchWorkspace(len(dec) - 1)},
+    ):
+        with pytest.raises(InvalidInputError, match="workspace is for"):
+            astar(adj.indptr, adj.indices, p.weights, dec.centers, s, g, bidirectional=True, **kw)
     with pytest.raises(InvalidInputError, match="bidirectional must be"):
         Planner(dec, bidirectional="yes")  # type: ignore[arg-type]
     with pytest.raises(InvalidInputError, match="objective"):

@@ -186,6 +186,8 @@ def astar(
     else:
         lm = (_EMPTY_LM, _EMPTY_F, _EMPTY_I64)
     ws = workspace if workspace is not None else SearchWorkspace(n)
+    if len(ws.g) != n:
+        raise InvalidInputError(f"workspace is for {len(ws.g)} nodes, the graph has {n}")
     if bidirectional:
         if not do_reopen:
             raise InvalidInputError("bidirectional search needs the optimal search (reopen=True)")
@@ -196,6 +198,8 @@ def astar(
         wr = reverse_workspace if reverse_workspace is not None else SearchWorkspace(n)
         if wr is ws:
             raise InvalidInputError("reverse_workspace must not be the forward workspace")
+        if len(wr.g) != n:
+            raise InvalidInputError(f"reverse_workspace is for {len(wr.g)} nodes, the graph has {n}")
     common = (
         indptr, indices, w, mode, s, lv, np.int64(depth), float(unit_m), centers, np.int64(start),
         np.int64(goal), float(h_scale), ws.g, ws.parent, ws.seen, ws.next_stamp(),
