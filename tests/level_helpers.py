@@ -15,19 +15,56 @@ from skyroute.map.repair import grow_by_clearance
 EXTENT = (0.0, 0.0, 200.0, 200.0)
 
 
-def box_city(boxes, heights, *, clearance_m=0.0, extent=EXTENT, bottoms=None):  # type: ignore[no-untyped-def]
-    """A CityMap of axis-aligned boxes (x0, y0, x1, y1) [m] with tops ``heights`` [m], all in its field."""
+def box_city(
+    boxes,
+    heights,
+    *,
+    clearance_m=0.0,
+    extent=EXTENT,
+    bottoms=None,  # type: ignore[no-untyped-def]
+    projection=None,
+):
+    """A CityMap of axis-aligned boxes (x0, y0, x1, y1) [m] with tops ``heights`` [m], all in its field.
+
+    ``projection`` (a LocalProjection) gives it a geographic reference (zones need one).
+    """
     geoms = [shapely.box(*b) for b in boxes]
     n = len(geoms)
     bottoms = [0.0] * n if bottoms is None else list(bottoms)
     ids = [f"b{i}" for i in range(n)]
-    table = BuildingTable(geoms, list(map(float, heights)), bottoms, [True] * n, ids, [None] * n,
-                          ["tagged"] * n, [False] * n)
-    units = [Unit(grow_by_clearance(g, clearance_m), 20.0,
-                  properties={"osm_id": ids[i], "height_source": "tagged"}) for i, g in enumerate(geoms)]
+    table = BuildingTable(
+        geoms, list(map(float, heights)), bottoms, [True] * n, ids, [None] * n, ["tagged"] * n, [False] * n
+    )
+    units = [
+        Unit(
+            grow_by_clearance(g, clearance_m), 20.0, properties={"osm_id": ids[i], "height_source": "tagged"}
+        )
+        for i, g in enumerate(geoms)
+    ]
     field = RiskField(units, extent=extent)
-    return CityMap(field, table, None, None, extent, 1e-3, 500.0, None, Path("boxes"), "geojson",
-                   clearance_m=clearance_m)
+    center = None if projection is None else tuple(float(v) for v in projection.to_lonlat([0.0, 0.0]))
+    return CityMap(
+        field,
+        table,
+        center,
+        projection,
+        extent,
+        1e-3,
+        500.0,
+        None,
+        Path("boxes"),
+        "geojson",
+        clearance_m=clearance_m,
+    )
+
+
+def local_zone(projection, box, *, lower_m=0.0, upper_m=None, ident="Z1", restriction="PROHIBITED"):  # type: ignore[no-untyped-def]
+    """A Zone over a local box (x0, y0, x1, y1) [m], between two limits above ground [m]."""
+    from skyroute.map.geozone import VerticalLimit, Volume, Zone
+
+    shape = shapely.transform(shapely.box(*box), lambda xy: projection.to_lonlat(xy))
+    vol = Volume(shape, lower=VerticalLimit(lower_m), upper=VerticalLimit(upper_m))
+    return Zone(ident, restriction, (vol,))
 
 
 def violates_3d(waypoints, boxes, heights, clearance_m, bottoms=None):  # type: ignore[no-untyped-def]

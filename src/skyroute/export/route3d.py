@@ -1,4 +1,4 @@
-"""Exports of 3D routes (flight levels, issue 24): a height above take-off per waypoint, in each format's reference.
+"""Exports of 3D routes (flight levels, issue 24): an altitude per waypoint, in each format's reference.
 
 The waypoints are WGS 84 ``(lon, lat)`` [deg] with one altitude each [m above the take-off
 ground], as a :class:`~skyroute.route.route3d.Route3D` gives them (projected): the first and
@@ -49,7 +49,14 @@ from skyroute.export.gpx import SKYROUTE_GPX_NS
 from skyroute.export.mission import MissionOptions
 from skyroute.map.geozone import Ground
 
-__all__ = ["route3d_document", "route3d_geojson", "route3d_gpx", "route3d_kml", "route3d_plan", "write_route_3d"]
+__all__ = [
+    "route3d_document",
+    "route3d_geojson",
+    "route3d_gpx",
+    "route3d_kml",
+    "route3d_plan",
+    "write_route_3d",
+]
 
 _MAV_CMD_NAV_WAYPOINT = 16
 _MAV_CMD_NAV_LAND = 21
@@ -105,13 +112,17 @@ def route3d_geojson(
     >>> [c[2] for c in doc["geometry"]["coordinates"]]
     [20.0, 65.0, 65.0, 20.0]
     """
-    lonlat, alt, props = _check(waypoints_lonlat, altitudes_m, properties, context="cannot build GeoJSON route")
+    lonlat, alt, props = _check(
+        waypoints_lonlat, altitudes_m, properties, context="cannot build GeoJSON route"
+    )
     g = _ground(ground, "cannot build GeoJSON route")
     props["name"] = name
     if g.wgs84_m is None:
         coords = [[float(lon), float(lat)] for lon, lat in lonlat]
     else:
-        coords = [[float(lon), float(lat), g.wgs84_m + float(a)] for (lon, lat), a in zip(lonlat, alt, strict=True)]
+        coords = [
+            [float(lon), float(lat), g.wgs84_m + float(a)] for (lon, lat), a in zip(lonlat, alt, strict=True)
+        ]
         props["ground_wgs84_m"] = g.wgs84_m
     return {"type": "Feature", "properties": props, "geometry": {"type": "LineString", "coordinates": coords}}
 
@@ -136,7 +147,8 @@ def route3d_plan(
     def item(command: int, lon: float, lat: float, z: float) -> dict[str, Any]:
         return {
             "type": "SimpleItem", "autoContinue": True, "command": command, "doJumpId": 0,
-            "frame": _MAV_FRAME_GLOBAL_RELATIVE_ALT, "params": [0, 0, 0, None, float(lat), float(lon), float(z)],
+            "frame": _MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            "params": [0, 0, 0, None, float(lat), float(lon), float(z)],
             "AMSLAltAboveTerrain": None, "Altitude": float(z), "AltitudeMode": _QGC_ALTITUDE_MODE_RELATIVE,
         }  # fmt: skip
 
@@ -198,7 +210,7 @@ def route3d_gpx(
     name: str = _DEFAULT_NAME,
     ground: Ground | None = None,
 ) -> str:
-    """A GPX 1.1 ``<rte>`` of the 3D route: ``<ele>`` above sea level per point when ``ground.amsl_m`` is known."""
+    """A GPX 1.1 ``<rte>`` of the 3D route: ``<ele>`` above sea level per point with ``ground.amsl_m``."""
     lonlat, alt, props = _check(waypoints_lonlat, altitudes_m, properties, context="cannot build GPX route")
     g = _ground(ground, "cannot build GPX route")
     root = ET.Element(
@@ -260,7 +272,8 @@ def write_route_3d(
         fmt = _EXT.get(suffix)
         if fmt is None:
             raise InvalidInputError(
-                f"cannot tell the export format of {os.fspath(path)!r}: name it {', '.join(_EXT)}, or give format="
+                f"cannot tell the export format of {os.fspath(path)!r}: name it "
+                f"{', '.join(_EXT)}, or give format="
             )
     text = route3d_document(fmt, waypoints_lonlat, altitudes_m, properties=properties, name=name,
                             mission=mission, ground=ground)  # fmt: skip

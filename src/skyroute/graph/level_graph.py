@@ -1,4 +1,4 @@
-"""The multi-level leaf graph: the leaves of every flight level and the vertical moves between them (issue 24).
+"""The multi-level leaf graph: the leaves of every flight level and the vertical moves between (issue 24).
 
 Nodes are the leaves of each level's decomposition, level after level (node ``offsets[k] + i``
 is leaf ``i`` of level ``k``). Edges, stored as one CSR with float64 weights:
@@ -43,7 +43,12 @@ from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph._level_kernel import level_astar_kernel
 from skyroute.graph.adjacency import adjacency
 from skyroute.graph.astar import SearchWorkspace
-from skyroute.graph.cost import DEFAULT_RISK_WEIGHT, check_risk_weight, objective_edge_weights, objective_scale
+from skyroute.graph.cost import (
+    DEFAULT_RISK_WEIGHT,
+    check_risk_weight,
+    objective_edge_weights,
+    objective_scale,
+)
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
 from skyroute.map.solid import Solids
 
@@ -142,8 +147,14 @@ class LevelGraph:
         )
 
 
-def open_decomposition(like: Decomposition | None, extent: tuple[float, float, float, float], *,
-                       min_cell_m: float, zone_bounds: Sequence[float], bound: str) -> Decomposition:  # fmt: skip
+def open_decomposition(
+    like: Decomposition | None,
+    extent: tuple[float, float, float, float],
+    *,
+    min_cell_m: float,
+    zone_bounds: Sequence[float],
+    bound: str,
+) -> Decomposition:
     """One free leaf over the root square of ``extent``: a level where nothing blocks.
 
     It has the root square, depth and finest cell of ``like`` (another level's decomposition)

@@ -149,7 +149,5 @@ def parse_levels(text: str) -> FlightLevels:
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise InvalidInputError(
-            f"--levels must be altitudes [m] separated by commas, got {text!r}"
-        ) from None
+        raise InvalidInputError(f"--levels must be altitudes [m] separated by commas, got {text!r}") from None
     return FlightLevels(tuple(values))

@@ -105,7 +105,7 @@ class LevelAirspace:
 def load_city_levels(
     path: str | os.PathLike[str], *, levels: FlightLevels, clearance_m: float = 0.0, **options: Any
 ) -> CityMap:
-    """Load a map for a stack of levels: :func:`~skyroute.map.load.load_city` with every building in its field.
+    """Load a map for a stack of levels: :func:`~skyroute.map.load.load_city`, every building in its field.
 
     ``options`` are :func:`~skyroute.map.load.load_city`'s (``center``, ``radius_m``,
     ``restrictions``, ``unknown_height``, ``repulsion``, ...; not ``altitude_m`` or ``band_m``).
@@ -196,7 +196,9 @@ def level_airspace(
             raise InvalidInputError("zones need a map with a geographic reference (not RGeoJSON)")
     solids = solids_of(city, zones=zones, at=when, ground=ground, authorisations=authorisations)
     known = _building_units(city)
-    others = [u for u in city.field.units if u.properties.get("restriction")] if city.format != "rgeojson" else []
+    others = (
+        [u for u in city.field.units if u.properties.get("restriction")] if city.format != "rgeojson" else []
+    )
     n_b = len(city.buildings)
     is_building = np.array([k == "building" for k in solids.kinds])
     fields: list[RiskField | None] = []

@@ -101,7 +101,9 @@ class Solids:
         """STRtree over :attr:`geoms` (queries return indices into them)."""
         return self._tree  # type: ignore[attr-defined,no-any-return]
 
-    def band_mask(self, z_lo: float, z_hi: float | None = None, *, clearance_m: float = 0.0) -> NDArray[np.bool_]:
+    def band_mask(
+        self, z_lo: float, z_hi: float | None = None, *, clearance_m: float = 0.0
+    ) -> NDArray[np.bool_]:
         """(S,) True where ``[bottom - c, top + c]`` meets ``[z_lo, z_hi]`` (``z_hi`` default ``z_lo``).
 
         At a single altitude this is "the solid blocks a flight at ``z_lo``" with clearance ``c``.
@@ -129,9 +131,7 @@ class Solids:
                 ok[i] = False
         return ok
 
-    def _near_pairs(
-        self, geoms: NDArray[np.object_], clearance_m: float
-    ) -> Iterable[tuple[int, int, float]]:
+    def _near_pairs(self, geoms: NDArray[np.object_], clearance_m: float) -> Iterable[tuple[int, int, float]]:
         """(input index, solid index, horizontal distance) of every pair closer than the clearance."""
         c = float(clearance_m)
         if c > _TOL_M:
@@ -178,7 +178,9 @@ class Solids:
             if d <= 0.0 or d < c - _TOL_M:
                 if d <= 0.0:
                     inside = shapely.intersection(part, self.geoms[j])
-                    q = shapely.get_coordinates(shapely.point_on_surface(inside) if not inside.is_empty else part)[0]
+                    q = shapely.get_coordinates(
+                        shapely.point_on_surface(inside) if not inside.is_empty else part
+                    )[0]
                 else:
                     q = shapely.get_coordinates(shapely.shortest_line(part, self.geoms[j]))[0]
                 z = _z_at(pa, pb, q)
@@ -187,7 +189,7 @@ class Solids:
         return out
 
     def clearance(self, waypoints_xyz: ArrayLike) -> tuple[float, str | None]:
-        """Smallest 3D distance [m] from a polyline of horizontal and vertical legs to any solid, and its label.
+        """Smallest 3D distance [m] from a polyline of horizontal and vertical legs to a solid, and its label.
 
         Exact for horizontal and vertical segments (footprint distance combined with the
         vertical gap to the solid's band); a sloped segment gets a lower bound (its smallest
@@ -222,7 +224,9 @@ def _as_xyz(waypoints_xyz: ArrayLike) -> NDArray[np.float64]:
     try:
         w = np.array(waypoints_xyz, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"waypoints must be a (K, 3) array of numbers, got {waypoints_xyz!r}") from exc
+        raise InvalidInputError(
+            f"waypoints must be a (K, 3) array of numbers, got {waypoints_xyz!r}"
+        ) from exc
     if w.ndim != 2 or w.shape[1] != 3 or len(w) < 1:
         raise InvalidInputError(f"waypoints must have shape (K, 3) (x, y, altitude) [m], got {w.shape}")
     if not np.isfinite(w).all():
@@ -319,5 +323,5 @@ def solids_of(
                 hi.append(top)
                 kinds.append("zone")
                 labels.append(f"zone {zone.identifier!r}" + (f" ({zone.name})" if zone.name else ""))
-    return Solids(np.array(geoms + [None], dtype=object)[:-1], np.array(lo), np.array(hi), tuple(kinds),
+    return Solids(np.array([*geoms, None], dtype=object)[:-1], np.array(lo), np.array(hi), tuple(kinds),
                   tuple(labels))  # fmt: skip

@@ -120,7 +120,7 @@ class LevelPlanner:
     >>> planner.plan((50.0, 0.0), (90.0, 0.0))                # on the roof
     Traceback (most recent call last):
     ...
-    skyroute._errors.InvalidInputError: start (50, 0): no flight level can be reached ... meets building hall at 0.0 m ...
+    skyroute._errors.InvalidInputError: start (50, 0): no flight level can be reached ... hall at 0.0 m ...
     """
 
     def __init__(
@@ -194,10 +194,13 @@ class LevelPlanner:
                 f"{name} ({float(p[0])!r}, {float(p[1])!r}) is outside the map's extent "
                 f"({x0:.6g}, {y0:.6g}, {x1:.6g}, {y1:.6g}) [m]"
             )
-        edges = endpoint_edges(self.graph, p, self.airspace.solids, side="start" if name == "start" else "goal",
-                               ground_risk=self._ground_risk(p))  # fmt: skip
+        side = "start" if name == "start" else "goal"
+        risk = self._ground_risk(p)
+        edges = endpoint_edges(self.graph, p, self.airspace.solids, side=side, ground_risk=risk)
         if not len(edges.nodes):
-            raise InvalidInputError(f"{name} ({float(p[0]):.6g}, {float(p[1]):.6g}): {self._why_blocked(p, edges)}")
+            raise InvalidInputError(
+                f"{name} ({float(p[0]):.6g}, {float(p[1]):.6g}): {self._why_blocked(p, edges)}"
+            )
         return edges
 
     def _why_blocked(self, p: NDArray[np.float64], edges: EndpointEdges) -> str:
@@ -275,7 +278,7 @@ class LevelPlanner:
                 raw = np.vstack([entry, transition_points(dec, leaves), exit_])
             else:
                 raw = np.vstack([entry, exit_])
-            scale = g.scale[g.offsets[k]:g.offsets[k + 1]]
+            scale = g.scale[g.offsets[k] : g.offsets[k + 1]]
             way = smooth_path(dec, raw, leaves, scale=scale) if smooth else raw
             objective += path_cost(dec, way, scale)
             pts.extend(np.column_stack([way, np.full(len(way), z)]))
@@ -287,7 +290,9 @@ class LevelPlanner:
         pts.append(np.array([p_g[0], p_g[1], 0.0]))
         return tidy_waypoints(np.array(pts)), objective, tuple(levels)
 
-    def plan_single_level(self, start: ArrayLike, goal: ArrayLike, level_m: float, *, smooth: bool = True) -> Route3D:
+    def plan_single_level(
+        self, start: ArrayLike, goal: ArrayLike, level_m: float, *, smooth: bool = True
+    ) -> Route3D:
         """The best route that cruises at the one level ``level_m`` (take-off and landing included).
 
         The same search over the graph restricted to that level's leaves (the multi-level
@@ -339,4 +344,3 @@ def _level_subgraph(g: LevelGraph, k: int) -> Any:
         np.cumsum(np.bincount(rows[keep], minlength=len(g)), out=indptr[1:])
         cache[k] = dataclasses.replace(g, indptr=indptr, indices=g.indices[keep], weights=g.weights[keep])
     return cache[k]
-

@@ -1,4 +1,4 @@
-"""The 3D route value object: waypoints (x, y, altitude) in local metres and how they were found (issue 24)."""
+"""The 3D route value object: waypoints (x, y, altitude) [m] and how they were found (issue 24)."""
 
 from __future__ import annotations
 
@@ -76,7 +76,8 @@ class Route3D:
         sloped = (np.hypot(d[:, 0], d[:, 1]) > 1e-9) & (np.abs(d[:, 2]) > 1e-9)
         if sloped.any():
             raise InvalidInputError(
-                f"a 3D route's legs are horizontal or vertical; leg {int(np.flatnonzero(sloped)[0])} is sloped"
+                "a 3D route's legs are horizontal or vertical; "
+                f"leg {int(np.flatnonzero(sloped)[0])} is sloped"
             )
         for name, value in (("waypoints", w), ("nodes", np.array(self.nodes, dtype=np.int64)),
                             ("start", np.array(self.start, dtype=np.float64)),

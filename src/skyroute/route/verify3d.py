@@ -39,9 +39,13 @@ def _xyz(waypoints_xyz: ArrayLike) -> NDArray[np.float64]:
     try:
         w = np.array(waypoints_xyz, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"waypoints_xyz must be a (K, 3) array of numbers, got {waypoints_xyz!r}") from exc
+        raise InvalidInputError(
+            f"waypoints_xyz must be a (K, 3) array of numbers, got {waypoints_xyz!r}"
+        ) from exc
     if w.ndim != 2 or w.shape[1] != 3 or len(w) < 1 or not np.isfinite(w).all():
-        raise InvalidInputError(f"waypoints_xyz must be a finite (K, 3) array (x, y, altitude) [m], got {w.shape}")
+        raise InvalidInputError(
+            f"waypoints_xyz must be a finite (K, 3) array (x, y, altitude) [m], got {w.shape}"
+        )
     return w
 
 
@@ -102,7 +106,11 @@ def verify_route_3d(
                                     (x, y), float(d), int(seg)))  # fmt: skip
     if area is not None:
         tol = CLEARANCE_TOLERANCE_M + 1e-9 * max(1.0, *(abs(v) for v in area.bounds))
-        line = shapely.LineString(w[:, :2]) if len(w) > 1 and np.ptp(w[:, :2], axis=0).any() else shapely.Point(w[0, :2])
+        line = (
+            shapely.LineString(w[:, :2])
+            if len(w) > 1 and np.ptp(w[:, :2], axis=0).any()
+            else shapely.Point(w[0, :2])
+        )
         if not area.buffer(tol).covers(line):
             d = shapely.distance(shapely.points(w[:, :2]), area)
             k = int(np.argmax(d))
@@ -162,7 +170,10 @@ def _risk_at(airspace: LevelAirspace, k: int, xy: NDArray[np.float64]) -> float:
 
 
 def evaluate_route_3d(route: Route3D, airspace: LevelAirspace) -> RouteMetrics3D:
-    """Metrics of a :class:`~skyroute.route.route3d.Route3D` planned over ``airspace`` (see :class:`RouteMetrics3D`)."""
+    """Metrics of a :class:`~skyroute.route.route3d.Route3D` planned over ``airspace``.
+
+    See :class:`RouteMetrics3D`.
+    """
     if not isinstance(route, Route3D):
         raise InvalidInputError(f"route must be a Route3D, got {type(route).__name__}")
     w = np.asarray(route.waypoints)
@@ -175,12 +186,14 @@ def evaluate_route_3d(route: Route3D, airspace: LevelAirspace) -> RouteMetrics3D
         a, b = w[i], w[i + 1]
         if a[2] == b[2]:  # a level stretch: as far as the altitude stays
             j = i + 1
-            while j < n - 1 and w[j + 1, 2] == a[2] and not (w[j + 1, 0] == w[j, 0] and w[j + 1, 1] == w[j, 1]):
+            while (
+                j < n - 1 and w[j + 1, 2] == a[2] and not (w[j + 1, 0] == w[j, 0] and w[j + 1, 1] == w[j, 1])
+            ):
                 j += 1
             k = int(np.flatnonzero(z_levels == a[2])[0]) if (z_levels == a[2]).any() else -1
             f = airspace.fields[k] if k >= 0 else airspace.city.field
             if f is not None:
-                m = evaluate_route(w[i:j + 1, :2], f)
+                m = evaluate_route(w[i : j + 1, :2], f)
                 peak, cum = max(peak, m.peak_risk), cum + m.cumulative_risk
             i = j
             continue

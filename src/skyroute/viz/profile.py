@@ -61,8 +61,9 @@ def plot_profile(ax: Any, route: Route3D, airspace: LevelAirspace, *, top_m: flo
         hi = min(hi, ceiling)
         for s0, s1 in _crossings(w, s, solids.geoms[j]):
             if kind == "building":
+                hatch = "//" if unknown else None
                 ax.bar(0.5 * (s0 + s1), hi - lo, width=max(s1 - s0, 0.5), bottom=lo, color="0.6",
-                       edgecolor="0.35", linewidth=0.4, hatch="//" if unknown else None, zorder=1)  # fmt: skip
+                       edgecolor="0.35", linewidth=0.4, hatch=hatch, zorder=1)  # fmt: skip
             else:
                 ax.bar(0.5 * (s0 + s1), hi - lo, width=max(s1 - s0, 0.5), bottom=lo, color="tab:red",
                        alpha=0.25, linewidth=0, zorder=0)  # fmt: skip

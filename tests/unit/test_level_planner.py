@@ -1,0 +1,124 @@
+"""LevelPlanner: climbs over what it can, zones by their vertical band, take-off and landing, open levels."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from level_helpers import box_city, local_zone, violates_3d
+from skyroute._errors import InvalidInputError, NoRouteError
+from skyroute.graph.vertical import VerticalCost
+from skyroute.map.level import FlightLevels
+from skyroute.map.level_airspace import level_airspace
+from skyroute.map.projection import LocalProjection
+from skyroute.route.level_planner import LevelPlanner, tidy_waypoints
+from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
+
+WALL = [(90, 0, 110, 200)]  # across the whole map: no way around at a low level
+PROJ = LocalProjection.from_center(24.94, 60.17)
+AT = "2026-12-20T10:00Z"
+
+
+def test_a_wall_is_climbed_over_and_the_route_is_safe() -> None:
+    city = box_city(WALL, [40.0], clearance_m=1.0)
+    air = level_airspace(city, FlightLevels((30.0, 45.0, 60.0)))
+    route = LevelPlanner(air, min_cell_m=2.0).plan((20.0, 100.0), (180.0, 100.0))
+    assert 45.0 in route.levels_m and 30.0 not in route.levels_m[1:-1]
+    assert violates_3d(route.waypoints, WALL, [40.0], 1.0) is None
+    assert verify_route_3d(route, air).ok
+    m = evaluate_route_3d(route, air)
+    assert m.climb_m == m.descent_m == route.climb_m
+    assert m.length_m == pytest.approx(160.0, rel=1e-6)
+    assert m.min_clearance_m >= 1.0
+    assert m.objective <= m.cost
+
+
+def test_a_single_level_stack_takes_off_and_lands() -> None:
+    city = box_city([(90, 0, 110, 60)], [40.0])
+    air = level_airspace(city, FlightLevels((30.0,)))
+    route = LevelPlanner(air, min_cell_m=2.0).plan((20.0, 30.0), (180.0, 30.0))
+    assert route.levels_m == (30.0,)
+    assert route.waypoints[0].tolist() == [20.0, 30.0, 0.0] and route.waypoints[1].tolist() == [
+        20.0,
+        30.0,
+        30.0,
+    ]
+    assert route.climb_m == route.descent_m == 30.0
+    assert route.length_m > 160.0  # around the building
+    assert violates_3d(route.waypoints, [(90, 0, 110, 60)], [40.0], 0.0) is None
+
+
+def test_levels_beat_one_level_when_climbing_is_cheap_and_going_around_is_long() -> None:
+    boxes = [(90, 0, 110, 190)]
+    city = box_city(boxes, [40.0])
+    air = level_airspace(city, FlightLevels((30.0, 60.0)))
+    planner = LevelPlanner(air, min_cell_m=2.0, vertical=VerticalCost(climb_cost=1.0, descent_cost=1.0))
+    multi = planner.plan((20.0, 20.0), (180.0, 20.0))
+    low = planner.plan_single_level((20.0, 20.0), (180.0, 20.0), 30.0)
+    high = planner.plan_single_level((20.0, 20.0), (180.0, 20.0), 60.0)
+    assert multi.cost <= min(low.cost, high.cost) * (1 + 1e-9)
+    assert low.length_m > multi.length_m  # the low route goes around the block's end
+
+
+def test_a_zone_blocks_the_levels_its_band_covers_only() -> None:
+    city = box_city([(190, 190, 195, 195)], [10.0], projection=PROJ)
+    zone = local_zone(PROJ, (90, 0, 110, 200), lower_m=0.0, upper_m=50.0)
+    air = level_airspace(city, FlightLevels((30.0, 45.0, 90.0)), zones=[zone], at=AT)
+    assert air.zones_applied == (("Z1",), ("Z1",), ())
+    route = LevelPlanner(air, min_cell_m=4.0).plan((20.0, 100.0), (180.0, 100.0))
+    assert 90.0 in route.levels_m
+    assert verify_route_3d(route, air).ok
+    low = violates_3d(route.waypoints, [(90, 0, 110, 200)], [50.0], 0.0)
+    assert low is None
+
+
+def test_zones_on_a_map_where_nothing_reaches_the_levels_plan_around_the_zone() -> None:
+    city = box_city([(190, 190, 195, 195)], [10.0], projection=PROJ)  # lower than every level
+    zone = local_zone(PROJ, (90, 40, 110, 160))
+    air = level_airspace(city, FlightLevels((30.0,)), zones=[zone], at=AT)
+    route = LevelPlanner(air, min_cell_m=4.0).plan((20.0, 100.0), (180.0, 100.0))
+    assert route.length_m > 160.0 + 1.0  # around the zone, not through it
+    assert verify_route_3d(route, air).ok
+    plain = level_airspace(city, FlightLevels((30.0,)))
+    assert plain.fields == (None,)  # an open level: straight
+    straight = LevelPlanner(plain, min_cell_m=4.0).plan((20.0, 100.0), (180.0, 100.0))
+    assert straight.length_m == pytest.approx(160.0) and len(straight.waypoints) == 4
+
+
+def test_endpoints_on_a_roof_or_outside_are_refused() -> None:
+    city = box_city(WALL, [40.0])
+    planner = LevelPlanner(level_airspace(city, FlightLevels((30.0, 60.0))), min_cell_m=2.0)
+    with pytest.raises(InvalidInputError, match="column meets building b0"):
+        planner.plan((100.0, 100.0), (180.0, 100.0))
+    with pytest.raises(InvalidInputError, match="outside the map"):
+        planner.plan((-5.0, 100.0), (180.0, 100.0))
+
+
+def test_no_route_when_every_level_is_walled() -> None:
+    city = box_city(WALL, [200.0])
+    planner = LevelPlanner(level_airspace(city, FlightLevels((30.0, 60.0))), min_cell_m=2.0)
+    with pytest.raises(NoRouteError, match="levels 30,60 m"):
+        planner.plan((20.0, 100.0), (180.0, 100.0))
+
+
+def test_smoothing_keeps_vertical_legs_vertical_and_never_raises_j() -> None:
+    boxes = [(40, 40, 60, 60), (100, 80, 130, 200), (140, 0, 160, 90)]
+    heights = [70.0, 35.0, 50.0]
+    city = box_city(boxes, heights, clearance_m=1.0)
+    planner = LevelPlanner(level_airspace(city, FlightLevels((30.0, 45.0, 60.0))), min_cell_m=2.0)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        s, g = rng.uniform(5, 195, 2), rng.uniform(5, 195, 2)
+        try:
+            raw = planner.plan(s, g, smooth=False)
+            smooth = planner.plan(s, g)
+        except (InvalidInputError, NoRouteError):
+            continue
+        assert smooth.objective <= raw.objective + 1e-9
+        assert smooth.cost == pytest.approx(raw.cost)
+        assert violates_3d(smooth.waypoints, boxes, heights, 1.0) is None  # also asserts no sloped leg
+
+
+def test_tidy_waypoints_merges_vertical_legs() -> None:
+    w = np.array([[0, 0, 0], [0, 0, 30], [0, 0, 30], [0, 0, 60], [5, 0, 60], [5, 0, 0]], dtype=float)
+    assert tidy_waypoints(w).tolist() == [[0, 0, 0], [0, 0, 60], [5, 0, 60], [5, 0, 0]]
