@@ -287,7 +287,7 @@ def level_graph(
     s = np.concatenate(src)
     t = np.concatenate(dst)
     wts = np.concatenate(wt)
-    order = np.lexsort((t, s))
+    order = np.argsort(s, kind="stable")  # rows in node order; each level's row order kept
     s, t, wts = s[order], t[order], wts[order]
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(s, minlength=n), out=indptr[1:])

@@ -88,6 +88,7 @@ class Solids:
         object.__setattr__(self, "kinds", tuple(self.kinds))
         object.__setattr__(self, "labels", tuple(self.labels))
         object.__setattr__(self, "_tree", shapely.STRtree(g))
+        object.__setattr__(self, "_bounds", shapely.bounds(g).reshape(n, 4))
 
     def __len__(self) -> int:
         return len(self.geoms)
@@ -123,12 +124,28 @@ class Solids:
         ok = np.ones(len(pts), dtype=bool)
         if not len(pts) or not len(self):
             return ok
-        band = self.band_mask(min(z_lo, z_hi), max(z_lo, z_hi), clearance_m=clearance_m)
-        if not band.any():
+        band = np.flatnonzero(self.band_mask(min(z_lo, z_hi), max(z_lo, z_hi), clearance_m=clearance_m))
+        if not len(band):
             return ok
-        for i, j, _d in self._near_pairs(shapely.points(pts), clearance_m):
-            if band[j]:
-                ok[i] = False
+        # candidate pairs by bounding box (grown by the clearance), then exact distances
+        c = float(clearance_m)
+        box = self._bounds[band]
+        order = np.argsort(pts[:, 0], kind="stable")
+        xs, ys = pts[order, 0], pts[order, 1]
+        ii, jj = [], []
+        for j, (x0, y0, x1, y1) in zip(band.tolist(), box.tolist(), strict=True):
+            a, b = np.searchsorted(xs, x0 - c, side="left"), np.searchsorted(xs, x1 + c, side="right")
+            sel = (ys[a:b] >= y0 - c) & (ys[a:b] <= y1 + c)
+            i = order[a:b][sel]
+            if len(i):
+                ii.append(i)
+                jj.append(np.full(len(i), j))
+        if not ii:
+            return ok
+        i_all, j_all = np.concatenate(ii), np.concatenate(jj)
+        d = shapely.distance(shapely.points(pts[i_all]), self.geoms[j_all])
+        hit = (d <= 0.0) | (d < c - _TOL_M)
+        ok[i_all[hit]] = False
         return ok
 
     def _near_pairs(self, geoms: NDArray[np.object_], clearance_m: float) -> Iterable[tuple[int, int, float]]:
