@@ -122,3 +122,19 @@ def test_smoothing_keeps_vertical_legs_vertical_and_never_raises_j() -> None:
 def test_tidy_waypoints_merges_vertical_legs() -> None:
     w = np.array([[0, 0, 0], [0, 0, 30], [0, 0, 30], [0, 0, 60], [5, 0, 60], [5, 0, 0]], dtype=float)
     assert tidy_waypoints(w).tolist() == [[0, 0, 0], [0, 0, 60], [5, 0, 60], [5, 0, 0]]
+
+
+def test_refinement_keeps_the_ends_of_each_stretch_and_the_route_safe() -> None:
+    boxes = [(60, 60, 100, 140), (120, 0, 140, 90)]
+    heights = [38.0, 70.0]
+    city = box_city(boxes, heights, clearance_m=1.0)
+    air = level_airspace(city, FlightLevels((30.0, 45.0)))
+    planner = LevelPlanner(air, min_cell_m=2.0)
+    plain = planner.plan((10.0, 100.0), (190.0, 100.0))
+    refined = planner.plan((10.0, 100.0), (190.0, 100.0), refine=True)
+    assert refined.cost == plain.cost and refined.levels_m == plain.levels_m
+    assert not np.array_equal(refined.waypoints, plain.waypoints)  # it did move something
+    vertical = lambda w: [tuple(w[i, :2]) for i in range(len(w) - 1) if w[i, 2] != w[i + 1, 2]]  # noqa: E731
+    assert vertical(refined.waypoints) == vertical(plain.waypoints)  # the vertical legs stay put
+    assert violates_3d(refined.waypoints, boxes, heights, 1.0) is None
+    assert verify_route_3d(refined, air).ok

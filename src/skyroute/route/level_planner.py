@@ -8,7 +8,10 @@ routes that take off at the start, may change level on the way, and land at the 
 (:class:`~skyroute.graph.vertical.VerticalCost`). Each level stretch is smoothed by the
 single-level line-of-sight smoothing (:func:`~skyroute.route.smoothing.smooth_path`) between its
 two vertical legs, which stay where the search put them: legs stay horizontal or vertical, no
-corner is cut through a building, and smoothing never raises ``J``.
+corner is cut through a building, and smoothing never raises ``J``. With ``refine=True`` each
+smoothed stretch is then refined against its level's continuous field
+(:func:`~skyroute.route.refine.refine_path`: its ends fixed, every segment in free leaves), which
+lowers ``J`` on the true field but may raise it on the leaves' bounds a little.
 
 Coordinates: the map's local metres [m]; altitudes above ground [m].
 """
@@ -44,6 +47,7 @@ from skyroute.graph.level_graph import (
 )
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
 from skyroute.map.level_airspace import LevelAirspace
+from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route3d import Route3D
 from skyroute.route.smoothing import path_cost, smooth_path, transition_points
 
@@ -216,8 +220,14 @@ class LevelPlanner:
                 "obstacle (a smaller min_cell_m, or move the point)")  # fmt: skip
 
     # -- planning ---------------------------------------------------------------------
-    def plan(self, start: ArrayLike, goal: ArrayLike, *, smooth: bool = True) -> Route3D:
+    def plan(
+        self, start: ArrayLike, goal: ArrayLike, *, smooth: bool = True, refine: bool = False
+    ) -> Route3D:
         """Plan a 3D route from the ground at ``start`` to the ground at ``goal`` (x, y) [m].
+
+        ``smooth`` smooths each level stretch; ``refine`` (with ``smooth``) then refines it against
+        its level's field (module notes). :attr:`Route3D.objective` is never above
+        :attr:`Route3D.cost` without refinement.
 
         Raises
         ------
@@ -226,8 +236,9 @@ class LevelPlanner:
         NoRouteError
             If no chain of free cells and free columns joins them.
         """
-        if not isinstance(smooth, bool):
-            raise InvalidInputError(f"smooth must be True or False, got {smooth!r}")
+        for name, flag in (("smooth", smooth), ("refine", refine)):
+            if not isinstance(flag, bool):
+                raise InvalidInputError(f"{name} must be True or False, got {flag!r}")
         t0 = time.perf_counter()
         src = self.endpoint(start, "start")
         dst = self.endpoint(goal, "goal")
@@ -243,18 +254,26 @@ class LevelPlanner:
                 f"free columns joins them ({expanded} cells searched)"
             )
         t1 = time.perf_counter()
-        way, objective, levels = self._waypoints(nodes, src, dst, smooth=smooth)
+        way, objective, levels = self._waypoints(nodes, src, dst, smooth=smooth, refine=refine and smooth)
         t2 = time.perf_counter()
-        if objective > cost * (1 + 1e-9) + 1e-9:  # smoothing never raises J: a bug if it did
-            log.warning("route objective %.6g above its search cost %.6g", objective, cost)
+        if not refine:
+            if objective > cost * (1 + 1e-9) + 1e-9:  # smoothing never raises J: a bug if it did
+                log.warning("route objective %.6g above its search cost %.6g", objective, cost)
+            objective = min(objective, cost)
         return Route3D(
-            waypoints=way, cost=cost, objective=min(objective, cost), nodes=nodes, levels_m=levels,
+            waypoints=way, cost=cost, objective=objective, nodes=nodes, levels_m=levels,
             smoothed=smooth, start=np.array(src.point), goal=np.array(dst.point), search_s=t1 - t0,
             smooth_s=t2 - t1, expanded=expanded,
         )  # fmt: skip
 
     def _waypoints(
-        self, nodes: NDArray[np.int64], src: EndpointEdges, dst: EndpointEdges, *, smooth: bool
+        self,
+        nodes: NDArray[np.int64],
+        src: EndpointEdges,
+        dst: EndpointEdges,
+        *,
+        smooth: bool,
+        refine: bool = False,
     ) -> tuple[NDArray[np.float64], float, tuple[float, ...]]:
         """The 3D waypoints of a node path, each level stretch smoothed; their ``J``; the levels flown."""
         g = self.graph
@@ -280,6 +299,10 @@ class LevelPlanner:
                 raw = np.vstack([entry, exit_])
             scale = g.scale[g.offsets[k] : g.offsets[k + 1]]
             way = smooth_path(dec, raw, leaves, scale=scale) if smooth else raw
+            field = self.airspace.fields[k]
+            if refine and field is not None and len(way) > 1:
+                opts = RefineOptions(sample_m=auto_sample_m(field))
+                way = refine_path(dec, way, field, risk_weight=g.risk_weight, options=opts)
             objective += path_cost(dec, way, scale)
             pts.extend(np.column_stack([way, np.full(len(way), z)]))
             levels.append(z)
