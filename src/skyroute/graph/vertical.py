@@ -20,10 +20,12 @@ ICUAS 2017), thrust ``T = m g``, rotor disc area ``A``, air density ``rho``, ove
   ``v_i = v_h^2 / sqrt(V^2 + v_i^2)`` (Glauert).
 
 Energy per metre: ``P_c / v_c`` up, ``P_d / v_d`` down, ``P_f / V`` level. The defaults (a
-2 kg quadrotor with 24 cm rotors, 10 m/s cruise, 3 m/s climb, 2 m/s descent) give
-``climb_cost`` about 4.9 and ``descent_cost`` about 5.9: climbing 30 m and coming back down
-costs as much energy as some 320 m of level flight, which is why a route climbs over a block
-only when the way around is long or risky.
+2 kg quadrotor with 24 cm rotors, 10 m/s cruise, 5 m/s climb, 3 m/s descent: the usual limits
+of consumer quadrotors) give ``climb_cost`` about 3.4 and ``descent_cost`` about 3.9: climbing
+30 m and coming back down costs as much energy as some 220 m of level flight, which is why a
+route climbs over a block only when the way around is long or risky. The climb's floor is the
+potential energy, ``m g / eta`` per metre (1.8 level metres with these values), whatever the
+speed.
 """
 
 from __future__ import annotations
@@ -66,8 +68,8 @@ class EnergyModel:
     efficiency: float = 0.7
     drag_area_m2: float = 0.05
     cruise_mps: float = 10.0
-    climb_mps: float = 3.0
-    descent_mps: float = 2.0
+    climb_mps: float = 5.0
+    descent_mps: float = 3.0
 
     def __post_init__(self) -> None:
         problems = [
@@ -120,7 +122,7 @@ class VerticalCost:
     --------
     >>> vc = VerticalCost.from_energy_model()
     >>> round(vc.climb_cost, 2), round(vc.descent_cost, 2)
-    (4.9, 5.88)
+    (3.4, 3.92)
     >>> VerticalCost(climb_cost=-1.0, descent_cost=1.0)
     Traceback (most recent call last):
     ...
