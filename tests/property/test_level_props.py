@@ -67,3 +67,43 @@ def test_levels_never_worse_than_one_level_and_never_collide(scene, seed):
             singles.append(one.cost)
         if singles:
             assert route.cost <= min(singles) * (1 + 1e-3) + 1e-9
+
+
+@st.composite
+def zone_scenes(draw):  # type: ignore[no-untyped-def]
+    boxes, heights, levels, _ = draw(cities())
+    zones = []
+    for i in range(draw(st.integers(1, 3))):
+        x, y = draw(st.floats(10, 150)), draw(st.floats(10, 150))
+        w, h = draw(st.floats(10, 60)), draw(st.floats(10, 60))
+        lo = draw(st.sampled_from([0.0, 25.0, 40.0]))
+        hi = lo + draw(st.sampled_from([10.0, 30.0, 100.0]))
+        zones.append(((x, y, min(x + w, 195.0), min(y + h, 195.0)), lo, hi, f"Z{i}"))
+    return boxes, heights, levels, zones
+
+
+@cfg
+@given(zone_scenes(), st.integers(0, 2**31 - 1))
+def test_no_route_enters_a_zone_band(scene, seed):  # type: ignore[no-untyped-def]
+    from level_helpers import local_zone
+    from skyroute.map.projection import LocalProjection
+
+    boxes, heights, levels, zones = scene
+    proj = LocalProjection.from_center(24.94, 60.17)
+    city = box_city(boxes, heights, clearance_m=1.0, projection=proj)
+    zs = [local_zone(proj, b, lower_m=lo, upper_m=hi, ident=name) for b, lo, hi, name in zones]
+    air = level_airspace(city, FlightLevels(levels), zones=zs, at="2026-12-20T10:00Z")
+    planner = LevelPlanner(air, min_cell_m=2.0)
+    rng = np.random.default_rng(seed)
+    for _ in range(5):
+        s, g = rng.uniform(2.0, 198.0, 2), rng.uniform(2.0, 198.0, 2)
+        try:
+            route = planner.plan(s, g)
+        except (InvalidInputError, NoRouteError):
+            continue
+        assert violates_3d(route.waypoints, boxes, heights, 1.0) is None
+        zone_boxes = [b for b, _, _, _ in zones]
+        # zones as extruded boxes between their limits (the projection round trip moves them by
+        # far less than the 1e-6 m slack of the independent check)
+        assert violates_3d(route.waypoints, zone_boxes, [hi for _, _, hi, _ in zones], 1.0,
+                           bottoms=[lo for _, lo, _, _ in zones]) is None  # fmt: skip

@@ -138,3 +138,13 @@ def test_refinement_keeps_the_ends_of_each_stretch_and_the_route_safe() -> None:
     assert vertical(refined.waypoints) == vertical(plain.waypoints)  # the vertical legs stay put
     assert violates_3d(refined.waypoints, boxes, heights, 1.0) is None
     assert verify_route_3d(refined, air).ok
+
+
+def test_a_zone_just_below_a_level_applies_within_the_clearance() -> None:
+    city = box_city([(190, 190, 195, 195)], [10.0], projection=PROJ, clearance_m=1.0)
+    zone = local_zone(PROJ, (90, 0, 110, 200), upper_m=40.0)
+    air = level_airspace(city, FlightLevels((40.5, 41.5)), zones=[zone], at=AT)
+    assert air.zones_applied == (("Z1",), ())
+    route = LevelPlanner(air, min_cell_m=4.0).plan((20.0, 100.0), (180.0, 100.0))
+    assert route.levels_m == (41.5,)
+    assert violates_3d(route.waypoints, [(90, 0, 110, 200)], [40.0], 1.0) is None

@@ -6,7 +6,7 @@ At a level ``z`` [m above ground] with clearance ``c`` [m] (:mod:`skyroute.map.s
   (its footprint grown by ``c``, as :func:`~skyroute.map.load.load_city` grows it); lower
   buildings are not units, as in a single-altitude map (they contribute no risk at that level);
 - the map's static restrictions and its clip-circle fence apply at every level;
-- a zone applies at the levels its volumes' vertical bands cover (a zone from 0 to 60 m
+- a zone applies at the levels its volumes' vertical bands cover, grown by ``c`` (a zone from 0 to 60 m
   blocks 30 and 45 but not 90), as a unit of :func:`~skyroute.map.restriction.zone_unit`;
 - a level where nothing applies is *open*: its field is None and every straight line inside
   the map's area is free there (the planner gives it one free cell).
@@ -222,8 +222,9 @@ def level_airspace(
         extra = []
         if zones:
             assert city.projection is not None
-            extra = zone_units(zones, city.projection, at=when, altitude_m=z, ground=ground,
-                               authorisations=authorisations, repulsion=a)  # fmt: skip
+            # a zone within the clearance above or below the level applies too (as buildings do)
+            extra = zone_units(zones, city.projection, at=when, altitude_m=z - c, band_m=2.0 * c,
+                               ground=ground, authorisations=authorisations, repulsion=a)  # fmt: skip
             if c:
                 extra = [dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, c), kind="")
                          if not u.properties.get("soft") else u for u in extra]  # fmt: skip
