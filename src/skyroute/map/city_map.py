@@ -124,7 +124,7 @@ class CityMap:
     source
         The file read.
     format
-        Its format (see :data:`skyroute.map.footprint.FORMATS`).
+        Its format (see :data:`skyroute.map.format.FORMATS`).
     name, attribution
         From the file's top-level members, when present.
     clearance_m

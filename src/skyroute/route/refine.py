@@ -5,7 +5,7 @@ minimises it over the leaf graph with each leaf's risk bound; refinement then mo
 interior waypoints (after inserting a few where the field is not negligible) by projected
 gradient descent on ``J`` evaluated against the *true* field ``R``, accepting a step only when
 ``J`` decreases and every segment still crosses only free leaves (the exact leaf walk of
-:func:`skyroute.smoothing.segment_allowed`), so a refined route never enters a leaf that may
+:func:`skyroute.route.smoothing.segment_allowed`), so a refined route never enters a leaf that may
 hold an obstacle.
 
 Coordinates are the decomposition's local metric coordinates [m].

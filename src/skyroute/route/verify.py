@@ -310,7 +310,7 @@ def nearest_obstacle(waypoints_xy: ArrayLike, city_or_field: Any) -> tuple[float
     :class:`~skyroute.RiskField`, the unit geometries). 0 when the route
     touches one; ``(inf, None)`` without obstacles. It is
     :attr:`RouteVerification.min_clearance_m` and, given the same object,
-    :func:`skyroute.route_clearance` and ``evaluate_route(...).min_clearance_m``.
+    :func:`skyroute.route.metrics.route_clearance` and ``evaluate_route(...).min_clearance_m``.
     """
     w, _ = as_xy(waypoints_xy, "waypoints_xy")
     if len(w) < 1:
