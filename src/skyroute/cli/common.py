@@ -198,9 +198,10 @@ COORDINATE_OPTIONS = (
     "--from-xy",
     "--to-xy",
     "--via-xy",
+    "--levels",
 )
-"""Options whose value is a coordinate pair; ``--from -16.8,179.99`` is taken as
-``--from=-16.8,179.99`` (argparse would read the value as an option)."""
+"""Options whose value is a coordinate pair (or, ``--levels``, a list of numbers); ``--from
+-16.8,179.99`` is taken as ``--from=-16.8,179.99`` (argparse would read the value as an option)."""
 
 _NEGATIVE_PAIR = re.compile(r"^-\s*(\d|\.\d)")
 

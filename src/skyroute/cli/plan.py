@@ -34,6 +34,7 @@ from skyroute.cli.common import (
     to_local_checked,
     verify_or_refuse,
 )
+from skyroute.cli.levels import add_level_options, cmd_plan_levels
 from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
 
@@ -101,6 +102,7 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
              "above the WGS84 ellipsoid). Without them, files carry the altitude above take-off only "
              "(GeoJSON properties, GPX extensions; .plan and KML are relative to home/ground anyway)",
     )  # fmt: skip
+    add_level_options(p)
 
     p.set_defaults(run=cmd_plan)
 
@@ -244,6 +246,8 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.output is not None:
         check_output_path(args.output, inputs=[args.map, args.restrictions])
         _check_output_format(args.output, args.format)
+    if getattr(args, "levels", None) is not None:  # a 3D route over flight levels (issue 24)
+        return cmd_plan_levels(args, progress)
     try:
         city, dec, live = load_map_with_airspace(args, progress)
     except OpenSkyError as exc:
@@ -456,11 +460,10 @@ def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError) -> int:
     found no building reaching it, unknown heights included under the active policy).
     """
     a = exc.area
-    if getattr(args, "zones", None):
-        raise InvalidInputError(
-            f"{args.map}: no building reaches --altitude {a['altitude_m']:g} m, and --zones needs a map "
-            "with at least one obstacle; lower --altitude, or plan without --zones"
-        ) from exc
+    if getattr(args, "zones", None):  # around the zones alone: the one-level stack of issue 24
+        from skyroute.map.level import FlightLevels
+
+        return cmd_plan_levels(args, None, levels=FlightLevels.single(float(a["altitude_m"])))  # type: ignore[arg-type]
     sky = _OpenSky(a["projection"], tuple(a["extent"]), a["radius_m"])  # type: ignore[arg-type]
     names, texts, pts = _points(sky, args)
     _refuse_repeated_points(names, texts, pts)

@@ -1,0 +1,212 @@
+"""``skyroute plan --levels``: a 3D route over a stack of flight levels (issue 24).
+
+The route takes off at ``--from``, cruises at one or more of the levels and lands at ``--to``; it
+is verified exactly in 3D (:func:`~skyroute.route.verify3d.verify_route_3d`, exit 4 and nothing
+written on a violation) and written with an altitude per waypoint
+(:mod:`skyroute.export.route3d`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import numpy as np
+
+import skyroute
+from skyroute._errors import InvalidInputError, NoRouteError
+from skyroute.cli.common import (
+    EXIT_OK,
+    Progress,
+    _option,
+    is_saved_build,
+    nonnegative_arg,
+    parse_latlon,
+    read_cli_zones,
+    with_origin,
+)
+from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
+from skyroute.map.level import DEFAULT_LEVELS_M, FlightLevels, parse_levels
+
+__all__ = ["add_level_options", "cmd_plan_levels", "vertical_cost"]
+
+
+def add_level_options(p: argparse.ArgumentParser) -> None:
+    """``--levels``, ``--climb-cost`` and ``--descent-cost`` (``skyroute plan``)."""
+    default = ",".join(f"{z:g}" for z in DEFAULT_LEVELS_M)
+    p.add_argument(
+        "--levels", default=None, metavar="M,M,...",
+        help="plan in 3D over these flight levels [m above ground], e.g. 30,60,90 (instead of "
+             f"--altitude; the route may change level; 'default' is {default}); it takes off at the "
+             "start and lands at the goal",
+    )  # fmt: skip
+    p.add_argument(
+        "--climb-cost", type=nonnegative_arg("--climb-cost"), default=None, metavar="C",
+        help="with --levels: metres of level flight one metre climbed costs (default "
+             f"{DEFAULT_VERTICAL_COST.climb_cost:.2f}, from a multirotor energy model, docs/levels.md)",
+    )  # fmt: skip
+    p.add_argument(
+        "--descent-cost", type=nonnegative_arg("--descent-cost"), default=None, metavar="C",
+        help="with --levels: the same per metre descended "
+             f"(default {DEFAULT_VERTICAL_COST.descent_cost:.2f})",
+    )  # fmt: skip
+
+
+def vertical_cost(args: argparse.Namespace) -> VerticalCost:
+    """The climb and descent costs of ``--climb-cost`` / ``--descent-cost`` (defaults: the energy model)."""
+    climb, descent = getattr(args, "climb_cost", None), getattr(args, "descent_cost", None)
+    if climb is None and descent is None:
+        return DEFAULT_VERTICAL_COST
+    return VerticalCost(
+        climb_cost=DEFAULT_VERTICAL_COST.climb_cost if climb is None else climb,
+        descent_cost=DEFAULT_VERTICAL_COST.descent_cost if descent is None else descent,
+    )
+
+
+def _stack(args: argparse.Namespace) -> FlightLevels:
+    text = str(args.levels).strip()
+    return FlightLevels() if text == "default" else parse_levels(text)
+
+
+def _refuse_unsupported(args: argparse.Namespace, *, from_altitude: bool) -> None:
+    given = []
+    if not from_altitude and getattr(args, "altitude", None) is not None:
+        raise InvalidInputError("give --altitude (one level) or --levels (a stack), not both")
+    for name, flag in (("band", "--band"), ("snap", "--snap")):
+        if getattr(args, name, None) is not None:
+            given.append(flag)
+    if getattr(args, "via", None) or getattr(args, "via_xy", None):
+        given.append("--via")
+    if getattr(args, "cost", "objective") != "objective":
+        given.append(f"--cost {args.cost}")
+    if getattr(args, "suboptimality", 0.0):
+        given.append("--suboptimality")
+    if given:
+        raise InvalidInputError(f"--levels plans do not take {', '.join(given)} (yet); drop it")
+
+
+def cmd_plan_levels(
+    args: argparse.Namespace, progress: Progress | None, *, levels: FlightLevels | None = None
+) -> int:
+    """Plan, verify and write a 3D route (``skyroute plan --levels``; ``levels`` overrides the option)."""
+    from skyroute.cli.plan import _points, _refuse_repeated_points
+    from skyroute.export.route3d import route3d_document, write_route_3d
+    from skyroute.map.geozone import Ground
+    from skyroute.map.level_airspace import level_airspace, load_city_levels
+    from skyroute.route.level_planner import LevelPlanner
+    from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
+
+    _refuse_unsupported(args, from_altitude=levels is not None)
+    path = str(args.map)
+    if is_saved_build(path):
+        raise InvalidInputError(
+            f"{path} is a saved build of one altitude; --levels needs the map file itself"
+        )
+    stack = levels if levels is not None else _stack(args)
+    clearance = float(_option(args, "clearance"))
+    stack.check_clearance(clearance)
+    center = parse_latlon(args.center, what="--center") if getattr(args, "center", None) else None
+    if center is not None and getattr(args, "radius", None) is None:
+        raise InvalidInputError("--center needs --radius (the clip circle's radius [m])")
+    city = load_city_levels(
+        path, levels=stack, clearance_m=clearance, center=center, radius_m=getattr(args, "radius", None),
+        repulsion=_option(args, "repulsion"), restrictions=getattr(args, "restrictions", None),
+        unknown_height=_option(args, "unknown_height"),
+    )  # fmt: skip
+    if getattr(args, "origin", None) is not None:
+        city = with_origin(city, args.origin, path=path)
+    zones = read_cli_zones(args)
+    ground = Ground(amsl_m=getattr(args, "ground_amsl", None), wgs84_m=getattr(args, "ground_wgs84", None))
+    air = level_airspace(
+        city, stack, zones=zones, at=getattr(args, "at", None), ground=ground,
+        authorisations=getattr(args, "authorisation", None) or (), repulsion=_option(args, "repulsion"),
+    )  # fmt: skip
+    names, texts, pts = _points(city, args)
+    _refuse_repeated_points(names, texts, pts)
+    if args.output is not None and city.projection is None:
+        raise InvalidInputError(
+            f"{path} has no geographic reference (RGeoJSON, local metres): give --origin LAT,LON "
+            "(where x = y = 0 lies) to write the route as a lon/lat file"
+        )
+    out = sys.stderr if args.output == "-" else sys.stdout
+    quiet = bool(getattr(args, "quiet", False))
+    if not quiet:
+        print(air.summary_text(), file=out)
+    update = progress.levels("decomposing levels") if progress is not None else None
+    planner = LevelPlanner(
+        air, min_cell_m=_option(args, "min_cell"), bound=_option(args, "bound"),
+        risk_weight=args.risk_weight, vertical=vertical_cost(args),
+        max_memory_bytes=_option(args, "max_memory"), progress=update,
+    )  # fmt: skip
+    smooth = not args.no_smooth
+    refine = smooth and not args.no_refine
+    try:
+        route = planner.plan(pts[0], pts[-1], smooth=smooth, refine=refine)
+    except NoRouteError as exc:
+        raise NoRouteError(f"no route {names[0]} {texts[0]} -> {names[-1]} {texts[-1]}: {exc}") from exc
+    except InvalidInputError as exc:
+        label = {"start": f"{names[0]} {texts[0]}", "goal": f"{names[-1]} {texts[-1]}"}
+        msg = str(exc)
+        for key, text in label.items():
+            if msg.startswith(key + " ("):
+                msg = text + msg[msg.index(")") + 1 :]
+        raise InvalidInputError(msg) from exc
+    # what is written is what is verified: rounded to 1e-8 degrees and projected back
+    w = np.asarray(route.waypoints)
+    lonlat = None
+    if city.projection is not None:
+        lonlat = np.round(np.asarray(city.to_lonlat(w[:, :2]), dtype=float), 8)
+        w = np.column_stack([np.asarray(city.to_local(lonlat), dtype=float), w[:, 2]])
+    report = verify_route_3d(w, air)
+    to_lonlat = city.to_lonlat if city.projection is not None else None
+    report.raise_for_violations(what="route", to_lonlat=to_lonlat)
+    import dataclasses
+
+    checked = dataclasses.replace(route, waypoints=w)
+    metrics = evaluate_route_3d(checked, air)
+    vc = planner.vertical
+    props: dict[str, Any] = {
+        **metrics.properties(),
+        "planning_time_s": round(route.time_s, 6),
+        "planner": f"skyroute {skyroute.__version__}",
+        "flight_levels_m": list(stack.altitudes_m),
+        "bound": planner.decompositions[0].bound,
+        "min_cell_m": float(_option(args, "min_cell")),
+        "cost": "objective",
+        "risk_weight": args.risk_weight,
+        "climb_cost": round(vc.climb_cost, 6),
+        "descent_cost": round(vc.descent_cost, 6),
+        "refined": refine,
+        "clearance_m": report.clearance_m,
+        "search_cost": round(route.cost, 3),
+    }
+    if zones:
+        props["zones_at"] = None if air.at is None else air.at.isoformat()
+        props["zones_applied"] = sorted({z for zs in air.zones_applied for z in zs})
+    if not quiet:
+        levels_flown = "/".join(f"{z:g}" for z in route.levels_m)
+        print(
+            f"route: {len(w)} waypoints, {metrics.length_m:.1f} m at {levels_flown} m, climb "
+            f"{metrics.climb_m:.0f} m, descent {metrics.descent_m:.0f} m, J {metrics.objective:.1f}, "
+            f"peak risk {metrics.peak_risk:.3f}, {route.time_s * 1e3:.1f} ms; verified 3D clearance "
+            f"{report.min_clearance_m:.2f} m (required {report.clearance_m:g} m)",
+            file=out,
+        )
+    if args.output:
+        assert lonlat is not None
+        from skyroute.export import MissionOptions
+
+        mission = MissionOptions(firmware=args.firmware)
+        amsl = getattr(args, "home_elevation", None)
+        g_out = Ground(amsl_m=amsl if amsl is not None else ground.amsl_m, wgs84_m=ground.wgs84_m)
+        if args.output == "-":
+            text = route3d_document(args.format or "geojson", lonlat, w[:, 2], properties=props,
+                                    mission=mission, ground=g_out)  # fmt: skip
+            sys.stdout.write(text)
+        else:
+            write_route_3d(args.output, lonlat, w[:, 2], format=args.format, properties=props,
+                           mission=mission, ground=g_out)  # fmt: skip
+            if not quiet:
+                print(f"wrote {args.output}")
+    return EXIT_OK
