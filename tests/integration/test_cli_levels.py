@@ -127,3 +127,23 @@ def test_zones_on_an_open_sky_map_plan_around_the_zone(tmp_path, capsys) -> None
     assert code == 0, err
     props = json.loads(out.read_text())["properties"]
     assert props["zones_applied"] == ["TFR"] and props["length_m"] > 161.0  # around, not through
+
+
+def test_build_levels_then_plan_on_the_build(tmp_path, capsys, wall) -> None:  # type: ignore[no-untyped-def]
+    saved = tmp_path / "levels.skyroute"
+    code, stdout, err = run(capsys, "build", wall, "--levels", "30,60", "-o", str(saved))
+    assert code == 0, err
+    assert "saved" in stdout and "levels 30,60 m" in stdout
+    a, b = _latlon(20, 100), _latlon(180, 100)
+    direct, built = tmp_path / "direct.geojson", tmp_path / "built.geojson"
+    code, _, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", a, "--to", b, "-o", str(direct))
+    assert code == 0, err
+    code, _, err = run(capsys, "plan", str(saved), "--from", a, "--to", b, "-o", str(built), "-q")
+    assert code == 0, err
+    one, two = json.loads(direct.read_text()), json.loads(built.read_text())
+    assert one["geometry"] == two["geometry"]
+    assert one["properties"]["search_cost"] == two["properties"]["search_cost"]
+    code, _, err = run(capsys, "plan", str(saved), "--levels", "30,90", "--from", a, "--to", b)
+    assert code == 2 and "saved level build" in err and "--levels" in err
+    code, _, err = run(capsys, "build", wall, "-o", str(tmp_path / "x.skyroute"))
+    assert code == 2 and "--altitude M" in err

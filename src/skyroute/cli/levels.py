@@ -29,12 +29,19 @@ from skyroute.cli.common import (
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
 from skyroute.map.level import DEFAULT_LEVELS_M, FlightLevels, parse_levels
 
-__all__ = ["add_level_options", "cmd_plan_levels", "vertical_cost"]
+__all__ = ["add_level_options", "cmd_build_levels", "cmd_plan_levels", "vertical_cost"]
 
 
-def add_level_options(p: argparse.ArgumentParser) -> None:
-    """``--levels``, ``--climb-cost`` and ``--descent-cost`` (``skyroute plan``)."""
+def add_level_options(p: argparse.ArgumentParser, *, planning: bool = True) -> None:
+    """``--levels`` and, for ``planning``, ``--climb-cost`` and ``--descent-cost`` (plan, build)."""
     default = ",".join(f"{z:g}" for z in DEFAULT_LEVELS_M)
+    if not planning:
+        p.add_argument(
+            "--levels", default=None, metavar="M,M,...",
+            help="build every flight level of this stack [m above ground], e.g. 30,60,90, instead of "
+                 f"one --altitude ('default' is {default}); plan on it with skyroute plan (3D routes)",
+        )  # fmt: skip
+        return
     p.add_argument(
         "--levels", default=None, metavar="M,M,...",
         help="plan in 3D over these flight levels [m above ground], e.g. 30,60,90 (instead of "
@@ -91,37 +98,28 @@ def cmd_plan_levels(
 ) -> int:
     """Plan, verify and write a 3D route (``skyroute plan --levels``; ``levels`` overrides the option)."""
     from skyroute.cli.plan import _points, _refuse_repeated_points
+    from skyroute.decomposition.level_build import is_level_build, load_level_build
     from skyroute.export.route3d import route3d_document, write_route_3d
     from skyroute.map.geozone import Ground
-    from skyroute.map.level_airspace import level_airspace, load_city_levels
     from skyroute.route.level_planner import LevelPlanner
     from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
 
     _refuse_unsupported(args, from_altitude=levels is not None)
     path = str(args.map)
-    if is_saved_build(path):
-        raise InvalidInputError(
-            f"{path} is a saved build of one altitude; --levels needs the map file itself"
-        )
-    stack = levels if levels is not None else _stack(args)
-    clearance = float(_option(args, "clearance"))
-    stack.check_clearance(clearance)
-    center = parse_latlon(args.center, what="--center") if getattr(args, "center", None) else None
-    if center is not None and getattr(args, "radius", None) is None:
-        raise InvalidInputError("--center needs --radius (the clip circle's radius [m])")
-    city = load_city_levels(
-        path, levels=stack, clearance_m=clearance, center=center, radius_m=getattr(args, "radius", None),
-        repulsion=_option(args, "repulsion"), restrictions=getattr(args, "restrictions", None),
-        unknown_height=_option(args, "unknown_height"),
-    )  # fmt: skip
-    if getattr(args, "origin", None) is not None:
-        city = with_origin(city, args.origin, path=path)
-    zones = read_cli_zones(args)
     ground = Ground(amsl_m=getattr(args, "ground_amsl", None), wgs84_m=getattr(args, "ground_wgs84", None))
-    air = level_airspace(
-        city, stack, zones=zones, at=getattr(args, "at", None), ground=ground,
-        authorisations=getattr(args, "authorisation", None) or (), repulsion=_option(args, "repulsion"),
-    )  # fmt: skip
+    build = None
+    if is_saved_build(path) and is_level_build(path):
+        build = _open_level_build(args, path, load_level_build)
+        air, zones, stack, city = build.airspace, [], build.airspace.levels, build.airspace.city
+    elif is_saved_build(path):
+        raise InvalidInputError(
+            f"{path} is a saved build of one altitude; --levels needs the map file, or a build made "
+            "with skyroute build --levels"
+        )
+    else:
+        stack = levels if levels is not None else _stack(args)
+        air, zones = _level_airspace(args, path, stack, ground)
+        city = air.city
     names, texts, pts = _points(city, args)
     _refuse_repeated_points(names, texts, pts)
     if args.output is not None and city.projection is None:
@@ -135,9 +133,10 @@ def cmd_plan_levels(
         print(air.summary_text(), file=out)
     update = progress.levels("decomposing levels") if progress is not None else None
     planner = LevelPlanner(
-        air, min_cell_m=_option(args, "min_cell"), bound=_option(args, "bound"),
-        risk_weight=args.risk_weight, vertical=vertical_cost(args),
+        air, min_cell_m=build.min_cell_m if build is not None else _option(args, "min_cell"),
+        bound=_option(args, "bound"), risk_weight=args.risk_weight, vertical=vertical_cost(args),
         max_memory_bytes=_option(args, "max_memory"), progress=update,
+        decompositions=None if build is None else build.decompositions,
     )  # fmt: skip
     smooth = not args.no_smooth
     refine = smooth and not args.no_refine
@@ -172,7 +171,7 @@ def cmd_plan_levels(
         "planner": f"skyroute {skyroute.__version__}",
         "flight_levels_m": list(stack.altitudes_m),
         "bound": planner.decompositions[0].bound,
-        "min_cell_m": float(_option(args, "min_cell")),
+        "min_cell_m": float(planner.decompositions[0].min_cell_m),
         "cost": "objective",
         "risk_weight": args.risk_weight,
         "climb_cost": round(vc.climb_cost, 6),
@@ -209,4 +208,88 @@ def cmd_plan_levels(
                            mission=mission, ground=g_out)  # fmt: skip
             if not quiet:
                 print(f"wrote {args.output}")
+    return EXIT_OK
+
+
+def _level_airspace(
+    args: argparse.Namespace, path: str, stack: FlightLevels, ground: Any
+) -> tuple[Any, list[Any]]:
+    """The map file's airspace at every level of ``stack`` (``--zones`` applied), and the zones."""
+    from skyroute.map.level_airspace import level_airspace, load_city_levels
+
+    clearance = float(_option(args, "clearance"))
+    stack.check_clearance(clearance)
+    center = parse_latlon(args.center, what="--center") if getattr(args, "center", None) else None
+    if center is not None and getattr(args, "radius", None) is None:
+        raise InvalidInputError("--center needs --radius (the clip circle's radius [m])")
+    city = load_city_levels(
+        path, levels=stack, clearance_m=clearance, center=center, radius_m=getattr(args, "radius", None),
+        repulsion=_option(args, "repulsion"), restrictions=getattr(args, "restrictions", None),
+        unknown_height=_option(args, "unknown_height"),
+    )  # fmt: skip
+    if getattr(args, "origin", None) is not None:
+        city = with_origin(city, args.origin, path=path)
+    zones = read_cli_zones(args)
+    air = level_airspace(
+        city, stack, zones=zones, at=getattr(args, "at", None), ground=ground,
+        authorisations=getattr(args, "authorisation", None) or (), repulsion=_option(args, "repulsion"),
+    )  # fmt: skip
+    return air, zones
+
+
+_BUILD_FIXED = (
+    ("altitude", "--altitude"), ("band", "--band"), ("center", "--center"), ("radius", "--radius"),
+    ("restrictions", "--restrictions"), ("repulsion", "--repulsion"), ("min_cell", "--min-cell"),
+    ("bound", "--bound"), ("unknown_height", "--unknown-height"), ("clearance", "--clearance"),
+    ("origin", "--origin"),
+)  # fmt: skip
+
+
+def _open_level_build(args: argparse.Namespace, path: str, load: Any) -> Any:
+    """A level build for planning; the options it fixes are refused (as for a one-level build)."""
+    given = [flag for name, flag in _BUILD_FIXED if getattr(args, name, None) is not None]
+    if getattr(args, "levels", None) is not None:
+        given.append("--levels")
+    if getattr(args, "zones", None):
+        given.append("--zones")
+    if given:
+        raise InvalidInputError(
+            f"{path} is a saved level build: its map, levels, zones and decompositions are fixed when it "
+            f"is built, so {', '.join(given)} cannot be applied; drop them, or plan on the map file"
+        )
+    return load(path)
+
+
+def cmd_build_levels(args: argparse.Namespace, progress: Progress | None) -> int:
+    """``skyroute build --levels``: decompose every level once and save them (a level build)."""
+    import time
+
+    from skyroute.decomposition.level_build import save_level_build
+    from skyroute.map.geozone import Ground
+    from skyroute.route.level_planner import LevelPlanner
+
+    if getattr(args, "altitude", None) is not None:
+        raise InvalidInputError("give --altitude (one level) or --levels (a stack), not both")
+    if getattr(args, "band", None) is not None:
+        raise InvalidInputError("--levels builds do not take --band; every level is one altitude")
+    path = str(args.map)
+    if is_saved_build(path):
+        raise InvalidInputError(f"{path} is already a saved build; give a map file")
+    t0 = time.perf_counter()
+    stack = _stack(args)
+    ground = Ground(amsl_m=getattr(args, "ground_amsl", None), wgs84_m=getattr(args, "ground_wgs84", None))
+    air, _ = _level_airspace(args, path, stack, ground)
+    update = progress.levels("decomposing levels") if progress is not None else None
+    planner = LevelPlanner(
+        air, min_cell_m=_option(args, "min_cell"), bound=_option(args, "bound"),
+        max_memory_bytes=_option(args, "max_memory"), progress=update,
+    )  # fmt: skip
+    save_level_build(args.output, air, planner.decompositions)
+    if not getattr(args, "quiet", False):
+        leaves = sum(len(d) for d in planner.decompositions)
+        print(air.summary_text())
+        print(
+            f"saved {args.output}: levels {stack.text()} m, {leaves} leaves, {planner.graph.transitions} "
+            f"transitions; {time.perf_counter() - t0:.2f} s"
+        )
     return EXIT_OK

@@ -34,7 +34,7 @@ from skyroute.cli.common import (
     to_local_checked,
     verify_or_refuse,
 )
-from skyroute.cli.levels import add_level_options, cmd_plan_levels
+from skyroute.cli.levels import add_level_options, cmd_build_levels, cmd_plan_levels
 from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
 
@@ -108,7 +108,8 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
 
     p = sub.add_parser("build", parents=[common], help="decompose a map once and save it for later plans")
     p.add_argument("map", metavar="MAP")
-    add_map_options(p, altitude_required=True)
+    add_map_options(p, altitude_required=False)  # --altitude, or --levels
+    add_level_options(p, planning=False)
     p.add_argument("-o", "--output", required=True, help="output file (.skyroute)")
     p.add_argument(
         "--landmarks", type=landmarks_arg, default=0, metavar="K",
@@ -246,7 +247,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.output is not None:
         check_output_path(args.output, inputs=[args.map, args.restrictions])
         _check_output_format(args.output, args.format)
-    if getattr(args, "levels", None) is not None:  # a 3D route over flight levels (issue 24)
+    if getattr(args, "levels", None) is not None or _is_level_build(args.map):  # 3D routes (issue 24)
         return cmd_plan_levels(args, progress)
     try:
         city, dec, live = load_map_with_airspace(args, progress)
@@ -506,8 +507,20 @@ def peak_rss_bytes() -> int:
     return int(rss if sys.platform == "darwin" else rss * 1024)
 
 
+def _is_level_build(path: str) -> bool:
+    from skyroute.decomposition.level_build import is_level_build
+
+    return is_saved_build(path) and is_level_build(path)
+
+
 def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
     from skyroute.decomposition import build_file
+
+    if getattr(args, "levels", None) is not None:  # every flight level (issue 24)
+        check_output_path(args.output, inputs=[args.map, getattr(args, "restrictions", None)])
+        return cmd_build_levels(args, progress)
+    if args.altitude is None:
+        raise InvalidInputError("skyroute build needs --altitude M (one flight level) or --levels M,M,...")
 
     if is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is already a saved build; give a map file")

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
+from skyroute.decomposition.open_sky import open_decomposition
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph._level_kernel import level_astar_kernel
 from skyroute.graph.adjacency import adjacency
@@ -52,7 +53,14 @@ from skyroute.graph.cost import (
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
 from skyroute.map.solid import Solids
 
-__all__ = ["EndpointEdges", "LevelGraph", "endpoint_edges", "level_graph", "level_search"]
+__all__ = [
+    "EndpointEdges",
+    "LevelGraph",
+    "endpoint_edges",
+    "level_graph",
+    "level_search",
+    "open_decomposition",
+]
 
 log = logging.getLogger(__name__)
 
@@ -145,37 +153,6 @@ class LevelGraph:
             f"LevelGraph({len(self.altitudes_m)} levels, {len(self)} nodes, {self.n_edges} edges, "
             f"{self.transitions} transitions)"
         )
-
-
-def open_decomposition(
-    like: Decomposition | None,
-    extent: tuple[float, float, float, float],
-    *,
-    min_cell_m: float,
-    zone_bounds: Sequence[float],
-    bound: str,
-) -> Decomposition:
-    """One free leaf over the root square of ``extent``: a level where nothing blocks.
-
-    It has the root square, depth and finest cell of ``like`` (another level's decomposition)
-    when given, else of :func:`~skyroute.decomposition.quadtree.decompose` at ``min_cell_m``, so
-    its leaf nests with every other level's leaves. Its risk bound is 0 (no unit at all).
-    """
-    if like is not None:
-        origin, root, depth = like.origin, like.root_size, like.depth
-    else:
-        x0, y0, x1, y1 = extent
-        root = max(x1 - x0, y1 - y0)
-        depth = max(0, math.ceil(math.log2(root / min_cell_m) - 1e-12))
-        origin = (0.5 * (x0 + x1) - 0.5 * root, 0.5 * (y0 + y1) - 0.5 * root)
-    zb = tuple(float(b) for b in zone_bounds)
-    return Decomposition(
-        origin=(float(origin[0]), float(origin[1])), root_size=float(root), depth=int(depth),
-        ix=np.zeros(1, np.int32), iy=np.zeros(1, np.int32), level=np.zeros(1, np.int8),
-        zones=np.full(1, len(zb) + 1, np.int8), extent=tuple(float(v) for v in extent),  # type: ignore[arg-type]
-        zone_bounds=zb, bound=bound, min_cell_m=float(min_cell_m), risk_m=np.full(1, np.inf),
-        metadata={"open": True},
-    )  # fmt: skip
 
 
 def _overlaps(da: Decomposition, db: Decomposition) -> tuple[NDArray[np.int64], NDArray[np.int64]]:

@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError
 from skyroute.common.validate import as_point
+from skyroute.decomposition.open_sky import open_decomposition
 from skyroute.decomposition.quadtree import (
     DEFAULT_MAX_MEMORY_BYTES,
     DEFAULT_SPLIT_RISK,
@@ -43,7 +44,6 @@ from skyroute.graph.level_graph import (
     endpoint_edges,
     level_graph,
     level_search,
-    open_decomposition,
 )
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
 from skyroute.map.level_airspace import LevelAirspace
