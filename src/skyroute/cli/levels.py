@@ -90,7 +90,8 @@ def _refuse_unsupported(args: argparse.Namespace, *, from_altitude: bool) -> Non
     if getattr(args, "suboptimality", 0.0):
         given.append("--suboptimality")
     if given:
-        raise InvalidInputError(f"--levels plans do not take {', '.join(given)} (yet); drop it")
+        what = "plans around --zones where nothing reaches --altitude" if from_altitude else "--levels plans"
+        raise InvalidInputError(f"{what} do not take {', '.join(given)} (yet); drop it")
 
 
 def cmd_plan_levels(
