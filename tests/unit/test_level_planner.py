@@ -148,3 +148,17 @@ def test_a_zone_just_below_a_level_applies_within_the_clearance() -> None:
     route = LevelPlanner(air, min_cell_m=4.0).plan((20.0, 100.0), (180.0, 100.0))
     assert route.levels_m == (41.5,)
     assert violates_3d(route.waypoints, [(90, 0, 110, 200)], [40.0], 1.0) is None
+
+
+def test_planner_cache_decomposes_each_altitude_once() -> None:
+    from skyroute.route.level_planner import LevelPlannerCache
+
+    city = box_city(WALL, [40.0])
+    cache = LevelPlannerCache(city, min_cell_m=4.0)
+    a = cache.planner((30.0, 60.0))
+    b = cache.planner([30.0, 45.0, 60.0])
+    assert cache.planner((30.0, 60.0)) is a
+    assert b.decompositions[0] is a.decompositions[0]  # 30 m decomposed once
+    assert len(b.decompositions[2]) == 1  # 60 m is open (nothing reaches it): one free cell
+    r = b.plan((20.0, 100.0), (180.0, 100.0))
+    assert r.cost <= a.plan((20.0, 100.0), (180.0, 100.0)).cost + 1e-9  # more levels: never worse

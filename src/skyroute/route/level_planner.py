@@ -51,7 +51,7 @@ from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route3d import Route3D
 from skyroute.route.smoothing import path_cost, smooth_path, transition_points
 
-__all__ = ["LevelPlanner", "tidy_waypoints"]
+__all__ = ["LevelPlanner", "LevelPlannerCache", "tidy_waypoints"]
 
 log = logging.getLogger(__name__)
 
@@ -367,3 +367,92 @@ def _level_subgraph(g: LevelGraph, k: int) -> Any:
         np.cumsum(np.bincount(rows[keep], minlength=len(g)), out=indptr[1:])
         cache[k] = dataclasses.replace(g, indptr=indptr, indices=g.indices[keep], weights=g.weights[keep])
     return cache[k]
+
+
+class LevelPlannerCache:
+    """Level planners of one map for any stack: each level's decomposition is built once (thread-safe).
+
+    For a service that takes the levels per request: the airspace of a level depends only on
+    its altitude (the map, zones and time fixed here), so a request for ``30,60`` after one for
+    ``30,45,60`` decomposes nothing new; each stack's graph is kept (at most ``max_stacks``, the
+    least recently used dropped).
+
+    Parameters
+    ----------
+    city
+        The map (every building in its table; :func:`~skyroute.map.level_airspace.load_city_levels`
+        or :func:`~skyroute.map.load.load_city`).
+    min_cell_m, bound
+        As :class:`LevelPlanner`.
+    zones, at, ground, authorisations
+        As :func:`~skyroute.map.level_airspace.level_airspace`.
+    max_stacks
+        Stacks (graphs) kept.
+    """
+
+    def __init__(
+        self,
+        city: Any,
+        *,
+        min_cell_m: float,
+        bound: str = "exact",
+        zones: Sequence[Any] = (),
+        at: Any = None,
+        ground: Any = None,
+        authorisations: Sequence[str] = (),
+        max_stacks: int = 4,
+    ) -> None:
+        import threading
+        from collections import OrderedDict
+
+        if not (isinstance(max_stacks, int) and max_stacks >= 1):
+            raise InvalidInputError(f"max_stacks must be an integer >= 1, got {max_stacks!r}")
+        self.city = city
+        self.min_cell_m = float(min_cell_m)
+        self.bound = bound
+        self._air = {
+            "zones": tuple(zones),
+            "at": at,
+            "ground": ground,
+            "authorisations": tuple(authorisations),
+        }
+        self._decs: dict[float, Decomposition | None] = {}
+        self._planners: OrderedDict[tuple[Any, ...], LevelPlanner] = OrderedDict()
+        self._max = max_stacks
+        self._lock = threading.Lock()
+
+    def planner(
+        self,
+        levels: Any,
+        *,
+        risk_weight: float = DEFAULT_RISK_WEIGHT,
+        vertical: VerticalCost = DEFAULT_VERTICAL_COST,
+    ) -> LevelPlanner:
+        """The :class:`LevelPlanner` of ``levels`` (FlightLevels or a list of altitudes [m])."""
+        from skyroute.map.level import FlightLevels
+        from skyroute.map.level_airspace import level_airspace
+
+        stack = levels if isinstance(levels, FlightLevels) else FlightLevels(tuple(levels))
+        key = (stack.altitudes_m, float(risk_weight), vertical)
+        with self._lock:
+            hit = self._planners.get(key)
+            if hit is not None:
+                self._planners.move_to_end(key)
+                return hit
+            air = level_airspace(self.city, stack, **self._air)
+            for z, f in zip(stack, air.fields, strict=True):
+                if z not in self._decs:
+                    self._decs[z] = None if f is None else decompose(
+                        f, extent=air.extent, min_cell_m=self.min_cell_m, bound=self.bound  # type: ignore[arg-type]
+                    )  # fmt: skip
+            built = [self._decs[z] for z in stack]
+            like = next((d for d in self._decs.values() if d is not None), None)
+            decs = [d if d is not None else open_decomposition(
+                like, air.extent, min_cell_m=self.min_cell_m, zone_bounds=DEFAULT_ZONES, bound=self.bound)
+                for d in built]  # fmt: skip
+            planner = LevelPlanner(air, min_cell_m=self.min_cell_m, bound=self.bound, risk_weight=risk_weight,
+                                   vertical=vertical, decompositions=decs)  # fmt: skip
+            self._planners[key] = planner
+            while len(self._planners) > self._max:
+                self._planners.popitem(last=False)
+            return planner
