@@ -147,3 +147,23 @@ def test_build_levels_then_plan_on_the_build(tmp_path, capsys, wall) -> None:  #
     assert code == 2 and "saved level build" in err and "--levels" in err
     code, _, err = run(capsys, "build", wall, "-o", str(tmp_path / "x.skyroute"))
     assert code == 2 and "--altitude M" in err
+
+
+def test_batch_levels_plans_each_row_over_its_stack(tmp_path, capsys, wall) -> None:  # type: ignore[no-untyped-def]
+    rows = ["id,from_lat,from_lon,to_lat,to_lon,levels"]
+    for i, (a, b, lv) in enumerate([((20, 100), (180, 100), ""), ((20, 50), (180, 150), "30;60"),
+                                    ((100, 100), (180, 100), ""), ((20, 20), (40, 20), "30")]):  # fmt: skip
+        (la, lo), (lb, lob) = (_latlon(*a).split(","), _latlon(*b).split(","))
+        rows.append(f"r{i},{la},{lo},{lb},{lob},{lv}")
+    req = tmp_path / "req.csv"
+    req.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    out = tmp_path / "routes.geojson"
+    code, stdout, err = run(capsys, "batch", str(req), "--map", wall, "--levels", "30,45,60", "-o", str(out))
+    assert code == 0, err
+    assert "ok 3" in stdout and "invalid 1" in stdout
+    feats = json.loads(out.read_text())["features"]
+    assert [f["properties"]["id"] for f in feats] == ["r0", "r1", "r3"]
+    assert feats[1]["properties"]["flight_levels_m"] == [30.0, 60.0]
+    assert feats[2]["properties"]["levels_m"] == [30.0] and max(feats[0]["properties"]["altitudes_m"]) >= 45.0
+    status = (tmp_path / "routes.status.csv").read_text().splitlines()
+    assert status[0].startswith("index,id,status") and ",invalid," in status[3]

@@ -89,6 +89,9 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
     p.add_argument("--restart", action="store_true", help="ignore an earlier run's OUT instead of resuming")
+    from skyroute.cli.levels import add_level_options
+
+    add_level_options(p)  # 3D routes over flight levels (issue 24): --levels, or a levels column
     p.set_defaults(run=run_batch)
 
 
@@ -108,6 +111,11 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
 
     if args.address is not None and args.engine != "ray":
         raise InvalidInputError("--address is a Ray cluster address; add --engine ray")
+    from skyroute.cli.levels import run_batch_levels
+    from skyroute.decomposition.level_build import is_level_build
+
+    if getattr(args, "levels", None) is not None or (is_saved_build(args.map) and is_level_build(args.map)):
+        return run_batch_levels(args, progress)  # 3D routes over flight levels (issue 24)
     requests = read_requests(args.requests)
     options = BatchOptions(
         snap_m=args.snap, smooth=not args.no_smooth, metrics_step_m=args.metrics_step,

@@ -26,10 +26,18 @@ from skyroute.cli.common import (
     read_cli_zones,
     with_origin,
 )
+from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
 from skyroute.map.level import DEFAULT_LEVELS_M, FlightLevels, parse_levels
 
-__all__ = ["add_level_options", "cmd_build_levels", "cmd_plan_levels", "vertical_cost"]
+__all__ = [
+    "BATCH_STATUS_COLUMNS",
+    "add_level_options",
+    "cmd_build_levels",
+    "cmd_plan_levels",
+    "run_batch_levels",
+    "vertical_cost",
+]
 
 
 def add_level_options(p: argparse.ArgumentParser, *, planning: bool = True) -> None:
@@ -294,3 +302,165 @@ def cmd_build_levels(args: argparse.Namespace, progress: Progress | None) -> int
             f"transitions; {time.perf_counter() - t0:.2f} s"
         )
     return EXIT_OK
+
+
+BATCH_STATUS_COLUMNS = (
+    "index", "id", "status", "error", "levels_m", "length_m", "climb_m", "descent_m", "objective",
+    "peak_risk", "cumulative_risk", "min_clearance_m", "waypoints", "time_s",
+)  # fmt: skip
+"""Columns of the status CSV of ``skyroute batch --levels``."""
+
+
+def _row_levels(request: Any, default: FlightLevels | None) -> FlightLevels:
+    """A request's stack: its ``levels`` column or property (``30;60;90`` or a list), else ``default``."""
+    raw = request.properties.get("levels")
+    if raw is None or raw == "":
+        if default is None:
+            raise InvalidInputError("no levels: give --levels, or a levels column (e.g. 30;60;90)")
+        return default
+    if isinstance(raw, list | tuple):
+        return FlightLevels(tuple(raw))
+    return parse_levels(str(raw).replace(";", ","))
+
+
+def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int:
+    """``skyroute batch --levels`` (or on a level build): 3D routes, in this process, written at the end.
+
+    Every request is planned over its own stack (a ``levels`` column, ``30;60;90``) or
+    ``--levels``; each route is verified in 3D; the routes are written as a GeoJSON
+    FeatureCollection (``properties.altitudes_m`` per waypoint) and one status row per request
+    to ``OUT``'s ``.status.csv``. Not resumable (yet): a re-run plans everything again.
+    """
+    import csv
+    import io
+    import json
+    import time
+    from pathlib import Path
+
+    from skyroute.batch import read_requests
+    from skyroute.batch.writer import status_path_for
+    from skyroute.common.atomic import atomic_write_text
+    from skyroute.decomposition.level_build import is_level_build, load_level_build
+    from skyroute.export.route3d import route3d_geojson
+    from skyroute.map.geozone import Ground
+    from skyroute.route.level_planner import LevelPlannerCache
+    from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
+
+    if getattr(args, "engine", "local") != "local":
+        raise InvalidInputError("batch --levels runs in this process: drop --engine ray")
+    if getattr(args, "snap", None) is not None or getattr(args, "suboptimality", 0.0):
+        raise InvalidInputError("batch --levels does not take --snap or --suboptimality (yet)")
+    requests = read_requests(args.requests)
+    path = str(args.map)
+    default = _stack(args) if getattr(args, "levels", None) is not None else None
+    build = None
+    if is_saved_build(path) and is_level_build(path):
+        build = _open_level_build(args, path, load_level_build)
+        city = build.airspace.city
+        if default is not None and default != build.airspace.levels:
+            raise InvalidInputError(
+                f"{path} is a level build of {build.airspace.levels.text()} m: drop --levels"
+            )
+        default = build.airspace.levels
+        cache = None
+    else:
+        probe = default or FlightLevels()
+        air, zones = _level_airspace(
+            args,
+            path,
+            probe,
+            Ground(amsl_m=getattr(args, "ground_amsl", None), wgs84_m=getattr(args, "ground_wgs84", None)),
+        )
+        city = air.city
+        cache = LevelPlannerCache(
+            city, min_cell_m=_option(args, "min_cell"), bound=_option(args, "bound"), zones=zones,
+            at=air.at, authorisations=getattr(args, "authorisation", None) or (),
+        )  # fmt: skip
+    if city.projection is None:
+        raise InvalidInputError(f"{path} has no geographic reference: batch requests are (lon, lat)")
+    features, rows = [], []
+    bar = None
+    if progress is not None and not getattr(args, "quiet", False):
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(requests), desc="planning", unit="route", dynamic_ncols=True)
+    for i, req in enumerate(requests):
+        t0 = time.perf_counter()
+        row: dict[str, Any] = {"index": i, "id": req.id, "status": "ok", "error": ""}
+        try:
+            if req.error is not None:
+                raise InvalidInputError(req.error)
+            if len(req.points) != 2:
+                raise InvalidInputError("levels routes go from one point to another (no vias yet)")
+            stack = _row_levels(req, default)
+            weight = getattr(args, "risk_weight", None) if req.risk_weight is None else req.risk_weight
+            weight = DEFAULT_RISK_WEIGHT if weight is None else float(weight)
+            if build is not None:
+                if stack != build.airspace.levels:
+                    raise InvalidInputError(f"the build is for levels {build.airspace.levels.text()} m")
+                planner = _build_planner(build, weight, args)
+            else:
+                assert cache is not None
+                planner = cache.planner(stack, risk_weight=weight, vertical=vertical_cost(args))
+            a, b = (np.asarray(city.to_local(np.array(p)), dtype=float) for p in req.points)
+            route = planner.plan(a, b, smooth=not args.no_smooth)
+            w = np.asarray(route.waypoints)
+            lonlat = np.round(np.asarray(city.to_lonlat(w[:, :2]), dtype=float), 8)
+            w = np.column_stack([np.asarray(city.to_local(lonlat), dtype=float), w[:, 2]])
+            report = verify_route_3d(w, planner.airspace)
+            if not report.ok:
+                row.update(status="unsafe", error=report.violations[0].describe())
+            else:
+                import dataclasses
+
+                m = evaluate_route_3d(dataclasses.replace(route, waypoints=w), planner.airspace)
+                props = {
+                    "id": req.id,
+                    **req.properties,
+                    **m.properties(),
+                    "search_cost": round(route.cost, 3),
+                }
+                props.pop("levels", None)
+                props["flight_levels_m"] = list(stack.altitudes_m)
+                features.append(route3d_geojson(lonlat, w[:, 2], properties=props, name=req.id))
+                row.update({k: v for k, v in m.properties().items() if k in BATCH_STATUS_COLUMNS})
+                row["levels_m"] = "/".join(f"{z:g}" for z in m.levels_m)
+                row["waypoints"] = len(w)
+        except NoRouteError as exc:
+            row.update(status="no_route", error=str(exc))
+        except InvalidInputError as exc:
+            row.update(status="invalid", error=str(exc).splitlines()[0])
+        row["time_s"] = round(time.perf_counter() - t0, 6)
+        rows.append(row)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    doc = {"type": "FeatureCollection", "features": features}
+    atomic_write_text(args.output, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=BATCH_STATUS_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    status = status_path_for(args.output)
+    atomic_write_text(status, buf.getvalue())
+    if not getattr(args, "quiet", False):
+        counts: dict[str, int] = {}
+        for r in rows:
+            counts[r["status"]] = counts.get(r["status"], 0) + 1
+        by = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+        print(f"planned {len(rows)} requests over flight levels: {by}")
+        print(f"wrote {Path(args.output)} ({len(features)} routes) and {status}")
+    return EXIT_OK
+
+
+def _build_planner(build: Any, risk_weight: float, args: argparse.Namespace) -> Any:
+    """The level build's planner at ``risk_weight`` (built once per weight)."""
+    from skyroute.route.level_planner import LevelPlanner
+
+    cache = build.__dict__.setdefault("_planners", {})
+    key = (float(risk_weight), vertical_cost(args))
+    if key not in cache:
+        cache[key] = LevelPlanner(build.airspace, min_cell_m=build.min_cell_m, risk_weight=risk_weight,
+                                  vertical=key[1], decompositions=build.decompositions)  # fmt: skip
+    return cache[key]
