@@ -383,18 +383,11 @@ def load_city(
     source = Path(path)
     fmt, compression, data = sniff(source)
     if fmt == "rgeojson":
-        given = {
-            "center": center, "radius_m": radius_m, "restrictions": restrictions,
-            "simplify_m": simplify_m,
-        }  # fmt: skip
-        bad = [k for k, v in given.items() if v is not None]
-        if bad:
-            raise InvalidInputError(
-                f"{source} is RGeoJSON (local metres, no geographic reference); "
-                f"{', '.join(bad)} cannot be applied to it"
-            )
+        _refuse_geographic_options(
+            source, center=center, radius_m=radius_m, restrictions=restrictions, simplify_m=simplify_m
+        )
         return _rgeojson_city(source, altitude, band, clearance)
-    records = read_sniffed(source, fmt, compression, data)
+    records = _read(source, fmt, compression, data)
     stats: dict[str, Any] = {
         "buildings_in_file": len(records),
         "skipped": records.skipped,
@@ -402,135 +395,36 @@ def load_city(
         "unknown_height": policy if assumed_m is None else f"assume:{assumed_m:g}",
         "clearance_m": clearance,
     }
-    if len(records) == 0:
-        raise MapDataError(f"no building data in the area: {source} holds no building footprints")
-    bounds = shapely.total_bounds(records.geometries)
-    lonlat = _choose_center(lonlat, bounds, records.metadata, source, _antimeridian_span(records.geometries))
-    projection = LocalProjection.from_center(*lonlat)
-    geoms = projection.project_geometries(records.geometries)
+    lonlat, projection, geoms = _project(records, lonlat, source)
     geoms, stats["repaired"] = repair_footprints(geoms, str(source))
-    clipped = np.zeros(len(geoms), dtype=bool)
-    if radius is not None:
-        present = np.array([g is not None for g in geoms], dtype=bool)
-        cut, part = clip_to_circle(geoms[present], radius)
-        geoms[present] = cut
-        clipped[present] = part
-    keep = np.array([g is not None for g in geoms], dtype=bool)
-    if not keep.any():
-        where = (f"within {radius:g} m of center ({lonlat[0]!r}, {lonlat[1]!r})"
-                 if radius is not None else "with a usable footprint")  # fmt: skip
-        raise MapDataError(
-            f"no building data in the area: none of the {len(records)} buildings in {source} "
-            f"lie {where}; the data covers lon {bounds[0]:.5f} to {bounds[2]:.5f}, "
-            f"lat {bounds[1]:.5f} to {bounds[3]:.5f}"
-        )
-    idx = np.flatnonzero(keep)
-    heights = [building_height(records.tags[int(i)], level_height_m=level_height_m) for i in idx]
-    tops = np.array([np.nan if h.top_m is None else h.top_m for h in heights])
-    bottoms = np.array([h.bottom_m for h in heights])
-    src = np.array([h.source for h in heights], dtype="<U8")
-    unknown = src == "unknown"
-    stats["unknown_heights"] = int(unknown.sum())
-    if policy == "assume":
-        tops[unknown] = assumed_m
-        src[unknown] = "default"
-    elif policy == "obstacle":
-        tops[unknown] = math.inf
-        src[unknown] = "obstacle"
-    stats["ignored"] = int(unknown.sum()) if policy == "ignore" else 0
-    if stats["ignored"]:
-        log.warning(
-            "%s: %d buildings without a usable height were dropped (unknown_height='ignore'); "
-            "routes may cross them", source, stats["ignored"],
-        )  # fmt: skip
-    bad_bottom = bottoms >= tops
-    bottoms[bad_bottom] = 0.0
-    sel = ~unknown if policy == "ignore" else np.ones(len(idx), dtype=bool)
-    idx, tops, bottoms, src = idx[sel], tops[sel], bottoms[sel], src[sel]
-    if len(idx) == 0:
-        raise MapDataError(
-            f"no building data in the area: all {stats['ignored']} buildings in the area of "
-            f"{source} have unknown heights, and unknown_height='ignore' dropped them"
-        )
-    footprints = geoms[idx]
+    geoms, clipped = _clip(geoms, radius)
+    idx = _kept(geoms, records, source, radius=radius, lonlat=lonlat)
+    heights = _heights(
+        records, idx, source, level_height_m=level_height_m, policy=policy, assumed_m=assumed_m
+    )
+    stats["unknown_heights"], stats["ignored"] = heights.unknown, heights.ignored
+    footprints = geoms[heights.index]
     if simplify is not None:
-        simplified = simplify_outward(footprints, simplify)
-        stats["simplified"] = int(
-            (shapely.get_num_coordinates(simplified) < shapely.get_num_coordinates(footprints)).sum()
-        )
-        footprints = simplified
-    blocking = (bottoms < altitude + (band or 0.0)) & (tops >= altitude)
-    ids = np.empty(len(idx), dtype=object)
-    ids[:] = [records.ids[i] for i in idx]
-    names = np.empty(len(idx), dtype=object)
-    names[:] = [records.tags[i].get("name") for i in idx]
-    finite = np.isfinite(tops)
-    if finite.any():
-        j = int(np.argmax(np.where(finite, tops, -np.inf)))
-        stats["tallest_m"], stats["tallest_id"] = float(tops[j]), ids[j]
-    table = BuildingTable(footprints, tops, bottoms, blocking, ids, names, src, clipped[idx])
-    grown = grow_by_clearance(footprints[blocking], clearance)
-    units = [
-        Unit(
-            g,
-            a,
-            properties={
-                "osm_id": ids[k],
-                "name": names[k],
-                "height": float(tops[k]) if finite[k] else None,
-                "bottom": float(bottoms[k]),
-                "height_source": str(src[k]),
-            },
-        )
-        for k, g in zip(np.flatnonzero(blocking), grown, strict=True)
-    ]
-    extra = [] if restrictions is None else restriction_units(restrictions, projection, a)
-    exact_restrictions = tuple(u.geometry for u in extra)
-    if clearance:
-        extra = [dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance), kind="")
-                 for u in extra]  # fmt: skip
+        footprints, stats["simplified"] = _simplify(footprints, simplify)
+    table, units, tallest = _building_units(
+        records, heights, footprints, clipped[heights.index],
+        altitude_m=altitude, band_m=band, clearance_m=clearance, repulsion=a,
+    )  # fmt: skip
+    if tallest is not None:
+        stats["tallest_m"], stats["tallest_id"] = tallest
+    extra, exact_restrictions = _restriction_units(restrictions, projection, a, clearance_m=clearance)
     stats["restrictions"] = len(extra)
-    if radius is not None:
-        extent = (-radius, -radius, radius, radius)
-    else:
-        x0, y0, x1, y1 = (float(v) for v in shapely.total_bounds(footprints))
-        if x1 - x0 < 1.0 or y1 - y0 < 1.0:
-            x0, y0, x1, y1 = x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0
-        extent = (x0, y0, x1, y1)
+    extent = _extent(footprints, radius)
     if not units and not extra:
-        tallest = (
-            f"the tallest of the {len(idx)} buildings is {stats['tallest_m']:g} m "
-            f"({stats['tallest_id']})" if "tallest_m" in stats else "no building has a height"
-        )  # fmt: skip
-        raise OpenSkyError(
-            f"no building reaches altitude {altitude:g} m in the area: {tallest}; the planner "
-            "needs at least one obstacle: lower altitude_m (CLI --altitude), or add restrictions "
-            "(every straight line in the area is clear: skyroute plan flies it)",
-            area={
-                "source": str(source), "projection": projection, "extent": extent, "radius_m": radius,
-                "altitude_m": altitude, "buildings": len(idx), "tallest_m": stats.get("tallest_m"),
-                "tallest_id": stats.get("tallest_id"),
-            },
-        )  # fmt: skip
-    name = records.metadata.get("name")
-    attribution = records.metadata.get("attribution")
-    if attribution is None and fmt != "geojson":
-        attribution = "© OpenStreetMap contributors, ODbL 1.0"
-    metadata = {
-        "name": name,
-        "source": str(source),
-        "format": fmt,
-        "center_lonlat": list(lonlat),
-        "projection": projection.to_dict(),
-        "altitude_m": altitude,
-        "band_m": band,
-        "radius_m": radius,
-        "clearance_m": clearance,
-        "unknown_height": stats["unknown_height"],
-        "attribution": attribution,
-    }
+        raise _open_sky_error(source, projection, extent, radius, altitude, len(table), tallest)
+    metadata = _metadata(
+        records, source, fmt, projection, lonlat,
+        altitude_m=altitude, band_m=band, radius_m=radius, clearance_m=clearance,
+        unknown_height=stats["unknown_height"],
+    )  # fmt: skip
     fence = [] if radius is None else [clip_fence(extent, radius, a)]
     field = RiskField([*units, *extra, *fence], extent=extent, metadata=metadata)
+    name, attribution = metadata["name"], metadata["attribution"]
     city = CityMap(
         field=field,
         buildings=table,
@@ -553,6 +447,326 @@ def load_city(
         source, time.perf_counter() - t0, len(table), len(units), altitude, len(field),
     )  # fmt: skip
     return city
+
+
+# -- the stages of load_city, in order ----------------------------------------------
+def _refuse_geographic_options(source: Path, **given: Any) -> None:
+    """Refuse the options an RGeoJSON map (local metres, no geographic reference) cannot take.
+
+    Raises
+    ------
+    InvalidInputError
+        Naming every option of ``given`` that is not None.
+    """
+    bad = [k for k, v in given.items() if v is not None]
+    if bad:
+        raise InvalidInputError(
+            f"{source} is RGeoJSON (local metres, no geographic reference); "
+            f"{', '.join(bad)} cannot be applied to it"
+        )
+
+
+def _read(source: Path, fmt: str, compression: str | None, data: Any) -> BuildingRecords:
+    """Read stage: the footprints of a sniffed geographic file, refusing a file with none.
+
+    Raises
+    ------
+    InvalidInputError
+        As :func:`read_sniffed`.
+    MapDataError
+        If the file holds no building footprints.
+    """
+    records = read_sniffed(source, fmt, compression, data)
+    if len(records) == 0:
+        raise MapDataError(f"no building data in the area: {source} holds no building footprints")
+    return records
+
+
+def _project(
+    records: BuildingRecords, lonlat: tuple[float, float] | None, source: Path
+) -> tuple[tuple[float, float], LocalProjection, NDArray[np.object_]]:
+    """Project stage: choose the centre (:func:`_choose_center`) and project the footprints.
+
+    Returns
+    -------
+    tuple
+        The centre (lon, lat) [degrees, WGS84], the :class:`LocalProjection` around it and
+        the (B,) footprints in its local metres.
+    """
+    bounds = shapely.total_bounds(records.geometries)
+    lonlat = _choose_center(lonlat, bounds, records.metadata, source, _antimeridian_span(records.geometries))
+    projection = LocalProjection.from_center(*lonlat)
+    return lonlat, projection, projection.project_geometries(records.geometries)
+
+
+def _clip(
+    geoms: NDArray[np.object_], radius: float | None
+) -> tuple[NDArray[np.object_], NDArray[np.bool_]]:
+    """Clip stage: cut the (B,) local footprints [m] (None where dropped) to the circle of ``radius``.
+
+    Returns
+    -------
+    tuple
+        The footprints (None outside the circle; ``geoms`` itself when ``radius`` is None)
+        and a (B,) mask of the ones the circle cut.
+    """
+    clipped = np.zeros(len(geoms), dtype=bool)
+    if radius is not None:
+        geoms = geoms.copy()
+        present = np.array([g is not None for g in geoms], dtype=bool)
+        cut, part = clip_to_circle(geoms[present], radius)
+        geoms[present] = cut
+        clipped[present] = part
+    return geoms, clipped
+
+
+def _kept(
+    geoms: NDArray[np.object_],
+    records: BuildingRecords,
+    source: Path,
+    *,
+    radius: float | None,
+    lonlat: tuple[float, float],
+) -> NDArray[np.intp]:
+    """The indices of the footprints left after repair and clip.
+
+    Raises
+    ------
+    MapDataError
+        If none is left (naming the circle, or the lack of a usable footprint, and the
+        data's bounds).
+    """
+    keep = np.array([g is not None for g in geoms], dtype=bool)
+    if not keep.any():
+        bounds = shapely.total_bounds(records.geometries)
+        where = (f"within {radius:g} m of center ({lonlat[0]!r}, {lonlat[1]!r})"
+                 if radius is not None else "with a usable footprint")  # fmt: skip
+        raise MapDataError(
+            f"no building data in the area: none of the {len(records)} buildings in {source} "
+            f"lie {where}; the data covers lon {bounds[0]:.5f} to {bounds[2]:.5f}, "
+            f"lat {bounds[1]:.5f} to {bounds[3]:.5f}"
+        )
+    return np.flatnonzero(keep)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Heights:
+    """The buildings kept by :func:`_heights`, as a struct of arrays.
+
+    ``index`` (K,) into the file's records; ``tops`` / ``bottoms`` (K,) [m] (``inf`` top
+    for an unknown height treated as an obstacle); ``source`` (K,) height sources;
+    ``unknown`` how many of the candidates had no usable height, ``ignored`` how many of
+    them were dropped.
+    """
+
+    index: NDArray[np.intp]
+    tops: NDArray[np.float64]
+    bottoms: NDArray[np.float64]
+    source: NDArray[np.str_]
+    unknown: int
+    ignored: int
+
+
+def _heights(
+    records: BuildingRecords,
+    idx: NDArray[np.intp],
+    source: Path,
+    *,
+    level_height_m: float,
+    policy: str,
+    assumed_m: float | None,
+) -> _Heights:
+    """Heights stage: top and bottom [m] of the buildings ``idx``, unknown ones by ``policy``.
+
+    ``policy`` and ``assumed_m`` come from :func:`~skyroute.map.height.parse_unknown_height`:
+    ``"assume"`` gives an unknown height ``assumed_m``, ``"obstacle"`` an infinite top,
+    ``"ignore"`` drops the building (with a warning in the log). A bottom at or above its
+    top becomes 0.
+
+    Raises
+    ------
+    MapDataError
+        If ``"ignore"`` dropped every building.
+    """
+    heights = [building_height(records.tags[int(i)], level_height_m=level_height_m) for i in idx]
+    tops = np.array([np.nan if h.top_m is None else h.top_m for h in heights])
+    bottoms = np.array([h.bottom_m for h in heights])
+    src = np.array([h.source for h in heights], dtype="<U8")
+    unknown = src == "unknown"
+    if policy == "assume":
+        tops[unknown] = assumed_m
+        src[unknown] = "default"
+    elif policy == "obstacle":
+        tops[unknown] = math.inf
+        src[unknown] = "obstacle"
+    ignored = int(unknown.sum()) if policy == "ignore" else 0
+    if ignored:
+        log.warning(
+            "%s: %d buildings without a usable height were dropped (unknown_height='ignore'); "
+            "routes may cross them", source, ignored,
+        )  # fmt: skip
+    bad_bottom = bottoms >= tops
+    bottoms[bad_bottom] = 0.0
+    sel = ~unknown if policy == "ignore" else np.ones(len(idx), dtype=bool)
+    if not sel.any():
+        raise MapDataError(
+            f"no building data in the area: all {ignored} buildings in the area of "
+            f"{source} have unknown heights, and unknown_height='ignore' dropped them"
+        )
+    return _Heights(idx[sel], tops[sel], bottoms[sel], src[sel], int(unknown.sum()), ignored)
+
+
+def _simplify(footprints: NDArray[np.object_], simplify_m: float) -> tuple[NDArray[np.object_], int]:
+    """Simplify the footprints outward by ``simplify_m`` [m]; also how many lost vertices."""
+    simplified = simplify_outward(footprints, simplify_m)
+    fewer = shapely.get_num_coordinates(simplified) < shapely.get_num_coordinates(footprints)
+    return simplified, int(fewer.sum())
+
+
+def _building_units(
+    records: BuildingRecords,
+    heights: _Heights,
+    footprints: NDArray[np.object_],
+    clipped: NDArray[np.bool_],
+    *,
+    altitude_m: float,
+    band_m: float | None,
+    clearance_m: float,
+    repulsion: NDArray[np.float64],
+) -> tuple[BuildingTable, list[Unit], tuple[float, Any] | None]:
+    """Units stage: the building table and a unit for each building reaching the flight band.
+
+    A building blocks when its bottom is below ``altitude_m + band_m`` and its top at or
+    above ``altitude_m``; its unit is its footprint (local metres) grown by ``clearance_m``.
+
+    Returns
+    -------
+    tuple
+        The :class:`BuildingTable`, the units of the blocking buildings (in table order)
+        and (height [m], id) of the tallest building of finite height (None if none).
+    """
+    tops, bottoms, src = heights.tops, heights.bottoms, heights.source
+    blocking = (bottoms < altitude_m + (band_m or 0.0)) & (tops >= altitude_m)
+    ids = np.empty(len(heights.index), dtype=object)
+    ids[:] = [records.ids[i] for i in heights.index]
+    names = np.empty(len(heights.index), dtype=object)
+    names[:] = [records.tags[i].get("name") for i in heights.index]
+    finite = np.isfinite(tops)
+    tallest = None
+    if finite.any():
+        j = int(np.argmax(np.where(finite, tops, -np.inf)))
+        tallest = (float(tops[j]), ids[j])
+    table = BuildingTable(footprints, tops, bottoms, blocking, ids, names, src, clipped)
+    grown = grow_by_clearance(footprints[blocking], clearance_m)
+    units = [
+        Unit(
+            g,
+            repulsion,
+            properties={
+                "osm_id": ids[k],
+                "name": names[k],
+                "height": float(tops[k]) if finite[k] else None,
+                "bottom": float(bottoms[k]),
+                "height_source": str(src[k]),
+            },
+        )
+        for k, g in zip(np.flatnonzero(blocking), grown, strict=True)
+    ]
+    return table, units, tallest
+
+
+def _restriction_units(
+    restrictions: str | os.PathLike[str] | Mapping[str, Any] | None,
+    projection: LocalProjection,
+    repulsion: NDArray[np.float64],
+    *,
+    clearance_m: float,
+) -> tuple[list[Unit], tuple[Any, ...]]:
+    """Restrictions stage: the no-fly units (grown by ``clearance_m`` [m]) and their exact shapes.
+
+    Raises
+    ------
+    InvalidInputError
+        As :func:`~skyroute.map.restriction.restriction_units`.
+    """
+    extra = [] if restrictions is None else restriction_units(restrictions, projection, repulsion)
+    exact = tuple(u.geometry for u in extra)
+    if clearance_m:
+        extra = [dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance_m), kind="")
+                 for u in extra]  # fmt: skip
+    return extra, exact
+
+
+def _extent(footprints: NDArray[np.object_], radius: float | None) -> tuple[float, float, float, float]:
+    """The map's extent [m]: the clip circle's square, else the footprints' bounds (>= 2 m wide)."""
+    if radius is not None:
+        return (-radius, -radius, radius, radius)
+    x0, y0, x1, y1 = (float(v) for v in shapely.total_bounds(footprints))
+    if x1 - x0 < 1.0 or y1 - y0 < 1.0:
+        x0, y0, x1, y1 = x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0
+    return (x0, y0, x1, y1)
+
+
+def _open_sky_error(
+    source: Path,
+    projection: LocalProjection,
+    extent: tuple[float, float, float, float],
+    radius: float | None,
+    altitude: float,
+    buildings: int,
+    tallest: tuple[float, Any] | None,
+) -> OpenSkyError:
+    """The error of a map where nothing blocks: it names the tallest building, carries the area."""
+    said = (
+        f"the tallest of the {buildings} buildings is {tallest[0]:g} m ({tallest[1]})"
+        if tallest is not None else "no building has a height"
+    )  # fmt: skip
+    return OpenSkyError(
+        f"no building reaches altitude {altitude:g} m in the area: {said}; the planner "
+        "needs at least one obstacle: lower altitude_m (CLI --altitude), or add restrictions "
+        "(every straight line in the area is clear: skyroute plan flies it)",
+        area={
+            "source": str(source), "projection": projection, "extent": extent, "radius_m": radius,
+            "altitude_m": altitude, "buildings": buildings,
+            "tallest_m": None if tallest is None else tallest[0],
+            "tallest_id": None if tallest is None else tallest[1],
+        },
+    )  # fmt: skip
+
+
+def _metadata(
+    records: BuildingRecords,
+    source: Path,
+    fmt: str,
+    projection: LocalProjection,
+    lonlat: tuple[float, float],
+    *,
+    altitude_m: float,
+    band_m: float | None,
+    radius_m: float | None,
+    clearance_m: float,
+    unknown_height: str,
+) -> dict[str, Any]:
+    """Metadata stage: what the field of the map records about its origin.
+
+    The attribution is the file's, else OpenStreetMap's for every format but GeoJSON.
+    """
+    attribution = records.metadata.get("attribution")
+    if attribution is None and fmt != "geojson":
+        attribution = "© OpenStreetMap contributors, ODbL 1.0"
+    return {
+        "name": records.metadata.get("name"),
+        "source": str(source),
+        "format": fmt,
+        "center_lonlat": list(lonlat),
+        "projection": projection.to_dict(),
+        "altitude_m": altitude_m,
+        "band_m": band_m,
+        "radius_m": radius_m,
+        "clearance_m": clearance_m,
+        "unknown_height": unknown_height,
+        "attribution": attribution,
+    }
 
 
 def clip_fence(extent: tuple[float, float, float, float], radius_m: float, repulsion: ArrayLike) -> Unit:
