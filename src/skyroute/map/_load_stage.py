@@ -107,8 +107,6 @@ def _validate(
     )
 
 
-
-
 # -- the stages after reading, in order ------------------------------------------
 def _refuse_geographic_options(source: Path, **given: Any) -> None:
     """Refuse the options an RGeoJSON map (local metres, no geographic reference) cannot take.
@@ -143,9 +141,7 @@ def _project(
     return lonlat, projection, projection.project_geometries(records.geometries)
 
 
-def _clip(
-    geoms: NDArray[np.object_], radius: float | None
-) -> tuple[NDArray[np.object_], NDArray[np.bool_]]:
+def _clip(geoms: NDArray[np.object_], radius: float | None) -> tuple[NDArray[np.object_], NDArray[np.bool_]]:
     """Clip stage: cut the (B,) local footprints [m] (None where dropped) to the circle of ``radius``.
 
     Returns
@@ -411,7 +407,6 @@ def _metadata(
         "unknown_height": unknown_height,
         "attribution": attribution,
     }
-
 
 
 # -- the centre of the projection ----------------------------------------------
