@@ -206,3 +206,13 @@ def test_roundtrip_through_a_file(tmp_path):
     p = tmp_path / "z.json"
     p.write_text(json.dumps(doc), encoding="utf-8")
     assert [z.identifier for z in read_zones(p)] == [z["identifier"] for z in doc["UASZoneList"]]
+
+
+def test_geozone_file_keeps_its_public_names_after_the_split():
+    import skyroute.map.geozone_file as geozone_file
+    import skyroute.map.zone_reader as zone_reader
+
+    names = ["ZONE_FORMATS", "ZoneFile", "circle_polygon", "read_zone_file", "read_zones"]
+    assert geozone_file.__all__ == names
+    assert all(hasattr(geozone_file, name) for name in geozone_file.__all__)
+    assert geozone_file.circle_polygon is zone_reader.circle_polygon
