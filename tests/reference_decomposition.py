@@ -23,8 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute.decomposition._kernels import classify_level
+from skyroute.decomposition.builder import _whitening
 from skyroute.decomposition.morton import morton_encode
-from skyroute.decomposition.quadtree import Decomposition, _whitening
+from skyroute.decomposition.quadtree import Decomposition
 from skyroute.field.risk_field import RiskField
 
 Bound = Any

@@ -16,7 +16,7 @@ import shapely
 
 from skyroute.decomposition._kernels import _unit_exact_m
 from skyroute.decomposition._update_kernel import _exact_m_culled, group_boxes
-from skyroute.decomposition.quadtree import _whitening
+from skyroute.decomposition.builder import _whitening
 from skyroute.field import RiskField, Unit
 
 SCRATCH = (np.empty(4), np.empty(4))
