@@ -1,0 +1,208 @@
+"""What the service's routers depend on, injected with FastAPI's ``Depends``.
+
+:func:`create_app <skyroute.serve.app.create_app>` builds one :class:`Service`
+(the map catalogue, the settings, the metrics registry and the planning thread
+pool) and keeps it on ``app.state.service``; the routers ask for the part they
+need through the ``Annotated`` aliases :data:`CatalogDep`, :data:`SettingsDep`,
+:data:`LimitsDep`, :data:`MetricsDep` and :data:`PoolDep`. The API key is checked
+before routing, by :class:`skyroute.serve.guard.ServiceGuard`, with
+:func:`api_key_problem`.
+
+None of these dependencies can fail, so a request's errors keep their order:
+a malformed body or query is reported before an unknown map
+(:func:`served_map` is called by the endpoint, after validation).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import os
+from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Annotated, Any
+
+from skyroute._errors import InvalidInputError, MissingDependencyError
+from skyroute.serve.catalog import MapCatalog, ServedMap
+from skyroute.serve.limits import ServiceLimits
+from skyroute.serve.metrics import Metrics
+from skyroute.serve.problem import ServiceProblem
+
+try:
+    from fastapi import Depends, Request
+except ImportError as exc:  # pragma: no cover - exercised when the extra is missing
+    raise MissingDependencyError(getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve") from exc
+
+__all__ = [
+    "API_KEY_HEADER",
+    "CatalogDep",
+    "LimitsDep",
+    "MetricsDep",
+    "PlanningPool",
+    "PoolDep",
+    "Service",
+    "ServiceSettings",
+    "SettingsDep",
+    "api_key_problem",
+    "get_catalog",
+    "get_limits",
+    "get_metrics",
+    "get_pool",
+    "get_service",
+    "get_settings",
+    "served_map",
+]
+
+API_KEY_HEADER = "X-API-Key"
+"""Request header holding the API key, when the service was started with one."""
+
+
+@dataclass(frozen=True)
+class ServiceSettings:
+    """How a service was started: its limits, API key, CORS origins and whether it serves the page.
+
+    Parameters
+    ----------
+    limits
+        Request limits.
+    api_key
+        The key every ``/v1`` and ``/metrics`` request must carry in the
+        ``X-API-Key`` header (at least 8 characters), or None for none.
+    cors_origins
+        Origins allowed to call the API from a browser (empty: CORS off).
+    page
+        Serve the web planner page at ``/`` and its static files at ``/static``.
+
+    Raises
+    ------
+    InvalidInputError
+        For limits that are not a :class:`ServiceLimits` or a short API key.
+    """
+
+    limits: ServiceLimits
+    api_key: str | None = None
+    cors_origins: tuple[str, ...] = ()
+    page: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.limits, ServiceLimits):
+            raise InvalidInputError(f"limits must be a ServiceLimits, got {type(self.limits).__name__}")
+        if self.api_key is not None and (not isinstance(self.api_key, str) or len(self.api_key) < 8):
+            raise InvalidInputError("api_key must be a string of at least 8 characters")
+        object.__setattr__(self, "cors_origins", tuple(str(o) for o in self.cors_origins))
+
+    @classmethod
+    def from_options(
+        cls,
+        limits: ServiceLimits | None,
+        *,
+        api_key: str | None,
+        cors_origins: Iterable[str],
+        page: bool,
+    ) -> ServiceSettings:
+        """The settings of :func:`~skyroute.serve.app.create_app`'s options (no limits: the defaults)."""
+        return cls(
+            limits if limits is not None else ServiceLimits(),
+            api_key=api_key,
+            cors_origins=tuple(cors_origins),
+            page=page,
+        )
+
+
+class PlanningPool:
+    """The thread pool that planning (and other heavy work) runs in, never the event loop.
+
+    Parameters
+    ----------
+    threads
+        Number of threads (> 0).
+    """
+
+    def __init__(self, threads: int) -> None:
+        self.executor = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="skyroute-plan")
+
+    @classmethod
+    def for_limits(cls, limits: ServiceLimits) -> PlanningPool:
+        """A pool of ``limits.planning_threads`` threads (default: the CPU count, at least 2)."""
+        return cls(limits.planning_threads or max(2, os.cpu_count() or 2))
+
+    async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(*args)`` in the pool, awaited."""
+        return await asyncio.get_running_loop().run_in_executor(self.executor, fn, *args)
+
+    def shutdown(self) -> None:
+        """Stop the pool without waiting; queued work is cancelled."""
+        self.executor.shutdown(wait=False, cancel_futures=True)
+
+
+@dataclass(frozen=True)
+class Service:
+    """Everything a running service holds: its maps, settings, metrics and planning pool."""
+
+    catalog: MapCatalog
+    settings: ServiceSettings
+    metrics: Metrics
+    pool: PlanningPool
+
+
+async def get_service(request: Request) -> Service:
+    """The :class:`Service` of the application answering ``request``."""
+    service: Service = request.app.state.service
+    return service
+
+
+async def get_catalog(request: Request) -> MapCatalog:
+    """The maps served."""
+    return (await get_service(request)).catalog
+
+
+async def get_settings(request: Request) -> ServiceSettings:
+    """The service's settings."""
+    return (await get_service(request)).settings
+
+
+async def get_limits(request: Request) -> ServiceLimits:
+    """The service's request limits."""
+    return (await get_service(request)).settings.limits
+
+
+async def get_metrics(request: Request) -> Metrics:
+    """The service's metrics registry."""
+    return (await get_service(request)).metrics
+
+
+async def get_pool(request: Request) -> PlanningPool:
+    """The service's planning thread pool."""
+    return (await get_service(request)).pool
+
+
+CatalogDep = Annotated[MapCatalog, Depends(get_catalog)]
+SettingsDep = Annotated[ServiceSettings, Depends(get_settings)]
+LimitsDep = Annotated[ServiceLimits, Depends(get_limits)]
+MetricsDep = Annotated[Metrics, Depends(get_metrics)]
+PoolDep = Annotated[PlanningPool, Depends(get_pool)]
+
+
+def served_map(catalog: MapCatalog, map_id: str) -> ServedMap:
+    """The map ``map_id`` of ``catalog``; a 404 problem (``unknown-map``) if there is none."""
+    m = catalog.get(map_id)
+    if m is None:
+        raise ServiceProblem(
+            404, "unknown-map", f"no map with id {map_id!r}; known maps: {', '.join(catalog.ids)}"
+        )
+    return m
+
+
+def api_key_problem(headers: Mapping[bytes, bytes], api_key: str) -> ServiceProblem | None:
+    """The 401 problem of a request whose raw ASGI ``headers`` lack ``api_key``, or None if they hold it."""
+    given = headers.get(API_KEY_HEADER.lower().encode(), b"")
+    if hmac.compare_digest(given, api_key.encode()):
+        return None
+    what = "missing" if not given else "wrong"
+    return ServiceProblem(
+        401,
+        "unauthorized",
+        f"the {API_KEY_HEADER} header is {what}; this service needs a key",
+        headers={"WWW-Authenticate": f'ApiKey header="{API_KEY_HEADER}"'},
+    )

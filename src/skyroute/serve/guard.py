@@ -1,0 +1,143 @@
+"""The service's outermost ASGI middleware: request metrics, the API key and the body limit.
+
+These checks run before routing, so they hold for every path (an unknown
+``/v1`` path without a key is a 401, an oversized body a 413 whatever the
+endpoint), and a rejected body is never read past the limit.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Awaitable, Callable
+from typing import Any
+
+from skyroute._errors import MissingDependencyError
+from skyroute.serve.deps import api_key_problem
+from skyroute.serve.limits import ServiceLimits
+from skyroute.serve.metrics import Metrics
+from skyroute.serve.problem import PROBLEM_JSON, ServiceProblem, problem_body, problem_bytes
+
+try:
+    from fastapi import FastAPI
+    from starlette.routing import Match
+except ImportError as exc:  # pragma: no cover - exercised when the extra is missing
+    raise MissingDependencyError(getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve") from exc
+
+__all__ = ["PROTECTED_PREFIXES", "ServiceGuard"]
+
+PROTECTED_PREFIXES = ("/v1/", "/metrics")
+"""Path prefixes that need the API key (when the service has one)."""
+
+_Receive = Callable[[], Awaitable[dict[str, Any]]]
+_Send = Callable[[dict[str, Any]], Awaitable[None]]
+
+
+class ServiceGuard:
+    """Outermost middleware: times and counts requests, enforces the API key and the body limit.
+
+    Parameters
+    ----------
+    app
+        The ASGI application it wraps.
+    service
+        The FastAPI application whose routes name the request metrics (by path template).
+    limits
+        Request limits (``max_body_bytes``).
+    metrics
+        The registry requests are counted in.
+    api_key
+        The key requests to :data:`PROTECTED_PREFIXES` need, or None for none.
+    """
+
+    def __init__(self, app: Any, *, service: FastAPI, limits: ServiceLimits, metrics: Metrics,
+                 api_key: str | None) -> None:  # fmt: skip
+        self.app = app
+        self.service = service
+        self.limits = limits
+        self.metrics = metrics
+        self.api_key = api_key
+
+    def _template(self, scope: dict[str, Any]) -> str:
+        for route in self.service.router.routes:
+            match, _ = route.matches(scope)
+            if match == Match.FULL:
+                return str(getattr(route, "path", "other"))
+        return "unmatched"
+
+    async def __call__(self, scope: dict[str, Any], receive: _Receive, send: _Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        t0 = time.perf_counter()
+        status = {"code": 500}
+
+        async def send_tracked(message: dict[str, Any]) -> None:
+            if message["type"] == "http.response.start":
+                status["code"] = int(message["status"])
+            await send(message)
+
+        self.metrics.request_started()
+        try:
+            await self._handle(scope, receive, send_tracked)
+        finally:
+            self.metrics.request_finished()
+            self.metrics.observe_request(scope.get("method", ""), self._template(scope), status["code"],
+                                         time.perf_counter() - t0)  # fmt: skip
+
+    async def _reject(self, send: _Send, exc: ServiceProblem, path: str) -> None:
+        body = problem_bytes(problem_body(exc.status, exc.code, exc.detail, instance=path))
+        headers = [(b"content-type", PROBLEM_JSON.encode()), (b"content-length", str(len(body)).encode())]
+        headers += [(k.lower().encode(), v.encode()) for k, v in exc.headers.items()]
+        await send({"type": "http.response.start", "status": exc.status, "headers": headers})
+        await send({"type": "http.response.body", "body": body})
+
+    async def _handle(self, scope: dict[str, Any], receive: _Receive, send: _Send) -> None:
+        path = scope.get("path", "")
+        if (
+            self.api_key is not None
+            and path.startswith(PROTECTED_PREFIXES)
+            and scope.get("method") != "OPTIONS"
+        ):
+            problem = api_key_problem(dict(scope.get("headers") or []), self.api_key)
+            if problem is not None:
+                await self._reject(send, problem, path)
+                return
+        limit = self.limits.max_body_bytes
+        too_big = ServiceProblem(
+            413, "body-too-large", f"the request body is larger than the limit of {limit} bytes"
+        )
+        headers = dict(scope.get("headers") or [])
+        declared = headers.get(b"content-length")
+        if declared is not None:
+            try:
+                if int(declared) > limit:
+                    await self._reject(send, too_big, path)
+                    return
+            except ValueError:
+                pass
+        if scope.get("method") in ("GET", "HEAD", "OPTIONS"):
+            await self.app(scope, receive, send)
+            return
+        chunks, size = [], 0
+        while True:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            chunk = message.get("body", b"")
+            size += len(chunk)
+            if size > limit:
+                await self._reject(send, too_big, path)
+                return
+            chunks.append(chunk)
+            if not message.get("more_body", False):
+                break
+        body = b"".join(chunks)
+        sent = {"done": False}
+
+        async def replay() -> dict[str, Any]:
+            if not sent["done"]:
+                sent["done"] = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)

@@ -1,0 +1,98 @@
+"""The service's request bodies as pydantic models (WGS84 [lon, lat] degrees).
+
+The models are the OpenAPI document's ``RouteRequest``, ``RoutePair`` and
+``BatchRequest`` schemas; responses are GeoJSON or JSON documents built by the
+routers (:mod:`skyroute.serve.routes`), described in the document by the
+``responses`` tables here.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from skyroute._errors import MissingDependencyError
+from skyroute.serve.catalog import DEFAULT_RISK_WEIGHT
+
+try:
+    from pydantic import BaseModel, ConfigDict, Field
+except ImportError as exc:  # pragma: no cover - exercised when the extra is missing
+    raise MissingDependencyError(getattr(exc, "name", None) or "pydantic", "serve", "skyroute serve") from exc
+
+__all__ = [
+    "ROUTE_RESPONSES",
+    "ZONE_RESPONSES",
+    "BatchRequest",
+    "Lat",
+    "Lon",
+    "LonLat",
+    "RoutePair",
+    "RouteRequest",
+]
+
+Lon = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-180.0, le=180.0)]
+"""A longitude [degrees, WGS84]."""
+Lat = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-90.0, le=90.0)]
+"""A latitude [degrees, WGS84]."""
+LonLat = tuple[Lon, Lat]
+"""A point as [lon, lat] [degrees, WGS84]."""
+
+_WEIGHT = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
+                description="risk weight w of the objective J = integral of (1 + w r) ds, as "
+                f"`skyroute plan --risk-weight` (default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
+_SNAP = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
+              description="move endpoints in obstacle cells this far at most [m]")  # fmt: skip
+_SUBOPT = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
+                description="weighted A* for long routes on large maps: the leaf path costs at "
+                "most (1 + e) times the optimum, as `skyroute plan --suboptimality` "
+                "(default 0: optimal)")  # fmt: skip
+
+
+class RouteRequest(BaseModel):
+    """A route from ``from`` to ``to`` through ``via`` (all WGS84 [lon, lat] degrees)."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    from_: LonLat = Field(alias="from", description="start [lon, lat] (WGS84 degrees)")
+    to: LonLat = Field(description="goal [lon, lat] (WGS84 degrees)")
+    via: list[LonLat] = Field(default_factory=list, description="points to pass, in order")
+    risk_weight: float | None = _WEIGHT
+    snap_m: float | None = _SNAP
+    suboptimality: float | None = _SUBOPT
+
+
+class RoutePair(BaseModel):
+    """One pair of a batch."""
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    from_: LonLat = Field(alias="from")
+    to: LonLat
+    via: list[LonLat] = Field(default_factory=list)
+
+
+class BatchRequest(BaseModel):
+    """Many routes on one map, with shared options."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    pairs: list[RoutePair] = Field(min_length=1)
+    risk_weight: float | None = _WEIGHT
+    snap_m: float | None = _SNAP
+    suboptimality: float | None = _SUBOPT
+
+
+ROUTE_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {"description": "the route: a GeoJSON Feature (or the file asked for with ?format=)"},
+    400: {"description": "malformed JSON"}, 401: {"description": "API key missing or wrong"},
+    404: {"description": "unknown map"}, 409: {"description": "no route joins the points"},
+    413: {"description": "body too large"}, 422: {"description": "invalid input (see errors[].field)"},
+}  # fmt: skip
+"""The OpenAPI responses of the route-planning endpoints."""
+
+ZONE_RESPONSES: dict[int | str, dict[str, Any]] = {
+    400: {"description": "malformed JSON"}, 401: {"description": "API key missing or wrong"},
+    404: {"description": "unknown map or zone"},
+    409: {"description": "a zone with that identifier is held, or the map takes no live zones"},
+    413: {"description": "body too large"}, 422: {"description": "invalid zone (see errors[].field)"},
+}  # fmt: skip
+"""The OpenAPI responses of the live-zone endpoints."""
