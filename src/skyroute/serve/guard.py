@@ -8,7 +8,7 @@ endpoint), and a rejected body is never read past the limit.
 from __future__ import annotations
 
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Iterable, Iterator
 from typing import Any
 
 from skyroute._errors import MissingDependencyError
@@ -19,7 +19,7 @@ from skyroute.serve.problem import PROBLEM_JSON, ServiceProblem, problem_body, p
 
 try:
     from fastapi import FastAPI
-    from starlette.routing import Match
+    from starlette.routing import BaseRoute, Match
 except ImportError as exc:  # pragma: no cover - exercised when the extra is missing
     raise MissingDependencyError(getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve") from exc
 
@@ -30,6 +30,21 @@ PROTECTED_PREFIXES = ("/v1/", "/metrics")
 
 _Receive = Callable[[], Awaitable[dict[str, Any]]]
 _Send = Callable[[dict[str, Any]], Awaitable[None]]
+
+
+def _leaf_routes(routes: Iterable[BaseRoute]) -> Iterator[BaseRoute]:
+    """The routes of ``routes``, those of included routers in their place (in matching order).
+
+    Recent FastAPI keeps an included router as one route holding the router
+    (``original_router``); older FastAPI copies its routes. The service includes
+    its routers without a prefix, so their routes match the full path.
+    """
+    for route in routes:
+        inner = getattr(route, "original_router", None)
+        if inner is not None:
+            yield from _leaf_routes(inner.routes)
+        else:
+            yield route
 
 
 class ServiceGuard:
@@ -58,7 +73,7 @@ class ServiceGuard:
         self.api_key = api_key
 
     def _template(self, scope: dict[str, Any]) -> str:
-        for route in self.service.router.routes:
+        for route in _leaf_routes(self.service.router.routes):
             match, _ = route.matches(scope)
             if match == Match.FULL:
                 return str(getattr(route, "path", "other"))
