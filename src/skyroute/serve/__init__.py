@@ -3,7 +3,13 @@
 - :mod:`skyroute.serve.catalog`: :class:`ServedMap` (a map, its decomposition,
   verified planning in WGS84 lon/lat) and :class:`MapCatalog`.
 - :mod:`skyroute.serve.app`: :func:`create_app`, the FastAPI application
-  (needs the ``serve`` extra: ``pip install 'skyroute[serve]'``).
+  (needs the ``serve`` extra: ``pip install 'skyroute[serve]'``), built from
+  :mod:`skyroute.serve.routes` (one router per resource: ``ops``, ``maps``,
+  ``routes``, ``zones``), :mod:`skyroute.serve.schemas` (request bodies),
+  :mod:`skyroute.serve.deps` (the catalogue, settings, metrics and planning pool,
+  injected with ``Depends``), :mod:`skyroute.serve.guard` (API key, body limit,
+  request metrics), :mod:`skyroute.serve.handlers` and
+  :mod:`skyroute.serve.responses` (problem details and response bodies).
 - :mod:`skyroute.serve.page`: the web planner page (MapLibre GL JS, vendored
   under ``static/vendor``), served at ``/`` or written as one self-contained
   file by ``skyroute view``.
