@@ -114,8 +114,9 @@ def create_app(
 
     from skyroute import __version__
 
-    app = FastAPI(title="skyroute planning service", version=__version__, description=_DESCRIPTION,
-                  lifespan=lifespan)  # fmt: skip
+    app = FastAPI(
+        title="skyroute planning service", version=__version__, description=_DESCRIPTION, lifespan=lifespan
+    )
     app.state.service = service
     # the parts, as before the split into routers
     app.state.catalog, app.state.limits = catalog, settings.limits
@@ -129,9 +130,13 @@ def create_app(
     if settings.cors_origins:
         from fastapi.middleware.cors import CORSMiddleware
 
-        app.add_middleware(CORSMiddleware, allow_origins=list(settings.cors_origins),
-                           allow_methods=["GET", "POST", "DELETE"],
-                           allow_headers=["Content-Type", API_KEY_HEADER])  # fmt: skip
-    app.add_middleware(ServiceGuard, service=app, limits=settings.limits, metrics=service.metrics,
-                       api_key=settings.api_key)  # fmt: skip
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=list(settings.cors_origins),
+            allow_methods=["GET", "POST", "DELETE"],
+            allow_headers=["Content-Type", API_KEY_HEADER],
+        )
+    app.add_middleware(
+        ServiceGuard, service=app, limits=settings.limits, metrics=service.metrics, api_key=settings.api_key
+    )
     return app

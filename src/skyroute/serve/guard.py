@@ -64,8 +64,9 @@ class ServiceGuard:
         The key requests to :data:`PROTECTED_PREFIXES` need, or None for none.
     """
 
-    def __init__(self, app: Any, *, service: FastAPI, limits: ServiceLimits, metrics: Metrics,
-                 api_key: str | None) -> None:  # fmt: skip
+    def __init__(
+        self, app: Any, *, service: FastAPI, limits: ServiceLimits, metrics: Metrics, api_key: str | None
+    ) -> None:
         self.app = app
         self.service = service
         self.limits = limits
@@ -96,8 +97,9 @@ class ServiceGuard:
             await self._handle(scope, receive, send_tracked)
         finally:
             self.metrics.request_finished()
-            self.metrics.observe_request(scope.get("method", ""), self._template(scope), status["code"],
-                                         time.perf_counter() - t0)  # fmt: skip
+            self.metrics.observe_request(
+                scope.get("method", ""), self._template(scope), status["code"], time.perf_counter() - t0
+            )
 
     async def _reject(self, send: _Send, exc: ServiceProblem, path: str) -> None:
         body = problem_bytes(problem_body(exc.status, exc.code, exc.detail, instance=path))

@@ -47,8 +47,9 @@ async def _on_validation(request: Request, exc: RequestValidationError) -> Respo
         e = next(e for e in errs if e.get("type") == "json_invalid")
         ctx = e.get("ctx") or {}
         detail = f"the request body is not valid JSON ({ctx.get('error', e.get('msg', ''))})"
-        return problem_response(ServiceProblem(400, "malformed-json", detail, errors=[("body", detail)]),
-                                request.url.path)  # fmt: skip
+        return problem_response(
+            ServiceProblem(400, "malformed-json", detail, errors=[("body", detail)]), request.url.path
+        )
     pairs = [(_field_of(e.get("loc", ())), str(e.get("msg", "invalid"))) for e in errs]
     if any(e.get("type") == "model_attributes_type" or e.get("loc") == ("body",) for e in errs):
         pairs = pairs if pairs else [("body", "the body must be a JSON object")]
@@ -65,8 +66,9 @@ async def _on_http(request: Request, exc: StarletteHTTPException) -> Response:
 
 async def _on_error(request: Request, exc: Exception) -> Response:
     log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
-    return problem_response(ServiceProblem(500, "internal-error", "internal error; see the server log"),
-                            request.url.path)  # fmt: skip
+    return problem_response(
+        ServiceProblem(500, "internal-error", "internal error; see the server log"), request.url.path
+    )
 
 
 def add_exception_handlers(app: FastAPI) -> None:

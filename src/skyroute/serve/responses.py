@@ -26,8 +26,9 @@ def json_response(doc: Any, *, media_type: str = "application/json", status: int
 def problem_response(exc: ServiceProblem, instance: str | None = None) -> Response:
     """The problem-details response of ``exc`` (``instance``: the request path)."""
     body = problem_body(exc.status, exc.code, exc.detail, errors=exc.errors, instance=instance)
-    return Response(content=problem_bytes(body), status_code=exc.status, media_type=PROBLEM_JSON,
-                    headers=exc.headers)  # fmt: skip
+    return Response(
+        content=problem_bytes(body), status_code=exc.status, media_type=PROBLEM_JSON, headers=exc.headers
+    )
 
 
 def export_response(route: PlannedRoute, fmt: str) -> Response:
@@ -54,5 +55,8 @@ def export_response(route: PlannedRoute, fmt: str) -> Response:
             "application/gpx+xml",
             "gpx",
         )
-    return Response(content=body.encode("utf-8"), media_type=media,
-                    headers={"Content-Disposition": f'attachment; filename="{stem}.{ext}"'})  # fmt: skip
+    return Response(
+        content=body.encode("utf-8"),
+        media_type=media,
+        headers={"Content-Disposition": f'attachment; filename="{stem}.{ext}"'},
+    )

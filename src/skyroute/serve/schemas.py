@@ -36,15 +36,30 @@ Lat = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-90.0, le=90.0
 LonLat = tuple[Lon, Lat]
 """A point as [lon, lat] [degrees, WGS84]."""
 
-_WEIGHT = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
-                description="risk weight w of the objective J = integral of (1 + w r) ds, as "
-                f"`skyroute plan --risk-weight` (default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
-_SNAP = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
-              description="move endpoints in obstacle cells this far at most [m]")  # fmt: skip
-_SUBOPT = Field(default=None, strict=True, allow_inf_nan=False, ge=0.0,
-                description="weighted A* for long routes on large maps: the leaf path costs at "
-                "most (1 + e) times the optimum, as `skyroute plan --suboptimality` "
-                "(default 0: optimal)")  # fmt: skip
+_WEIGHT = Field(
+    default=None,
+    strict=True,
+    allow_inf_nan=False,
+    ge=0.0,
+    description="risk weight w of the objective J = integral of (1 + w r) ds, as "
+    f"`skyroute plan --risk-weight` (default {DEFAULT_RISK_WEIGHT:g})",
+)
+_SNAP = Field(
+    default=None,
+    strict=True,
+    allow_inf_nan=False,
+    ge=0.0,
+    description="move endpoints in obstacle cells this far at most [m]",
+)
+_SUBOPT = Field(
+    default=None,
+    strict=True,
+    allow_inf_nan=False,
+    ge=0.0,
+    description="weighted A* for long routes on large maps: the leaf path costs at "
+    "most (1 + e) times the optimum, as `skyroute plan --suboptimality` "
+    "(default 0: optimal)",
+)
 
 
 class RouteRequest(BaseModel):

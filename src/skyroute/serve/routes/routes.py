@@ -63,8 +63,9 @@ async def plan_route(
     return export_response(route, format)
 
 
-@router.post("/v1/maps/{map_id}/routes:batch", tags=["routes"], summary="plan many routes",
-             responses=ROUTE_RESPONSES)  # fmt: skip
+@router.post(
+    "/v1/maps/{map_id}/routes:batch", tags=["routes"], summary="plan many routes", responses=ROUTE_RESPONSES
+)
 async def plan_batch(
     map_id: str,
     body: BatchRequest,
@@ -97,8 +98,9 @@ async def plan_batch(
 
     results = await pool.run(work)
     ok = sum(1 for r in results if r["status"] == 200)
-    return json_response({"map": m.map_id, "count": len(results), "ok": ok, "failed": len(results) - ok,
-                          "results": results})  # fmt: skip
+    return json_response(
+        {"map": m.map_id, "count": len(results), "ok": ok, "failed": len(results) - ok, "results": results}
+    )
 
 
 def plan_problem(exc: Exception) -> ServiceProblem:

@@ -51,16 +51,24 @@ def _zones_of(m: ServedMap) -> LiveZones:
         raise ServiceProblem(409, "zones-unavailable", str(exc)) from exc
 
 
-@router.get("/v1/maps/{map_id}/zones", tags=["zones"], summary="the live no-fly zones (GeoJSON, lon/lat)",
-            responses=ZONE_RESPONSES)  # fmt: skip
+@router.get(
+    "/v1/maps/{map_id}/zones",
+    tags=["zones"],
+    summary="the live no-fly zones (GeoJSON, lon/lat)",
+    responses=ZONE_RESPONSES,
+)
 async def list_zones(map_id: str, catalog: CatalogDep, pool: PoolDep) -> Response:
     zones = _zones_of(served_map(catalog, map_id))
     return json_response(await pool.run(zones.listing), media_type="application/geo+json")
 
 
-@router.post("/v1/maps/{map_id}/zones", tags=["zones"], summary="add live no-fly zones", status_code=201,
-             responses={201: {"description": "the zones added (GeoJSON Features, lon/lat)"},
-                        **ZONE_RESPONSES})  # fmt: skip
+@router.post(
+    "/v1/maps/{map_id}/zones",
+    tags=["zones"],
+    summary="add live no-fly zones",
+    status_code=201,
+    responses={201: {"description": "the zones added (GeoJSON Features, lon/lat)"}, **ZONE_RESPONSES},
+)
 async def add_zones(
     map_id: str, body: Annotated[Any, Body(description=_ZONE_DOCUMENT)], catalog: CatalogDep, pool: PoolDep
 ) -> Response:
@@ -76,8 +84,12 @@ async def add_zones(
     return json_response({"map": m.map_id, **out}, status=201)
 
 
-@router.delete("/v1/maps/{map_id}/zones/{zone_id:path}", tags=["zones"], summary="remove a live zone",
-               responses=ZONE_RESPONSES)  # fmt: skip
+@router.delete(
+    "/v1/maps/{map_id}/zones/{zone_id:path}",
+    tags=["zones"],
+    summary="remove a live zone",
+    responses=ZONE_RESPONSES,
+)
 async def delete_zone(map_id: str, zone_id: str, catalog: CatalogDep, pool: PoolDep) -> Response:
     m = served_map(catalog, map_id)
     zones = _zones_of(m)
