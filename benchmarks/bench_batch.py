@@ -34,7 +34,7 @@ import numpy as np
 
 import skyroute
 from skyroute.batch import BatchRequest, BatchWriter, iter_batch, memory_usage
-from skyroute.decomposition import load_build, save_build
+from skyroute.build import load_build, save_build
 
 ROOT = Path(__file__).resolve().parents[1]
 MB = 1024 * 1024

@@ -26,7 +26,7 @@ from types import SimpleNamespace
 import numpy as np
 
 import skyroute
-from skyroute.decomposition.build_file import load_build, save_build
+from skyroute.build import load_build, save_build
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT, objective_scale
 from skyroute.graph.landmarks import Landmarks, cost_fingerprint
 

@@ -69,7 +69,7 @@ def run_one(
     """One configuration, in this (fresh) process."""
     import skyroute
     from skyroute import Planner, decompose, synthetic_city
-    from skyroute.decomposition.build_file import load_decomposition, save_decomposition
+    from skyroute.decomposition.decomposition_file import load_decomposition, save_decomposition
     from skyroute.route.refine import route_objective
 
     warm = synthetic_city(size_m=300.0, n_buildings=10, seed=1, repulsion=100.0)

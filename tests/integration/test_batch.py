@@ -24,8 +24,8 @@ from skyroute.batch import (
     read_requests,
     status_path_for,
 )
+from skyroute.build import load_build, save_build
 from skyroute.cli import main
-from skyroute.decomposition import load_build, save_build
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.projection import LocalProjection
 

@@ -18,8 +18,8 @@ import pytest
 import skyroute
 from skyroute.batch import BatchRequest, PlanningContext, open_build, plan_batch
 from skyroute.batch.worker import build_from_parts, build_parts
+from skyroute.build import load_build
 from skyroute.cli import main
-from skyroute.decomposition import load_build
 from skyroute.map import default_map_path
 
 MAP = ["--altitude", "20", "--radius", "400", "--min-cell", "6"]
@@ -102,7 +102,7 @@ def test_plan_on_a_build_uses_its_landmarks_and_finds_the_same_cost(
         return route
 
     monkeypatch.setattr(skyroute.Planner, "plan_via", spy)
-    with caplog.at_level(logging.INFO, logger="skyroute.decomposition.build_file"):
+    with caplog.at_level(logging.INFO, logger="skyroute.build"):
         for weight in ("6", "25"):
             for name in ("lm", "plain"):
                 assert (

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import shapely
 
+from skyroute import build as build_file
 from skyroute.cli import main
 from skyroute.cli.common import join_negative_coordinates
-from skyroute.decomposition import build_file
 from skyroute.demo import delivery_points
 from skyroute.map import default_map_path, load_city
 

@@ -208,7 +208,7 @@ def test_bad_zones_get_4xx_naming_the_field(zoned: tuple[LiveServer, ServedMap])
 
 
 def test_saved_builds_take_no_live_zones(tmp_path: Path) -> None:
-    from skyroute.decomposition import load_build, save_build
+    from skyroute.build import load_build, save_build
 
     city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=200.0)
     save_build(tmp_path / "b.skyroute", city, skyroute.decompose(city.field, min_cell_m=8.0))

@@ -1,4 +1,4 @@
-"""Tests of skyroute.decomposition.build_file: the saved-build format (issues 10 and 12).
+"""Tests of skyroute.build and skyroute.decomposition.decomposition_file: saved builds (issues 10, 12).
 
 Round trips (mapped and in memory), lazy memory-mapped opening, the integrity digest,
 header types, sizes checked before anything is allocated (zip bombs), and a leaf check
@@ -22,13 +22,12 @@ import pytest
 import shapely
 
 from skyroute import Decomposition, InvalidInputError, RiskField, Unit, decompose, grid, synthetic_city
-from skyroute.decomposition import SavedBuild, build_file
-from skyroute.decomposition.build_file import (
+from skyroute.build import SavedBuild, load_build, save_build
+from skyroute.decomposition import decomposition_file as build_file
+from skyroute.decomposition.decomposition_file import (
     ARRAYS,
     LANDMARKS_MEMBER,
-    load_build,
     load_decomposition,
-    save_build,
     save_decomposition,
 )
 from skyroute.map import DEFAULT_MAP_ALTITUDE_M, default_map_path, load_city
@@ -115,7 +114,7 @@ def test_mapped_arrays_are_read_only_views_of_the_file(saved):
 
 def test_another_process_opens_the_same_build(saved):
     code = (
-        "import sys; from skyroute.decomposition.build_file import load_decomposition as L; "
+        "import sys; from skyroute.decomposition.decomposition_file import load_decomposition as L; "
         "d, _ = L(sys.argv[1], mmap=True); print(len(d), int(d.zones.sum()))"
     )
     out = subprocess.run([sys.executable, "-c", code, str(saved)], capture_output=True, text=True, check=True)
@@ -685,7 +684,7 @@ def test_a_planner_on_the_loaded_landmarks_finds_the_same_costs(lm_scene, lm_bui
 
 def test_landmarks_for_a_planner_that_cannot_use_them(lm_build, caplog):
     b = load_build(lm_build)
-    with caplog.at_level("INFO", logger="skyroute.decomposition.build_file"):
+    with caplog.at_level("INFO", logger="skyroute.build"):
         assert b.landmarks_for(6.0) is b.landmarks
         assert b.landmarks_for(25.0) is None
         assert b.landmarks_for(6.0, cost="paper") is None

@@ -18,7 +18,7 @@ from skyroute import (
     grid,
     synthetic_city,
 )
-from skyroute.decomposition.build_file import load_decomposition, save_decomposition
+from skyroute.decomposition.decomposition_file import load_decomposition, save_decomposition
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ import pytest
 import shapely
 
 from skyroute import RiskField, Unit, decompose, synthetic_city
-from skyroute.decomposition.build_file import load_decomposition, save_decomposition
+from skyroute.decomposition.decomposition_file import load_decomposition, save_decomposition
 
 
 def reference_zones(dec, field) -> np.ndarray:

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Literal
 
 from skyroute._errors import InvalidInputError
-from skyroute.decomposition.build_file import SavedBuild, save_build
+from skyroute.build import SavedBuild, save_build
 
 from .local import LocalEngine
 from .request import BatchRequest
@@ -128,7 +128,7 @@ def plan_batch(
         The requests (:func:`~skyroute.batch.read_requests`); points are (lon, lat) WGS84.
     build
         A saved build (path of a ``skyroute build`` file) or a loaded
-        :class:`~skyroute.decomposition.SavedBuild`.
+        :class:`~skyroute.build.SavedBuild`.
     engine
         ``"local"`` (worker processes on this machine) or ``"ray"`` (extra ``skyroute[ray]``).
     workers

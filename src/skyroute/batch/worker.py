@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
-from skyroute.decomposition.build_file import SavedBuild, load_build
+from skyroute.build import SavedBuild, load_build
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT, check_risk_weight
 from skyroute.graph.landmarks import Landmarks
@@ -190,7 +190,7 @@ def build_parts(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def build_from_parts(parts: dict[str, Any]) -> SavedBuild:
-    """Rebuild a :class:`~skyroute.decomposition.SavedBuild` from :func:`build_parts` output.
+    """Rebuild a :class:`~skyroute.build.SavedBuild` from :func:`build_parts` output.
 
     The integer leaf arrays are used as given (read-only, not copied), so arrays
     that live in a shared object store stay shared.

@@ -102,9 +102,9 @@ def _digest(path: str | Path) -> str:
 
 def run_batch(args: argparse.Namespace, progress: Any) -> int:
     """Run ``skyroute batch`` (see :func:`add_parser`)."""
+    from skyroute import build
     from skyroute.batch import DEFAULT_CHUNK_SIZE, BatchOptions, BatchWriter, iter_batch, read_requests
     from skyroute.cli.common import is_saved_build, load_map
-    from skyroute.decomposition import build_file
 
     if args.address is not None and args.engine != "ray":
         raise InvalidInputError("--address is a Ray cluster address; add --engine ray")
@@ -125,7 +125,7 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
         t0 = time.perf_counter()
         if is_saved_build(args.map):
             build_path = Path(args.map)
-            b = build_file.load_build(build_path)
+            b = build.load_build(build_path)
             altitude = b.altitude_m
         else:
             names = ("altitude", "band", "center", "radius", "restrictions", "repulsion", "min_cell", "bound",
@@ -138,7 +138,7 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
             fingerprint["map_options"] = map_options
             city, dec = load_map(args, progress)
             build_path = Path(tmp) / "build.skyroute"
-            build_file.save_build(build_path, city, dec)
+            build.save_build(build_path, city, dec)
             altitude = getattr(city, "altitude_m", None)
             log.info("map loaded and decomposed in %.2f s", time.perf_counter() - t0)
         if altitude is None:

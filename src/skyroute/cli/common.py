@@ -457,7 +457,7 @@ def load_map_with_airspace(
     args: argparse.Namespace, progress: Progress | None, *, decompose: bool = True
 ) -> tuple[Any, Any, Any]:
     """(map, decomposition, LiveAirspace or None): :func:`load_map` plus the zones' airspace."""
-    from skyroute.decomposition import build_file
+    from skyroute import build
     from skyroute.map import load_city
 
     path = str(args.map)
@@ -477,7 +477,7 @@ def load_map_with_airspace(
             raise InvalidInputError(
                 f"--origin is for RGeoJSON map files without a geographic reference; {path} is a saved build"
             )
-        b = build_file.load_build(path)
+        b = build.load_build(path)
         return b, b.decomposition, None
     if args.altitude is None:
         raise InvalidInputError(f"{path}: --altitude is required for a building map")

@@ -415,9 +415,9 @@ def _emit(
 def _build_landmarks(city: Any, dec: Any, *, risk_weight: float, cost: str) -> Any:
     """A saved build's landmarks for a planner on its decomposition at ``risk_weight`` and ``cost``, or None.
 
-    See :meth:`~skyroute.decomposition.SavedBuild.landmarks_for` (it logs why it gives none).
+    See :meth:`~skyroute.build.SavedBuild.landmarks_for` (it logs why it gives none).
     """
-    from skyroute.decomposition import SavedBuild
+    from skyroute.build import SavedBuild
 
     if not isinstance(city, SavedBuild) or dec is not city.decomposition:
         return None
@@ -504,7 +504,7 @@ def peak_rss_bytes() -> int:
 
 
 def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
-    from skyroute.decomposition import build_file
+    from skyroute import build
 
     if is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is already a saved build; give a map file")
@@ -532,7 +532,7 @@ def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
             )  # fmt: skip
         lm = _compute_landmarks(dec, args.landmarks, risk_weight=weight, progress=progress)
     t_lm = time.perf_counter()
-    build_file.save_build(
+    build.save_build(
         args.output, city, dec, landmarks=lm, landmarks_risk_weight=None if lm is None else weight
     )
     t2 = time.perf_counter()
@@ -565,11 +565,11 @@ def _compute_landmarks(dec: Any, count: int, *, risk_weight: float, progress: Pr
 
 
 def cmd_info(args: argparse.Namespace, progress: Progress) -> int:
-    from skyroute.decomposition import build_file
+    from skyroute import build
     from skyroute.map.format import sniff_format
 
     if is_saved_build(args.map):
-        b = build_file.load_build(args.map)
+        b = build.load_build(args.map)
         print(b.summary_text())
         return EXIT_OK
     fmt = sniff_format(args.map)

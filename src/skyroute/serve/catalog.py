@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 
 import skyroute
 from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
-from skyroute.decomposition import Decomposition, SavedBuild
+from skyroute.build import SavedBuild
+from skyroute.decomposition import Decomposition
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.city_map import CityMap
 from skyroute.route.verify import RouteVerification, verify_route

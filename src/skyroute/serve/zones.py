@@ -44,8 +44,8 @@ import shapely
 from numpy.typing import NDArray
 
 from skyroute._errors import InvalidInputError, SkyrouteError
+from skyroute.build import SavedBuild
 from skyroute.common.atomic import atomic_write_text
-from skyroute.decomposition.build_file import SavedBuild
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.field.risk_field import RiskField
 from skyroute.field.unit import Unit
@@ -198,7 +198,7 @@ class AirspaceView:
         airspace patches it), else None (each planner builds it).
     build
         The saved build whose decomposition this view plans on, or None: its landmarks go to
-        the planners they serve (:meth:`~skyroute.decomposition.SavedBuild.landmarks_for`).
+        the planners they serve (:meth:`~skyroute.build.SavedBuild.landmarks_for`).
     """
 
     version: int
