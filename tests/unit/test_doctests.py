@@ -27,7 +27,7 @@ MODULES = [
     "skyroute.baselines.apf",
     "skyroute.viz.style",
     "skyroute.viz.figures",
-    "skyroute.serve.layers",
+    "skyroute.web.layers",
     "skyroute.serve.limits",
     "skyroute.serve.metrics",
     "skyroute.serve.problem",

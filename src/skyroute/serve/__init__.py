@@ -4,13 +4,12 @@
   verified planning in WGS84 lon/lat) and :class:`MapCatalog`.
 - :mod:`skyroute.serve.app`: :func:`create_app`, the FastAPI application
   (needs the ``serve`` extra: ``pip install 'skyroute[serve]'``).
-- :mod:`skyroute.serve.page`: the web planner page (MapLibre GL JS, vendored
-  under ``static/vendor``), served at ``/`` or written as one self-contained
-  file by ``skyroute view``.
+- the web planner page it shows at ``/`` and its static files are :mod:`skyroute.web`
+  (shared with ``skyroute view``); ``skyroute.serve.page`` and ``skyroute.serve.layers``
+  are deprecated aliases of :mod:`skyroute.web.page` and :mod:`skyroute.web.layers`.
 - :mod:`skyroute.serve.zones`: live no-fly zones of a served map
   (:class:`LiveZones` on :class:`~skyroute.airspace.LiveAirspace`, immutable
   airspace views, :class:`ZoneStore` shared by the service's processes).
-- :mod:`skyroute.serve.layers`: the page's map layers as GeoJSON / JSON.
 - :mod:`skyroute.serve.limits`, :mod:`skyroute.serve.metrics`,
   :mod:`skyroute.serve.problem`: request limits, Prometheus metrics and
   RFC 9457 problem details.

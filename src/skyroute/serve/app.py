@@ -44,11 +44,9 @@ import time
 from collections.abc import AsyncIterator, Awaitable, Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
-from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from skyroute._errors import InvalidInputError, MissingDependencyError, NoRouteError
-from skyroute.serve import layers
 from skyroute.serve.catalog import (
     DEFAULT_RISK_WEIGHT,
     MapCatalog,
@@ -67,6 +65,8 @@ from skyroute.serve.zones import (
     ZoneInputError,
     ZonesUnavailableError,
 )
+from skyroute.web import layers
+from skyroute.web.page import STATIC_DIR
 
 try:
     from fastapi import Body, FastAPI, Query, Request
@@ -85,7 +85,6 @@ log = logging.getLogger(__name__)
 
 API_KEY_HEADER = "X-API-Key"
 """Request header holding the API key, when the service was started with one."""
-STATIC_DIR = Path(__file__).resolve().parent / "static"
 _PROTECTED_PREFIXES = ("/v1/", "/metrics")
 
 # -- request models ------------------------------------------------------------------------------
@@ -625,7 +624,7 @@ def create_app(
         return _json({"map": m.map_id, **out})
 
     if page:
-        from skyroute.serve import page as _page
+        from skyroute.web import page as _page
 
         @app.get("/", include_in_schema=False)
         async def index() -> Response:

@@ -32,8 +32,8 @@ from skyroute.decomposition import Decomposition
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.city_map import CityMap
 from skyroute.route.verify import RouteVerification, verify_route
-from skyroute.serve import layers
 from skyroute.serve.zones import AirspaceView, LiveZones, ZoneStore, ZonesUnavailableError
+from skyroute.web import layers
 
 __all__ = [
     "DEFAULT_CRUISE_SPEED_M_S",
@@ -99,10 +99,6 @@ class PlannedRoute:
             "properties": props,
             "geometry": {"type": "LineString", "coordinates": coords},
         }
-
-
-def _finite(v: Any) -> float | None:
-    return round(float(v), 6) if isinstance(v, int | float) and math.isfinite(v) else None
 
 
 @dataclass(eq=False)
@@ -204,36 +200,11 @@ class ServedMap:
     def info(self) -> dict[str, Any]:
         """Id, name, altitude, (lon, lat) extent, leaf statistics and building counts."""
         if "info" not in self._cache:
-            dec = self.decomposition
-            st = dec.stats()
-            table = getattr(self.geo, "buildings", None)
-            n_b = len(table) if table is not None else len(self.field)
-            n_block = int(np.asarray(table.blocking).sum()) if table is not None else len(self.field)
-            self._cache["info"] = {
-                "id": self.map_id,
-                "name": self.name,
-                "altitude_m": _finite(self.altitude_m),
-                "band_m": _finite(getattr(self.geo, "band_m", None)),
-                "extent": layers.lonlat_bbox(self.geo, self.geo.extent),
-                "extent_m": [float(v) for v in self.geo.extent],
-                "center": [float(v) for v in self.geo.projection.center],
-                "radius_m": _finite(getattr(self.geo, "radius_m", None)),
-                "attribution": getattr(self.geo, "attribution", None),
-                "buildings": n_b,
-                "blocking_buildings": n_block,
-                "leaves": {
-                    "count": st["leaves"],
-                    "per_zone": {str(z): n for z, n in st["leaves_per_zone"].items()},
-                    "min_leaf_m": st["min_leaf_m"],
-                    "max_leaf_m": st["max_leaf_m"],
-                    "bound": st["bound"],
-                },
-                "zones": layers.zone_legend(dec),
-            }
+            self._cache["info"] = layers.map_info(self.map_id, self.name, self.geo, self.decomposition)
         return dict(self._cache["info"])
 
     def buildings(self) -> dict[str, Any]:
-        """The buildings layer (see :func:`skyroute.serve.layers.buildings_geojson`), built once."""
+        """The buildings layer (see :func:`skyroute.web.layers.buildings_geojson`), built once."""
         with self._lock:
             if "buildings" not in self._cache:
                 self._cache["buildings"] = layers.buildings_geojson(
@@ -242,7 +213,7 @@ class ServedMap:
             return self._cache["buildings"]  # type: ignore[no-any-return]
 
     def cells_compact(self) -> dict[str, Any]:
-        """Every leaf of the current airspace (compact form: :func:`~skyroute.serve.layers.cells_compact`)."""
+        """Every leaf of the current airspace (compact form: :func:`~skyroute.web.layers.cells_compact`)."""
         view = self.view()
         with self._lock:
             cached = self._cache.get("cells")
@@ -252,13 +223,7 @@ class ServedMap:
             return cached[1]  # type: ignore[no-any-return]
 
     def height_legend(self) -> list[dict[str, Any]]:
-        table = getattr(self.geo, "buildings", None)
-        if table is not None:
-            return layers.height_legend(np.asarray(table.heights, dtype=np.float64))
-        hs = [u.properties.get("height") for u in self.field.units]
-        return layers.height_legend(
-            np.array([h if isinstance(h, int | float) else np.nan for h in hs], float)
-        )
+        return layers.map_height_legend(self.geo)
 
     # -- planning -----------------------------------------------------------------------------
     def planner(self, risk_weight: float) -> skyroute.Planner:

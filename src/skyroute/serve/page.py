@@ -1,157 +1,27 @@
-"""The web planner page, on MapLibre GL JS: served at ``/`` or written as one self-contained file.
+"""Deprecated alias (goes in skyroute 0.2): the web planner page is :mod:`skyroute.web.page`.
 
-The page is plain HTML + JavaScript (``static/planner.js``, ``static/planner.css``)
-over the vendored MapLibre GL JS (``static/vendor/maplibre-gl``, BSD-3-Clause,
-version in ``VERSION.md``). It never loads anything from another host: the
-service page links the package's static files, the file page (``skyroute
-view``) inlines them together with the map data. No online tile layer is
-drawn; the background is a plain colour.
-
-Map data travel in one ``<script type="application/json" id="skyroute-data">``
-block, with ``<``, ``>`` and ``&`` escaped, so no property (a building named
-``<script>...``) can end the block; the script puts every property on the page
-with ``textContent``, never as markup.
+The page and its static files moved to :mod:`skyroute.web`, which the service and
+``skyroute view`` share. The old names still resolve here, with a :class:`DeprecationWarning`.
 """
 
 from __future__ import annotations
 
-import html
-import json
-import re
-from collections.abc import Iterable, Mapping, Sequence
-from importlib import resources
+import warnings
 from typing import Any
 
-import numpy as np
+from skyroute.web import page as _moved
 
-from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
-from skyroute.serve import layers
+__all__: list[str] = []  # nothing new is meant to be imported from here
 
-__all__ = ["STATIC_FILES", "file_page", "page_html", "service_page"]
-
-STATIC_FILES = (
-    "vendor/maplibre-gl/maplibre-gl.js",
-    "vendor/maplibre-gl/maplibre-gl.css",
-    "vendor/maplibre-gl/LICENSE.txt",
-    "planner.js",
-    "planner.css",
-    "page.html",
-)
-"""The page's static files, relative to ``skyroute/serve/static``."""
+_NAMES = ("STATIC_FILES", "file_page", "page_html", "service_page")
 
 
-def _static(name: str) -> str:
-    return resources.files("skyroute.serve").joinpath("static", name).read_text(encoding="utf-8")
-
-
-def _json_block(data: Any) -> str:
-    text = json.dumps(data, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-    return text.replace("&", "\\u0026").replace("<", "\\u003c").replace(">", "\\u003e")
-
-
-def page_html(config: Mapping[str, Any], *, title: str, inline: bool) -> str:
-    """The page's HTML around a configuration object.
-
-    Parameters
-    ----------
-    config
-        JSON-ready data read by ``planner.js`` (``mode`` ``"service"`` or
-        ``"file"``, ``maps``, and for files the layers and routes).
-    title
-        Page title (escaped).
-    inline
-        Inline every script, style and datum (one self-contained file) instead of
-        linking ``/static/...``.
-    """
-    t = html.escape(title)
-    if inline:
-        lib_css = _static("vendor/maplibre-gl/maplibre-gl.css")
-        lib_js = _static("vendor/maplibre-gl/maplibre-gl.js")
-        lib_js = lib_js.replace("//# sourceMappingURL=maplibre-gl.js.map", "")
-        head = f"<style>{lib_css}</style>\n<style>{_static('planner.css')}</style>"
-        tail = f"<script>{lib_js}</script>\n<script>{_static('planner.js')}</script>"
-        if "</script" in lib_js.lower() or "</script" in _static("planner.js").lower():  # pragma: no cover
-            raise RuntimeError("a vendored script holds '</script'; it cannot be inlined")
-    else:
-        head = ('<link rel="stylesheet" href="/static/vendor/maplibre-gl/maplibre-gl.css">\n'
-                '<link rel="stylesheet" href="/static/planner.css">')  # fmt: skip
-        tail = ('<script src="/static/vendor/maplibre-gl/maplibre-gl.js"></script>\n'
-                '<script src="/static/planner.js"></script>')  # fmt: skip
-    notice = ("Map library: MapLibre GL JS (BSD-3-Clause), bundled; "
-              "licence text in skyroute/serve/static/vendor/maplibre-gl/LICENSE.txt")  # fmt: skip
-    # one pass over the template: a placeholder inside the filled-in text is never replaced again
-    parts = {"@@TITLE@@": t, "@@HEAD@@": head, "@@TAIL@@": tail, "@@DATA@@": _json_block(config),
-             "@@NOTICE@@": html.escape(notice), "@@WEIGHT@@": f"{DEFAULT_RISK_WEIGHT:g}"}  # fmt: skip
-    template = _static("page.html").split("\n", 1)[1]
-    return re.sub("@@[A-Z]+@@", lambda m: parts[m.group(0)], template)
-
-
-def _map_entry(served: Any) -> dict[str, Any]:
-    info = served.info()
-    info["height_legend"] = served.height_legend()
-    return info
-
-
-def service_page(catalog: Iterable[Any], *, api_key_required: bool) -> str:
-    """The page the service shows at ``/`` (links ``/static``; layers come from the API)."""
-    maps = [_map_entry(m) for m in catalog]
-    config = {"mode": "service", "api": "/v1", "maps": maps, "apiKeyRequired": bool(api_key_required)}
-    title = maps[0]["name"] if len(maps) == 1 else "skyroute planner"
-    return page_html(config, title=str(title), inline=False)
-
-
-def file_page(
-    served: Any,
-    *,
-    routes: Sequence[Mapping[str, Any]] = (),
-    title: str | None = None,
-    cells: bool = True,
-    georeferenced: bool = True,
-    cells_note: str | None = None,
-) -> str:
-    """One self-contained page of a map, its cells and routes (``skyroute view``).
-
-    Parameters
-    ----------
-    served
-        A :class:`~skyroute.serve.catalog.ServedMap`.
-    routes
-        ``{"name", "waypoints_lonlat" (K, 2), "properties", "exports"}`` mappings;
-        ``exports`` maps a format (``geojson``, ``plan``, ``kml``, ``gpx``) to the
-        file's text, offered for download.
-    title
-        Page title (default: the map's name).
-    cells
-        Include the cells layer.
-    georeferenced
-        False for a map in local metres only (drawn around (0°, 0°); the page
-        shows no longitude/latitude and no OpenStreetMap attribution).
-    cells_note
-        Shown in the legend (e.g. why the cells layer is left out).
-    """
-    entry = _map_entry(served)
-    entry["georeferenced"] = bool(georeferenced)
-    entry["cells_note"] = cells_note
-    if not georeferenced:
-        entry["attribution"] = None
-    feats = []
-    for i, r in enumerate(routes):
-        ll = np.asarray(r["waypoints_lonlat"], dtype=np.float64)
-        coords = np.round(ll, layers.LONLAT_DECIMALS).tolist()
-        props = dict(r.get("properties") or {})
-        props["name"] = str(r.get("name") or props.get("name") or f"route {i + 1}")
-        feats.append({"type": "Feature", "properties": props,
-                      "geometry": {"type": "LineString", "coordinates": coords},
-                      "exports": dict(r.get("exports") or {})})  # fmt: skip
-    config = {
-        "mode": "file",
-        "maps": [entry],
-        "layers": {
-            entry["id"]: {
-                "buildings": served.buildings(),
-                "cells": served.cells_compact() if cells else None,
-            }
-        },
-        "routes": feats,
-    }
-    return page_html(config, title=str(title or entry["name"]), inline=True)
+def __getattr__(name: str) -> Any:
+    if name not in _NAMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    warnings.warn(
+        f"skyroute.serve.page is deprecated; import {name} from skyroute.web.page",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return getattr(_moved, name)

@@ -1,7 +1,7 @@
 """The offline interactive map: the web planner page as ONE self-contained HTML file.
 
 ``skyroute view`` and :func:`write_html_map` write the same page the service
-shows at ``/`` (:mod:`skyroute.serve.page`, on the vendored MapLibre GL JS),
+shows at ``/`` (:mod:`skyroute.web.page`, on the vendored MapLibre GL JS),
 with the library, our script, the styles and the map data inlined: the file
 opens offline from disk and never touches the network. Layers: buildings
 coloured by height with the blocking ones outlined, the decomposition's cells
@@ -46,9 +46,9 @@ from skyroute.common.atomic import atomic_write_text
 from skyroute.decomposition import Decomposition
 from skyroute.map.projection import LocalProjection
 from skyroute.route.verify import verify_route
-from skyroute.serve.catalog import ServedMap
-from skyroute.serve.page import file_page
 from skyroute.viz.style import extent_of, field_of
+from skyroute.web.layers import MapLayers
+from skyroute.web.page import file_page
 
 __all__ = ["DEFAULT_MAX_CELLS", "html_map", "write_html_map"]
 
@@ -218,7 +218,7 @@ def html_map(
     dec = decomposition
     if dec is None:  # the page needs one for its zone legend; a coarse one is cheap
         dec = skyroute.decompose(field, extent=extent_of(geo), min_cell_m=_coarse_cell(geo, field))
-    served = ServedMap("map", geo, dec, name=str(name))
+    served = MapLayers("map", geo, dec, name=str(name))
     alt = getattr(city, "altitude_m", None)
     altitude = float(alt) if isinstance(alt, int | float) and alt > 0 else None
     page_routes = []
