@@ -30,7 +30,7 @@ MODULES = [
     "skyroute.viz.field_plot",
     "skyroute.viz.decomposition_plot",
     "skyroute.viz.route_plot",
-    "skyroute.serve.layers",
+    "skyroute.web.layers",
     "skyroute.serve.limits",
     "skyroute.serve.metrics",
     "skyroute.serve.problem",

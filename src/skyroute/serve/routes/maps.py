@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from skyroute._errors import InvalidInputError, MissingDependencyError
-from skyroute.serve import layers
+from skyroute.web import layers
 from skyroute.serve.catalog import ServedMap
 from skyroute.serve.deps import CatalogDep, LimitsDep, PoolDep, served_map
 from skyroute.serve.problem import ServiceProblem

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 from skyroute._errors import MissingDependencyError
-from skyroute.serve import page as web_page
+from skyroute.web import page as web_page
+from skyroute.web.page import STATIC_DIR
 from skyroute.serve.deps import CatalogDep, MetricsDep, SettingsDep
 from skyroute.serve.responses import json_response
 
@@ -19,7 +19,6 @@ except ImportError as exc:  # pragma: no cover - exercised when the extra is mis
 
 __all__ = ["STATIC_DIR", "page_router", "router", "static_files"]
 
-STATIC_DIR = Path(web_page.__file__).resolve().parent / "static"
 """The web page's static files (the folder beside the page module)."""
 
 router = APIRouter()
