@@ -15,29 +15,39 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import os
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import shapely
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from skyroute._errors import InvalidInputError, MapDataError, OpenSkyError
-from skyroute.common.validate import is_finite_number
+from skyroute._errors import InvalidInputError, MapDataError
 from skyroute.field.risk_field import RiskField
 from skyroute.field.unit import Unit, validate_repulsion
 from skyroute.map import osm
+from skyroute.map._load_stage import (
+    _building_units,
+    _clip,
+    _extent,
+    _heights,
+    _kept,
+    _metadata,
+    _open_sky_error,
+    _project,
+    _refuse_geographic_options,
+    _restriction_units,
+    _simplify,
+    _validate,
+)
 from skyroute.map.city_map import BuildingTable, CityMap
 from skyroute.map.footprint import BuildingRecords, read_geojson_buildings
 from skyroute.map.format import sniff
 from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT, building_height, parse_unknown_height
-from skyroute.map.projection import LocalProjection
-from skyroute.map.repair import clip_to_circle, grow_by_clearance, repair_footprints, simplify_outward
-from skyroute.map.restriction import restriction_units
+from skyroute.map.repair import grow_by_clearance, repair_footprints
 
 __all__ = [
     "DEFAULT_CLEARANCE_M",
@@ -191,76 +201,6 @@ def buildings_summary_text(summary: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-# -- validation -------------------------------------------------------------------
-def _check_center(center: Any, problems: list[str]) -> tuple[float, float] | None:
-    if center is None:
-        return None
-    try:
-        lon, lat = center
-    except (TypeError, ValueError):
-        problems.append(f"center must be a (lon, lat) pair, got {center!r}")
-        return None
-    if not (is_finite_number(lon) and is_finite_number(lat)):
-        problems.append(f"center must be a (lon, lat) pair of numbers, got {center!r}")
-        return None
-    bad = []
-    if not -180.0 <= lon <= 180.0:
-        bad.append(f"lon {lon!r} is not in [-180, 180]")
-    if not -90.0 <= lat <= 90.0:
-        bad.append(f"lat {lat!r} is not in [-90, 90]")
-    if bad:
-        hint = ""
-        if -90.0 <= lon <= 90.0 and -180.0 <= lat <= 180.0:
-            hint = f"; did you swap lat and lon? center is (lon, lat), e.g. ({lat!r}, {lon!r})"
-        problems.append(f"center {center!r}: " + " and ".join(bad) + hint)
-        return None
-    return (float(lon), float(lat))
-
-
-def _validate(
-    altitude_m: Any,
-    band_m: Any,
-    center: Any,
-    radius_m: Any,
-    level_height_m: Any,
-    default_height_m: Any,
-    unknown_height: Any,
-    simplify_m: Any,
-    clearance_m: Any,
-) -> tuple[float, float | None, tuple[float, float] | None, float | None, float | None, float]:
-    problems: list[str] = []
-
-    def positive(name: str, value: Any, *, optional: bool = False, zero: bool = False) -> None:
-        if value is None and optional:
-            return
-        ok = is_finite_number(value) and (value >= 0 if zero else value > 0)
-        if not ok:
-            problems.append(f"{name} must be a finite number {'>= 0' if zero else '> 0'}, got {value!r}")
-
-    positive("altitude_m", altitude_m)
-    positive("band_m", band_m, optional=True, zero=True)
-    positive("radius_m", radius_m, optional=True)
-    positive("level_height_m", level_height_m)
-    positive("default_height_m", default_height_m)
-    positive("simplify_m", simplify_m, optional=True)
-    positive("clearance_m", clearance_m, zero=True)
-    try:
-        parse_unknown_height(unknown_height)
-    except InvalidInputError as exc:
-        problems.append(str(exc))
-    lonlat = _check_center(center, problems)
-    if problems:
-        raise InvalidInputError("invalid load_city arguments", problems=problems)
-    return (
-        float(altitude_m),
-        None if band_m is None else float(band_m),
-        lonlat,
-        None if radius_m is None else float(radius_m),
-        None if simplify_m is None else float(simplify_m),
-        float(clearance_m),
-    )
-
-
 # -- loading ----------------------------------------------------------------------
 def load_city(
     path: str | os.PathLike[str],
@@ -383,18 +323,11 @@ def load_city(
     source = Path(path)
     fmt, compression, data = sniff(source)
     if fmt == "rgeojson":
-        given = {
-            "center": center, "radius_m": radius_m, "restrictions": restrictions,
-            "simplify_m": simplify_m,
-        }  # fmt: skip
-        bad = [k for k, v in given.items() if v is not None]
-        if bad:
-            raise InvalidInputError(
-                f"{source} is RGeoJSON (local metres, no geographic reference); "
-                f"{', '.join(bad)} cannot be applied to it"
-            )
+        _refuse_geographic_options(
+            source, center=center, radius_m=radius_m, restrictions=restrictions, simplify_m=simplify_m
+        )
         return _rgeojson_city(source, altitude, band, clearance)
-    records = read_sniffed(source, fmt, compression, data)
+    records = _read(source, fmt, compression, data)
     stats: dict[str, Any] = {
         "buildings_in_file": len(records),
         "skipped": records.skipped,
@@ -402,135 +335,36 @@ def load_city(
         "unknown_height": policy if assumed_m is None else f"assume:{assumed_m:g}",
         "clearance_m": clearance,
     }
-    if len(records) == 0:
-        raise MapDataError(f"no building data in the area: {source} holds no building footprints")
-    bounds = shapely.total_bounds(records.geometries)
-    lonlat = _choose_center(lonlat, bounds, records.metadata, source, _antimeridian_span(records.geometries))
-    projection = LocalProjection.from_center(*lonlat)
-    geoms = projection.project_geometries(records.geometries)
+    lonlat, projection, geoms = _project(records, lonlat, source)
     geoms, stats["repaired"] = repair_footprints(geoms, str(source))
-    clipped = np.zeros(len(geoms), dtype=bool)
-    if radius is not None:
-        present = np.array([g is not None for g in geoms], dtype=bool)
-        cut, part = clip_to_circle(geoms[present], radius)
-        geoms[present] = cut
-        clipped[present] = part
-    keep = np.array([g is not None for g in geoms], dtype=bool)
-    if not keep.any():
-        where = (f"within {radius:g} m of center ({lonlat[0]!r}, {lonlat[1]!r})"
-                 if radius is not None else "with a usable footprint")  # fmt: skip
-        raise MapDataError(
-            f"no building data in the area: none of the {len(records)} buildings in {source} "
-            f"lie {where}; the data covers lon {bounds[0]:.5f} to {bounds[2]:.5f}, "
-            f"lat {bounds[1]:.5f} to {bounds[3]:.5f}"
-        )
-    idx = np.flatnonzero(keep)
-    heights = [building_height(records.tags[int(i)], level_height_m=level_height_m) for i in idx]
-    tops = np.array([np.nan if h.top_m is None else h.top_m for h in heights])
-    bottoms = np.array([h.bottom_m for h in heights])
-    src = np.array([h.source for h in heights], dtype="<U8")
-    unknown = src == "unknown"
-    stats["unknown_heights"] = int(unknown.sum())
-    if policy == "assume":
-        tops[unknown] = assumed_m
-        src[unknown] = "default"
-    elif policy == "obstacle":
-        tops[unknown] = math.inf
-        src[unknown] = "obstacle"
-    stats["ignored"] = int(unknown.sum()) if policy == "ignore" else 0
-    if stats["ignored"]:
-        log.warning(
-            "%s: %d buildings without a usable height were dropped (unknown_height='ignore'); "
-            "routes may cross them", source, stats["ignored"],
-        )  # fmt: skip
-    bad_bottom = bottoms >= tops
-    bottoms[bad_bottom] = 0.0
-    sel = ~unknown if policy == "ignore" else np.ones(len(idx), dtype=bool)
-    idx, tops, bottoms, src = idx[sel], tops[sel], bottoms[sel], src[sel]
-    if len(idx) == 0:
-        raise MapDataError(
-            f"no building data in the area: all {stats['ignored']} buildings in the area of "
-            f"{source} have unknown heights, and unknown_height='ignore' dropped them"
-        )
-    footprints = geoms[idx]
+    geoms, clipped = _clip(geoms, radius)
+    idx = _kept(geoms, records, source, radius=radius, lonlat=lonlat)
+    heights = _heights(
+        records, idx, source, level_height_m=level_height_m, policy=policy, assumed_m=assumed_m
+    )
+    stats["unknown_heights"], stats["ignored"] = heights.unknown, heights.ignored
+    footprints = geoms[heights.index]
     if simplify is not None:
-        simplified = simplify_outward(footprints, simplify)
-        stats["simplified"] = int(
-            (shapely.get_num_coordinates(simplified) < shapely.get_num_coordinates(footprints)).sum()
-        )
-        footprints = simplified
-    blocking = (bottoms < altitude + (band or 0.0)) & (tops >= altitude)
-    ids = np.empty(len(idx), dtype=object)
-    ids[:] = [records.ids[i] for i in idx]
-    names = np.empty(len(idx), dtype=object)
-    names[:] = [records.tags[i].get("name") for i in idx]
-    finite = np.isfinite(tops)
-    if finite.any():
-        j = int(np.argmax(np.where(finite, tops, -np.inf)))
-        stats["tallest_m"], stats["tallest_id"] = float(tops[j]), ids[j]
-    table = BuildingTable(footprints, tops, bottoms, blocking, ids, names, src, clipped[idx])
-    grown = grow_by_clearance(footprints[blocking], clearance)
-    units = [
-        Unit(
-            g,
-            a,
-            properties={
-                "osm_id": ids[k],
-                "name": names[k],
-                "height": float(tops[k]) if finite[k] else None,
-                "bottom": float(bottoms[k]),
-                "height_source": str(src[k]),
-            },
-        )
-        for k, g in zip(np.flatnonzero(blocking), grown, strict=True)
-    ]
-    extra = [] if restrictions is None else restriction_units(restrictions, projection, a)
-    exact_restrictions = tuple(u.geometry for u in extra)
-    if clearance:
-        extra = [dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance), kind="")
-                 for u in extra]  # fmt: skip
+        footprints, stats["simplified"] = _simplify(footprints, simplify)
+    table, units, tallest = _building_units(
+        records, heights, footprints, clipped[heights.index],
+        altitude_m=altitude, band_m=band, clearance_m=clearance, repulsion=a,
+    )  # fmt: skip
+    if tallest is not None:
+        stats["tallest_m"], stats["tallest_id"] = tallest
+    extra, exact_restrictions = _restriction_units(restrictions, projection, a, clearance_m=clearance)
     stats["restrictions"] = len(extra)
-    if radius is not None:
-        extent = (-radius, -radius, radius, radius)
-    else:
-        x0, y0, x1, y1 = (float(v) for v in shapely.total_bounds(footprints))
-        if x1 - x0 < 1.0 or y1 - y0 < 1.0:
-            x0, y0, x1, y1 = x0 - 1.0, y0 - 1.0, x1 + 1.0, y1 + 1.0
-        extent = (x0, y0, x1, y1)
+    extent = _extent(footprints, radius)
     if not units and not extra:
-        tallest = (
-            f"the tallest of the {len(idx)} buildings is {stats['tallest_m']:g} m "
-            f"({stats['tallest_id']})" if "tallest_m" in stats else "no building has a height"
-        )  # fmt: skip
-        raise OpenSkyError(
-            f"no building reaches altitude {altitude:g} m in the area: {tallest}; the planner "
-            "needs at least one obstacle: lower altitude_m (CLI --altitude), or add restrictions "
-            "(every straight line in the area is clear: skyroute plan flies it)",
-            area={
-                "source": str(source), "projection": projection, "extent": extent, "radius_m": radius,
-                "altitude_m": altitude, "buildings": len(idx), "tallest_m": stats.get("tallest_m"),
-                "tallest_id": stats.get("tallest_id"),
-            },
-        )  # fmt: skip
-    name = records.metadata.get("name")
-    attribution = records.metadata.get("attribution")
-    if attribution is None and fmt != "geojson":
-        attribution = "© OpenStreetMap contributors, ODbL 1.0"
-    metadata = {
-        "name": name,
-        "source": str(source),
-        "format": fmt,
-        "center_lonlat": list(lonlat),
-        "projection": projection.to_dict(),
-        "altitude_m": altitude,
-        "band_m": band,
-        "radius_m": radius,
-        "clearance_m": clearance,
-        "unknown_height": stats["unknown_height"],
-        "attribution": attribution,
-    }
+        raise _open_sky_error(source, projection, extent, radius, altitude, len(table), tallest)
+    metadata = _metadata(
+        records, source, fmt, projection, lonlat,
+        altitude_m=altitude, band_m=band, radius_m=radius, clearance_m=clearance,
+        unknown_height=stats["unknown_height"],
+    )  # fmt: skip
     fence = [] if radius is None else [clip_fence(extent, radius, a)]
     field = RiskField([*units, *extra, *fence], extent=extent, metadata=metadata)
+    name, attribution = metadata["name"], metadata["attribution"]
     city = CityMap(
         field=field,
         buildings=table,
@@ -555,6 +389,23 @@ def load_city(
     return city
 
 
+# -- reading stage (beside read_sniffed) --------------------------------------
+def _read(source: Path, fmt: str, compression: str | None, data: Any) -> BuildingRecords:
+    """Read stage: the footprints of a sniffed geographic file, refusing a file with none.
+
+    Raises
+    ------
+    InvalidInputError
+        As :func:`read_sniffed`.
+    MapDataError
+        If the file holds no building footprints.
+    """
+    records = read_sniffed(source, fmt, compression, data)
+    if len(records) == 0:
+        raise MapDataError(f"no building data in the area: {source} holds no building footprints")
+    return records
+
+
 def clip_fence(extent: tuple[float, float, float, float], radius_m: float, repulsion: ArrayLike) -> Unit:
     """The no-fly unit outside a map's clip circle (local metres, centre at the origin).
 
@@ -570,56 +421,6 @@ def clip_fence(extent: tuple[float, float, float, float], radius_m: float, repul
     ring = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad).difference(circle)
     a = validate_repulsion(repulsion)
     return Unit(ring, a, properties={"restriction": True, "name": "outside the map", "fence": True})
-
-
-def _choose_center(
-    lonlat: tuple[float, float] | None,
-    bounds: NDArray[np.float64],
-    metadata: Mapping[str, Any],
-    source: Path,
-    lon_wrapped: tuple[float, float] | None = None,
-) -> tuple[float, float]:
-    """The map centre: the given one (checked against the data), else declared, else bounds."""
-    x0, y0, x1, y1 = (float(v) for v in bounds)
-
-    def inside(lon: float, lat: float) -> bool:
-        return x0 <= lon <= x1 and y0 <= lat <= y1
-
-    if lonlat is not None:
-        lon, lat = lonlat
-        if not inside(lon, lat) and -180 <= lat <= 180 and -90 <= lon <= 90 and inside(lat, lon):
-            raise InvalidInputError(
-                f"center ({lon!r}, {lat!r}) is outside the map; did you swap lat and lon? "
-                f"center is (lon, lat), and the data covers lon {x0:.5f} to {x1:.5f}, "
-                f"lat {y0:.5f} to {y1:.5f}, so try ({lat!r}, {lon!r})"
-            )
-        return lonlat
-    declared = metadata.get("center_lonlat")
-    if isinstance(declared, Sequence) and len(declared) == 2 and all(map(is_finite_number, declared)):
-        lon, lat = float(declared[0]), float(declared[1])
-        if -180 <= lon <= 180 and -90 <= lat <= 90:
-            return (lon, lat)
-        log.warning("%s: ignoring invalid center_lonlat %r", source, declared)
-    if lon_wrapped is not None:  # data across the antimeridian: centre on the short side
-        mid = 0.5 * (lon_wrapped[0] + lon_wrapped[1])
-        return (((mid + 180.0) % 360.0) - 180.0, 0.5 * (y0 + y1))
-    return (0.5 * (x0 + x1), 0.5 * (y0 + y1))
-
-
-def _antimeridian_span(geometries: NDArray[np.object_]) -> tuple[float, float] | None:
-    """(west, east) longitudes in [0, 360) when the data straddle the antimeridian, else None.
-
-    Data spanning more than 180 degrees of longitude whose longitudes taken in
-    [0, 360) span less than 180 lie across the antimeridian (Fiji, Chukotka,
-    the Aleutians): their centre is on that short side, not at lon 0.
-    """
-    lons = shapely.get_coordinates(geometries)[:, 0]
-    if not len(lons) or float(lons.max() - lons.min()) <= 180.0:
-        return None
-    wrapped = np.mod(lons, 360.0)
-    if float(wrapped.max() - wrapped.min()) >= 180.0:
-        return None
-    return float(wrapped.min()), float(wrapped.max())
 
 
 def _rgeojson_city(source: Path, altitude: float, band: float | None, clearance: float = 0.0) -> CityMap:
