@@ -13,7 +13,7 @@ import shapely
 from level_helpers import box_city
 from skyroute import decompose
 from skyroute._errors import InvalidInputError
-from skyroute.graph.level_graph import endpoint_edges, level_graph, level_search, open_decomposition
+from skyroute.graph.level_graph import endpoint_edges, level_graph, level_search, one_cell_decomposition
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, EnergyModel, VerticalCost
 from skyroute.map.level import FlightLevels
 from skyroute.map.level_airspace import level_airspace
@@ -31,7 +31,9 @@ def _graph(levels=(20.0, 40.0, 60.0), clearance=1.0, vertical=DEFAULT_VERTICAL_C
     decs = [
         d
         if d is not None
-        else open_decomposition(like, air.extent, min_cell_m=4.0, zone_bounds=like.zone_bounds, bound="exact")
+        else one_cell_decomposition(
+            like, air.extent, min_cell_m=4.0, zone_bounds=like.zone_bounds, bound="exact"
+        )
         for d in decs
     ]
     return air, level_graph(decs, levels, air.solids, clearance_m=clearance, vertical=vertical)
@@ -92,7 +94,9 @@ def test_a_solid_between_two_levels_closes_their_columns() -> None:
     city = box_city([(150, 150, 160, 160)], [5.0])
     air = level_airspace(city, FlightLevels((20.0, 60.0)))
     decs = [
-        open_decomposition(None, air.extent, min_cell_m=8.0, zone_bounds=(0.8, 0.6, 0.4, 0.2), bound="exact")
+        one_cell_decomposition(
+            None, air.extent, min_cell_m=8.0, zone_bounds=(0.8, 0.6, 0.4, 0.2), bound="exact"
+        )
         for _ in range(2)
     ]
     free = level_graph(decs, (20.0, 60.0), air.solids)

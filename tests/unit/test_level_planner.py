@@ -163,16 +163,3 @@ def test_planner_cache_decomposes_each_altitude_once() -> None:
     r = b.plan((20.0, 100.0), (180.0, 100.0))
     assert r.cost <= a.plan((20.0, 100.0), (180.0, 100.0)).cost + 1e-9  # more levels: never worse
 
-
-def test_verify_route_and_evaluate_route_take_3d_routes() -> None:
-    from skyroute import evaluate_route, verify_route
-
-    city = box_city(WALL, [40.0])
-    air = level_airspace(city, FlightLevels((30.0, 60.0)))
-    route = LevelPlanner(air, min_cell_m=4.0).plan((20.0, 100.0), (180.0, 100.0))
-    assert verify_route(route, air).ok
-    bad = np.array([[20, 100, 0], [20, 100, 30], [180, 100, 30], [180, 100, 0]], dtype=float)
-    report = verify_route(bad, air)
-    assert not report.ok and report.violations[0].label.startswith("building b0 at 30.0 m")
-    m = evaluate_route(route, air)
-    assert m.climb_m == 60.0 and m.objective == route.objective

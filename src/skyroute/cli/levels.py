@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -102,11 +103,21 @@ def _refuse_unsupported(args: argparse.Namespace, *, from_altitude: bool) -> Non
         raise InvalidInputError(f"{what} do not take {', '.join(given)} (yet); drop it")
 
 
+PointsOf = Callable[[Any, argparse.Namespace], tuple[list[str], list[str], list[Any]]]
+"""``(map, args) -> (option names, texts, local points)`` of a plan's points, checked on the map."""
+
+
 def cmd_plan_levels(
-    args: argparse.Namespace, progress: Progress | None, *, levels: FlightLevels | None = None
+    args: argparse.Namespace,
+    progress: Progress | None,
+    *,
+    points: PointsOf,
+    levels: FlightLevels | None = None,
 ) -> int:
-    """Plan, verify and write a 3D route (``skyroute plan --levels``; ``levels`` overrides the option)."""
-    from skyroute.cli.plan import _points, _refuse_repeated_points
+    """Plan, verify and write a 3D route (``skyroute plan --levels``; ``levels`` overrides the option).
+
+    ``points`` reads the start and goal of ``args`` on the map (``skyroute plan``'s own reader).
+    """
     from skyroute.decomposition.level_build import is_level_build, load_level_build
     from skyroute.export.route3d import route3d_document, write_route_3d
     from skyroute.map.geozone import Ground
@@ -129,8 +140,7 @@ def cmd_plan_levels(
         stack = levels if levels is not None else _stack(args)
         air, zones = _level_airspace(args, path, stack, ground)
         city = air.city
-    names, texts, pts = _points(city, args)
-    _refuse_repeated_points(names, texts, pts)
+    names, texts, pts = points(city, args)
     if args.output is not None and city.projection is None:
         raise InvalidInputError(
             f"{path} has no geographic reference (RGeoJSON, local metres): give --origin LAT,LON "

@@ -191,6 +191,15 @@ def _points(city: Any, args: argparse.Namespace) -> tuple[list[str], list[str], 
     return names, texts, pts
 
 
+def _checked_points(
+    city: Any, args: argparse.Namespace
+) -> tuple[list[str], list[str], list[NDArray[np.float64]]]:
+    """:func:`_points`, repeated points refused (what a 3D plan reads its points with)."""
+    names, texts, pts = _points(city, args)
+    _refuse_repeated_points(names, texts, pts)
+    return names, texts, pts
+
+
 def _lonlat_list(city: Any, xy: Any) -> list[float]:
     lon, lat = (float(v) for v in np.asarray(city.to_lonlat(np.asarray(xy, dtype=float))).reshape(-1)[:2])
     return [round(lon, 8), round(lat, 8)]
@@ -248,7 +257,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         check_output_path(args.output, inputs=[args.map, args.restrictions])
         _check_output_format(args.output, args.format)
     if getattr(args, "levels", None) is not None or _is_level_build(args.map):  # 3D routes (issue 24)
-        return cmd_plan_levels(args, progress)
+        return cmd_plan_levels(args, progress, points=_checked_points)
     try:
         city, dec, live = load_map_with_airspace(args, progress)
     except OpenSkyError as exc:
@@ -464,7 +473,8 @@ def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError) -> int:
     if getattr(args, "zones", None):  # around the zones alone: the one-level stack of issue 24
         from skyroute.map.level import FlightLevels
 
-        return cmd_plan_levels(args, None, levels=FlightLevels.single(float(a["altitude_m"])))  # type: ignore[arg-type]
+        single = FlightLevels.single(float(a["altitude_m"]))  # type: ignore[arg-type]
+        return cmd_plan_levels(args, None, points=_checked_points, levels=single)
     sky = _OpenSky(a["projection"], tuple(a["extent"]), a["radius_m"])  # type: ignore[arg-type]
     names, texts, pts = _points(sky, args)
     _refuse_repeated_points(names, texts, pts)

@@ -36,7 +36,7 @@ import shapely
 
 from skyroute._errors import InvalidInputError
 from skyroute.common.atomic import atomic_write
-from skyroute.decomposition.open_sky import open_decomposition
+from skyroute.decomposition.open_sky import one_cell_decomposition
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.field.rgeojson import read_rgeojson, write_rgeojson
 from skyroute.field.risk_field import RiskField
@@ -265,7 +265,7 @@ def _assemble(head: dict[str, Any], members: dict[str, bytes], where: str) -> Le
         ))  # fmt: skip
     like = next((d for d in decs if d is not None), None)
     full = tuple(
-        d if d is not None else open_decomposition(like, extent, min_cell_m=float(g["min_cell_m"]),  # type: ignore[arg-type]
+        d if d is not None else one_cell_decomposition(like, extent, min_cell_m=float(g["min_cell_m"]),  # type: ignore[arg-type]
                                                    zone_bounds=g["zone_bounds"], bound=str(g["bound"]))
         for d in decs
     )  # fmt: skip

@@ -9,10 +9,10 @@ import numpy as np
 
 from skyroute.decomposition.quadtree import Decomposition
 
-__all__ = ["open_decomposition"]
+__all__ = ["one_cell_decomposition"]
 
 
-def open_decomposition(
+def one_cell_decomposition(
     like: Decomposition | None,
     extent: tuple[float, float, float, float],
     *,

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError
-from skyroute.decomposition.open_sky import open_decomposition
+from skyroute.decomposition.open_sky import one_cell_decomposition
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph._level_kernel import level_astar_kernel
 from skyroute.graph.adjacency import adjacency
@@ -59,7 +59,7 @@ __all__ = [
     "endpoint_edges",
     "level_graph",
     "level_search",
-    "open_decomposition",
+    "one_cell_decomposition",
 ]
 
 log = logging.getLogger(__name__)

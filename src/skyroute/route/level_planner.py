@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from skyroute._errors import InvalidInputError, NoRouteError
 from skyroute.common.validate import as_point
-from skyroute.decomposition.open_sky import open_decomposition
+from skyroute.decomposition.open_sky import one_cell_decomposition
 from skyroute.decomposition.quadtree import (
     DEFAULT_MAX_MEMORY_BYTES,
     DEFAULT_SPLIT_RISK,
@@ -162,7 +162,7 @@ class LevelPlanner:
                 if progress is not None:
                     progress(k + 1, n)
             like = next((d for d in built if d is not None), None)
-            decs = [d if d is not None else open_decomposition(
+            decs = [d if d is not None else one_cell_decomposition(
                 like, airspace.extent, min_cell_m=float(min_cell_m), zone_bounds=zones, bound=bound)
                 for d in built]  # fmt: skip
         self.decompositions: tuple[Decomposition, ...] = tuple(decs)
@@ -447,7 +447,7 @@ class LevelPlannerCache:
                     )  # fmt: skip
             built = [self._decs[z] for z in stack]
             like = next((d for d in self._decs.values() if d is not None), None)
-            decs = [d if d is not None else open_decomposition(
+            decs = [d if d is not None else one_cell_decomposition(
                 like, air.extent, min_cell_m=self.min_cell_m, zone_bounds=DEFAULT_ZONES, bound=self.bound)
                 for d in built]  # fmt: skip
             planner = LevelPlanner(air, min_cell_m=self.min_cell_m, bound=self.bound, risk_weight=risk_weight,

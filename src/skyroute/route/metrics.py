@@ -139,14 +139,9 @@ def evaluate_route(
     >>> round(m.cumulative_risk, 6), round(math.sqrt(math.pi) * math.erf(1.0), 6)
     (1.493648, 1.493648)
 
-    A :class:`~skyroute.route.route3d.Route3D` over a :class:`~skyroute.map.level_airspace.LevelAirspace`
-    gives its 3D metrics (:func:`~skyroute.route.verify3d.evaluate_route_3d`: ``length_m``
-    horizontal, ``climb_m``, ``descent_m``, ``objective``; issue 24).
+    The metrics of a 3D route over flight levels (``length_m`` horizontal, ``climb_m``,
+    ``descent_m``, ``objective``) are :func:`~skyroute.route.verify3d.evaluate_route_3d` (issue 24).
     """
-    if type(waypoints).__name__ == "Route3D":
-        from skyroute.route.verify3d import evaluate_route_3d
-
-        return evaluate_route_3d(waypoints, field)  # type: ignore[return-value]
     w = as_waypoints(waypoints)
     obstacles = field
     if not isinstance(field, RiskField):

@@ -456,14 +456,9 @@ def verify_route(
     >>> verify_route([(0, 10), (30, 10)], field, clearance_m=6.0).ok
     False
 
-    A 3D route over flight levels (a :class:`~skyroute.route.route3d.Route3D` or (K, 3) waypoints)
-    checked against a :class:`~skyroute.map.level_airspace.LevelAirspace` is
-    :func:`~skyroute.route.verify3d.verify_route_3d` (issue 24).
+    A 3D route over flight levels is checked by :func:`~skyroute.route.verify3d.verify_route_3d`
+    (issue 24).
     """
-    if _is_3d(waypoints_xy, city_or_field):
-        from skyroute.route.verify3d import verify_route_3d
-
-        return verify_route_3d(waypoints_xy, city_or_field, clearance_m=clearance_m)
     w, _ = as_xy(waypoints_xy, "waypoints_xy")
     if len(w) < 1:
         raise InvalidInputError("waypoints_xy must hold at least one point, got none")
@@ -523,10 +518,3 @@ def verify_route(
             if out is not None:
                 violations.append(out)
     return RouteVerification(tuple(violations), min_clear, nearest, clearance, len(geoms))
-
-
-def _is_3d(waypoints: Any, city_or_field: Any) -> bool:
-    """A 3D route (Route3D or (K, 3) waypoints) over a LevelAirspace: checked in 3D (issue 24)."""
-    from skyroute.map.level_airspace import LevelAirspace
-
-    return isinstance(city_or_field, LevelAirspace) or type(waypoints).__name__ == "Route3D"
