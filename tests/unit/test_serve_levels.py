@@ -42,3 +42,27 @@ def test_bad_level_requests_are_refused(levels, needle) -> None:  # type: ignore
     a, b = (tuple(float(v) for v in PROJ.to_lonlat(np.array(p))) for p in ((20.0, 100.0), (180.0, 100.0)))
     with pytest.raises(InvalidInputError, match=needle):
         plan_levels(m, [a, b], levels=levels)
+
+
+def test_the_routes_endpoint_takes_levels() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from fastapi.testclient import TestClient
+
+    from skyroute.serve.app import create_app
+
+    m = _served()
+    a, b = ([float(v) for v in PROJ.to_lonlat(np.array(p))] for p in ((20.0, 100.0), (180.0, 100.0)))
+    with TestClient(create_app([m])) as client:
+        r = client.post("/v1/maps/wall/routes", json={"from": a, "to": b, "levels": [30, 60]})
+        assert r.status_code == 200, r.text
+        props = r.json()["properties"]
+        assert props["levels_m"] == [60.0] and props["climb_m"] == 60.0
+        r = client.post("/v1/maps/wall/routes?format=gpx", json={"from": a, "to": b, "levels": [30, 60]})
+        assert r.status_code == 200 and "altitude_above_takeoff_m>60<" in r.text
+        r = client.post("/v1/maps/wall/routes", json={"from": a, "to": b, "levels": [60, 30]})
+        assert r.status_code == 422 and "strictly increasing" in r.text
+        r = client.post("/v1/maps/wall/routes", json={"from": a, "to": b})  # without levels: the 2D plan,
+        assert r.status_code == 409  # where the wall across the map leaves no way

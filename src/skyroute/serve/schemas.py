@@ -73,6 +73,12 @@ class RouteRequest(BaseModel):
     risk_weight: float | None = _WEIGHT
     snap_m: float | None = _SNAP
     suboptimality: float | None = _SUBOPT
+    levels: list[float] | None = Field(
+        default=None,
+        description="flight levels [m above ground], e.g. [30, 60, 90]: a 3D route over this stack that "
+        "takes off at from, may change level and lands at to (issue 24); altitudes per waypoint in "
+        "properties.altitudes_m",
+    )
 
 
 class RoutePair(BaseModel):

@@ -48,6 +48,8 @@ async def plan_route(
     m = served_map(catalog, map_id)
     weight, snap, sub = _options(limits, body)
     pts, names = _points(body, limits)
+    if body.levels is not None:  # a 3D route over flight levels (issue 24)
+        return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, metrics, pool, format)
     t0 = time.perf_counter()
     try:
         route = await pool.run(
@@ -61,6 +63,40 @@ async def plan_route(
     if format == "geojson":
         return json_response(route.feature(), media_type="application/geo+json")
     return export_response(route, format)
+
+
+_MEDIA_3D = {
+    "plan": "application/json", "kml": "application/vnd.google-earth.kml+xml", "gpx": "application/gpx+xml",
+}  # fmt: skip
+
+
+async def _plan_levels(
+    m: Any, levels: list[float], pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
+    pool: Any, format: str,
+) -> Response:
+    """The 3D route of a request with ``levels`` (:func:`skyroute.serve.levels.plan_levels`)."""
+    from skyroute.serve.levels import plan_levels
+
+    given = [f for f, v in (("snap_m", snap), ("suboptimality", sub)) if v]
+    if given:
+        msg = "is not taken with levels (yet)"
+        errors = [(f, msg) for f in given]
+        raise ServiceProblem(422, "invalid-input", f"{', '.join(given)} {msg}", errors=errors)
+    t0 = time.perf_counter()
+    try:
+        route = await pool.run(lambda: plan_levels(m, pts, levels=levels, names=names, risk_weight=weight))
+    except Exception as exc:
+        problem = plan_problem(exc)
+        metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
+        raise problem from exc
+    metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
+    if format == "geojson":
+        return json_response(route.feature(), media_type="application/geo+json")
+    stem = f"skyroute-{m.map_id}"
+    return Response(
+        content=route.document(format).encode("utf-8"), media_type=_MEDIA_3D[format],
+        headers={"Content-Disposition": f'attachment; filename="{stem}.{format}"'},
+    )  # fmt: skip
 
 
 @router.post(
