@@ -25,17 +25,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from skyroute.decomposition._kernels import (
+from skyroute.decomposition._cell_bound_kernels import (
     _EPS_M,
     _bin,
     _ellipses_m,
     _seg_hits_box,
     _seg_square_d2,
     _whiten_corners,
-    classify_cell,
-    is_leaf,
     unit_contains_cell,
 )
+from skyroute.decomposition._kernels import classify_cell, is_leaf
 from skyroute.decomposition.morton import morton_code
 from skyroute.field.kernels import point_in_part
 
@@ -71,7 +70,7 @@ def group_boxes(seg, s0, s1):  # type: ignore[no-untyped-def]
 def _exact_m_culled(  # type: ignore[no-untyped-def]
     cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside, qx, qy, gbox
 ):
-    """:func:`skyroute.decomposition._kernels._unit_exact_m`, the same value, skipping far segments.
+    """``_cell_bound_kernels._unit_exact_m``: the same value, skips far segments.
 
     ``sig2`` is at most the smallest eigenvalue of ``A^-1``, so ``sig2 * e^2`` (``e`` the
     Euclidean distance from the square to a segment's bounding box) bounds that

@@ -1,0 +1,224 @@
+"""Cold start by phase: ``skyroute demo`` and ``skyroute plan`` with an empty kernel cache, then again.
+
+Run: python benchmarks/bench_cold_start.py [--fresh-venv] [--skip-plan] [--json out.json]
+
+Each run is a new process started with ``NUMBA_CACHE_DIR`` pointing at a new temporary folder (so
+numba compiles every kernel the command uses, as on a fresh install) and ``MPLCONFIGDIR`` at
+another (so matplotlib builds its font cache). The second run reuses both folders (the on-disk
+kernel cache is hit). ``--fresh-venv`` first builds a new virtual environment and installs the
+checkout into it (non-editable, extra ``viz``), as a new user does, and runs there.
+
+Phases of the demo (the real ``skyroute demo -q``, its steps timed by wrapping them): imports,
+matplotlib's first import (and font cache), map load, decomposition, graph (the planner), every
+route (``Planner.plan``, the demo's unrecorded first plan included), the figure; and every numba
+compilation of a skyroute kernel, one line per specialisation (``numba:compile`` events:
+inclusive times, nested compilations indented), with each dispatcher's ``signatures`` at the end.
+``skyroute plan`` runs on the shared Boston map (``../shared/data/cities/boston_seaport.geojson``
+or ``$SKYROUTE_SHARED_DATA``; skipped with the reason when absent). The machine's load average is
+printed with the figures: on a shared machine they are upper bounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BOSTON = "boston_seaport.geojson"
+# two free points 430 m apart on the Boston map at 40 m (skyroute.demo.delivery_points, seed 0)
+BOSTON_ARGS = ["--altitude", "40", "--from", "42.35623,-71.05730", "--to", "42.35247,-71.05841"]
+
+
+def _shared_city(name: str) -> Path:
+    env = os.environ.get("SKYROUTE_SHARED_DATA")
+    return (Path(env) if env else ROOT.parent / "shared" / "data" / "cities") / name
+
+
+# ----------------------------------------------------------------------------------------- child
+def _child(command: str, out: Path, workdir: Path) -> None:
+    """Run one command in this (fresh) process and write its phase times to ``out`` (JSON)."""
+    t_start = time.perf_counter()
+    phases: list[tuple[str, float]] = []
+    compiles: list[dict] = []
+    stack: list[float] = []
+
+    import numba.core.event as ev
+
+    class _Listener(ev.Listener):  # type: ignore[misc]
+        def on_start(self, event):  # type: ignore[no-untyped-def]
+            stack.append(time.perf_counter())
+
+        def on_end(self, event):  # type: ignore[no-untyped-def]
+            t0 = stack.pop()
+            d = event.data["dispatcher"]
+            compiles.append({"kernel": f"{d.py_func.__module__}.{d.py_func.__name__}",
+                             "args": str(tuple(event.data["args"])), "s": time.perf_counter() - t0,
+                             "depth": len(stack), "t": t0 - t_start})  # fmt: skip
+
+    ev.register("numba:compile", _Listener())
+    t0 = time.perf_counter()
+    import skyroute
+    import skyroute.cli
+
+    phases.append(("imports (skyroute, numpy, numba, shapely)", time.perf_counter() - t0))
+    if command == "demo":
+        t0 = time.perf_counter()
+        import matplotlib
+        import matplotlib.font_manager
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot
+
+        matplotlib.font_manager.findfont("DejaVu Sans")
+        phases.append(("matplotlib first import + font cache", time.perf_counter() - t0))
+        _wrap_demo(phases)
+        argv = ["demo", "-q", "-o", str(workdir / "demo")]
+    else:
+        argv = ["plan", str(_shared_city(BOSTON)), *BOSTON_ARGS, "-q", "-o", str(workdir / "route.geojson")]
+    t0 = time.perf_counter()
+    rc = skyroute.cli.main(argv)
+    phases.append((f"skyroute {command} (all of main(), exit {rc})", time.perf_counter() - t0))
+    kernels = _signatures()
+    json.dump({"phases": phases, "compiles": compiles, "kernels": kernels,
+               "total_s": time.perf_counter() - t_start}, out.open("w"))  # fmt: skip
+
+
+def _wrap_demo(phases: list[tuple[str, float]]) -> None:
+    """Time the demo's steps by wrapping the functions it calls (the demo itself is unchanged)."""
+    import skyroute
+    import skyroute.demo
+    import skyroute.viz
+
+    def timed(label, fn):  # type: ignore[no-untyped-def]
+        def run(*a, **k):  # type: ignore[no-untyped-def]
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                phases.append((label() if callable(label) else label, time.perf_counter() - t0))
+
+        return run
+
+    n_routes = iter(range(1000))
+    skyroute.demo.load_city = timed("map load (embedded Helsinki)", skyroute.demo.load_city)
+    skyroute.decompose = timed("decomposition", skyroute.decompose)
+    plan = skyroute.Planner.plan
+    init = skyroute.Planner.__init__
+    skyroute.Planner.__init__ = timed("graph (Planner)", init)  # type: ignore[method-assign]
+    skyroute.Planner.plan = timed(lambda: f"route {next(n_routes)}", plan)  # type: ignore[method-assign]
+    skyroute.viz.save_route_figure = timed("figure", skyroute.viz.save_route_figure)
+
+
+def _signatures() -> dict[str, list[str]]:
+    """Every skyroute numba dispatcher loaded in this process and its compiled signatures."""
+    from numba.core.registry import CPUDispatcher
+
+    found: dict[str, list[str]] = {}
+    for name, mod in list(sys.modules.items()):
+        if not name.startswith("skyroute"):
+            continue
+        for obj in list(vars(mod).values()):
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == name:
+                found[f"{name}.{obj.py_func.__name__}"] = [str(s) for s in obj.signatures]
+    return found
+
+
+# ---------------------------------------------------------------------------------------- parent
+def _run(python: str, command: str, cache: Path, mpl: Path, workdir: Path) -> dict:
+    out = workdir / f"{command}.json"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), MPLCONFIGDIR=str(mpl))
+    t0 = time.perf_counter()
+    subprocess.run([python, __file__, "--child", command, "--out", str(out), "--workdir", str(workdir)],
+                   check=True, env=env, cwd=workdir)  # fmt: skip
+    res = json.loads(out.read_text())
+    res["wall_s"] = time.perf_counter() - t0
+    return res
+
+
+def _fresh_venv(where: Path) -> str:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "venv", str(where)], check=True)
+    py = str(where / "bin" / "python")
+    subprocess.run([py, "-m", "pip", "install", "-q", f"{ROOT}[viz]"], check=True)
+    print(f"fresh virtual environment {where}: created and installed in {time.perf_counter() - t0:.1f} s")
+    return py
+
+
+def _report(command: str, first: dict, second: dict) -> None:
+    print(f"\n== skyroute {command}: first run (empty kernel cache) / second run ==")
+    print(f"{'phase':<60} {'first [s]':>10} {'second [s]':>10}")
+    sec = dict(second["phases"])
+    for name, s in first["phases"]:
+        print(f"{name:<60} {s:>10.3f} {sec.get(name, float('nan')):>10.3f}")
+    print(f"{'process wall time (interpreter start to exit)':<60} {first['wall_s']:>10.3f} "
+          f"{second['wall_s']:>10.3f}")  # fmt: skip
+    routes = [s for n, s in first["phases"] if n.startswith("route ")]
+    if routes:
+        med = sorted(routes)[len(routes) // 2]
+        print(f"first run routes: median {med * 1e3:.1f} ms, slowest {max(routes) * 1e3:.1f} ms "
+              f"({max(routes) / med:.1f}x the median)")  # fmt: skip
+    print(f"\nkernel compilations, first run ({len(first['compiles'])}; inclusive times, "
+          "nested ones indented; second run: {len(second['compiles'])}):")
+    top = 0.0
+    for c in sorted(first["compiles"], key=lambda c: c["t"]):
+        if c["depth"] == 0:
+            top += c["s"]
+        print(f"  {'  ' * c['depth']}{c['kernel']:<60} {c['s']:>7.2f} s  {c['args'][:90]}")
+    print(f"  total compile time (outermost): {top:.1f} s")
+    multi = {k: v for k, v in first["kernels"].items() if len(v) > 1}
+    print(f"dispatchers with more than one signature: {len(multi) or 'none'}")
+    for k, v in multi.items():
+        print(f"  {k}: {len(v)}")
+        for s in v:
+            print(f"      {s[:140]}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fresh-venv", action="store_true", help="install into a new virtual environment first")
+    ap.add_argument("--skip-plan", action="store_true", help="only the demo")
+    ap.add_argument("--json", help="also write the raw figures to this file")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--out", help=argparse.SUPPRESS)
+    ap.add_argument("--workdir", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        _child(args.child, Path(args.out), Path(args.workdir))
+        return
+    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}, load average {os.getloadavg()[0]:.2f} at start")  # fmt: skip
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="skyroute-cold-") as tmp:
+        base = Path(tmp)
+        python = _fresh_venv(base / "venv") if args.fresh_venv else sys.executable
+        commands = ["demo"]
+        if args.skip_plan:
+            pass
+        elif not _shared_city(BOSTON).exists():
+            print(f"skyroute plan skipped: {_shared_city(BOSTON)} is absent (set SKYROUTE_SHARED_DATA)")
+        else:
+            commands.append("plan")
+        for command in commands:
+            cache = base / f"numba-cache-{command}"
+            mpl = base / f"mpl-{command}"
+            runs = []
+            for i in range(2):
+                work = base / f"{command}-{i}"
+                work.mkdir()
+                runs.append(_run(python, command, cache, mpl, work))
+            results[command] = runs
+            _report(command, *runs)
+    print(f"\nload average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()
