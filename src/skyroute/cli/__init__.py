@@ -3,8 +3,9 @@
 :mod:`~skyroute.cli.common` (map options, the map-loading helper, ``LAT,LON``
 parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.demo`
 (demo, fetch), :mod:`~skyroute.cli.bench` (bench), :mod:`~skyroute.cli.viz`
-(render, view), :mod:`~skyroute.cli.serve` (serve), :mod:`~skyroute.cli.zones` (zones) and
-:mod:`~skyroute.cli.batch` (batch).
+(render, view), :mod:`~skyroute.cli.serve` (serve), :mod:`~skyroute.cli.zones` (zones),
+:mod:`~skyroute.cli.batch` (batch) and :mod:`~skyroute.cli.warm` (warm: compile the kernels ahead of
+time; a first run shows one line while they compile).
 Coordinates on the command line are ``LAT,LON`` (as map apps show them); every Python
 API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 4 a route
 failed the exact safety check (nothing written), 1 anything else. Coordinates with a
@@ -28,7 +29,7 @@ from skyroute._errors import (
     SkyrouteError,
     UnsafeRouteError,
 )
-from skyroute.cli import batch, bench, demo, plan, serve, viz, zones
+from skyroute.cli import batch, bench, demo, plan, serve, viz, warm, zones
 from skyroute.cli.common import (
     EXIT_ERROR,
     EXIT_INPUT,
@@ -63,6 +64,7 @@ def _build_parser() -> argparse.ArgumentParser:
     serve.add_parser(sub, common)
     zones.add_parser(sub, "zones", common)
     batch.add_parser(sub, "batch", common)
+    warm.add_parser(sub, common)
     return ap
 
 
@@ -83,7 +85,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if handler is None:  # pragma: no cover - argparse guarantees a known command
         parser.error(f"unknown command {args.command!r}")
     try:
-        return int(handler(args, progress))
+        # a first run compiles the kernels it uses: say so on stderr (once cached, nothing shows)
+        with warm.compile_line(enabled=not progress.quiet):
+            return int(handler(args, progress))
     except NoRouteError as exc:
         return _fail(exc, EXIT_NO_ROUTE, debug)
     except UnsafeRouteError as exc:

@@ -183,6 +183,26 @@ def _grow(arr, n):  # type: ignore[no-untyped-def]
     return out
 
 
+@njit(cache=True, inline="always")
+def _push_pending(p_ix, p_iy, p_fl, p_off, p_units, n_pend, ix, iy, floor_m, buf, a, b):  # type: ignore[no-untyped-def]
+    """Append pending root ``n_pend`` (corner, floor, candidates ``buf[a:b]``), growing the arrays."""
+    if n_pend == p_ix.shape[0]:
+        p_ix = _grow(p_ix, n_pend)
+        p_iy = _grow(p_iy, n_pend)
+        p_fl = _grow(p_fl, n_pend)
+        p_off = _grow(p_off, n_pend + 1)
+    while p_off[n_pend] + (b - a) > p_units.shape[0]:
+        p_units = _grow(p_units, p_off[n_pend])
+    p_ix[n_pend] = ix
+    p_iy[n_pend] = iy
+    p_fl[n_pend] = floor_m
+    base = p_off[n_pend]
+    for q in range(a, b):
+        p_units[base + q - a] = buf[q]
+    p_off[n_pend + 1] = base + (b - a)
+    return p_ix, p_iy, p_fl, p_off, p_units
+
+
 @njit(cache=True, nogil=True)
 def build_subtrees(  # type: ignore[no-untyped-def]
     root_ix, root_iy, root_floor, root_off, root_units, level0,
@@ -274,20 +294,9 @@ def build_subtrees(  # type: ignore[no-untyped-def]
                 o_z = _grow(o_z, n_out)
                 o_m = _grow(o_m, n_out)
             if k == cut:
-                if n_pend == p_ix.shape[0]:
-                    p_ix = _grow(p_ix, n_pend)
-                    p_iy = _grow(p_iy, n_pend)
-                    p_fl = _grow(p_fl, n_pend)
-                    p_off = _grow(p_off, n_pend + 1)
-                while p_off[n_pend] + (b - a) > p_units.shape[0]:
-                    p_units = _grow(p_units, p_off[n_pend])
-                p_ix[n_pend] = ix
-                p_iy[n_pend] = iy
-                p_fl[n_pend] = floor_m
-                base = p_off[n_pend]
-                for q in range(a, b):
-                    p_units[base + q - a] = buf[q]
-                p_off[n_pend + 1] = base + (b - a)
+                p_ix, p_iy, p_fl, p_off, p_units = _push_pending(
+                    p_ix, p_iy, p_fl, p_off, p_units, n_pend, ix, iy, floor_m, buf, a, b
+                )
                 o_ix[n_out] = ix
                 o_iy[n_out] = iy
                 o_lv[n_out] = k
