@@ -49,3 +49,18 @@ def city() -> skyroute.RiskField:
 @pytest.fixture()
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Run the kernel-signature check (tests/unit/test_kernel_signatures.py) after every other test.
+
+    It reads which signatures each numba kernel was compiled for during the session, so it must
+    come last; a failure there is an ordinary test failure.
+    """
+    last = [it for it in items if it.get_closest_marker("after_all_tests") is not None]
+    if last:
+        items[:] = [it for it in items if it.get_closest_marker("after_all_tests") is None] + last
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "after_all_tests: run after every other collected test")

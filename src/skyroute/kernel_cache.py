@@ -29,6 +29,7 @@ __all__ = [
     "KERNEL_MODULES",
     "KernelCompile",
     "compile_listener",
+    "excess_signatures",
     "kernel_dispatchers",
 ]
 
@@ -103,6 +104,30 @@ def kernel_dispatchers(*, include_inline: bool = False) -> dict[str, Any]:
                 continue
             found[f"{name}.{obj.py_func.__name__}"] = obj
     return dict(sorted(found.items()))
+
+
+def excess_signatures(dispatchers: dict[str, Any] | None = None) -> dict[str, list[str]]:
+    """The kernels compiled (in this process) for more signatures than intended, with them.
+
+    Parameters
+    ----------
+    dispatchers
+        ``{name: dispatcher}`` to check; by default every kernel of the package
+        (:func:`kernel_dispatchers`, inline helpers included).
+
+    Returns
+    -------
+    dict
+        ``{name: [signature, ...]}`` for each dispatcher holding more than
+        ``INTENDED_SIGNATURES.get(name, 1)`` signatures; empty when every kernel has its one.
+    """
+    if dispatchers is None:
+        dispatchers = kernel_dispatchers(include_inline=True)
+    return {
+        name: [str(sig) for sig in d.signatures]
+        for name, d in dispatchers.items()
+        if len(d.signatures) > INTENDED_SIGNATURES.get(name, 1)
+    }
 
 
 _lock = threading.Lock()
