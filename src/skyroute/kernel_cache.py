@@ -24,6 +24,9 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.typing import DTypeLike, NDArray
+
 __all__ = [
     "INTENDED_SIGNATURES",
     "KERNEL_MODULES",
@@ -31,6 +34,7 @@ __all__ = [
     "compile_listener",
     "excess_signatures",
     "kernel_dispatchers",
+    "readonly",
 ]
 
 log = logging.getLogger(__name__)
@@ -128,6 +132,22 @@ def excess_signatures(dispatchers: dict[str, Any] | None = None) -> dict[str, li
         for name, d in dispatchers.items()
         if len(d.signatures) > INTENDED_SIGNATURES.get(name, 1)
     }
+
+
+def readonly(a: Any, dtype: DTypeLike) -> NDArray[Any]:
+    """``a`` as a C-contiguous, read-only array of ``dtype``, the one form a kernel's input takes.
+
+    numba compiles a kernel again for each array type it meets, and a read-only array (a
+    memory-mapped build, a decomposition's frozen leaves) is another type than a writable one:
+    wrappers pass every array a kernel only reads through this. No copy when ``a`` already has
+    the dtype and is contiguous (a read-only view of it otherwise shares its memory); the
+    caller's array is not changed.
+    """
+    out = np.ascontiguousarray(a, dtype=dtype)
+    if out.flags.writeable:
+        out = out.view()
+        out.setflags(write=False)
+    return out
 
 
 _lock = threading.Lock()

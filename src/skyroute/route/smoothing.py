@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from skyroute.decomposition.quadtree import Decomposition
+from skyroute.kernel_cache import readonly
 from skyroute.route._smoothing_kernels import (
     leg_costs_kernel,
     segment_cost_kernel,
@@ -42,7 +43,11 @@ MAX_MISSES = 8
 
 
 def _arrays(dec: Decomposition):  # type: ignore[no-untyped-def]
-    return dec.codes, dec.span, dec.ix, dec.iy, dec.zones, np.int64(1) << dec.depth
+    # one argument type per kernel parameter (read-only, C-contiguous, fixed dtypes): one compilation
+    return (
+        readonly(dec.codes, np.int64), readonly(dec.span, np.int64), readonly(dec.ix, np.int32),
+        readonly(dec.iy, np.int32), readonly(dec.zones, np.int8), np.int64(1) << np.int64(dec.depth),
+    )  # fmt: skip
 
 
 def _ones(dec: Decomposition) -> NDArray[np.float64]:
@@ -67,13 +72,13 @@ def _to_units(dec: Decomposition, xy: NDArray[np.float64]) -> NDArray[np.float64
     u = (xy - origin) / dec.unit_m
     tol = 8.0 * np.finfo(np.float64).eps * ((np.abs(xy) + np.abs(origin)) / dec.unit_m + np.abs(u))
     r = np.round(u)
-    return np.ascontiguousarray(np.where(np.abs(u - r) <= tol, r, u))
+    return readonly(np.where(np.abs(u - r) <= tol, r, u), np.float64)
 
 
 def _scale(dec: Decomposition, scale: NDArray[np.float64] | None) -> NDArray[np.float64]:
     if scale is None:
         return _ones(dec)
-    s = np.ascontiguousarray(scale, dtype=np.float64)
+    s = readonly(scale, np.float64)  # as _ones: read-only
     if s.shape != (len(dec),):
         raise ValueError(f"scale must hold one value per leaf ({len(dec)}), got shape {s.shape}")
     return s
@@ -94,7 +99,7 @@ def segments_free(
     """Whether each segment ``k -> k + 1`` of ``waypoints`` (K, 2) [m] crosses only free leaves
     (``k`` in ``idx``, default every segment): :func:`segment_allowed` with zone 1, in one call."""
     w = np.asarray(waypoints, dtype=np.float64)
-    k = np.arange(len(w) - 1, dtype=np.int64) if idx is None else np.asarray(idx, dtype=np.int64)
+    k = readonly(np.arange(len(w) - 1) if idx is None else idx, np.int64)
     if len(k) == 0:
         return np.zeros(0, dtype=bool)
     cost = segments_cost_kernel(_to_units(dec, w), k, 1, _ones(dec), *_arrays(dec))
@@ -108,7 +113,7 @@ def path_cost(dec: Decomposition, waypoints: NDArray[np.float64], scale: NDArray
     w = np.asarray(waypoints, dtype=np.float64)
     if len(w) < 2:
         return 0.0
-    k = np.arange(len(w) - 1, dtype=np.int64)
+    k = readonly(np.arange(len(w) - 1), np.int64)
     frac = segments_cost_kernel(_to_units(dec, w), k, 1, _scale(dec, scale), *_arrays(dec))
     if (frac < 0.0).any():
         return math.inf
@@ -145,12 +150,12 @@ def smooth_path(
     if len(waypoints) <= 2:
         return waypoints.copy()
     units = _to_units(dec, waypoints)
-    leg_zone = dec.zones[leg_cells].astype(np.int64)
+    leg_zone = readonly(dec.zones[leg_cells], np.int64)
     arrs = _arrays(dec)
     sc = _scale(dec, scale)
     if scale is not None:
-        leg_cost = leg_costs_kernel(units, np.asarray(leg_cells, dtype=np.int64), sc, *arrs)
+        leg_cost = readonly(leg_costs_kernel(units, readonly(leg_cells, np.int64), sc, *arrs), np.float64)
     else:
-        leg_cost = np.zeros(len(waypoints) - 1)
-    keep = smooth_kernel(units, leg_zone, leg_cost, scale is not None, int(max_misses), sc, *arrs)
+        leg_cost = readonly(np.zeros(len(waypoints) - 1), np.float64)
+    keep = smooth_kernel(units, leg_zone, leg_cost, bool(scale is not None), int(max_misses), sc, *arrs)
     return waypoints[keep].copy()
