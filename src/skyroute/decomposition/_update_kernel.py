@@ -41,6 +41,9 @@ from skyroute.field.kernels import point_in_part
 __all__ = ["add_unit_kernel", "group_boxes", "splice_leaves"]
 
 _FLOOR, _REPLACE = 0, 1
+_ZERO, _ONE = np.int64(0), np.int64(1)
+"""Integer arguments of kernel-to-kernel calls: a literal is typed ``Literal[int]``, which would
+compile the callee again beside its ``int64`` specialisation."""
 _CULL_REL = 1e-6
 """Relative and absolute margin [d~^2] by which a segment's lower bound must exceed the best
 distance so far before the segment is skipped (far above the rounding of either)."""
@@ -148,7 +151,7 @@ def _classify_one(  # type: ignore[no-untyped-def]
     if nu == 0 or not exact or sig2 <= 0.0:
         buf[0] = u
         zone, cell_m, child_floor, top, inside = classify_cell(
-            cx, cy, n, floor_m, buf, 0, nu, nu, seg, unit_seg, ainv, w, part_seg, unit_part,
+            cx, cy, n, floor_m, buf, _ZERO, nu, nu, seg, unit_seg, ainv, w, part_seg, unit_part,
             ell, unit_ell, thresholds, exact, m_split, stop_inside,
         )  # fmt: skip
         return zone, cell_m, child_floor, top > nu, inside, False
@@ -316,7 +319,7 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                 continue  # zone 0 stays zone 0 with bound 0
             ro = o_m[j] if old_leaf else np.inf
             zu, cell_m, child_floor, kept_u, inside, child_out = _classify_one(
-                cx, cy, n, ro, u, 1, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
+                cx, cy, n, ro, u, _ONE, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
                 ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
             )  # fmt: skip
             visited += 1

@@ -17,6 +17,10 @@ from skyroute.decomposition.morton import locate_leaf
 
 __all__ = ["leg_costs_kernel", "segment_cost_kernel", "segments_cost_kernel", "smooth_kernel"]
 
+_ONE = np.int64(1)
+"""1 as an int64 for kernel-to-kernel calls: a literal ``1`` is typed ``Literal[int](1)``, which
+compiles the callee again (another specialisation) beside its ``int64`` one."""
+
 
 @njit(cache=True)
 def _walk(ax, ay, bx, by, tie_x, tie_y, min_zone, scale, codes, span, ixs, iys, zones, side):  # type: ignore[no-untyped-def]
@@ -80,13 +84,13 @@ def segment_cost_kernel(ax, ay, bx, by, min_zone, scale, codes, span, ixs, iys, 
     qualifies. -1 when none qualifies."""
     if ax == bx or ay == by:
         best = -1.0
-        for tx in (1, -1):
-            for ty in (1, -1):
+        for tx in (_ONE, -_ONE):
+            for ty in (_ONE, -_ONE):
                 c = _walk(ax, ay, bx, by, tx, ty, min_zone, scale, codes, span, ixs, iys, zones, side)
                 if c >= 0.0 and (best < 0.0 or c < best):
                     best = c
         return best
-    return _walk(ax, ay, bx, by, 1, 1, min_zone, scale, codes, span, ixs, iys, zones, side)
+    return _walk(ax, ay, bx, by, _ONE, _ONE, min_zone, scale, codes, span, ixs, iys, zones, side)
 
 
 @njit(cache=True)
@@ -114,7 +118,7 @@ def leg_costs_kernel(pts, leg_cells, scale, codes, span, ixs, iys, zones, side):
         bx = pts[k + 1, 0]
         by = pts[k + 1, 1]
         length = math.hypot(bx - ax, by - ay)
-        c = segment_cost_kernel(ax, ay, bx, by, 1, scale, codes, span, ixs, iys, zones, side)
+        c = segment_cost_kernel(ax, ay, bx, by, _ONE, scale, codes, span, ixs, iys, zones, side)
         own = scale[leg_cells[k]]
         out[k] = length * (own if c < 0.0 or c > own else c)
     return out
