@@ -165,7 +165,7 @@ def _report(command: str, first: dict, second: dict) -> None:
         print(f"first run routes: median {med * 1e3:.1f} ms, slowest {max(routes) * 1e3:.1f} ms "
               f"({max(routes) / med:.1f}x the median)")  # fmt: skip
     print(f"\nkernel compilations, first run ({len(first['compiles'])}; inclusive times, "
-          "nested ones indented; second run: {len(second['compiles'])}):")
+          f"nested ones indented; second run: {len(second['compiles'])}):")
     top = 0.0
     for c in sorted(first["compiles"], key=lambda c: c["t"]):
         if c["depth"] == 0:
