@@ -1,6 +1,6 @@
 """Cold start by phase: ``skyroute demo`` and ``skyroute plan`` with an empty kernel cache, then again.
 
-Run: python benchmarks/bench_cold_start.py [--fresh-venv] [--skip-plan] [--json out.json]
+Run: python benchmarks/bench_cold_start.py [--fresh-venv] [--skip-plan | --skip-demo] [--json out.json]
 
 Each run is a new process started with ``NUMBA_CACHE_DIR`` pointing at a new temporary folder (so
 numba compiles every kernel the command uses, as on a fresh install) and ``MPLCONFIGDIR`` at
@@ -38,7 +38,11 @@ BOSTON_ARGS = ["--altitude", "40", "--from", "42.35623,-71.05730", "--to", "42.3
 
 def _shared_city(name: str) -> Path:
     env = os.environ.get("SKYROUTE_SHARED_DATA")
-    return (Path(env) if env else ROOT.parent / "shared" / "data" / "cities") / name
+    if env:
+        return Path(env) / name
+    # ../shared beside the checkout (or beside the folder of worktrees holding it)
+    paths = [up / "shared" / "data" / "cities" / name for up in (ROOT.parent, ROOT.parent.parent)]
+    return next((p for p in paths if p.exists()), paths[0])
 
 
 # ----------------------------------------------------------------------------------------- child
@@ -184,6 +188,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fresh-venv", action="store_true", help="install into a new virtual environment first")
     ap.add_argument("--skip-plan", action="store_true", help="only the demo")
+    ap.add_argument("--skip-demo", action="store_true", help="only skyroute plan")
     ap.add_argument("--json", help="also write the raw figures to this file")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
@@ -198,7 +203,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="skyroute-cold-") as tmp:
         base = Path(tmp)
         python = _fresh_venv(base / "venv") if args.fresh_venv else sys.executable
-        commands = ["demo"]
+        commands = [] if args.skip_demo else ["demo"]
         if args.skip_plan:
             pass
         elif not _shared_city(BOSTON).exists():
