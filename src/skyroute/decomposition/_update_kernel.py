@@ -25,23 +25,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from skyroute.decomposition._kernels import (
+from skyroute.decomposition._cell_bound_kernels import (
     _EPS_M,
     _bin,
     _ellipses_m,
     _seg_hits_box,
     _seg_square_d2,
     _whiten_corners,
-    classify_cell,
-    is_leaf,
     unit_contains_cell,
 )
+from skyroute.decomposition._kernels import classify_cell, is_leaf
 from skyroute.decomposition.morton import morton_code
 from skyroute.field.kernels import point_in_part
 
 __all__ = ["add_unit_kernel", "group_boxes", "splice_leaves"]
 
 _FLOOR, _REPLACE = 0, 1
+_ZERO, _ONE = np.int64(0), np.int64(1)
+"""Integer arguments of kernel-to-kernel calls: a literal is typed ``Literal[int]``, which would
+compile the callee again beside its ``int64`` specialisation."""
 _CULL_REL = 1e-6
 """Relative and absolute margin [d~^2] by which a segment's lower bound must exceed the best
 distance so far before the segment is skipped (far above the rounding of either)."""
@@ -71,7 +73,7 @@ def group_boxes(seg, s0, s1):  # type: ignore[no-untyped-def]
 def _exact_m_culled(  # type: ignore[no-untyped-def]
     cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside, qx, qy, gbox
 ):
-    """:func:`skyroute.decomposition._kernels._unit_exact_m`, the same value, skipping far segments.
+    """``_cell_bound_kernels._unit_exact_m``: the same value, skips far segments.
 
     ``sig2`` is at most the smallest eigenvalue of ``A^-1``, so ``sig2 * e^2`` (``e`` the
     Euclidean distance from the square to a segment's bounding box) bounds that
@@ -149,7 +151,7 @@ def _classify_one(  # type: ignore[no-untyped-def]
     if nu == 0 or not exact or sig2 <= 0.0:
         buf[0] = u
         zone, cell_m, child_floor, top, inside = classify_cell(
-            cx, cy, n, floor_m, buf, 0, nu, nu, seg, unit_seg, ainv, w, part_seg, unit_part,
+            cx, cy, n, floor_m, buf, _ZERO, nu, nu, seg, unit_seg, ainv, w, part_seg, unit_part,
             ell, unit_ell, thresholds, exact, m_split, stop_inside,
         )  # fmt: skip
         return zone, cell_m, child_floor, top > nu, inside, False
@@ -317,7 +319,7 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                 continue  # zone 0 stays zone 0 with bound 0
             ro = o_m[j] if old_leaf else np.inf
             zu, cell_m, child_floor, kept_u, inside, child_out = _classify_one(
-                cx, cy, n, ro, u, 1, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
+                cx, cy, n, ro, u, _ONE, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
                 ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
             )  # fmt: skip
             visited += 1
