@@ -172,7 +172,9 @@ class _Search:
                     added.append(self.live.add(_obstacle(self.index, v, self.buffers)))
                 route = self.plan()
             return None
-        except NoRouteError:
+        except (NoRouteError, InvalidInputError):
+            # the base route was planned from the same points, so this is the obstacles' doing:
+            # no free path, or an end point inside an intent volume made an obstacle
             return None
         finally:
             for ident in added:

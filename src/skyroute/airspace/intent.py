@@ -425,7 +425,7 @@ def _assemble(
 
 
 def _load(source: Any) -> tuple[Any, str]:
-    if isinstance(source, str | Path) and not (isinstance(source, str) and source.lstrip().startswith("[")):
+    if isinstance(source, str | Path) and not (isinstance(source, str) and source.lstrip()[:1] in ("[", "{")):
         path = Path(source)
         try:
             size = path.stat().st_size
@@ -458,7 +458,7 @@ def read_intents(source: Any, *, name: str | None = None) -> IntentSet:
     Parameters
     ----------
     source
-        A path to a JSON file, JSON text (starting with ``[``), or the parsed list.
+        A path to a JSON file, JSON text (starting with ``[`` or ``{``), or the parsed list.
         An object with an ``operational_intents`` member (as a query answer) is read too.
     name
         What to call the source in messages (default: the path).
