@@ -157,28 +157,25 @@ class _Search:
         """Plan around every volume met in time, repeatedly; None when no route remains."""
         added: list[str] = []
         seen: list[Conflict] = []
-        try:
-            route = first if first is not None else self.plan()
-            for _ in range(self.max_rounds):
-                _, own = self.timed(route, delay_s)
-                found = self.index.conflicts(own, priority=self.priority)
-                if not found:
-                    return route, added, seen
-                seen += found
-                new = sorted({c.volume for c in found} - {int(z.rsplit("#", 1)[1]) for z in added})
-                if not new:  # met again although it is an obstacle: take-off or landing inside it
-                    return None
-                for v in new:
-                    added.append(self.live.add(_obstacle(self.index, v, self.buffers)))
-                route = self.plan()
-            return None
-        except (NoRouteError, InvalidInputError):
-            # the base route was planned from the same points, so this is the obstacles' doing:
-            # no free path, or an end point inside an intent volume made an obstacle
-            return None
-        finally:
-            for ident in added:
-                self.live.remove(ident)
+        with self.live.trial():  # the obstacles go again on leaving
+            try:
+                route = first if first is not None else self.plan()
+                for _ in range(self.max_rounds):
+                    _, own = self.timed(route, delay_s)
+                    found = self.index.conflicts(own, priority=self.priority)
+                    if not found:
+                        return route, added, seen
+                    seen += found
+                    new = sorted({c.volume for c in found} - {int(z.rsplit("#", 1)[1]) for z in added})
+                    if not new:  # met again although it is an obstacle: take-off or landing inside it
+                        return None
+                    added += self.live.add_many(_obstacle(self.index, v, self.buffers) for v in new)
+                    route = self.plan()
+                return None
+            except (NoRouteError, InvalidInputError):
+                # the base route was planned from the same points, so this is the obstacles' doing:
+                # no free path, or an end point inside an intent volume made an obstacle
+                return None
 
 
 def deconflict(

@@ -26,11 +26,12 @@ A LiveAirspace is not thread-safe: callers serialise updates (plans may run on a
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import logging
 import math
 import time
-from collections.abc import Collection, Iterable, Sequence
+from collections.abc import Collection, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -417,8 +418,49 @@ class LiveAirspace:
         return zone.identifier
 
     def add_many(self, zones: Iterable[Zone]) -> list[str]:
-        """Add several zones (each patched in turn); returns their identifiers."""
-        return [self.add(z) for z in zones]
+        """Add several zones in one update (patched in turn, or one rebuild if many); returns their ids.
+
+        Raises
+        ------
+        InvalidInputError
+            As :meth:`add`; then none of them is added.
+        """
+        zones = list(zones)
+        registered: list[str] = []
+        target = dict(self._units)
+        try:
+            for zone in zones:
+                self._register(zone)
+                registered.append(zone.identifier)
+                u = self._unit_now(zone)
+                if u is not None:
+                    target[zone.identifier] = u
+        except InvalidInputError:
+            for ident in registered:
+                del self._zones[ident]
+            raise
+        self._apply(target, registered)
+        return registered
+
+    @contextlib.contextmanager
+    def trial(self) -> Iterator[LiveAirspace]:
+        """Changes made inside ``with live.trial():`` are undone on leaving it, at no cost.
+
+        The decomposition, graph and field are immutable values, so leaving restores the
+        ones held on entering (no patch back); :attr:`version` is restored too. For what-if
+        planning (deconfliction tries obstacles and drops them again).
+        """
+        saved = (
+            dict(self._zones), dict(self._units), dict(self._shapes), self._field, self._dec, self._adj,
+            self._planner, self.version, self.last_update, self._at, self._auth,
+        )  # fmt: skip
+        try:
+            yield self
+        finally:
+            (
+                self._zones, self._units, self._shapes, self._field, self._dec, self._adj,
+                self._planner, self.version, self.last_update, self._at, self._auth,
+            ) = saved  # fmt: skip
 
     def remove(self, identifier: str) -> Zone:
         """Remove a zone by identifier and return it.
