@@ -34,14 +34,15 @@ ROOT = Path(skyroute.__file__).resolve().parent
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("_errors",),
-    ("common",),
+    ("common", "kernel_cache"),  # kernel_cache: numba's compile events and cache, for every kernel
     ("field",),  # units, kernels, RiskField; below map: a CityMap carries the field its buildings make
     ("map",),
     ("decomposition",),
     ("graph",),
     ("route",),
     ("build",),  # saved builds: a decomposition with its map and the graph's landmarks
-    ("export", "airspace", "baselines", "web"),
+    ("airspace",),  # live zones, others' operational intents, deconfliction
+    ("export", "baselines", "web"),
     ("serve", "viz", "batch", "bench"),
     ("demo",),
     ("cli",),
