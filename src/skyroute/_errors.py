@@ -27,10 +27,45 @@ class InvalidInputError(SkyrouteError, ValueError):
 
     ``problems`` holds every problem found in one input (readers collect them all
     and raise once); ``str(error)`` lists them.
+
+    An error about one point of a route says which, as attributes (None when the
+    error is not about a point), so no caller reads the message:
+
+    - ``point``: its name in the call that raised (``"start"`` / ``"goal"`` from
+      :meth:`skyroute.Planner.plan`; ``"from"``, ``"via.0"``, ``"to"`` from
+      :meth:`~skyroute.Planner.plan_via`; the caller's names from
+      :func:`skyroute.route.checked.checked_route`);
+    - ``point_index``: its index among the points given (0 is the start);
+    - ``reason``: ``"outside"`` (off the map or the decomposition's extent),
+      ``"obstacle"`` (in an obstacle cell, or an obstacle's clearance margin),
+      ``"no_free_cell"`` (no free cell within ``snap_m``) or ``"zone"`` (in a no-fly zone);
+    - ``detail``: the message without the point's name;
+    - ``xy``: the point (x, y) [m, local metres], when known;
+    - ``snap_m``: the snap distance [m] that was not enough (``"no_free_cell"``);
+    - ``obstacle``: the building, restriction or zone the point lies in, when known.
     """
 
-    def __init__(self, message: str, *, problems: tuple[str, ...] | list[str] = ()) -> None:
+    def __init__(
+        self,
+        message: str,
+        *,
+        problems: tuple[str, ...] | list[str] = (),
+        point: str | None = None,
+        point_index: int | None = None,
+        reason: str | None = None,
+        detail: str | None = None,
+        xy: tuple[float, float] | None = None,
+        snap_m: float | None = None,
+        obstacle: str | None = None,
+    ) -> None:
         self.problems: tuple[str, ...] = tuple(problems)
+        self.point = point
+        self.point_index = point_index
+        self.reason = reason
+        self.detail = detail
+        self.xy = xy
+        self.snap_m = snap_m
+        self.obstacle = obstacle
         if self.problems:
             shown = "\n".join(f"  - {p}" for p in self.problems[:50])
             more = len(self.problems) - 50
@@ -69,7 +104,25 @@ class UnsafeRouteError(SkyrouteError):
 
 
 class NoRouteError(SkyrouteError):
-    """No collision-free route joins the start and the goal."""
+    """No collision-free route joins the start and the goal.
+
+    For a route through several points, ``leg`` is the index of the leg that has
+    none (0 joins the first two points) and ``from_point`` / ``to_point`` name its
+    two ends (as :attr:`InvalidInputError.point` does); None when unknown.
+    """
+
+    def __init__(
+        self,
+        message: str = "",
+        *,
+        leg: int | None = None,
+        from_point: str | None = None,
+        to_point: str | None = None,
+    ) -> None:
+        self.leg = leg
+        self.from_point = from_point
+        self.to_point = to_point
+        super().__init__(message)
 
 
 class MapDataError(SkyrouteError):

@@ -40,7 +40,7 @@ from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route import Route, Snap, polyline_length
 from skyroute.route.smoothing import smooth_path, transition_points
 
-__all__ = ["IMPLICIT_GRAPH_MIN_LEAVES", "STORED_WEIGHTS_MAX_EDGES", "Planner"]
+__all__ = ["IMPLICIT_GRAPH_MIN_LEAVES", "STORED_WEIGHTS_MAX_EDGES", "Planner", "point_name"]
 
 
 _NO_CSR = Adjacency(indptr=np.zeros(1, dtype=np.int64), indices=np.zeros(0, dtype=np.int32))
@@ -311,20 +311,28 @@ class Planner:
     ) -> tuple[NDArray[np.float64], int, float]:
         dec = self.decomposition
         p = as_point(value, name)
+        xy = (float(p[0]), float(p[1]))
+        index = 0 if name == "start" else 1
         xmin, ymin, xmax, ymax = dec.extent
         if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
-            raise InvalidInputError(
-                f"{name} ({float(p[0])!r}, {float(p[1])!r}) is outside the decomposition's extent "
+            detail = (
+                f"({float(p[0])!r}, {float(p[1])!r}) is outside the decomposition's extent "
                 f"({xmin:.6g}, {ymin:.6g}, {xmax:.6g}, {ymax:.6g}) [m]"
+            )
+            raise InvalidInputError(
+                f"{name} {detail}", point=name, point_index=index, reason="outside", detail=detail, xy=xy
             )
         leaf = int(dec.locate(p))
         if leaf >= 0 and dec.zones[leaf] > 0:
             return p, leaf, 0.0
         if snap_m is None or snap_m <= 0:
-            raise InvalidInputError(
-                f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell (zone 0); "
+            detail = (
+                f"({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell (zone 0); "
                 "move it out of the building, or give snap_m (a distance [m]) to move it to the "
                 "nearest free cell"
+            )
+            raise InvalidInputError(
+                f"{name} {detail}", point=name, point_index=index, reason="obstacle", detail=detail, xy=xy
             )
         # nearest point of each free closed square, pulled slightly inside it (and kept
         # inside the extent: the root square may reach beyond it); one pass, no temporaries
@@ -333,10 +341,14 @@ class Planner:
             dec.origin[0], dec.origin[1], dec.unit_m, xmin, ymin, xmax, ymax,
         )  # fmt: skip
         if k < 0 or d > snap_m:
-            raise InvalidInputError(
-                f"{name} ({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell "
+            detail = (
+                f"({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell "
                 f"is within snap_m = {snap_m:g} m"
             )
+            raise InvalidInputError(
+                f"{name} {detail}", point=name, point_index=index, reason="no_free_cell", detail=detail,
+                xy=xy, snap_m=snap_m,
+            )  # fmt: skip
         return np.array([qx, qy]), int(k), float(d)
 
     # -- planning -----------------------------------------------------------------
@@ -490,14 +502,35 @@ class Planner:
         refine: bool | None = None,
         suboptimality: float = 0.0,
     ) -> Route:
-        """A route through ``points`` in order (start, vias..., goal), legs joined."""
+        """A route through ``points`` in order (start, vias..., goal), legs joined.
+
+        Raises
+        ------
+        InvalidInputError
+            As :meth:`plan`; for a bad point, ``point_index`` is its index in ``points``
+            and ``point`` its name (``"from"``, ``"via.0"``, ..., ``"to"``: :func:`point_name`).
+        NoRouteError
+            As :meth:`plan`, with ``leg`` (the index of the leg without a route) and
+            ``from_point`` / ``to_point`` (its ends' names).
+        """
         if len(points) < 2:
             raise InvalidInputError(f"plan_via needs at least 2 points, got {len(points)}")
         snap_m = _check_snap(snap_m)
-        legs = [
-            self.plan(a, b, smooth=smooth, snap_m=snap_m, refine=refine, suboptimality=suboptimality)
-            for a, b in zip(points[:-1], points[1:], strict=True)
-        ]
+        legs = []
+        for i, (a, b) in enumerate(zip(points[:-1], points[1:], strict=True)):
+            try:
+                legs.append(
+                    self.plan(a, b, smooth=smooth, snap_m=snap_m, refine=refine, suboptimality=suboptimality)
+                )
+            except InvalidInputError as exc:  # which point: an index among all the points, and its name
+                if exc.point_index is not None:
+                    exc.point_index += i
+                    exc.point = point_name(exc.point_index, len(points))
+                raise
+            except NoRouteError as exc:
+                exc.leg = i
+                exc.from_point, exc.to_point = point_name(i, len(points)), point_name(i + 1, len(points))
+                raise
         way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
         cells = np.concatenate([legs[0].cells] + [leg.cells[1:] for leg in legs[1:]])
         return Route(
@@ -523,6 +556,21 @@ class Planner:
     def __repr__(self) -> str:
         edges = "implicit graph" if self._adjacency is None else f"{self._adjacency.n_edges} edges"
         return f"Planner({len(self.decomposition)} leaves, {edges})"
+
+
+def point_name(index: int, count: int) -> str:
+    """The name of point ``index`` of ``count`` route points: ``"from"``, ``"via.0"``, ..., ``"to"``.
+
+    The service's request fields: vias count from 0 (``via.0`` is the first via, point 1).
+
+    Examples
+    --------
+    >>> [point_name(i, 4) for i in range(4)]
+    ['from', 'via.0', 'via.1', 'to']
+    """
+    if index == 0:
+        return "from"
+    return "to" if index == count - 1 else f"via.{index - 1}"
 
 
 def _check_snap(snap_m: Any) -> float | None:
