@@ -12,6 +12,7 @@ MODULES = [
     "skyroute.field.synthetic",
     "skyroute.decomposition.quadtree",
     "skyroute.route.planner",
+    "skyroute.route.checked",
     "skyroute.map.projection",
     "skyroute.map.load",
     "skyroute.map.embedded",
