@@ -20,7 +20,7 @@ from skyroute._errors import InvalidInputError, MapDataError, MissingDependencyE
 from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
 from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
-from skyroute.route.verify import verify_route
+from skyroute.route.checked import checked_route
 
 __all__ = ["DEMO_MIN_CELL_M", "Delivery", "delivery_points", "run_demo"]
 
@@ -113,38 +113,39 @@ def run_demo(
     planner.plan(depot, customers[0])
     t_warm = time.perf_counter() - t_warm
     results: list[Delivery] = []
+    checked = []
     for i, c in enumerate(customers, start=1):
-        route = planner.plan(depot, c)
-        metrics = skyroute.evaluate_route(route.waypoints, city)  # clearance to the footprints as read
-        # the exact safety check, against the footprints as read: a failure writes nothing
-        check = verify_route(route.waypoints, city)
-        check.raise_for_violations(what=f"delivery-{i}", to_lonlat=city.to_lonlat)
+        # the exact safety check, against the footprints as read: a failure writes nothing; the demo
+        # writes its (lon, lat) unrounded (decimals=None), as it always has; the minimum clearance
+        # written is the verification's own
+        done = checked_route(
+            planner, [depot, c], against=city, decimals=None, what=f"delivery-{i}",
+            tail=lambda ck: {
+                "min_clearance_m": round(ck.report.min_clearance_m, 3),
+                "clearance_m": DEFAULT_CLEARANCE_M,
+                "altitude_m": DEFAULT_MAP_ALTITUDE_M,
+                "bound": dec.bound,
+                "min_cell_m": DEMO_MIN_CELL_M,
+                "planner": f"skyroute {skyroute.__version__}",
+            },
+        )  # fmt: skip
+        assert done.route is not None
+        checked.append(done)
         results.append(
             Delivery(
                 f"delivery-{i}",
-                route,
-                metrics,
-                skyroute.route_collides(route.waypoints, city.field),
-                check.min_clearance_m,
+                done.route,
+                done.metrics,
+                skyroute.route_collides(done.waypoints_m, city.field),
+                done.report.min_clearance_m,
             )
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     exported = []
-    for d in results:
-        props = {
-            "length_m": round(d.metrics.length_m, 3),
-            "peak_risk": round(d.metrics.peak_risk, 6),
-            "cumulative_risk": round(d.metrics.cumulative_risk, 4),
-            "min_clearance_m": round(d.verified_clearance_m, 3),
-            "clearance_m": DEFAULT_CLEARANCE_M,
-            "altitude_m": DEFAULT_MAP_ALTITUDE_M,
-            "bound": dec.bound,
-            "min_cell_m": DEMO_MIN_CELL_M,
-            "planner": f"skyroute {skyroute.__version__}",
-        }
-        lonlat = city.to_lonlat(d.route.waypoints)
+    for d, done in zip(results, checked, strict=True):
+        lonlat = done.waypoints_lonlat
         exported.append({"name": d.name, "waypoints_lonlat": lonlat, "altitude_m": DEFAULT_MAP_ALTITUDE_M,
-                         "properties": props})  # fmt: skip
+                         "properties": done.properties})  # fmt: skip
         write_route(out_dir / f"{d.name}.plan", lonlat, altitude_m=DEFAULT_MAP_ALTITUDE_M)
     write_routes(out_dir / "routes.geojson", exported)
     figure = out_dir / "deliveries.png"

@@ -22,15 +22,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
+from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError, UnsafeRouteError
 from skyroute.decomposition.build_file import SavedBuild, load_build
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT, check_risk_weight
 from skyroute.graph.landmarks import Landmarks
 from skyroute.map.projection import LocalProjection
-from skyroute.route.metrics import evaluate_route
+from skyroute.route.checked import LONLAT_DECIMALS, checked_route
 from skyroute.route.planner import Planner
-from skyroute.route.verify import verify_route
+from skyroute.route.verify import RouteVerification, verify_route
 
 from .request import BatchRequest
 from .result import BatchResult
@@ -54,9 +54,6 @@ WorkItem = tuple[int, str, tuple[tuple[float, float], ...], float | None, str | 
 """(index, id, (lon, lat) points, risk weight, read error): what a worker receives per request."""
 
 _PLANNER_CACHE = 8  # planners kept per worker, one per distinct risk weight
-LONLAT_DECIMALS = 8
-"""Decimals of the written (lon, lat) [degrees] (about 1 mm, as ``skyroute plan``); the rounded
-route is the one verified and measured."""
 
 
 @dataclass(frozen=True)
@@ -288,7 +285,7 @@ class PlanningContext:
             self._planners.move_to_end(w)
         return p
 
-    def _local(self, lonlat: tuple[float, float], what: str) -> NDArray[np.float64]:
+    def _local(self, lonlat: tuple[float, float], what: str, index: int) -> NDArray[np.float64]:
         b = self.build
         xy = np.asarray(b.to_local(np.array(lonlat, dtype=np.float64)), dtype=np.float64)
         xmin, ymin, xmax, ymax = b.extent
@@ -297,8 +294,9 @@ class PlanningContext:
             inside = bool(np.hypot(*xy) <= b.radius_m * (1 + 1e-9) + 1e-6)
         if not inside:
             raise InvalidInputError(
-                f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is outside the map area"
-            )
+                f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is outside the map area",
+                point=what, point_index=index, reason="outside",
+            )  # fmt: skip
         if self.options.snap_m is None:
             report = verify_route(xy[None, :], b, check_area=False)
             if not report.ok:
@@ -306,8 +304,10 @@ class PlanningContext:
                 where = f"within {report.clearance_m:g} m of" if v.distance_m > 0 else "inside"
                 raise InvalidInputError(
                     f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is {where} {v.label}; "
-                    "pick a point in open air"
-                )
+                    "pick a point in open air",
+                    point=what, point_index=index, reason="obstacle", xy=(float(xy[0]), float(xy[1])),
+                    obstacle=v.label,
+                )  # fmt: skip
         return xy
 
     def plan(self, item: WorkItem) -> BatchResult:
@@ -316,46 +316,39 @@ class PlanningContext:
         if read_error is not None:
             return BatchResult(index=index, id=rid, status="invalid", error=read_error)
         opts = self.options
+        names = ["start"] + [f"via {k}" for k in range(len(points) - 2)] + ["goal"]
         try:
-            names = ["start"] + [f"via {k}" for k in range(len(points) - 2)] + ["goal"]
-            xy = [self._local(p, n) for p, n in zip(points, names, strict=True)]
-            route = self.planner(weight).plan_via(
-                xy, smooth=opts.smooth, snap_m=opts.snap_m, suboptimality=opts.suboptimality
-            )
+            xy = [self._local(p, n, i) for i, (p, n) in enumerate(zip(points, names, strict=True))]
+            # what is written is what is verified: (lon, lat) rounded to 1e-8 degrees (~1 mm), as
+            # `skyroute plan` writes them, and the route those rounded waypoints describe; risk from
+            # the build's field, clearance to its exact obstacles (as `skyroute plan`)
+            checked = checked_route(
+                self.planner(weight), xy, against=self.build, names=names, smooth=opts.smooth,
+                snap_m=opts.snap_m, suboptimality=opts.suboptimality, decimals=LONLAT_DECIMALS,
+                metrics_step_m=opts.metrics_step_m,
+            )  # fmt: skip
         except NoRouteError as exc:
             return BatchResult(index=index, id=rid, status="no_route", error=str(exc))
+        except UnsafeRouteError as exc:
+            report = exc.report
+            assert isinstance(report, RouteVerification)
+            text = report.message(what="the planned route", to_lonlat=self.build.to_lonlat)
+            return BatchResult(
+                index=index, id=rid, status="unsafe", error=f"{text.replace(chr(10), ' ')}; not written"
+            )
         except SkyrouteError as exc:  # invalid input: off the map, in a building, ...
             return BatchResult(index=index, id=rid, status="invalid", error=str(exc))
         except Exception as exc:  # never stop the batch; logged with its traceback
             log.exception("request %r (index %d) failed", rid, index)
             return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")
-        try:
-            # what is written is what is verified: (lon, lat) rounded to 1e-8 degrees (~1 mm), as
-            # `skyroute plan` writes them, and the route those rounded waypoints describe
-            lonlat = np.asarray(
-                np.round(self.build.to_lonlat(route.waypoints), LONLAT_DECIMALS), dtype=np.float64
-            )
-            way = np.asarray(self.build.to_local(lonlat), dtype=np.float64)
-            report = verify_route(way, self.build)
-            if not report.ok:
-                text = report.message(what="the planned route", to_lonlat=self.build.to_lonlat)
-                return BatchResult(
-                    index=index,
-                    id=rid,
-                    status="unsafe",
-                    error=f"{text.replace(chr(10), ' ')}; not written",
-                )
-            # risk from the build's field, clearance to its exact obstacles (as `skyroute plan`)
-            m = evaluate_route(way, self.build, step_m=opts.metrics_step_m)
-        except Exception as exc:
-            log.exception("request %r (index %d): verification failed", rid, index)
-            return BatchResult(index=index, id=rid, status="error", error=f"{type(exc).__name__}: {exc}")
+        route, m = checked.route, checked.metrics
+        assert route is not None and checked.waypoints_lonlat is not None
         return BatchResult(
             index=index,
             id=rid,
             status="ok",
-            waypoints_m=way,
-            lonlat=lonlat,
+            waypoints_m=checked.waypoints_m,
+            lonlat=checked.waypoints_lonlat,
             length_m=m.length_m,
             peak_risk=m.peak_risk,
             cumulative_risk=m.cumulative_risk,

@@ -36,6 +36,7 @@ from skyroute.cli.common import (
 )
 from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
+from skyroute.route.checked import CheckedRoute, checked_route
 
 __all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]
 
@@ -136,6 +137,57 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
         "planner": f"skyroute {skyroute.__version__}",
         **args_like,
     }
+
+
+def _tail_properties(
+    c: CheckedRoute, names: list[str], city: Any, args: argparse.Namespace, dec: Any, *, altitude: float,
+    live: Any,
+) -> dict[str, Any]:
+    """The properties ``skyroute plan`` writes after the metrics (see :func:`route_properties`)."""
+    route, metrics = c.route, c.metrics
+    assert route is not None
+    snaps = [
+        {
+            "point": names[sn.point],
+            "from_lonlat": None if city.projection is None else _lonlat_list(city, sn.from_xy),
+            "from_xy": [round(v, 3) for v in sn.from_xy],
+            "to_xy": [round(v, 3) for v in sn.to_xy],
+            "distance_m": round(sn.distance_m, 3),
+        }
+        for sn in route.snaps
+    ]
+    return {
+        **{
+            f"length_above_{b:g}_m": round(v, 3)
+            for b, v in zip(metrics.zone_bounds, metrics.length_above_m, strict=True)
+        },
+        "planning_time_s": round(route.time_s, 6),
+        "planner": f"skyroute {skyroute.__version__}",
+        "altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
+        "cost": args.cost, "risk_weight": args.risk_weight, "refined": route.refined,
+        "clearance_m": c.report.clearance_m, "snaps": snaps,
+        **({} if live is None else {"zones_at": live.at.isoformat(), "zones_applied": list(live.active)}),
+    }  # fmt: skip
+
+
+def _cli_point_error(exc: InvalidInputError) -> InvalidInputError:
+    """A planner's point error in the CLI's words (``--snap`` for the planner's ``snap_m``)."""
+    if exc.point is None or exc.reason not in ("obstacle", "no_free_cell") or exc.xy is None:
+        return exc
+    x, y = exc.xy
+    if exc.reason == "obstacle":
+        text = (
+            f"{exc.point} ({x!r}, {y!r}) lies in an obstacle cell (zone 0); move it out of the building, "
+            "or give --snap (a distance [m]) to move it to the nearest free cell"
+        )
+    else:
+        text = (
+            f"{exc.point} ({x!r}, {y!r}) lies in an obstacle cell and no free cell is within "
+            f"--snap {exc.snap_m:g} m"
+        )
+    return InvalidInputError(
+        text, point=exc.point, point_index=exc.point_index, reason=exc.reason, xy=exc.xy, snap_m=exc.snap_m
+    )
 
 
 def parse_xy(text: str, *, what: str) -> NDArray[np.float64]:
@@ -256,12 +308,13 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
             "(where x = y = 0 lies) to write the route as a lon/lat file"
         )
     if live is not None:
-        for xy, n, t in zip(pts, names, texts, strict=True):
+        for i, (xy, n, t) in enumerate(zip(pts, names, texts, strict=True)):
             inside = live.check_route([xy])
             if not inside.clear:
                 z = inside.violations[0]
                 raise InvalidInputError(
-                    f"{n} {t} is inside zone {z.zone!r} ({z.restriction}) at {live.at.isoformat()}"
+                    f"{n} {t} is inside zone {z.zone!r} ({z.restriction}) at {live.at.isoformat()}",
+                    point=n, point_index=i, reason="zone", xy=(float(xy[0]), float(xy[1])), obstacle=z.zone,
                 )
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
@@ -282,60 +335,47 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
         dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine,
         landmarks=_build_landmarks(city, dec, risk_weight=args.risk_weight, cost=args.cost),
     )  # fmt: skip
+    georeferenced = getattr(city, "projection", None) is not None
+
+    def tail(c: CheckedRoute) -> dict[str, Any]:
+        altitude = float(getattr(city, "altitude_m", None) or args.altitude)
+        return _tail_properties(c, names, city, args, dec, altitude=altitude, live=live)
+
     try:
-        route = planner.plan_via(
-            pts, smooth=not args.no_smooth, snap_m=args.snap, suboptimality=args.suboptimality
-        )
+        # what is written is what is verified: waypoints rounded to 1e-8 degrees (about 1 mm)
+        # and projected back, so "24.939999999999998" never reaches a file; the live zones'
+        # check, then the exact safety check against the map's footprints and restrictions
+        # (exit 4, nothing written); risk from the field, clearance to the exact obstacles
+        checked = checked_route(
+            planner, pts, against=city, names=names, smooth=not args.no_smooth, snap_m=args.snap,
+            suboptimality=args.suboptimality, zones=live,
+            verify=lambda way: verify_or_refuse(way, city), tail=tail,
+        )  # fmt: skip
     except InvalidInputError as exc:
-        raise InvalidInputError(str(exc).replace("snap_m = ", "--snap ").replace("snap_m", "--snap")) from exc
+        raise _cli_point_error(exc) from exc
     except NoRouteError as exc:
+        if exc.leg is None:  # the zone check refused the route
+            raise
         raise _explain_no_route(city, pts, names, texts, snapped=args.snap is not None) from exc
-    snaps = [
-        {
-            "point": names[sn.point],
-            "from_lonlat": None if city.projection is None else _lonlat_list(city, sn.from_xy),
-            "from_xy": [round(v, 3) for v in sn.from_xy],
-            "to_xy": [round(v, 3) for v in sn.to_xy],
-            "distance_m": round(sn.distance_m, 3),
-        }
-        for sn in route.snaps
-    ]
-    for sn, info in zip(route.snaps, snaps, strict=True):
+    route, report, metrics, waypoints = checked.route, checked.report, checked.metrics, checked.waypoints_m
+    assert route is not None
+    lonlat = checked.waypoints_lonlat if georeferenced else None
+    for sn in route.snaps:
         print(
-            f"snapped {info['point']} {texts[sn.point]} by {sn.distance_m:.2f} m out of an obstacle cell, "
+            f"snapped {names[sn.point]} {texts[sn.point]} by {sn.distance_m:.2f} m out of an obstacle cell, "
             f"to {_latlon_text(city, sn.to_xy)}",
             file=sys.stderr,
         )
-    # what is written is what is verified: waypoints rounded to 1e-8 degrees (about 1 mm)
-    # and projected back, so "24.939999999999998" never reaches a file
-    lonlat = None
-    waypoints = route.waypoints
-    if getattr(city, "projection", None) is not None:
-        lonlat = np.round(np.asarray(city.to_lonlat(route.waypoints), dtype=float), 8)
-        waypoints = np.asarray(city.to_local(lonlat), dtype=float)
-    if live is not None:  # the exact zone check; the planner never enters a zone-0 cell: a safety net
-        check = live.check_route(waypoints)
-        if not check.clear:
-            raise NoRouteError(f"the planned route fails the zone check, refusing it: {check.summary()}")
-        if not args.quiet:
-            print(
-                f"zones at {live.at.isoformat()}: {len(live.active)} apply"
-                + (f" ({', '.join(live.active)})" if live.active else "")
-                + "".join(f"; crosses conditional zone {a.zone!r}" for a in check.advisories),
-                file=sys.stderr if args.output == "-" else sys.stdout,
-            )
-    # the exact safety check against the map's footprints and restrictions: exit 4, nothing written
-    report = verify_or_refuse(waypoints, city)
-    # risk from the field; clearance to the exact obstacles, the verification's own number
-    metrics = skyroute.evaluate_route(waypoints, city)
-    altitude = float(getattr(city, "altitude_m", None) or args.altitude)
-    props = route_properties(
-        route, metrics,
-        {"altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
-         "cost": args.cost, "risk_weight": args.risk_weight, "refined": route.refined,
-         "clearance_m": report.clearance_m, "snaps": snaps,
-         **({} if live is None else {"zones_at": live.at.isoformat(), "zones_applied": list(live.active)})},
-    )  # fmt: skip
+    if live is not None and not args.quiet:
+        check = checked.zone_check
+        print(
+            f"zones at {live.at.isoformat()}: {len(live.active)} apply"
+            + (f" ({', '.join(live.active)})" if live.active else "")
+            + "".join(f"; crosses conditional zone {a.zone!r}" for a in check.advisories),
+            file=sys.stderr if args.output == "-" else sys.stdout,
+        )
+    props = dict(checked.properties)
+    altitude = float(props["altitude_m"])
     if getattr(city, "summary", None) is not None and callable(city.summary):
         s = city.summary()
         if s.get("unknown_heights"):

@@ -8,7 +8,6 @@ one checked-route step every entry point hands routes out through
 Coordinates are local metres [m]."""
 
 from skyroute.route.checked import CheckedRoute, check_waypoints, checked_route
-
 from skyroute.route.metrics import RouteMetrics, evaluate_route, route_clearance, route_collides
 from skyroute.route.planner import Planner
 from skyroute.route.route import Route, polyline_length

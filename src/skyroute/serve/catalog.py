@@ -30,6 +30,7 @@ from skyroute._errors import InvalidInputError, NoRouteError, SkyrouteError
 from skyroute.decomposition import Decomposition, SavedBuild
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.city_map import CityMap
+from skyroute.route.checked import LONLAT_DECIMALS, CheckedRoute, checked_route
 from skyroute.route.verify import RouteVerification, verify_route
 from skyroute.serve import layers
 from skyroute.serve.zones import AirspaceView, LiveZones, ZoneStore, ZonesUnavailableError
@@ -47,7 +48,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-ROUTE_DECIMALS = 8
+ROUTE_DECIMALS = LONLAT_DECIMALS
 """Decimals of the (lon, lat) [degrees] of returned routes (about 1 mm, as ``skyroute plan`` writes);
 the rounded waypoints are the ones verified."""
 DEFAULT_CRUISE_SPEED_M_S = 15.0
@@ -57,16 +58,29 @@ _ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
 class PointError(InvalidInputError):
-    """A request point is unusable; ``field`` names it (``from``, ``to``, ``via.2``)."""
+    """A request point is unusable; ``field`` names it (``from``, ``to``, ``via.2``).
 
-    def __init__(self, field_name: str, message: str) -> None:
+    ``message`` is what is wrong with it; ``point`` is ``field`` too, and the other
+    point fields of :class:`~skyroute.InvalidInputError` (``point_index``, ``reason``,
+    ``obstacle``, ...) say more when known.
+    """
+
+    def __init__(self, field_name: str, message: str, **fields: Any) -> None:
         self.field = field_name
-        super().__init__(f"{field_name}: {message}")
+        super().__init__(f"{field_name}: {message}", point=field_name, detail=message, **fields)
         self.message = message
 
 
 class RouteVerificationError(SkyrouteError):
-    """A planned route touches the map's blocking geometry; it is never returned."""
+    """A planned route touches the map's blocking geometry; it is never returned.
+
+    ``report`` is the :class:`~skyroute.route.verify.RouteVerification` (which building,
+    restriction or zone, where), when known.
+    """
+
+    def __init__(self, message: str, *, report: RouteVerification | None = None) -> None:
+        self.report = report
+        super().__init__(message)
 
 
 @dataclass(frozen=True, eq=False)
@@ -280,8 +294,9 @@ class ServedMap:
                 if self._on_map(swapped):
                     hint = f"; did you swap them? [{lat!r}, {lon!r}] is on the map (the order is [lon, lat])"
             raise PointError(
-                field_name, f"[{lon!r}, {lat!r}] (lon, lat) is outside the map {self.map_id!r}{hint}"
-            )
+                field_name, f"[{lon!r}, {lat!r}] (lon, lat) is outside the map {self.map_id!r}{hint}",
+                reason="outside",
+            )  # fmt: skip
         return xy
 
     def _on_map(self, xy: NDArray[np.float64]) -> bool:
@@ -324,54 +339,61 @@ class ServedMap:
         view = self.view()  # one airspace for the whole request, even if a zone changes meanwhile
         for xy, n in zip(pts, names, strict=True):
             self.check_point(xy, n, view=view, zones_only=bool(snap_m))
-        planner = view.planner(risk_weight)
-        legs = []
-        for i in range(len(pts) - 1):
-            try:
-                legs.append(
-                    planner.plan(pts[i], pts[i + 1], snap_m=snap_m or None, suboptimality=suboptimality)
-                )
-            except NoRouteError as exc:
-                raise NoRouteError(f"no route from {names[i]} to {names[i + 1]}: {exc}") from exc
-            except InvalidInputError as exc:
-                msg = str(exc)
-                which = names[i] if msg.startswith("start") else names[i + 1]
-                raise PointError(which, msg.split(" ", 1)[1] if " " in msg else msg) from exc
-        way = np.vstack([legs[0].waypoints] + [leg.waypoints[1:] for leg in legs[1:]])
-        search_s = sum(leg.time_s for leg in legs)
-        # what is returned is what is verified: the waypoints as written, rounded to ~1 mm (as the CLI)
-        lonlat = np.asarray(np.round(self.geo.to_lonlat(way), ROUTE_DECIMALS), dtype=np.float64)
-        way = np.asarray(self.geo.to_local(lonlat), dtype=np.float64)
-        report = self.verify(way, view=view)
-        # risk from the airspace's field, clearance to the map's exact obstacles (as `skyroute plan`)
-        m = skyroute.evaluate_route(way, view.metrics_map(self.geo))
         alt = self.altitude_m
-        props = {
-            "name": "skyroute route",
-            "map": self.map_id,
-            "altitude_m": alt if math.isfinite(alt) else None,
-            "length_m": round(m.length_m, 3),
-            "peak_risk": round(m.peak_risk, 6),
-            "cumulative_risk": round(m.cumulative_risk, 4),
-            "min_clearance_m": round(m.min_clearance_m, 3) if math.isfinite(m.min_clearance_m) else None,
-            "verified_clearance_m": (
-                round(report.min_clearance_m, 3) if math.isfinite(report.min_clearance_m) else None
-            ),
-            "required_clearance_m": report.clearance_m,
-            "flight_time_s": round(m.length_m / DEFAULT_CRUISE_SPEED_M_S, 1),
-            "cruise_speed_m_s": DEFAULT_CRUISE_SPEED_M_S,
-            "planning_time_s": round(time.perf_counter() - t0, 6),
-            "search_time_s": round(search_s, 6),
-            "waypoints": len(way),
-            "risk_weight": float(risk_weight),
-            "suboptimality": float(suboptimality),
-            "snapped_m": [round(legs[0].snapped_m[0], 3), round(legs[-1].snapped_m[1], 3)],
-            "verified": True,
-            "airspace_version": view.version,
-            "zones_applied": list(view.zones),
-            "planner": f"skyroute {skyroute.__version__}",
-        }
-        return PlannedRoute(waypoints_m=way, waypoints_lonlat=lonlat, altitude_m=alt, properties=props)
+
+        def tail(c: CheckedRoute) -> dict[str, Any]:
+            m, report, route = c.metrics, c.report, c.route
+            assert route is not None
+            return {
+                "verified_clearance_m": (
+                    round(report.min_clearance_m, 3) if math.isfinite(report.min_clearance_m) else None
+                ),
+                "required_clearance_m": report.clearance_m,
+                "flight_time_s": round(m.length_m / DEFAULT_CRUISE_SPEED_M_S, 1),
+                "cruise_speed_m_s": DEFAULT_CRUISE_SPEED_M_S,
+                "planning_time_s": round(time.perf_counter() - t0, 6),
+                "search_time_s": round(route.time_s, 6),
+                "waypoints": len(c.waypoints_m),
+                "risk_weight": float(risk_weight),
+                "suboptimality": float(suboptimality),
+                "snapped_m": [round(route.snapped_m[0], 3), round(route.snapped_m[1], 3)],
+                "verified": True,
+                "airspace_version": view.version,
+                "zones_applied": list(view.zones),
+                "planner": f"skyroute {skyroute.__version__}",
+            }
+
+        try:
+            # what is returned is what is verified: the waypoints as written, rounded to ~1 mm (as the
+            # CLI); verified against the map's blocking geometry and the view's zones, risk from the
+            # airspace's field, clearance to the map's exact obstacles (as `skyroute plan`)
+            checked = checked_route(
+                view.planner(risk_weight), pts, against=self.geo, names=names, snap_m=snap_m or None,
+                suboptimality=suboptimality, decimals=ROUTE_DECIMALS,
+                verify=lambda way: self.verify(way, view=view), metrics_map=view.metrics_map(self.geo),
+                head={"name": "skyroute route", "map": self.map_id,
+                      "altitude_m": alt if math.isfinite(alt) else None},
+                tail=tail,
+            )  # fmt: skip
+        except NoRouteError as exc:
+            if exc.leg is None:
+                raise
+            raise NoRouteError(
+                f"no route from {exc.from_point} to {exc.to_point}: {exc}",
+                leg=exc.leg, from_point=exc.from_point, to_point=exc.to_point,
+            ) from exc  # fmt: skip
+        except InvalidInputError as exc:
+            if exc.point is None or exc.detail is None:
+                raise
+            raise PointError(
+                exc.point, exc.detail, point_index=exc.point_index, reason=exc.reason, xy=exc.xy,
+                snap_m=exc.snap_m,
+            ) from exc  # fmt: skip
+        assert checked.waypoints_lonlat is not None  # the map has a geographic reference
+        return PlannedRoute(
+            waypoints_m=checked.waypoints_m, waypoints_lonlat=checked.waypoints_lonlat, altitude_m=alt,
+            properties=checked.properties,
+        )  # fmt: skip
 
     def check_point(
         self,
@@ -404,7 +426,11 @@ class ServedMap:
         else:
             where = f"inside {v.label}"
         hint = "" if zones_only else " or give snap_m"
-        raise PointError(field_name, f"the point is {where}; pick a point in open air{hint}")
+        raise PointError(
+            field_name, f"the point is {where}; pick a point in open air{hint}",
+            reason="zone" if v.kind == "restriction" else "obstacle",
+            xy=(float(pt[0, 0]), float(pt[0, 1])), obstacle=v.label,
+        )  # fmt: skip
 
     def verify(
         self, waypoints_m: NDArray[np.float64], *, view: AirspaceView | None = None
@@ -428,7 +454,8 @@ class ServedMap:
             text = report.message(what="the planned route", to_lonlat=self.geo.to_lonlat)
             log.error("map %s: %s", self.map_id, text)
             raise RouteVerificationError(
-                f"{text}\nit was refused (this is a planner defect: please report it with the request)"
+                f"{text}\nit was refused (this is a planner defect: please report it with the request)",
+                report=report,
             )
         return report
 

@@ -45,7 +45,7 @@ from skyroute._errors import InvalidInputError
 from skyroute.common.atomic import atomic_write_text
 from skyroute.decomposition import Decomposition
 from skyroute.map.projection import LocalProjection
-from skyroute.route.verify import verify_route
+from skyroute.route.checked import check_waypoints
 from skyroute.serve.catalog import ServedMap
 from skyroute.serve.page import file_page
 from skyroute.viz.style import extent_of, field_of
@@ -106,7 +106,10 @@ def _route_items(routes: Any, city: Any, field: skyroute.RiskField) -> list[dict
                 f"routes[{i}]: waypoints must be finite (K, 2) [m] with K >= 2, got shape {arr.shape}"
             )
             continue
-        m = skyroute.evaluate_route(arr, field)
+        # the checked-route step on given waypoints (drawn as given: no rounding); a route that
+        # fails the exact verification is drawn and flagged, not refused
+        checked = check_waypoints(arr, city, decimals=None, refuse=False, metrics_map=field)
+        m, report = checked.metrics, checked.report
         computed = {"length_m": m.length_m, "peak_risk": m.peak_risk, "cumulative_risk": m.cumulative_risk,
                     "min_clearance_m": m.min_clearance_m}  # fmt: skip
         shown: dict[str, Any] = {}
@@ -119,7 +122,6 @@ def _route_items(routes: Any, city: Any, field: skyroute.RiskField) -> list[dict
         shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in shown.items()
                  if not (isinstance(v, float) and not math.isfinite(v))}  # fmt: skip
         shown["waypoints"] = len(arr)
-        report = verify_route(arr, city)
         shown["touches_obstacle"] = not report.ok
         if not report.ok:
             to_lonlat = city.to_lonlat if getattr(city, "projection", None) is not None else None
