@@ -175,14 +175,17 @@ def _cli_point_error(exc: InvalidInputError) -> InvalidInputError:
     if exc.point is None or exc.reason not in ("obstacle", "no_free_cell") or exc.xy is None:
         return exc
     x, y = exc.xy
+    # the planner names the point by its leg: only the first point is ever a leg's start (every
+    # other point is checked first as the previous leg's goal)
+    name = "start" if exc.point_index == 0 else "goal"
     if exc.reason == "obstacle":
         text = (
-            f"{exc.point} ({x!r}, {y!r}) lies in an obstacle cell (zone 0); move it out of the building, "
+            f"{name} ({x!r}, {y!r}) lies in an obstacle cell (zone 0); move it out of the building, "
             "or give --snap (a distance [m]) to move it to the nearest free cell"
         )
     else:
         text = (
-            f"{exc.point} ({x!r}, {y!r}) lies in an obstacle cell and no free cell is within "
+            f"{name} ({x!r}, {y!r}) lies in an obstacle cell and no free cell is within "
             f"--snap {exc.snap_m:g} m"
         )
     return InvalidInputError(
