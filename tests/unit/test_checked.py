@@ -179,7 +179,7 @@ def test_live_zones_that_refuse_the_route(town, planner) -> None:
     ok = _Zones(True)
     c = checked_route(planner, [(-100.0, 0.0), (100.0, -20.0)], against=town, zones=ok)
     assert c.zone_check is ok and np.array_equal(ok.seen[0], c.waypoints_m)
-    with pytest.raises(NoRouteError, match="fails the zone check.*zone 'Z'") as info:
+    with pytest.raises(NoRouteError, match=r"fails the zone check.*zone 'Z'") as info:
         checked_route(planner, [(-100.0, 0.0), (100.0, -20.0)], against=town, zones=_Zones(False))
     assert info.value.leg is None
 
@@ -191,3 +191,23 @@ def test_bad_names_and_points_are_refused(town, planner) -> None:
         checked_route(planner, [(-100.0, 0.0), (100.0, -20.0)], against=town, names=["a"])
     with pytest.raises(InvalidInputError, match="finite"):
         check_waypoints(np.array([[0.0, np.nan], [1.0, 1.0]]), town)
+
+
+def test_the_service_names_the_point_and_the_leg_from_the_fields(town, planner) -> None:
+    from skyroute.serve.catalog import PointError, ServedMap
+
+    served = ServedMap("town", town, planner.decomposition)
+    a, b, c = _ll(-100.0, 0.0), _ll(0.0, -100.0), _ll(100.0, -20.0)
+    ok = served.plan([a, b, c])
+    assert ok.properties["map"] == "town" and ok.properties["verified"] is True
+    assert list(ok.properties)[:7] == ["name", "map", "altitude_m", "length_m", "peak_risk",
+                                       "cumulative_risk", "min_clearance_m"]  # fmt: skip
+    with pytest.raises(PointError) as info:  # a via in the block, which a 0.5 m snap cannot free
+        served.plan([a, _ll(0.0, 0.0), c], snap_m=0.5)
+    exc = info.value
+    assert (exc.field, exc.point, exc.point_index, exc.reason) == ("via.0", "via.0", 1, "no_free_cell")
+    assert str(exc) == f"via.0: {exc.message}" and "snap_m = 0.5 m" in exc.message
+    with pytest.raises(NoRouteError) as none:
+        served.plan([a, b, _ll(*YARD), c])
+    assert (none.value.leg, none.value.from_point, none.value.to_point) == (1, "via.0", "via.1")
+    assert str(none.value).startswith("no route from via.0 to via.1: ")
