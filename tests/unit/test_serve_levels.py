@@ -66,3 +66,13 @@ def test_the_routes_endpoint_takes_levels() -> None:
         assert r.status_code == 422 and "strictly increasing" in r.text
         r = client.post("/v1/maps/wall/routes", json={"from": a, "to": b})  # without levels: the 2D plan,
         assert r.status_code == 409  # where the wall across the map leaves no way
+
+
+def test_a_point_on_the_roof_is_named_by_its_field() -> None:
+    from skyroute.serve.catalog import PointError
+
+    m = _served()
+    a, b = (tuple(float(v) for v in PROJ.to_lonlat(np.array(p))) for p in ((100.0, 100.0), (180.0, 100.0)))
+    with pytest.raises(PointError) as info:
+        plan_levels(m, [a, b], levels=[30, 60])
+    assert info.value.field == "from" and info.value.reason == "obstacle" and info.value.obstacle == "building b0"

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 import skyroute
-from skyroute._errors import InvalidInputError, NoRouteError
+from skyroute._errors import InvalidInputError, NoRouteError, UnsafeRouteError
 from skyroute.cli.common import (
     EXIT_OK,
     Progress,
@@ -121,8 +121,8 @@ def cmd_plan_levels(
     from skyroute.decomposition.level_build import is_level_build, load_level_build
     from skyroute.export.route3d import route3d_document, write_route_3d
     from skyroute.map.geozone import Ground
+    from skyroute.route.checked import checked_level_route
     from skyroute.route.level_planner import LevelPlanner
-    from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
 
     _refuse_unsupported(args, from_altitude=levels is not None)
     path = str(args.map)
@@ -159,34 +159,8 @@ def cmd_plan_levels(
     )  # fmt: skip
     smooth = not args.no_smooth
     refine = smooth and not args.no_refine
-    try:
-        route = planner.plan(pts[0], pts[-1], smooth=smooth, refine=refine)
-    except NoRouteError as exc:
-        raise NoRouteError(f"no route {names[0]} {texts[0]} -> {names[-1]} {texts[-1]}: {exc}") from exc
-    except InvalidInputError as exc:
-        label = {"start": f"{names[0]} {texts[0]}", "goal": f"{names[-1]} {texts[-1]}"}
-        msg = str(exc)
-        for key, text in label.items():
-            if msg.startswith(key + " ("):
-                msg = text + msg[msg.index(")") + 1 :]
-        raise InvalidInputError(msg) from exc
-    # what is written is what is verified: rounded to 1e-8 degrees and projected back
-    w = np.asarray(route.waypoints)
-    lonlat = None
-    if city.projection is not None:
-        lonlat = np.round(np.asarray(city.to_lonlat(w[:, :2]), dtype=float), 8)
-        w = np.column_stack([np.asarray(city.to_local(lonlat), dtype=float), w[:, 2]])
-    report = verify_route_3d(w, air)
-    to_lonlat = city.to_lonlat if city.projection is not None else None
-    report.raise_for_violations(what="route", to_lonlat=to_lonlat)
-    import dataclasses
-
-    checked = dataclasses.replace(route, waypoints=w)
-    metrics = evaluate_route_3d(checked, air)
     vc = planner.vertical
-    props: dict[str, Any] = {
-        **metrics.properties(),
-        "planning_time_s": round(route.time_s, 6),
+    tail: dict[str, Any] = {
         "planner": f"skyroute {skyroute.__version__}",
         "flight_levels_m": list(stack.altitudes_m),
         "bound": planner.decompositions[0].bound,
@@ -196,9 +170,23 @@ def cmd_plan_levels(
         "climb_cost": round(vc.climb_cost, 6),
         "descent_cost": round(vc.descent_cost, 6),
         "refined": refine,
-        "clearance_m": report.clearance_m,
-        "search_cost": round(route.cost, 3),
+        "clearance_m": air.clearance_m,
     }
+    try:  # the one checked-route step: plan -> round -> verify in 3D -> metrics -> properties
+        checked = checked_level_route(
+            planner, pts[0], pts[-1], names=[names[0], names[-1]], smooth=smooth, refine=refine,
+            what="route", tail=tail,
+        )  # fmt: skip
+    except NoRouteError as exc:
+        raise NoRouteError(f"no route {names[0]} {texts[0]} -> {names[-1]} {texts[-1]}: {exc}") from exc
+    except InvalidInputError as exc:
+        if exc.point_index is None or exc.detail is None:
+            raise
+        i = 0 if exc.point_index == 0 else len(names) - 1
+        raise InvalidInputError(f"{names[i]} {texts[i]}: {exc.detail}") from exc
+    route, report, metrics = checked.route, checked.report, checked.metrics
+    w, lonlat = checked.waypoints_m, checked.waypoints_lonlat
+    props: dict[str, Any] = {**checked.properties, "planning_time_s": round(route.time_s, 6)}
     if zones:
         props["zones_at"] = None if air.at is None else air.at.isoformat()
         props["zones_applied"] = sorted({z for zs in air.zones_applied for z in zs})
@@ -353,8 +341,8 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
     from skyroute.decomposition.level_build import is_level_build, load_level_build
     from skyroute.export.route3d import route3d_geojson
     from skyroute.map.geozone import Ground
+    from skyroute.route.checked import checked_level_route
     from skyroute.route.level_planner import LevelPlannerCache
-    from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
 
     if getattr(args, "engine", "local") != "local":
         raise InvalidInputError("batch --levels runs in this process: drop --engine ray")
@@ -413,29 +401,17 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
                 assert cache is not None
                 planner = cache.planner(stack, risk_weight=weight, vertical=vertical_cost(args))
             a, b = (np.asarray(city.to_local(np.array(p)), dtype=float) for p in req.points)
-            route = planner.plan(a, b, smooth=not args.no_smooth)
-            w = np.asarray(route.waypoints)
-            lonlat = np.round(np.asarray(city.to_lonlat(w[:, :2]), dtype=float), 8)
-            w = np.column_stack([np.asarray(city.to_local(lonlat), dtype=float), w[:, 2]])
-            report = verify_route_3d(w, planner.airspace)
-            if not report.ok:
-                row.update(status="unsafe", error=report.violations[0].describe())
-            else:
-                import dataclasses
-
-                m = evaluate_route_3d(dataclasses.replace(route, waypoints=w), planner.airspace)
-                props = {
-                    "id": req.id,
-                    **req.properties,
-                    **m.properties(),
-                    "search_cost": round(route.cost, 3),
-                }
-                props.pop("levels", None)
-                props["flight_levels_m"] = list(stack.altitudes_m)
-                features.append(route3d_geojson(lonlat, w[:, 2], properties=props, name=req.id))
-                row.update({k: v for k, v in m.properties().items() if k in BATCH_STATUS_COLUMNS})
-                row["levels_m"] = "/".join(f"{z:g}" for z in m.levels_m)
-                row["waypoints"] = len(w)
+            checked = checked_level_route(planner, a, b, smooth=not args.no_smooth)
+            m, w, lonlat = checked.metrics, checked.waypoints_m, checked.waypoints_lonlat
+            props = {"id": req.id, **req.properties, **checked.properties}
+            props.pop("levels", None)
+            props["flight_levels_m"] = list(stack.altitudes_m)
+            features.append(route3d_geojson(lonlat, w[:, 2], properties=props, name=req.id))
+            row.update({k: v for k, v in checked.properties.items() if k in BATCH_STATUS_COLUMNS})
+            row["levels_m"] = "/".join(f"{z:g}" for z in m.levels_m)
+            row["waypoints"] = len(w)
+        except UnsafeRouteError as exc:
+            row.update(status="unsafe", error=str(exc).splitlines()[0])
         except NoRouteError as exc:
             row.update(status="no_route", error=str(exc))
         except InvalidInputError as exc:

@@ -38,7 +38,14 @@ from skyroute.route.planner import Planner, point_name
 from skyroute.route.route import Route
 from skyroute.route.verify import RouteVerification, verify_route
 
-__all__ = ["LONLAT_DECIMALS", "CheckedRoute", "check_waypoints", "checked_route", "metric_properties"]
+__all__ = [
+    "LONLAT_DECIMALS",
+    "CheckedRoute",
+    "check_waypoints",
+    "checked_level_route",
+    "checked_route",
+    "metric_properties",
+]
 
 LONLAT_DECIMALS = 8
 """Decimals of the written (lon, lat) [degrees] (1e-8 degrees is about 1 mm): the rounded
@@ -90,12 +97,13 @@ class CheckedRoute:
 
     def __post_init__(self) -> None:
         w = self.waypoints_m
-        if not isinstance(w, np.ndarray) or w.ndim != 2 or w.shape[1] != 2 or len(w) < 1:
-            raise InvalidInputError(f"waypoints_m must be a (K, 2) array [m], got {np.shape(w)}")
+        # (K, 3) for a 3D route over flight levels (x, y, altitude above ground), issue 24
+        if not isinstance(w, np.ndarray) or w.ndim != 2 or w.shape[1] not in (2, 3) or len(w) < 1:
+            raise InvalidInputError(f"waypoints_m must be a (K, 2) or (K, 3) array [m], got {np.shape(w)}")
         ll = self.waypoints_lonlat
-        if ll is not None and np.shape(ll) != w.shape:
+        if ll is not None and np.shape(ll) != (len(w), 2):
             raise InvalidInputError(
-                f"waypoints_lonlat must have the shape of waypoints_m {w.shape}, got {np.shape(ll)}"
+                f"waypoints_lonlat must be ({len(w)}, 2) like waypoints_m, got {np.shape(ll)}"
             )
 
     @property
@@ -298,3 +306,72 @@ def _names(names: Sequence[str] | None, count: int) -> list[str]:
     if len(out) != count:
         raise InvalidInputError(f"names must name each of the {count} points, got {len(out)} names")
     return out
+
+
+def checked_level_route(
+    planner: Any,
+    start: ArrayLike,
+    goal: ArrayLike,
+    *,
+    names: Sequence[str] | None = None,
+    smooth: bool = True,
+    refine: bool = False,
+    decimals: int | None = LONLAT_DECIMALS,
+    what: str = "the planned route",
+    head: Mapping[str, Any] | None = None,
+    tail: Tail | None = None,
+) -> CheckedRoute:
+    """The checked-route step of a 3D route over flight levels (issue 24).
+
+    Plan with a :class:`~skyroute.route.level_planner.LevelPlanner` from the ground at ``start`` to
+    the ground at ``goal`` ((x, y) [m]), round the (lon, lat) to the written precision and project
+    them back (altitudes kept), verify them exactly in 3D
+    (:func:`~skyroute.route.verify3d.verify_route_3d`: footprints extruded to their height plus
+    the clearance, zones as their bands, the map's area), measure them
+    (:func:`~skyroute.route.verify3d.evaluate_route_3d`) and describe them. The result's
+    ``waypoints_m`` are (K, 3) (x, y, altitude above ground) [m], ``route`` the
+    :class:`~skyroute.route.route3d.Route3D` as verified, ``metrics`` a
+    :class:`~skyroute.route.verify3d.RouteMetrics3D`; its properties carry ``length_m``
+    (horizontal), ``climb_m``, ``descent_m``, ``objective``, ``levels_m`` and the risk.
+
+    Raises
+    ------
+    InvalidInputError, NoRouteError
+        As :meth:`~skyroute.route.level_planner.LevelPlanner.plan`; ``point_index`` names the
+        point (0 the start, 1 the goal).
+    UnsafeRouteError
+        When the rounded route fails the exact 3D check (never returned).
+    """
+    from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
+
+    labels = _names(names, 2)
+    try:
+        route = planner.plan(start, goal, smooth=smooth, refine=refine)
+    except InvalidInputError as exc:
+        if exc.point_index is not None:  # the caller's name for the point
+            exc.point = labels[exc.point_index]
+        raise
+    except NoRouteError as exc:
+        exc.from_point, exc.to_point = labels[0], labels[1]
+        raise
+    air = planner.airspace
+    geo = air.city if getattr(air.city, "projection", None) is not None else None
+    way = np.asarray(route.waypoints, dtype=np.float64)
+    lonlat = None
+    if geo is not None:
+        lonlat = np.asarray(geo.to_lonlat(way[:, :2]), dtype=np.float64)
+        if decimals is not None:
+            lonlat = np.round(lonlat, decimals)
+            way = np.column_stack([np.asarray(geo.to_local(lonlat), dtype=np.float64), way[:, 2]])
+    report = verify_route_3d(way, air)
+    report.raise_for_violations(what=what, to_lonlat=None if geo is None else geo.to_lonlat)
+    checked_route3d = dataclasses.replace(route, waypoints=way)
+    metrics = evaluate_route_3d(checked_route3d, air)
+    checked = CheckedRoute(
+        route=checked_route3d, waypoints_m=way, waypoints_lonlat=lonlat, report=report,  # type: ignore[arg-type]
+        metrics=metrics, properties={}, names=tuple(labels),  # type: ignore[arg-type]
+    )  # fmt: skip
+    props = {**(head or {}), **metrics.properties(), "search_cost": round(route.cost, 3)}
+    if tail is not None:
+        props.update(tail(checked) if callable(tail) else tail)
+    return dataclasses.replace(checked, properties=props)

@@ -194,20 +194,26 @@ class LevelPlanner:
         p = as_point(value, name)
         x0, y0, x1, y1 = self.airspace.extent
         if not (x0 <= p[0] <= x1 and y0 <= p[1] <= y1):
+            detail = f"is outside the map's extent ({x0:.6g}, {y0:.6g}, {x1:.6g}, {y1:.6g}) [m]"
             raise InvalidInputError(
-                f"{name} ({float(p[0])!r}, {float(p[1])!r}) is outside the map's extent "
-                f"({x0:.6g}, {y0:.6g}, {x1:.6g}, {y1:.6g}) [m]"
-            )
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) {detail}", point=name,
+                point_index=0 if name == "start" else 1, reason="outside", detail=detail,
+                xy=(float(p[0]), float(p[1])),
+            )  # fmt: skip
         side = "start" if name == "start" else "goal"
         risk = self._ground_risk(p)
         edges = endpoint_edges(self.graph, p, self.airspace.solids, side=side, ground_risk=risk)
         if not len(edges.nodes):
+            detail, obstacle = self._why_blocked(p, edges)
             raise InvalidInputError(
-                f"{name} ({float(p[0]):.6g}, {float(p[1]):.6g}): {self._why_blocked(p, edges)}"
-            )
+                f"{name} ({float(p[0]):.6g}, {float(p[1]):.6g}): {detail}", point=name,
+                point_index=0 if name == "start" else 1, reason="obstacle", detail=detail,
+                xy=(float(p[0]), float(p[1])), obstacle=obstacle,
+            )  # fmt: skip
         return edges
 
-    def _why_blocked(self, p: NDArray[np.float64], edges: EndpointEdges) -> str:
+    def _why_blocked(self, p: NDArray[np.float64], edges: EndpointEdges) -> tuple[str, str | None]:
+        """Why no level can be reached from the ground at ``p``, and the solid in the way (if one is)."""
         solids = self.airspace.solids
         c = self.airspace.clearance_m
         top = float(self.graph.altitudes_m[-1])
@@ -215,9 +221,9 @@ class LevelPlanner:
         if hits:
             _, j, (_, _, z), _ = hits[0]
             return (f"no flight level can be reached from the ground there: the column meets "
-                    f"{solids.labels[j]} at {z:.1f} m (clearance {c:g} m)")  # fmt: skip
+                    f"{solids.labels[j]} at {z:.1f} m (clearance {c:g} m)", solids.labels[j])  # fmt: skip
         return ("no flight level can be reached from the ground there: at every level its cell touches an "
-                "obstacle (a smaller min_cell_m, or move the point)")  # fmt: skip
+                "obstacle (a smaller min_cell_m, or move the point)", None)  # fmt: skip
 
     # -- planning ---------------------------------------------------------------------
     def plan(
@@ -251,8 +257,9 @@ class LevelPlanner:
             raise NoRouteError(
                 f"no route from start ({src.point[0]:.6g}, {src.point[1]:.6g}) to goal ({dst.point[0]:.6g}, "
                 f"{dst.point[1]:.6g}) at levels {self.airspace.levels.text()} m: no chain of free cells and "
-                f"free columns joins them ({expanded} cells searched)"
-            )
+                f"free columns joins them ({expanded} cells searched)", leg=0, from_point="start",
+                to_point="goal",
+            )  # fmt: skip
         t1 = time.perf_counter()
         way, objective, levels = self._waypoints(nodes, src, dst, smooth=smooth, refine=refine and smooth)
         t2 = time.perf_counter()

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import skyroute
-from skyroute._errors import InvalidInputError, UnsafeRouteError
+from skyroute._errors import InvalidInputError
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.city_map import CityMap
 from skyroute.map.level import FlightLevels
@@ -110,25 +110,25 @@ def plan_levels(
     names = list(names) if names is not None else ["from", "to"]
     a, b = (served.to_local(p, n) for p, n in zip(points_lonlat, names, strict=True))
     planner = _cache(served).planner(stack, risk_weight=risk_weight)
-    route = planner.plan(a, b, refine=True)
-    from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
+    from skyroute.route.checked import checked_level_route
 
-    geo = served.geo
-    w = np.asarray(route.waypoints)
-    lonlat = np.asarray(np.round(geo.to_lonlat(w[:, :2]), _DECIMALS), dtype=np.float64)
-    w = np.column_stack([np.asarray(geo.to_local(lonlat), dtype=np.float64), w[:, 2]])
-    report = verify_route_3d(w, planner.airspace)
-    if not report.ok:
-        raise UnsafeRouteError(report.message(to_lonlat=geo.to_lonlat), report=report)
-    import dataclasses
+    head = {"name": "skyroute route", "map": served.map_id}
+    try:
+        checked = checked_level_route(planner, a, b, names=names, refine=True, head=head)
+    except InvalidInputError as exc:
+        if exc.point is None or exc.detail is None:
+            raise
+        from skyroute.serve.catalog import PointError
 
-    metrics = evaluate_route_3d(dataclasses.replace(route, waypoints=w), planner.airspace)
+        raise PointError(exc.point, exc.detail, point_index=exc.point_index, reason=exc.reason,
+                         xy=exc.xy, obstacle=exc.obstacle) from exc  # fmt: skip
+    report, route, w = checked.report, checked.route, checked.waypoints_m
+    lonlat = checked.waypoints_lonlat
     props = {
-        "name": "skyroute route", "map": served.map_id, **metrics.properties(),
-        "flight_levels_m": list(stack.altitudes_m), "search_cost": round(route.cost, 3),
-        "verified_clearance_m": _rounded(report.min_clearance_m),
-        "required_clearance_m": report.clearance_m, "planning_time_s": round(time.perf_counter() - t0, 6),
-        "search_time_s": round(route.search_s, 6), "waypoints": len(w), "risk_weight": float(risk_weight),
+        **checked.properties, "flight_levels_m": list(stack.altitudes_m),
+        "verified_clearance_m": _rounded(report.min_clearance_m), "required_clearance_m": report.clearance_m,
+        "planning_time_s": round(time.perf_counter() - t0, 6), "search_time_s": round(route.search_s, 6),
+        "waypoints": len(w), "risk_weight": float(risk_weight),
         "climb_cost": round(planner.vertical.climb_cost, 6),
         "descent_cost": round(planner.vertical.descent_cost, 6),
         "verified": True, "planner": f"skyroute {skyroute.__version__}",
