@@ -12,8 +12,10 @@ from helpers_bounds import free_points
 from skyroute import (
     InvalidInputError,
 )
+from skyroute.graph.adjacency import Adjacency
 from skyroute.graph.astar import astar
-from skyroute.graph.cost import default_cost, resolve_cost
+from skyroute.graph.cost import EdgeCost, default_cost, resolve_cost
+from skyroute.graph.leaf_graph import LeafGraph
 
 # -- the search itself ---------------------------------------------------------------
 
@@ -50,13 +52,16 @@ def test_astar_on_a_hand_made_graph():
     indptr = np.searchsorted(rows, np.arange(6))
     indices = np.array([b for _, b in order], dtype=np.int64)
     weights = np.array([edges[e] for e in order])
-    path, cost, expanded = astar(indptr, indices, weights, centers, 0, 3)
+    adj = Adjacency(indptr=indptr, indices=indices)
+    graph = LeafGraph(centers, np.zeros(5, np.int8), 0, 0.0, adj, weights)
+    unit = EdgeCost(np.ones(5), form="paper", h_scale=1.0)  # weights >= the centre distance
+    path, cost, expanded = astar(graph, 0, 3, cost=unit)
     assert path.tolist() == [0, 1, 3] and cost == 4.0 and expanded >= 2
-    path, cost, _ = astar(indptr, indices, weights, centers, 3, 0)
+    path, cost, _ = astar(graph, 3, 0, cost=unit)
     assert path.tolist() == [3, 1, 0] and cost == 4.0
-    path, cost, _ = astar(indptr, indices, weights, centers, 0, 4)
+    path, cost, _ = astar(graph, 0, 4, cost=unit)
     assert len(path) == 0 and cost == math.inf
-    path, cost, _ = astar(indptr, indices, weights, centers, 2, 2)
+    path, cost, _ = astar(graph, 2, 2, cost=unit)
     assert path.tolist() == [2] and cost == 0.0
 
 
@@ -66,9 +71,10 @@ def test_astar_with_a_lowered_heuristic_finds_the_same_cost(planner):
     adj = planner.adjacency
     rng = np.random.default_rng(4)
     free = np.flatnonzero(dec.zones > 0)
+    graph = LeafGraph.from_decomposition(dec, adj, weights=planner.weights)
     for s_leaf, g_leaf in rng.choice(free, (10, 2)):
-        _, c1, e1 = astar(adj.indptr, adj.indices, planner.weights, dec.centers, s_leaf, g_leaf)
-        _, c0, e0 = astar(adj.indptr, adj.indices, planner.weights, dec.centers, s_leaf, g_leaf, h_scale=0.0)
+        _, c1, e1 = astar(graph, s_leaf, g_leaf, cost=EdgeCost(planner.scale, form="objective", h_scale=1.0))
+        _, c0, e0 = astar(graph, s_leaf, g_leaf, cost=EdgeCost(planner.scale, form="objective", h_scale=0.0))
         assert c1 == pytest.approx(c0, rel=1e-9)
         assert e1 <= e0
 

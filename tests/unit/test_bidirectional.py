@@ -10,19 +10,18 @@ from skyroute import InvalidInputError, NoRouteError, Planner, decompose, synthe
 from skyroute.graph._landmarks_kernel import UNREACHED
 from skyroute.graph.adjacency import implicit_adjacency
 from skyroute.graph.astar import SearchWorkspace, astar
-from skyroute.graph.cost import heuristic_scale
+from skyroute.graph.cost import EdgeCost, heuristic_scale
 from skyroute.graph.landmarks import Landmarks, boundary_landmarks
+from skyroute.graph.leaf_graph import LeafGraph
 
 
 def _search(p: Planner, s: int, g: int, *, bidirectional: bool, landmarks=None, stored=True, implicit=None):
-    adj = p.adjacency
     dec = p.decomposition
-    return astar(
-        adj.indptr, adj.indices, p.weights if stored else None, dec.centers, s, g,
-        h_scale=heuristic_scale(dec, p.scale), scale=p.scale, computed="objective", level=dec.level,
-        depth=dec.depth, unit_m=dec.unit_m, landmarks=landmarks, bidirectional=bidirectional,
-        implicit=implicit,
-    )  # fmt: skip
+    graph = LeafGraph.from_decomposition(
+        dec, implicit if implicit is not None else p.adjacency, weights=p.weights if stored else None
+    )
+    cost = EdgeCost(p.scale, form="objective", h_scale=heuristic_scale(dec, p.scale))
+    return astar(graph, s, g, cost=cost, landmarks=landmarks, bidirectional=bidirectional)
 
 
 def _check_path(p: Planner, path, cost, s: int, g: int) -> None:
@@ -121,21 +120,20 @@ def test_bad_options(town):
     p = Planner(dec)
     adj = p.adjacency
     s, g = (int(v) for v in np.flatnonzero(dec.zones > 0)[[0, -1]])
+    stored = LeafGraph.from_decomposition(dec, adj, weights=p.weights)
+    objective = EdgeCost(p.scale, form="objective", h_scale=1.0)
     with pytest.raises(InvalidInputError, match="symmetric cost"):
-        astar(adj.indptr, adj.indices, None, dec.centers, s, g, scale=p.scale, computed="paper",
+        astar(LeafGraph.from_decomposition(dec, adj), s, g, cost=EdgeCost(p.scale, form="paper", h_scale=1.0),
               bidirectional=True)  # fmt: skip
     with pytest.raises(InvalidInputError, match="optimal search"):
-        astar(adj.indptr, adj.indices, p.weights, dec.centers, s, g, reopen=False, bidirectional=True)
+        astar(stored, s, g, cost=objective, suboptimality=0.5, bidirectional=True)
+    # the reverse labels are the workspace's own second half, never the forward ones
     ws = SearchWorkspace(len(dec))
-    with pytest.raises(InvalidInputError, match="must not be the forward workspace"):
-        astar(adj.indptr, adj.indices, p.weights, dec.centers, s, g, workspace=ws, reverse_workspace=ws,
-              bidirectional=True)  # fmt: skip
-    for kw in (
-        {"workspace": SearchWorkspace(len(dec) + 1)},
-        {"reverse_workspace": SearchWorkspace(len(dec) - 1)},
-    ):
+    astar(stored, s, g, cost=objective, workspace=ws, bidirectional=True)
+    assert ws.reverse() is ws.reverse() and ws.reverse() is not ws and len(ws.reverse().g) == len(dec)
+    for bad in (SearchWorkspace(len(dec) + 1), SearchWorkspace(len(dec) - 1)):
         with pytest.raises(InvalidInputError, match="workspace is for"):
-            astar(adj.indptr, adj.indices, p.weights, dec.centers, s, g, bidirectional=True, **kw)
+            astar(stored, s, g, cost=objective, workspace=bad, bidirectional=True)
     with pytest.raises(InvalidInputError, match="bidirectional must be"):
         Planner(dec, bidirectional="yes")  # type: ignore[arg-type]
     with pytest.raises(InvalidInputError, match="objective"):
@@ -148,19 +146,17 @@ def test_stale_workspaces_do_not_leak_between_queries(planner):
     free = np.flatnonzero(dec.zones > 0)
     rng = np.random.default_rng(11)
     pairs = rng.choice(free, (30, 2))
-    wf, wr = SearchWorkspace(len(dec)), SearchWorkspace(len(dec))
-    wr.next_stamp()  # out of step with the forward one
+    wf = SearchWorkspace(len(dec))
+    wf.reverse().next_stamp()  # out of step with the forward one
     adj = planner.adjacency
+    graph = LeafGraph.from_decomposition(dec, adj, weights=planner.weights)
+    cost = EdgeCost(planner.scale, form="objective", h_scale=heuristic_scale(dec, planner.scale))
     ref = dijkstra(planner.graph, indices=np.unique(pairs[:, 0]))
     row = {int(v): i for i, v in enumerate(np.unique(pairs[:, 0]))}
     for s, g in pairs.tolist():
-        _, cost, _ = astar(
-            adj.indptr, adj.indices, planner.weights, dec.centers, s, g,
-            h_scale=heuristic_scale(dec, planner.scale), workspace=wf, reverse_workspace=wr,
-            bidirectional=True,
-        )  # fmt: skip
+        _, c, _ = astar(graph, s, g, cost=cost, workspace=wf, bidirectional=True)
         want = ref[row[s], g]
-        assert cost == pytest.approx(want, rel=1e-12) if np.isfinite(want) else cost == np.inf
+        assert c == pytest.approx(want, rel=1e-12) if np.isfinite(want) else c == np.inf
 
 
 def test_coarse_landmark_levels_keep_the_optimum():

@@ -211,12 +211,17 @@ def test_on_the_fly_weights_are_the_stored_weights_bit_for_bit():
     assert np.array_equal(edge_weights(dec, adj, planner.scale), numpy_w)
     # and the search over on-the-fly weights finds what a search over stored weights finds
     from skyroute.graph.astar import astar
+    from skyroute.graph.cost import EdgeCost
+    from skyroute.graph.leaf_graph import LeafGraph
 
     rng = np.random.default_rng(3)
     free = np.flatnonzero(dec.zones > 0)
+    paper = EdgeCost(planner.scale, form="paper", h_scale=1.4)
+    stored = LeafGraph.from_decomposition(dec, adj, weights=numpy_w)
+    computed = LeafGraph.from_decomposition(dec, adj)
     for s, g in rng.choice(free, (15, 2)):
-        p1, c1, e1 = astar(adj.indptr, adj.indices, numpy_w, c, s, g, h_scale=1.4)
-        p2, c2, e2 = astar(adj.indptr, adj.indices, None, c, s, g, h_scale=1.4, scale=planner.scale)
+        p1, c1, e1 = astar(stored, s, g, cost=paper)
+        p2, c2, e2 = astar(computed, s, g, cost=paper)
         assert np.array_equal(p1, p2) and c1 == c2 and e1 == e2
 
 

@@ -11,6 +11,7 @@ from skyroute import InvalidInputError, NoRouteError, Planner, decompose, synthe
 from skyroute.graph._landmarks_kernel import UNREACHED, landmark_bound
 from skyroute.graph.adjacency import implicit_adjacency
 from skyroute.graph.astar import astar
+from skyroute.graph.cost import EdgeCost
 from skyroute.graph.landmarks import (
     Landmarks,
     boundary_landmarks,
@@ -19,6 +20,7 @@ from skyroute.graph.landmarks import (
     load_landmarks,
     save_landmarks,
 )
+from skyroute.graph.leaf_graph import LeafGraph
 
 
 @pytest.fixture(scope="module")
@@ -109,8 +111,9 @@ def test_random_maps_implicit_graph_and_active_landmarks(seed):
         want = plain.plan(a, b, smooth=False).cost
         assert imp.plan(a, b, smooth=False).cost == pytest.approx(want, rel=1e-12)
         _, cost, _ = astar(
-            ref.adjacency.indptr, ref.adjacency.indices, ref.weights, dec.centers, s, g,
-            h_scale=1.0, landmarks=ref.landmarks, active_landmarks=2,
+            LeafGraph.from_decomposition(dec, ref.adjacency, weights=ref.weights), s, g,
+            cost=EdgeCost(ref.scale, form="objective", h_scale=1.0), landmarks=ref.landmarks,
+            active_landmarks=2,
         )  # fmt: skip
         assert cost == pytest.approx(want, rel=1e-12)
 
@@ -135,8 +138,9 @@ def test_a_closed_courtyard_is_proved_unreachable(courtyard):
     assert bound[int(dec.locate((5.0, 95.0)))] == np.inf
     adj = alt.adjacency
     path, cost, expanded = astar(
-        adj.indptr, adj.indices, alt.weights, dec.centers, int(dec.locate(inside)),
-        int(dec.locate((5.0, 95.0))), landmarks=alt.landmarks,
+        LeafGraph.from_decomposition(dec, adj, weights=alt.weights), int(dec.locate(inside)),
+        int(dec.locate((5.0, 95.0))), cost=EdgeCost(alt.scale, form="objective", h_scale=1.0),
+        landmarks=alt.landmarks,
     )  # fmt: skip
     assert len(path) == 0 and cost == np.inf and expanded == 0
 
@@ -156,13 +160,11 @@ def test_bad_landmark_options(planner, lm_planner):
     adj = planner.adjacency
     with pytest.raises(InvalidInputError, match="reopen=True"):
         astar(
-            adj.indptr,
-            adj.indices,
-            planner.weights,
-            dec.centers,
+            LeafGraph.from_decomposition(dec, adj, weights=planner.weights),
             0,
             1,
-            reopen=False,
+            cost=EdgeCost(planner.scale, form="objective", h_scale=1.0),
+            suboptimality=0.5,
             landmarks=lm_planner.landmarks,
         )
     with pytest.raises(InvalidInputError, match="sources must be free leaves"):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from skyroute.graph._adjacency_kernel import free_neighbours
+from skyroute.graph._adjacency_kernel import neighbour_at, neighbour_slots
 from skyroute.graph._cost_kernel import half_side, objective_weight, paper_weight
 from skyroute.graph._heap_kernel import heap_grow, heap_pop, heap_push
 from skyroute.graph._landmarks_kernel import UNREACHED, landmark_bound
@@ -35,7 +35,7 @@ def _with_landmarks(h, lm, lm_steps, lm_cols, node, goal_levels):  # type: ignor
 @njit(cache=True, nogil=True)
 def astar_kernel(  # type: ignore[no-untyped-def]
     indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
-    g, parent, seen, stamp, reopen, implicit, ix, iy, zones, codes, table, shift2,
+    implicit, ix, iy, zones, codes, table, shift2, g, parent, seen, stamp, reopen,
     lm, lm_steps, lm_cols,
 ):  # fmt: skip
     """A* with lazy deletion; returns ``(path, cost, expanded)`` (empty path if unreachable).
@@ -107,19 +107,11 @@ def astar_kernel(  # type: ignore[no-untyped-def]
         else:
             hn = 0.0
             sn = 0.0
-        if implicit:
-            q0 = np.int64(0)
-            q1 = np.int64(
-                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
-            )
-            if q1 > nbuf.shape[0]:
-                nbuf = np.empty(2 * q1, np.int32)
-            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
-        else:
-            q0 = np.int64(indptr[node])
-            q1 = np.int64(indptr[node + 1])
+        q0, q1, nbuf = neighbour_slots(
+            node, indptr, implicit, ix, iy, level, zones, codes, depth, table, shift2, nbuf
+        )
         for q in range(q0, q1):
-            nb = np.int64(nbuf[q]) if implicit else np.int64(indices[q])  # heap entries stay int64
+            nb = neighbour_at(q, implicit, indices, nbuf)
             if mode == MODE_STORED:
                 cand = gn + weights[q]
             elif mode == MODE_PAPER:
@@ -192,8 +184,8 @@ def _edge_weight(mode, weights, q, scale, level, depth, unit, centers, a, b):  #
 @njit(cache=True, nogil=True)
 def bidirectional_kernel(  # type: ignore[no-untyped-def]
     indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
-    g_f, parent_f, seen_f, stamp_f, g_r, parent_r, seen_r, stamp_r, pot, implicit, ix, iy, zones,
-    codes, table, shift2, lm, lm_steps, lm_cols,
+    implicit, ix, iy, zones, codes, table, shift2, g_f, parent_f, seen_f, stamp_f,
+    g_r, parent_r, seen_r, stamp_r, pot, lm, lm_steps, lm_cols,
 ):  # fmt: skip
     """Bidirectional A* for a symmetric cost; returns ``(path, cost, expanded)`` like :func:`astar_kernel`.
 
@@ -292,19 +284,11 @@ def bidirectional_kernel(  # type: ignore[no-untyped-def]
         if gp > g_o[node]:  # stale: a cheaper entry was pushed later
             continue
         expanded += 1
-        if implicit:
-            q0 = np.int64(0)
-            q1 = np.int64(
-                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
-            )
-            if q1 > nbuf.shape[0]:
-                nbuf = np.empty(2 * q1, np.int32)
-            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
-        else:
-            q0 = np.int64(indptr[node])
-            q1 = np.int64(indptr[node + 1])
+        q0, q1, nbuf = neighbour_slots(
+            node, indptr, implicit, ix, iy, level, zones, codes, depth, table, shift2, nbuf
+        )
         for q in range(q0, q1):
-            nb = np.int64(nbuf[q]) if implicit else np.int64(indices[q])
+            nb = neighbour_at(q, implicit, indices, nbuf)
             cand = gp + _edge_weight(mode, weights, q, scale, level, depth, unit, centers, node, nb)
             if seen_o[nb] == st_o:
                 if cand >= g_o[nb]:

@@ -19,12 +19,20 @@ leaf) up to ``STORED_WEIGHTS_MAX_EDGES`` edges (:mod:`skyroute.route.planner`); 
 A* kernel computes each weight during the search from the per-leaf scale (8 bytes per leaf),
 with the same compiled formula as the stored weights (``skyroute.graph._cost_kernel``), so the
 search is the same bit for bit (tested). float32 weights would change route costs and ties.
+
+The search takes its cost as one :class:`EdgeCost`: the per-leaf scale, the edge form
+(``"paper"`` or ``"objective"``) and the admissible heuristic factor that belongs to it. A new
+cost (time-dependent obstacles, issue 25; per-level costs, issue 24) is a new ``EdgeCost`` form
+or stored weights on a new :class:`~skyroute.graph.leaf_graph.LeafGraph`, not new arguments of
+:func:`~skyroute.graph.astar.astar` or its callers.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +46,7 @@ __all__ = [
     "COST_NAMES",
     "DEFAULT_RISK_WEIGHT",
     "CostModel",
+    "EdgeCost",
     "check_risk_weight",
     "default_cost",
     "edge_weights",
@@ -132,3 +141,76 @@ def heuristic_scale(dec: Decomposition, scale: NDArray[np.float64]) -> float:
     """Smallest risk scale of a free leaf: the admissible (and consistent) A* heuristic factor."""
     free = dec.zones > 0
     return float(np.min(scale, where=free, initial=np.inf)) if free.any() else 1.0
+
+
+EDGE_FORMS = ("paper", "objective")
+"""Edge forms of :class:`EdgeCost`."""
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeCost:
+    """The cost a search minimises: per-leaf scale, edge form and admissible heuristic factor.
+
+    Parameters
+    ----------
+    scale
+        (L,) cost per metre in each leaf (float64, read-only copy kept).
+    form
+        ``"objective"``: edge ``a -> b`` weighs ``scale[a] |c_a - p| + scale[b] |p - c_b|``
+        (``p`` the midpoint of the shared edge or corner; symmetric). ``"paper"``:
+        ``scale[b] |c_a - c_b|`` (the target leaf's scale; not symmetric).
+    h_scale
+        Heuristic factor: ``h_scale * |c_n - c_goal|`` must not exceed the cost of any path
+        from ``n`` to the goal (true when every edge weighs at least ``h_scale`` times its
+        centre distance, e.g. the smallest free leaf's scale, :func:`heuristic_scale`).
+        ``0`` makes the search Dijkstra's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> c = EdgeCost(np.array([1.0, 2.0]), form="objective", h_scale=1.0)
+    >>> c.symmetric, EdgeCost(c.scale, form="paper", h_scale=1.0).symmetric
+    (True, False)
+    >>> EdgeCost(c.scale, form="objective", h_scale=-1.0)
+    Traceback (most recent call last):
+    ...
+    skyroute._errors.InvalidInputError: h_scale must be a finite number >= 0, got -1.0
+    """
+
+    scale: NDArray[np.float64]
+    form: Literal["paper", "objective"]
+    h_scale: float
+
+    def __post_init__(self) -> None:
+        if self.form not in EDGE_FORMS:
+            raise InvalidInputError(f"form must be 'paper' or 'objective', got {self.form!r}")
+        h = self.h_scale
+        if isinstance(h, bool) or not isinstance(h, int | float) or not (math.isfinite(h) and h >= 0):
+            raise InvalidInputError(f"h_scale must be a finite number >= 0, got {h!r}")
+        s = np.ascontiguousarray(self.scale, dtype=np.float64)
+        if s.ndim != 1:
+            raise InvalidInputError(f"scale must be one value per leaf (L,), got shape {s.shape}")
+        if s.flags.writeable:
+            s = s.view()
+            s.setflags(write=False)
+        object.__setattr__(self, "scale", s)
+        object.__setattr__(self, "h_scale", float(h))
+
+    @classmethod
+    def of(
+        cls, dec: Decomposition, scale: NDArray[np.float64], *, form: Literal["paper", "objective"]
+    ) -> EdgeCost:
+        """The cost of per-leaf ``scale`` over ``dec`` with its consistent heuristic
+        (:func:`heuristic_scale`)."""
+        return cls(scale, form=form, h_scale=heuristic_scale(dec, scale))
+
+    @property
+    def symmetric(self) -> bool:
+        """Whether edge ``a -> b`` weighs what ``b -> a`` does (what a bidirectional search needs)."""
+        return self.form == "objective"
+
+    def edge_weights(self, dec: Decomposition, adj: Adjacency) -> NDArray[np.float64]:
+        """(E,) weights of this cost on ``adj``'s edges, aligned with ``adj.indices`` [m]."""
+        if self.form == "objective":
+            return objective_edge_weights(dec, adj, self.scale)
+        return edge_weights(dec, adj, self.scale)

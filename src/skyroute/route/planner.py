@@ -26,15 +26,14 @@ from skyroute.graph.cost import (
     COST_NAMES,
     DEFAULT_RISK_WEIGHT,
     CostModel,
+    EdgeCost,
     check_risk_weight,
-    edge_weights,
-    heuristic_scale,
-    objective_edge_weights,
     objective_scale,
     resolve_cost,
 )
 from skyroute.graph.landmarks import Landmarks, cost_fingerprint
 from skyroute.graph.landmarks import landmarks as build_landmarks
+from skyroute.graph.leaf_graph import LeafGraph
 from skyroute.route._planner_kernels import nearest_free_point
 from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route import Route, Snap, polyline_length
@@ -42,8 +41,6 @@ from skyroute.route.smoothing import smooth_path, transition_points
 
 __all__ = ["IMPLICIT_GRAPH_MIN_LEAVES", "STORED_WEIGHTS_MAX_EDGES", "Planner"]
 
-
-_NO_CSR = Adjacency(indptr=np.zeros(1, dtype=np.int64), indices=np.zeros(0, dtype=np.int32))
 
 STORED_WEIGHTS_MAX_EDGES = 32_000_000
 """Above this many directed edges (256 MB of float64 weights) the planner does not store edge
@@ -225,7 +222,7 @@ class Planner:
             leaf_risk = decomposition.upper_risk if risk == "zone" else decomposition.max_risk
             self._scale = resolve_cost(None if cost == "paper" else cost, leaf_risk)  # type: ignore[arg-type]
         self._refine_options = RefineOptions(sample_m=auto_sample_m(field)) if field is not None else None
-        self._h_scale = heuristic_scale(decomposition, self._scale)
+        self._edge_cost = EdgeCost.of(decomposition, self._scale, form="objective" if objective else "paper")
         decomposition.centers  # noqa: B018 - computed once here, not in the first query
         self._workspaces = WorkspacePool(len(decomposition))
         if store_weights and graph == "implicit":
@@ -234,8 +231,11 @@ class Planner:
             n_edges = self._adjacency.n_edges if self._adjacency is not None else STORED_WEIGHTS_MAX_EDGES + 1
             store_weights = n_edges <= STORED_WEIGHTS_MAX_EDGES
         self._store_weights = bool(store_weights)
-        if self._store_weights:
-            self.weights  # noqa: B018 - built now, not in the first query
+        edges = self._implicit if self._implicit is not None else self._adjacency
+        assert edges is not None
+        self._search_graph = LeafGraph.from_decomposition(
+            decomposition, edges, weights=self.weights if self._store_weights else None
+        )
         t_lm = time.perf_counter()
         if isinstance(landmarks, int):
             landmarks = self.compute_landmarks(landmarks)
@@ -284,6 +284,11 @@ class Planner:
         return self._adjacency
 
     @property
+    def _h_scale(self) -> float:
+        """The admissible heuristic factor of the planner's cost (smallest free leaf's scale)."""
+        return self._edge_cost.h_scale
+
+    @property
     def scale(self) -> NDArray[np.float64]:
         """Cost per metre in every leaf: ``1 + w * max_risk`` (objective) or the risk scale ``s``."""
         return self._scale
@@ -291,9 +296,7 @@ class Planner:
     @functools.cached_property
     def weights(self) -> NDArray[np.float64]:
         """(E,) edge weights aligned with ``adjacency.indices`` [m], built on first use (8 bytes per edge)."""
-        if self.cost == "objective":
-            return objective_edge_weights(self.decomposition, self.adjacency, self._scale)
-        return edge_weights(self.decomposition, self.adjacency, self._scale)
+        return self._edge_cost.edge_weights(self.decomposition, self.adjacency)
 
     @functools.cached_property
     def graph(self) -> Any:
@@ -372,66 +375,14 @@ class Planner:
         Every endpoint moved by ``snap_m`` is recorded in :attr:`Route.snaps`
         (where from, where to, how far) and logged at WARNING level.
         """
-        dec = self.decomposition
         t0 = time.perf_counter()
         snap_m = _check_snap(snap_m)
         if not (is_finite_number(suboptimality) and suboptimality >= 0):
             raise InvalidInputError(f"suboptimality must be a finite number >= 0, got {suboptimality!r}")
-        s, s_leaf, s_snap = self._endpoint(start, "start", snap_m)
-        g, g_leaf, g_snap = self._endpoint(goal, "goal", snap_m)
-        snaps = tuple(
-            Snap(i, tuple(np.asarray(a, dtype=float).reshape(2).tolist()), (float(b[0]), float(b[1])), d)
-            for i, (a, b, d) in enumerate(((start, s, s_snap), (goal, g, g_snap)))
-            if d > 0
-        )
-        for sn in snaps:
-            log.info(
-                "%s (%.6g, %.6g) lies in an obstacle cell: moved %.2f m to (%.6g, %.6g)",
-                "start" if sn.point == 0 else "goal", *sn.from_xy, sn.distance_m, *sn.to_xy,
-            )  # fmt: skip
-        if s_leaf == g_leaf:
-            cells = np.array([s_leaf], dtype=np.int64)
-            cost = float(self._scale[s_leaf] * np.hypot(*(g - s)))
-            expanded = 0
-        else:
-            ws = self._workspaces.acquire()
-            wr = self._workspaces.acquire() if self.bidirectional and suboptimality == 0 else None
-            try:
-                adj = _NO_CSR if self._implicit is not None or self._adjacency is None else self._adjacency
-                cells, cost, expanded = astar(
-                    adj.indptr, adj.indices,
-                    self.weights if self._store_weights else None, dec.centers, s_leaf, g_leaf,
-                    h_scale=self._h_scale * (1.0 + float(suboptimality)), scale=self._scale,
-                    computed="objective" if self.cost == "objective" else "paper",
-                    level=dec.level, depth=dec.depth, unit_m=dec.unit_m, workspace=ws,
-                    reopen=suboptimality == 0, implicit=self._implicit,
-                    landmarks=self.landmarks if suboptimality == 0 else None,
-                    bidirectional=self.bidirectional and suboptimality == 0, reverse_workspace=wr,
-                )  # fmt: skip
-            finally:
-                self._workspaces.release(ws)
-                if wr is not None:
-                    self._workspaces.release(wr)
-            if len(cells) == 0:
-                raise NoRouteError(
-                    f"no route from start ({s[0]:.6g}, {s[1]:.6g}) to goal ({g[0]:.6g}, {g[1]:.6g}): "
-                    f"no chain of free cells joins them ({expanded} cells searched)"
-                )
+        (s, s_leaf, s_snap), (g, g_leaf, g_snap) = self._endpoints(start, goal, snap_m)
+        cells, cost, expanded = self._search(s, s_leaf, g, g_leaf, float(suboptimality))
         t1 = time.perf_counter()
-        raw = np.vstack([s, transition_points(dec, cells), g]) if len(cells) > 1 else np.vstack([s, g])
-        scale = self._scale if self.cost == "objective" else None
-        way = smooth_path(dec, raw, cells, scale=scale) if smooth else raw
-        t2 = time.perf_counter()
-        do_refine = self.refine if refine is None else refine
-        if do_refine and not (self.field is not None and self.cost == "objective"):
-            raise InvalidInputError("refine=True needs a planner with field= and the 'objective' cost")
-        refined = False
-        if do_refine and smooth:
-            assert self.field is not None
-            way = refine_path(
-                dec, way, self.field, risk_weight=self.risk_weight, options=self._refine_options
-            )
-            refined = True
+        way, refined, t2 = self._waypoints(s, g, cells, smooth=smooth, refine=refine)
         t3 = time.perf_counter()
         return Route(
             waypoints=way,
@@ -447,8 +398,72 @@ class Planner:
             expanded=expanded,
             refined=refined,
             refine_s=t3 - t2,
-            snaps=snaps,
+            snaps=_snaps(start, s, s_snap, goal, g, g_snap),
         )
+
+    def _endpoints(
+        self, start: ArrayLike, goal: ArrayLike, snap_m: float | None
+    ) -> tuple[tuple[NDArray[np.float64], int, float], tuple[NDArray[np.float64], int, float]]:
+        """Both endpoints located (and snapped); each snap logged."""
+        ends = self._endpoint(start, "start", snap_m), self._endpoint(goal, "goal", snap_m)
+        for name, (p, _, d), given in zip(("start", "goal"), ends, (start, goal), strict=True):
+            if d > 0:
+                a = np.asarray(given, dtype=float).reshape(2)
+                log.info(
+                    "%s (%.6g, %.6g) lies in an obstacle cell: moved %.2f m to (%.6g, %.6g)",
+                    name, a[0], a[1], d, float(p[0]), float(p[1]),
+                )  # fmt: skip
+        return ends
+
+    def _search(
+        self, s: NDArray[np.float64], s_leaf: int, g: NDArray[np.float64], g_leaf: int, suboptimality: float
+    ) -> tuple[NDArray[np.int64], float, int]:
+        """``(cells, cost, expanded)`` of the leaf path from ``s`` to ``g``, or NoRouteError."""
+        if s_leaf == g_leaf:
+            return np.array([s_leaf], dtype=np.int64), float(self._scale[s_leaf] * np.hypot(*(g - s))), 0
+        optimal = suboptimality == 0  # weighted searches are one-way, without landmarks
+        ws = self._workspaces.acquire()
+        try:
+            cells, cost, expanded = astar(
+                self._search_graph, s_leaf, g_leaf, cost=self._edge_cost,
+                landmarks=self.landmarks if optimal else None, workspace=ws,
+                bidirectional=self.bidirectional and optimal, suboptimality=suboptimality,
+            )  # fmt: skip
+        finally:
+            self._workspaces.release(ws)
+        if len(cells) == 0:
+            raise NoRouteError(
+                f"no route from start ({s[0]:.6g}, {s[1]:.6g}) to goal ({g[0]:.6g}, {g[1]:.6g}): "
+                f"no chain of free cells joins them ({expanded} cells searched)"
+            )
+        return cells, cost, expanded
+
+    def _waypoints(
+        self,
+        s: NDArray[np.float64],
+        g: NDArray[np.float64],
+        cells: NDArray[np.int64],
+        *,
+        smooth: bool,
+        refine: bool | None,
+    ) -> tuple[NDArray[np.float64], bool, float]:
+        """``(waypoints, refined, t_smoothed)``: the leaf path's transition points, smoothed and
+        refined; ``t_smoothed`` is the ``perf_counter`` time when smoothing ended."""
+        dec = self.decomposition
+        raw = np.vstack([s, transition_points(dec, cells), g]) if len(cells) > 1 else np.vstack([s, g])
+        scale = self._scale if self.cost == "objective" else None
+        way = smooth_path(dec, raw, cells, scale=scale) if smooth else raw
+        t2 = time.perf_counter()
+        do_refine = self.refine if refine is None else refine
+        if do_refine and not (self.field is not None and self.cost == "objective"):
+            raise InvalidInputError("refine=True needs a planner with field= and the 'objective' cost")
+        if do_refine and smooth:
+            assert self.field is not None
+            way = refine_path(
+                dec, way, self.field, risk_weight=self.risk_weight, options=self._refine_options
+            )
+            return way, True, t2
+        return way, False, t2
 
     def plan_many(
         self,
@@ -523,6 +538,22 @@ class Planner:
     def __repr__(self) -> str:
         edges = "implicit graph" if self._adjacency is None else f"{self._adjacency.n_edges} edges"
         return f"Planner({len(self.decomposition)} leaves, {edges})"
+
+
+def _snaps(
+    start: ArrayLike,
+    s: NDArray[np.float64],
+    s_snap: float,
+    goal: ArrayLike,
+    g: NDArray[np.float64],
+    g_snap: float,
+) -> tuple[Snap, ...]:
+    """The :class:`Snap` of each endpoint moved off an obstacle (point 0 start, 1 goal)."""
+    return tuple(
+        Snap(i, tuple(np.asarray(a, dtype=float).reshape(2).tolist()), (float(b[0]), float(b[1])), d)
+        for i, (a, b, d) in enumerate(((start, s, s_snap), (goal, g, g_snap)))
+        if d > 0
+    )
 
 
 def _check_snap(snap_m: Any) -> float | None:
