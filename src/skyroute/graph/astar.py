@@ -280,4 +280,13 @@ def _landmark_args(
         cols = np.arange(landmarks.count, dtype=np.int64)
     else:
         cols = landmarks.best(source, target, k)
-    return landmarks.levels, landmarks.step_m, cols
+    return _read_only(landmarks.levels), _read_only(landmarks.step_m), cols
+
+
+def _read_only(a: NDArray) -> NDArray:
+    """``a`` as a read-only view (as the landmarks computed here are): one kernel signature."""
+    if not a.flags.writeable:
+        return a
+    v = a.view()
+    v.setflags(write=False)
+    return v
