@@ -12,14 +12,7 @@ from numba import njit, prange
 
 from skyroute.decomposition.morton import morton_code
 
-__all__ = [
-    "adjacency_kernel",
-    "bucket_table",
-    "free_neighbours",
-    "locate_cell",
-    "neighbour_at",
-    "neighbour_slots",
-]
+__all__ = ["adjacency_kernel", "bucket_table", "free_neighbours", "locate_cell"]
 
 
 @njit(cache=True)
@@ -127,31 +120,6 @@ def free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, out, p
         else:
             out[pos : pos + n].sort()
     return n
-
-
-@njit(cache=True, nogil=True, inline="always")
-def neighbour_slots(node, indptr, implicit, ix, iy, level, zones, codes, depth, table, shift2, nbuf):  # type: ignore[no-untyped-def]
-    """``(q0, q1, nbuf)``: the free neighbours of ``node`` are :func:`neighbour_at` slots ``q0..q1``.
-
-    The searches' one neighbour fetch. CSR: slots of ``indices`` (``indptr`` row). Implicit:
-    positions in ``nbuf``, refilled here by :func:`free_neighbours` in the CSR row's order
-    (``nbuf`` is grown, and returned, when the row does not fit).
-    """
-    if implicit:
-        q1 = np.int64(
-            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
-        )
-        if q1 > nbuf.shape[0]:
-            nbuf = np.empty(2 * q1, np.int32)
-        free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
-        return np.int64(0), q1, nbuf
-    return np.int64(indptr[node]), np.int64(indptr[node + 1]), nbuf
-
-
-@njit(cache=True, nogil=True, inline="always")
-def neighbour_at(q, implicit, indices, nbuf):  # type: ignore[no-untyped-def]
-    """The neighbour in slot ``q`` of :func:`neighbour_slots` (int64: heap entries stay int64)."""
-    return np.int64(nbuf[q]) if implicit else np.int64(indices[q])
 
 
 @njit(cache=True, parallel=True)

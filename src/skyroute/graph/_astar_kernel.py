@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from skyroute.graph._adjacency_kernel import neighbour_at, neighbour_slots
+from skyroute.graph._adjacency_kernel import free_neighbours
 from skyroute.graph._cost_kernel import half_side, objective_weight, paper_weight
 from skyroute.graph._heap_kernel import heap_grow, heap_pop, heap_push
 from skyroute.graph._landmarks_kernel import UNREACHED, landmark_bound
@@ -107,11 +107,19 @@ def astar_kernel(  # type: ignore[no-untyped-def]
         else:
             hn = 0.0
             sn = 0.0
-        q0, q1, nbuf = neighbour_slots(
-            node, indptr, implicit, ix, iy, level, zones, codes, depth, table, shift2, nbuf
-        )
+        if implicit:
+            q0 = np.int64(0)
+            q1 = np.int64(
+                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
+            )
+            if q1 > nbuf.shape[0]:
+                nbuf = np.empty(2 * q1, np.int32)
+            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
+        else:
+            q0 = np.int64(indptr[node])
+            q1 = np.int64(indptr[node + 1])
         for q in range(q0, q1):
-            nb = neighbour_at(q, implicit, indices, nbuf)
+            nb = np.int64(nbuf[q]) if implicit else np.int64(indices[q])  # heap entries stay int64
             if mode == MODE_STORED:
                 cand = gn + weights[q]
             elif mode == MODE_PAPER:
@@ -284,11 +292,19 @@ def bidirectional_kernel(  # type: ignore[no-untyped-def]
         if gp > g_o[node]:  # stale: a cheaper entry was pushed later
             continue
         expanded += 1
-        q0, q1, nbuf = neighbour_slots(
-            node, indptr, implicit, ix, iy, level, zones, codes, depth, table, shift2, nbuf
-        )
+        if implicit:
+            q0 = np.int64(0)
+            q1 = np.int64(
+                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
+            )
+            if q1 > nbuf.shape[0]:
+                nbuf = np.empty(2 * q1, np.int32)
+            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
+        else:
+            q0 = np.int64(indptr[node])
+            q1 = np.int64(indptr[node + 1])
         for q in range(q0, q1):
-            nb = neighbour_at(q, implicit, indices, nbuf)
+            nb = np.int64(nbuf[q]) if implicit else np.int64(indices[q])
             cand = gp + _edge_weight(mode, weights, q, scale, level, depth, unit, centers, node, nb)
             if seen_o[nb] == st_o:
                 if cand >= g_o[nb]:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from skyroute.graph._adjacency_kernel import neighbour_at, neighbour_slots
+from skyroute.graph._adjacency_kernel import free_neighbours
 from skyroute.graph._cost_kernel import half_side, objective_weight
 from skyroute.graph._heap_kernel import heap_grow, heap_pop, heap_push
 
@@ -59,11 +59,19 @@ def dijkstra_kernel(  # type: ignore[no-untyped-def]
         cy = centers[node, 1]
         hn = half_side(level[node], depth, unit)
         sn = scale[node]
-        q0, q1, nbuf = neighbour_slots(
-            node, indptr, implicit, ix, iy, level, zones, codes, depth, table, shift2, nbuf
-        )
+        if implicit:
+            q0 = np.int64(0)
+            q1 = np.int64(
+                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
+            )
+            if q1 > nbuf.shape[0]:
+                nbuf = np.empty(2 * q1, np.int32)
+            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
+        else:
+            q0 = np.int64(indptr[node])
+            q1 = np.int64(indptr[node + 1])
         for q in range(q0, q1):
-            nb = neighbour_at(q, implicit, indices, nbuf)
+            nb = np.int64(nbuf[q]) if implicit else np.int64(indices[q])
             if stored:
                 c = d + weights[q]
             else:
