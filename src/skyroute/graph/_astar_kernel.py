@@ -35,7 +35,7 @@ def _with_landmarks(h, lm, lm_steps, lm_cols, node, goal_levels):  # type: ignor
 @njit(cache=True, nogil=True)
 def astar_kernel(  # type: ignore[no-untyped-def]
     indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
-    g, parent, seen, stamp, reopen, implicit, ix, iy, zones, codes, table, shift2,
+    implicit, ix, iy, zones, codes, table, shift2, g, parent, seen, stamp, reopen,
     lm, lm_steps, lm_cols,
 ):  # fmt: skip
     """A* with lazy deletion; returns ``(path, cost, expanded)`` (empty path if unreachable).
@@ -192,8 +192,8 @@ def _edge_weight(mode, weights, q, scale, level, depth, unit, centers, a, b):  #
 @njit(cache=True, nogil=True)
 def bidirectional_kernel(  # type: ignore[no-untyped-def]
     indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
-    g_f, parent_f, seen_f, stamp_f, g_r, parent_r, seen_r, stamp_r, pot, implicit, ix, iy, zones,
-    codes, table, shift2, lm, lm_steps, lm_cols,
+    implicit, ix, iy, zones, codes, table, shift2, g_f, parent_f, seen_f, stamp_f,
+    g_r, parent_r, seen_r, stamp_r, pot, lm, lm_steps, lm_cols,
 ):  # fmt: skip
     """Bidirectional A* for a symmetric cost; returns ``(path, cost, expanded)`` like :func:`astar_kernel`.
 
