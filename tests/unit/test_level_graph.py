@@ -136,3 +136,24 @@ def test_cheaper_climbs_make_the_graph_cheaper() -> None:
         dst = endpoint_edges(g, t, air.solids, side="goal")
         costs.append(level_search(g, src, dst)[1])
     assert costs[1] < costs[0]
+
+
+def test_leaf_to_leaf_searches_run_through_astar_on_the_union_graph() -> None:
+    from skyroute.graph.astar import astar
+
+    _, g = _graph()
+    n = len(g)
+    rows = np.repeat(np.arange(n), np.diff(g.indptr))
+    m = scipy.sparse.csr_matrix((g.weights, (rows, g.indices)), shape=(n, n))
+    free = np.flatnonzero(g.free)
+    rng = np.random.default_rng(2)
+    for _ in range(6):
+        a, b = (int(v) for v in rng.choice(free, 2, replace=False))  # any levels
+        path, cost, _ = astar(g.leaf_graph, a, b, cost=g.edge_cost)
+        ref = float(scipy.sparse.csgraph.dijkstra(m, indices=a)[b])
+        if math.isinf(ref):
+            assert len(path) == 0
+        else:
+            assert math.isclose(cost, ref, rel_tol=1e-9) and path[0] == a and path[-1] == b
+    with pytest.raises(InvalidInputError, match="symmetric"):
+        astar(g.leaf_graph, int(free[0]), int(free[1]), cost=g.edge_cost, bidirectional=True)

@@ -30,6 +30,7 @@ edge), plus two edges per transition.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 import time
@@ -42,19 +43,22 @@ from skyroute._errors import InvalidInputError
 from skyroute.decomposition.open_sky import one_cell_decomposition
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph._level_kernel import level_astar_kernel
-from skyroute.graph.adjacency import adjacency
+from skyroute.graph.adjacency import Adjacency, adjacency
 from skyroute.graph.astar import SearchWorkspace
 from skyroute.graph.cost import (
     DEFAULT_RISK_WEIGHT,
+    EdgeCost,
     check_risk_weight,
     objective_edge_weights,
     objective_scale,
 )
+from skyroute.graph.leaf_graph import LeafGraph
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
 from skyroute.map.solid import Solids
 
 __all__ = [
     "EndpointEdges",
+    "LevelCost",
     "LevelGraph",
     "endpoint_edges",
     "level_graph",
@@ -147,6 +151,22 @@ class LevelGraph:
         sa = self.decompositions[ka].span[la] * self.decompositions[ka].unit_m
         sb = self.decompositions[kb].span[lb] * self.decompositions[kb].unit_m
         return np.array(self.centers[node_a] if sa <= sb else self.centers[node_b], dtype=float)
+
+    @functools.cached_property
+    def leaf_graph(self) -> LeafGraph:
+        """The union of the levels' leaves as a :class:`~skyroute.graph.leaf_graph.LeafGraph` with the
+        stored weights (transitions included), for :func:`~skyroute.graph.astar.astar` between leaves."""
+        level = np.concatenate([d.level for d in self.decompositions])
+        d0 = self.decompositions[0]
+        adj = Adjacency(indptr=self.indptr, indices=self.indices)
+        return LeafGraph(self.centers, level, d0.depth, d0.unit_m, adj, self.weights)
+
+    @functools.cached_property
+    def edge_cost(self) -> EdgeCost:
+        """The :class:`~skyroute.graph.cost.EdgeCost` of :attr:`leaf_graph`: each leaf's scale, the
+        consistent ``h_scale``; ``form="paper"`` marks it not symmetric (climbing and descending cost
+        differently), so no bidirectional search runs on it."""
+        return EdgeCost(self.scale, form="paper", h_scale=self.h_scale)
 
     def __repr__(self) -> str:
         return (
@@ -342,20 +362,56 @@ def endpoint_edges(
     )  # fmt: skip
 
 
+@dataclasses.dataclass(frozen=True)
+class LevelCost:
+    """The heuristic of a ground-to-ground search over a :class:`LevelGraph` (the cost owns it).
+
+    ``h(n) = h_scale |c_n - goal| + h_down z_n``: the horizontal distance to the landing point at
+    the smallest cost per metre of a free leaf, plus the descent still to come at the descent
+    cost; consistent for the graph's weights (module notes). ``h_scale = h_down = 0`` is Dijkstra.
+    """
+
+    h_scale: float
+    h_down: float
+
+    def __post_init__(self) -> None:
+        for name in ("h_scale", "h_down"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v >= 0):
+                raise InvalidInputError(f"{name} must be a finite number >= 0, got {v!r}")
+
+    @classmethod
+    def of(cls, graph: LevelGraph) -> LevelCost:
+        """The consistent heuristic of ``graph``: its ``h_scale`` and its descent cost."""
+        return cls(graph.h_scale, graph.vertical.descent_cost)
+
+
 def level_search(
     graph: LevelGraph,
     source: EndpointEdges,
     target: EndpointEdges,
     *,
+    cost: LevelCost | None = None,
     workspace: SearchWorkspace | None = None,
 ) -> tuple[NDArray[np.int64], float, int]:
     """Optimal path from the ground at ``source`` to the ground at ``target`` over ``graph``.
+
+    The shape of :func:`~skyroute.graph.astar.astar` (graph, source, target, cost=): the source
+    and the target are the take-off and landing legs (:func:`endpoint_edges`, per query), the
+    cost the heuristic (:class:`LevelCost`, default :meth:`LevelCost.of` the graph). Leaf-to-leaf
+    searches over the same edges run through :func:`~skyroute.graph.astar.astar` itself
+    (:attr:`LevelGraph.leaf_graph`, :attr:`LevelGraph.edge_cost`); the ground endpoints are
+    edges that change with every query, which a leaf-indexed search would need a copy of the
+    whole CSR for, so this search takes them as its source and target.
 
     Returns ``(nodes, cost, expanded)``: the path's nodes from the take-off leaf to the landing
     leaf, its objective ``J`` (take-off and landing included) and the nodes expanded; an empty
     path and ``inf`` when no landing is reachable. ``workspace`` (a
     :class:`~skyroute.graph.astar.SearchWorkspace` of ``len(graph)`` nodes) is reused.
     """
+    h = cost if cost is not None else LevelCost.of(graph)
+    if not isinstance(h, LevelCost):
+        raise InvalidInputError(f"cost must be a LevelCost, got {type(h).__name__}")
     ws = workspace if workspace is not None else SearchWorkspace(len(graph))
     if len(ws.g) != len(graph):
         raise InvalidInputError(f"workspace is for {len(ws.g)} nodes, the graph has {len(graph)}")
@@ -364,7 +420,7 @@ def level_search(
     path, cost, expanded = level_astar_kernel(
         graph.indptr, graph.indices, graph.weights, graph.centers, graph.node_z,
         source.nodes, source.costs, target.nodes, target.costs,
-        float(target.point[0]), float(target.point[1]), graph.h_scale, graph.vertical.descent_cost,
+        float(target.point[0]), float(target.point[1]), float(h.h_scale), float(h.h_down),
         ws.g, ws.parent, ws.seen, ws.next_stamp(),
     )  # fmt: skip
     return path, float(cost), int(expanded)
