@@ -280,7 +280,7 @@ def _landmark_args(
         cols = np.arange(landmarks.count, dtype=np.int64)
     else:
         cols = landmarks.best(source, target, k)
-    return _read_only(landmarks.levels), _read_only(landmarks.step_m), cols
+    return _read_only(landmarks.levels), _read_only(landmarks.step_m), _read_only(cols)
 
 
 def _read_only(a: NDArray) -> NDArray:
