@@ -51,6 +51,7 @@ KERNEL_MODULES = (
     "skyroute.graph._landmarks_kernel",
     "skyroute.graph._heap_kernel",
     "skyroute.graph._astar_kernel",
+    "skyroute.graph._level_kernel",
     "skyroute.route._smoothing_kernels",
     "skyroute.route._planner_kernels",
 )

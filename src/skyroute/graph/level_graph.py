@@ -54,6 +54,7 @@ from skyroute.graph.cost import (
 )
 from skyroute.graph.leaf_graph import LeafGraph
 from skyroute.graph.vertical import DEFAULT_VERTICAL_COST, VerticalCost
+from skyroute.kernel_cache import readonly
 from skyroute.map.solid import Solids
 
 __all__ = [
@@ -417,9 +418,12 @@ def level_search(
         raise InvalidInputError(f"workspace is for {len(ws.g)} nodes, the graph has {len(graph)}")
     if not len(source.nodes) or not len(target.nodes):
         return np.empty(0, np.int64), math.inf, 0
+    ro = readonly  # one compiled signature: every array the kernel only reads is read-only
     path, cost, expanded = level_astar_kernel(
-        graph.indptr, graph.indices, graph.weights, graph.centers, graph.node_z,
-        source.nodes, source.costs, target.nodes, target.costs,
+        ro(graph.indptr, np.int64), ro(graph.indices, np.int32), ro(graph.weights, np.float64),
+        ro(graph.centers, np.float64), ro(graph.node_z, np.float64),
+        ro(source.nodes, np.int64), ro(source.costs, np.float64), ro(target.nodes, np.int64),
+        ro(target.costs, np.float64),
         float(target.point[0]), float(target.point[1]), float(h.h_scale), float(h.h_down),
         ws.g, ws.parent, ws.seen, ws.next_stamp(),
     )  # fmt: skip
