@@ -279,6 +279,8 @@ def cmd_build_levels(args: argparse.Namespace, progress: Progress | None) -> int
         raise InvalidInputError("give --altitude (one level) or --levels (a stack), not both")
     if getattr(args, "band", None) is not None:
         raise InvalidInputError("--levels builds do not take --band; every level is one altitude")
+    if getattr(args, "landmarks", 0) or getattr(args, "risk_weight", None) is not None:
+        raise InvalidInputError("--levels builds do not take --landmarks or --risk-weight (yet)")
     path = str(args.map)
     if is_saved_build(path):
         raise InvalidInputError(f"{path} is already a saved build; give a map file")
