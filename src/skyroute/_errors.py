@@ -14,6 +14,7 @@ __all__ = [
     "OpenSkyError",
     "ResourceLimitError",
     "SkyrouteError",
+    "StoreUnavailableError",
     "UnsafeRouteError",
 ]
 
@@ -103,3 +104,15 @@ class MissingDependencyError(SkyrouteError, ImportError):
             f"{purpose} needs the optional package {package!r}; "
             f"install it with: pip install 'skyroute[{extra}]'"
         )
+
+
+class StoreUnavailableError(SkyrouteError):
+    """The airspace store (its database) cannot be reached or failed mid-transaction.
+
+    ``backend`` names the store (``"sqlite"``, ``"postgresql"``); nothing was written. The
+    service answers 503; retry later.
+    """
+
+    def __init__(self, message: str, *, backend: str) -> None:
+        self.backend = backend
+        super().__init__(message)

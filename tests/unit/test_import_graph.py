@@ -42,6 +42,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("route",),
     ("build",),  # saved builds: a decomposition with its map and the graph's landmarks
     ("airspace",),  # live zones, others' operational intents, deconfliction
+    ("store",),  # the USS airspace store: flight plans and their 4D volumes (SQLite, PostgreSQL)
     ("export", "baselines", "web"),
     ("serve", "viz", "batch", "bench"),
     ("demo",),

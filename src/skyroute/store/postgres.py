@@ -1,0 +1,204 @@
+"""The PostgreSQL airspace store (psycopg 3), shared by every replica of a service.
+
+Accept is one ``READ COMMITTED`` transaction that first takes transaction-level advisory locks
+(``pg_advisory_xact_lock``) on the area/time *cells* the plan covers: a grid of
+:data:`CELL_DEG` degrees x :data:`CELL_S` seconds, each cell one 64-bit key. Two plans that
+meet share a point, so they share the cell holding it: the second transaction waits until
+the first commits, and its conflict query (a new snapshot per statement in ``READ
+COMMITTED``) then sees the first plan. A plan covering more than :data:`MAX_CELLS` cells
+takes the one global key exclusively instead; every other writer holds that key shared, so it
+also excludes them all. Keys are taken in ascending order (no deadlocks). The plan's id is one
+more key, so two writes of one id never interleave.
+
+Why locks and not ``SERIALIZABLE``: the conflict query reads index ranges, and PostgreSQL's
+predicate locks on GiST pages turn concurrent accepts in one area into serialization failures
+that must be retried (latency and wasted work under load); advisory locks make the waiting
+explicit and never fail. An exclusion constraint cannot express the priority rule (a higher
+priority plan may overlap lower ones).
+
+Connections come from a small pool; a connection that fails is dropped, and the failure is a
+:class:`~skyroute._errors.StoreUnavailableError` (the service answers 503); the next request
+connects again, so the service resumes by itself when the server is back.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+import queue
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from skyroute._errors import MissingDependencyError, StoreUnavailableError
+from skyroute.store.base import VOLUME_COLUMNS, AirspaceStore, FlightPlanRecord
+from skyroute.store.schema import MIGRATIONS
+
+try:
+    import psycopg
+except ImportError as exc:  # pragma: no cover - exercised when the extra is missing
+    raise MissingDependencyError(
+        getattr(exc, "name", None) or "psycopg", "uss", "the PostgreSQL store"
+    ) from exc
+
+__all__ = ["CELL_DEG", "CELL_S", "MAX_CELLS", "PostgresStore", "lock_keys"]
+
+log = logging.getLogger(__name__)
+
+CELL_DEG = 0.01
+"""Lock cell size [deg] in longitude and latitude (about 1.1 km x 0.6 km at 60 N)."""
+CELL_S = 3600.0
+"""Lock cell length in time [s]."""
+MAX_CELLS = 256
+"""A plan covering more cells than this locks the whole store (the global key, exclusively)."""
+_GLOBAL_KEY = 0x5C7_0000_0001
+_MIGRATION_KEY = 0x5C7_0000_0002
+_CONNECT_TIMEOUT_S = 5
+
+_CANDIDATES = """SELECT plan_id, priority, off_nominal, outline, alt_lo, alt_hi, t0, t1 FROM volumes
+WHERE area && box(point(:minx, :miny), point(:maxx, :maxy))
+  AND span && box(point(:t0, :alt_lo), point(:t1, :alt_hi))
+  AND counted = 1 AND priority >= :min_priority AND plan_id <> :exclude"""
+_INSERT = (
+    f"INSERT INTO volumes ({', '.join(VOLUME_COLUMNS)}) "
+    f"VALUES ({', '.join(f'%({c})s' for c in VOLUME_COLUMNS)})"
+)
+
+
+def _key(*parts: object) -> int:
+    h = hashlib.blake2b(repr(parts).encode(), digest_size=8).digest()
+    return int.from_bytes(h, "big", signed=True)
+
+
+def lock_keys(plan: FlightPlanRecord) -> tuple[list[int], bool]:
+    """(sorted advisory keys of ``plan``'s cells and id, whether it takes the global key exclusively)."""
+    cells: set[tuple[int, int, int]] = set()
+    for v in plan.counted_volumes:
+        x0, y0, x1, y1 = v.bbox
+        e = 2e-7  # [deg] the conflict test's tolerance
+        xs = range(math.floor((x0 - e) / CELL_DEG), math.floor((x1 + e) / CELL_DEG) + 1)
+        ys = range(math.floor((y0 - e) / CELL_DEG), math.floor((y1 + e) / CELL_DEG) + 1)
+        ts = range(math.floor(v.time_s[0] / CELL_S), math.floor(v.time_s[1] / CELL_S) + 1)
+        if len(xs) * len(ys) * len(ts) + len(cells) > MAX_CELLS:
+            return sorted({_key("plan", plan.id)}), True
+        cells.update((x, y, t) for x in xs for y in ys for t in ts)
+    return sorted({_key("cell", *c) for c in cells} | {_key("plan", plan.id)}), False
+
+
+class PostgresStore(AirspaceStore):
+    """An :class:`~skyroute.store.base.AirspaceStore` on a PostgreSQL server.
+
+    Parameters
+    ----------
+    dsn
+        A libpq connection string or ``postgresql://`` URL.
+    pool_size
+        Connections kept open (default 8).
+
+    Raises
+    ------
+    StoreUnavailableError
+        If the server cannot be reached or the schema cannot be migrated.
+    """
+
+    backend = "postgresql"
+    placeholder = "%s"
+
+    def __init__(self, dsn: str, *, pool_size: int = 8) -> None:
+        self.dsn = dsn
+        self._idle: queue.LifoQueue[Any] = queue.LifoQueue()
+        self._slots = threading.BoundedSemaphore(pool_size)
+        with self._begin() as cur:
+            cur.execute("SELECT pg_advisory_xact_lock(%s)", (_MIGRATION_KEY,))
+            cur.execute(
+                "CREATE TABLE IF NOT EXISTS schema_version "
+                "(version INTEGER PRIMARY KEY, applied_at TIMESTAMPTZ)"
+            )
+            cur.execute("SELECT coalesce(max(version), 0) FROM schema_version")
+            have = int(cur.fetchone()[0])
+            for k, statements in enumerate(MIGRATIONS["postgresql"], start=1):
+                if k > have:
+                    for stmt in statements:
+                        cur.execute(stmt)
+                    cur.execute("INSERT INTO schema_version VALUES (%s, now())", (k,))
+                    log.info("store %s: schema migrated to version %d", self._safe_dsn(), k)
+
+    def _safe_dsn(self) -> str:
+        """The DSN without a password (for messages)."""
+        try:
+            info = psycopg.conninfo.conninfo_to_dict(self.dsn)
+        except psycopg.Error:
+            return "postgresql"
+        return f"postgresql://{info.get('host', '')}:{info.get('port', '')}/{info.get('dbname', '')}"
+
+    def _connect(self) -> Any:
+        try:
+            return self._idle.get_nowait()
+        except queue.Empty:
+            pass
+        try:
+            return psycopg.connect(self.dsn, connect_timeout=_CONNECT_TIMEOUT_S)
+        except psycopg.Error as exc:
+            raise StoreUnavailableError(
+                f"store {self._safe_dsn()}: cannot connect: {exc}".strip(), backend="postgresql"
+            ) from exc
+
+    @contextmanager
+    def _begin(
+        self, keys: list[int] | None = None, *, exclusive: bool = False, write: bool = True
+    ) -> Iterator[Any]:
+        with self._slots:
+            conn = self._connect()
+            ok = False
+            try:
+                with conn.transaction(), conn.cursor() as cur:
+                    if keys is not None:
+                        lock = "pg_advisory_xact_lock" if exclusive else "pg_advisory_xact_lock_shared"
+                        cur.execute(f"SELECT {lock}(%s)", (_GLOBAL_KEY,))
+                        for k in keys:
+                            cur.execute("SELECT pg_advisory_xact_lock(%s)", (k,))
+                    yield cur
+                ok = True
+            except psycopg.OperationalError as exc:
+                raise StoreUnavailableError(
+                    f"store {self._safe_dsn()}: {exc}".strip(), backend="postgresql"
+                ) from exc
+            finally:
+                if ok or (
+                    not conn.closed and conn.info.transaction_status == psycopg.pq.TransactionStatus.IDLE
+                ):
+                    self._idle.put(conn)
+                else:
+                    conn.close()
+
+    def _transaction(self, plan: FlightPlanRecord | None = None, *, plan_id: str | None = None) -> Any:
+        if plan is not None:
+            keys, exclusive = lock_keys(plan)
+            return self._begin(keys, exclusive=exclusive)
+        if plan_id is not None:
+            return self._begin([_key("plan", plan_id)])
+        return self._begin([], exclusive=True)  # deletes of many plans: everyone waits
+
+    def _reader(self) -> Any:
+        return self._begin(None)
+
+    def _candidate_sql(self) -> str:
+        return _CANDIDATES
+
+    def _insert_volume(self, cur: Any, row: dict[str, Any]) -> None:
+        cur.execute(_INSERT, row)
+
+    def _delete_volumes(self, cur: Any, plan_id: str) -> None:
+        cur.execute("DELETE FROM volumes WHERE plan_id = %s", (plan_id,))
+
+    def close(self) -> None:
+        while True:
+            try:
+                self._idle.get_nowait().close()
+            except queue.Empty:
+                break
+
+    def __repr__(self) -> str:
+        return f"PostgresStore({self._safe_dsn()!r})"
