@@ -66,13 +66,8 @@ class PostgresCluster:
         )  # fmt: skip
 
     def start(self) -> PostgresCluster:
-        log = open(self.root / "server.log", "ab")  # noqa: SIM115 - the server's stdout for its lifetime
-        self.proc = subprocess.Popen(
-            [*self._as, str(self.bin / "postgres"), "-D", str(self.data), "-p", str(self.port),
-             "-k", str(self.sock), "-c", "listen_addresses=127.0.0.1", "-c", "fsync=off",
-             "-c", "max_connections=200"],
-            stdout=log, stderr=subprocess.STDOUT,
-        )  # fmt: skip
+        with open(self.root / "server.log", "ab") as log:
+            self.proc = self._popen(log)
         import psycopg
 
         deadline = time.monotonic() + 30
@@ -84,6 +79,14 @@ class PostgresCluster:
                 if time.monotonic() > deadline or self.proc.poll() is not None:
                     raise RuntimeError(f"postgres did not start; see {self.root / 'server.log'}") from None
                 time.sleep(0.1)
+
+    def _popen(self, log: object) -> subprocess.Popen[bytes]:
+        return subprocess.Popen(
+            [*self._as, str(self.bin / "postgres"), "-D", str(self.data), "-p", str(self.port),
+             "-k", str(self.sock), "-c", "listen_addresses=127.0.0.1", "-c", "fsync=off",
+             "-c", "max_connections=200"],
+            stdout=log, stderr=subprocess.STDOUT,
+        )  # fmt: skip
 
     def stop(self) -> None:
         if self.proc is not None and self.proc.poll() is None:

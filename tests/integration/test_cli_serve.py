@@ -32,6 +32,7 @@ def _serve(args: list[str], tmp_path: Path) -> Iterator[str]:
     """``python -m skyroute serve ARGS`` on a free 127.0.0.1 port until healthy; yields its URL."""
     port = free_port()
     env = {**os.environ, "PYTHONPATH": str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env["SKYROUTE_STATE_DIR"] = str(tmp_path)  # the default airspace store file goes there
     cmd = [sys.executable, "-m", "skyroute", "serve", "--port", str(port), *args, "-q"]
     log = tmp_path / "serve.log"
     with log.open("w") as err_file:

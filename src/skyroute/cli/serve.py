@@ -13,6 +13,14 @@ plan in parallel but processes do. Each worker loads the maps (a saved build is 
 file they all read); live zones posted to any worker are recorded in one store file
 per map (:class:`~skyroute.serve.ZoneStore`) that every worker follows before it plans.
 ``/metrics`` counts the requests of the worker that answers it (one process's figures).
+
+USS interfaces (InterUSS flight_planning v1 at ``/flight_planning/v1``): on an airspace store,
+``--store sqlite:///path.db`` or ``--store postgresql://user@host/db`` (the ``uss`` extra), by
+default the SQLite file ``skyroute-airspace.db`` in ``$SKYROUTE_STATE_DIR`` or else the working
+directory (``--store none``: no USS interfaces). Replicas on one PostgreSQL share it. Bearer
+tokens (RS256 JWTs) are verified with ``--auth-public-key PEM`` (optionally
+``--auth-audience``); without a key the USS interfaces are served only on a loopback address
+(and the log says they are open).
 """
 
 from __future__ import annotations
@@ -30,13 +38,15 @@ from typing import Any
 from skyroute._errors import InvalidInputError, MissingDependencyError
 from skyroute.cli.common import EXIT_OK, Progress, add_map_options, count_arg, load_map, positive_arg
 
-__all__ = ["add_parser", "cmd_serve", "is_loopback", "served_maps", "worker_app"]
+__all__ = ["add_parser", "cmd_serve", "is_loopback", "served_maps", "uss_parts", "worker_app"]
 
 log = logging.getLogger(__name__)
 
 API_KEY_ENV = "SKYROUTE_API_KEY"
 _CONFIG_ENV = "SKYROUTE_SERVE_CONFIG"  # the arguments, for worker processes (see worker_app)
 _KEY_ENV = "SKYROUTE_SERVE_WORKER_KEY"  # the API key, for worker processes (never in the config)
+STATE_DIR_ENV = "SKYROUTE_STATE_DIR"
+DEFAULT_STORE_FILE = "skyroute-airspace.db"
 
 
 def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
@@ -62,7 +72,42 @@ def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
                    help="service processes (uvicorn workers; default 1): the planning kernels hold "
                    "Python's GIL, so processes plan in parallel where threads do not; each loads "
                    "the maps, live zones are shared")  # fmt: skip
+    p.add_argument("--store", default=None, metavar="URL",
+                   help="airspace store of the USS interfaces: sqlite:///PATH.db or postgresql://... "
+                   f"(default: sqlite in ${STATE_DIR_ENV} or the working directory, {DEFAULT_STORE_FILE}; "
+                   "'none': no USS interfaces)")  # fmt: skip
+    p.add_argument("--auth-public-key", default=None, metavar="PEM",
+                   help="RSA public key (PEM file) verifying the USS interfaces' bearer tokens (RS256); "
+                   "without one they are served on loopback only")  # fmt: skip
+    p.add_argument("--auth-audience", default=None, metavar="AUD",
+                   help="audience (aud) the bearer tokens must carry (default: not checked)")  # fmt: skip
     p.set_defaults(run=cmd_serve)
+
+
+def uss_parts(args: argparse.Namespace) -> tuple[Any, Any]:
+    """(airspace store or None, token verifier or None) of ``--store`` / ``--auth-public-key``."""
+    from skyroute.store import open_store
+
+    url = getattr(args, "store", None)
+    key = getattr(args, "auth_public_key", None)
+    if url is not None and url.lower() == "none":
+        return None, None
+    verifier = None
+    if key is not None:
+        from skyroute.serve.auth import TokenVerifier
+
+        verifier = TokenVerifier.from_file(key, audience=getattr(args, "auth_audience", None))
+    elif not is_loopback(args.host):
+        log.warning(
+            "no --auth-public-key: the USS interfaces (/flight_planning/v1) are not served on %s "
+            "(only on a loopback address without authentication)", args.host,
+        )  # fmt: skip
+        return None, None
+    if url is None:
+        url = f"sqlite:///{Path(os.environ.get(STATE_DIR_ENV) or '.') / DEFAULT_STORE_FILE}"
+    store = open_store(url)
+    log.info("airspace store: %r%s", store, "" if verifier else " (USS interfaces open: loopback only)")
+    return store, verifier
 
 
 def is_loopback(host: str) -> bool:
@@ -166,7 +211,10 @@ def worker_app() -> Any:
     key = os.environ.get(_KEY_ENV) or None
     served = served_maps(args, None, zone_dir=Path(config["zone_dir"]))
     log.info("worker %d: %d map(s) loaded", os.getpid(), len(served))
-    return create_app(served, limits=_limits(args), api_key=key, cors_origins=args.cors_origin)
+    store, auth = uss_parts(args)
+    return create_app(
+        served, limits=_limits(args), api_key=key, cors_origins=args.cors_origin, store=store, auth=auth
+    )
 
 
 def cmd_serve(args: argparse.Namespace, progress: Progress) -> int:
@@ -188,7 +236,10 @@ def cmd_serve(args: argparse.Namespace, progress: Progress) -> int:
     shown = f"[{args.host}]" if ":" in args.host else args.host
     if workers == 1:
         served = served_maps(args, progress)
-        app = create_app(served, limits=_limits(args), api_key=key, cors_origins=args.cors_origin)
+        store, auth = uss_parts(args)
+        app = create_app(
+            served, limits=_limits(args), api_key=key, cors_origins=args.cors_origin, store=store, auth=auth
+        )
         if not args.quiet:
             names = ", ".join(m.map_id for m in served)
             print(f"skyroute serve: {len(served)} map(s) ({names}) at http://{shown}:{args.port}/  "

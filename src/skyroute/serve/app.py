@@ -21,6 +21,9 @@ Endpoints (JSON, versioned under ``/v1``; the OpenAPI document is at
   answer avoid the new zones and are verified against their exact shapes
   (:mod:`skyroute.serve.zones`).
 - ``GET /healthz``, ``GET /metrics`` (Prometheus text), ``GET /`` (the web planner page).
+- With an airspace store (``store=``, ``skyroute serve --store``): the InterUSS automated-testing
+  flight_planning v1 interface at ``/flight_planning/v1`` (:mod:`skyroute.serve.routes.flight_planning`),
+  bearer-token auth when a :class:`~skyroute.serve.auth.TokenVerifier` is given.
 
 Errors are RFC 9457 problem details (:mod:`skyroute.serve.problem`): 400 malformed
 JSON, 422 invalid input (the ``errors`` member names each field), 401 missing or
@@ -35,20 +38,24 @@ blocking geometry (:func:`skyroute.route.verify.verify_route`, through
 
 from __future__ import annotations
 
+import logging
 from collections.abc import AsyncIterator, Iterable
 from contextlib import asynccontextmanager
 
 from skyroute._errors import MissingDependencyError
+from skyroute.serve.auth import TokenVerifier
 from skyroute.serve.catalog import MapCatalog, ServedMap
 from skyroute.serve.deps import API_KEY_HEADER, PlanningPool, Service, ServiceSettings
 from skyroute.serve.guard import ServiceGuard
 from skyroute.serve.handlers import add_exception_handlers
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.metrics import Metrics
+from skyroute.serve.routes import flight_planning as fp_routes
 from skyroute.serve.routes import maps as maps_routes
 from skyroute.serve.routes import ops
 from skyroute.serve.routes import routes as route_routes
 from skyroute.serve.routes import zones as zone_routes
+from skyroute.store.base import AirspaceStore
 
 try:
     from fastapi import FastAPI
@@ -56,6 +63,8 @@ except ImportError as exc:  # pragma: no cover - exercised when the extra is mis
     raise MissingDependencyError(getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve") from exc
 
 __all__ = ["API_KEY_HEADER", "create_app"]
+
+log = logging.getLogger(__name__)
 
 _DESCRIPTION = (
     "Risk-aware drone route planning over city maps. Coordinates in and out are WGS84 "
@@ -72,6 +81,8 @@ def create_app(
     api_key: str | None = None,
     cors_origins: Iterable[str] = (),
     page: bool = True,
+    store: AirspaceStore | None = None,
+    auth: TokenVerifier | None = None,
 ) -> FastAPI:
     """Build the planning service over a fixed set of maps.
 
@@ -90,6 +101,11 @@ def create_app(
         (CORS off).
     page
         Serve the web planner page at ``/`` and its static files at ``/static``.
+    store
+        The airspace store; with one, the USS interfaces are served (closed with the app).
+    auth
+        Verifies the USS interfaces' bearer tokens; None: they are open (``skyroute serve``
+        allows that only on loopback).
 
     Returns
     -------
@@ -105,12 +121,16 @@ def create_app(
     for m in catalog:
         m.warm()
     settings = ServiceSettings.from_options(limits, api_key=api_key, cors_origins=cors_origins, page=page)
-    service = Service(catalog, settings, Metrics(), PlanningPool.for_limits(settings.limits))
+    service = Service(catalog, settings, Metrics(), PlanningPool.for_limits(settings.limits), store, auth)
+    if store is not None and auth is None:
+        log.warning("the USS interfaces (%s) are served without authentication", fp_routes.PREFIX)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         yield
         service.pool.shutdown()
+        if store is not None:
+            store.close()
 
     from skyroute import __version__
 
@@ -124,6 +144,8 @@ def create_app(
     add_exception_handlers(app)
     for router in (ops.router, maps_routes.router, route_routes.router, zone_routes.router):
         app.include_router(router)
+    if store is not None:
+        app.include_router(fp_routes.router)
     if settings.page:
         app.include_router(ops.page_router)
         app.mount("/static", ops.static_files(), name="static")

@@ -28,6 +28,7 @@ from skyroute.serve.catalog import MapCatalog, ServedMap
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.metrics import Metrics
 from skyroute.serve.problem import ServiceProblem
+from skyroute.store.base import AirspaceStore
 
 try:
     from fastapi import Depends, Request
@@ -44,6 +45,7 @@ __all__ = [
     "Service",
     "ServiceSettings",
     "SettingsDep",
+    "StoreDep",
     "api_key_problem",
     "get_catalog",
     "get_limits",
@@ -51,6 +53,7 @@ __all__ = [
     "get_pool",
     "get_service",
     "get_settings",
+    "get_store",
     "served_map",
 ]
 
@@ -138,12 +141,15 @@ class PlanningPool:
 
 @dataclass(frozen=True)
 class Service:
-    """Everything a running service holds: its maps, settings, metrics and planning pool."""
+    """Everything a running service holds: its maps, settings, metrics and planning pool, and for
+    the USS interfaces the airspace store and the bearer-token verifier (None: open)."""
 
     catalog: MapCatalog
     settings: ServiceSettings
     metrics: Metrics
     pool: PlanningPool
+    store: AirspaceStore | None = None
+    auth: Any = None  # skyroute.serve.auth.TokenVerifier | None
 
 
 async def get_service(request: Request) -> Service:
@@ -177,11 +183,20 @@ async def get_pool(request: Request) -> PlanningPool:
     return (await get_service(request)).pool
 
 
+async def get_store(request: Request) -> AirspaceStore:
+    """The airspace store (a 404 problem when the service runs without one)."""
+    store = (await get_service(request)).store
+    if store is None:
+        raise ServiceProblem(404, "not-found", "this service runs without an airspace store (--store)")
+    return store
+
+
 CatalogDep = Annotated[MapCatalog, Depends(get_catalog)]
 SettingsDep = Annotated[ServiceSettings, Depends(get_settings)]
 LimitsDep = Annotated[ServiceLimits, Depends(get_limits)]
 MetricsDep = Annotated[Metrics, Depends(get_metrics)]
 PoolDep = Annotated[PlanningPool, Depends(get_pool)]
+StoreDep = Annotated[AirspaceStore, Depends(get_store)]
 
 
 def served_map(catalog: MapCatalog, map_id: str) -> ServedMap:

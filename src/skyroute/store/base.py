@@ -270,13 +270,13 @@ class AirspaceStore(ABC):
             if conflicts:
                 return AcceptResult(False, None, tuple(conflicts))
             cur.execute(self._sql("SELECT version FROM flight_plans WHERE id = :id"), {"id": plan.id})
-            row = cur.fetchone()
-            version = (int(row[0]) if row else 0) + 1
+            old = cur.fetchone()
+            version = (int(old[0]) if old else 0) + 1
             now = time.time()
             stored = _replace(plan, version=version, updated_s=now)
             if dry_run:
-                return AcceptResult(True, stored, (), created=row is None)
-            if row is not None:
+                return AcceptResult(True, stored, (), created=old is None)
+            if old is not None:
                 self._delete_volumes(cur, plan.id)
                 cur.execute(self._sql("DELETE FROM flight_plans WHERE id = :id"), {"id": plan.id})
             cur.execute(
@@ -294,10 +294,10 @@ class AirspaceStore(ABC):
             )  # fmt: skip
             for k, v in enumerate(plan.volumes):
                 (x0, y0, x1, y1), (a0, a1), (t0, t1) = v.bbox, v.altitude_w84_m, v.time_s
-                row = (plan.id, k, int(v.off_nominal), int(plan.counted(v)), plan.priority,
+                vrow = (plan.id, k, int(v.off_nominal), int(plan.counted(v)), plan.priority,
                        x0, x1, y0, y1, a0, a1, t0, t1, v.outline_json())  # fmt: skip
-                self._insert_volume(cur, dict(zip(VOLUME_COLUMNS, row, strict=True)))
-            return AcceptResult(True, stored, (), created=row is None)
+                self._insert_volume(cur, dict(zip(VOLUME_COLUMNS, vrow, strict=True)))
+            return AcceptResult(True, stored, (), created=old is None)
 
     def get(self, plan_id: str) -> FlightPlanRecord | None:
         """The stored plan ``plan_id``, or None."""
