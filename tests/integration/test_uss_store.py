@@ -19,7 +19,7 @@ from skyroute.store import AirspaceStore, FlightPlanRecord, StoredZone, Volume4,
 from skyroute.store.schema import SCHEMA_VERSION
 
 pytest.importorskip("psycopg", reason="needs the uss extra (psycopg)")
-from pg_helpers import PostgresCluster, pg_bin  # noqa: E402
+from pg_helpers import PostgresCluster, pg_bin
 
 NOW = time.time()
 

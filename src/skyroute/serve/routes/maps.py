@@ -5,11 +5,11 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from skyroute._errors import InvalidInputError, MissingDependencyError
+from skyroute.web import layers
 from skyroute.serve.catalog import ServedMap
 from skyroute.serve.deps import CatalogDep, LimitsDep, PoolDep, served_map
 from skyroute.serve.problem import ServiceProblem
 from skyroute.serve.responses import json_response
-from skyroute.web import layers
 
 try:
     from fastapi import APIRouter, Query

@@ -5,10 +5,10 @@ from __future__ import annotations
 import os
 
 from skyroute._errors import MissingDependencyError
-from skyroute.serve.deps import CatalogDep, MetricsDep, SettingsDep
-from skyroute.serve.responses import json_response
 from skyroute.web import page as web_page
 from skyroute.web.page import STATIC_DIR
+from skyroute.serve.deps import CatalogDep, MetricsDep, SettingsDep
+from skyroute.serve.responses import json_response
 
 try:
     from fastapi import APIRouter
