@@ -251,10 +251,14 @@ async def clear_area(request: Request, store: StoreDep, pool: PoolDep, who: Test
 @router.get("/user_notifications", summary="notifications shown to the user in a time range")
 async def user_notifications(
     who: Planner,
-    after: Annotated[str, Query(description="RFC 3339 start of the range")],
-    before: Annotated[str, Query(description="RFC 3339 end of the range")],
+    after: Annotated[str | None, Query(description="RFC 3339 start of the range (required)")] = None,
+    before: Annotated[str | None, Query(description="RFC 3339 end of the range (required)")] = None,
 ) -> Response:
-    problems: list[str] = []
+    problems: list[str] = [
+        f"{n}: a required query parameter" for n, v in (("after", after), ("before", before)) if v is None
+    ]
+    if problems:
+        raise ServiceProblem(400, "invalid-input", "; ".join(problems))
     t0 = parse_time({"value": after}, "after", problems)
     t1 = parse_time({"value": before}, "before", problems)
     if not problems and t1 < t0:
