@@ -23,7 +23,9 @@ Endpoints (JSON, versioned under ``/v1``; the OpenAPI document is at
 - ``GET /healthz``, ``GET /metrics`` (Prometheus text), ``GET /`` (the web planner page).
 - With an airspace store (``store=``, ``skyroute serve --store``): the InterUSS automated-testing
   flight_planning v1 interface at ``/flight_planning/v1`` (:mod:`skyroute.serve.routes.flight_planning`),
-  bearer-token auth when a :class:`~skyroute.serve.auth.TokenVerifier` is given.
+  bearer-token auth when a :class:`~skyroute.serve.auth.TokenVerifier` is given; and
+  ``POST /v1/maps/{id}/flights``: a flight deconflicted against the store, optionally submitted
+  in the same transaction as its final conflict check (:mod:`skyroute.serve.routes.flights`).
 
 Errors are RFC 9457 problem details (:mod:`skyroute.serve.problem`): 400 malformed
 JSON, 422 invalid input (the ``errors`` member names each field), 401 missing or
@@ -51,6 +53,7 @@ from skyroute.serve.handlers import add_exception_handlers
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.metrics import Metrics
 from skyroute.serve.routes import flight_planning as fp_routes
+from skyroute.serve.routes import flights as flight_routes
 from skyroute.serve.routes import maps as maps_routes
 from skyroute.serve.routes import ops
 from skyroute.serve.routes import routes as route_routes
@@ -146,6 +149,7 @@ def create_app(
         app.include_router(router)
     if store is not None:
         app.include_router(fp_routes.router)
+        app.include_router(flight_routes.router)
     if settings.page:
         app.include_router(ops.page_router)
         app.mount("/static", ops.static_files(), name="static")

@@ -1,0 +1,292 @@
+"""skyroute as a USS under load: 50 clients, 2 replicas, one PostgreSQL; figures printed.
+
+    python benchmarks/bench_uss.py [--seconds 60] [--clients 50] [--stored 10000] [--restart-at 20]
+
+Starts a throw-away PostgreSQL cluster (``initdb`` + ``postgres`` on 127.0.0.1; as root run as
+the ``postgres`` user), stores ``--stored`` flight plans in the area and time range the clients
+use, then runs two ``skyroute serve --store postgresql://...`` processes (127.0.0.1, no auth:
+loopback) and ``--clients`` threads that PUT InterUSS flight plans for ``--seconds``: half
+aimed at a few hot cells (they conflict with each other), half spread over the area; a tenth
+of the requests delete an accepted plan again. Afterwards, an independent 4D check reads every
+stored volume straight from the database and intersects all pairs with shapely (not the
+store's own test): two intersecting plans of equal priority, or a lower priority plan accepted
+after a higher one it meets, are double bookings (must be 0). Printed: requests, outcomes,
+5xx count, upsert latency p50/p99, double bookings, and with ``--restart-at`` a PostgreSQL
+restart during the run (503s while down, accepted plans lost afterwards: must be 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import http.client
+import json
+import os
+import random
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+from live_helpers import free_port  # noqa: E402
+from pg_helpers import PostgresCluster, pg_bin  # noqa: E402
+from skyroute.store import FlightPlanRecord, Volume4, open_store  # noqa: E402
+
+LON0, LAT0 = 24.90, 60.15  # [deg] south-west corner of the area
+SPAN = 0.05  # [deg] the area's side
+W = 0.001  # [deg] a plan's square side (~56 m x 111 m)
+
+
+def rfc3339(t: float) -> str:
+    return dt.datetime.fromtimestamp(t, dt.UTC).isoformat().replace("+00:00", "Z")
+
+
+def area_body(lon: float, lat: float, t0: float, t1: float, alt: tuple[float, float], priority: int) -> dict:
+    verts = [(lon, lat), (lon + W, lat), (lon + W, lat + W), (lon, lat + W)]
+    vol = {
+        "volume": {
+            "outline_polygon": {"vertices": [{"lng": x, "lat": y} for x, y in verts]},
+            "altitude_lower": {"value": alt[0], "reference": "W84", "units": "M"},
+            "altitude_upper": {"value": alt[1], "reference": "W84", "units": "M"},
+        },
+        "time_start": {"value": rfc3339(t0), "format": "RFC3339"},
+        "time_end": {"value": rfc3339(t1), "format": "RFC3339"},
+    }
+    return {
+        "flight_plan": {
+            "basic_information": {"usage_state": "Planned", "uas_state": "Nominal", "area": [vol]},
+            "astm_f3548_21": {"priority": priority},
+        },
+        "execution_style": "IfAllowed",
+        "request_id": str(uuid.uuid4()),
+    }
+
+
+def preload(dsn: str, n: int, t_base: float, rng: random.Random) -> None:
+    store = open_store(dsn)
+    t0 = time.perf_counter()
+    for i in range(n):
+        lon, lat = LON0 + rng.uniform(0, SPAN), LAT0 + rng.uniform(0, SPAN)
+        s = t_base + rng.uniform(0, 3000)
+        vol = Volume4(
+            {"polygon": [(lon, lat), (lon + W, lat), (lon + W, lat + W), (lon, lat + W)]},
+            (200.0, 260.0) if i % 2 else (rng.uniform(0, 100), rng.uniform(150, 300)),
+            (s, s + rng.uniform(120, 900)),
+        )
+        store.accept(FlightPlanRecord(f"stored-{i}", (vol,), priority=0))
+    print(f"stored plans: {store.count()} written in {time.perf_counter() - t0:.1f} s")
+    store.close()
+
+
+def start_replica(dsn: str, port: int, log: Path) -> subprocess.Popen[bytes]:
+    cmd = [
+        sys.executable,
+        "-m",
+        "skyroute",
+        "serve",
+        "--store",
+        dsn,
+        "--port",
+        str(port),
+        "--threads",
+        "8",
+        "-q",
+    ]
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    with log.open("wb") as f:
+        return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=f, env=env)
+
+
+def wait_up(port: int, deadline_s: float = 300) -> None:
+    t_end = time.monotonic() + deadline_s
+    while time.monotonic() < t_end:
+        try:
+            c = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
+            c.request("GET", "/flight_planning/v1/status")
+            if c.getresponse().status == 200:
+                return
+        except OSError:
+            pass
+        time.sleep(0.5)
+    raise RuntimeError(f"replica on port {port} did not come up")
+
+
+class Stats:
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.upsert_ms: list[float] = []
+        self.outcomes: dict[str, int] = {}
+        self.accepted: dict[str, float] = {}  # plan id -> when its acceptance was answered
+        self.deleted: set[str] = set()
+        self.status_5xx: dict[int, int] = {}
+        self.errors = 0
+
+    def add(self, key: str) -> None:
+        self.outcomes[key] = self.outcomes.get(key, 0) + 1
+
+
+def client(k: int, ports: list[int], t_stop: float, t_base: float, stats: Stats, seed: int) -> None:
+    rng = random.Random(seed)
+    port = ports[k % len(ports)]
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+    mine: list[str] = []
+    hot = [(LON0 + 0.01 * i, LAT0 + 0.01 * i) for i in range(5)]
+    while time.monotonic() < t_stop:
+        try:
+            if mine and rng.random() < 0.1:
+                pid = mine.pop(rng.randrange(len(mine)))
+                conn.request("DELETE", f"/flight_planning/v1/flight_plans/{pid}")
+                r = conn.getresponse()
+                r.read()
+                with stats.lock:
+                    if r.status == 200:
+                        stats.deleted.add(pid)
+                    if r.status >= 500:
+                        stats.status_5xx[r.status] = stats.status_5xx.get(r.status, 0) + 1
+                continue
+            if rng.random() < 0.5:
+                lon, lat = rng.choice(hot)
+                lon, lat = lon + rng.uniform(0, W / 2), lat + rng.uniform(0, W / 2)
+            else:
+                lon, lat = LON0 + rng.uniform(0, SPAN), LAT0 + rng.uniform(0, SPAN)
+            s = t_base + rng.uniform(0, 3000)
+            body = area_body(
+                lon, lat, s, s + rng.uniform(120, 900), (50.0, 120.0), 1 if rng.random() < 0.1 else 0
+            )
+            pid = f"c{k}-{uuid.uuid4().hex[:10]}"
+            t0 = time.perf_counter()
+            conn.request("PUT", f"/flight_planning/v1/flight_plans/{pid}", json.dumps(body),
+                         {"Content-Type": "application/json"})  # fmt: skip
+            r = conn.getresponse()
+            doc = json.loads(r.read() or b"null")
+            ms = (time.perf_counter() - t0) * 1000
+            with stats.lock:
+                if r.status == 200:
+                    stats.upsert_ms.append(ms)
+                    stats.add(doc["planning_result"])
+                    if doc["planning_result"] == "Completed":
+                        stats.accepted[pid] = time.time()
+                        mine.append(pid)
+                else:
+                    stats.add(f"HTTP {r.status}")
+                    if r.status >= 500:
+                        stats.status_5xx[r.status] = stats.status_5xx.get(r.status, 0) + 1
+                    if r.status == 503:
+                        time.sleep(0.2)
+        except (OSError, http.client.HTTPException):
+            with stats.lock:
+                stats.errors += 1
+            conn.close()
+            conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+            time.sleep(0.1)
+
+
+def audit(dsn: str) -> tuple[int, int, int]:
+    """(plans, volumes, double bookings) from the database, by shapely, independently of the store."""
+    import psycopg
+
+    with psycopg.connect(dsn) as c:
+        rows = c.execute(
+            "SELECT v.plan_id, p.priority, p.updated_s, v.outline, v.alt_lo, v.alt_hi, v.t0, v.t1 "
+            "FROM volumes v JOIN flight_plans p ON p.id = v.plan_id WHERE v.counted = 1"
+        ).fetchall()
+    plans = {r[0] for r in rows}
+    shapes = [shapely.Polygon(json.loads(r[3])["polygon"]) for r in rows]
+    tree = shapely.STRtree(shapes)
+    pairs = tree.query(np.array(shapes, dtype=object), predicate="intersects")
+    bad = set()
+    for i, j in pairs.T:
+        if i >= j or rows[i][0] == rows[j][0]:
+            continue
+        a, b = rows[i], rows[j]
+        if a[4] > b[5] or b[4] > a[5] or a[6] > b[7] or b[6] > a[7]:
+            continue
+        lower, higher = (a, b) if a[1] < b[1] else (b, a)
+        if a[1] == b[1] or lower[2] > higher[2]:  # equal priority, or the lower accepted later
+            bad.add(tuple(sorted((a[0], b[0]))))
+    return len(plans), len(rows), len(bad)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--clients", type=int, default=50)
+    ap.add_argument("--stored", type=int, default=10_000)
+    ap.add_argument(
+        "--restart-at", type=float, default=None, help="restart PostgreSQL this many s into the run"
+    )
+    ap.add_argument("--down-s", type=float, default=3.0, help="how long PostgreSQL stays down")
+    ap.add_argument("--seed", type=int, default=7)
+    args = ap.parse_args()
+    rng = random.Random(args.seed)
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+    t_base = time.time() + 120
+    with PostgresCluster(pg_bin()) as pg:
+        preload(pg.dsn, args.stored, t_base, rng)
+        ports = [free_port(), free_port()]
+        logs = [pg.root / f"replica{i}.log" for i in range(2)]
+        procs = [start_replica(pg.dsn, p, log) for p, log in zip(ports, logs, strict=True)]
+        try:
+            for p in ports:
+                wait_up(p)
+            stats = Stats()
+            t_stop = time.monotonic() + args.seconds
+            threads = [
+                threading.Thread(target=client, args=(k, ports, t_stop, t_base, stats, args.seed * 1000 + k))
+                for k in range(args.clients)
+            ]
+            t0 = time.monotonic()
+            for t in threads:
+                t.start()
+            if args.restart_at is not None:
+                time.sleep(args.restart_at)
+                with stats.lock:
+                    before = dict(stats.outcomes)
+                pg.stop()
+                t_down = time.monotonic()
+                time.sleep(args.down_s)
+                pg.start()
+                print(
+                    f"postgres restarted {args.restart_at:.0f} s into the run, down {time.monotonic() - t_down:.1f} s"
+                )
+            for t in threads:
+                t.join()
+            elapsed = time.monotonic() - t0
+            load = os.getloadavg()[0]
+        finally:
+            for p in procs:
+                p.terminate()
+            for p in procs:
+                p.wait(timeout=30)
+        n_plans, n_vols, double = audit(pg.dsn)
+        store = open_store(pg.dsn)
+        alive = set(stats.accepted) - stats.deleted
+        lost = sum(1 for pid in alive if store.get(pid) is None)
+        store.close()
+    ms = np.array(stats.upsert_ms)
+    n = sum(stats.outcomes.values()) + len(stats.deleted)
+    print(f"run: {args.clients} clients, 2 replicas, {elapsed:.1f} s, load average {load:.2f} at the end")
+    print(f"requests answered: {n} ({n / elapsed:.0f}/s); outcomes: {dict(sorted(stats.outcomes.items()))}; "
+          f"deletes: {len(stats.deleted)}; connection errors: {stats.errors}")  # fmt: skip
+    print(f"5xx other than 503: {sum(v for k, v in stats.status_5xx.items() if k != 503)}; "
+          f"503: {stats.status_5xx.get(503, 0)}")  # fmt: skip
+    if len(ms):
+        print(f"upsert latency (200 answers): p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms, "
+              f"max {ms.max():.1f} ms")  # fmt: skip
+    print(
+        f"store after: {n_plans} plans, {n_vols} counted volumes; double bookings (independent 4D check): {double}"
+    )
+    print(f"accepted and not deleted: {len(alive)}; lost: {lost}")
+    if args.restart_at is not None:
+        print(f"outcomes before the restart: {before}")
+
+
+if __name__ == "__main__":
+    main()
