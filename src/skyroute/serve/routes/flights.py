@@ -222,6 +222,6 @@ async def plan_flight(
     except InvalidInputError as exc:
         field = getattr(exc, "field", None)
         raise ServiceProblem(
-            422, "invalid-input", str(exc), errors=[(field, str(exc))] if field else None
+            422, "invalid-input", str(exc), errors=[(field, str(exc))] if field else ()
         ) from exc
     return json_response(feature, media_type="application/geo+json", status=201 if body.submit else 200)
