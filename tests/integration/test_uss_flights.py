@@ -100,8 +100,7 @@ def test_submitted_flight_is_stored_and_blocks_others(live: tuple[str, Path], se
         f"{url}/v1/maps/small/flights",
         {**flight, "flight_plan_id": "own-3", "submit": True, "depart_within_s": 3600},
     )
-    assert (status == 201 and later["properties"]["delay_s"] > 0) or later["properties"][
-        "strategy"
-    ] != "none", later
+    props = later["properties"]
+    assert status == 201 and props["strategy"] != "none" and props["version"] == 1, later
     status, bad = post(f"{url}/v1/maps/small/flights", {**flight, "depart": "tomorrow"})
     assert status == 422 and bad["errors"][0]["field"] == "depart", bad
