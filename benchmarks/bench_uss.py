@@ -1,10 +1,11 @@
 """skyroute as a USS under load: 50 clients, 2 replicas, one PostgreSQL; figures printed.
 
     python benchmarks/bench_uss.py [--seconds 60] [--clients 50] [--stored 10000] [--restart-at 20]
+                                   [--lock advisory|serializable]
 
 Starts a throw-away PostgreSQL cluster (``initdb`` + ``postgres`` on 127.0.0.1; as root run as
-the ``postgres`` user), stores ``--stored`` flight plans in the area and time range the clients
-use, then runs two ``skyroute serve --store postgresql://...`` processes (127.0.0.1, no auth:
+the ``postgres`` user), stores ``--stored`` flight plans (a grid of squares, none meeting another) in the area and
+time range the clients use (half of them in the clients' altitude band), then runs two ``skyroute serve --store postgresql://...`` processes (127.0.0.1, no auth:
 loopback) and ``--clients`` threads that PUT InterUSS flight plans for ``--seconds``: half
 aimed at a few hot cells (they conflict with each other), half spread over the area; a tenth
 of the requests delete an accepted plan again. Afterwards, an independent 4D check reads every
@@ -21,6 +22,7 @@ import argparse
 import datetime as dt
 import http.client
 import json
+import math
 import os
 import random
 import subprocess
@@ -72,11 +74,14 @@ def area_body(lon: float, lat: float, t0: float, t1: float, alt: tuple[float, fl
 def preload(dsn: str, n: int, t_base: float, rng: random.Random) -> None:
     store = open_store(dsn)
     t0 = time.perf_counter()
+    side = math.ceil(math.sqrt(n))
+    step = SPAN / side  # [deg] a grid over the area: the stored plans never meet each other
+    w = 0.8 * step
     for i in range(n):
-        lon, lat = LON0 + rng.uniform(0, SPAN), LAT0 + rng.uniform(0, SPAN)
+        lon, lat = LON0 + step * (i % side), LAT0 + step * (i // side)
         s = t_base + rng.uniform(0, 3000)
         vol = Volume4(
-            {"polygon": [(lon, lat), (lon + W, lat), (lon + W, lat + W), (lon, lat + W)]},
+            {"polygon": [(lon, lat), (lon + w, lat), (lon + w, lat + w), (lon, lat + w)]},
             (200.0, 260.0) if i % 2 else (rng.uniform(0, 100), rng.uniform(150, 300)),
             (s, s + rng.uniform(120, 900)),
         )
@@ -224,6 +229,12 @@ def main() -> None:
     )
     ap.add_argument("--down-s", type=float, default=3.0, help="how long PostgreSQL stays down")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument(
+        "--lock",
+        choices=["advisory", "serializable"],
+        default="advisory",
+        help="how the PostgreSQL store makes accepts exclusive (default advisory locks)",
+    )
     args = ap.parse_args()
     rng = random.Random(args.seed)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
@@ -232,7 +243,9 @@ def main() -> None:
         preload(pg.dsn, args.stored, t_base, rng)
         ports = [free_port(), free_port()]
         logs = [pg.root / f"replica{i}.log" for i in range(2)]
-        procs = [start_replica(pg.dsn, p, log) for p, log in zip(ports, logs, strict=True)]
+        url = pg.dsn + ("?skyroute_lock=serializable" if args.lock == "serializable" else "")
+        print(f"store: PostgreSQL, accepts made exclusive by {args.lock}")
+        procs = [start_replica(url, p, log) for p, log in zip(ports, logs, strict=True)]
         try:
             for p in ports:
                 wait_up(p)

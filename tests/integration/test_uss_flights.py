@@ -102,5 +102,10 @@ def test_submitted_flight_is_stored_and_blocks_others(live: tuple[str, Path], se
     )
     props = later["properties"]
     assert status == 201 and props["strategy"] != "none" and props["version"] == 1, later
+    with urllib.request.urlopen(f"{url}/v1/maps/small/intents", timeout=60) as r:
+        intents = json.loads(r.read())
+    from skyroute.airspace.intent import read_intents
+
+    assert {i.id for i in read_intents(intents).intents} == {"own-1", "own-3"}  # part 1 reads them
     status, bad = post(f"{url}/v1/maps/small/flights", {**flight, "depart": "tomorrow"})
     assert status == 422 and bad["errors"][0]["field"] == "depart", bad

@@ -43,7 +43,7 @@ def postgres() -> Iterator[PostgresCluster]:
 _db_counter = iter(range(10_000))
 
 
-@pytest.fixture(params=["sqlite", "postgresql"])
+@pytest.fixture(params=["sqlite", "postgresql", "postgresql-serializable"])
 def opener(request: pytest.FixtureRequest, tmp_path: Path) -> Callable[[], AirspaceStore]:
     """Opens stores on one fresh database (call twice: two replicas)."""
     if request.param == "sqlite":
@@ -56,6 +56,8 @@ def opener(request: pytest.FixtureRequest, tmp_path: Path) -> Callable[[], Airsp
         with psycopg.connect(pg.dsn, autocommit=True) as c:
             c.execute(f"CREATE DATABASE {name}")
         url = pg.dsn.rsplit("/", 1)[0] + f"/{name}"
+        if request.param == "postgresql-serializable":
+            url += "?skyroute_lock=serializable"  # the second design: SERIALIZABLE, retried
     opened: list[AirspaceStore] = []
 
     def open_one() -> AirspaceStore:

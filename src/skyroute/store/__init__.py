@@ -33,7 +33,9 @@ __all__ = [
 
 def open_store(url: str) -> AirspaceStore:
     """The store at ``url``: ``sqlite:///relative.db``, ``sqlite:////abs/path.db``, a plain file
-    path (SQLite), or ``postgresql://user@host:port/db`` (``postgres://`` too).
+    path (SQLite), or ``postgresql://user@host:port/db`` (``postgres://`` too; the extra query
+    parameter ``skyroute_lock=serializable`` picks the SERIALIZABLE design instead of advisory
+    locks, :class:`~skyroute.store.postgres.PostgresStore`).
 
     Raises
     ------
@@ -61,7 +63,11 @@ def open_store(url: str) -> AirspaceStore:
     if url.startswith(("postgresql://", "postgres://")):
         from skyroute.store.postgres import PostgresStore
 
-        return PostgresStore(url)
+        base, _, query = url.partition("?")
+        params = [p for p in query.split("&") if p]
+        lock = [p.split("=", 1)[1] for p in params if p.startswith("skyroute_lock=")]
+        rest = "&".join(p for p in params if not p.startswith("skyroute_lock="))
+        return PostgresStore(base + (f"?{rest}" if rest else ""), lock=lock[-1] if lock else "advisory")
     if url.startswith("sqlite:///"):
         path = url[len("sqlite:///") :]
     elif "://" in url:

@@ -27,13 +27,15 @@ import hashlib
 import logging
 import math
 import queue
+import random
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from skyroute._errors import MissingDependencyError, StoreUnavailableError
-from skyroute.store.base import VOLUME_COLUMNS, AirspaceStore, FlightPlanRecord
+from skyroute._errors import InvalidInputError, MissingDependencyError, StoreUnavailableError
+from skyroute.store.base import VOLUME_COLUMNS, AcceptResult, AirspaceStore, FlightPlanRecord
 from skyroute.store.schema import MIGRATIONS
 
 try:
@@ -43,7 +45,7 @@ except ImportError as exc:  # pragma: no cover - exercised when the extra is mis
         getattr(exc, "name", None) or "psycopg", "uss", "the PostgreSQL store"
     ) from exc
 
-__all__ = ["CELL_DEG", "CELL_S", "MAX_CELLS", "PostgresStore", "lock_keys"]
+__all__ = ["CELL_DEG", "CELL_S", "LOCK_MODES", "MAX_CELLS", "PostgresStore", "lock_keys"]
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +58,9 @@ MAX_CELLS = 256
 _GLOBAL_KEY = 0x5C7_0000_0001
 _MIGRATION_KEY = 0x5C7_0000_0002
 _CONNECT_TIMEOUT_S = 5
+_MAX_RETRIES = 50
+LOCK_MODES = ("advisory", "serializable")
+"""How accepts exclude each other (see :class:`PostgresStore`)."""
 
 _CANDIDATES = """SELECT plan_id, priority, off_nominal, outline, alt_lo, alt_hi, t0, t1 FROM volumes
 WHERE area && box(point(:minx, :miny), point(:maxx, :maxy))
@@ -96,6 +101,10 @@ class PostgresStore(AirspaceStore):
         A libpq connection string or ``postgresql://`` URL.
     pool_size
         Connections kept open (default 8).
+    lock
+        ``"advisory"`` (default: cell locks, see the module notes) or ``"serializable"``
+        (``SERIALIZABLE`` transactions without locks, retried on serialization failures: the
+        design the benchmark compares against).
 
     Raises
     ------
@@ -106,8 +115,12 @@ class PostgresStore(AirspaceStore):
     backend = "postgresql"
     placeholder = "%s"
 
-    def __init__(self, dsn: str, *, pool_size: int = 8) -> None:
+    def __init__(self, dsn: str, *, pool_size: int = 8, lock: str = "advisory") -> None:
+        if lock not in LOCK_MODES:
+            raise InvalidInputError(f"lock must be one of {', '.join(LOCK_MODES)}, got {lock!r}")
         self.dsn = dsn
+        self.lock = lock
+        self.retries = 0  # serialization failures retried (lock="serializable")
         self._idle: queue.LifoQueue[Any] = queue.LifoQueue()
         self._slots = threading.BoundedSemaphore(pool_size)
         with self._begin() as cur:
@@ -147,13 +160,15 @@ class PostgresStore(AirspaceStore):
 
     @contextmanager
     def _begin(
-        self, keys: list[int] | None = None, *, exclusive: bool = False, write: bool = True
+        self, keys: list[int] | None = None, *, exclusive: bool = False, serializable: bool = False
     ) -> Iterator[Any]:
         with self._slots:
             conn = self._connect()
             ok = False
             try:
                 with conn.transaction(), conn.cursor() as cur:
+                    if serializable:
+                        cur.execute("SET TRANSACTION ISOLATION LEVEL SERIALIZABLE")
                     if keys is not None:
                         lock = "pg_advisory_xact_lock" if exclusive else "pg_advisory_xact_lock_shared"
                         cur.execute(f"SELECT {lock}(%s)", (_GLOBAL_KEY,))
@@ -161,6 +176,8 @@ class PostgresStore(AirspaceStore):
                             cur.execute("SELECT pg_advisory_xact_lock(%s)", (k,))
                     yield cur
                 ok = True
+            except psycopg.errors.SerializationFailure:
+                raise
             except psycopg.OperationalError as exc:
                 raise StoreUnavailableError(
                     f"store {self._safe_dsn()}: {exc}".strip(), backend="postgresql"
@@ -174,12 +191,27 @@ class PostgresStore(AirspaceStore):
                     conn.close()
 
     def _transaction(self, plan: FlightPlanRecord | None = None, *, plan_id: str | None = None) -> Any:
+        if plan is not None and self.lock == "serializable":
+            return self._begin(None, serializable=True)
         if plan is not None:
             keys, exclusive = lock_keys(plan)
             return self._begin(keys, exclusive=exclusive)
         if plan_id is not None:
             return self._begin([_key("plan", plan_id)])
         return self._begin([], exclusive=True)  # deletes of many plans: everyone waits
+
+    def accept(self, plan: FlightPlanRecord, *, dry_run: bool = False) -> AcceptResult:
+        if self.lock != "serializable":
+            return super().accept(plan, dry_run=dry_run)
+        for attempt in range(_MAX_RETRIES):
+            try:
+                return super().accept(plan, dry_run=dry_run)
+            except psycopg.errors.SerializationFailure:
+                self.retries += 1
+                time.sleep(random.uniform(0, 0.002 * 2 ** min(attempt, 6)))  # [s] jittered back-off
+        raise StoreUnavailableError(
+            f"store {self._safe_dsn()}: {_MAX_RETRIES} serialization failures in a row", backend="postgresql"
+        )
 
     def _reader(self) -> Any:
         return self._begin(None)

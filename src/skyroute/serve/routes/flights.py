@@ -1,4 +1,9 @@
-"""skyroute's own USS endpoint: ``POST /v1/maps/{map_id}/flights`` plans a deconflicted flight.
+"""skyroute's own USS endpoints: ``POST /v1/maps/{map_id}/flights`` plans a deconflicted flight;
+``GET /v1/maps/{map_id}/intents`` lists the stored intents over the map.
+
+``GET /v1/maps/{map_id}/intents?time_start=&time_end=`` (RFC 3339, default now .. now + 6 h):
+the stored plans with a volume over the map's extent in that window, as a JSON array of F3548
+``OperationalIntent`` objects (what ``--intents FILE`` reads; the web planner can draw them).
 
 The body names ``from`` and ``to`` (WGS84 [lon, lat]), ``ground_wgs84_m`` (the ground's height
 above the WGS84 ellipsoid [m]: F3548 altitudes are W84), and optionally ``depart`` (RFC 3339,
@@ -38,16 +43,16 @@ from skyroute.serve.deps import CatalogDep, PoolDep, StoreDep, served_map
 from skyroute.serve.problem import ServiceProblem
 from skyroute.serve.responses import json_response
 from skyroute.serve.routes.flight_planning import store_problem
-from skyroute.store import FlightPlanRecord, Volume4, format_rfc3339, parse_volumes
+from skyroute.store import FlightPlanRecord, Volume4, format_rfc3339, parse_time, parse_volumes
 
 try:
-    from fastapi import APIRouter, Request
+    from fastapi import APIRouter, Query, Request
     from fastapi.responses import Response
     from pydantic import BaseModel, ConfigDict, Field
 except ImportError as exc:  # pragma: no cover - exercised when the extra is missing
     raise MissingDependencyError(getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve") from exc
 
-__all__ = ["MAX_REPLANS", "FlightRequest", "router"]
+__all__ = ["MAX_REPLANS", "FlightRequest", "router", "stored_intents"]
 
 log = logging.getLogger(__name__)
 
@@ -225,3 +230,30 @@ async def plan_flight(
             422, "invalid-input", str(exc), errors=[(field, str(exc))] if field else ()
         ) from exc
     return json_response(feature, media_type="application/geo+json", status=201 if body.submit else 200)
+
+
+@router.get("/v1/maps/{map_id}/intents", tags=["flights"], summary="stored operational intents over the map")
+async def stored_intents(
+    map_id: str,
+    catalog: CatalogDep,
+    store: StoreDep,
+    pool: PoolDep,
+    time_start: Annotated[str | None, Query(description="RFC 3339 (default now)")] = None,
+    time_end: Annotated[str | None, Query(description="RFC 3339 (default time_start + 6 h)")] = None,
+) -> Response:
+    m = served_map(catalog, map_id)
+    now = dt.datetime.now(dt.UTC).timestamp()
+    problems: list[str] = []
+    t0 = parse_time({"value": time_start}, "time_start", problems) if time_start else now
+    t1 = parse_time({"value": time_end}, "time_end", problems) if time_end else t0 + _HORIZON_S
+    if not problems and not t0 < t1:
+        problems.append("time_end: must be after time_start")
+    if problems:
+        raise ServiceProblem(
+            422, "invalid-input", "; ".join(problems), errors=[(p.split(":")[0], p) for p in problems]
+        )
+    try:
+        records = await pool.run(store.query, _area(m, t0, t1))
+    except StoreUnavailableError as exc:
+        raise store_problem(exc) from exc
+    return json_response([r.to_intent() for r in records])
