@@ -185,9 +185,10 @@ def client(k: int, ports: list[int], t_stop: float, t_base: float, stats: Stats,
                         stats.status_5xx[r.status] = stats.status_5xx.get(r.status, 0) + 1
                     if r.status == 503:
                         time.sleep(0.2)
-        except (OSError, http.client.HTTPException):
+        except (OSError, http.client.HTTPException) as exc:
             with stats.lock:
                 stats.errors += 1
+                stats.add(f"client error {type(exc).__name__}")
             conn.close()
             conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
             time.sleep(0.1)

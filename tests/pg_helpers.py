@@ -11,6 +11,7 @@ import glob
 import os
 import pwd
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -90,7 +91,7 @@ class PostgresCluster:
 
     def stop(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()  # smart shutdown would wait for clients: use fast (SIGINT)
+            self.proc.send_signal(signal.SIGINT)  # fast shutdown (SIGTERM, smart, waits for clients)
             try:
                 self.proc.wait(timeout=30)
             except subprocess.TimeoutExpired:
