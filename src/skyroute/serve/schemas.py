@@ -8,7 +8,7 @@ routers (:mod:`skyroute.serve.routes`), described in the document by the
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from skyroute._errors import MissingDependencyError
 from skyroute.serve.catalog import DEFAULT_RISK_WEIGHT
@@ -25,6 +25,8 @@ __all__ = [
     "Lat",
     "Lon",
     "LonLat",
+    "RouteExport",
+    "RouteGeometry",
     "RoutePair",
     "RouteRequest",
 ]
@@ -94,6 +96,23 @@ class BatchRequest(BaseModel):
     risk_weight: float | None = _WEIGHT
     snap_m: float | None = _SNAP
     suboptimality: float | None = _SUBOPT
+
+
+class RouteGeometry(BaseModel):
+    """A route's GeoJSON LineString (WGS84 [lon, lat] degrees; a third coordinate is ignored)."""
+
+    type: Literal["LineString"]
+    coordinates: list[Annotated[list[float], Field(min_length=2, max_length=3)]] = Field(
+        min_length=2, max_length=20_000
+    )
+
+
+class RouteExport(BaseModel):
+    """A route as the service returned it (a GeoJSON Feature), to be written as a file."""
+
+    type: Literal["Feature"]
+    geometry: RouteGeometry
+    properties: dict[str, Any] = Field(default_factory=dict)
 
 
 ROUTE_RESPONSES: dict[int | str, dict[str, Any]] = {

@@ -8,16 +8,21 @@ verified against the map's exact blocking geometry
 from __future__ import annotations
 
 import logging
+import math
 import time
+from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
+import numpy as np
+
 from skyroute._errors import InvalidInputError, MissingDependencyError, NoRouteError
-from skyroute.serve.catalog import DEFAULT_RISK_WEIGHT, PointError, RouteVerificationError
+from skyroute.serve.catalog import DEFAULT_RISK_WEIGHT, PlannedRoute, PointError, RouteVerificationError
 from skyroute.serve.deps import CatalogDep, LimitsDep, MetricsDep, PoolDep, served_map
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.problem import ServiceProblem, problem_body
 from skyroute.serve.responses import export_response, json_response
-from skyroute.serve.schemas import ROUTE_RESPONSES, BatchRequest, RoutePair, RouteRequest
+from skyroute.serve.schemas import ROUTE_RESPONSES, BatchRequest, RouteExport, RoutePair, RouteRequest
+from skyroute.serve.wording import risk_profile, route_points, user_message
 
 try:
     from fastapi import APIRouter, Query
@@ -26,6 +31,13 @@ except ImportError as exc:  # pragma: no cover - exercised when the extra is mis
     raise MissingDependencyError(getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve") from exc
 
 __all__ = ["plan_problem", "router"]
+
+_EXPORT_PROPERTIES = (
+    "name", "map", "altitude_m", "length_m", "peak_risk", "cumulative_risk", "min_clearance_m",
+    "flight_time_s", "cruise_speed_m_s", "waypoints", "risk_weight", "verified", "airspace_version",
+    "planner",
+)  # fmt: skip
+"""The route properties an export file carries (scalars the service wrote)."""
 
 log = logging.getLogger(__name__)
 
@@ -49,17 +61,77 @@ async def plan_route(
     weight, snap, sub = _options(limits, body)
     pts, names = _points(body, limits)
     t0 = time.perf_counter()
-    try:
-        route = await pool.run(
-            lambda: m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
+
+    def work() -> tuple[Any, dict[str, Any] | None]:
+        route = m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
+        if format != "geojson":
+            return route, None
+        feat = route.feature()
+        feat["properties"]["points"] = route_points(
+            pts, names, route.waypoints_lonlat, route.waypoints_m, m.geo.to_local
         )
+        view = m.view()
+        feat["properties"]["risk_profile"] = risk_profile(
+            route.waypoints_m, view.field, view.metrics_map(m.geo), m.geo.to_lonlat
+        )
+        return route, feat
+
+    try:
+        route, feat = await pool.run(work)
     except Exception as exc:
-        problem = plan_problem(exc)
+        problem = plan_problem(exc, names=names, altitude_m=m.altitude_m)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
         raise problem from exc
     metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
-    if format == "geojson":
-        return json_response(route.feature(), media_type="application/geo+json")
+    if feat is not None:
+        return json_response(feat, media_type="application/geo+json")
+    return export_response(route, format)
+
+
+@router.post(
+    "/v1/maps/{map_id}/routes:export",
+    tags=["routes"],
+    summary="a route the service planned, as a file (verified again; no new plan)",
+    responses=ROUTE_RESPONSES,
+)
+async def export_route(
+    map_id: str,
+    body: RouteExport,
+    catalog: CatalogDep,
+    pool: PoolDep,
+    format: Annotated[Literal["plan", "kml", "gpx"], Query(description="file format")] = "plan",
+) -> Response:
+    """The route of ``body`` (a GeoJSON LineString Feature, WGS84 [lon, lat]) written as ``format``.
+
+    The waypoints are checked against the map's exact blocking geometry and live
+    zones first (a route that fails is refused with a 422 naming ``geometry``),
+    so the file is the route the page shows, verified, and never a new plan.
+    """
+    m = served_map(catalog, map_id)
+    coords = [(float(c[0]), float(c[1])) for c in body.geometry.coordinates]
+    props = {
+        k: body.properties[k]
+        for k in _EXPORT_PROPERTIES
+        if isinstance(body.properties.get(k), str | int | float | bool)
+    }
+
+    def work() -> PlannedRoute:
+        lonlat = np.asarray(coords, dtype=np.float64)
+        for i, ll in enumerate(coords):
+            m.to_local(ll, f"geometry.coordinates.{i}")
+        way = np.asarray(m.geo.to_local(lonlat), dtype=np.float64)
+        m.verify(way)
+        props["map"] = m.map_id
+        alt = m.altitude_m
+        return PlannedRoute(waypoints_m=way, waypoints_lonlat=lonlat, altitude_m=alt, properties=props)
+
+    try:
+        route = await pool.run(work)
+    except PointError as exc:
+        raise ServiceProblem(422, "invalid-input", str(exc), errors=[(exc.field, exc.message)]) from exc
+    except RouteVerificationError as exc:
+        msg = "this route touches a building or a no-fly zone of the map as it is now: plan it again"
+        raise ServiceProblem(422, "invalid-input", f"geometry: {msg}", errors=[("geometry", msg)]) from exc
     return export_response(route, format)
 
 
@@ -90,7 +162,7 @@ async def plan_batch(
                 metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
                 out.append({"index": i, "status": 200, "route": feat})
             except Exception as exc:
-                p = plan_problem(exc)
+                p = plan_problem(exc, names=names, altitude_m=m.altitude_m)
                 metrics.observe_plan(m.map_id, p.code, time.perf_counter() - t0)
                 pb = problem_body(p.status, p.code, p.detail, errors=p.errors)
                 out.append({"index": i, "status": p.status, "problem": pb})
@@ -103,12 +175,21 @@ async def plan_batch(
     )
 
 
-def plan_problem(exc: Exception) -> ServiceProblem:
-    """The problem-details error of a planning failure (logged when unexpected: a 500)."""
+def plan_problem(
+    exc: Exception, *, names: Sequence[str] = ("from", "to"), altitude_m: float = math.nan
+) -> ServiceProblem:
+    """The problem-details error of a planning failure (logged when unexpected: a 500).
+
+    Point and no-route errors are told in the user's words
+    (:func:`skyroute.serve.wording.user_message`): which point (A, B, via 1),
+    what is wrong and what to do; ``errors[].field`` still names the request field.
+    """
     if isinstance(exc, PointError):
-        return ServiceProblem(422, "invalid-input", str(exc), errors=[(exc.field, exc.message)])
+        msg = user_message(exc, exc.field, names, altitude_m)
+        return ServiceProblem(422, "invalid-input", msg, errors=[(exc.field, msg)])
     if isinstance(exc, NoRouteError):
-        return ServiceProblem(409, "no-route", str(exc))
+        log.info("no route: %s", exc)
+        return ServiceProblem(409, "no-route", user_message(exc, None, names, altitude_m))
     if isinstance(exc, RouteVerificationError):
         return ServiceProblem(500, "route-failed-verification", str(exc))
     if isinstance(exc, InvalidInputError):
