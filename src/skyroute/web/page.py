@@ -5,7 +5,8 @@ over the vendored MapLibre GL JS (``static/vendor/maplibre-gl``, BSD-3-Clause,
 version in ``VERSION.md``). It never loads anything from another host: the
 service page links the package's static files, the file page (``skyroute
 view``) inlines them together with the map data. No online tile layer is
-drawn; the background is a plain colour.
+drawn: the basemap (streets, water, parks, names) is a GeoJSON layer from
+:mod:`skyroute.web.basemap`, served by ``GET /v1/maps/{id}/basemap`` or inlined.
 
 Map data travel in one ``<script type="application/json" id="skyroute-data">``
 block, with ``<``, ``>`` and ``&`` escaped, so no property (a building named
@@ -28,7 +29,7 @@ import numpy as np
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.web import layers
 
-__all__ = ["STATIC_DIR", "STATIC_FILES", "file_page", "page_html", "service_page"]
+__all__ = ["STATIC_DIR", "STATIC_FILES", "display_name", "file_page", "page_html", "service_page"]
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 """The folder of the page's static files (``skyroute/web/static``; the service serves it at ``/static``)."""
@@ -90,6 +91,12 @@ def page_html(config: Mapping[str, Any], *, title: str, inline: bool) -> str:
     return re.sub("@@[A-Z]+@@", lambda m: parts[m.group(0)], template)
 
 
+def display_name(name: str) -> str:
+    """A map's name for people: ``helsinki_center`` -> ``Helsinki center``."""
+    text = re.sub(r"[_-]+", " ", str(name)).strip()
+    return text[:1].upper() + text[1:] if text else "skyroute planner"
+
+
 def _map_entry(served: Any) -> dict[str, Any]:
     info = served.info()
     info["height_legend"] = served.height_legend()
@@ -100,7 +107,7 @@ def service_page(catalog: Iterable[Any], *, api_key_required: bool) -> str:
     """The page the service shows at ``/`` (links ``/static``; layers come from the API)."""
     maps = [_map_entry(m) for m in catalog]
     config = {"mode": "service", "api": "/v1", "maps": maps, "apiKeyRequired": bool(api_key_required)}
-    title = maps[0]["name"] if len(maps) == 1 else "skyroute planner"
+    title = display_name(maps[0]["name"]) if len(maps) == 1 else "skyroute planner"
     return page_html(config, title=str(title), inline=False)
 
 
@@ -112,6 +119,7 @@ def file_page(
     cells: bool = True,
     georeferenced: bool = True,
     cells_note: str | None = None,
+    basemap: Mapping[str, Any] | None = None,
 ) -> str:
     """One self-contained page of a map, its cells and routes (``skyroute view``).
 
@@ -133,6 +141,9 @@ def file_page(
         shows no longitude/latitude and no OpenStreetMap attribution).
     cells_note
         Shown in the legend (e.g. why the cells layer is left out).
+    basemap
+        Streets, water, parks and places drawn under the buildings (a GeoJSON
+        FeatureCollection, :mod:`skyroute.web.basemap`); None for none.
     """
     entry = _map_entry(served)
     entry["georeferenced"] = bool(georeferenced)
@@ -155,8 +166,9 @@ def file_page(
             entry["id"]: {
                 "buildings": served.buildings(),
                 "cells": served.cells_compact() if cells else None,
+                "basemap": dict(basemap) if basemap and basemap.get("features") else None,
             }
         },
         "routes": feats,
     }
-    return page_html(config, title=str(title or entry["name"]), inline=True)
+    return page_html(config, title=str(title or display_name(entry["name"])), inline=True)

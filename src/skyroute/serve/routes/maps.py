@@ -5,11 +5,12 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from skyroute._errors import InvalidInputError, MissingDependencyError
-from skyroute.web import layers
 from skyroute.serve.catalog import ServedMap
 from skyroute.serve.deps import CatalogDep, LimitsDep, PoolDep, served_map
 from skyroute.serve.problem import ServiceProblem
 from skyroute.serve.responses import json_response
+from skyroute.web import basemap as web_basemap
+from skyroute.web import layers
 
 try:
     from fastapi import APIRouter, Query
@@ -32,6 +33,22 @@ async def list_maps(catalog: CatalogDep) -> Response:
 async def buildings(map_id: str, catalog: CatalogDep, pool: PoolDep) -> Response:
     m = served_map(catalog, map_id)
     doc = await pool.run(m.buildings)
+    return json_response(doc, media_type="application/geo+json")
+
+
+@router.get(
+    "/v1/maps/{map_id}/basemap", tags=["maps"], summary="streets, water, parks, places (GeoJSON, lon/lat)"
+)
+async def basemap(map_id: str, catalog: CatalogDep, pool: PoolDep) -> Response:
+    """The offline basemap the page draws under the buildings (:mod:`skyroute.web.basemap`).
+
+    The embedded map's committed basemap, an OpenStreetMap file's own streets,
+    water, parks and places, or an empty FeatureCollection for other formats.
+    """
+    m = served_map(catalog, map_id)
+    source = getattr(m.geo, "source", None)
+    extent = tuple(float(v) for v in m.info()["extent"])
+    doc = await pool.run(lambda: web_basemap.cached_basemap(None if source is None else str(source), extent))
     return json_response(doc, media_type="application/geo+json")
 
 

@@ -133,7 +133,6 @@
   var padLon = (ext[2] - ext[0]) * 1.5, padLat = (ext[3] - ext[1]) * 1.5;
   var style = { version: 8, sources: {},
                 layers: [{ id: "background", type: "background", paint: { "background-color": "#f2f1ee" } }] };
-  if (cfg.glyphs) { style.glyphs = cfg.glyphs; }
   var map = new maplibregl.Map({
     container: "map", style: style, bounds: [[ext[0], ext[1]], [ext[2], ext[3]]],
     fitBoundsOptions: { padding: panelPadding() },
@@ -168,16 +167,37 @@
     map.addLayer({ id: "basemap-street", type: "line", source: "basemap", filter: ["==", kind, "street"],
                    layout: { "line-join": "round", "line-cap": "round" },
                    paint: { "line-color": "#ffffff", "line-width": ["case", ["get", "major"], 7, 3.5] } });
-    if (cfg.glyphs) {
-      map.addLayer({ id: "basemap-street-label", type: "symbol", source: "basemap",
-                     filter: ["all", ["==", kind, "street"], ["has", "name"]],
-                     layout: { "symbol-placement": "line", "text-field": ["get", "name"], "text-size": 11,
-                               "text-font": ["Open Sans Regular"] },
-                     paint: { "text-color": "#555", "text-halo-color": "#fff", "text-halo-width": 1.2 } });
-      map.addLayer({ id: "basemap-place-label", type: "symbol", source: "basemap", filter: ["==", kind, "place"],
-                     layout: { "text-field": ["get", "name"], "text-size": 13, "text-font": ["Open Sans Regular"] },
-                     paint: { "text-color": "#333", "text-halo-color": "#fff", "text-halo-width": 1.5 } });
-    }
+    labelMarkers(bm);
+  }
+  // names as HTML labels (no glyph server: MapLibre's text layers need one): places always,
+  // one label per street name at its longest piece, shown from zoom 16
+  var labels = [];
+  function labelMarkers(bm) {
+    var best = {};
+    bm.features.forEach(function (f) {
+      var p = f.properties;
+      if (p.kind === "place" && p.name) {
+        labels.push({ at: f.geometry.coordinates, name: p.name, cls: "basemap-label basemap-place", minZoom: 0 });
+      } else if (p.kind === "street" && p.name && f.geometry.type === "LineString") {
+        var c = f.geometry.coordinates, len = 0;
+        for (var i = 1; i < c.length; i++) { len += metresBetween(c[i - 1], c[i]); }
+        if (!best[p.name] || best[p.name].len < len) { best[p.name] = { len: len, at: c[Math.floor(c.length / 2)] }; }
+      }
+    });
+    Object.keys(best).forEach(function (name) {
+      if (best[name].len > 40) { labels.push({ at: best[name].at, name: name, cls: "basemap-label basemap-street-name", minZoom: 16 }); }
+    });
+    labels.forEach(function (l) {
+      l.marker = new maplibregl.Marker({ element: el("div", { "class": l.cls, "aria-hidden": "true" }, l.name) })
+        .setLngLat(l.at).addTo(map);
+    });
+    var update = function () {
+      var z = map.getZoom(), on = !map.getLayer("basemap-street") || map.getLayoutProperty("basemap-street", "visibility") !== "none";
+      labels.forEach(function (l) { l.marker.getElement().hidden = !on || z < l.minZoom; });
+    };
+    map.on("zoomend", update);
+    map.on("styledata", update);
+    update();
   }
   function addLayers(buildings, cells, basemap) {
     addBasemap(basemap);
@@ -618,8 +638,7 @@
 
   // -- panel: layers, legend, collapse --------------------------------------------------------------
   var LAYER_GROUPS = {
-    basemap: ["basemap-water", "basemap-park", "basemap-waterway", "basemap-street-casing", "basemap-street",
-              "basemap-street-label", "basemap-place-label"],
+    basemap: ["basemap-water", "basemap-park", "basemap-waterway", "basemap-street-casing", "basemap-street"],
     cells: ["cells-fill"], buildings: ["buildings-fill", "buildings-line", "buildings-blocking"],
     routes: ["routes-casing", "routes-line", "routes-risk", "routes-hit"]
   };
@@ -754,9 +773,7 @@
     facts.push(info.buildings.toLocaleString("en") + " buildings");
     if (!GEO) { facts.push("local metres (no geographic reference)"); }
     $("subtitle").textContent = facts.join(" · ");
-    var title = cfg.title || prettyName(info.name);
-    $("title").textContent = title;
-    document.title = title + " – skyroute";
+    if (SERVICE) { $("title").textContent = prettyName(info.name); document.title = prettyName(info.name) + " – skyroute"; }
     if (SERVICE && cfg.apiKeyRequired) { $("api-key-row").hidden = false; }
     $("hint").textContent = SERVICE
       ? TAP + " the map to place A (start), then B (goal); drag the markers to move them. Use 'Place A', " +
