@@ -536,9 +536,13 @@
       return;
     }
     if (format === "geojson") { saveText(JSON.stringify(feature, null, 1), format); return; }
-    call("POST", "/routes:export?format=" + format, feature)
-      .then(function (text) { saveText(typeof text === "string" ? text : JSON.stringify(text, null, 1), format); })
-      .catch(function (err) { setStatus(err.message, "error"); });
+    fetch(apiUrl("/routes:export?format=" + format), { method: "POST", headers: headers(), body: JSON.stringify(feature) })
+      .then(function (resp) {
+        if (!resp.ok) { return resp.json().then(function (b) { throw new Error(problemText(resp, b)); }); }
+        return resp.text();
+      })
+      .then(function (text) { saveText(text, format); })
+      .catch(function (err) { setStatus("the file was not made: " + err.message, "error"); });
   }
 
   // -- zones: drawn, uploaded, deleted; other clients' zones appear by polling ----------------------
