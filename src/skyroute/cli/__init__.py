@@ -7,7 +7,8 @@ parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.dem
 :mod:`~skyroute.cli.batch` (batch) and :mod:`~skyroute.cli.warm` (warm: compile the kernels ahead of
 time; a first run shows one line while they compile).
 Coordinates on the command line are ``LAT,LON`` (as map apps show them); every Python
-API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or usage, 3 no route, 4 a route
+API takes (lon, lat). Exit codes: 0 ok, 2 invalid input or usage (and others' operational
+intents blocking every way out), 3 no route, 4 a route
 failed the exact safety check (nothing written), 1 anything else. Coordinates with a
 minus sign may follow their option directly (``--from -16.8,179.99``) or with ``=``
 (``--from=-16.8,179.99``). Errors are one line; ``--debug`` adds a traceback.
@@ -84,10 +85,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     handler = getattr(args, "run", None)
     if handler is None:  # pragma: no cover - argparse guarantees a known command
         parser.error(f"unknown command {args.command!r}")
+    from skyroute.airspace.deconflict import ConflictError
+
     try:
         # a first run compiles the kernels it uses: say so on stderr (once cached, nothing shows)
         with warm.compile_line(enabled=not progress.quiet):
             return int(handler(args, progress))
+    except ConflictError as exc:  # others' intents block every way out (issue 25: exit 2)
+        return _fail(exc, EXIT_INPUT, debug)
     except NoRouteError as exc:
         return _fail(exc, EXIT_NO_ROUTE, debug)
     except UnsafeRouteError as exc:

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 import skyroute
 from skyroute._errors import InvalidInputError, NoRouteError, OpenSkyError, UnsafeRouteError
+from skyroute.cli import timed
 from skyroute.cli.common import (
     EXIT_OK,
     Progress,
@@ -36,7 +37,7 @@ from skyroute.cli.common import (
 )
 from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
-from skyroute.route.checked import CheckedRoute, checked_route
+from skyroute.route.checked import CheckedRoute, check_waypoints, checked_route
 
 __all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]
 
@@ -91,8 +92,9 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
                    help="weighted A* for long routes on metro-size maps: the cell path costs at most "
                    "(1 + E) x the optimum and is found much faster (default 0: optimal)")  # fmt: skip
     p.add_argument("-o", "--output", help="write the route here ('-' for standard output)")
-    p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx"),
-                   help="output format (default: from -o's extension; geojson for '-')")  # fmt: skip
+    p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx", "intent"),
+                   help="output format (default: from -o's extension; geojson for '-'); intent: the "
+                   "flight's own F3548 OperationalIntentDetails JSON (needs --ground-wgs84)")  # fmt: skip
     p.add_argument("--firmware", choices=("px4", "ardupilot"), default="px4",
                    help="autopilot of a .plan mission (default: px4)")  # fmt: skip
     p.add_argument(
@@ -102,7 +104,7 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
              "above the WGS84 ellipsoid). Without them, files carry the altitude above take-off only "
              "(GeoJSON properties, GPX extensions; .plan and KML are relative to home/ground anyway)",
     )  # fmt: skip
-
+    timed.add_schedule_options(p)
     p.set_defaults(run=cmd_plan)
 
     p = sub.add_parser("build", parents=[common], help="decompose a map once and save it for later plans")
@@ -140,7 +142,13 @@ def route_properties(route: Any, metrics: Any, args_like: dict[str, Any]) -> dic
 
 
 def _tail_properties(
-    c: CheckedRoute, names: list[str], city: Any, args: argparse.Namespace, dec: Any, *, altitude: float,
+    c: CheckedRoute,
+    names: list[str],
+    city: Any,
+    args: argparse.Namespace,
+    dec: Any,
+    *,
+    altitude: float,
     live: Any,
 ) -> dict[str, Any]:
     """The properties ``skyroute plan`` writes after the metrics (see :func:`route_properties`)."""
@@ -299,10 +307,19 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.output is not None:
         check_output_path(args.output, inputs=[args.map, args.restrictions])
         _check_output_format(args.output, args.format)
+    within_s = timed.check_intent_options(args)
+    schedule = timed.schedule_from_args(args)
+    if args.intents and is_saved_build(args.map):
+        raise InvalidInputError(f"{args.map} is a saved build; --intents needs the building map")
     try:
-        city, dec, live = load_map_with_airspace(args, progress)
+        city, dec, live = load_map_with_airspace(args, progress, decompose=not args.intents)
     except OpenSkyError as exc:
-        return _plan_open_sky(args, exc)
+        return _plan_open_sky(args, exc, schedule)
+    index = None
+    if args.intents:
+        index = timed.intent_index(args, city)  # malformed intents: exit 2 before any planning
+        live = timed.intent_airspace(args, city, live, schedule)
+        dec = live.decomposition
     names, texts, pts = _points(city, args)
     _refuse_repeated_points(names, texts, pts)
     if args.output is not None and getattr(city, "projection", None) is None:
@@ -317,7 +334,11 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
                 z = inside.violations[0]
                 raise InvalidInputError(
                     f"{n} {t} is inside zone {z.zone!r} ({z.restriction}) at {live.at.isoformat()}",
-                    point=n, point_index=i, reason="zone", xy=(float(xy[0]), float(xy[1])), obstacle=z.zone,
+                    point=n,
+                    point_index=i,
+                    reason="zone",
+                    xy=(float(xy[0]), float(xy[1])),
+                    obstacle=z.zone,
                 )
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
@@ -340,20 +361,41 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     )  # fmt: skip
     georeferenced = getattr(city, "projection", None) is not None
 
+    altitude = float(getattr(city, "altitude_m", None) or args.altitude)
+    found = None
+
     def tail(c: CheckedRoute) -> dict[str, Any]:
-        altitude = float(getattr(city, "altitude_m", None) or args.altitude)
-        return _tail_properties(c, names, city, args, dec, altitude=altitude, live=live)
+        props = _tail_properties(c, names, city, args, dec, altitude=altitude, live=live)
+        return props if found is None else {**props, **timed.schedule_tail(found, index, args)}
 
     try:
+        if index is not None:  # planned around others' intents, then the same checked step as every route
+            found = timed.deconflicted_route(
+                args,
+                live,
+                index,
+                pts,
+                schedule,
+                altitude_m=altitude,
+                depart_within_s=within_s,
+                quiet=args.quiet,
+            )
+            checked = check_waypoints(
+                found.route.waypoints, city, route=found.route, names=names, zones=live,
+                verify=lambda way: verify_or_refuse(way, city), tail=tail, schedule=found.timed.schedule,
+                altitude_m=altitude,
+            )  # fmt: skip
+            timed.verify_deconflicted(checked, index, args)
         # what is written is what is verified: waypoints rounded to 1e-8 degrees (about 1 mm)
         # and projected back, so "24.939999999999998" never reaches a file; the live zones'
         # check, then the exact safety check against the map's footprints and restrictions
         # (exit 4, nothing written); risk from the field, clearance to the exact obstacles
-        checked = checked_route(
-            planner, pts, against=city, names=names, smooth=not args.no_smooth, snap_m=args.snap,
-            suboptimality=args.suboptimality, zones=live,
-            verify=lambda way: verify_or_refuse(way, city), tail=tail,
-        )  # fmt: skip
+        else:
+            checked = checked_route(
+                planner, pts, against=city, names=names, smooth=not args.no_smooth, snap_m=args.snap,
+                suboptimality=args.suboptimality, zones=live, verify=lambda way: verify_or_refuse(way, city),
+                tail=tail, schedule=schedule, altitude_m=altitude,
+            )  # fmt: skip
     except InvalidInputError as exc:
         raise _cli_point_error(exc) from exc
     except NoRouteError as exc:
@@ -406,7 +448,10 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
                 f"{args.map} has no geographic reference (RGeoJSON, local metres): routes on it "
                 "cannot be written as lon/lat files"
             )
-        _emit(args, lonlat, altitude=altitude, props=props)
+        if args.format == "intent":
+            timed.write_intent(args, checked.timed, city.projection)
+        else:
+            _emit(args, lonlat, altitude=altitude, props=props)
     return EXIT_OK
 
 
@@ -491,14 +536,22 @@ class _OpenSky:
         return np.asarray(self.projection.to_lonlat(xy), dtype=float)
 
 
-def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError) -> int:
+def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError, schedule: Any) -> int:
     """No building reaches the altitude: the straight route through the points, checked and written.
 
     The map's area (its clip circle or its extent) is convex, so a straight leg between two
     points inside it stays inside it; nothing inside it blocks at the altitude (load_city
     found no building reaching it, unknown heights included under the active policy).
     """
+    from skyroute.route.checked import schedule_properties
+    from skyroute.route.schedule import TimedRoute
+
     a = exc.area
+    if getattr(args, "intents", None):
+        raise InvalidInputError(
+            f"{args.map}: no building reaches --altitude {a['altitude_m']:g} m, and --intents needs a map "
+            "with at least one obstacle; lower --altitude, or plan without --intents"
+        ) from exc
     if getattr(args, "zones", None):
         raise InvalidInputError(
             f"{args.map}: no building reaches --altitude {a['altitude_m']:g} m, and --zones needs a map "
@@ -531,7 +584,11 @@ def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError) -> int:
         "clearance_m": float(getattr(args, "clearance", None) or DEFAULT_CLEARANCE_M),
         "tallest_building_m": a.get("tallest_m"), "snaps": [],
     }  # fmt: skip
-    if args.output:
+    flight = TimedRoute.of(waypoints, schedule, altitude_m=altitude)
+    props.update(schedule_properties(flight))
+    if args.output and args.format == "intent":
+        timed.write_intent(args, flight, sky.projection)
+    elif args.output:
         _emit(args, lonlat, altitude=altitude, props=props)
     return EXIT_OK
 

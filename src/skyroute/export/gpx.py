@@ -36,19 +36,25 @@ def _gpx(routes: Sequence[_Route], ground: Ground | None = None) -> str:
     for route in routes:
         rte = ET.SubElement(root, "rte")  # GPX 1.1 rteType order: name, desc, ..., extensions, rtept
         ET.SubElement(rte, "name").text = route.name
-        ET.SubElement(rte, "desc").text = _summary(route.properties, "; ")
+        times = route.properties.get("times")
+        if not (isinstance(times, list) and len(times) == len(route.lonlat)):
+            times = None
+        described = {k: v for k, v in route.properties.items() if k != "times" or times is None}
+        ET.SubElement(rte, "desc").text = _summary(described, "; ")
         ext = ET.SubElement(rte, "extensions")
         ET.SubElement(ext, "skyroute:altitude_above_takeoff_m").text = _fmt(route.altitude_m)
         if amsl is not None:
             ET.SubElement(ext, "skyroute:ground_amsl_m").text = _fmt(amsl)
         # <ele> is above mean sea level (GPX 1.1): written only when the ground's is known
         ele = None if amsl is None else _fmt(amsl + route.altitude_m)
-        for lon, lat in route.lonlat:
+        for i, (lon, lat) in enumerate(route.lonlat):
             # GPX longitudeType is [-180, 180): the meridian 180 is written as -180.
             lon_text = _fmt(-180.0 if lon == 180.0 else lon)
             point = ET.SubElement(rte, "rtept", {"lat": _fmt(lat), "lon": lon_text})
             if ele is not None:
                 ET.SubElement(point, "ele").text = ele
+            if times is not None:  # GPX 1.1 wptType order: ele, time
+                ET.SubElement(point, "time").text = str(times[i])
     return _xml(root)
 
 
@@ -66,7 +72,10 @@ def route_gpx(
     ----------
     waypoints_lonlat, altitude_m, properties, name
         As in :func:`route_geojson`. ``name`` becomes ``<rte><name>``; the
-        properties are summarised as ``key: value`` pairs in ``<rte><desc>``.
+        properties are summarised as ``key: value`` pairs in ``<rte><desc>``. A timed
+        route's ``properties["times"]`` (one RFC 3339 ETA per waypoint, see
+        :func:`skyroute.route.checked.schedule_properties`) becomes each ``<rtept>``'s
+        ``<time>`` (and is left out of ``<desc>``).
     ground
         Elevation of the take-off ground (:class:`~skyroute.airspace.Ground`).
         With ``ground.amsl_m`` (above mean sea level [m]) every ``<rtept>`` gets

@@ -35,6 +35,11 @@ def _kml(routes: Sequence[_Route], document_name: str) -> str:
         placemark = ET.SubElement(document, "Placemark")  # KML 2.2 child order kept
         ET.SubElement(placemark, "name").text = route.name
         ET.SubElement(placemark, "description").text = _summary(route.properties, "\n")
+        depart, arrive = route.properties.get("depart"), route.properties.get("arrive")
+        if isinstance(depart, str) and isinstance(arrive, str):  # a timed route: KML 2.2 TimeSpan
+            span = ET.SubElement(placemark, "TimeSpan")  # after <description>, before <ExtendedData>
+            ET.SubElement(span, "begin").text = depart
+            ET.SubElement(span, "end").text = arrive
         extended = ET.SubElement(placemark, "ExtendedData")
         for key, value in route.properties.items():
             if key == "name":  # already the Placemark's <name>

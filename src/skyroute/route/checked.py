@@ -14,7 +14,10 @@ that leaves the library is always the one that was verified and measured:
 4. evaluate their metrics (:func:`skyroute.evaluate_route`);
 5. assemble the properties every output carries.
 
-A route's new dimensions (flight levels, times) are added here, once.
+A route's new dimensions (flight levels, times) are added here, once: given a
+:class:`~skyroute.route.schedule.Schedule` (and the cruise altitude), the step times the
+checked waypoints (:class:`~skyroute.route.schedule.TimedRoute`, take-off and landing
+legs included) and every output carries :func:`schedule_properties`.
 
 Errors say which point, leg, building or zone as attributes (see
 :class:`skyroute.InvalidInputError` and :class:`skyroute.NoRouteError`); the
@@ -36,9 +39,17 @@ from skyroute._errors import InvalidInputError, NoRouteError
 from skyroute.route.metrics import RouteMetrics, evaluate_route
 from skyroute.route.planner import Planner, point_name
 from skyroute.route.route import Route
+from skyroute.route.schedule import Schedule, TimedRoute, format_time
 from skyroute.route.verify import RouteVerification, verify_route
 
-__all__ = ["LONLAT_DECIMALS", "CheckedRoute", "check_waypoints", "checked_route", "metric_properties"]
+__all__ = [
+    "LONLAT_DECIMALS",
+    "CheckedRoute",
+    "check_waypoints",
+    "checked_route",
+    "metric_properties",
+    "schedule_properties",
+]
 
 LONLAT_DECIMALS = 8
 """Decimals of the written (lon, lat) [degrees] (1e-8 degrees is about 1 mm): the rounded
@@ -77,6 +88,9 @@ class CheckedRoute:
     zone_check : object or None
         The live zones' check of ``waypoints_m`` (``check_route`` of the ``zones``
         given), None without zones.
+    timed : TimedRoute or None
+        ``waypoints_m`` in space and time (take-off at the first waypoint, landing at the
+        last, both vertical legs to the cruise altitude) when a schedule was given.
     """
 
     route: Route | None
@@ -87,6 +101,7 @@ class CheckedRoute:
     properties: dict[str, Any]
     names: tuple[str, ...] = ()
     zone_check: Any = None
+    timed: TimedRoute | None = None
 
     def __post_init__(self) -> None:
         w = self.waypoints_m
@@ -119,6 +134,30 @@ def metric_properties(metrics: RouteMetrics) -> dict[str, Any]:
     }
 
 
+def schedule_properties(timed: TimedRoute) -> dict[str, Any]:
+    """The schedule every timed route output carries (times RFC 3339, UTC, to the millisecond).
+
+    ``depart`` is the take-off from the ground at the first waypoint and ``arrive`` the
+    touch-down at the last one; ``times`` holds one ETA per written (cruise) waypoint, the
+    first after the climb and the last before the descent; ``duration_s`` [s] is take-off to
+    touch-down; ``speed_m_s``, ``climb_m_s``, ``descent_m_s`` are the schedule's speeds [m/s].
+    A flight at altitude 0 has no vertical legs: ``times[0]`` is ``depart``, ``times[-1]`` ``arrive``.
+    """
+    times = [format_time(t) for t in timed.times]
+    vertical = len(timed.waypoints) >= 2 and timed.waypoints[0, 2] == 0 and timed.waypoints[1, 2] > 0
+    cruise = times[1:-1] if vertical else times
+    s = timed.schedule
+    return {
+        "depart": times[0],
+        "arrive": times[-1],
+        "times": cruise,
+        "duration_s": round(timed.duration_s, 3),
+        "speed_m_s": s.speed_m_s,
+        "climb_m_s": s.climb_m_s,
+        "descent_m_s": s.descent_m_s,
+    }
+
+
 def checked_route(
     planner: Planner,
     points: Sequence[ArrayLike],
@@ -138,6 +177,8 @@ def checked_route(
     metrics_step_m: float = 0.25,
     head: Mapping[str, Any] | None = None,
     tail: Tail | None = None,
+    schedule: Schedule | None = None,
+    altitude_m: float | None = None,
 ) -> CheckedRoute:
     """Plan through ``points``, round, verify, measure and describe the route.
 
@@ -175,6 +216,10 @@ def checked_route(
     head, tail
         Properties before and after :func:`metric_properties`; ``tail`` may be a
         callable of the checked route (its ``properties`` still empty).
+    schedule, altitude_m
+        When a :class:`~skyroute.route.schedule.Schedule` is given, the checked waypoints
+        are timed as flown at ``altitude_m`` [m above ground] (required with it) and the
+        properties carry :func:`schedule_properties` after the metrics.
 
     Returns
     -------
@@ -227,7 +272,7 @@ def checked_route(
     return check_waypoints(
         route.waypoints, against, route=route, names=names, geo=geo, decimals=decimals, zones=zones,
         verify=verify, what=what, metrics_map=metrics_map, metrics_step_m=metrics_step_m,
-        head=head, tail=tail,
+        head=head, tail=tail, schedule=schedule, altitude_m=altitude_m,
     )  # fmt: skip
 
 
@@ -247,6 +292,8 @@ def check_waypoints(
     metrics_step_m: float = 0.25,
     head: Mapping[str, Any] | None = None,
     tail: Tail | None = None,
+    schedule: Schedule | None = None,
+    altitude_m: float | None = None,
 ) -> CheckedRoute:
     """The checked-route step after planning: round, verify, measure, describe given waypoints.
 
@@ -258,6 +305,10 @@ def check_waypoints(
     way = np.asarray(waypoints_m, dtype=np.float64)
     if way.ndim != 2 or way.shape[1] != 2 or len(way) < 1 or not np.isfinite(way).all():
         raise InvalidInputError(f"waypoints_m must be finite (K, 2) [m], got shape {way.shape}")
+    if schedule is not None and altitude_m is None:
+        raise InvalidInputError(
+            "a schedule needs altitude_m (the cruise altitude above ground [m]) to time the route"
+        )
     if geo is None and getattr(against, "projection", None) is not None:
         geo = against
     lonlat = None
@@ -279,11 +330,14 @@ def check_waypoints(
         report.raise_for_violations(what=what, to_lonlat=None if geo is None else geo.to_lonlat)
     # risk from the field; clearance to the exact obstacles
     metrics = evaluate_route(way, against if metrics_map is None else metrics_map, step_m=metrics_step_m)
+    timed = None if schedule is None else TimedRoute.of(way, schedule, altitude_m=altitude_m)
     checked = CheckedRoute(
         route=route, waypoints_m=way, waypoints_lonlat=lonlat, report=report, metrics=metrics,
-        properties={}, names=tuple(names), zone_check=zone_check,
+        properties={}, names=tuple(names), zone_check=zone_check, timed=timed,
     )  # fmt: skip
     props = {**(head or {}), **metric_properties(metrics)}
+    if timed is not None:
+        props.update(schedule_properties(timed))
     if tail is not None:
         props.update(tail(checked) if callable(tail) else tail)
     return dataclasses.replace(checked, properties=props)
