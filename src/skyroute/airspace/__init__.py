@@ -4,8 +4,8 @@ The zone model and its semantics live in the map stage (:mod:`skyroute.map.geozo
 the file readers in :mod:`skyroute.map.geozone_file` and zones-as-units in
 :mod:`skyroute.map.restriction`; this package adds :class:`LiveAirspace`
 (:mod:`~skyroute.airspace.live`: add / remove / set_time without a rebuild, planning
-against the current state, ``check_route``) and re-exports what its users need; others' ASTM F3548 operational intents
-(:mod:`~skyroute.airspace.intent`), their 4D index (:mod:`~skyroute.airspace.conflict`),
+against the current state, ``check_route``) and re-exports what its users need; others' ASTM F3548 operational
+intents (:mod:`~skyroute.airspace.intent`), their 4D index (:mod:`~skyroute.airspace.conflict`),
 deconfliction (:mod:`~skyroute.airspace.deconflict`) and a deconflicted, checked, timed flight
 in one call (:func:`~skyroute.airspace.flight.plan_deconflicted`).
 """
@@ -18,8 +18,8 @@ from skyroute.map.restriction import applicable_zones, zone_unit, zone_units
 
 __all__ = [
     "RESTRICTIONS",
-    "DeconflictedFlight",
     "ZONE_FORMATS",
+    "DeconflictedFlight",
     "Ground",
     "LiveAirspace",
     "RouteCheck",

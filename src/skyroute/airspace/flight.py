@@ -93,7 +93,7 @@ def plan_deconflicted(
     priority: int = 0,
     depart_within_s: float = 0.0,
     step_s: float = 60.0,
-    buffers: Buffers = Buffers(),
+    buffers: Buffers | None = None,
     ground_wgs84_m: float | None = None,
     zones: Iterable[Zone] = (),
     min_cell_m: float = 4.0,
@@ -179,6 +179,7 @@ def plan_deconflicted(
         raise InvalidInputError("city must be a CityMap with a geographic reference (from load_city)")
     if not isinstance(schedule, Schedule):
         raise InvalidInputError(f"schedule must be a Schedule, got {type(schedule).__name__}")
+    buffers = Buffers() if buffers is None else buffers
     got = intents if isinstance(intents, IntentSet) else read_intents(intents)
     index = IntentIndex(got, city.projection, ground_wgs84_m=ground_wgs84_m)
     if live is None:

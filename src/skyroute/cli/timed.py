@@ -47,34 +47,78 @@ def add_schedule_options(p: argparse.ArgumentParser) -> None:
 
     b = Buffers()
     g = p.add_argument_group("time and shared airspace (ASTM F3548 operational intents)")
-    g.add_argument("--depart", metavar="RFC3339",
-                   help="departure (take-off) time, e.g. 2026-12-22T10:00:00Z (default: now, UTC)")  # fmt: skip
-    g.add_argument("--speed", type=positive_arg("--speed"), default=DEFAULT_SPEED_M_S, metavar="M/S",
-                   help=f"horizontal cruise speed [m/s] (default {DEFAULT_SPEED_M_S:g})")  # fmt: skip
-    g.add_argument("--climb-rate", type=positive_arg("--climb-rate"), default=DEFAULT_CLIMB_M_S, metavar="M/S",
-                   help=f"climb rate [m/s] (default {DEFAULT_CLIMB_M_S:g}, PX4 MPC_Z_VEL_MAX_UP)")  # fmt: skip
-    g.add_argument("--descent-rate", type=positive_arg("--descent-rate"), default=DEFAULT_DESCENT_M_S,
-                   metavar="M/S",
-                   help=f"descent rate [m/s] (default {DEFAULT_DESCENT_M_S:g}, PX4 MPC_Z_VEL_MAX_DN)")  # fmt: skip
-    g.add_argument("--intents", metavar="FILE",
-                   help="others' operational intents: a JSON array of F3548 OperationalIntent objects; "
-                   "the route is deconflicted against those of equal or higher priority (exit 2 when "
-                   "no way out exists)")  # fmt: skip
-    g.add_argument("--priority", type=_int_arg("--priority"), default=0, metavar="N",
-                   help="this flight's priority (default 0): intents of priority >= N are avoided")  # fmt: skip
-    g.add_argument("--depart-within", default=None, metavar="DURATION",
-                   help="how much later than --depart the flight may leave to avoid intents, e.g. 30m, "
-                   "90s, 1h (default 0: not at all)")  # fmt: skip
-    g.add_argument("--buffer-lateral", type=positive_arg("--buffer-lateral"), default=b.lateral_m, metavar="M",
-                   help=f"own volumes' lateral (navigation) buffer [m] (default {b.lateral_m:g})")  # fmt: skip
-    g.add_argument("--buffer-vertical", type=nonnegative_arg("--buffer-vertical"), default=b.vertical_m,
-                   metavar="M", help=f"own volumes' vertical buffer [m] (default {b.vertical_m:g})")  # fmt: skip
-    g.add_argument("--buffer-time", type=nonnegative_arg("--buffer-time"), default=b.time_s, metavar="S",
-                   help=f"own volumes' time buffer before and after each leg [s] (default {b.time_s:g})")  # fmt: skip
+    g.add_argument(
+        "--depart",
+        metavar="RFC3339",
+        help="departure (take-off) time, e.g. 2026-12-22T10:00:00Z (default: now, UTC)",
+    )
+    g.add_argument(
+        "--speed",
+        type=positive_arg("--speed"),
+        default=DEFAULT_SPEED_M_S,
+        metavar="M/S",
+        help=f"horizontal cruise speed [m/s] (default {DEFAULT_SPEED_M_S:g})",
+    )
+    g.add_argument(
+        "--climb-rate",
+        type=positive_arg("--climb-rate"),
+        default=DEFAULT_CLIMB_M_S,
+        metavar="M/S",
+        help=f"climb rate [m/s] (default {DEFAULT_CLIMB_M_S:g}, PX4 MPC_Z_VEL_MAX_UP)",
+    )
+    g.add_argument(
+        "--descent-rate",
+        type=positive_arg("--descent-rate"),
+        default=DEFAULT_DESCENT_M_S,
+        metavar="M/S",
+        help=f"descent rate [m/s] (default {DEFAULT_DESCENT_M_S:g}, PX4 MPC_Z_VEL_MAX_DN)",
+    )
+    g.add_argument(
+        "--intents",
+        metavar="FILE",
+        help="others' operational intents: a JSON array of F3548 OperationalIntent objects; "
+        "the route is deconflicted against those of equal or higher priority (exit 2 when "
+        "no way out exists)",
+    )
+    g.add_argument(
+        "--priority",
+        type=_int_arg("--priority"),
+        default=0,
+        metavar="N",
+        help="this flight's priority (default 0): intents of priority >= N are avoided",
+    )
+    g.add_argument(
+        "--depart-within",
+        default=None,
+        metavar="DURATION",
+        help="how much later than --depart the flight may leave to avoid intents, e.g. 30m, "
+        "90s, 1h (default 0: not at all)",
+    )
+    g.add_argument(
+        "--buffer-lateral",
+        type=positive_arg("--buffer-lateral"),
+        default=b.lateral_m,
+        metavar="M",
+        help=f"own volumes' lateral (navigation) buffer [m] (default {b.lateral_m:g})",
+    )
+    g.add_argument(
+        "--buffer-vertical",
+        type=nonnegative_arg("--buffer-vertical"),
+        default=b.vertical_m,
+        metavar="M",
+        help=f"own volumes' vertical buffer [m] (default {b.vertical_m:g})",
+    )
+    g.add_argument(
+        "--buffer-time",
+        type=nonnegative_arg("--buffer-time"),
+        default=b.time_s,
+        metavar="S",
+        help=f"own volumes' time buffer before and after each leg [s] (default {b.time_s:g})",
+    )
 
 
 def schedule_from_args(args: argparse.Namespace) -> Any:
-    """The :class:`~skyroute.route.schedule.Schedule` of ``--depart`` and the speeds (``--depart`` default: now)."""
+    """The :class:`~skyroute.route.schedule.Schedule` of ``--depart`` (default: now) and the speeds."""
     from skyroute.route.schedule import Schedule
 
     speeds = {"speed_m_s": args.speed, "climb_m_s": args.climb_rate, "descent_m_s": args.descent_rate}
@@ -132,7 +176,7 @@ def deconflicted_route(
     depart_within_s: float,
     quiet: bool,
 ) -> Any:
-    """:func:`~skyroute.airspace.deconflict.deconflict` from the first point to the last, with the CLI's options."""
+    """Deconflict (:func:`~skyroute.airspace.deconflict.deconflict`) the first point to the last."""
     from skyroute.airspace.deconflict import deconflict
 
     out = sys.stderr if args.output == "-" else sys.stdout
@@ -182,7 +226,7 @@ def write_intent(args: argparse.Namespace, timed: Any, projection: Any) -> None:
 
 
 def intent_airspace(args: argparse.Namespace, city: Any, live: Any, schedule: Any) -> Any:
-    """The :class:`~skyroute.airspace.LiveAirspace` ``--intents`` plans on: ``--zones``' one, or the bare map's."""
+    """The live airspace ``--intents`` plans on: ``--zones``' one, or the bare map's."""
     from skyroute.airspace import LiveAirspace
     from skyroute.cli.common import MAP_OPTION_DEFAULTS
 
