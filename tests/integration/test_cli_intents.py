@@ -1,0 +1,187 @@
+"""CLI: ``skyroute plan --depart ... --intents FILE [--depart-within D] [--format intent]``.
+
+Others' F3548 operational intents make the route detour or wait; no way out is exit 2 naming
+the intent; malformed intents are exit 2 naming the intent and the field (nothing written is
+lost); the own intent parses with uas-standards; GPX points carry increasing times. Conflicts
+are checked here independently (shapely on the written coordinates and the intent's outline),
+not with the planner's index.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+
+import skyroute
+from skyroute.cli import main
+
+MAP = str(skyroute.default_map_path())
+T0 = dt.datetime(2026, 12, 22, 10, tzinfo=dt.UTC)
+DEPART = "2026-12-22T10:00:00Z"
+BASE = ["--altitude", "20", "--radius", "300", "--min-cell", "4", "--ground-wgs84", "0", "--depart", DEPART]
+ROUTE = ["--from", "60.1705,24.9405", "--to", "60.1705,24.9475", "--snap", "25"]
+
+
+def _t(s: float) -> dict:
+    return {"value": (T0 + dt.timedelta(seconds=s)).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
+
+
+def box(ident: str, center: tuple[float, float], half_deg: float, t0: float, t1: float, **over) -> dict:
+    lon, lat = center
+    ring = [(lon - half_deg, lat - half_deg / 2), (lon + half_deg, lat - half_deg / 2),
+            (lon + half_deg, lat + half_deg / 2), (lon - half_deg, lat + half_deg / 2)]  # fmt: skip
+    vol = {
+        "volume": {
+            "outline_polygon": {"vertices": [{"lng": a, "lat": b} for a, b in ring]},
+            "altitude_lower": {"value": 0.0, "reference": "W84", "units": "M"},
+            "altitude_upper": {"value": 200.0, "reference": "W84", "units": "M"},
+        },
+        "time_start": _t(t0),
+        "time_end": _t(t1),
+        **over,
+    }
+    return {
+        "reference": {"id": ident, "manager": "other", "uss_availability": "Normal", "version": 1,
+                      "state": "Accepted", "time_start": _t(t0), "time_end": _t(t1),
+                      "uss_base_url": "https://other.example", "subscription_id": "s"},
+        "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0},
+    }  # fmt: skip
+
+
+def write(path: Path, intents: list) -> str:
+    path.write_text(json.dumps(intents), encoding="utf-8")
+    return str(path)
+
+
+def outline(intent: dict) -> shapely.Polygon:
+    v = intent["details"]["volumes"][0]["volume"]["outline_polygon"]["vertices"]
+    return shapely.Polygon([(p["lng"], p["lat"]) for p in v])
+
+
+@pytest.fixture(scope="module")
+def city():
+    return skyroute.load_city(MAP, altitude_m=20.0, radius_m=300.0)
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory):
+    """The unconstrained route's (lon, lat) coordinates (intents are placed on it)."""
+    out = tmp_path_factory.mktemp("plain") / "r.geojson"
+    assert main(["plan", MAP, *BASE, *ROUTE, "-q", "-o", str(out)]) == 0
+    return np.array(json.loads(out.read_text(encoding="utf-8"))["geometry"]["coordinates"])[:, :2]
+
+
+def middle(coords: np.ndarray) -> tuple[float, float]:
+    k = len(coords) // 2
+    lon, lat = (coords[k - 1] + coords[k]) / 2 if len(coords) % 2 == 0 else coords[k]
+    return float(lon), float(lat)
+
+
+def test_a_conflicting_intent_all_morning_makes_the_route_detour(tmp_path, city, plain, capsys):
+    crane = box("crane-lift", middle(plain), 0.0003, -3600, 3 * 3600)
+    out = tmp_path / "r.geojson"
+    code = main(
+        ["plan", MAP, *BASE, *ROUTE, "--intents", write(tmp_path / "i.json", [crane]), "-q", "-o", str(out)]
+    )
+    assert code == 0, capsys.readouterr().err
+    doc = json.loads(out.read_text(encoding="utf-8"))
+    props = doc["properties"]
+    assert props["deconfliction"]["strategy"] in ("detour", "delay+detour")
+    assert props["deconfliction"]["avoided"] == ["crane-lift"]
+    coords = np.array(doc["geometry"]["coordinates"])[:, :2]
+    assert len(props["times"]) == len(coords) and props["depart"].startswith("2026-12-22T10:00")
+    # independent: the written route keeps its 10 m lateral buffer off the crane's outline
+    local = shapely.Polygon(city.to_local(np.array(outline(crane).exterior.coords)))
+    assert shapely.LineString(city.to_local(coords)).distance(local) >= 10.0
+
+
+def test_a_short_intent_is_waited_out_or_avoided_within_depart_within(tmp_path, plain, capsys):
+    brief = box("brief", middle(plain), 0.0003, -60, 90)
+    out = tmp_path / "r.geojson"
+    intents = write(tmp_path / "i.json", [brief])
+    code = main(
+        ["plan", MAP, *BASE, *ROUTE, "--intents", intents, "--depart-within", "10m", "-q", "-o", str(out)]
+    )
+    assert code == 0, capsys.readouterr().err
+    props = json.loads(out.read_text(encoding="utf-8"))["properties"]
+    d = props["deconfliction"]
+    assert d["strategy"] in ("delay", "detour", "delay+detour")
+    if "delay" in d["strategy"]:
+        # independent: the flight (less its 30 s buffer) starts after the intent's window closes
+        depart = dt.datetime.fromisoformat(props["depart"].replace("Z", "+00:00"))
+        assert depart - dt.timedelta(seconds=30) > T0 + dt.timedelta(seconds=90) or d["avoided"]
+
+
+def test_no_way_out_is_exit_2_naming_the_intent_and_nothing_is_lost(tmp_path, plain, capsys):
+    goal = box("goal-block", tuple(plain[-1]), 0.0004, -3600, 3 * 3600)
+    out = tmp_path / "r.geojson"
+    out.write_text("earlier", encoding="utf-8")
+    code = main(["plan", MAP, *BASE, *ROUTE, "--intents", write(tmp_path / "i.json", [goal]), "-o", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and "goal-block" in err and "2026-12-22T" in err
+    assert out.read_text(encoding="utf-8") == "earlier"
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"time_end": _t(-7200)}, "time_end"),
+        (
+            {
+                "volume": {
+                    "outline_polygon": {"vertices": [{"lng": 24.94, "lat": 60.17}] * 2},
+                    "altitude_lower": {"value": 0.0, "reference": "W84", "units": "M"},
+                    "altitude_upper": {"value": 200.0, "reference": "W84", "units": "M"},
+                }
+            },
+            "vertices",
+        ),
+    ],
+)
+def test_malformed_intents_are_exit_2_naming_intent_and_field(tmp_path, capsys, change, field):
+    bad = box("broken", (24.944, 60.1705), 0.0003, -3600, 3600, **change)
+    out = tmp_path / "r.geojson"
+    out.write_text("earlier", encoding="utf-8")
+    intents = [box("fine", (24.944, 60.1705), 0.0003, 0, 60), bad]
+    code = main(
+        ["plan", MAP, *BASE, *ROUTE, "--intents", write(tmp_path / "i.json", intents), "-o", str(out)]
+    )
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert "broken" in err and field in err and "Traceback" not in err
+    assert out.read_text(encoding="utf-8") == "earlier"
+
+
+def test_format_intent_parses_with_uas_standards_and_gpx_times_increase(tmp_path, capsys):
+    from implicitdict import ImplicitDict
+    from uas_standards.astm.f3548.v21.api import OperationalIntentDetails
+
+    own = tmp_path / "own.json"
+    assert (
+        main(["plan", MAP, *BASE, *ROUTE, "--priority", "3", "-q", "--format", "intent", "-o", str(own)]) == 0
+    )
+    details = ImplicitDict.parse(json.loads(own.read_text(encoding="utf-8")), OperationalIntentDetails)
+    assert details.priority == 3 and len(details.volumes) >= 3  # take-off, cruise legs, landing
+    starts = [v.time_start.value.datetime for v in details.volumes]
+    assert starts == sorted(starts) and starts[0] <= T0
+    assert all(v.volume.altitude_lower.reference == "W84" for v in details.volumes)
+    gpx = tmp_path / "r.gpx"
+    assert main(["plan", MAP, *BASE, *ROUTE, "-q", "-o", str(gpx)]) == 0
+    ns = {"g": "http://www.topografix.com/GPX/1/1"}
+    pts = ET.parse(gpx).getroot().findall(".//g:rtept", ns)
+    times = [dt.datetime.fromisoformat(p.find("g:time", ns).text.replace("Z", "+00:00")) for p in pts]
+    assert len(times) == len(pts) >= 2
+    assert all(b > a for a, b in zip(times, times[1:], strict=False)) and times[0] > T0
+
+
+def test_format_intent_needs_the_ground_height(tmp_path, capsys):
+    base = [a for a in BASE if a not in ("--ground-wgs84", "0")]
+    code = main(["plan", MAP, *base, *ROUTE, "--format", "intent", "-o", str(tmp_path / "own.json")])
+    assert code == 2 and "--ground-wgs84" in capsys.readouterr().err
