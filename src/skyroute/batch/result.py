@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +43,9 @@ class BatchResult:
         Route metrics (:func:`skyroute.evaluate_route`); NaN when there is no route.
     time_s : float
         Planning time of the request (search and smoothing) [s].
+    properties : dict or None
+        Further facts the route's output carries (a deconflicted fleet's schedule:
+        ``depart``, ``arrive``, ``times``..., and ``deconfliction``); None for a plain batch.
     """
 
     index: int
@@ -56,6 +59,7 @@ class BatchResult:
     cumulative_risk: float = math.nan
     min_clearance_m: float = math.nan
     time_s: float = 0.0
+    properties: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:

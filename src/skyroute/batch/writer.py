@@ -265,6 +265,7 @@ class BatchWriter:
             "planning_time_s": round(result.time_s, 6),
             "altitude_m": self.altitude_m,
             "verified": True,
+            **(result.properties or {}),  # a deconflicted fleet's schedule and outcome
         }
         name = str(props.pop("name", None) or f"route {result.id}")
         doc = route_geojson(result.lonlat, altitude_m=self.altitude_m, properties=props, name=name)

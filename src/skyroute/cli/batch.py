@@ -89,6 +89,11 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
     p.add_argument("--restart", action="store_true", help="ignore an earlier run's OUT instead of resuming")
+    from skyroute.cli.timed import add_schedule_options
+
+    # --intents: each request (its depart and priority columns; defaults --depart, --priority) is
+    # deconflicted in request order against the intents and the batch's earlier flights
+    add_schedule_options(p)
     p.set_defaults(run=run_batch)
 
 
@@ -113,6 +118,8 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
         snap_m=args.snap, smooth=not args.no_smooth, metrics_step_m=args.metrics_step,
         suboptimality=args.suboptimality,
     )  # fmt: skip
+    if args.intents:
+        return _run_fleet(args, progress, requests, options)
     fingerprint: dict[str, Any] = {
         "map": Path(args.map).name,
         "map_sha256": _digest(args.map) if Path(args.map).is_file() else None,
@@ -195,6 +202,55 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
         print(
             f"planned {planned} requests in {took:.1f} s ({rate:.1f} routes/s, {args.engine} engine): "
             f"{by_status}; {len(writer.done)} kept from an earlier run"
+        )
+        print(f"wrote {writer.out} ({writer.routes_written} routes) and {writer.status_path}")
+    return 0
+
+
+def _run_fleet(args: argparse.Namespace, progress: Any, requests: list[Any], options: Any) -> int:
+    """``skyroute batch --intents``: deconflict the requests in order (in this process, see batch.fleet)."""
+    from skyroute.airspace.intent import read_intents
+    from skyroute.batch import BatchWriter, plan_fleet
+    from skyroute.cli import timed
+    from skyroute.cli.common import is_saved_build, load_map_with_airspace
+    from skyroute.route.schedule import parse_duration
+
+    if is_saved_build(args.map):
+        raise InvalidInputError(f"{args.map} is a saved build; --intents needs the building map")
+    if args.engine != "local" or (args.workers or 1) != 1:
+        log.info("--intents plans the requests in order in this process (each depends on the earlier ones)")
+    within = 0.0 if args.depart_within is None else parse_duration(args.depart_within, what="--depart-within")
+    schedule = timed.schedule_from_args(args)
+    intents = read_intents(args.intents, name=f"--intents {args.intents}")  # malformed: exit 2 first
+    city, _, live = load_map_with_airspace(args, progress, decompose=False)
+    live = timed.intent_airspace(args, city, live, schedule)
+    fingerprint = {
+        "map": Path(args.map).name, "map_sha256": _digest(args.map), "intents_sha256": _digest(args.intents),
+        "depart": args.depart, "options": [options.snap_m, options.smooth, options.suboptimality],
+    }  # fmt: skip
+    # resume would not know the earlier flights' volumes: a fleet run always starts afresh
+    writer = BatchWriter(
+        args.output, fingerprint=fingerprint, altitude_m=float(city.altitude_m), resume=False
+    )
+    counts: collections.Counter[str] = collections.Counter()
+    t1 = time.perf_counter()
+    try:
+        for result in plan_fleet(
+            requests, live, intents=intents, schedule=schedule, priority=args.priority,
+            depart_within_s=within, buffers=timed.buffers_from_args(args),
+            ground_wgs84_m=getattr(args, "ground_wgs84", None), options=options,
+        ):  # fmt: skip
+            writer.write(requests[result.index], result)
+            counts[result.status] += 1
+    except BaseException:
+        writer.abort()
+        raise
+    writer.close()
+    if not args.quiet:
+        by_status = ", ".join(f"{s} {n}" for s, n in sorted(counts.items())) or "nothing to plan"
+        print(
+            f"deconflicted {sum(counts.values())} requests in {time.perf_counter() - t1:.1f} s against "
+            f"{len(intents)} intents and each other: {by_status}"
         )
         print(f"wrote {writer.out} ({writer.routes_written} routes) and {writer.status_path}")
     return 0
