@@ -77,14 +77,35 @@ def plain(tmp_path_factory):
     return np.array(json.loads(out.read_text(encoding="utf-8"))["geometry"]["coordinates"])[:, :2]
 
 
-def middle(coords: np.ndarray) -> tuple[float, float]:
-    k = len(coords) // 2
-    lon, lat = (coords[k - 1] + coords[k]) / 2 if len(coords) % 2 == 0 else coords[k]
-    return float(lon), float(lat)
+ON_ROUTE = (24.944158, 60.170745)
+"""A point of the route the deconflicting planner takes without intents (40 % along it)."""
+
+
+def _time(text: str) -> float:
+    return dt.datetime.fromisoformat(text.replace("Z", "+00:00")).timestamp()
+
+
+def meets(city, doc: dict, intent: dict, *, lateral: float = 10.0, slack: float = 30.0) -> list[int]:
+    """Independent 4D test: legs of the written route (capsules from its coordinates and times,
+    take-off and landing columns included) that meet the intent's outline while it is active."""
+    p = doc["properties"]
+    xy = city.to_local(np.array(doc["geometry"]["coordinates"])[:, :2])
+    times = [_time(t) for t in p["times"]]
+    legs = [(shapely.Point(xy[0]), _time(p["depart"]), times[0])]
+    legs += [(shapely.LineString(xy[k : k + 2]), times[k], times[k + 1]) for k in range(len(xy) - 1)]
+    legs.append((shapely.Point(xy[-1]), times[-1], _time(p["arrive"])))
+    area = shapely.Polygon(city.to_local(np.array(outline(intent).exterior.coords)))
+    vol = intent["details"]["volumes"][0]
+    w0, w1 = _time(vol["time_start"]["value"]), _time(vol["time_end"]["value"])
+    return [
+        k
+        for k, (shape, t0, t1) in enumerate(legs)
+        if t0 - slack <= w1 and w0 <= t1 + slack and shape.distance(area) <= lateral
+    ]
 
 
 def test_a_conflicting_intent_all_morning_makes_the_route_detour(tmp_path, city, plain, capsys):
-    crane = box("crane-lift", middle(plain), 0.0003, -3600, 3 * 3600)
+    crane = box("crane-lift", ON_ROUTE, 0.0001, -3600, 3 * 3600)
     out = tmp_path / "r.geojson"
     code = main(
         ["plan", MAP, *BASE, *ROUTE, "--intents", write(tmp_path / "i.json", [crane]), "-q", "-o", str(out)]
@@ -98,24 +119,22 @@ def test_a_conflicting_intent_all_morning_makes_the_route_detour(tmp_path, city,
     assert len(props["times"]) == len(coords) and props["depart"].startswith("2026-12-22T10:00")
     # independent: the written route keeps its 10 m lateral buffer off the crane's outline
     local = shapely.Polygon(city.to_local(np.array(outline(crane).exterior.coords)))
-    assert shapely.LineString(city.to_local(coords)).distance(local) >= 10.0
+    assert shapely.LineString(city.to_local(coords)).distance(local) > 10.0
+    assert meets(city, doc, crane) == []
 
 
-def test_a_short_intent_is_waited_out_or_avoided_within_depart_within(tmp_path, plain, capsys):
-    brief = box("brief", middle(plain), 0.0003, -60, 90)
+def test_a_short_intent_is_waited_out_or_avoided_within_depart_within(tmp_path, city, capsys):
+    brief = box("brief", ON_ROUTE, 0.0001, -60, 90)
     out = tmp_path / "r.geojson"
     intents = write(tmp_path / "i.json", [brief])
     code = main(
         ["plan", MAP, *BASE, *ROUTE, "--intents", intents, "--depart-within", "10m", "-q", "-o", str(out)]
     )
     assert code == 0, capsys.readouterr().err
-    props = json.loads(out.read_text(encoding="utf-8"))["properties"]
-    d = props["deconfliction"]
+    doc = json.loads(out.read_text(encoding="utf-8"))
+    d = doc["properties"]["deconfliction"]
     assert d["strategy"] in ("delay", "detour", "delay+detour")
-    if "delay" in d["strategy"]:
-        # independent: the flight (less its 30 s buffer) starts after the intent's window closes
-        depart = dt.datetime.fromisoformat(props["depart"].replace("Z", "+00:00"))
-        assert depart - dt.timedelta(seconds=30) > T0 + dt.timedelta(seconds=90) or d["avoided"]
+    assert d["delay_s"] <= 600 and meets(city, doc, brief) == []
 
 
 def test_no_way_out_is_exit_2_naming_the_intent_and_nothing_is_lost(tmp_path, plain, capsys):

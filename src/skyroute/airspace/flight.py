@@ -143,34 +143,34 @@ def plan_deconflicted(
 
     Examples
     --------
-    One intent sits on the straight line for the whole morning: the route detours around it.
+    An intent on the unconstrained route all morning: the route detours around it.
 
-    >>> import datetime as dt, skyroute
+    >>> import skyroute
     >>> from skyroute.route.schedule import Schedule
     >>> city = skyroute.load_city(skyroute.default_map_path(), altitude_m=20.0, radius_m=300.0)
-    >>> box = [(24.9440, 60.1712), (24.9450, 60.1712), (24.9450, 60.1718), (24.9440, 60.1718)]
-    >>> when = {"time_start": {"value": "2026-12-22T08:00:00Z", "format": "RFC3339"},
-    ...         "time_end": {"value": "2026-12-22T12:00:00Z", "format": "RFC3339"}}
-    >>> intent = {"reference": {"id": "crane-lift", "state": "Accepted", "version": 1, **when},
-    ...     "details": {"priority": 0, "off_nominal_volumes": [], "volumes": [{**when, "volume": {
-    ...         "outline_polygon": {"vertices": [{"lng": x, "lat": y} for x, y in box]},
-    ...         "altitude_lower": {"value": 0, "reference": "W84", "units": "M"},
-    ...         "altitude_upper": {"value": 200, "reference": "W84", "units": "M"}}}]}}
-    >>> f = plan_deconflicted(city, (24.9410, 60.1700), (24.9475, 60.1730), intents=[intent],
-    ...     schedule=Schedule("2026-12-22T10:00:00Z"), ground_wgs84_m=0.0, snap_m=25)
-    >>> f.strategy, f.checked.properties["deconfliction"]["avoided"]
-    ('detour', ['crane-lift'])
-    >>> f.checked.properties["depart"]
-    '2026-12-22T10:00:00.000Z'
+    >>> def intent(lon, lat, half):
+    ...     ring = [(lon - half, lat - half / 2), (lon + half, lat - half / 2),
+    ...             (lon + half, lat + half / 2), (lon - half, lat + half / 2)]
+    ...     when = {"time_start": {"value": "2026-12-22T08:00:00Z", "format": "RFC3339"},
+    ...             "time_end": {"value": "2026-12-22T12:00:00Z", "format": "RFC3339"}}
+    ...     band = {"altitude_lower": {"value": 0, "reference": "W84", "units": "M"},
+    ...             "altitude_upper": {"value": 200, "reference": "W84", "units": "M"}}
+    ...     outline = {"outline_polygon": {"vertices": [{"lng": x, "lat": y} for x, y in ring]}}
+    ...     return {"reference": {"id": "crane-lift", "state": "Accepted", "version": 1, **when},
+    ...             "details": {"priority": 0, "off_nominal_volumes": [],
+    ...                         "volumes": [{**when, "volume": {**outline, **band}}]}}
+    >>> f = plan_deconflicted(city, (24.9405, 60.1705), (24.9475, 60.1705),
+    ...     intents=[intent(24.944158, 60.170745, 0.0001)], schedule=Schedule("2026-12-22T10:00:00Z"),
+    ...     ground_wgs84_m=0.0, snap_m=25)
+    >>> f.strategy, f.checked.properties["deconfliction"]["avoided"], f.checked.properties["depart"]
+    ('detour', ['crane-lift'], '2026-12-22T10:00:00.000Z')
 
-    With no way out (no detour at the goal, no later departure allowed) the error names the intent:
+    An intent over the goal, no later departure allowed: no way out, the error names the intent.
 
-    >>> goal_box = [(24.9470, 60.1726), (24.9480, 60.1726), (24.9480, 60.1734), (24.9470, 60.1734)]
-    >>> intent["details"]["volumes"][0]["volume"]["outline_polygon"]["vertices"] = [
-    ...     {"lng": x, "lat": y} for x, y in goal_box]
     >>> try:
-    ...     plan_deconflicted(city, (24.9410, 60.1700), (24.9475, 60.1730), intents=[intent],
-    ...         schedule=Schedule("2026-12-22T10:00:00Z"), ground_wgs84_m=0.0, snap_m=25)
+    ...     plan_deconflicted(city, (24.9405, 60.1705), (24.9475, 60.1705),
+    ...         intents=[intent(24.9475, 60.1705, 0.0004)], schedule=Schedule("2026-12-22T10:00:00Z"),
+    ...         ground_wgs84_m=0.0, snap_m=25)
     ... except ConflictError as exc:
     ...     print(sorted({c.intent_id for c in exc.conflicts}))
     ['crane-lift']

@@ -361,6 +361,67 @@ class ServedMap:
             properties=checked.properties,
         )  # fmt: skip
 
+    def plan_deconflicted(
+        self,
+        points_lonlat: Sequence[tuple[float, float]],
+        *,
+        intents: Any,
+        schedule: Any,
+        priority: int = 0,
+        depart_within_s: float = 0.0,
+        risk_weight: float = DEFAULT_RISK_WEIGHT,
+        snap_m: float | None = None,
+        ground_wgs84_m: float | None = None,
+    ) -> PlannedRoute:
+        """Plan start -> goal free of others' F3548 intents (:func:`skyroute.airspace.plan_deconflicted`).
+
+        Planned on the map's live airspace (its posted zones apply), held under the zones' lock
+        for the search (deconfliction tries obstacles and drops them again); the route then goes
+        through the checked-route step against the map and is verified against the current view
+        as every route. The properties carry the schedule and ``deconfliction``.
+
+        Raises
+        ------
+        ConflictError
+            When no way out within ``depart_within_s`` exists (``conflicts`` names the intents).
+        PointError, InvalidInputError
+            For points off the map or in a building, or malformed intents.
+        """
+        from skyroute.airspace.flight import plan_deconflicted
+
+        t0 = time.perf_counter()
+        if len(points_lonlat) != 2:
+            raise PointError("via", "a deconflicted route goes from `from` to `to`: drop `via`", reason="via")
+        pts = [self.to_local(p, n) for p, n in zip(points_lonlat, ("from", "to"), strict=True)]
+        for xy, n in zip(pts, ("from", "to"), strict=True):
+            self.check_point(xy, n, zones_only=bool(snap_m))
+        with self.zones.airspace() as live:
+            flight = plan_deconflicted(
+                self.geo, points_lonlat[0], points_lonlat[1], intents=intents, schedule=schedule,
+                priority=priority, depart_within_s=depart_within_s, ground_wgs84_m=ground_wgs84_m,
+                snap_m=snap_m or None, risk_weight=risk_weight, live=live,
+            )  # fmt: skip
+        view = self.view()
+        checked = flight.checked
+        report = self.verify(checked.waypoints_m, view=view)
+        alt = self.altitude_m
+        assert checked.waypoints_lonlat is not None
+        props = {
+            "name": "skyroute route", "map": self.map_id, "altitude_m": alt if math.isfinite(alt) else None,
+            **checked.properties,
+            "verified_clearance_m": (
+                round(report.min_clearance_m, 3) if math.isfinite(report.min_clearance_m) else None
+            ),
+            "required_clearance_m": report.clearance_m, "planning_time_s": round(time.perf_counter() - t0, 6),
+            "waypoints": len(checked.waypoints_m), "risk_weight": float(risk_weight), "verified": True,
+            "airspace_version": view.version, "zones_applied": list(view.zones),
+            "planner": f"skyroute {skyroute.__version__}",
+        }  # fmt: skip
+        return PlannedRoute(
+            waypoints_m=checked.waypoints_m, waypoints_lonlat=checked.waypoints_lonlat, altitude_m=alt,
+            properties=props,
+        )  # fmt: skip
+
     def check_point(
         self,
         xy: NDArray[np.float64],

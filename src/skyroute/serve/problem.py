@@ -50,6 +50,8 @@ class ServiceProblem(Exception):
         ``(field, message)`` pairs for input errors.
     headers
         Extra response headers (e.g. ``WWW-Authenticate``).
+    members
+        Extension members of the problem object (RFC 9457 section 3.2), e.g. ``conflicts``.
     """
 
     def __init__(
@@ -60,8 +62,10 @@ class ServiceProblem(Exception):
         *,
         errors: Sequence[tuple[str, str]] = (),
         headers: dict[str, str] | None = None,
+        members: dict[str, Any] | None = None,
     ) -> None:
         super().__init__(detail)
+        self.members = dict(members or {})
         self.status = int(status)
         self.code = code
         self.detail = detail

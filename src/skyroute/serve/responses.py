@@ -26,6 +26,7 @@ def json_response(doc: Any, *, media_type: str = "application/json", status: int
 def problem_response(exc: ServiceProblem, instance: str | None = None) -> Response:
     """The problem-details response of ``exc`` (``instance``: the request path)."""
     body = problem_body(exc.status, exc.code, exc.detail, errors=exc.errors, instance=instance)
+    body.update({k: v for k, v in exc.members.items() if k not in body})
     return Response(
         content=problem_bytes(body), status_code=exc.status, media_type=PROBLEM_JSON, headers=exc.headers
     )

@@ -63,7 +63,13 @@ _SUBOPT = Field(
 
 
 class RouteRequest(BaseModel):
-    """A route from ``from`` to ``to`` through ``via`` (all WGS84 [lon, lat] degrees)."""
+    """A route from ``from`` to ``to`` through ``via`` (all WGS84 [lon, lat] degrees).
+
+    The schedule (``depart``, ``speed_m_s``) times the route (every response carries
+    ``depart``, ``arrive``, ``times``); ``intents`` (others' ASTM F3548 ``OperationalIntent``
+    objects, ``reference`` + ``details``) deconflict it: ``priority``, ``depart_within_s`` and
+    ``ground_wgs84_m`` (intent altitudes are W84) as ``skyroute plan --intents``.
+    """
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
@@ -73,6 +79,25 @@ class RouteRequest(BaseModel):
     risk_weight: float | None = _WEIGHT
     snap_m: float | None = _SNAP
     suboptimality: float | None = _SUBOPT
+    depart: str | None = Field(
+        default=None, description="departure (take-off) time, RFC 3339 with a time zone (default: now, UTC)"
+    )
+    speed_m_s: float | None = Field(
+        default=None, strict=True, allow_inf_nan=False, gt=0.0, le=200.0,
+        description="horizontal cruise speed [m/s] (default 15, as `skyroute plan --speed`)",
+    )  # fmt: skip
+    priority: int = Field(default=0, strict=True, description="this flight's F3548 priority (default 0)")
+    depart_within_s: float = Field(
+        default=0.0, strict=True, allow_inf_nan=False, ge=0.0, le=7 * 86400.0,
+        description="how much later [s] the flight may leave to avoid intents (default 0)",
+    )  # fmt: skip
+    ground_wgs84_m: float | None = Field(
+        default=None, strict=True, allow_inf_nan=False,
+        description="ground height above the WGS84 ellipsoid [m] (default: intents span every altitude)",
+    )  # fmt: skip
+    intents: list[dict[str, Any]] | None = Field(
+        default=None, description="others' F3548 OperationalIntent objects (reference + details) to avoid"
+    )
 
 
 class RoutePair(BaseModel):
@@ -99,7 +124,8 @@ class BatchRequest(BaseModel):
 ROUTE_RESPONSES: dict[int | str, dict[str, Any]] = {
     200: {"description": "the route: a GeoJSON Feature (or the file asked for with ?format=)"},
     400: {"description": "malformed JSON"}, 401: {"description": "API key missing or wrong"},
-    404: {"description": "unknown map"}, 409: {"description": "no route joins the points"},
+    404: {"description": "unknown map"},
+    409: {"description": "no route joins the points, or others' intents block every way out (conflicts[])"},
     413: {"description": "body too large"}, 422: {"description": "invalid input (see errors[].field)"},
 }  # fmt: skip
 """The OpenAPI responses of the route-planning endpoints."""

@@ -356,6 +356,18 @@ class LiveZones:
                 self._refreshed = time.monotonic()
         return self._view
 
+    @contextlib.contextmanager
+    def airspace(self) -> Iterator[Any]:
+        """The :class:`~skyroute.airspace.LiveAirspace` itself, up to date, held under the zones' lock.
+
+        For what-if planning (deconfliction adds obstacles inside ``live.trial()`` and drops
+        them again): views are made only under the lock, so no plan ever sees those obstacles.
+        """
+        with self._lock:
+            live = self._ensure_live()
+            self.view()
+            yield live
+
     def _retime(self) -> None:
         before = self._live.version
         self._live.set_time(dt.datetime.now(dt.UTC))

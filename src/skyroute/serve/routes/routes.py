@@ -48,11 +48,27 @@ async def plan_route(
     m = served_map(catalog, map_id)
     weight, snap, sub = _options(limits, body)
     pts, names = _points(body, limits)
+    schedule = _schedule(body)
     t0 = time.perf_counter()
     try:
-        route = await pool.run(
-            lambda: m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
-        )
+        if body.intents is not None:  # deconflicted against others' intents, then checked as every route
+            route = await pool.run(
+                lambda: m.plan_deconflicted(
+                    pts,
+                    intents=body.intents,
+                    schedule=schedule,
+                    priority=body.priority,
+                    depart_within_s=body.depart_within_s,
+                    risk_weight=weight,
+                    snap_m=snap,
+                    ground_wgs84_m=body.ground_wgs84_m,
+                )
+            )
+        else:
+            route = await pool.run(
+                lambda: m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
+            )
+            route = _timed(route, schedule)
     except Exception as exc:
         problem = plan_problem(exc)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
@@ -103,8 +119,52 @@ async def plan_batch(
     )
 
 
+def _schedule(body: RouteRequest) -> Any:
+    """The request's :class:`~skyroute.route.schedule.Schedule` (``depart`` default: now)."""
+    from skyroute.route.schedule import Schedule
+
+    speeds = {} if body.speed_m_s is None else {"speed_m_s": body.speed_m_s}
+    try:
+        return Schedule(body.depart, **speeds) if body.depart is not None else Schedule.now(**speeds)
+    except InvalidInputError as exc:
+        raise ServiceProblem(422, "invalid-input", f"depart: {exc}", errors=[("depart", str(exc))]) from exc
+
+
+def _timed(route: Any, schedule: Any) -> Any:
+    """A planned route with the schedule's properties (``depart``, ``arrive``, ``times``...)."""
+    import dataclasses
+    import math
+
+    from skyroute.route.checked import schedule_properties
+    from skyroute.route.schedule import TimedRoute
+
+    alt = route.altitude_m if math.isfinite(route.altitude_m) else 0.0
+    props = {
+        **route.properties,
+        **schedule_properties(TimedRoute.of(route.waypoints_m, schedule, altitude_m=alt)),
+    }
+    return dataclasses.replace(route, properties=props)
+
+
+def _conflicts(exc: Exception) -> list[dict[str, Any]]:
+    from skyroute.route.schedule import format_time
+
+    return [
+        {
+            "intent_id": c.intent_id, "priority": c.priority, "state": c.state, "start": format_time(c.start),
+            "end": format_time(c.end), "where": list(c.where_lonlat) if c.where_lonlat else None,
+            "altitude_m": [v if v == v and abs(v) != float("inf") else None for v in c.altitude_m],
+        }
+        for c in getattr(exc, "conflicts", ())
+    ]  # fmt: skip
+
+
 def plan_problem(exc: Exception) -> ServiceProblem:
     """The problem-details error of a planning failure (logged when unexpected: a 500)."""
+    from skyroute.airspace.deconflict import ConflictError
+
+    if isinstance(exc, ConflictError):
+        return ServiceProblem(409, "intent-conflict", str(exc), members={"conflicts": _conflicts(exc)})
     if isinstance(exc, PointError):
         return ServiceProblem(422, "invalid-input", str(exc), errors=[(exc.field, exc.message)])
     if isinstance(exc, NoRouteError):
