@@ -280,11 +280,14 @@ class ServedMap:
         risk_weight: float = DEFAULT_RISK_WEIGHT,
         snap_m: float | None = None,
         suboptimality: float = 0.0,
+        schedule: Any = None,
     ) -> PlannedRoute:
         """Plan through ``points_lonlat`` (start, vias..., goal; WGS84 (lon, lat) [degrees]).
 
         ``suboptimality`` = e > 0 plans each leg by weighted A* (leaf path cost at most
-        ``1 + e`` times the optimum; :meth:`skyroute.Planner.plan`); 0 is optimal.
+        ``1 + e`` times the optimum; :meth:`skyroute.Planner.plan`); 0 is optimal. With a
+        ``schedule`` (:class:`~skyroute.route.schedule.Schedule`) the checked-route step times
+        the route and the properties carry ``depart``, ``arrive``, ``times``...
 
         Raises
         ------
@@ -339,7 +342,7 @@ class ServedMap:
                 verify=lambda way: self.verify(way, view=view), metrics_map=view.metrics_map(self.geo),
                 head={"name": "skyroute route", "map": self.map_id,
                       "altitude_m": alt if math.isfinite(alt) else None},
-                tail=tail,
+                tail=tail, schedule=schedule, altitude_m=alt if math.isfinite(alt) else 0.0,
             )  # fmt: skip
         except NoRouteError as exc:
             if exc.leg is None:

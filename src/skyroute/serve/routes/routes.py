@@ -66,9 +66,10 @@ async def plan_route(
             )
         else:
             route = await pool.run(
-                lambda: m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
+                lambda: m.plan(
+                    pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub, schedule=schedule
+                )
             )
-            route = _timed(route, schedule)
     except Exception as exc:
         problem = plan_problem(exc)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
@@ -128,22 +129,6 @@ def _schedule(body: RouteRequest) -> Any:
         return Schedule(body.depart, **speeds) if body.depart is not None else Schedule.now(**speeds)
     except InvalidInputError as exc:
         raise ServiceProblem(422, "invalid-input", f"depart: {exc}", errors=[("depart", str(exc))]) from exc
-
-
-def _timed(route: Any, schedule: Any) -> Any:
-    """A planned route with the schedule's properties (``depart``, ``arrive``, ``times``...)."""
-    import dataclasses
-    import math
-
-    from skyroute.route.checked import schedule_properties
-    from skyroute.route.schedule import TimedRoute
-
-    alt = route.altitude_m if math.isfinite(route.altitude_m) else 0.0
-    props = {
-        **route.properties,
-        **schedule_properties(TimedRoute.of(route.waypoints_m, schedule, altitude_m=alt)),
-    }
-    return dataclasses.replace(route, properties=props)
 
 
 def _conflicts(exc: Exception) -> list[dict[str, Any]]:

@@ -1,0 +1,103 @@
+"""The route endpoint with a schedule and others' F3548 intents, on a real uvicorn server over HTTP."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+
+import pytest
+
+import skyroute
+from skyroute import default_map_path, load_city
+from skyroute.serve import ServedMap, ServiceLimits
+
+pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
+pytest.importorskip("fastapi", reason="needs the serve extra (fastapi)")
+from live_helpers import LiveServer
+from skyroute.serve.app import create_app
+
+FROM, TO = [24.9405, 60.1705], [24.9475, 60.1705]
+DEPART = "2026-12-22T10:00:00Z"
+T0 = dt.datetime(2026, 12, 22, 10, tzinfo=dt.UTC)
+ON_ROUTE = (24.944158, 60.170745)
+"""A point of the route the deconflicting planner takes without intents (as test_cli_intents)."""
+
+
+def _t(s: float) -> dict:
+    return {"value": (T0 + dt.timedelta(seconds=s)).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
+
+
+def box(ident: str, center: tuple[float, float], half_deg: float, t0: float, t1: float, **over) -> dict:
+    lon, lat = center
+    ring = [(lon - half_deg, lat - half_deg / 2), (lon + half_deg, lat - half_deg / 2),
+            (lon + half_deg, lat + half_deg / 2), (lon - half_deg, lat + half_deg / 2)]  # fmt: skip
+    vol = {
+        "volume": {
+            "outline_polygon": {"vertices": [{"lng": a, "lat": b} for a, b in ring]},
+            "altitude_lower": {"value": 0.0, "reference": "W84", "units": "M"},
+            "altitude_upper": {"value": 200.0, "reference": "W84", "units": "M"},
+        },
+        "time_start": _t(t0),
+        "time_end": _t(t1),
+        **over,
+    }
+    return {
+        "reference": {"id": ident, "manager": "other", "uss_availability": "Normal", "version": 1,
+                      "state": "Accepted", "time_start": _t(t0), "time_end": _t(t1),
+                      "uss_base_url": "https://other.example", "subscription_id": "s"},
+        "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0},
+    }  # fmt: skip
+
+
+def post(url: str, body: object) -> tuple[int, dict]:
+    req = urllib.request.Request(
+        url, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}
+    )
+    try:
+        with urllib.request.urlopen(req, timeout=300) as resp:
+            return resp.status, json.loads(resp.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+@pytest.fixture(scope="module")
+def live() -> Iterator[str]:
+    city = load_city(default_map_path(), altitude_m=20.0, radius_m=300.0)
+    served = ServedMap("helsinki", city, skyroute.decompose(city.field, min_cell_m=4.0))
+    with LiveServer(create_app([served], limits=ServiceLimits(planning_threads=1))) as srv:
+        yield f"{srv.url}/v1/maps/helsinki/routes"
+
+
+def test_every_route_carries_its_schedule(live):
+    status, doc = post(live, {"from": FROM, "to": TO, "snap_m": 25, "depart": DEPART, "speed_m_s": 10.0})
+    assert status == 200, doc
+    p = doc["properties"]
+    assert p["depart"] == "2026-12-22T10:00:00.000Z" and p["speed_m_s"] == 10.0
+    assert len(p["times"]) == len(doc["geometry"]["coordinates"]) and p["times"] == sorted(p["times"])
+
+
+def test_an_intent_on_the_way_is_detoured_around(live):
+    crane = box("crane-lift", ON_ROUTE, 0.0001, -3600, 3 * 3600)
+    body = {"from": FROM, "to": TO, "snap_m": 25, "depart": DEPART, "ground_wgs84_m": 0.0, "intents": [crane]}
+    status, doc = post(live, body)
+    assert status == 200, doc
+    d = doc["properties"]["deconfliction"]
+    assert d["strategy"] in ("detour", "delay+detour") and d["avoided"] == ["crane-lift"]
+    assert doc["properties"]["verified"] is True
+
+
+def test_no_way_out_is_409_with_the_conflicting_intents(live):
+    goal = box("goal-block", tuple(TO), 0.0004, -3600, 3 * 3600)
+    body = {"from": FROM, "to": TO, "snap_m": 25, "depart": DEPART, "ground_wgs84_m": 0.0, "intents": [goal]}
+    status, doc = post(live, body)
+    assert status == 409 and doc["code"] == "intent-conflict"
+    assert {c["intent_id"] for c in doc["conflicts"]} == {"goal-block"} and "goal-block" in doc["detail"]
+
+
+def test_malformed_intents_are_422_naming_the_field(live):
+    bad = box("broken", ON_ROUTE, 0.0001, 3600, 0)
+    status, doc = post(live, {"from": FROM, "to": TO, "snap_m": 25, "depart": DEPART, "intents": [bad]})
+    assert status == 422 and "broken" in doc["detail"] and "time_end" in doc["detail"]
