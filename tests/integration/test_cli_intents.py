@@ -71,14 +71,23 @@ def city():
 
 @pytest.fixture(scope="module")
 def plain(tmp_path_factory):
-    """The unconstrained route's (lon, lat) coordinates (intents are placed on it)."""
-    out = tmp_path_factory.mktemp("plain") / "r.geojson"
-    assert main(["plan", MAP, *BASE, *ROUTE, "-q", "-o", str(out)]) == 0
-    return np.array(json.loads(out.read_text(encoding="utf-8"))["geometry"]["coordinates"])[:, :2]
+    """The route the deconflicting planner takes with no intent in the way: (lon, lat) coordinates."""
+    tmp = tmp_path_factory.mktemp("plain")
+    out = tmp / "r.geojson"
+    assert (
+        main(["plan", MAP, *BASE, *ROUTE, "--intents", write(tmp / "none.json", []), "-q", "-o", str(out)])
+        == 0
+    )
+    doc = json.loads(out.read_text(encoding="utf-8"))
+    assert doc["properties"]["deconfliction"]["strategy"] == "none"
+    return np.array(doc["geometry"]["coordinates"])[:, :2]
 
 
-ON_ROUTE = (24.944158, 60.170745)
-"""A point of the route the deconflicting planner takes without intents (40 % along it)."""
+def along(coords: np.ndarray, fraction: float) -> tuple[float, float]:
+    """The point ``fraction`` of the way along a (lon, lat) polyline (measured in degrees: close enough)."""
+    cum = np.r_[0.0, np.cumsum(np.hypot(*np.diff(coords, axis=0).T))]
+    at = fraction * cum[-1]
+    return float(np.interp(at, cum, coords[:, 0])), float(np.interp(at, cum, coords[:, 1]))
 
 
 def _time(text: str) -> float:
@@ -105,7 +114,7 @@ def meets(city, doc: dict, intent: dict, *, lateral: float = 10.0, slack: float 
 
 
 def test_a_conflicting_intent_all_morning_makes_the_route_detour(tmp_path, city, plain, capsys):
-    crane = box("crane-lift", ON_ROUTE, 0.0001, -3600, 3 * 3600)
+    crane = box("crane-lift", along(plain, 0.4), 0.0001, -3600, 3 * 3600)
     out = tmp_path / "r.geojson"
     code = main(
         ["plan", MAP, *BASE, *ROUTE, "--intents", write(tmp_path / "i.json", [crane]), "-q", "-o", str(out)]
@@ -123,8 +132,8 @@ def test_a_conflicting_intent_all_morning_makes_the_route_detour(tmp_path, city,
     assert meets(city, doc, crane) == []
 
 
-def test_a_short_intent_is_waited_out_or_avoided_within_depart_within(tmp_path, city, capsys):
-    brief = box("brief", ON_ROUTE, 0.0001, -60, 90)
+def test_a_short_intent_is_waited_out_or_avoided_within_depart_within(tmp_path, city, plain, capsys):
+    brief = box("brief", along(plain, 0.4), 0.0001, -60, 90)
     out = tmp_path / "r.geojson"
     intents = write(tmp_path / "i.json", [brief])
     code = main(
@@ -165,7 +174,7 @@ def test_no_way_out_is_exit_2_naming_the_intent_and_nothing_is_lost(tmp_path, pl
     ],
 )
 def test_malformed_intents_are_exit_2_naming_intent_and_field(tmp_path, capsys, change, field):
-    bad = box("broken", (24.944, 60.1705), 0.0003, -3600, 3600, **change)
+    bad = box("broken", (24.944, 60.1705), 0.0001, -3600, 3600, **change)
     out = tmp_path / "r.geojson"
     out.write_text("earlier", encoding="utf-8")
     intents = [box("fine", (24.944, 60.1705), 0.0003, 0, 60), bad]

@@ -22,8 +22,6 @@ from skyroute.serve.app import create_app
 FROM, TO = [24.9405, 60.1705], [24.9475, 60.1705]
 DEPART = "2026-12-22T10:00:00Z"
 T0 = dt.datetime(2026, 12, 22, 10, tzinfo=dt.UTC)
-ON_ROUTE = (24.944158, 60.170745)
-"""A point of the route the deconflicting planner takes without intents (as test_cli_intents)."""
 
 
 def _t(s: float) -> dict:
@@ -80,7 +78,12 @@ def test_every_route_carries_its_schedule(live):
 
 
 def test_an_intent_on_the_way_is_detoured_around(live):
-    crane = box("crane-lift", ON_ROUTE, 0.0001, -3600, 3 * 3600)
+    body = {"from": FROM, "to": TO, "snap_m": 25, "depart": DEPART, "ground_wgs84_m": 0.0, "intents": []}
+    status, plain = post(live, body)
+    assert status == 200 and plain["properties"]["deconfliction"]["strategy"] == "none", plain
+    coords = plain["geometry"]["coordinates"]
+    lon, lat = coords[len(coords) * 2 // 5]  # a waypoint on the way (a vertex of the free route)
+    crane = box("crane-lift", (lon, lat), 0.0001, -3600, 3 * 3600)
     body = {"from": FROM, "to": TO, "snap_m": 25, "depart": DEPART, "ground_wgs84_m": 0.0, "intents": [crane]}
     status, doc = post(live, body)
     assert status == 200, doc
@@ -98,6 +101,6 @@ def test_no_way_out_is_409_with_the_conflicting_intents(live):
 
 
 def test_malformed_intents_are_422_naming_the_field(live):
-    bad = box("broken", ON_ROUTE, 0.0001, 3600, 0)
+    bad = box("broken", (24.944, 60.1705), 0.0001, 3600, 0)
     status, doc = post(live, {"from": FROM, "to": TO, "snap_m": 25, "depart": DEPART, "intents": [bad]})
     assert status == 422 and "broken" in doc["detail"] and "time_end" in doc["detail"]

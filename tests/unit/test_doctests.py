@@ -45,6 +45,7 @@ MODULES = [
     "skyroute.map.geozone_file",
     "skyroute.map.restriction",
     "skyroute.airspace.live",
+    "skyroute.airspace.flight",
     "skyroute.batch.request",
     "skyroute.common.pool",
 ]
