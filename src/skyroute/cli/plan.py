@@ -37,7 +37,7 @@ from skyroute.cli.common import (
 )
 from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
-from skyroute.route.checked import CheckedRoute, check_waypoints, checked_route
+from skyroute.route.checked import CheckedRoute, checked_route
 
 __all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]
 
@@ -355,42 +355,23 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if heights and not args.quiet:
         print(heights, file=sys.stderr if args.output == "-" else sys.stdout)
     refine = not args.no_refine and not args.no_smooth and args.cost == "objective"
-    planner = skyroute.Planner(
-        dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine,
-        landmarks=_build_landmarks(city, dec, risk_weight=args.risk_weight, cost=args.cost),
-    )  # fmt: skip
     georeferenced = getattr(city, "projection", None) is not None
-
     altitude = float(getattr(city, "altitude_m", None) or args.altitude)
-    found = None
 
     def tail(c: CheckedRoute) -> dict[str, Any]:
-        props = _tail_properties(c, names, city, args, dec, altitude=altitude, live=live)
-        return props if found is None else {**props, **timed.schedule_tail(found, index, args)}
+        return _tail_properties(c, names, city, args, dec, altitude=altitude, live=live)
 
     try:
         if index is not None:  # planned around others' intents, then the same checked step as every route
-            found = timed.deconflicted_route(
-                args,
-                live,
-                index,
-                pts,
-                schedule,
-                altitude_m=altitude,
-                depart_within_s=within_s,
-                quiet=args.quiet,
-            )
-            checked = check_waypoints(
-                found.route.waypoints, city, route=found.route, names=names, zones=live,
-                verify=lambda way: verify_or_refuse(way, city), tail=tail, schedule=found.timed.schedule,
-                altitude_m=altitude,
+            checked = timed.deconflicted_checked(
+                args, city, live, index, pts, names, schedule, altitude_m=altitude, depart_within_s=within_s,
+                tail=tail, verify=lambda way: verify_or_refuse(way, city),
             )  # fmt: skip
-            timed.verify_deconflicted(checked, index, args)
-        # what is written is what is verified: waypoints rounded to 1e-8 degrees (about 1 mm)
-        # and projected back, so "24.939999999999998" never reaches a file; the live zones'
-        # check, then the exact safety check against the map's footprints and restrictions
-        # (exit 4, nothing written); risk from the field, clearance to the exact obstacles
         else:
+            planner = skyroute.Planner(
+                dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine,
+                landmarks=_build_landmarks(city, dec, risk_weight=args.risk_weight, cost=args.cost),
+            )  # fmt: skip
             checked = checked_route(
                 planner, pts, against=city, names=names, smooth=not args.no_smooth, snap_m=args.snap,
                 suboptimality=args.suboptimality, zones=live, verify=lambda way: verify_or_refuse(way, city),

@@ -20,6 +20,7 @@ __all__ = [
     "add_schedule_options",
     "buffers_from_args",
     "check_intent_options",
+    "deconflicted_checked",
     "deconflicted_route",
     "intent_airspace",
     "intent_index",
@@ -187,6 +188,46 @@ def deconflicted_route(
         plan_options={"smooth": not args.no_smooth, "snap_m": args.snap, "suboptimality": args.suboptimality},
         progress=say,
     )  # fmt: skip
+
+
+def deconflicted_checked(
+    args: argparse.Namespace,
+    city: Any,
+    live: Any,
+    index: Any,
+    pts: list[Any],
+    names: list[str],
+    schedule: Any,
+    *,
+    altitude_m: float,
+    depart_within_s: float,
+    tail: Any,
+    verify: Any,
+) -> Any:
+    """Deconflict, then the checked-route step (as every route), then the written route's own check.
+
+    Returns the :class:`~skyroute.route.checked.CheckedRoute`; its properties end with
+    ``deconfliction`` (:func:`schedule_tail`).
+    """
+    from skyroute.route.checked import check_waypoints
+
+    found = deconflicted_route(
+        args,
+        live,
+        index,
+        pts,
+        schedule,
+        altitude_m=altitude_m,
+        depart_within_s=depart_within_s,
+        quiet=args.quiet,
+    )
+    checked = check_waypoints(
+        found.route.waypoints, city, route=found.route, names=names, zones=live, verify=verify,
+        tail=lambda c: {**tail(c), **schedule_tail(found, index, args)}, schedule=found.timed.schedule,
+        altitude_m=altitude_m,
+    )  # fmt: skip
+    verify_deconflicted(checked, index, args)
+    return checked
 
 
 def verify_deconflicted(checked: Any, index: Any, args: argparse.Namespace) -> None:
