@@ -120,6 +120,10 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
     )  # fmt: skip
     if args.intents:
         return _run_fleet(args, progress, requests, options)
+    if args.depart_within is not None:
+        raise InvalidInputError(
+            "--depart-within is how much later flights may leave to avoid --intents: give --intents FILE"
+        )
     fingerprint: dict[str, Any] = {
         "map": Path(args.map).name,
         "map_sha256": _digest(args.map) if Path(args.map).is_file() else None,
