@@ -61,11 +61,24 @@ async def plan_route(
     weight, snap, sub = _options(limits, body)
     pts, names = _points(body, limits)
     if body.levels is not None:  # a 3D route over flight levels (issue 24)
+        if body.intents is not None:
+            msg = "is not taken with levels (yet): deconflict at the map's altitude"
+            raise ServiceProblem(422, "invalid-input", f"intents {msg}", errors=[("intents", msg)])
         return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, metrics, pool, format)
+    schedule = _schedule(body)
     t0 = time.perf_counter()
 
     def work() -> tuple[Any, dict[str, Any] | None]:
-        route = m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
+        if body.intents is not None:  # deconflicted against others' intents, then checked as every route
+            route = m.plan_deconflicted(
+                pts, intents=body.intents, schedule=schedule, priority=body.priority,
+                depart_within_s=body.depart_within_s, risk_weight=weight, snap_m=snap,
+                ground_wgs84_m=body.ground_wgs84_m,
+            )  # fmt: skip
+        else:
+            route = m.plan(
+                pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub, schedule=schedule
+            )
         if format != "geojson":
             return route, None
         feat = route.feature()
@@ -211,6 +224,30 @@ async def plan_batch(
     )
 
 
+def _schedule(body: RouteRequest) -> Any:
+    """The request's :class:`~skyroute.route.schedule.Schedule` (``depart`` default: now)."""
+    from skyroute.route.schedule import Schedule
+
+    speeds = {} if body.speed_m_s is None else {"speed_m_s": body.speed_m_s}
+    try:
+        return Schedule(body.depart, **speeds) if body.depart is not None else Schedule.now(**speeds)
+    except InvalidInputError as exc:
+        raise ServiceProblem(422, "invalid-input", f"depart: {exc}", errors=[("depart", str(exc))]) from exc
+
+
+def _conflicts(exc: Exception) -> list[dict[str, Any]]:
+    from skyroute.route.schedule import format_time
+
+    return [
+        {
+            "intent_id": c.intent_id, "priority": c.priority, "state": c.state, "start": format_time(c.start),
+            "end": format_time(c.end), "where": list(c.where_lonlat) if c.where_lonlat else None,
+            "altitude_m": [v if v == v and abs(v) != float("inf") else None for v in c.altitude_m],
+        }
+        for c in getattr(exc, "conflicts", ())
+    ]  # fmt: skip
+
+
 def plan_problem(
     exc: Exception, *, names: Sequence[str] = ("from", "to"), altitude_m: float = math.nan
 ) -> ServiceProblem:
@@ -220,6 +257,10 @@ def plan_problem(
     (:func:`skyroute.serve.wording.user_message`): which point (A, B, via 1),
     what is wrong and what to do; ``errors[].field`` still names the request field.
     """
+    from skyroute.airspace.deconflict import ConflictError
+
+    if isinstance(exc, ConflictError):
+        return ServiceProblem(409, "intent-conflict", str(exc), members={"conflicts": _conflicts(exc)})
     if isinstance(exc, PointError):
         msg = user_message(exc, exc.field, names, altitude_m)
         return ServiceProblem(422, "invalid-input", msg, errors=[(exc.field, msg)])
