@@ -72,27 +72,44 @@ def violates_3d(waypoints, boxes, heights, clearance_m, bottoms=None):  # type: 
 
     Returns the first (leg, box) where the route comes within the clearance of a box (horizontally,
     while within [bottom - c, top + c] vertically), else None. Plain shapely 2D distances per leg.
+    ``boxes`` are (x0, y0, x1, y1) tuples or shapely footprints (see :func:`extrusion_violation`).
+    """
+    geoms = [b if isinstance(b, shapely.Geometry) else shapely.box(*b) for b in boxes]
+    bottoms = [0.0] * len(geoms) if bottoms is None else bottoms
+    return extrusion_violation(waypoints, geoms, heights, bottoms, clearance_m)
+
+
+def extrusion_violation(waypoints, footprints, tops, bottoms, clearance_m):  # type: ignore[no-untyped-def]
+    """The first (leg, footprint) where a 3D route enters a footprint extruded from bottom to top, or None.
+
+    The independent check of the flight-level tests and of ``benchmarks/bench_levels.py``: it
+    shares no code with the planner or ``skyroute.route.verify3d``. Each footprint (shapely, local
+    metres) is a prism between ``bottoms[j]`` and ``tops[j]`` [m above ground] (``inf`` or NaN: no
+    top); a leg violates it when the leg comes within ``clearance_m`` of the footprint horizontally
+    (or enters it) while its altitude range meets ``[bottom - c, top + c]``. Every leg must be
+    horizontal (one altitude) or vertical (one position): a sloped leg fails the assertion.
     """
     w = np.asarray(waypoints, dtype=float)
-    bottoms = [0.0] * len(boxes) if bottoms is None else bottoms
-    c = clearance_m
+    listed = list(footprints)
+    geoms = np.empty(len(listed), dtype=object)
+    geoms[:] = listed
+    top = np.asarray(tops, dtype=float)
+    top = np.where(np.isnan(top), np.inf, top)
+    bot = np.asarray(bottoms, dtype=float)
+    c = float(clearance_m)
+    tree = shapely.STRtree(geoms)
     for i in range(len(w) - 1):
         a, b = w[i], w[i + 1]
         horizontal = a[2] == b[2]
         vertical = a[0] == b[0] and a[1] == b[1]
         assert horizontal or vertical, f"leg {i} is sloped: {a} -> {b}"
-        for j, (bx, top, bot) in enumerate(zip(boxes, heights, bottoms, strict=True)):
-            lo, hi = bot - c, top + c
-            if horizontal:
-                if not lo <= a[2] <= hi:
-                    continue
-                geom = shapely.LineString([a[:2], b[:2]]) if not vertical else shapely.Point(a[:2])
-            else:
-                z0, z1 = sorted((a[2], b[2]))
-                if z1 < lo or z0 > hi:
-                    continue
-                geom = shapely.Point(a[:2])
-            d = shapely.box(*bx).distance(geom)
+        geom = shapely.Point(a[:2]) if vertical else shapely.LineString([a[:2], b[:2]])
+        z0, z1 = sorted((a[2], b[2]))
+        # candidates within reach (the STRtree only narrows; the exact test is the distance below)
+        for j in sorted(tree.query(geom.buffer(c + 1.0) if c > 0 else geom.buffer(1.0))):
+            if z1 < bot[j] - c or z0 > top[j] + c:
+                continue
+            d = geoms[j].distance(geom)
             if d <= 0.0 or d < c - 1e-6:
-                return i, j
+                return i, int(j)
     return None
