@@ -7,6 +7,11 @@ otherwise; binding beyond loopback needs an API key (``--api-key`` or the
 ``SKYROUTE_API_KEY`` environment variable), sent by clients in the
 ``X-API-Key`` header. CORS is off unless ``--cors-origin`` names origins.
 
+``--levels 30,60,90`` serves the maps with flight levels (issue 24): a route request that names no
+``levels`` of its own is a 3D route over the map's stack (given once: every map's; repeated: one
+per MAP, in order); ``--altitude`` (the map's cells layer and the export check) defaults to the
+lowest level.
+
 ``--workers N`` runs N uvicorn worker processes (:func:`worker_app` is their app
 factory): the planning kernels hold Python's GIL, so threads of one process do not
 plan in parallel but processes do. Each worker loads the maps (a saved build is a
@@ -36,7 +41,15 @@ from pathlib import Path
 from typing import Any
 
 from skyroute._errors import InvalidInputError, MissingDependencyError
-from skyroute.cli.common import EXIT_OK, Progress, add_map_options, count_arg, load_map, positive_arg
+from skyroute.cli.common import (
+    EXIT_OK,
+    Progress,
+    add_map_options,
+    count_arg,
+    is_saved_build,
+    load_map,
+    positive_arg,
+)
 
 __all__ = ["add_parser", "cmd_serve", "is_loopback", "served_maps", "uss_parts", "worker_app"]
 
@@ -57,6 +70,10 @@ def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("maps", metavar="MAP", nargs="*",
                    help="building maps or saved builds (default: the embedded Helsinki map)")  # fmt: skip
     add_map_options(p, altitude_required=False)
+    p.add_argument("--levels", action="append", default=None, metavar="M,M,...",
+                   help="serve the maps with these flight levels [m above ground] ('default': "
+                   "30,45,60,90,120): requests without their own levels get 3D routes over them; once "
+                   "for every map or once per MAP in order")  # fmt: skip
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, loopback only)")
     p.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
     p.add_argument("--api-key", default=None,
@@ -157,18 +174,44 @@ def served_maps(
             args.altitude = DEFAULT_MAP_ALTITUDE_M
         if args.radius is None and args.center is None:
             args.radius = DEFAULT_MAP_RADIUS_M
+    stacks = _map_levels(args, len(paths))
     served: list[ServedMap] = []
     taken: set[str] = set()
-    for path in paths:
+    altitude = args.altitude
+    for path, stack in zip(paths, stacks, strict=True):
         if not Path(path).is_file():
             raise InvalidInputError(f"{path}: no such file")
         args.map = path
-        geo, dec = load_map(args, progress)
+        if stack is not None and altitude is None and not is_saved_build(path):
+            args.altitude = stack.lowest_m  # the map's 2D layer: the lowest level, the most blocked
+        try:
+            geo, dec = load_map(args, progress)
+        finally:
+            args.altitude = altitude
         ident = "helsinki" if default else _map_id(path, taken)
         store = ZoneStore(zone_dir / f"{ident}.zones.json") if zone_dir is not None else None
-        served.append(ServedMap(ident, geo, dec, zone_store=store))
-        log.info("map %s: %s, %d leaves", ident, path, len(dec))
+        try:
+            served.append(ServedMap(ident, geo, dec, zone_store=store, levels=stack))
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"{path}: --levels: {exc}") from exc
+        log.info("map %s: %s, %d leaves%s", ident, path, len(dec),
+                 "" if stack is None else f", flight levels {stack.text()} m")  # fmt: skip
     return served
+
+
+def _map_levels(args: argparse.Namespace, n_maps: int) -> list[Any]:
+    """One FlightLevels (or None) per map from ``--levels`` (given once: all maps; else once per map)."""
+    from skyroute.map.level import FlightLevels, parse_levels
+
+    given = getattr(args, "levels", None) or []
+    if not given:
+        return [None] * n_maps
+    if len(given) not in (1, n_maps):
+        raise InvalidInputError(
+            f"--levels: give it once (every map) or once per MAP ({n_maps}), got {len(given)}"
+        )
+    stacks = [FlightLevels() if str(t).strip() == "default" else parse_levels(str(t)) for t in given]
+    return stacks * n_maps if len(stacks) == 1 else stacks
 
 
 def _limits(args: argparse.Namespace) -> Any:

@@ -31,6 +31,7 @@ from skyroute.build import SavedBuild
 from skyroute.decomposition import Decomposition
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.city_map import CityMap
+from skyroute.map.level import FlightLevels
 from skyroute.route.checked import LONLAT_DECIMALS, CheckedRoute, checked_route
 from skyroute.route.verify import RouteVerification, verify_route
 from skyroute.serve.zones import AirspaceView, LiveZones, ZoneStore, ZonesUnavailableError
@@ -134,6 +135,12 @@ class ServedMap:
         Where live zones posted to this map are recorded (default: in this
         process; a file for several service processes). Live zones need a
         :class:`~skyroute.CityMap`; a saved build takes none.
+    levels
+        The map's flight levels [m above ground] (``skyroute serve --levels``), or None: a
+        request that names no ``levels`` of its own is then a 3D route over these
+        (:func:`skyroute.serve.levels.plan_levels`), not one at the map's altitude. Needs a
+        :class:`~skyroute.CityMap` (a saved one-level build has no other level), its lowest level
+        above the map's clearance.
     """
 
     map_id: str
@@ -141,6 +148,7 @@ class ServedMap:
     decomposition: Decomposition
     name: str = ""
     zone_store: ZoneStore | None = field(default=None, repr=False)
+    levels: FlightLevels | None = None
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _cache: dict[str, Any] = field(default_factory=dict, repr=False)
     _static: AirspaceView | None = field(default=None, init=False, repr=False)
@@ -164,6 +172,17 @@ class ServedMap:
             )
         if not self.name:
             self.name = str(getattr(self.geo, "name", None) or self.map_id)
+        if self.levels is not None:
+            if not isinstance(self.levels, FlightLevels):
+                raise InvalidInputError(
+                    f"map {self.map_id!r}: levels must be FlightLevels, got {type(self.levels).__name__}"
+                )
+            if not isinstance(self.geo, CityMap):
+                raise InvalidInputError(
+                    f"map {self.map_id!r} is a saved build of one altitude: flight levels need the map "
+                    "file (serve the map itself with --levels)"
+                )
+            self.levels.check_clearance(float(self.geo.clearance_m))
         build = (
             self.geo
             if isinstance(self.geo, SavedBuild) and self.geo.decomposition is self.decomposition
@@ -200,6 +219,10 @@ class ServedMap:
         """Build the default planner and the verification index now, not on the first request."""
         self.planner(DEFAULT_RISK_WEIGHT)
         verify_route(np.zeros((1, 2)), self.geo, check_area=False)  # builds the cached obstacle index
+        if self.levels is not None:  # every level's decomposition and the graph of the map's stack
+            from skyroute.serve.levels import level_planner
+
+            level_planner(self, self.levels)
 
     # -- facts --------------------------------------------------------------------------------
     @property
@@ -212,9 +235,15 @@ class ServedMap:
         return float(alt) if isinstance(alt, int | float) else math.nan
 
     def info(self) -> dict[str, Any]:
-        """Id, name, altitude, (lon, lat) extent, leaf statistics and building counts."""
+        """Id, name, altitude, (lon, lat) extent, leaf statistics, building counts and ``levels_m``.
+
+        ``levels_m``: the map's flight levels [m above ground] (requests without ``levels`` plan
+        over them), or None (they plan at ``altitude_m``).
+        """
         if "info" not in self._cache:
-            self._cache["info"] = layers.map_info(self.map_id, self.name, self.geo, self.decomposition)
+            info = layers.map_info(self.map_id, self.name, self.geo, self.decomposition)
+            info["levels_m"] = None if self.levels is None else list(self.levels.altitudes_m)
+            self._cache["info"] = info
         return dict(self._cache["info"])
 
     def buildings(self) -> dict[str, Any]:

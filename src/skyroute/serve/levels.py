@@ -1,10 +1,12 @@
-"""Flight levels in the service (issue 24): a 3D route over the stack a request names.
+"""Flight levels in the service (issue 24): a 3D route over the stack a request or its map names.
 
 ``POST /v1/maps/{map_id}/routes`` with ``"levels": [30, 60, 90]`` plans over that stack
-(:class:`~skyroute.route.level_planner.LevelPlanner`): the route takes off at ``from``, may change
+(:class:`~skyroute.route.level_planner.LevelPlanner`), and so does every request without
+``levels`` on a map served with levels (``skyroute serve MAP --levels 30,60,90``,
+:attr:`skyroute.serve.catalog.ServedMap.levels`): the route takes off at ``from``, may change
 level, lands at ``to``, and is verified exactly in 3D before it is returned. Each map keeps a
 :class:`~skyroute.route.level_planner.LevelPlannerCache`: a level's decomposition is built once
-whatever stacks ask for it.
+whatever stacks ask for it. :func:`verify_levels_route` checks a 3D route sent back for export.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.city_map import CityMap
 from skyroute.map.level import FlightLevels
 
-__all__ = ["MAX_LEVELS", "PlannedRoute3D", "plan_levels"]
+__all__ = ["MAX_LEVELS", "PlannedRoute3D", "level_planner", "plan_levels", "verify_levels_route"]
 
 MAX_LEVELS = 8
 """Most levels a request may name (each new level is a decomposition of the map)."""
@@ -73,15 +75,44 @@ def _cache(served: Any) -> Any:
         return cache
 
 
+def level_planner(
+    served: Any, levels: FlightLevels, *, risk_weight: float = DEFAULT_RISK_WEIGHT
+) -> Any:
+    """The :class:`~skyroute.route.level_planner.LevelPlanner` of ``levels`` on a served map (cached)."""
+    return _cache(served).planner(levels, risk_weight=risk_weight)
+
+
+def verify_levels_route(served: Any, waypoints_xyz: NDArray[np.float64]) -> Any:
+    """Check a 3D route (x, y, altitude above ground) [m] exactly against the served map's solids.
+
+    The same check as a planned 3D route's (:func:`~skyroute.route.verify3d.verify_route_3d`: every
+    building extruded to its height, the restrictions, the map's clearance and area); returns its
+    :class:`~skyroute.route.verify.RouteVerification`.
+    """
+    from skyroute.map.solid import solids_of
+    from skyroute.route.verify import area_geometry
+    from skyroute.route.verify3d import verify_route_3d
+
+    with served._lock:
+        solids = served._cache.get("solids")
+        if solids is None:
+            solids = served._cache["solids"] = solids_of(served.geo)
+    return verify_route_3d(
+        waypoints_xyz, solids, clearance_m=float(served.geo.clearance_m), area=area_geometry(served.geo)
+    )
+
+
 def plan_levels(
     served: Any,
     points_lonlat: Sequence[tuple[float, float]],
     *,
-    levels: Sequence[float],
+    levels: Sequence[float] | None = None,
     names: Sequence[str] | None = None,
     risk_weight: float = DEFAULT_RISK_WEIGHT,
 ) -> PlannedRoute3D:
     """Plan a 3D route on a served map (:class:`~skyroute.serve.catalog.ServedMap`) over ``levels`` [m].
+
+    ``levels`` None: the map's own levels (:attr:`~skyroute.serve.catalog.ServedMap.levels`).
 
     Raises
     ------
@@ -95,9 +126,18 @@ def plan_levels(
         When the route fails the exact 3D check (never returned).
     """
     t0 = time.perf_counter()
-    if len(levels) > MAX_LEVELS:
-        raise InvalidInputError(f"levels: at most {MAX_LEVELS} levels, got {len(levels)}")
-    stack = FlightLevels(tuple(levels))
+    if levels is None:
+        if served.levels is None:
+            raise InvalidInputError(f"levels: map {served.map_id!r} has no flight levels; name them")
+        stack = served.levels
+    else:
+        if len(levels) > MAX_LEVELS:
+            raise InvalidInputError(f"levels: at most {MAX_LEVELS} levels, got {len(levels)}")
+        try:
+            clearance = float(getattr(served.geo, "clearance_m", 0.0) or 0.0)
+            stack = FlightLevels(tuple(levels)).check_clearance(clearance)
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"levels: {exc}") from exc
     if not isinstance(served.geo, CityMap):
         raise InvalidInputError(
             f"map {served.map_id!r} is a saved build of one altitude: levels need the map file "
@@ -109,7 +149,7 @@ def plan_levels(
         raise InvalidInputError("levels: a 3D route goes from 'from' to 'to' (no vias yet)")
     names = list(names) if names is not None else ["from", "to"]
     a, b = (served.to_local(p, n) for p, n in zip(points_lonlat, names, strict=True))
-    planner = _cache(served).planner(stack, risk_weight=risk_weight)
+    planner = level_planner(served, stack, risk_weight=risk_weight)
     from skyroute.route.checked import checked_level_route
 
     head = {"name": "skyroute route", "map": served.map_id}

@@ -85,7 +85,8 @@ class RouteRequest(BaseModel):
         default=None,
         description="flight levels [m above ground], e.g. [30, 60, 90]: a 3D route over this stack that "
         "takes off at from, may change level and lands at to (issue 24); altitudes per waypoint in "
-        "properties.altitudes_m",
+        "properties.altitudes_m. Default: the map's levels (GET /v1/maps: levels_m) when it is served "
+        "with levels, else a route at the map's altitude",
     )
     depart: str | None = Field(
         default=None, description="departure (take-off) time, RFC 3339 with a time zone (default: now, UTC)"
@@ -127,6 +128,11 @@ class BatchRequest(BaseModel):
     risk_weight: float | None = _WEIGHT
     snap_m: float | None = _SNAP
     suboptimality: float | None = _SUBOPT
+    levels: list[float] | None = Field(
+        default=None,
+        description="flight levels [m above ground] of every pair's 3D route, as in a route request "
+        "(default: the map's levels, if it is served with any)",
+    )
 
 
 class RouteGeometry(BaseModel):

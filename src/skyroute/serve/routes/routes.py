@@ -60,9 +60,9 @@ async def plan_route(
     m = served_map(catalog, map_id)
     weight, snap, sub = _options(limits, body)
     pts, names = _points(body, limits)
-    if body.levels is not None:  # a 3D route over flight levels (issue 24)
+    if body.levels is not None or m.levels is not None:  # a 3D route over flight levels (issue 24)
         if body.intents is not None:
-            msg = "is not taken with levels (yet): deconflict at the map's altitude"
+            msg = "is not taken with levels (yet): deconflict on a map served without --levels"
             raise ServiceProblem(422, "invalid-input", f"intents {msg}", errors=[("intents", msg)])
         return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, metrics, pool, format)
     schedule = _schedule(body)
@@ -129,6 +129,8 @@ async def export_route(
         for k in _EXPORT_PROPERTIES
         if isinstance(body.properties.get(k), str | int | float | bool)
     }
+    if body.properties.get("altitudes_m") is not None:  # a 3D route over flight levels (issue 24)
+        return await _export_levels(m, coords, body.properties, props, pool, format)
 
     def work() -> PlannedRoute:
         lonlat = np.asarray(coords, dtype=np.float64)
@@ -150,6 +152,65 @@ async def export_route(
     return export_response(route, format)
 
 
+_EXPORT_PROPERTIES_3D = (
+    "length_m", "climb_m", "descent_m", "objective", "search_cost", "peak_risk", "cumulative_risk",
+    "flight_levels_m", "levels_m",
+)  # fmt: skip
+"""The properties of a 3D route an export file carries besides :data:`_EXPORT_PROPERTIES`."""
+
+
+async def _export_levels(
+    m: Any, coords: list[tuple[float, float]], body_props: dict[str, Any], props: dict[str, Any], pool: Any,
+    format: str,
+) -> Response:
+    """A 3D route sent back (``properties.altitudes_m``, one per coordinate) as a file, verified in 3D."""
+    from skyroute.serve.levels import PlannedRoute3D, verify_levels_route
+
+    alt = body_props.get("altitudes_m")
+    ok = isinstance(alt, list) and len(alt) == len(coords)
+    ok = ok and all(isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a) for a in alt)
+    if not ok:
+        msg = f"must be one finite altitude [m above ground] per coordinate ({len(coords)})"
+        raise ServiceProblem(422, "invalid-input", f"properties.altitudes_m {msg}",
+                             errors=[("properties.altitudes_m", msg)])  # fmt: skip
+    for k in _EXPORT_PROPERTIES_3D:
+        v = body_props.get(k)
+        scalars = isinstance(v, list) and all(isinstance(x, int | float) for x in v)
+        if isinstance(v, int | float | str) or scalars:
+            props[k] = v
+
+    def work() -> PlannedRoute3D:
+        lonlat = np.asarray(coords, dtype=np.float64)
+        for i, ll in enumerate(coords):
+            m.to_local(ll, f"geometry.coordinates.{i}")
+        xy = np.asarray(m.geo.to_local(lonlat), dtype=np.float64)
+        xyz = np.column_stack([xy, np.asarray(alt, dtype=np.float64)])
+        if not verify_levels_route(m, xyz).ok:
+            raise RouteVerificationError("3D route fails the check")
+        props["map"] = m.map_id
+        return PlannedRoute3D(waypoints_m=xyz, waypoints_lonlat=lonlat, properties=props)
+
+    try:
+        route = await pool.run(work)
+    except PointError as exc:
+        raise ServiceProblem(422, "invalid-input", str(exc), errors=[(exc.field, exc.message)]) from exc
+    except RouteVerificationError as exc:
+        msg = "this route comes too close to a building or a no-fly area of the map in 3D: plan it again"
+        raise ServiceProblem(422, "invalid-input", f"geometry: {msg}", errors=[("geometry", msg)]) from exc
+    except InvalidInputError as exc:  # e.g. altitudes the export refuses (below ground, never airborne)
+        raise ServiceProblem(422, "invalid-input", f"properties.altitudes_m: {exc}",
+                             errors=[("properties.altitudes_m", str(exc))]) from exc  # fmt: skip
+    return _document_response(m, route, format)
+
+
+def _document_response(m: Any, route: Any, format: str) -> Response:
+    stem = f"skyroute-{m.map_id}"
+    return Response(
+        content=route.document(format).encode("utf-8"), media_type=_MEDIA_3D[format],
+        headers={"Content-Disposition": f'attachment; filename="{stem}.{format}"'},
+    )  # fmt: skip
+
+
 _MEDIA_3D = {
     "plan": "application/json", "kml": "application/vnd.google-earth.kml+xml", "gpx": "application/gpx+xml",
 }  # fmt: skip
@@ -159,14 +220,11 @@ async def _plan_levels(
     m: Any, levels: list[float], pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
     pool: Any, format: str,
 ) -> Response:
-    """The 3D route of a request with ``levels`` (:func:`skyroute.serve.levels.plan_levels`)."""
+    """The 3D route of a request with ``levels`` or on a map with levels (``serve.levels.plan_levels``)."""
     from skyroute.serve.levels import plan_levels
 
-    given = [f for f, v in (("snap_m", snap), ("suboptimality", sub)) if v]
-    if given:
-        msg = "is not taken with levels (yet)"
-        errors = [(f, msg) for f in given]
-        raise ServiceProblem(422, "invalid-input", f"{', '.join(given)} {msg}", errors=errors)
+    _refuse_with_levels(snap, sub)
+    _check_levels(m, levels)
     t0 = time.perf_counter()
     try:
         route = await pool.run(lambda: plan_levels(m, pts, levels=levels, names=names, risk_weight=weight))
@@ -177,11 +235,30 @@ async def _plan_levels(
     metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
     if format == "geojson":
         return json_response(route.feature(), media_type="application/geo+json")
-    stem = f"skyroute-{m.map_id}"
-    return Response(
-        content=route.document(format).encode("utf-8"), media_type=_MEDIA_3D[format],
-        headers={"Content-Disposition": f'attachment; filename="{stem}.{format}"'},
-    )  # fmt: skip
+    return _document_response(m, route, format)
+
+
+def _refuse_with_levels(snap: Any, sub: float, prefix: str = "") -> None:
+    given = [f"{prefix}{f}" for f, v in (("snap_m", snap), ("suboptimality", sub)) if v]
+    if given:
+        msg = "is not taken with levels (yet)"
+        errors = [(f, msg) for f in given]
+        raise ServiceProblem(422, "invalid-input", f"{', '.join(given)} {msg}", errors=errors)
+
+
+def _check_levels(m: Any, levels: list[float] | None) -> None:
+    """A request's ``levels`` as a stack (422 naming ``levels`` when bad); None: the map's own."""
+    from skyroute.map.level import FlightLevels
+    from skyroute.serve.levels import MAX_LEVELS
+
+    if levels is None:
+        return
+    try:
+        if len(levels) > MAX_LEVELS:
+            raise InvalidInputError(f"at most {MAX_LEVELS} levels, got {len(levels)}")
+        FlightLevels(tuple(levels)).check_clearance(float(getattr(m.geo, "clearance_m", 0.0) or 0.0))
+    except InvalidInputError as exc:
+        raise ServiceProblem(422, "invalid-input", f"levels: {exc}", errors=[("levels", str(exc))]) from exc
 
 
 @router.post(
@@ -201,13 +278,24 @@ async def plan_batch(
         raise ServiceProblem(422, "invalid-input", f"pairs: {msg}", errors=[("pairs", msg)])
     weight, snap, sub = _options(limits, body)
     jobs = [_points(p, limits, prefix=f"pairs.{i}.") for i, p in enumerate(body.pairs)]
+    levels = body.levels is not None or m.levels is not None  # 3D routes over flight levels (issue 24)
+    if levels:
+        from skyroute.serve.levels import plan_levels
+
+        _refuse_with_levels(snap, sub)
+        _check_levels(m, body.levels)
+
+    def one(pts: Any, names: Any) -> dict[str, Any]:
+        if levels:
+            return plan_levels(m, pts, levels=body.levels, names=names, risk_weight=weight).feature()
+        return m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub).feature()
 
     def work() -> list[dict[str, Any]]:
         out = []
         for i, (pts, names) in enumerate(jobs):
             t0 = time.perf_counter()
             try:
-                feat = m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub).feature()
+                feat = one(pts, names)
                 metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
                 out.append({"index": i, "status": 200, "route": feat})
             except Exception as exc:
