@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -167,3 +168,39 @@ def test_batch_levels_plans_each_row_over_its_stack(tmp_path, capsys, wall) -> N
     assert feats[2]["properties"]["levels_m"] == [30.0] and max(feats[0]["properties"]["altitudes_m"]) >= 45.0
     status = (tmp_path / "routes.status.csv").read_text().splitlines()
     assert status[0].startswith("index,id,status") and ",invalid," in status[3]
+
+
+def test_batch_on_a_level_build_with_bad_level_columns_and_ground_z(tmp_path, capsys, wall) -> None:  # type: ignore[no-untyped-def]
+    saved = tmp_path / "levels.skyroute"
+    code, _, err = run(capsys, "build", wall, "--levels", "30,60", "-o", str(saved), "-q")
+    assert code == 0, err
+    rows = ["id,from_lat,from_lon,to_lat,to_lon,levels"]
+    for i, lv in enumerate(["", "30;60", "60;30", "30;600", "30;90"]):
+        (la, lo), (lb, lob) = _latlon(20, 100).split(","), _latlon(180, 100).split(",")
+        rows.append(f"r{i},{la},{lo},{lb},{lob},{lv}")
+    req = tmp_path / "req.csv"
+    req.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    out = tmp_path / "routes.geojson"
+    code, stdout, err = run(capsys, "batch", str(req), "--map", str(saved), "--ground-wgs84", "19.5",
+                            "-o", str(out))  # fmt: skip
+    assert code == 0, err
+    assert "ok 2" in stdout and "invalid 3" in stdout
+    feats = json.loads(out.read_text())["features"]
+    assert [f["properties"]["id"] for f in feats] == ["r0", "r1"]
+    for f in feats:  # GeoJSON z: above the ellipsoid, the take-off ground's height plus the altitude
+        z = [c[2] for c in f["geometry"]["coordinates"]]
+        assert z == [19.5 + a for a in f["properties"]["altitudes_m"]] and max(z) == 79.5
+    with (tmp_path / "routes.status.csv").open(encoding="utf-8") as fh:
+        status = {r["id"]: r for r in csv.DictReader(fh)}
+    assert "strictly increasing" in status["r2"]["error"] and "at most 500" in status["r3"]["error"]
+    assert "level build" in status["r4"]["error"] and status["r0"]["levels_m"] == "60"
+    assert all("\n" not in r["error"] for r in status.values())
+    code, _, err = run(capsys, "batch", str(req), "--map", str(saved), "--levels", "30,90", "-o", str(out))
+    assert code == 2 and "saved level build" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "batch", str(req), "--map", wall, "--levels", "60,30", "-o", str(out))
+    assert code == 2 and "strictly increasing" in err and len(err.strip().splitlines()) == 1
+    intents = tmp_path / "intents.json"
+    intents.write_text("[]", encoding="utf-8")
+    code, _, err = run(capsys, "batch", str(req), "--map", wall, "--levels", "30,60",
+                       "--intents", str(intents), "-o", str(out))  # fmt: skip
+    assert code == 2 and "--intents" in err and len(err.strip().splitlines()) == 1

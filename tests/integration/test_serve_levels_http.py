@@ -24,13 +24,13 @@ import pytest
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 pytest.importorskip("fastapi", reason="needs the serve extra (fastapi)")
 
-from level_helpers import box_city, violates_3d  # noqa: E402
-from live_helpers import LiveServer, free_port  # noqa: E402
-from skyroute import decompose  # noqa: E402
-from skyroute.map.level import FlightLevels  # noqa: E402
-from skyroute.map.projection import LocalProjection  # noqa: E402
-from skyroute.serve import ServedMap, ServiceLimits  # noqa: E402
-from skyroute.serve.app import create_app  # noqa: E402
+from level_helpers import box_city, violates_3d
+from live_helpers import LiveServer, free_port
+from skyroute import decompose
+from skyroute.map.level import FlightLevels
+from skyroute.map.projection import LocalProjection
+from skyroute.serve import ServedMap, ServiceLimits
+from skyroute.serve.app import create_app
 
 PROJ = LocalProjection.from_center(24.94, 60.17)
 WALL = [(90.0, 0.0, 110.0, 200.0)]
@@ -184,7 +184,8 @@ def _wall_file(tmp_path: Path) -> Path:
 
     boxes = [((90, 0, 110, 200), 40.0), ((0, 0, 2, 2), 5.0), ((198, 198, 200, 200), 5.0)]
     feats = [{"type": "Feature", "properties": {"height": h, "osm_id": f"way/{i}"},
-              "geometry": {"type": "Polygon", "coordinates": [ring(*b)]}} for i, (b, h) in enumerate(boxes)]  # fmt: skip
+              "geometry": {"type": "Polygon", "coordinates": [ring(*b)]}}
+             for i, (b, h) in enumerate(boxes)]  # fmt: skip
     path = tmp_path / "wall.geojson"
     path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
     return path

@@ -328,7 +328,8 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
 
     Every request is planned over its own stack (a ``levels`` column, ``30;60;90``) or
     ``--levels``; each route is verified in 3D; the routes are written as a GeoJSON
-    FeatureCollection (``properties.altitudes_m`` per waypoint) and one status row per request
+    FeatureCollection (``properties.altitudes_m`` per waypoint; with ``--ground-wgs84`` also each
+    coordinate's z above the WGS84 ellipsoid, as ``skyroute plan``) and one status row per request
     to ``OUT``'s ``.status.csv``. Not resumable (yet): a re-run plans everything again.
     """
     import csv
@@ -350,6 +351,11 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
         raise InvalidInputError("batch --levels runs in this process: drop --engine ray")
     if getattr(args, "snap", None) is not None or getattr(args, "suboptimality", 0.0):
         raise InvalidInputError("batch --levels does not take --snap or --suboptimality (yet)")
+    if getattr(args, "intents", None) or getattr(args, "depart_within", None) is not None:
+        raise InvalidInputError(
+            "batch --levels does not take --intents or --depart-within (yet): 3D routes are not "
+            "deconflicted; drop them, or plan the fleet at one --altitude"
+        )
     requests = read_requests(args.requests)
     path = str(args.map)
     default = _stack(args) if getattr(args, "levels", None) is not None else None
@@ -378,6 +384,7 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
         )  # fmt: skip
     if city.projection is None:
         raise InvalidInputError(f"{path} has no geographic reference: batch requests are (lon, lat)")
+    out_ground = Ground(wgs84_m=getattr(args, "ground_wgs84", None))  # GeoJSON z above the ellipsoid
     features, rows = [], []
     bar = None
     if progress is not None and not getattr(args, "quiet", False):
@@ -397,7 +404,10 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
             weight = DEFAULT_RISK_WEIGHT if weight is None else float(weight)
             if build is not None:
                 if stack != build.airspace.levels:
-                    raise InvalidInputError(f"the build is for levels {build.airspace.levels.text()} m")
+                    raise InvalidInputError(
+                        f"levels {stack.text()} m: the level build is for {build.airspace.levels.text()} m "
+                        "(plan other levels on the map file)"
+                    )
                 planner = _build_planner(build, weight, args)
             else:
                 assert cache is not None
@@ -408,7 +418,8 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
             props = {"id": req.id, **req.properties, **checked.properties}
             props.pop("levels", None)
             props["flight_levels_m"] = list(stack.altitudes_m)
-            features.append(route3d_geojson(lonlat, w[:, 2], properties=props, name=req.id))
+            feat = route3d_geojson(lonlat, w[:, 2], properties=props, name=req.id, ground=out_ground)
+            features.append(feat)
             row.update({k: v for k, v in checked.properties.items() if k in BATCH_STATUS_COLUMNS})
             row["levels_m"] = "/".join(f"{z:g}" for z in m.levels_m)
             row["waypoints"] = len(w)
