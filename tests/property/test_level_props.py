@@ -20,6 +20,8 @@ from skyroute.route.level_planner import LevelPlanner
 from skyroute.route.verify3d import verify_route_3d
 
 cfg = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+optimum_cfg = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# 25 cities x 6 free start/goal pairs: 150 queries, each against every single level of its stack
 
 ALL_LEVELS = (20.0, 35.0, 50.0, 70.0)
 
@@ -38,7 +40,17 @@ def cities(draw):  # type: ignore[no-untyped-def]
     return boxes, heights, tuple(sorted(levels)), clearance
 
 
-@cfg
+def _free_point(rng, boxes, margin):  # type: ignore[no-untyped-def]
+    """A point of the map at least ``margin`` [m] outside every box (so the query plans, mostly)."""
+    for _ in range(200):
+        p = rng.uniform(2.0, 198.0, 2)
+        if all(not (x0 - margin <= p[0] <= x1 + margin and y0 - margin <= p[1] <= y1 + margin)
+               for x0, y0, x1, y1 in boxes):  # fmt: skip
+            return p
+    return rng.uniform(2.0, 198.0, 2)  # a crowded city: the planner refuses the point, skipped below
+
+
+@optimum_cfg
 @given(cities(), st.integers(0, 2**31 - 1))
 def test_levels_never_worse_than_one_level_and_never_collide(scene, seed):
     boxes, heights, levels, clearance = scene
@@ -47,7 +59,7 @@ def test_levels_never_worse_than_one_level_and_never_collide(scene, seed):
     planner = LevelPlanner(air, min_cell_m=2.0)
     rng = np.random.default_rng(seed)
     for _ in range(6):
-        s, g = rng.uniform(2.0, 198.0, 2), rng.uniform(2.0, 198.0, 2)
+        s, g = _free_point(rng, boxes, clearance + 2.0), _free_point(rng, boxes, clearance + 2.0)
         try:
             route = planner.plan(s, g)
         except (InvalidInputError, NoRouteError):
