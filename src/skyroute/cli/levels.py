@@ -21,6 +21,7 @@ from skyroute.cli.common import (
     EXIT_OK,
     Progress,
     _option,
+    check_output_path,
     is_saved_build,
     nonnegative_arg,
     parse_latlon,
@@ -36,6 +37,8 @@ __all__ = [
     "add_level_options",
     "cmd_build_levels",
     "cmd_plan_levels",
+    "plan_open_sky_zones",
+    "plans_levels",
     "run_batch_levels",
     "vertical_cost",
 ]
@@ -103,6 +106,16 @@ def _refuse_unsupported(args: argparse.Namespace, *, from_altitude: bool) -> Non
         raise InvalidInputError(f"{what} do not take {', '.join(given)} (yet); drop it")
 
 
+def plans_levels(args: argparse.Namespace) -> bool:
+    """Whether ``skyroute plan`` plans a 3D route: ``--levels`` given, or MAP is a level build."""
+    from skyroute.decomposition.level_build import is_level_build
+
+    if getattr(args, "levels", None) is not None:
+        return True
+    path = str(args.map)
+    return is_saved_build(path) and is_level_build(path)
+
+
 PointsOf = Callable[[Any, argparse.Namespace], tuple[list[str], list[str], list[Any]]]
 """``(map, args) -> (option names, texts, local points)`` of a plan's points, checked on the map."""
 
@@ -124,6 +137,11 @@ def cmd_plan_levels(
     from skyroute.route.checked import checked_level_route
     from skyroute.route.level_planner import LevelPlanner
 
+    if getattr(args, "intents", None):
+        raise InvalidInputError(
+            "--intents with --levels (or a level build) is not supported yet: deconflict at one "
+            "--altitude, or plan the levels without --intents"
+        )
     _refuse_unsupported(args, from_altitude=levels is not None)
     path = str(args.map)
     ground = Ground(amsl_m=getattr(args, "ground_amsl", None), wgs84_m=getattr(args, "ground_wgs84", None))
@@ -218,6 +236,14 @@ def cmd_plan_levels(
     return EXIT_OK
 
 
+def plan_open_sky_zones(args: argparse.Namespace, altitude_m: Any, *, points: PointsOf) -> int:
+    """``skyroute plan --altitude M --zones Z`` on a map where no building reaches M: a stack of one.
+
+    The zones alone are the obstacles (issue 24: a level where nothing blocks is still a level).
+    """
+    return cmd_plan_levels(args, None, points=points, levels=FlightLevels.single(float(altitude_m)))
+
+
 def _level_airspace(
     args: argparse.Namespace, path: str, stack: FlightLevels, ground: Any
 ) -> tuple[Any, list[Any]]:
@@ -284,6 +310,7 @@ def cmd_build_levels(args: argparse.Namespace, progress: Progress | None) -> int
     path = str(args.map)
     if is_saved_build(path):
         raise InvalidInputError(f"{path} is already a saved build; give a map file")
+    check_output_path(args.output, inputs=[path, getattr(args, "restrictions", None)])
     t0 = time.perf_counter()
     stack = _stack(args)
     ground = Ground(amsl_m=getattr(args, "ground_amsl", None), wgs84_m=getattr(args, "ground_wgs84", None))

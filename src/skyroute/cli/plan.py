@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 import skyroute
 from skyroute._errors import InvalidInputError, NoRouteError, OpenSkyError, UnsafeRouteError
+from skyroute.cli import levels as level_cli
 from skyroute.cli import timed
 from skyroute.cli.common import (
     EXIT_OK,
@@ -35,7 +36,6 @@ from skyroute.cli.common import (
     to_local_checked,
     verify_or_refuse,
 )
-from skyroute.cli.levels import add_level_options, cmd_build_levels, cmd_plan_levels
 from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
 from skyroute.route.checked import CheckedRoute, checked_route
@@ -105,14 +105,14 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
              "above the WGS84 ellipsoid). Without them, files carry the altitude above take-off only "
              "(GeoJSON properties, GPX extensions; .plan and KML are relative to home/ground anyway)",
     )  # fmt: skip
-    add_level_options(p)
+    level_cli.add_level_options(p)
     timed.add_schedule_options(p)
     p.set_defaults(run=cmd_plan)
 
     p = sub.add_parser("build", parents=[common], help="decompose a map once and save it for later plans")
     p.add_argument("map", metavar="MAP")
     add_map_options(p, altitude_required=False)  # --altitude, or --levels
-    add_level_options(p, planning=False)
+    level_cli.add_level_options(p, planning=False)
     p.add_argument("-o", "--output", required=True, help="output file (.skyroute)")
     p.add_argument(
         "--landmarks", type=landmarks_arg, default=0, metavar="K",
@@ -323,13 +323,8 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     schedule = timed.schedule_from_args(args)
     if args.intents and is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is a saved build; --intents needs the building map")
-    if getattr(args, "levels", None) is not None or _is_level_build(args.map):  # 3D routes (issue 24)
-        if args.intents:
-            raise InvalidInputError(
-                "--intents with --levels (or a level build) is not supported yet: deconflict at one "
-                "--altitude, or plan the levels without --intents"
-            )
-        return cmd_plan_levels(args, progress, points=_checked_points)
+    if level_cli.plans_levels(args):  # 3D routes over flight levels (issue 24)
+        return level_cli.cmd_plan_levels(args, progress, points=_checked_points)
     try:
         city, dec, live = load_map_with_airspace(args, progress, decompose=not args.intents)
     except OpenSkyError as exc:
@@ -553,10 +548,7 @@ def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError, schedule: Any) -
             "with at least one obstacle; lower --altitude, or plan without --intents"
         ) from exc
     if getattr(args, "zones", None):  # around the zones alone: the one-level stack of issue 24
-        from skyroute.map.level import FlightLevels
-
-        single = FlightLevels.single(float(a["altitude_m"]))  # type: ignore[arg-type]
-        return cmd_plan_levels(args, None, points=_checked_points, levels=single)
+        return level_cli.plan_open_sky_zones(args, a["altitude_m"], points=_checked_points)
     sky = _OpenSky(a["projection"], tuple(a["extent"]), a["radius_m"])  # type: ignore[arg-type]
     names, texts, pts = _points(sky, args)
     _refuse_repeated_points(names, texts, pts)
@@ -603,21 +595,13 @@ def peak_rss_bytes() -> int:
     return int(rss if sys.platform == "darwin" else rss * 1024)
 
 
-def _is_level_build(path: str) -> bool:
-    from skyroute.decomposition.level_build import is_level_build
-
-    return is_saved_build(path) and is_level_build(path)
-
-
 def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
     from skyroute import build
 
     if getattr(args, "levels", None) is not None:  # every flight level (issue 24)
-        check_output_path(args.output, inputs=[args.map, getattr(args, "restrictions", None)])
-        return cmd_build_levels(args, progress)
+        return level_cli.cmd_build_levels(args, progress)
     if args.altitude is None:
         raise InvalidInputError("skyroute build needs --altitude M (one flight level) or --levels M,M,...")
-
     if is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is already a saved build; give a map file")
     check_output_path(args.output, inputs=[args.map, getattr(args, "restrictions", None)])

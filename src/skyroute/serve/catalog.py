@@ -220,9 +220,23 @@ class ServedMap:
         self.planner(DEFAULT_RISK_WEIGHT)
         verify_route(np.zeros((1, 2)), self.geo, check_area=False)  # builds the cached obstacle index
         if self.levels is not None:  # every level's decomposition and the graph of the map's stack
-            from skyroute.serve.levels import level_planner
+            self.level_planners().planner(self.levels)
 
-            level_planner(self, self.levels)
+    def level_planners(self) -> Any:
+        """The map's :class:`~skyroute.route.level_planner.LevelPlannerCache` (3D routes, built once).
+
+        Each flight level is decomposed once, with the map's ``min_cell_m`` and bound, whatever
+        stacks ask for it (:mod:`skyroute.serve.levels`).
+        """
+        from skyroute.route.level_planner import LevelPlannerCache
+
+        with self._lock:
+            cache = self._cache.get("level_planners")
+            if cache is None:
+                dec = self.decomposition
+                cache = LevelPlannerCache(self.geo, min_cell_m=dec.min_cell_m, bound=dec.bound)
+                self._cache["level_planners"] = cache
+            return cache
 
     # -- facts --------------------------------------------------------------------------------
     @property

@@ -63,23 +63,11 @@ class PlannedRoute3D:
         return route3d_document(fmt, self.waypoints_lonlat, self.altitudes_m, properties=props, name=name)
 
 
-def _cache(served: Any) -> Any:
-    from skyroute.route.level_planner import LevelPlannerCache
-
-    with served._lock:
-        cache = served._cache.get("level_planners")
-        if cache is None:
-            dec = served.decomposition
-            cache = LevelPlannerCache(served.geo, min_cell_m=dec.min_cell_m, bound=dec.bound)
-            served._cache["level_planners"] = cache
-        return cache
-
-
 def level_planner(
     served: Any, levels: FlightLevels, *, risk_weight: float = DEFAULT_RISK_WEIGHT
 ) -> Any:
     """The :class:`~skyroute.route.level_planner.LevelPlanner` of ``levels`` on a served map (cached)."""
-    return _cache(served).planner(levels, risk_weight=risk_weight)
+    return served.level_planners().planner(levels, risk_weight=risk_weight)
 
 
 def verify_levels_route(served: Any, waypoints_xyz: NDArray[np.float64]) -> Any:

@@ -166,8 +166,9 @@ async def _export_levels(
     """A 3D route sent back (``properties.altitudes_m``, one per coordinate) as a file, verified in 3D."""
     from skyroute.serve.levels import PlannedRoute3D, verify_levels_route
 
-    alt = body_props.get("altitudes_m")
-    ok = isinstance(alt, list) and len(alt) == len(coords)
+    raw = body_props.get("altitudes_m")
+    alt: list[Any] = raw if isinstance(raw, list) else []
+    ok = len(alt) == len(coords)
     ok = ok and all(isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a) for a in alt)
     if not ok:
         msg = f"must be one finite altitude [m above ground] per coordinate ({len(coords)})"
