@@ -190,6 +190,7 @@ def run_scene(scene: str, args: argparse.Namespace) -> dict[str, object]:
         "planned": planned, "refused": refused, "routes": routes, "collisions": collisions, "own": own,
         "better": float(np.mean(gains_a >= 0.005)), "mean_gain": float(gains_a.mean()),
         "max_gain": float(gains_a.max()), "worst": float(gains_a.min()), "worst_j": float(j_a.min()),
+        "j_losses": float(np.mean(j_a < -0.001)),
         "mean_j": float(j_a.mean()),
         "build_multi_s": build_multi, "build_one_s": build_one, "cpu_multi_s": cpu_multi, "cpu_one_s": cpu_one,
         "query_multi_ms": 1e3 * float(np.median(q_multi)) if q_multi else math.nan,
@@ -268,13 +269,14 @@ def main() -> None:
     print("Quality and safety (gain = 1 - J(levels) / J(best single level); J: search cost, and of the "
           "smoothed waypoints)\n")  # fmt: skip
     print("| scene | nodes | queries | routes | collisions (independent / verify_route_3d) | levels better "
-          ">= 0.5 % | mean gain | max gain | worst (search J) | worst (waypoint J) |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          ">= 0.5 % | mean gain | max gain | worst (search J) | worst (waypoint J) | waypoint J worse "
+          "> 0.1 % |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['scene']} | {r['nodes']} | {r['planned']} | {r['routes']} | {r['collisions']} / {r['own']} "
             f"| {100 * r['better']:.1f} % | {100 * r['mean_gain']:.2f} % | {100 * r['max_gain']:.2f} % "
-            f"| {100 * r['worst']:.3f} % | {100 * r['worst_j']:.3f} % |"
+            f"| {100 * r['worst']:.3f} % | {100 * r['worst_j']:.3f} % | {100 * r['j_losses']:.1f} % |"
         )
     print("\nTime, one level vs the stack (wall; CPU = process time)\n")
     print("| scene | build wall 1 / K [s] | ratio | build CPU 1 / K [s] | ratio | query median wall 1 / K "
