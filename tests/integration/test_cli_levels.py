@@ -204,3 +204,20 @@ def test_batch_on_a_level_build_with_bad_level_columns_and_ground_z(tmp_path, ca
     code, _, err = run(capsys, "batch", str(req), "--map", wall, "--levels", "30,60",
                        "--intents", str(intents), "-o", str(out))  # fmt: skip
     assert code == 2 and "--intents" in err and len(err.strip().splitlines()) == 1
+
+
+def test_profile_figure_of_a_3d_route(tmp_path, capsys, wall) -> None:  # type: ignore[no-untyped-def]
+    pytest.importorskip("matplotlib")
+    fig = tmp_path / "profile.svg"
+    code, stdout, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100),
+                            "--to", _latlon(180, 100), "--profile", str(fig))  # fmt: skip
+    assert code == 0, err
+    assert f"wrote {fig}" in stdout
+    root = ET.parse(fig).getroot()
+    assert root.tag.endswith("svg") and len(list(root.iter())) > 50
+    code, _, err = run(capsys, "plan", wall, "--altitude", "30", "--from", _latlon(20, 100),
+                       "--to", _latlon(180, 100), "--profile", str(tmp_path / "p.png"))  # fmt: skip
+    assert code == 2 and "--profile" in err and "--levels" in err
+    code, _, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100),
+                       "--to", _latlon(180, 100), "--profile", str(tmp_path / "p.gif"))  # fmt: skip
+    assert code == 2 and ".png, .svg or .pdf" in err and not (tmp_path / "p.gif").exists()

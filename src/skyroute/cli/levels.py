@@ -44,8 +44,8 @@ __all__ = [
 ]
 
 
-def add_level_options(p: argparse.ArgumentParser, *, planning: bool = True) -> None:
-    """``--levels`` and, for ``planning``, ``--climb-cost`` and ``--descent-cost`` (plan, build)."""
+def add_level_options(p: argparse.ArgumentParser, *, planning: bool = True, profile: bool = False) -> None:
+    """``--levels``; for ``planning`` ``--climb-cost`` and ``--descent-cost``; ``--profile`` (plan)."""
     default = ",".join(f"{z:g}" for z in DEFAULT_LEVELS_M)
     if not planning:
         p.add_argument(
@@ -69,6 +69,13 @@ def add_level_options(p: argparse.ArgumentParser, *, planning: bool = True) -> N
         "--descent-cost", type=nonnegative_arg("--descent-cost"), default=None, metavar="C",
         help="with --levels: the same per metre descended "
              f"(default {DEFAULT_VERTICAL_COST.descent_cost:.2f})",
+    )  # fmt: skip
+    if not profile:
+        return
+    p.add_argument(
+        "--profile", default=None, metavar="FIG",
+        help="with --levels: also draw the route's altitude profile (altitude against distance, the "
+             "buildings under it) to FIG (.png, .svg or .pdf; needs skyroute[viz])",
     )  # fmt: skip
 
 
@@ -110,10 +117,40 @@ def plans_levels(args: argparse.Namespace) -> bool:
     """Whether ``skyroute plan`` plans a 3D route: ``--levels`` given, or MAP is a level build."""
     from skyroute.decomposition.level_build import is_level_build
 
-    if getattr(args, "levels", None) is not None:
-        return True
     path = str(args.map)
-    return is_saved_build(path) and is_level_build(path)
+    levels = getattr(args, "levels", None) is not None or (is_saved_build(path) and is_level_build(path))
+    if not levels and getattr(args, "profile", None) is not None:
+        raise InvalidInputError("--profile draws a 3D route's altitude profile: plan with --levels")
+    return levels
+
+
+_PROFILE_FORMATS = ("png", "svg", "pdf")
+
+
+def _check_profile(args: argparse.Namespace) -> str | None:
+    """``--profile``'s format (from its extension), its path checked; None without it."""
+    from pathlib import Path
+
+    path = getattr(args, "profile", None)
+    if path is None:
+        return None
+    fmt = Path(path).suffix.lower().lstrip(".")
+    if fmt not in _PROFILE_FORMATS:
+        raise InvalidInputError(f"--profile {path}: give a .png, .svg or .pdf file name")
+    check_output_path(path, inputs=[str(args.map), getattr(args, "output", None)], what="--profile")
+    import skyroute.viz  # noqa: F401  (MissingDependencyError naming the viz extra, before planning)
+
+    return fmt
+
+
+def _write_profile(path: str, fmt: str, route: Any, airspace: Any, title: str) -> None:
+    """The altitude profile figure of ``route``, written atomically."""
+    from skyroute.common.atomic import atomic_write
+    from skyroute.viz.profile import profile_figure
+
+    fig = profile_figure(route, airspace, title=title)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format=fmt, dpi=150)
 
 
 PointsOf = Callable[[Any, argparse.Namespace], tuple[list[str], list[str], list[Any]]]
@@ -143,6 +180,7 @@ def cmd_plan_levels(
             "--altitude, or plan the levels without --intents"
         )
     _refuse_unsupported(args, from_altitude=levels is not None)
+    profile = _check_profile(args)
     path = str(args.map)
     ground = Ground(amsl_m=getattr(args, "ground_amsl", None), wgs84_m=getattr(args, "ground_wgs84", None))
     build = None
@@ -233,6 +271,11 @@ def cmd_plan_levels(
                            mission=mission, ground=g_out)  # fmt: skip
             if not quiet:
                 print(f"wrote {args.output}")
+    if profile is not None:
+        title = f"{names[0]} {texts[0]} -> {names[-1]} {texts[-1]}"
+        _write_profile(args.profile, profile, route, air, title)
+        if not quiet:
+            print(f"wrote {args.profile}", file=out)
     return EXIT_OK
 
 

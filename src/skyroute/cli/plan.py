@@ -105,7 +105,7 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
              "above the WGS84 ellipsoid). Without them, files carry the altitude above take-off only "
              "(GeoJSON properties, GPX extensions; .plan and KML are relative to home/ground anyway)",
     )  # fmt: skip
-    level_cli.add_level_options(p)
+    level_cli.add_level_options(p, profile=True)
     timed.add_schedule_options(p)
     p.set_defaults(run=cmd_plan)
 
