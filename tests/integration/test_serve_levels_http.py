@@ -227,3 +227,54 @@ def test_skyroute_serve_levels_serves_the_map_with_its_levels(tmp_path: Path) ->
                          text=True, timeout=120)  # fmt: skip
     assert bad.returncode == 2 and "strictly increasing" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def _zone(ident: str, box: tuple[float, float, float, float], lower_m: float, upper_m: float) -> dict:
+    x0, y0, x1, y1 = box
+    ring = [_lonlat(x, y) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0))]
+    return {"type": "Feature", "properties": {"id": ident, "lower_m": lower_m, "upper_m": upper_m},
+            "geometry": {"type": "Polygon", "coordinates": [ring]}}  # fmt: skip
+
+
+def _send(method: str, url: str, body: object | None = None) -> tuple[int, dict]:
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=120) as resp:
+            return resp.status, json.loads(resp.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+def test_live_zones_apply_at_the_levels_their_bands_cover() -> None:
+    city = box_city(WALL, [40.0], projection=PROJ, clearance_m=1.0)
+    stack = FlightLevels((30.0, 60.0))
+    served = ServedMap("zoned", city, decompose(city.field, min_cell_m=4.0), levels=stack)
+    with LiveServer(create_app([served], limits=ServiceLimits(planning_threads=2))) as srv:
+        base = f"{srv.url}/v1/maps/zoned"
+        status, before = _send("POST", f"{base}/routes", {"from": A, "to": B})
+        assert status == 200 and before["properties"]["zones_applied"] == []
+        # a zone up to 50 m on the way: the route at 60 m flies over it, unchanged
+        status, _ = _send("POST", f"{base}/zones", _zone("LOW", (130, 60, 150, 140), 0.0, 50.0))
+        assert status == 201
+        status, over = _send("POST", f"{base}/routes", {"from": A, "to": B})
+        assert status == 200, over
+        assert over["properties"]["zones_applied"] == ["LOW"]  # at the 30 m level
+        assert over["geometry"]["coordinates"] == before["geometry"]["coordinates"]
+        # a zone up to 100 m: the route goes round it (independent check of its extruded band)
+        status, _ = _send("POST", f"{base}/zones", _zone("TFR", (140, 70, 160, 130), 0.0, 100.0))
+        assert status == 201
+        status, around = _send("POST", f"{base}/routes", {"from": A, "to": B})
+        assert status == 200, around
+        assert around["properties"]["zones_applied"] == ["LOW", "TFR"]
+        xyz = _xyz(around)
+        assert violates_3d(xyz, [(140, 70, 160, 130)], [100.0], 1.0) is None
+        assert violates_3d(xyz, WALL, [40.0], 1.0) is None
+        assert around["properties"]["length_m"] > before["properties"]["length_m"] + 1.0
+        # the route of before, sent back for export, now crosses the zone: refused
+        status, problem = _send("POST", f"{base}/routes:export?format=plan", before)
+        assert status == 422 and problem["errors"][0]["field"] == "geometry"
+        status, _ = _send("DELETE", f"{base}/zones/TFR")
+        assert status == 200
+        status, again = _send("POST", f"{base}/routes", {"from": A, "to": B})
+        assert status == 200 and again["geometry"]["coordinates"] == before["geometry"]["coordinates"]

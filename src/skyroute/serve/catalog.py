@@ -223,20 +223,36 @@ class ServedMap:
             self.level_planners().planner(self.levels)
 
     def level_planners(self) -> Any:
-        """The map's :class:`~skyroute.route.level_planner.LevelPlannerCache` (3D routes, built once).
+        """The :class:`~skyroute.route.level_planner.LevelPlannerCache` of the map with its live zones now.
 
         Each flight level is decomposed once, with the map's ``min_cell_m`` and bound, whatever
-        stacks ask for it (:mod:`skyroute.serve.levels`).
+        stacks ask for it (:mod:`skyroute.serve.levels`); the live zones held apply at the levels
+        their vertical bands cover. A change of the zones makes a new cache (every level is
+        decomposed again on the next 3D request).
         """
         from skyroute.route.level_planner import LevelPlannerCache
 
+        view, zones, at = self._zones.held() if self._zones is not None else (self.view(), (), None)
         with self._lock:
-            cache = self._cache.get("level_planners")
-            if cache is None:
+            hit = self._cache.get("level_planners")
+            if hit is None or hit[0] is not view:
                 dec = self.decomposition
-                cache = LevelPlannerCache(self.geo, min_cell_m=dec.min_cell_m, bound=dec.bound)
-                self._cache["level_planners"] = cache
-            return cache
+                cache = LevelPlannerCache(
+                    self.geo, min_cell_m=dec.min_cell_m, bound=dec.bound, zones=zones, at=at
+                )
+                hit = self._cache["level_planners"] = (view, cache)
+            return hit[1]
+
+    def level_solids(self) -> Any:
+        """The map's exact 3D obstacles now: buildings, restrictions, live zones (``map.solid.solids_of``)."""
+        from skyroute.map.solid import solids_of
+
+        view, zones, at = self._zones.held() if self._zones is not None else (self.view(), (), None)
+        with self._lock:
+            hit = self._cache.get("level_solids")
+            if hit is None or hit[0] is not view:
+                hit = self._cache["level_solids"] = (view, solids_of(self.geo, zones=zones, at=at))
+            return hit[1]
 
     # -- facts --------------------------------------------------------------------------------
     @property

@@ -75,19 +75,15 @@ def verify_levels_route(served: Any, waypoints_xyz: NDArray[np.float64]) -> Any:
 
     The same check as a planned 3D route's (:func:`~skyroute.route.verify3d.verify_route_3d`: every
     building extruded to its height, the restrictions, the map's clearance and area); returns its
-    :class:`~skyroute.route.verify.RouteVerification`.
+    :class:`~skyroute.route.verify.RouteVerification`; live zones in force count, in their bands.
     """
-    from skyroute.map.solid import solids_of
     from skyroute.route.verify import area_geometry
     from skyroute.route.verify3d import verify_route_3d
 
-    with served._lock:
-        solids = served._cache.get("solids")
-        if solids is None:
-            solids = served._cache["solids"] = solids_of(served.geo)
     return verify_route_3d(
-        waypoints_xyz, solids, clearance_m=float(served.geo.clearance_m), area=area_geometry(served.geo)
-    )
+        waypoints_xyz, served.level_solids(), clearance_m=float(served.geo.clearance_m),
+        area=area_geometry(served.geo),
+    )  # fmt: skip
 
 
 def plan_levels(
@@ -106,8 +102,8 @@ def plan_levels(
     ------
     InvalidInputError
         For a bad stack (:class:`~skyroute.map.level.FlightLevels`, at most :data:`MAX_LEVELS`), a
-        saved build (levels need the map file), live zones in force (not yet combined with
-        levels), vias, or a point off the map or from which no level can be reached.
+        saved build (levels need the map file), vias, or a point off the map or from which no
+        level can be reached. Live zones of the map apply at the levels their bands cover.
     NoRouteError
         When no chain of free cells and columns joins the points.
     UnsafeRouteError
@@ -131,8 +127,6 @@ def plan_levels(
             f"map {served.map_id!r} is a saved build of one altitude: levels need the map file "
             "(serve the map itself)"
         )
-    if served.view().zones:
-        raise InvalidInputError("levels: live zones apply on this map, and levels do not take them yet")
     if len(points_lonlat) != 2:
         raise InvalidInputError("levels: a 3D route goes from 'from' to 'to' (no vias yet)")
     names = list(names) if names is not None else ["from", "to"]
@@ -160,6 +154,7 @@ def plan_levels(
         "climb_cost": round(planner.vertical.climb_cost, 6),
         "descent_cost": round(planner.vertical.descent_cost, 6),
         "verified": True, "planner": f"skyroute {skyroute.__version__}",
+        "zones_applied": sorted({z for zs in planner.airspace.zones_applied for z in zs}),
     }  # fmt: skip
     return PlannedRoute3D(waypoints_m=w, waypoints_lonlat=lonlat, properties=props)
 

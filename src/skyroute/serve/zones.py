@@ -356,6 +356,18 @@ class LiveZones:
                 self._refreshed = time.monotonic()
         return self._view
 
+    def held(self) -> tuple[AirspaceView, tuple[Any, ...], dt.datetime | None]:
+        """(the current view, the zones held, the time they apply at): one consistent snapshot.
+
+        For planners that apply the zones themselves (3D routes over flight levels, which take
+        each zone's vertical band: :mod:`skyroute.serve.levels`); ``()`` and None before any zone.
+        """
+        with self._lock:
+            view = self.view()
+            if self._live is None:
+                return view, (), None
+            return view, tuple(self._live.zones), self._live.at
+
     @contextlib.contextmanager
     def airspace(self) -> Iterator[Any]:
         """The :class:`~skyroute.airspace.LiveAirspace` itself, up to date, held under the zones' lock.
