@@ -218,8 +218,8 @@ _MEDIA_3D = {
 
 
 async def _plan_levels(
-    m: Any, levels: list[float], pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
-    pool: Any, format: str,
+    m: Any, levels: list[float] | None, pts: Any, names: Any, weight: float, snap: Any, sub: float,
+    metrics: Any, pool: Any, format: str,
 ) -> Response:
     """The 3D route of a request with ``levels`` or on a map with levels (``serve.levels.plan_levels``)."""
     from skyroute.serve.levels import plan_levels
