@@ -221,3 +221,19 @@ def test_profile_figure_of_a_3d_route(tmp_path, capsys, wall) -> None:  # type: 
     code, _, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100),
                        "--to", _latlon(180, 100), "--profile", str(tmp_path / "p.gif"))  # fmt: skip
     assert code == 2 and ".png, .svg or .pdf" in err and not (tmp_path / "p.gif").exists()
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        ["--via", _latlon(50, 100)],
+        ["--snap", "5"],
+        ["--suboptimality", "0.5"],
+        ["--format", "intent", "--ground-wgs84", "20", "-o", "x.json"],
+    ],
+)
+def test_options_levels_do_not_take_are_refused_before_planning(capsys, wall, extra) -> None:  # type: ignore[no-untyped-def]
+    code, out, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100),
+                         "--to", _latlon(180, 100), *extra)  # fmt: skip
+    assert code == 2 and "(yet)" in err and len(err.strip().splitlines()) == 1
+    assert "route:" not in out  # refused before any planning

@@ -108,6 +108,8 @@ def _refuse_unsupported(args: argparse.Namespace, *, from_altitude: bool) -> Non
         given.append(f"--cost {args.cost}")
     if getattr(args, "suboptimality", 0.0):
         given.append("--suboptimality")
+    if getattr(args, "format", None) == "intent":
+        given.append("--format intent")
     if given:
         what = "plans around --zones where nothing reaches --altitude" if from_altitude else "--levels plans"
         raise InvalidInputError(f"{what} do not take {', '.join(given)} (yet); drop it")
