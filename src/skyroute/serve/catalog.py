@@ -271,9 +271,10 @@ class ServedMap:
         over them), or None (they plan at ``altitude_m``).
         """
         if "info" not in self._cache:
-            info = layers.map_info(self.map_id, self.name, self.geo, self.decomposition)
-            info["levels_m"] = None if self.levels is None else list(self.levels.altitudes_m)
-            self._cache["info"] = info
+            levels = None if self.levels is None else self.levels.altitudes_m
+            self._cache["info"] = layers.map_info(
+                self.map_id, self.name, self.geo, self.decomposition, levels_m=levels
+            )
         return dict(self._cache["info"])
 
     def buildings(self) -> dict[str, Any]:

@@ -310,7 +310,9 @@ def _finite(v: Any) -> float | None:
     return round(float(v), 6) if isinstance(v, int | float) and math.isfinite(v) else None
 
 
-def map_info(map_id: str, name: str, geo: Any, dec: Decomposition) -> dict[str, Any]:
+def map_info(
+    map_id: str, name: str, geo: Any, dec: Decomposition, *, levels_m: Sequence[float] | None = None
+) -> dict[str, Any]:
     """A map's facts for the page: id, name, altitude, (lon, lat) extent, leaf statistics, buildings.
 
     Parameters
@@ -321,6 +323,9 @@ def map_info(map_id: str, name: str, geo: Any, dec: Decomposition) -> dict[str, 
         A :class:`~skyroute.CityMap` or a saved build with a geographic reference.
     dec
         Its decomposition (local metres).
+    levels_m
+        The map's flight levels [m above ground] (3D routes over them, issue 24), or None
+        (``levels_m`` null: routes at ``altitude_m``).
     """
     st = dec.stats()
     table = getattr(geo, "buildings", None)
@@ -347,6 +352,7 @@ def map_info(map_id: str, name: str, geo: Any, dec: Decomposition) -> dict[str, 
             "bound": st["bound"],
         },
         "zones": zone_legend(dec),
+        "levels_m": None if levels_m is None else [float(v) for v in levels_m],
     }
 
 
