@@ -163,3 +163,28 @@ def test_planner_cache_decomposes_each_altitude_once() -> None:
     r = b.plan((20.0, 100.0), (180.0, 100.0))
     assert r.cost <= a.plan((20.0, 100.0), (180.0, 100.0)).cost + 1e-9  # more levels: never worse
 
+
+
+def test_the_independent_extrusion_check_catches_what_it_must() -> None:
+    """tests/level_helpers.extrusion_violation, the check of the property test and the benchmark."""
+    import math
+
+    import shapely
+
+    from level_helpers import extrusion_violation
+
+    hall = [shapely.Polygon([(40, -10), (60, -10), (60, 10), (40, 10)])]  # a polygon, not a box tuple
+    over = [(0, 0, 0), (0, 0, 50), (100, 0, 50), (100, 0, 0)]
+    through = [(0, 0, 0), (0, 0, 30), (100, 0, 30), (100, 0, 0)]
+    assert extrusion_violation(over, hall, [40.0], [0.0], 1.0) is None
+    assert extrusion_violation(through, hall, [40.0], [0.0], 1.0) == (1, 0)
+    assert extrusion_violation(over, hall, [49.5], [0.0], 1.0) == (1, 0)  # within the clearance above it
+    assert extrusion_violation(over, hall, [math.inf], [0.0], 0.0) == (1, 0)  # unknown height: no top
+    assert extrusion_violation(through, hall, [60.0], [35.0], 1.0) is None  # under a bridge's deck
+    beside = [(0, 12, 0), (0, 12, 30), (100, 12, 30), (100, 12, 0)]  # 2 m from the wall at 30 m
+    assert extrusion_violation(beside, hall, [40.0], [0.0], 1.0) is None
+    assert extrusion_violation(beside, hall, [40.0], [0.0], 2.5) == (1, 0)
+    climb_in = [(50, 0, 45), (50, 0, 30)]  # a vertical leg down into the roof
+    assert extrusion_violation(climb_in, hall, [40.0], [0.0], 0.0) == (0, 0)
+    with pytest.raises(AssertionError, match="sloped"):
+        extrusion_violation([(0, 0, 0), (100, 0, 50)], hall, [40.0], [0.0], 1.0)
