@@ -204,6 +204,9 @@ def test_batch_on_a_level_build_with_bad_level_columns_and_ground_z(tmp_path, ca
     code, _, err = run(capsys, "batch", str(req), "--map", wall, "--levels", "30,60",
                        "--intents", str(intents), "-o", str(out))  # fmt: skip
     assert code == 2 and "--intents" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "batch", str(req), "--map", wall, "--levels", "30,60", "--workers", "2",
+                       "-o", str(out))  # fmt: skip
+    assert code == 2 and "--workers" in err and len(err.strip().splitlines()) == 1
 
 
 def test_profile_figure_of_a_3d_route(tmp_path, capsys, wall) -> None:  # type: ignore[no-untyped-def]

@@ -421,6 +421,8 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
 
     if getattr(args, "engine", "local") != "local":
         raise InvalidInputError("batch --levels runs in this process: drop --engine ray")
+    if (getattr(args, "workers", None) or 1) > 1 or getattr(args, "chunk_size", None) is not None:
+        raise InvalidInputError("batch --levels runs in this process (yet): drop --workers and --chunk-size")
     if getattr(args, "snap", None) is not None or getattr(args, "suboptimality", 0.0):
         raise InvalidInputError("batch --levels does not take --snap or --suboptimality (yet)")
     if getattr(args, "intents", None) or getattr(args, "depart_within", None) is not None:
