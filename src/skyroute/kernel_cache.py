@@ -1,6 +1,6 @@
 """The package's compiled (numba) kernels: which there are, their compilations, where they are cached.
 
-Every kernel is ``@njit(cache=True)``: compiled lazily, on its first call (only the kernels a
+Every kernel is ``@njit(cache=True, nogil=True)``: compiled lazily, on its first call (only the kernels a
 command uses), for one set of argument types, and written to numba's on-disk cache, which later
 processes (service and batch workers, Ray tasks, the next command) load instead of compiling.
 numba keeps the cache beside each module (``__pycache__``) when that folder is writable, else in

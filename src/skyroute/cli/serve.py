@@ -7,9 +7,14 @@ otherwise; binding beyond loopback needs an API key (``--api-key`` or the
 ``SKYROUTE_API_KEY`` environment variable), sent by clients in the
 ``X-API-Key`` header. CORS is off unless ``--cors-origin`` names origins.
 
-``--workers N`` runs N uvicorn worker processes (:func:`worker_app` is their app
-factory): the planning kernels hold Python's GIL, so threads of one process do not
-plan in parallel but processes do. Each worker loads the maps (a saved build is a
+Planning runs in ``--threads N`` threads of one process (default: one per CPU core this
+process may use): the compiled planning kernels release Python's GIL (numba ``nogil``), so
+the threads plan in parallel over one copy of each map. ``--max-queue`` bounds the planning
+requests waiting for a thread (beyond it: 503 with ``Retry-After`` at once) and
+``--rate-limit`` the requests a second of each client (429 beyond it).
+
+``--workers N`` runs N uvicorn worker processes instead (:func:`worker_app` is their app
+factory). Each worker loads the maps (a saved build is a
 file they all read); live zones posted to any worker are recorded in one store file
 per map (:class:`~skyroute.serve.ZoneStore`) that every worker follows before it plans.
 ``/metrics`` counts the requests of the worker that answers it (one process's figures).
@@ -57,11 +62,20 @@ def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--max-batch", type=positive_arg("--max-batch"), default=None,
                    help="most pairs per batch request (default 100)")  # fmt: skip
     p.add_argument("--threads", type=positive_arg("--threads"), default=None,
-                   help="planning threads per process (default: one per CPU core, at least 2)")  # fmt: skip
+                   help="planning threads per process (default: one per CPU core); the planning "
+                   "kernels release the GIL: threads plan in parallel over one copy of each map")  # fmt: skip
+    p.add_argument("--max-queue", type=_nonnegative_int_arg, default=None, metavar="N",
+                   help="planning requests that may wait for a thread (default 4 per thread); "
+                   "beyond it requests get 503 with Retry-After at once")  # fmt: skip
+    p.add_argument("--max-queue-wait", type=positive_arg("--max-queue-wait"), default=None, metavar="S",
+                   help="longest wait [s] of an admitted request for a planning thread "
+                   "(default 0.25); longer, and it gets 503 before it plans")  # fmt: skip
+    p.add_argument("--rate-limit", type=positive_arg("--rate-limit"), default=None, metavar="R",
+                   help="requests/s each client (API key and address) may send to /v1 on average, "
+                   "in bursts of one second's worth; beyond it 429 with Retry-After (default none)")  # fmt: skip
     p.add_argument("--workers", type=count_arg, default=None,
-                   help="service processes (uvicorn workers; default 1): the planning kernels hold "
-                   "Python's GIL, so processes plan in parallel where threads do not; each loads "
-                   "the maps, live zones are shared")  # fmt: skip
+                   help="service processes (uvicorn workers; default 1, the threads share the maps); "
+                   "each loads the maps, live zones are shared")  # fmt: skip
     p.set_defaults(run=cmd_serve)
 
 
@@ -132,7 +146,21 @@ def _limits(args: argparse.Namespace) -> Any:
     return ServiceLimits(
         **({"max_batch": int(args.max_batch)} if args.max_batch else {}),
         **({"planning_threads": int(args.threads)} if args.threads else {}),
+        **({"max_queue": int(args.max_queue)} if getattr(args, "max_queue", None) is not None else {}),
+        **({"max_queue_wait_s": float(args.max_queue_wait)} if getattr(args, "max_queue_wait", None) else {}),
+        **({"rate_limit_per_s": float(args.rate_limit)} if getattr(args, "rate_limit", None) else {}),
     )
+
+
+def _nonnegative_int_arg(text: str) -> int:
+    """argparse type of ``--max-queue``: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--max-queue must be an integer >= 0, got {text!r}")
+    return value
 
 
 def _api_key(args: argparse.Namespace) -> str | None:

@@ -54,13 +54,13 @@ _EPS_M = 1e-7
 rounding never lets a free cell's closed square graze a building."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _pt_seg_d2(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
     """Squared Euclidean distance from a point to a segment."""
     return segment_d2(px, py, x1, y1, x2, y2, 1.0, 0.0, 1.0)[0]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _seg_hits_box(x1, y1, x2, y2, xmin, ymin, xmax, ymax):  # type: ignore[no-untyped-def]
     """Closed segment vs closed axis-aligned box (Liang-Barsky)."""
     t0 = 0.0
@@ -95,7 +95,7 @@ def _seg_hits_box(x1, y1, x2, y2, xmin, ymin, xmax, ymax):  # type: ignore[no-un
     return True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _bin(m, thresholds):  # type: ignore[no-untyped-def]
     """Zone of a cell whose minimum d~^2 is ``m`` (thresholds -ln(bds), ascending)."""
     z = 1
@@ -105,7 +105,7 @@ def _bin(m, thresholds):  # type: ignore[no-untyped-def]
     return z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _origin_box_d2(qx, qy):  # type: ignore[no-untyped-def]
     """Squared distance from the origin to the convex quadrilateral ``q`` (0 if inside)."""
     pos = 0
@@ -126,7 +126,7 @@ def _origin_box_d2(qx, qy):  # type: ignore[no-untyped-def]
     return best
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _mapped_corners(xmin, ymin, xmax, ymax, ox, oy, m00, m01, m10, m11, qx, qy):  # type: ignore[no-untyped-def]
     """Corners of the box, counter-clockwise from (xmin, ymin), mapped by ``x -> M (x - o)``."""
     for k in range(4):
@@ -136,7 +136,7 @@ def _mapped_corners(xmin, ymin, xmax, ymax, ox, oy, m00, m01, m10, m11, qx, qy):
         qy[k] = m10 * x + m11 * y
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def ellipse_meets_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-def]
     """Whether the closed box meets the closed ellipse ``e`` (a row of the ellipse table).
 
@@ -149,7 +149,7 @@ def ellipse_meets_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-def
     return _origin_box_d2(qx, qy) <= 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def ellipse_contains_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-def]
     """Whether the closed box lies inside the closed ellipse ``e`` (a row of the ellipse table).
 
@@ -167,7 +167,7 @@ def ellipse_contains_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-
     return n_inside == 4
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _toward_axis_ellipse(r0, r1, e0, e1):  # type: ignore[no-untyped-def]
     """Unit vector from a point (r0, r1) outside the axis-aligned ellipse with semi-axes
     (e0, e1) to its closest point on it (Eberly's bisection on the Lagrange parameter)."""
@@ -202,7 +202,7 @@ def _toward_axis_ellipse(r0, r1, e0, e1):  # type: ignore[no-untyped-def]
     return dx / nrm, dy / nrm
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def ellipse_box_m(xmin, ymin, xmax, ymax, e, w00, w01, w11):  # type: ignore[no-untyped-def]
     """Lower bound on the ellipse unit's d~^2 over a closed box that does not meet it.
 
@@ -278,7 +278,7 @@ def ellipse_box_m(xmin, ymin, xmax, ymax, e, w00, w01, w11):  # type: ignore[no-
     return max(m1, m2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _ellipses_m(xmin, ymin, xmax, ymax, u, w, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Smallest whitened d~^2 from the square to unit ``u``'s ellipses; -1 when the square meets one."""
     best = np.inf
@@ -291,7 +291,7 @@ def _ellipses_m(xmin, ymin, xmax, ymax, u, w, ell, unit_ell):  # type: ignore[no
     return best
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _whiten_corners(xmin, ymin, xmax, ymax, w00, w01, w11, qx, qy):  # type: ignore[no-untyped-def]
     """Write the whitened corners of the square, in order (a parallelogram), to ``qx``, ``qy``."""
     for k in range(4):
@@ -301,7 +301,7 @@ def _whiten_corners(xmin, ymin, xmax, ymax, w00, w01, w11, qx, qy):  # type: ign
         qy[k] = w01 * x + w11 * y
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _seg_square_d2(x1, y1, x2, y2, w00, w01, w11, qx, qy):  # type: ignore[no-untyped-def]
     """Whitened squared distances between a segment and the whitened square's boundary.
 
@@ -323,7 +323,7 @@ def _seg_square_d2(x1, y1, x2, y2, w00, w01, w11, qx, qy):  # type: ignore[no-un
     return ends, edges
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Minimum over the closed square of the unit's true d~^2; -1 when the square meets it."""
     xmin = cx - half
@@ -355,7 +355,7 @@ def _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, u
     return min(best, ell_best)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Paper's unit d~^2 at a point, with the repulsion vector of the closest part."""
     for p in range(unit_part[u], unit_part[u + 1]):
@@ -381,7 +381,7 @@ def _unit_d2_at(px, py, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_e
     return best, bvx, bvy
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Algorithm 2: -1 (zone 0) when |xbar(centre)| <= n / sqrt 2, else d~^2 at the point c.
 
@@ -402,7 +402,7 @@ def _unit_paper_m(cx, cy, n, u, seg, unit_seg, ainv, part_seg, unit_part, ell, u
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def unit_contains_cell(cx, cy, half, u, seg, unit_seg, part_seg, unit_part, ell, unit_ell):  # type: ignore[no-untyped-def]
     """True if the closed square (centre, half side) lies inside one of the unit's filled polygons.
 

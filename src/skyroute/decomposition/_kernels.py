@@ -43,7 +43,7 @@ __all__ = [
     "unit_contains_cell",
 ]
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def classify_level(  # type: ignore[no-untyped-def]
     centers,
     n,
@@ -93,7 +93,7 @@ def classify_level(  # type: ignore[no-untyped-def]
 
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def classify_cell(
     cx,
     cy,
@@ -161,7 +161,7 @@ def classify_cell(
     return zmin, cell_m, child_floor, top, inside
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):  # type: ignore[no-untyped-def]
     """Algorithm 1's leaf rule for a classified cell of level ``k`` and side ``n`` [m].
 
@@ -176,14 +176,14 @@ def is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, ins
     return (zone == safest and cell_m >= m_split) or inside
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _grow(arr, n):  # type: ignore[no-untyped-def]
     out = np.empty(2 * arr.shape[0], arr.dtype)
     out[:n] = arr[:n]
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _push_pending(p_ix, p_iy, p_fl, p_off, p_units, n_pend, ix, iy, floor_m, buf, a, b):  # type: ignore[no-untyped-def]
     """Append pending root ``n_pend`` (corner, floor, candidates ``buf[a:b]``), growing the arrays."""
     if n_pend == p_ix.shape[0]:
@@ -346,7 +346,7 @@ def build_subtrees(  # type: ignore[no-untyped-def]
     )  # fmt: skip
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def scatter_leaves(
     dest_top, top_keep, t_ix, t_iy, t_lv, t_z, t_m, dest_sub, s_ix, s_iy, s_lv, s_z, s_m, total
 ):  # type: ignore[no-untyped-def]
@@ -374,7 +374,7 @@ def scatter_leaves(
     return ix, iy, lv, z, m
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def check_leaves(ix, iy, level, zones, risk_m, depth, zone_bounds):  # type: ignore[no-untyped-def]
     """0 if the leaf arrays form a valid decomposition, else the code of the first problem.
 
@@ -415,7 +415,7 @@ def check_leaves(ix, iy, level, zones, risk_m, depth, zone_bounds):  # type: ign
     return 0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def leaf_geometry(ix, iy, level, depth, ox, oy, unit):  # type: ignore[no-untyped-def]
     """Per-leaf ``(span, centers, codes)`` in one pass, without temporaries.
 

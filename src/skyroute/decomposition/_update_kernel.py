@@ -51,7 +51,7 @@ _GROUP = 8
 """Segments per group of :func:`group_boxes` (consecutive segments of a ring lie close together)."""
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def group_boxes(seg, s0, s1):  # type: ignore[no-untyped-def]
     """(G, 4) bounding boxes (xmin, ymin, xmax, ymax) of ``seg[s0:s1]`` in groups of :data:`_GROUP`."""
     n_grp = (s1 - s0 + _GROUP - 1) // _GROUP
@@ -69,7 +69,7 @@ def group_boxes(seg, s0, s1):  # type: ignore[no-untyped-def]
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _exact_m_culled(  # type: ignore[no-untyped-def]
     cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside, qx, qy, gbox
 ):
@@ -137,7 +137,7 @@ def _exact_m_culled(  # type: ignore[no-untyped-def]
     return min(best, ell_best)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _classify_one(  # type: ignore[no-untyped-def]
     cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell,
     thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
@@ -178,7 +178,7 @@ def _classify_one(  # type: ignore[no-untyped-def]
     return zone, cell_m, child_floor, kept, inside, m >= 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _grow(arr, n):  # type: ignore[no-untyped-def]
     out = np.empty(2 * arr.shape[0], arr.dtype)
     out[:n] = arr[:n]

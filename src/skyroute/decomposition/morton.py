@@ -28,7 +28,7 @@ def morton_encode(ix: NDArray[np.int64], iy: NDArray[np.int64]) -> NDArray[np.in
     return code.astype(np.int64)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _spread_scalar(v):  # type: ignore[no-untyped-def]
     x = np.uint64(v) & np.uint64(0xFFFFFFFF)
     x = (x | (x << np.uint64(16))) & np.uint64(0x0000FFFF0000FFFF)
@@ -39,13 +39,13 @@ def _spread_scalar(v):  # type: ignore[no-untyped-def]
     return x
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def morton_code(cx, cy):  # type: ignore[no-untyped-def]
     """Compiled scalar :func:`morton_encode` of one finest-grid cell (cx, cy)."""
     return np.int64(_spread_scalar(cx) | (_spread_scalar(cy) << np.uint64(1)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def locate_leaf(cx, cy, codes, span):  # type: ignore[no-untyped-def]
     """Compiled: index of the leaf (Morton-sorted ``codes``, side ``span``) holding cell (cx, cy), or -1.
 

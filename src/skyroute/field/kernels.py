@@ -27,7 +27,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _segment_foot(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
     """Paper's Euclidean foot parameter ``t`` (clamped to [0, 1]) on segment 1-2 and ``x - foot``."""
     dx = x2 - x1
@@ -43,7 +43,7 @@ def _segment_foot(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
     return t, px - (x1 + t * dx), py - (y1 + t * dy)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def segment_d2(px, py, x1, y1, x2, y2, a, b, c):  # type: ignore[no-untyped-def]
     """Paper's Line unit: vector from the Euclidean foot point, then its A^-1 norm.
 
@@ -53,7 +53,7 @@ def segment_d2(px, py, x1, y1, x2, y2, a, b, c):  # type: ignore[no-untyped-def]
     return a * vx * vx + 2.0 * b * vx * vy + c * vy * vy, vx, vy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def ellipse_d2(px, py, e, a, b, c):  # type: ignore[no-untyped-def]
     """Ellipse unit (row ``e`` of the ellipse table): radial offset from the boundary.
 
@@ -73,7 +73,7 @@ def ellipse_d2(px, py, e, a, b, c):  # type: ignore[no-untyped-def]
     return a * vx * vx + 2.0 * b * vx * vy + c * vy * vy, vx, vy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def point_in_part(px, py, seg, s0, s1):  # type: ignore[no-untyped-def]
     """Even-odd crossing test over the closed rings stored in ``seg[s0:s1]``."""
     inside = False
@@ -89,7 +89,7 @@ def point_in_part(px, py, seg, s0, s1):  # type: ignore[no-untyped-def]
     return inside
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def build_grid_lists(lo, hi, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-def]
     """CSR lists of the items whose boxes [lo, hi] overlap each grid cell.
 
@@ -122,14 +122,14 @@ def build_grid_lists(lo, hi, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-de
     return offsets, idx
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _point_segment_d2(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
     """Squared Euclidean distance from a point to the segment 1-2."""
     _, vx, vy = _segment_foot(px, py, x1, y1, x2, y2)
     return vx * vx + vy * vy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _box_segment_d2_range(x0, y0, x1, y1, sx1, sy1, sx2, sy2):  # type: ignore[no-untyped-def]
     """(min, max) over the box [x0, x1] x [y0, y1] of the squared distance to segment s.
 
@@ -162,7 +162,7 @@ def _box_segment_d2_range(x0, y0, x1, y1, sx1, sy1, sx2, sy2):  # type: ignore[n
     return lo, hi
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def prune_grid_lists(offsets, idx, seg, seg_unit, lam_min, lam_max, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-def]
     """Drop from each cell's segment list the segments that cannot be nearest anywhere in it.
 
@@ -226,7 +226,7 @@ def prune_grid_lists(offsets, idx, seg, seg_unit, lam_min, lam_max, gx0, gy0, h,
     return new_off, new_idx
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def prune_part_lists(offsets, idx, seg, part_seg, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-def]
     """Drop from each cell's polygon-part list the parts that hold no point of the cell.
 
@@ -324,7 +324,7 @@ def prune_part_lists(offsets, idx, seg, part_seg, gx0, gy0, h, nx, ny):  # type:
     return new_off, new_idx
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _nearest(
     px, py, part_ids, seg_ids, ell_ids, seg, seg_unit, ainv, part_seg, part_unit, part_bbox, ell, ell_unit
 ):  # type: ignore[no-untyped-def]
@@ -371,7 +371,7 @@ def _nearest(
     return best, bu, bvx, bvy, comp
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def evaluate(  # type: ignore[no-untyped-def]
     pts,
     seg,
@@ -444,7 +444,7 @@ def evaluate(  # type: ignore[no-untyped-def]
         out_comp[i] = comp
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def gradient(pts, comp, unit, seg, ainv, ell, out):  # type: ignore[no-untyped-def]
     """Gradient of d~^2 of the component ``comp[i]`` at each point (zero where d~^2 is 0).
 
@@ -526,5 +526,5 @@ def _twin(func, name):  # type: ignore[no-untyped-def]
     return twin
 
 
-evaluate_serial = njit(cache=True)(_twin(evaluate.py_func, "evaluate_serial"))
-gradient_serial = njit(cache=True)(_twin(gradient.py_func, "gradient_serial"))
+evaluate_serial = njit(cache=True, nogil=True)(_twin(evaluate.py_func, "evaluate_serial"))
+gradient_serial = njit(cache=True, nogil=True)(_twin(gradient.py_func, "gradient_serial"))

@@ -15,7 +15,7 @@ from skyroute.decomposition.morton import morton_code
 __all__ = ["adjacency_kernel", "bucket_table", "free_neighbours", "locate_cell"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bucket_table(codes, shift2, n_buckets):  # type: ignore[no-untyped-def]
     """``t[b]`` = index of the last leaf with code <= ``b << shift2`` (-1 if none), b in [0, n_buckets]."""
     t = np.empty(n_buckets + 1, np.int64)
@@ -29,7 +29,7 @@ def bucket_table(codes, shift2, n_buckets):  # type: ignore[no-untyped-def]
     return t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def locate_cell(cx, cy, codes, level, depth, table, shift2):  # type: ignore[no-untyped-def]
     """Index of the leaf holding finest cell ``(cx, cy)`` (inside the root square), or -1."""
     code = morton_code(cx, cy)
@@ -54,7 +54,7 @@ def locate_cell(cx, cy, codes, level, depth, table, shift2):  # type: ignore[no-
     return lo
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, out, pos, write):  # type: ignore[no-untyped-def]
     """Free neighbours of leaf ``i``: leaves along each edge (walked), then the 4 corners.
 
@@ -122,7 +122,7 @@ def free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, out, p
     return n
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def adjacency_kernel(ix, iy, level, zones, codes, depth, table, shift2):  # type: ignore[no-untyped-def]
     """CSR adjacency of the free leaves: ``(indptr int64 (L + 1,), indices int32 (E,))``.
 

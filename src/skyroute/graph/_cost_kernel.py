@@ -15,13 +15,13 @@ from numba import njit, prange
 __all__ = ["objective_weight", "objective_weights_kernel", "paper_weight", "paper_weights_kernel"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def paper_weight(ax, ay, bx, by, sb):  # type: ignore[no-untyped-def]
     """``s_b * |c_a - c_b|``: the paper's edge weight (target leaf's scale)."""
     return sb * math.hypot(ax - bx, ay - by)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def objective_weight(ax, ay, ha, sa, bx, by, hb, sb):  # type: ignore[no-untyped-def]
     """``s_a |c_a - p| + s_b |p - c_b|``, ``p`` the midpoint of the leaves' shared edge or corner.
 
@@ -32,14 +32,14 @@ def objective_weight(ax, ay, ha, sa, bx, by, hb, sb):  # type: ignore[no-untyped
     return math.hypot(ax - px, ay - py) * sa + math.hypot(px - bx, py - by) * sb
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def half_side(level, depth, unit):  # type: ignore[no-untyped-def]
     """Half the side [m] of a leaf at ``level`` (``span * unit / 2``, as ``Decomposition.sizes``)."""
     span = np.int64(1) << (depth - np.int64(level))
     return 0.5 * (span * unit)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def paper_weights_kernel(indptr, indices, centers, scale):  # type: ignore[no-untyped-def]
     """:func:`paper_weight` of every edge i -> j, aligned with ``indices``."""
     n = indptr.shape[0] - 1
@@ -53,7 +53,7 @@ def paper_weights_kernel(indptr, indices, centers, scale):  # type: ignore[no-un
     return w
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True)
 def objective_weights_kernel(indptr, indices, centers, level, depth, unit, scale):  # type: ignore[no-untyped-def]
     """:func:`objective_weight` of every edge i -> j, aligned with ``indices``."""
     n = indptr.shape[0] - 1

@@ -109,7 +109,7 @@ def quantise_kernel(dist, out, col):  # type: ignore[no-untyped-def]
     return step
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def landmark_bound(lm, steps, cols, node, goal_levels):  # type: ignore[no-untyped-def]
     """Largest ALT lower bound on the cost from ``node`` to the goal over landmarks ``cols`` [m].
 

@@ -17,7 +17,7 @@ from skyroute.graph._adjacency_kernel import free_neighbours
 __all__ = ["patch_fill_kernel", "patch_rows_kernel"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def patch_rows_kernel(  # type: ignore[no-untyped-def]
     old_indptr, old_indices, kept, added, ix, iy, level, zones, codes, depth, table, shift2
 ):

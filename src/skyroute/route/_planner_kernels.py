@@ -10,7 +10,7 @@ from numba import njit
 __all__ = ["nearest_free_point"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nearest_free_point(px, py, ix, iy, level, zones, depth, ox, oy, unit, xmin, ymin, xmax, ymax):  # type: ignore[no-untyped-def]
     """Nearest point to ``(px, py)`` [m] of any free leaf's closed square, pulled slightly inside it.
 

@@ -22,7 +22,7 @@ _ONE = np.int64(1)
 compiles the callee again (another specialisation) beside its ``int64`` one."""
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _walk(ax, ay, bx, by, tie_x, tie_y, min_zone, scale, codes, span, ixs, iys, zones, side):  # type: ignore[no-untyped-def]
     """Fraction-weighted ``scale`` of the leaves segment A->B (finest units) crosses; -1 if one
     of them has zone 0 or zone < ``min_zone``."""
@@ -78,7 +78,7 @@ def _walk(ax, ay, bx, by, tie_x, tie_y, min_zone, scale, codes, span, ixs, iys, 
     return -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def segment_cost_kernel(ax, ay, bx, by, min_zone, scale, codes, span, ixs, iys, zones, side):  # type: ignore[no-untyped-def]
     """``_walk`` of A->B; a segment along a grid line may use either side: the cheaper that
     qualifies. -1 when none qualifies."""
@@ -93,7 +93,7 @@ def segment_cost_kernel(ax, ay, bx, by, min_zone, scale, codes, span, ixs, iys, 
     return _walk(ax, ay, bx, by, _ONE, _ONE, min_zone, scale, codes, span, ixs, iys, zones, side)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def segments_cost_kernel(units, idx, min_zone, scale, codes, span, ixs, iys, zones, side):  # type: ignore[no-untyped-def]
     """``segment_cost_kernel`` of the segments ``idx[q] -> idx[q] + 1`` of a polyline."""
     out = np.empty(idx.shape[0])
@@ -106,7 +106,7 @@ def segments_cost_kernel(units, idx, min_zone, scale, codes, span, ixs, iys, zon
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def leg_costs_kernel(pts, leg_cells, scale, codes, span, ixs, iys, zones, side):  # type: ignore[no-untyped-def]
     """Objective of each leg of a leaf path (finest units): the walk's, capped by the leg's own
     leaf (a leg lies in its leaf; the walk may credit a cheaper neighbour on a shared edge)."""
@@ -124,7 +124,7 @@ def leg_costs_kernel(pts, leg_cells, scale, codes, span, ixs, iys, zones, side):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def smooth_kernel(pts, leg_zone, leg_cost, use_cost, max_misses, scale, codes, span, ixs, iys, zones, side):  # type: ignore[no-untyped-def]
     """Greedy line of sight: from each anchor, the farthest waypoint it may reach.
 

@@ -105,7 +105,8 @@ def create_app(
     for m in catalog:
         m.warm()
     settings = ServiceSettings.from_options(limits, api_key=api_key, cors_origins=cors_origins, page=page)
-    service = Service(catalog, settings, Metrics(), PlanningPool.for_limits(settings.limits))
+    metrics = Metrics()
+    service = Service(catalog, settings, metrics, PlanningPool.for_limits(settings.limits, metrics=metrics))
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

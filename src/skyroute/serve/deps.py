@@ -18,12 +18,14 @@ from __future__ import annotations
 import asyncio
 import hmac
 import os
+import time
 from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Annotated, Any, TypeVar
 
 from skyroute._errors import InvalidInputError, MissingDependencyError
+from skyroute.serve.admission import DEFAULT_MAX_WAIT_S, Admission, default_max_queue
 from skyroute.serve.catalog import MapCatalog, ServedMap
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.metrics import Metrics
@@ -45,6 +47,7 @@ __all__ = [
     "ServiceSettings",
     "SettingsDep",
     "api_key_problem",
+    "cpu_cores",
     "get_catalog",
     "get_limits",
     "get_metrics",
@@ -53,6 +56,8 @@ __all__ = [
     "get_settings",
     "served_map",
 ]
+
+T = TypeVar("T")
 
 API_KEY_HEADER = "X-API-Key"
 """Request header holding the API key, when the service was started with one."""
@@ -110,26 +115,103 @@ class ServiceSettings:
         )
 
 
+def cpu_cores() -> int:
+    """The CPU cores this process may run on (its affinity set where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - platforms without affinity
+        return max(1, os.cpu_count() or 1)
+
+
+def _planning_thread_init() -> None:
+    # the planning kernels release the GIL (nogil), so the pool's threads plan in parallel;
+    # numba's own parallel threads on top would oversubscribe the cores (its parallel kernels
+    # slow down many-fold when their threads wait for a core), so each pool thread runs one
+    # (numba's thread count is per calling thread)
+    import numba
+
+    numba.set_num_threads(1)
+
+
 class PlanningPool:
     """The thread pool that planning (and other heavy work) runs in, never the event loop.
+
+    Planning requests go through :meth:`run_admitted`: an :class:`~skyroute.serve.admission.Admission`
+    bounds how many run or wait (beyond it, a 503 problem at once).
 
     Parameters
     ----------
     threads
         Number of threads (> 0).
+    max_queue
+        Planning requests that may wait for a thread (default: 4 per thread).
+    max_wait_s
+        Longest wait [s] of an admitted planning request for a thread.
+    metrics
+        Registry of the queue gauges, shed counts and waits, or None.
     """
 
-    def __init__(self, threads: int) -> None:
-        self.executor = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="skyroute-plan")
+    def __init__(
+        self,
+        threads: int,
+        *,
+        max_queue: int | None = None,
+        max_wait_s: float = DEFAULT_MAX_WAIT_S,
+        metrics: Metrics | None = None,
+    ) -> None:
+        self.threads = int(threads)
+        self.executor = ThreadPoolExecutor(
+            max_workers=threads, thread_name_prefix="skyroute-plan", initializer=_planning_thread_init
+        )
+        self.metrics = metrics
+        self.admission = Admission(
+            self.threads,
+            max_queue=default_max_queue(self.threads) if max_queue is None else max_queue,
+            max_wait_s=max_wait_s,
+            on_change=metrics.set_planning_depth if metrics is not None else None,
+            on_shed=metrics.observe_shed if metrics is not None else None,
+        )
 
     @classmethod
-    def for_limits(cls, limits: ServiceLimits) -> PlanningPool:
-        """A pool of ``limits.planning_threads`` threads (default: the CPU count, at least 2)."""
-        return cls(limits.planning_threads or max(2, os.cpu_count() or 2))
+    def for_limits(cls, limits: ServiceLimits, *, metrics: Metrics | None = None) -> PlanningPool:
+        """A pool of ``limits.planning_threads`` threads (default: one per core) and its queue bound."""
+        return cls(
+            limits.planning_threads or cpu_cores(),
+            max_queue=limits.max_queue,
+            max_wait_s=limits.max_queue_wait_s,
+            metrics=metrics,
+        )
 
     async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
-        """``fn(*args)`` in the pool, awaited."""
+        """``fn(*args)`` in the pool, awaited (not admission-controlled: light or rare work)."""
         return await asyncio.get_running_loop().run_in_executor(self.executor, fn, *args)
+
+    async def run_admitted(self, fn: Callable[[], T]) -> T:
+        """``fn()`` in the pool if admitted, awaited.
+
+        Raises
+        ------
+        ServiceProblem
+            503 ``overloaded`` with ``Retry-After``: at once when the queue is full, or when
+            the request waited longer than the bound for a thread (it never ran).
+        """
+        admission = self.admission
+        ticket = admission.admit()
+
+        def job() -> T:
+            waited = admission.start(ticket)
+            if self.metrics is not None:
+                self.metrics.observe_queue_wait(waited)
+            t0 = time.perf_counter()
+            try:
+                return fn()
+            finally:
+                admission.finish(ticket, time.perf_counter() - t0)
+
+        try:
+            return await asyncio.get_running_loop().run_in_executor(self.executor, job)
+        finally:
+            admission.release(ticket)  # a cancelled request gives its slot back (idempotent)
 
     def shutdown(self) -> None:
         """Stop the pool without waiting; queued work is cancelled."""

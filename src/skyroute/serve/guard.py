@@ -1,4 +1,4 @@
-"""The service's outermost ASGI middleware: request metrics, the API key and the body limit.
+"""The service's outermost ASGI middleware: request metrics, the API key, the rate limit and the body limit.
 
 These checks run before routing, so they hold for every path (an unknown
 ``/v1`` path without a key is a 401, an oversized body a 413 whatever the
@@ -12,7 +12,8 @@ from collections.abc import Awaitable, Callable, Iterable, Iterator
 from typing import Any
 
 from skyroute._errors import MissingDependencyError
-from skyroute.serve.deps import api_key_problem
+from skyroute.serve.admission import RateLimiter
+from skyroute.serve.deps import API_KEY_HEADER, api_key_problem
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.metrics import Metrics
 from skyroute.serve.problem import PROBLEM_JSON, ServiceProblem, problem_body, problem_bytes
@@ -62,6 +63,10 @@ class ServiceGuard:
         The registry requests are counted in.
     api_key
         The key requests to :data:`PROTECTED_PREFIXES` need, or None for none.
+
+    With ``limits.rate_limit_per_s`` > 0, each client (its API key and peer address) may send
+    that many ``/v1`` requests a second on average (a token bucket,
+    :class:`~skyroute.serve.admission.RateLimiter`); beyond it, 429 with ``Retry-After``.
     """
 
     def __init__(
@@ -72,6 +77,8 @@ class ServiceGuard:
         self.limits = limits
         self.metrics = metrics
         self.api_key = api_key
+        rate = limits.rate_limit_per_s
+        self.rate_limiter = RateLimiter(rate) if rate > 0 else None
 
     def _template(self, scope: dict[str, Any]) -> str:
         for route in _leaf_routes(self.service.router.routes):
@@ -118,6 +125,14 @@ class ServiceGuard:
             problem = api_key_problem(dict(scope.get("headers") or []), self.api_key)
             if problem is not None:
                 await self._reject(send, problem, path)
+                return
+        if self.rate_limiter is not None and path.startswith("/v1/") and scope.get("method") != "OPTIONS":
+            raw = dict(scope.get("headers") or [])
+            peer = (scope.get("client") or ("?", 0))[0]
+            wait = self.rate_limiter.check((raw.get(API_KEY_HEADER.lower().encode(), b""), peer))
+            if wait is not None:
+                self.metrics.observe_shed("rate-limited")
+                await self._reject(send, self.rate_limiter.problem(wait), path)
                 return
         limit = self.limits.max_body_bytes
         too_big = ServiceProblem(

@@ -33,7 +33,17 @@ class ServiceLimits:
         Largest ``suboptimality`` (weighted A*: the leaf path costs at most ``1 + e`` times
         the optimum) a request may ask for.
     planning_threads
-        Threads of the planning pool (0: one per CPU core, at least 2).
+        Threads of the planning pool (0: one per CPU core this process may use).
+    max_queue
+        Planning requests that may wait for a thread beyond those running; more are shed
+        at once with 503 and ``Retry-After`` (None: 4 per planning thread; see
+        :mod:`skyroute.serve.admission`).
+    max_queue_wait_s
+        Longest wait [s] of an admitted planning request for a thread; longer, and it is
+        shed (503) before it plans.
+    rate_limit_per_s
+        Requests a second each client (API key and address) may send to ``/v1`` on average,
+        in bursts of one second's worth; more get 429 with ``Retry-After`` (0: no limit).
 
     Examples
     --------
@@ -54,6 +64,9 @@ class ServiceLimits:
     max_risk_weight: float = 1000.0
     max_suboptimality: float = 2.0
     planning_threads: int = 0
+    max_queue: int | None = None
+    max_queue_wait_s: float = 0.25
+    rate_limit_per_s: float = 0.0
 
     def __post_init__(self) -> None:
         problems = []
@@ -64,7 +77,13 @@ class ServiceLimits:
         t = self.planning_threads
         if isinstance(t, bool) or not isinstance(t, int) or t < 0:
             problems.append(f"planning_threads must be an integer >= 0, got {t!r}")
-        for name in ("max_snap_m", "max_risk_weight", "max_suboptimality"):
+        q = self.max_queue
+        if q is not None and (isinstance(q, bool) or not isinstance(q, int) or q < 0):
+            problems.append(f"max_queue must be None or an integer >= 0, got {q!r}")
+        r = self.rate_limit_per_s
+        if isinstance(r, bool) or not isinstance(r, int | float) or not (math.isfinite(r) and r >= 0):
+            problems.append(f"rate_limit_per_s must be a finite number >= 0, got {r!r}")
+        for name in ("max_queue_wait_s", "max_snap_m", "max_risk_weight", "max_suboptimality"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
                 problems.append(f"{name} must be a finite number > 0, got {v!r}")

@@ -46,6 +46,8 @@ def _labels(**labels: str) -> str:
     def esc(v: str) -> str:
         return v.replace("\\", "\\\\").replace("\n", "\\n").replace('"', '\\"')
 
+    if not labels:
+        return ""
     return "{" + ",".join(f'{k}="{esc(v)}"' for k, v in labels.items()) + "}"
 
 
@@ -75,6 +77,9 @@ class Metrics:
         self._plans: dict[tuple[str, str], int] = defaultdict(int)
         self._plan_time: dict[str, _Histogram] = {}
         self._in_flight = 0
+        self._planning = (0, 0)  # (running, waiting) planning requests
+        self._shed: dict[str, int] = defaultdict(int)
+        self._queue_wait = _Histogram(self._buckets)
 
     def request_started(self) -> None:
         with self._lock:
@@ -99,6 +104,21 @@ class Metrics:
             if h is None:
                 h = self._plan_time[map_id] = _Histogram(self._buckets)
             h.observe(seconds)
+
+    def set_planning_depth(self, running: int, waiting: int) -> None:
+        """The planning requests running in a thread and waiting for one now."""
+        with self._lock:
+            self._planning = (int(running), int(waiting))
+
+    def observe_shed(self, reason: str) -> None:
+        """Count a request answered at once without planning (``queue-full``, ``rate-limited``...)."""
+        with self._lock:
+            self._shed[reason] += 1
+
+    def observe_queue_wait(self, seconds: float) -> None:
+        """Time an admitted planning request waited for a thread [s]."""
+        with self._lock:
+            self._queue_wait.observe(seconds)
 
     def render(self) -> str:
         """All metrics as Prometheus text exposition (``text/plain; version=0.0.4``)."""
@@ -126,6 +146,22 @@ class Metrics:
                     "# TYPE skyroute_planning_duration_seconds histogram"]  # fmt: skip
             for map_id, h in sorted(self._plan_time.items()):
                 out += self._histogram("skyroute_planning_duration_seconds", h, {"map": map_id})
+            running, waiting = self._planning
+            out += ["# HELP skyroute_planning_in_flight Planning requests running in a planning thread now.",
+                    "# TYPE skyroute_planning_in_flight gauge",
+                    f"skyroute_planning_in_flight {running}",
+                    "# HELP skyroute_planning_queue_depth Planning requests waiting for a thread now.",
+                    "# TYPE skyroute_planning_queue_depth gauge",
+                    f"skyroute_planning_queue_depth {waiting}",
+                    "# HELP skyroute_requests_shed_total Requests refused at once (503/429) by reason.",
+                    "# TYPE skyroute_requests_shed_total counter"]  # fmt: skip
+            for reason in sorted({"queue-full", "queue-timeout", "rate-limited", *self._shed}):
+                out.append(
+                    f"skyroute_requests_shed_total{_labels(reason=reason)} {self._shed.get(reason, 0)}"
+                )
+            out += ["# HELP skyroute_planning_queue_wait_seconds Wait of planning requests for a thread [s].",
+                    "# TYPE skyroute_planning_queue_wait_seconds histogram"]  # fmt: skip
+            out += self._histogram("skyroute_planning_queue_wait_seconds", self._queue_wait, {})
         return "\n".join(out) + "\n"
 
     def _histogram(self, name: str, h: _Histogram, labels: dict[str, str]) -> list[str]:

@@ -50,9 +50,11 @@ async def plan_route(
     pts, names = _points(body, limits)
     t0 = time.perf_counter()
     try:
-        route = await pool.run(
+        route = await pool.run_admitted(
             lambda: m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
         )
+    except ServiceProblem:  # shed (503): it never planned
+        raise
     except Exception as exc:
         problem = plan_problem(exc)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
@@ -96,7 +98,7 @@ async def plan_batch(
                 out.append({"index": i, "status": p.status, "problem": pb})
         return out
 
-    results = await pool.run(work)
+    results = await pool.run_admitted(work)  # one admission: a batch holds one thread
     ok = sum(1 for r in results if r["status"] == 200)
     return json_response(
         {"map": m.map_id, "count": len(results), "ok": ok, "failed": len(results) - ok, "results": results}
