@@ -138,6 +138,9 @@ def evaluate_route(
     >>> m = evaluate_route([(49.0, 50.0), (51.0, 50.0)], field)
     >>> round(m.cumulative_risk, 6), round(math.sqrt(math.pi) * math.erf(1.0), 6)
     (1.493648, 1.493648)
+
+    The metrics of a 3D route over flight levels (``length_m`` horizontal, ``climb_m``,
+    ``descent_m``, ``objective``) are :func:`~skyroute.route.verify3d.evaluate_route_3d` (issue 24).
     """
     w = as_waypoints(waypoints)
     obstacles = field

@@ -455,6 +455,9 @@ def verify_route(
     (False, 'obstacle #0 (Hall)', 0.0)
     >>> verify_route([(0, 10), (30, 10)], field, clearance_m=6.0).ok
     False
+
+    A 3D route over flight levels is checked by :func:`~skyroute.route.verify3d.verify_route_3d`
+    (issue 24).
     """
     w, _ = as_xy(waypoints_xy, "waypoints_xy")
     if len(w) < 1:

@@ -8,16 +8,21 @@ verified against the map's exact blocking geometry
 from __future__ import annotations
 
 import logging
+import math
 import time
+from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
+import numpy as np
+
 from skyroute._errors import InvalidInputError, MissingDependencyError, NoRouteError
-from skyroute.serve.catalog import DEFAULT_RISK_WEIGHT, PointError, RouteVerificationError
+from skyroute.serve.catalog import DEFAULT_RISK_WEIGHT, PlannedRoute, PointError, RouteVerificationError
 from skyroute.serve.deps import CatalogDep, LimitsDep, MetricsDep, PoolDep, served_map
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.problem import ServiceProblem, problem_body
 from skyroute.serve.responses import export_response, json_response
-from skyroute.serve.schemas import ROUTE_RESPONSES, BatchRequest, RoutePair, RouteRequest
+from skyroute.serve.schemas import ROUTE_RESPONSES, BatchRequest, RouteExport, RoutePair, RouteRequest
+from skyroute.serve.wording import risk_profile, route_points, user_message
 
 try:
     from fastapi import APIRouter, Query
@@ -26,6 +31,13 @@ except ImportError as exc:  # pragma: no cover - exercised when the extra is mis
     raise MissingDependencyError(getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve") from exc
 
 __all__ = ["plan_problem", "router"]
+
+_EXPORT_PROPERTIES = (
+    "name", "map", "altitude_m", "length_m", "peak_risk", "cumulative_risk", "min_clearance_m",
+    "flight_time_s", "cruise_speed_m_s", "waypoints", "risk_weight", "verified", "airspace_version",
+    "planner",
+)  # fmt: skip
+"""The route properties an export file carries (scalars the service wrote)."""
 
 log = logging.getLogger(__name__)
 
@@ -48,10 +60,119 @@ async def plan_route(
     m = served_map(catalog, map_id)
     weight, snap, sub = _options(limits, body)
     pts, names = _points(body, limits)
+    if body.levels is not None:  # a 3D route over flight levels (issue 24)
+        if body.intents is not None:
+            msg = "is not taken with levels (yet): deconflict at the map's altitude"
+            raise ServiceProblem(422, "invalid-input", f"intents {msg}", errors=[("intents", msg)])
+        return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, metrics, pool, format)
+    schedule = _schedule(body)
+    t0 = time.perf_counter()
+
+    def work() -> tuple[Any, dict[str, Any] | None]:
+        if body.intents is not None:  # deconflicted against others' intents, then checked as every route
+            route = m.plan_deconflicted(
+                pts, intents=body.intents, schedule=schedule, priority=body.priority,
+                depart_within_s=body.depart_within_s, risk_weight=weight, snap_m=snap,
+                ground_wgs84_m=body.ground_wgs84_m,
+            )  # fmt: skip
+        else:
+            route = m.plan(
+                pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub, schedule=schedule
+            )
+        if format != "geojson":
+            return route, None
+        feat = route.feature()
+        feat["properties"]["points"] = route_points(
+            pts, names, route.waypoints_lonlat, route.waypoints_m, m.geo.to_local
+        )
+        view = m.view()
+        feat["properties"]["risk_profile"] = risk_profile(
+            route.waypoints_m, view.field, view.metrics_map(m.geo), m.geo.to_lonlat
+        )
+        return route, feat
+
+    try:
+        route, feat = await pool.run_admitted(work)
+    except ServiceProblem:  # shed (503): it never planned
+        raise
+    except Exception as exc:
+        problem = plan_problem(exc, names=names, altitude_m=m.altitude_m)
+        metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
+        raise problem from exc
+    metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
+    if feat is not None:
+        return json_response(feat, media_type="application/geo+json")
+    return export_response(route, format)
+
+
+@router.post(
+    "/v1/maps/{map_id}/routes:export",
+    tags=["routes"],
+    summary="a route the service planned, as a file (verified again; no new plan)",
+    responses=ROUTE_RESPONSES,
+)
+async def export_route(
+    map_id: str,
+    body: RouteExport,
+    catalog: CatalogDep,
+    pool: PoolDep,
+    format: Annotated[Literal["plan", "kml", "gpx"], Query(description="file format")] = "plan",
+) -> Response:
+    """The route of ``body`` (a GeoJSON LineString Feature, WGS84 [lon, lat]) written as ``format``.
+
+    The waypoints are checked against the map's exact blocking geometry and live
+    zones first (a route that fails is refused with a 422 naming ``geometry``),
+    so the file is the route the page shows, verified, and never a new plan.
+    """
+    m = served_map(catalog, map_id)
+    coords = [(float(c[0]), float(c[1])) for c in body.geometry.coordinates]
+    props = {
+        k: body.properties[k]
+        for k in _EXPORT_PROPERTIES
+        if isinstance(body.properties.get(k), str | int | float | bool)
+    }
+
+    def work() -> PlannedRoute:
+        lonlat = np.asarray(coords, dtype=np.float64)
+        for i, ll in enumerate(coords):
+            m.to_local(ll, f"geometry.coordinates.{i}")
+        way = np.asarray(m.geo.to_local(lonlat), dtype=np.float64)
+        m.verify(way)
+        props["map"] = m.map_id
+        alt = m.altitude_m
+        return PlannedRoute(waypoints_m=way, waypoints_lonlat=lonlat, altitude_m=alt, properties=props)
+
+    try:
+        route = await pool.run(work)
+    except PointError as exc:
+        raise ServiceProblem(422, "invalid-input", str(exc), errors=[(exc.field, exc.message)]) from exc
+    except RouteVerificationError as exc:
+        msg = "this route touches a building or a no-fly zone of the map as it is now: plan it again"
+        raise ServiceProblem(422, "invalid-input", f"geometry: {msg}", errors=[("geometry", msg)]) from exc
+    return export_response(route, format)
+
+
+_MEDIA_3D = {
+    "plan": "application/json", "kml": "application/vnd.google-earth.kml+xml", "gpx": "application/gpx+xml",
+}  # fmt: skip
+
+
+async def _plan_levels(
+    m: Any, levels: list[float], pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
+    pool: Any, format: str,
+) -> Response:
+    """The 3D route of a request with ``levels`` (:func:`skyroute.serve.levels.plan_levels`)."""
+    from skyroute.serve.levels import plan_levels
+
+    given = [f for f, v in (("snap_m", snap), ("suboptimality", sub)) if v]
+    if given:
+        msg = "is not taken with levels (yet)"
+        errors = [(f, msg) for f in given]
+        raise ServiceProblem(422, "invalid-input", f"{', '.join(given)} {msg}", errors=errors)
     t0 = time.perf_counter()
     try:
         route = await pool.run_admitted(
-            lambda: m.plan(pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub)
+            lambda: plan_levels(m, pts, levels=levels, names=names, risk_weight=weight)
         )
     except ServiceProblem:  # shed (503): it never planned
         raise
@@ -62,7 +183,11 @@ async def plan_route(
     metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
     if format == "geojson":
         return json_response(route.feature(), media_type="application/geo+json")
-    return export_response(route, format)
+    stem = f"skyroute-{m.map_id}"
+    return Response(
+        content=route.document(format).encode("utf-8"), media_type=_MEDIA_3D[format],
+        headers={"Content-Disposition": f'attachment; filename="{stem}.{format}"'},
+    )  # fmt: skip
 
 
 @router.post(
@@ -92,7 +217,7 @@ async def plan_batch(
                 metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
                 out.append({"index": i, "status": 200, "route": feat})
             except Exception as exc:
-                p = plan_problem(exc)
+                p = plan_problem(exc, names=names, altitude_m=m.altitude_m)
                 metrics.observe_plan(m.map_id, p.code, time.perf_counter() - t0)
                 pb = problem_body(p.status, p.code, p.detail, errors=p.errors)
                 out.append({"index": i, "status": p.status, "problem": pb})
@@ -105,12 +230,49 @@ async def plan_batch(
     )
 
 
-def plan_problem(exc: Exception) -> ServiceProblem:
-    """The problem-details error of a planning failure (logged when unexpected: a 500)."""
+def _schedule(body: RouteRequest) -> Any:
+    """The request's :class:`~skyroute.route.schedule.Schedule` (``depart`` default: now)."""
+    from skyroute.route.schedule import Schedule
+
+    speeds = {} if body.speed_m_s is None else {"speed_m_s": body.speed_m_s}
+    try:
+        return Schedule(body.depart, **speeds) if body.depart is not None else Schedule.now(**speeds)
+    except InvalidInputError as exc:
+        raise ServiceProblem(422, "invalid-input", f"depart: {exc}", errors=[("depart", str(exc))]) from exc
+
+
+def _conflicts(exc: Exception) -> list[dict[str, Any]]:
+    from skyroute.route.schedule import format_time
+
+    return [
+        {
+            "intent_id": c.intent_id, "priority": c.priority, "state": c.state, "start": format_time(c.start),
+            "end": format_time(c.end), "where": list(c.where_lonlat) if c.where_lonlat else None,
+            "altitude_m": [v if v == v and abs(v) != float("inf") else None for v in c.altitude_m],
+        }
+        for c in getattr(exc, "conflicts", ())
+    ]  # fmt: skip
+
+
+def plan_problem(
+    exc: Exception, *, names: Sequence[str] = ("from", "to"), altitude_m: float = math.nan
+) -> ServiceProblem:
+    """The problem-details error of a planning failure (logged when unexpected: a 500).
+
+    Point and no-route errors are told in the user's words
+    (:func:`skyroute.serve.wording.user_message`): which point (A, B, via 1),
+    what is wrong and what to do; ``errors[].field`` still names the request field.
+    """
+    from skyroute.airspace.deconflict import ConflictError
+
+    if isinstance(exc, ConflictError):
+        return ServiceProblem(409, "intent-conflict", str(exc), members={"conflicts": _conflicts(exc)})
     if isinstance(exc, PointError):
-        return ServiceProblem(422, "invalid-input", str(exc), errors=[(exc.field, exc.message)])
+        msg = user_message(exc, exc.field, names, altitude_m)
+        return ServiceProblem(422, "invalid-input", msg, errors=[(exc.field, msg)])
     if isinstance(exc, NoRouteError):
-        return ServiceProblem(409, "no-route", str(exc))
+        log.info("no route: %s", exc)
+        return ServiceProblem(409, "no-route", user_message(exc, None, names, altitude_m))
     if isinstance(exc, RouteVerificationError):
         return ServiceProblem(500, "route-failed-verification", str(exc))
     if isinstance(exc, InvalidInputError):
