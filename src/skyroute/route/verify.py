@@ -39,6 +39,8 @@ __all__ = [
     "area_geometry",
     "nearest_obstacle",
     "obstacle_geometries",
+    "point_clearances",
+    "segment_clearances",
     "verify_route",
 ]
 
@@ -317,6 +319,58 @@ def nearest_obstacle(waypoints_xy: ArrayLike, city_or_field: Any) -> tuple[float
         raise InvalidInputError("waypoints_xy must hold at least one point, got none")
     obs = _map_obstacles(city_or_field)
     return _nearest(_line(w), obs.geoms, obs.labels, obs.tree)
+
+
+def _distances(parts: NDArray[np.object_], city_or_field: Any) -> NDArray[np.float64]:
+    obs = _map_obstacles(city_or_field)
+    out = np.full(len(parts), np.inf)
+    if len(parts) and len(obs.geoms):
+        idx, dist = obs.tree.query_nearest(parts, return_distance=True, all_matches=False)
+        out[idx[0]] = dist
+    return out
+
+
+def segment_clearances(starts_xy: ArrayLike, ends_xy: ArrayLike, city_or_field: Any) -> NDArray[np.float64]:
+    """Each segment's clearance: (N,) exact distances [m] to the nearest obstacle (inf: none).
+
+    Segment ``i`` joins ``starts_xy[i]`` and ``ends_xy[i]`` ((N, 2) each, local metres [m]);
+    its distance is :func:`nearest_obstacle`'s of those two points (a zero-length segment is
+    its point), computed for all segments in one query of the obstacle index.
+
+    Examples
+    --------
+    >>> import shapely, skyroute
+    >>> field = skyroute.RiskField([skyroute.Unit(shapely.box(4, 4, 6, 6), 1.0)])
+    >>> segment_clearances([(0.0, 0.0), (10.0, 0.0)], [(10.0, 0.0), (10.0, 10.0)], field).tolist()
+    [4.0, 4.0]
+    """
+    a, _ = as_xy(starts_xy, "starts_xy")
+    b, _ = as_xy(ends_xy, "ends_xy")
+    if a.shape != b.shape:
+        raise InvalidInputError(f"starts_xy and ends_xy must have one shape, got {a.shape} and {b.shape}")
+    moving = (a != b).any(axis=1)
+    parts = np.empty(len(a), dtype=object)
+    if moving.any():
+        parts[moving] = shapely.linestrings(np.stack([a[moving], b[moving]], axis=1))
+    if not moving.all():
+        parts[~moving] = shapely.points(a[~moving])
+    return _distances(parts, city_or_field)
+
+
+def point_clearances(xy: ArrayLike, city_or_field: Any) -> NDArray[np.float64]:
+    """Each point's exact distance [m] to the nearest obstacle (as :func:`nearest_obstacle` of it).
+
+    ``xy`` is (N, 2) [m, local metres]; returns (N,) (inf without obstacles).
+
+    Examples
+    --------
+    >>> import shapely, skyroute
+    >>> field = skyroute.RiskField([skyroute.Unit(shapely.box(4, 4, 6, 6), 1.0)])
+    >>> point_clearances([(0.0, 5.0), (5.0, 5.0)], field).tolist()
+    [4.0, 0.0]
+    """
+    pts, _ = as_xy(xy, "xy")
+    return _distances(shapely.points(pts), city_or_field)
 
 
 # -- the check ------------------------------------------------------------------

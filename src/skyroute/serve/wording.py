@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from skyroute._errors import NoRouteError
-from skyroute.route.verify import nearest_obstacle
+from skyroute.route.verify import point_clearances, segment_clearances
 
 __all__ = [
     "CLEARANCE_WARNING_M",
@@ -99,21 +99,31 @@ def risk_profile(route_m: np.ndarray, field: Any, metrics_map: Any, to_lonlat: A
     ``{"segment_peak_risk": [K - 1 floats], "min_clearance_lonlat": [lon, lat] | None,
     "min_clearance_segment": int | None, "risk_warning": ..., "clearance_warning_m": ...}``.
     """
+    route_m = np.asarray(route_m, dtype=np.float64)
     seg = np.diff(route_m, axis=0)
     lens = np.hypot(seg[:, 0], seg[:, 1])
     total = float(lens.sum())
     step = max(_SAMPLE_STEP_M, total / _MAX_SAMPLES)
-    peaks: list[float] = []
-    best = (math.inf, None, None)
-    for i, (p, d, n) in enumerate(zip(route_m[:-1], seg, lens, strict=True)):
-        t = np.linspace(0.0, 1.0, max(2, int(math.ceil(n / step)) + 1))
-        pts = p + t[:, None] * d
-        peaks.append(round(float(np.max(field.risk(pts))), 4))
-        c, _ = nearest_obstacle(np.vstack([p, p + d]), metrics_map)
-        if c < best[0]:
-            dist = [nearest_obstacle(q[None, :], metrics_map)[0] for q in pts[:: max(1, len(pts) // 24)]]
-            j = int(np.argmin(dist)) * max(1, len(pts) // 24)
-            best = (c, i, pts[j])
+    # every leg's samples in one array: leg i has n_i = max(2, ceil(len_i / step) + 1) points at
+    # t = k / (n_i - 1) (np.linspace's values, the last exactly 1), one field evaluation for all
+    counts = np.maximum(2, np.ceil(lens / step).astype(np.int64) + 1)
+    leg = np.repeat(np.arange(len(seg)), counts)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]]) if len(seg) else np.empty(0, dtype=np.int64)
+    k = np.arange(len(leg)) - np.repeat(first, counts)
+    t = k * np.repeat(1.0 / (counts - 1), counts)
+    t[first + counts - 1] = 1.0
+    pts = route_m[:-1][leg] + t[:, None] * seg[leg]
+    risk = np.asarray(field.risk(pts), dtype=np.float64).reshape(-1) if len(pts) else np.empty(0)
+    peaks = [round(float(v), 4) for v in np.maximum.reduceat(risk, first)] if len(seg) else []
+    # the leg nearest an obstacle (the first of equals), then its nearest sample (every stride-th)
+    clear = segment_clearances(route_m[:-1], route_m[:-1] + seg, metrics_map)  # as (p, p + d) were
+    best: tuple[float, int | None, Any] = (math.inf, None, None)
+    if len(seg) and float(np.min(clear)) < math.inf:
+        i = int(np.argmin(clear))
+        mine = pts[first[i] : first[i] + counts[i]]
+        stride = max(1, len(mine) // 24)
+        j = int(np.argmin(point_clearances(mine[::stride], metrics_map))) * stride
+        best = (float(clear[i]), i, mine[j])
     at = None
     if best[2] is not None:
         at = [round(float(v), 8) for v in np.asarray(to_lonlat(best[2]), dtype=np.float64)]
