@@ -3,11 +3,15 @@
 An SRE puts a service behind a load balancer expecting it to say "not now" at once
 when it is full, rather than letting latency grow without bound. The planning pool
 has ``threads`` threads; :class:`Admission` admits at most ``threads + max_queue``
-planning requests at a time (running or waiting for a thread). A request beyond
-that is shed at once: a 503 problem (``overloaded``) with ``Retry-After``. An
-admitted request that still waits longer than ``max_wait_s`` for a thread (a
-batch ahead of it, a slow route) is shed when its turn comes, before it plans
-(``queue-timeout``, 503), so no admitted request waits behind an unbounded backlog.
+planning requests at a time (running or waiting for a thread), and once every thread
+is busy only while the expected wait of the newcomer, its place in the queue times
+the measured time per request (a moving average) over the threads, stays within
+``max_wait_s``: the queue is sized from the measured cost and the cores, and shrinks
+when the machine is slower (other jobs, long routes). A request beyond that is shed
+at once: a 503 problem (``overloaded``) with ``Retry-After``. An admitted request that
+still waits longer than ``max_wait_s`` for a thread (a batch ahead of it, a slow route)
+is shed when its turn comes, before it plans (``queue-timeout``, 503), so no admitted
+request waits behind an unbounded backlog.
 
 :class:`RateLimiter` is a token bucket per client (API key and peer address):
 ``rate_per_s`` requests a second on average, bursts of ``burst``; beyond it a
@@ -39,8 +43,9 @@ T = TypeVar("T")
 _QUEUE_PER_THREAD = 4
 """Default waiting requests per planning thread: with routes of ~10-20 ms [s] of CPU a full
 queue drains in ~40-80 ms, within the latency an admitted request is promised."""
-DEFAULT_MAX_WAIT_S = 0.25
-"""Default longest wait [s] of an admitted request for a planning thread."""
+DEFAULT_MAX_WAIT_S = 0.1
+"""Default longest wait [s] of an admitted request for a planning thread (expected at admission,
+and checked again when a thread takes it)."""
 _MAX_CLIENTS = 10_000  # token buckets kept (least recently used dropped first)
 
 
@@ -145,22 +150,34 @@ class Admission:
         return ServiceProblem(503, "overloaded", detail, headers={"Retry-After": _retry_after_s(drain_s)})
 
     def admit(self) -> AdmissionTicket:
-        """Admit one request, or raise the 503 problem at once when the queue is full."""
+        """Admit one request, or raise the 503 problem at once when the queue is full.
+
+        Full: ``threads + max_queue`` admitted, or every thread busy and the newcomer's
+        expected wait (:meth:`expected_wait_s`) longer than ``max_wait_s``.
+        """
         with self._lock:
-            if self._admitted < self.capacity:
+            expected = self._expected_wait_locked()
+            admitted = self._admitted < self.capacity and expected <= self.max_wait_s
+            if admitted:
                 self._admitted += 1
                 running, waiting = self._running, self._admitted - self._running
-                admitted = True
-            else:
-                admitted = False
         if not admitted:
             raise self._shed(
                 "queue-full",
-                f"the service is at capacity ({self.capacity} planning requests running or queued, "
-                f"limit {self.capacity}); retry later",
+                f"the service is at capacity (planning requests running or queued, at most {self.capacity}; "
+                f"expected wait {expected:.3f} s, limit {self.max_wait_s:g} s); retry later",
             )
         self._changed(running, waiting)
         return AdmissionTicket()
+
+    def _expected_wait_locked(self) -> float:
+        queued = self._admitted - self.threads + 1  # the newcomer's place in the queue (<= 0: a free thread)
+        return 0.0 if queued <= 0 else queued * self._cost_s / self.threads
+
+    def expected_wait_s(self) -> float:
+        """The expected wait [s] for a thread of a request admitted now (0 while a thread is free)."""
+        with self._lock:
+            return self._expected_wait_locked()
 
     def start(self, ticket: AdmissionTicket) -> float:
         """A thread takes ``ticket``'s request: its wait [s]; the 503 problem if it waited too long."""

@@ -16,6 +16,7 @@ a malformed body or query is reported before an unknown map
 from __future__ import annotations
 
 import asyncio
+import logging
 import hmac
 import os
 import time
@@ -61,6 +62,8 @@ __all__ = [
 ]
 
 T = TypeVar("T")
+
+log = logging.getLogger(__name__)
 
 API_KEY_HEADER = "X-API-Key"
 """Request header holding the API key, when the service was started with one."""
@@ -126,6 +129,26 @@ def cpu_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def _threadsafe_numba() -> bool:
+    """Whether numba's parallel kernels may run in several threads at once (its threading layer)."""
+    import numba
+
+    try:
+        layer = numba.threading_layer()
+    except ValueError:  # no parallel kernel has run yet: the layer numba will choose
+        layer = str(numba.config.THREADING_LAYER)
+        if layer in ("default", "threadsafe"):
+            try:
+                from numba.np.ufunc import omppool  # noqa: F401
+            except ImportError:
+                try:
+                    from numba.np.ufunc import tbbpool  # noqa: F401
+                except ImportError:
+                    return False
+            return True
+    return layer in ("omp", "tbb", "threadsafe", "safe")
+
+
 def _planning_thread_init() -> None:
     # the planning kernels release the GIL (nogil), so the pool's threads plan in parallel;
     # numba's own parallel threads on top would oversubscribe the cores (its parallel kernels
@@ -177,9 +200,20 @@ class PlanningPool:
 
     @classmethod
     def for_limits(cls, limits: ServiceLimits, *, metrics: Metrics | None = None) -> PlanningPool:
-        """A pool of ``limits.planning_threads`` threads (default: one per core) and its queue bound."""
+        """A pool of ``limits.planning_threads`` threads (default: one per core) and its queue bound.
+
+        With numba's ``workqueue`` threading layer (no OpenMP or TBB installed), whose parallel
+        kernels must not run in two threads at once, the pool has one thread (logged).
+        """
+        threads = limits.planning_threads or cpu_cores()
+        if threads > 1 and not _threadsafe_numba():
+            log.warning(
+                "numba's threading layer is workqueue (not thread-safe): planning in 1 thread, not %d; "
+                "install OpenMP (libgomp) or tbb, or run --workers processes", threads,
+            )  # fmt: skip
+            threads = 1
         return cls(
-            limits.planning_threads or cpu_cores(),
+            threads,
             max_queue=limits.max_queue,
             max_wait_s=limits.max_queue_wait_s,
             metrics=metrics,

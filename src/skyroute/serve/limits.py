@@ -65,7 +65,7 @@ class ServiceLimits:
     max_suboptimality: float = 2.0
     planning_threads: int = 0
     max_queue: int | None = None
-    max_queue_wait_s: float = 0.25
+    max_queue_wait_s: float = 0.1
     rate_limit_per_s: float = 0.0
 
     def __post_init__(self) -> None:
