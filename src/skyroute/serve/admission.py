@@ -170,6 +170,23 @@ class Admission:
         self._changed(running, waiting)
         return AdmissionTicket()
 
+    def refuse_early(self) -> ServiceProblem | None:
+        """The 503 problem :meth:`admit` would raise now (counted as shed), or None if it would admit.
+
+        For the service's outermost middleware: a full service answers before the request is
+        routed and its body validated (the cheapest answer); :meth:`admit` still decides.
+        """
+        with self._lock:
+            expected = self._expected_wait_locked()
+            full = self._admitted >= self.capacity or expected > self.max_wait_s
+        if not full:
+            return None
+        return self._shed(
+            "queue-full",
+            f"the service is at capacity (planning requests running or queued, at most {self.capacity}; "
+            f"expected wait {expected:.3f} s, limit {self.max_wait_s:g} s); retry later",
+        )
+
     def _expected_wait_locked(self) -> float:
         queued = self._admitted - self.threads + 1  # the newcomer's place in the queue (<= 0: a free thread)
         return 0.0 if queued <= 0 else queued * self._cost_s / self.threads

@@ -7,6 +7,7 @@ endpoint), and a rejected body is never read past the limit.
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Awaitable, Callable, Iterable, Iterator
 from typing import Any
@@ -28,6 +29,9 @@ __all__ = ["PROTECTED_PREFIXES", "ServiceGuard"]
 
 PROTECTED_PREFIXES = ("/v1/", "/metrics")
 """Path prefixes that need the API key (when the service has one)."""
+
+_PLANNING_PATH = re.compile(r"^/v1/maps/[^/]+/(routes|routes:batch|flights)$")
+"""Requests that plan (admitted through the planning pool's bounded queue)."""
 
 _Receive = Callable[[], Awaitable[dict[str, Any]]]
 _Send = Callable[[dict[str, Any]], Awaitable[None]]
@@ -64,6 +68,9 @@ class ServiceGuard:
     api_key
         The key requests to :data:`PROTECTED_PREFIXES` need, or None for none.
 
+    A planning request (:data:`_PLANNING_PATH`) that the planning pool's queue would refuse is
+    answered 503 here at once (:meth:`~skyroute.serve.admission.Admission.refuse_early`).
+
     With ``limits.rate_limit_per_s`` > 0, each client (its API key and peer address) may send
     that many ``/v1`` requests a second on average (a token bucket,
     :class:`~skyroute.serve.admission.RateLimiter`); beyond it, 429 with ``Retry-After``.
@@ -79,6 +86,11 @@ class ServiceGuard:
         self.api_key = api_key
         rate = limits.rate_limit_per_s
         self.rate_limiter = RateLimiter(rate) if rate > 0 else None
+
+    def _pool_full(self) -> ServiceProblem | None:
+        service = getattr(self.service.state, "service", None)
+        admission = getattr(getattr(service, "pool", None), "admission", None)
+        return admission.refuse_early() if admission is not None else None
 
     def _template(self, scope: dict[str, Any]) -> str:
         for route in _leaf_routes(self.service.router.routes):
@@ -164,6 +176,11 @@ class ServiceGuard:
             if not message.get("more_body", False):
                 break
         body = b"".join(chunks)
+        if scope.get("method") == "POST" and _PLANNING_PATH.match(path):
+            shed = self._pool_full()  # answered before routing and validation: the cheapest 503
+            if shed is not None:
+                await self._reject(send, shed, path)
+                return
         sent = {"done": False}
 
         async def replay() -> dict[str, Any]:

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 import time
+import urllib.error
+import urllib.request
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 import pytest
 
 import skyroute
@@ -16,11 +19,31 @@ from skyroute.serve import ServedMap, ServiceLimits
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 pytest.importorskip("fastapi", reason="needs the serve extra (fastapi)")
 from live_helpers import LiveServer  # noqa: E402
-from test_serve_http import _pairs, request  # noqa: E402
-
 from skyroute.serve.app import create_app  # noqa: E402
 
 KEY = "k" * 16
+
+
+def request(url: str, body: object | None = None, *, timeout: float = 30.0) -> tuple[int, dict[str, str], bytes]:
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=timeout) as resp:
+            return resp.status, dict(resp.headers), resp.read()
+    except urllib.error.HTTPError as err:
+        return err.code, dict(err.headers), err.read()
+
+
+def _pairs(served: ServedMap, n: int, seed: int) -> list[dict[str, list[float]]]:
+    rng = np.random.default_rng(seed)
+    dec = served.decomposition
+    pts: list[list[float]] = []
+    while len(pts) < 2 * n:
+        xy = rng.uniform(-380, 380, 2)
+        leaf = int(dec.locate(xy))
+        if leaf >= 0 and dec.zones[leaf] == dec.safest_zone and np.hypot(*xy) < 450:
+            pts.append([float(v) for v in served.geo.to_lonlat(xy)])
+    return [{"from": pts[2 * i], "to": pts[2 * i + 1]} for i in range(n)]
 
 
 @pytest.fixture(scope="module")
@@ -78,9 +101,6 @@ def test_rate_limit_per_client_is_429_with_retry_after(served: ServedMap) -> Non
     limits = ServiceLimits(rate_limit_per_s=1.0)
     with LiveServer(create_app([served], limits=limits, api_key=KEY)) as srv:
         def get(path: str) -> tuple[int, dict[str, str], bytes]:
-            import urllib.error
-            import urllib.request
-
             req = urllib.request.Request(srv.url + path, headers={"X-API-Key": KEY})
             try:
                 with urllib.request.urlopen(req, timeout=30) as resp:
