@@ -322,7 +322,11 @@ def run_one(name: str, root: Path | None, args: argparse.Namespace) -> dict[str,
     finally:
         if proc is not None:
             proc.terminate()
-            proc.wait(timeout=60)
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:  # still draining a backlog: stop it now
+                proc.kill()
+                proc.wait(timeout=60)
     errors = sum(v for k, v in tally.statuses.items() if k.startswith("error") or k == "timeout")
     fivexx = sum(v for k, v in tally.statuses.items() if k.startswith("5") and k != "503")
     cpu_s = after.get("cpu_s", 0.0) - before.get("cpu_s", 0.0)
