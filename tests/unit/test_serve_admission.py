@@ -36,6 +36,16 @@ def test_full_queue_is_503_at_once_with_retry_after() -> None:
     assert seen[-1] == (1, 2)
 
 
+def test_retry_after_grows_with_the_clients_turned_away() -> None:
+    a = Admission(1, max_queue=0)
+    a.start(a.admit())
+    first = int(_shed(a).headers["Retry-After"])
+    for _ in range(200):
+        last = int(_shed(a).headers["Retry-After"])
+    # 20 ms a request, ~200 turned away within about a second: ~4 s to serve them
+    assert first == 1 and 3 <= last <= 30
+
+
 def test_queue_is_sized_by_the_measured_cost() -> None:
     # one thread, 20 ms a request (the initial estimate), at most 50 ms of expected wait: the
     # newcomer at place 1 waits ~20 ms, at place 2 ~40 ms, at place 3 ~60 ms -> shed

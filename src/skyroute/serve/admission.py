@@ -20,7 +20,9 @@ to ``/v1`` requests when it has one (``skyroute serve --rate-limit``).
 
 Notes
 -----
-``Retry-After`` is whole seconds (RFC 9110, section 10.2.3), at least 1.
+``Retry-After`` is whole seconds (RFC 9110, section 10.2.3), at least 1 and at most 30: the
+time to serve the requests admitted and those shed in the last second or so, at the measured
+cost per request, so that clients turned away come back spread over the time it takes.
 The token bucket is the classic one (RFC 2698's single-rate form, without colours).
 """
 
@@ -46,6 +48,7 @@ queue drains in ~40-80 ms, within the latency an admitted request is promised.""
 DEFAULT_MAX_WAIT_S = 0.1
 """Default longest wait [s] of an admitted request for a planning thread (expected at admission,
 and checked again when a thread takes it)."""
+_MAX_RETRY_AFTER_S = 30.0  # [s] the longest Retry-After told to a shed client
 _MAX_CLIENTS = 10_000  # token buckets kept (least recently used dropped first)
 
 
@@ -127,6 +130,7 @@ class Admission:
         self._admitted = 0  # running + waiting
         self._running = 0
         self._cost_s = 0.02  # moving average of a request's time in a thread [s], for Retry-After
+        self._shed_second, self._shed_now, self._shed_last = 0, 0, 0  # sheds in this and the last second
 
     @property
     def capacity(self) -> int:
@@ -145,9 +149,18 @@ class Admission:
     def _shed(self, reason: str, detail: str) -> ServiceProblem:
         if self._on_shed is not None:
             self._on_shed(reason)
+        second = math.floor(time.monotonic())
         with self._lock:
-            drain_s = self._cost_s * max(1, self._admitted) / self.threads
-        return ServiceProblem(503, "overloaded", detail, headers={"Retry-After": _retry_after_s(drain_s)})
+            if second != self._shed_second:  # a new one-second window of shed counts
+                self._shed_last = self._shed_now if second == self._shed_second + 1 else 0
+                self._shed_now, self._shed_second = 0, second
+            self._shed_now += 1
+            # Retry-After: time to serve what is admitted and what was turned away in about a
+            # second, so that the clients told to come back spread over the time it takes
+            turned_away = max(self._shed_now, self._shed_last)
+            drain_s = self._cost_s * (max(1, self._admitted) + turned_away) / self.threads
+        retry = _retry_after_s(min(drain_s, _MAX_RETRY_AFTER_S))
+        return ServiceProblem(503, "overloaded", detail, headers={"Retry-After": retry})
 
     def admit(self) -> AdmissionTicket:
         """Admit one request, or raise the 503 problem at once when the queue is full.

@@ -39,8 +39,10 @@ class ServiceLimits:
         at once with 503 and ``Retry-After`` (None: 4 per planning thread; see
         :mod:`skyroute.serve.admission`).
     max_queue_wait_s
-        Longest wait [s] of an admitted planning request for a thread; longer, and it is
-        shed (503) before it plans.
+        Longest wait [s] of a planning request for a thread: a request whose expected wait
+        (its place in the queue times the measured time per request, over the threads) is
+        longer is shed at once (503), and an admitted one that waited longer is shed before
+        it plans.
     rate_limit_per_s
         Requests a second each client (API key and address) may send to ``/v1`` on average,
         in bursts of one second's worth; more get 429 with ``Retry-After`` (0: no limit).
