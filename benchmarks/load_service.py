@@ -166,12 +166,12 @@ class Connection:
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
         assert self.reader is not None and self.writer is not None
-        self.writer.write(req)
-        await self.writer.drain()
         try:
+            self.writer.write(req)
+            await self.writer.drain()
             head = await self.reader.readuntil(b"\r\n\r\n")
-        except asyncio.IncompleteReadError as exc:
-            if not reused or exc.partial:
+        except (asyncio.IncompleteReadError, ConnectionResetError, BrokenPipeError) as exc:
+            if not reused or getattr(exc, "partial", b""):
                 raise
             # the server closed this idle keep-alive connection (its keep-alive time-out): send
             # the request again on a new one, as HTTP clients do
