@@ -18,13 +18,15 @@ from skyroute.serve import ServedMap, ServiceLimits
 
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 pytest.importorskip("fastapi", reason="needs the serve extra (fastapi)")
-from live_helpers import LiveServer  # noqa: E402
-from skyroute.serve.app import create_app  # noqa: E402
+from live_helpers import LiveServer
+from skyroute.serve.app import create_app
 
 KEY = "k" * 16
 
 
-def request(url: str, body: object | None = None, *, timeout: float = 30.0) -> tuple[int, dict[str, str], bytes]:
+def request(
+    url: str, body: object | None = None, *, timeout: float = 30.0
+) -> tuple[int, dict[str, str], bytes]:
     data = None if body is None else json.dumps(body).encode()
     req = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"})
     try:

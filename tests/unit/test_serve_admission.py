@@ -6,10 +6,10 @@ import pytest
 
 pytest.importorskip("fastapi")
 
-from skyroute import InvalidInputError  # noqa: E402
-from skyroute.serve.admission import Admission, RateLimiter, default_max_queue  # noqa: E402
-from skyroute.serve.limits import ServiceLimits  # noqa: E402
-from skyroute.serve.problem import ServiceProblem  # noqa: E402
+from skyroute import InvalidInputError
+from skyroute.serve.admission import Admission, RateLimiter, default_max_queue
+from skyroute.serve.limits import ServiceLimits
+from skyroute.serve.problem import ServiceProblem
 
 
 def _shed(a: Admission) -> ServiceProblem:

@@ -1,4 +1,4 @@
-"""risk_profile (one field evaluation and one obstacle query per route) against the per-leg loop it replaced."""
+"""risk_profile (one field evaluation and two obstacle queries per route): equal to the per-leg loop."""
 
 from __future__ import annotations
 
@@ -8,13 +8,19 @@ from typing import Any
 import numpy as np
 import pytest
 import shapely
+from tests.conftest import shared_city
 
 import skyroute
 from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path, load_city
 from skyroute.route.verify import nearest_obstacle, point_clearances, segment_clearances
 from skyroute.serve import ServedMap
-from skyroute.serve.wording import _MAX_SAMPLES, _SAMPLE_STEP_M, CLEARANCE_WARNING_M, RISK_WARNING, risk_profile
-from tests.conftest import shared_city
+from skyroute.serve.wording import (
+    _MAX_SAMPLES,
+    _SAMPLE_STEP_M,
+    CLEARANCE_WARNING_M,
+    RISK_WARNING,
+    risk_profile,
+)
 
 pytest.importorskip("fastapi")
 

@@ -79,11 +79,11 @@ def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
                    "beyond it requests get 503 with Retry-After at once")  # fmt: skip
     p.add_argument("--max-queue-wait", type=positive_arg("--max-queue-wait"), default=None, metavar="S",
                    help="longest wait [s] of an admitted request for a planning thread "
-                   "(default 0.1), expected at admission from the measured cost and checked again when a thread "
-                   "takes it; longer, and it gets 503 at once or before it plans")  # fmt: skip
+                   "(default 0.1), expected at admission from the measured cost and checked again "
+                   "when a thread takes it; longer, and it gets 503 at once or before it plans")  # fmt: skip
     p.add_argument("--rate-limit", type=positive_arg("--rate-limit"), default=None, metavar="R",
                    help="requests/s each client (API key and address) may send to /v1 on average, "
-                   "in bursts of one second's worth; beyond it 429 with Retry-After (default none)")  # fmt: skip
+                   "in bursts of one second's worth; beyond it 429 with Retry-After (default none)")
     p.add_argument("--workers", type=count_arg, default=None,
                    help="service processes (uvicorn workers; default 1, the threads share the maps); "
                    "each loads the maps, live zones are shared")  # fmt: skip

@@ -32,10 +32,10 @@ JSON, 422 invalid input (the ``errors`` member names each field), 401 missing or
 wrong API key, 404 unknown map, zone or path, 409 no route (or a zone identifier
 already held, or live zones on a saved build), 413 body too large, 429 over a client's
 rate limit and 503 when the planning queue is full (both with ``Retry-After``;
-:mod:`skyroute.serve.admission`), 500 (never with a traceback). Planning runs in a thread pool, never on the event
-loop. Routes are planned as ``skyroute plan`` plans them (the library's default
-objective), and every route returned has been verified against the map's exact
-blocking geometry (:func:`skyroute.route.verify.verify_route`, through
+:mod:`skyroute.serve.admission`), 500 (never with a traceback). Planning runs in a thread pool,
+never on the event loop. Routes are planned as ``skyroute plan`` plans them (the library's default
+objective), and every route returned has been verified against the map's exact blocking geometry
+(:func:`skyroute.route.verify.verify_route`, through
 :meth:`skyroute.serve.catalog.ServedMap.verify`).
 """
 

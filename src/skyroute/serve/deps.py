@@ -16,8 +16,8 @@ a malformed body or query is reported before an unknown map
 from __future__ import annotations
 
 import asyncio
-import logging
 import hmac
+import logging
 import os
 import time
 from collections.abc import Callable, Iterable, Mapping
