@@ -39,6 +39,8 @@ MODULES = [
     "skyroute.serve.metrics",
     "skyroute.serve.problem",
     "skyroute.serve.zones",
+    "skyroute.serve.admission",
+    "skyroute.route.verify",
     "skyroute.viz.html",
     "skyroute.cli.serve",
     "skyroute.map.geozone",
