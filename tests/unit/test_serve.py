@@ -298,7 +298,7 @@ def test_no_route_is_409(tmp_path: Path) -> None:
         body = _problem(
             c.post("/v1/maps/courtyard/routes", json={"from": start, "to": yard}), 409, "no-route"
         )
-        assert "no route from from to to" in body["detail"]
+        assert "no way joins A and B" in body["detail"]  # the user's words (serve/wording.py)
         # the building's name is data: returned as a JSON string, and the page's data block escapes it
         names = [f["properties"]["name"] for f in c.get("/v1/maps/courtyard/buildings").json()["features"]]
         assert names == ["<script>alert(1)</script>"]

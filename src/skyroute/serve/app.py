@@ -30,11 +30,12 @@ Endpoints (JSON, versioned under ``/v1``; the OpenAPI document is at
 Errors are RFC 9457 problem details (:mod:`skyroute.serve.problem`): 400 malformed
 JSON, 422 invalid input (the ``errors`` member names each field), 401 missing or
 wrong API key, 404 unknown map, zone or path, 409 no route (or a zone identifier
-already held, or live zones on a saved build), 413 body too large, 500
-(never with a traceback). Planning runs in a thread pool, never on the event
-loop. Routes are planned as ``skyroute plan`` plans them (the library's default
-objective), and every route returned has been verified against the map's exact
-blocking geometry (:func:`skyroute.route.verify.verify_route`, through
+already held, or live zones on a saved build), 413 body too large, 429 over a client's
+rate limit and 503 when the planning queue is full (both with ``Retry-After``;
+:mod:`skyroute.serve.admission`), 500 (never with a traceback). Planning runs in a thread pool,
+never on the event loop. Routes are planned as ``skyroute plan`` plans them (the library's default
+objective), and every route returned has been verified against the map's exact blocking geometry
+(:func:`skyroute.route.verify.verify_route`, through
 :meth:`skyroute.serve.catalog.ServedMap.verify`).
 """
 
@@ -124,7 +125,9 @@ def create_app(
     for m in catalog:
         m.warm()
     settings = ServiceSettings.from_options(limits, api_key=api_key, cors_origins=cors_origins, page=page)
-    service = Service(catalog, settings, Metrics(), PlanningPool.for_limits(settings.limits), store, auth)
+    metrics = Metrics()
+    pool = PlanningPool.for_limits(settings.limits, metrics=metrics)
+    service = Service(catalog, settings, metrics, pool, store, auth)
     if store is not None and auth is None:
         log.warning("the USS interfaces (%s) are served without authentication", fp_routes.PREFIX)
 
@@ -144,10 +147,17 @@ def create_app(
     # the parts, as before the split into routers
     app.state.catalog, app.state.limits = catalog, settings.limits
     app.state.metrics, app.state.executor = service.metrics, service.pool.executor
+    _mount(app, service)
+    return app
+
+
+def _mount(app: FastAPI, service: Service) -> None:
+    """The routers, static files and middleware of ``service`` on ``app``."""
+    settings = service.settings
     add_exception_handlers(app)
     for router in (ops.router, maps_routes.router, route_routes.router, zone_routes.router):
         app.include_router(router)
-    if store is not None:
+    if service.store is not None:
         app.include_router(fp_routes.router)
         app.include_router(flight_routes.router)
     if settings.page:
@@ -165,4 +175,3 @@ def create_app(
     app.add_middleware(
         ServiceGuard, service=app, limits=settings.limits, metrics=service.metrics, api_key=settings.api_key
     )
-    return app

@@ -1,4 +1,4 @@
-"""The service's outermost ASGI middleware: request metrics, the API key and the body limit.
+"""The service's outermost ASGI middleware: request metrics, the API key, the rate limit and the body limit.
 
 These checks run before routing, so they hold for every path (an unknown
 ``/v1`` path without a key is a 401, an oversized body a 413 whatever the
@@ -7,12 +7,14 @@ endpoint), and a rejected body is never read past the limit.
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Awaitable, Callable, Iterable, Iterator
 from typing import Any
 
 from skyroute._errors import MissingDependencyError
-from skyroute.serve.deps import api_key_problem
+from skyroute.serve.admission import RateLimiter
+from skyroute.serve.deps import API_KEY_HEADER, api_key_problem
 from skyroute.serve.limits import ServiceLimits
 from skyroute.serve.metrics import Metrics
 from skyroute.serve.problem import PROBLEM_JSON, ServiceProblem, problem_body, problem_bytes
@@ -27,6 +29,9 @@ __all__ = ["PROTECTED_PREFIXES", "ServiceGuard"]
 
 PROTECTED_PREFIXES = ("/v1/", "/metrics")
 """Path prefixes that need the API key (when the service has one)."""
+
+_PLANNING_PATH = re.compile(r"^/v1/maps/[^/]+/(routes|routes:batch|flights)$")
+"""Requests that plan (admitted through the planning pool's bounded queue)."""
 
 _Receive = Callable[[], Awaitable[dict[str, Any]]]
 _Send = Callable[[dict[str, Any]], Awaitable[None]]
@@ -62,6 +67,13 @@ class ServiceGuard:
         The registry requests are counted in.
     api_key
         The key requests to :data:`PROTECTED_PREFIXES` need, or None for none.
+
+    A planning request (:data:`_PLANNING_PATH`) that the planning pool's queue would refuse is
+    answered 503 here at once (:meth:`~skyroute.serve.admission.Admission.refuse_early`).
+
+    With ``limits.rate_limit_per_s`` > 0, each client (its API key and peer address) may send
+    that many ``/v1`` requests a second on average (a token bucket,
+    :class:`~skyroute.serve.admission.RateLimiter`); beyond it, 429 with ``Retry-After``.
     """
 
     def __init__(
@@ -72,6 +84,13 @@ class ServiceGuard:
         self.limits = limits
         self.metrics = metrics
         self.api_key = api_key
+        rate = limits.rate_limit_per_s
+        self.rate_limiter = RateLimiter(rate) if rate > 0 else None
+
+    def _pool_full(self) -> ServiceProblem | None:
+        service = getattr(self.service.state, "service", None)
+        admission = getattr(getattr(service, "pool", None), "admission", None)
+        return admission.refuse_early() if admission is not None else None
 
     def _template(self, scope: dict[str, Any]) -> str:
         for route in _leaf_routes(self.service.router.routes):
@@ -119,6 +138,14 @@ class ServiceGuard:
             if problem is not None:
                 await self._reject(send, problem, path)
                 return
+        if self.rate_limiter is not None and path.startswith("/v1/") and scope.get("method") != "OPTIONS":
+            raw = dict(scope.get("headers") or [])
+            peer = (scope.get("client") or ("?", 0))[0]
+            wait = self.rate_limiter.check((raw.get(API_KEY_HEADER.lower().encode(), b""), peer))
+            if wait is not None:
+                self.metrics.observe_shed("rate-limited")
+                await self._reject(send, self.rate_limiter.problem(wait), path)
+                return
         limit = self.limits.max_body_bytes
         too_big = ServiceProblem(
             413, "body-too-large", f"the request body is larger than the limit of {limit} bytes"
@@ -149,6 +176,11 @@ class ServiceGuard:
             if not message.get("more_body", False):
                 break
         body = b"".join(chunks)
+        if scope.get("method") == "POST" and _PLANNING_PATH.match(path):
+            shed = self._pool_full()  # answered before routing and validation: the cheapest 503
+            if shed is not None:
+                await self._reject(send, shed, path)
+                return
         sent = {"done": False}
 
         async def replay() -> dict[str, Any]:

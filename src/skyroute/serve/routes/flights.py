@@ -215,7 +215,7 @@ async def plan_flight(
             )
 
     try:
-        feature = await pool.run(work)
+        feature = await pool.run_admitted(work)
     except StoreUnavailableError as exc:
         raise store_problem(exc) from exc
     except ServiceProblem:

@@ -92,7 +92,9 @@ async def plan_route(
         return route, feat
 
     try:
-        route, feat = await pool.run(work)
+        route, feat = await pool.run_admitted(work)
+    except ServiceProblem:  # shed (503): it never planned
+        raise
     except Exception as exc:
         problem = plan_problem(exc, names=names, altitude_m=m.altitude_m)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
@@ -228,7 +230,11 @@ async def _plan_levels(
     _check_levels(m, levels)
     t0 = time.perf_counter()
     try:
-        route = await pool.run(lambda: plan_levels(m, pts, levels=levels, names=names, risk_weight=weight))
+        route = await pool.run_admitted(
+            lambda: plan_levels(m, pts, levels=levels, names=names, risk_weight=weight)
+        )
+    except ServiceProblem:  # shed (503): it never planned
+        raise
     except Exception as exc:
         problem = plan_problem(exc)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
@@ -306,7 +312,7 @@ async def plan_batch(
                 out.append({"index": i, "status": p.status, "problem": pb})
         return out
 
-    results = await pool.run(work)
+    results = await pool.run_admitted(work)  # one admission: a batch holds one thread
     ok = sum(1 for r in results if r["status"] == 200)
     return json_response(
         {"map": m.map_id, "count": len(results), "ok": ok, "failed": len(results) - ok, "results": results}
