@@ -2,7 +2,10 @@
 
 The server binaries are looked up in ``$SKYROUTE_PG_BIN``, ``/usr/lib/postgresql/*/bin`` and
 PATH; without them :func:`pg_bin` skips the test with the reason. As root, the cluster runs as
-the ``postgres`` user (``runuser``), in a data folder it owns.
+the ``postgres`` user, in a data folder it owns: ``initdb`` through ``runuser``, the server
+started with that user's ids directly (``runuser`` would stand between the test and the
+server: it turns a stop signal into SIGTERM, a "smart" shutdown that waits for every client,
+and the server outlived :meth:`PostgresCluster.stop`).
 """
 
 from __future__ import annotations
@@ -54,12 +57,14 @@ class PostgresCluster:
         self.dsn = f"postgresql://postgres@127.0.0.1:{self.port}/postgres"
         self.proc: subprocess.Popen[bytes] | None = None
         self._as: list[str] = []
+        self._ids: dict[str, object] = {}
         if os.geteuid() == 0:
             pw = pwd.getpwnam("postgres")
             os.chmod(self.root, 0o755)
             for p in (self.root, self.sock):
                 os.chown(p, pw.pw_uid, pw.pw_gid)
             self._as = ["runuser", "-u", "postgres", "--"]
+            self._ids = {"user": pw.pw_uid, "group": pw.pw_gid, "extra_groups": []}
         subprocess.run(
             [*self._as, str(self.bin / "initdb"), "-D", str(self.data), "-U", "postgres", "-A", "trust",
              "-E", "UTF8", "--no-sync"],
@@ -67,6 +72,8 @@ class PostgresCluster:
         )  # fmt: skip
 
     def start(self) -> PostgresCluster:
+        if self.proc is not None and self.proc.poll() is None:
+            raise RuntimeError("the cluster is already running")
         with open(self.root / "server.log", "ab") as log:
             self.proc = self._popen(log)
         import psycopg
@@ -83,20 +90,20 @@ class PostgresCluster:
 
     def _popen(self, log: object) -> subprocess.Popen[bytes]:
         return subprocess.Popen(
-            [*self._as, str(self.bin / "postgres"), "-D", str(self.data), "-p", str(self.port),
+            [str(self.bin / "postgres"), "-D", str(self.data), "-p", str(self.port),
              "-k", str(self.sock), "-c", "listen_addresses=127.0.0.1", "-c", "fsync=off",
              "-c", "max_connections=200"],
-            stdout=log, stderr=subprocess.STDOUT,
+            stdout=log, stderr=subprocess.STDOUT, **self._ids,  # type: ignore[arg-type]
         )  # fmt: skip
 
     def stop(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)  # fast shutdown (SIGTERM, smart, waits for clients)
             try:
-                self.proc.wait(timeout=30)
+                self.proc.wait(timeout=60)
             except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+                self.proc.send_signal(signal.SIGQUIT)  # immediate shutdown (crash recovery at start)
+                self.proc.wait(timeout=60)
         self.proc = None
 
     def __enter__(self) -> PostgresCluster:

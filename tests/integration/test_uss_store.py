@@ -190,3 +190,77 @@ def test_sqlite_file_is_a_plain_database(tmp_path: Path) -> None:
         store.accept(plan("a", 24.9, 60.1))
     with sqlite3.connect(tmp_path / "a.db") as c:
         assert c.execute("SELECT id, version FROM flight_plans").fetchall() == [("a", 1)]
+
+
+def test_plan_and_accept_in_one_transaction_never_loses_a_race(opener: Callable[[], AirspaceStore]) -> None:
+    """Replicas planning in one area at once: each plans from what the others stored (the read,
+    the planning and the write are one transaction), so all are accepted, in distinct slots."""
+    replicas = [opener(), opener()]
+    slots = [24.9 + 0.002 * k for k in range(8)]  # 8 places side by side (~110 m apart)
+    area = Volume4(square(24.899, 60.099, 0.02), (-1000, 10_000), (NOW - 10, NOW + 700))
+    seen: dict[str, list[str]] = {}
+
+    def planner(pid: str) -> Callable[[list[FlightPlanRecord]], FlightPlanRecord]:
+        def make(stored: list[FlightPlanRecord]) -> FlightPlanRecord:
+            seen[pid] = sorted(r.id for r in stored)
+            taken = {round(r.volumes[0].bbox[0], 6) for r in stored}
+            free = next(x for x in slots if round(x, 6) not in taken)
+            time.sleep(0.05)  # [s] a planner's work: the window another replica would race into
+            return plan(pid, free, 60.1)
+
+        return make
+
+    results: dict[str, bool] = {}
+
+    def client(k: int) -> None:
+        pid = f"flight-{k}"
+        results[pid] = replicas[k % 2].accept_planned(area, planner(pid), plan_id=pid).accepted
+
+    threads = [threading.Thread(target=client, args=(k,)) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(results.values()), results
+    stored = list(replicas[1].all_plans())
+    assert len(stored) == 6 and len({p.volumes[0].bbox[0] for p in stored}) == 6
+    assert sorted(len(v) for v in seen.values())[-1] >= 5, seen  # the last one saw the five others
+    for i, p in enumerate(stored):
+        for q in stored[i + 1 :]:
+            assert not any(volumes_meet(u, v) for u in p.volumes for v in q.volumes), (p.id, q.id)
+
+
+def test_plan_and_accept_checks_the_plan_made(opener: Callable[[], AirspaceStore]) -> None:
+    store = opener()
+    assert store.accept(plan("a", 24.9, 60.1)).accepted
+    area = Volume4(square(24.89, 60.09, 0.05), (-1000, 10_000), (NOW - 10, NOW + 5000))
+    clash = store.accept_planned(area, lambda stored: plan("b", 24.9, 60.1), plan_id="b")
+    assert not clash.accepted and [c.plan_id for c in clash.conflicts] == ["a"]  # checked as accept
+    beyond = store.accept_planned(area, lambda stored: plan("far", 25.7, 60.7), plan_id="far")
+    assert beyond.accepted and store.get("far") is not None  # beyond the area: locked too, stored
+    with pytest.raises(InvalidInputError, match="'c'"):
+        store.accept_planned(area, lambda stored: plan("other", 24.95, 60.1), plan_id="c")
+    with pytest.raises(ZeroDivisionError):  # the planner's error rolls back and propagates
+        store.accept_planned(area, lambda stored: 1 // 0, plan_id="d")  # type: ignore[arg-type, return-value]
+    assert sorted(r.id for r in store.all_plans()) == ["a", "far"]
+
+
+def test_postgres_restart_fails_cleanly_keeps_what_was_accepted_and_resumes() -> None:
+    with PostgresCluster(pg_bin()) as pg:
+        store = open_store(pg.dsn)
+        assert store.accept(plan("before", 24.9, 60.1)).accepted
+        pg.stop()
+        with pytest.raises(StoreUnavailableError) as info:
+            store.accept(plan("while-down", 24.95, 60.1))
+        assert info.value.backend == "postgresql"
+        with pytest.raises(StoreUnavailableError):
+            store.get("before")
+        pg.start()
+        assert store.get("before") is not None, "nothing accepted is lost"
+        assert store.accept(plan("after", 24.95, 60.1)).accepted, "resumes without reopening the store"
+        assert store.get("while-down") is None
+        pg.stop()  # a restart while the store is idle: its pooled connections are dead
+        pg.start()
+        time.sleep(1.1)  # [s] idle connections are checked (an empty query) after a second idle
+        assert store.get("after") is not None, "a stale pooled connection is never used"
+        store.close()

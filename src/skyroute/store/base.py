@@ -22,7 +22,7 @@ import logging
 import re
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any
@@ -184,11 +184,21 @@ class AirspaceStore(ABC):
     # --- what a backend provides ---------------------------------------------------------
     @abstractmethod
     def _transaction(
-        self, plan: FlightPlanRecord | None = None, *, plan_id: str | None = None
+        self,
+        plan: FlightPlanRecord | None = None,
+        *,
+        plan_id: str | None = None,
+        area: Sequence[Volume4] = (),
     ) -> AbstractContextManager[Any]:
         """A cursor in a write transaction (committed on success, rolled back on error); with
         ``plan``, no other transaction can accept a plan meeting it, or write the same id, until
-        this one ends; with ``plan_id``, none can write that id."""
+        this one ends; with ``plan_id``, none can write that id; with ``area`` (and ``plan_id``),
+        none can accept a plan meeting any of its volumes or write that id."""
+
+    def _cover(self, cur: Any, plan: FlightPlanRecord) -> None:
+        """Inside a transaction opened with ``area``: make sure ``plan`` is covered as if the
+        transaction had been opened with it (a backend that locks less than everything takes
+        the locks still missing)."""
 
     @abstractmethod
     def _reader(self) -> AbstractContextManager[Any]:
@@ -266,38 +276,91 @@ class AirspaceStore(ABC):
             ``accepted`` and the stored record, or the conflicts that refused it.
         """
         with self._transaction(plan) as cur:
-            conflicts = self.conflicts(plan, cur)
-            if conflicts:
-                return AcceptResult(False, None, tuple(conflicts))
-            cur.execute(self._sql("SELECT version FROM flight_plans WHERE id = :id"), {"id": plan.id})
-            old = cur.fetchone()
-            version = (int(old[0]) if old else 0) + 1
-            now = time.time()
-            stored = _replace(plan, version=version, updated_s=now)
-            if dry_run:
-                return AcceptResult(True, stored, (), created=old is None)
-            if old is not None:
-                self._delete_volumes(cur, plan.id)
-                cur.execute(self._sql("DELETE FROM flight_plans WHERE id = :id"), {"id": plan.id})
-            cur.execute(
-                self._sql(
-                    "INSERT INTO flight_plans (id, priority, state, usage_state, owner, manager, "
-                    "version, document, updated_s) VALUES (:id, :priority, :state, :usage_state, :owner, "
-                    ":manager, :version, :document, :updated_s)"
-                ),
-                {
-                    "id": plan.id, "priority": plan.priority, "state": plan.state,
-                    "usage_state": plan.usage_state, "owner": plan.owner, "manager": plan.manager,
-                    "version": version, "updated_s": now,
-                    "document": json.dumps(plan.document) if plan.document is not None else None,
-                },
-            )  # fmt: skip
-            for k, v in enumerate(plan.volumes):
-                (x0, y0, x1, y1), (a0, a1), (t0, t1) = v.bbox, v.altitude_w84_m, v.time_s
-                vrow = (plan.id, k, int(v.off_nominal), int(plan.counted(v)), plan.priority,
-                       x0, x1, y0, y1, a0, a1, t0, t1, v.outline_json())  # fmt: skip
-                self._insert_volume(cur, dict(zip(VOLUME_COLUMNS, vrow, strict=True)))
+            return self._accept_in(cur, plan, dry_run=dry_run)
+
+    def accept_planned(
+        self,
+        area: Volume4,
+        plan: Callable[[list[FlightPlanRecord]], FlightPlanRecord],
+        *,
+        plan_id: str,
+        dry_run: bool = False,
+    ) -> AcceptResult:
+        """Plan against the stored plans meeting ``area``, then accept the plan made: one transaction.
+
+        The transaction first makes sure no other one can accept a plan meeting ``area`` (or
+        write ``plan_id``) until it ends, reads the stored plans meeting ``area``'s 4D box, hands
+        them to ``plan`` and checks and writes the record it returns as :meth:`accept` does. No
+        other replica can take the airspace between the read and the write. ``plan`` runs with
+        that lock held (keep it short), and may run again when the backend retries the
+        transaction (``SERIALIZABLE``); its errors roll the transaction back and propagate.
+
+        Parameters
+        ----------
+        area
+            The 4D box the plan will lie in (lon/lat outline, W84 altitudes, UTC times): what is
+            read and locked. A plan reaching beyond it is still checked exactly; the backend
+            then locks the rest as well.
+        plan
+            Makes the record from the stored plans (any priority); its id must be ``plan_id``.
+        plan_id
+            The id of the plan to be stored.
+        dry_run
+            Check only: nothing is written.
+
+        Returns
+        -------
+        AcceptResult
+            As :meth:`accept`.
+
+        Raises
+        ------
+        InvalidInputError
+            If ``plan`` returns a record of another id.
+        StoreUnavailableError
+            If the database fails.
+        """
+        with self._transaction(plan_id=plan_id, area=(area,)) as cur:
+            stored = self._query(cur, area, min_priority=None)
+            record = plan(stored)
+            if not isinstance(record, FlightPlanRecord) or record.id != plan_id:
+                raise InvalidInputError(f"the plan made must be a FlightPlanRecord of id {plan_id!r}")
+            self._cover(cur, record)
+            return self._accept_in(cur, record, dry_run=dry_run)
+
+    def _accept_in(self, cur: Any, plan: FlightPlanRecord, *, dry_run: bool) -> AcceptResult:
+        conflicts = self.conflicts(plan, cur)
+        if conflicts:
+            return AcceptResult(False, None, tuple(conflicts))
+        cur.execute(self._sql("SELECT version FROM flight_plans WHERE id = :id"), {"id": plan.id})
+        old = cur.fetchone()
+        version = (int(old[0]) if old else 0) + 1
+        now = time.time()
+        stored = _replace(plan, version=version, updated_s=now)
+        if dry_run:
             return AcceptResult(True, stored, (), created=old is None)
+        if old is not None:
+            self._delete_volumes(cur, plan.id)
+            cur.execute(self._sql("DELETE FROM flight_plans WHERE id = :id"), {"id": plan.id})
+        cur.execute(
+            self._sql(
+                "INSERT INTO flight_plans (id, priority, state, usage_state, owner, manager, "
+                "version, document, updated_s) VALUES (:id, :priority, :state, :usage_state, :owner, "
+                ":manager, :version, :document, :updated_s)"
+            ),
+            {
+                "id": plan.id, "priority": plan.priority, "state": plan.state,
+                "usage_state": plan.usage_state, "owner": plan.owner, "manager": plan.manager,
+                "version": version, "updated_s": now,
+                "document": json.dumps(plan.document) if plan.document is not None else None,
+            },
+        )  # fmt: skip
+        for k, v in enumerate(plan.volumes):
+            (x0, y0, x1, y1), (a0, a1), (t0, t1) = v.bbox, v.altitude_w84_m, v.time_s
+            vrow = (plan.id, k, int(v.off_nominal), int(plan.counted(v)), plan.priority,
+                   x0, x1, y0, y1, a0, a1, t0, t1, v.outline_json())  # fmt: skip
+            self._insert_volume(cur, dict(zip(VOLUME_COLUMNS, vrow, strict=True)))
+        return AcceptResult(True, stored, (), created=old is None)
 
     def get(self, plan_id: str) -> FlightPlanRecord | None:
         """The stored plan ``plan_id``, or None."""
@@ -337,10 +400,11 @@ class AirspaceStore(ABC):
     def query(self, area: Volume4, *, min_priority: int | None = None) -> list[FlightPlanRecord]:
         """The stored plans with a counted volume meeting ``area``'s 4D box (bbox x altitude x time)."""
         with self._reader() as cur:
-            ids = sorted(
-                {pid for pid, _, _ in self._candidates(cur, area, min_priority=min_priority, exclude=None)}
-            )
-            return [r for r in (self._get(cur, i) for i in ids) if r is not None]
+            return self._query(cur, area, min_priority=min_priority)
+
+    def _query(self, cur: Any, area: Volume4, *, min_priority: int | None) -> list[FlightPlanRecord]:
+        ids = sorted({pid for pid, _, _ in self._candidates(cur, area, min_priority=min_priority, exclude=None)})
+        return [r for r in (self._get(cur, i) for i in ids) if r is not None]
 
     def clear_area(self, area: Volume4) -> list[str]:
         """Delete every plan with a volume meeting ``area`` (exactly); the ids deleted."""

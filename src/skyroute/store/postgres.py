@@ -8,7 +8,9 @@ the first commits, and its conflict query (a new snapshot per statement in ``REA
 COMMITTED``) then sees the first plan. A plan covering more than :data:`MAX_CELLS` cells
 takes the one global key exclusively instead; every other writer holds that key shared, so it
 also excludes them all. Keys are taken in ascending order (no deadlocks). The plan's id is one
-more key, so two writes of one id never interleave.
+more key, so two writes of one id never interleave. :meth:`~PostgresStore.accept_planned`
+(plan against the stored plans, then accept, in one transaction) locks the cells of its whole
+area before it reads, so nothing can be accepted there between the read and the write.
 
 Why locks and not ``SERIALIZABLE``: the conflict query reads index ranges, and PostgreSQL's
 predicate locks on GiST pages turn concurrent accepts in one area into serialization failures
@@ -16,9 +18,13 @@ that must be retried (latency and wasted work under load); advisory locks make t
 explicit and never fail. An exclusion constraint cannot express the priority rule (a higher
 priority plan may overlap lower ones).
 
-Connections come from a small pool; a connection that fails is dropped, and the failure is a
+Connections come from a small pool; a connection idle for a second or more is checked (an
+empty query) before it is used, so a server restart is noticed before a transaction starts. A
+connection that fails is dropped with every idle one, and the failure is a
 :class:`~skyroute._errors.StoreUnavailableError` (the service answers 503); the next request
-connects again, so the service resumes by itself when the server is back.
+connects again, so the service resumes by itself when the server is back. A failure during
+COMMIT leaves the outcome unknown to the caller (the 503 says "retry"; a retried upsert of the
+same id is an update, so nothing is booked twice).
 """
 
 from __future__ import annotations
@@ -30,12 +36,13 @@ import queue
 import random
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
 from skyroute._errors import InvalidInputError, MissingDependencyError, StoreUnavailableError
 from skyroute.store.base import VOLUME_COLUMNS, AcceptResult, AirspaceStore, FlightPlanRecord
+from skyroute.store.volume import Volume4
 from skyroute.store.schema import MIGRATIONS
 
 try:
@@ -45,7 +52,7 @@ except ImportError as exc:  # pragma: no cover - exercised when the extra is mis
         getattr(exc, "name", None) or "psycopg", "uss", "the PostgreSQL store"
     ) from exc
 
-__all__ = ["CELL_DEG", "CELL_S", "LOCK_MODES", "MAX_CELLS", "PostgresStore", "lock_keys"]
+__all__ = ["CELL_DEG", "CELL_S", "LOCK_MODES", "MAX_CELLS", "PostgresStore", "area_keys", "lock_keys"]
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +65,7 @@ MAX_CELLS = 256
 _GLOBAL_KEY = 0x5C7_0000_0001
 _MIGRATION_KEY = 0x5C7_0000_0002
 _CONNECT_TIMEOUT_S = 5
+_PING_AFTER_S = 1.0  # [s] an idle pooled connection is checked before use after this long
 _MAX_RETRIES = 50
 LOCK_MODES = ("advisory", "serializable")
 """How accepts exclude each other (see :class:`PostgresStore`)."""
@@ -79,17 +87,25 @@ def _key(*parts: object) -> int:
 
 def lock_keys(plan: FlightPlanRecord) -> tuple[list[int], bool]:
     """(sorted advisory keys of ``plan``'s cells and id, whether it takes the global key exclusively)."""
+    return area_keys(plan.counted_volumes, plan.id)
+
+
+def area_keys(
+    volumes: Sequence[Volume4], plan_id: str, *, max_cells: int = MAX_CELLS
+) -> tuple[list[int], bool]:
+    """(sorted advisory keys of the cells of ``volumes`` and of ``plan_id``, whether they are more
+    than ``max_cells`` cells: then only the id's key, and the global key is taken exclusively)."""
     cells: set[tuple[int, int, int]] = set()
-    for v in plan.counted_volumes:
+    for v in volumes:
         x0, y0, x1, y1 = v.bbox
         e = 2e-7  # [deg] the conflict test's tolerance
         xs = range(math.floor((x0 - e) / CELL_DEG), math.floor((x1 + e) / CELL_DEG) + 1)
         ys = range(math.floor((y0 - e) / CELL_DEG), math.floor((y1 + e) / CELL_DEG) + 1)
         ts = range(math.floor(v.time_s[0] / CELL_S), math.floor(v.time_s[1] / CELL_S) + 1)
-        if len(xs) * len(ys) * len(ts) + len(cells) > MAX_CELLS:
-            return sorted({_key("plan", plan.id)}), True
+        if len(xs) * len(ys) * len(ts) + len(cells) > max_cells:
+            return sorted({_key("plan", plan_id)}), True
         cells.update((x, y, t) for x in xs for y in ys for t in ts)
-    return sorted({_key("cell", *c) for c in cells} | {_key("plan", plan.id)}), False
+    return sorted({_key("cell", *c) for c in cells} | {_key("plan", plan_id)}), False
 
 
 class PostgresStore(AirspaceStore):
@@ -121,8 +137,9 @@ class PostgresStore(AirspaceStore):
         self.dsn = dsn
         self.lock = lock
         self.retries = 0  # serialization failures retried (lock="serializable")
-        self._idle: queue.LifoQueue[Any] = queue.LifoQueue()
+        self._idle: queue.LifoQueue[tuple[Any, float]] = queue.LifoQueue()
         self._slots = threading.BoundedSemaphore(pool_size)
+        self._held = threading.local()
         with self._begin() as cur:
             cur.execute("SELECT pg_advisory_xact_lock(%s)", (_MIGRATION_KEY,))
             cur.execute(
@@ -147,21 +164,47 @@ class PostgresStore(AirspaceStore):
         return f"postgresql://{info.get('host', '')}:{info.get('port', '')}/{info.get('dbname', '')}"
 
     def _connect(self) -> Any:
+        """An open connection: an idle one of the pool (checked with an empty query when it has been
+        idle for :data:`_PING_AFTER_S` or more: the server may have restarted since), else a new one."""
+        while True:
+            try:
+                conn, idle_since = self._idle.get_nowait()
+            except queue.Empty:
+                break
+            if time.monotonic() - idle_since < _PING_AFTER_S:
+                return conn
+            try:
+                conn.execute("")
+                return conn
+            except psycopg.Error:
+                conn.close()
+                self._drop_idle()  # the server went away: every idle connection is dead too
         try:
-            return self._idle.get_nowait()
-        except queue.Empty:
-            pass
-        try:
-            return psycopg.connect(self.dsn, connect_timeout=_CONNECT_TIMEOUT_S)
+            # autocommit: transactions are the explicit BEGIN .. COMMIT of conn.transaction(), and
+            # the idle check's empty query opens none
+            return psycopg.connect(self.dsn, connect_timeout=_CONNECT_TIMEOUT_S, autocommit=True)
         except psycopg.Error as exc:
             raise StoreUnavailableError(
                 f"store {self._safe_dsn()}: cannot connect: {exc}".strip(), backend="postgresql"
             ) from exc
 
+    def _drop_idle(self) -> None:
+        while True:
+            try:
+                self._idle.get_nowait()[0].close()
+            except queue.Empty:
+                return
+
     @contextmanager
     def _begin(
-        self, keys: list[int] | None = None, *, exclusive: bool = False, serializable: bool = False
+        self,
+        keys: list[int] | None = None,
+        *,
+        exclusive: bool = False,
+        serializable: bool = False,
+        held: tuple[set[int], bool] | None = None,
     ) -> Iterator[Any]:
+        self._held.keys = held  # what _cover finds taken (one transaction per thread at a time)
         with self._slots:
             conn = self._connect()
             ok = False
@@ -178,7 +221,8 @@ class PostgresStore(AirspaceStore):
                 ok = True
             except psycopg.errors.SerializationFailure:
                 raise
-            except psycopg.OperationalError as exc:
+            except (psycopg.OperationalError, psycopg.InterfaceError) as exc:
+                self._drop_idle()  # a lost server: the idle connections are gone with it
                 raise StoreUnavailableError(
                     f"store {self._safe_dsn()}: {exc}".strip(), backend="postgresql"
                 ) from exc
@@ -186,31 +230,69 @@ class PostgresStore(AirspaceStore):
                 if ok or (
                     not conn.closed and conn.info.transaction_status == psycopg.pq.TransactionStatus.IDLE
                 ):
-                    self._idle.put(conn)
+                    self._idle.put((conn, time.monotonic()))
                 else:
                     conn.close()
 
-    def _transaction(self, plan: FlightPlanRecord | None = None, *, plan_id: str | None = None) -> Any:
-        if plan is not None and self.lock == "serializable":
+    def _transaction(
+        self,
+        plan: FlightPlanRecord | None = None,
+        *,
+        plan_id: str | None = None,
+        area: Sequence[Volume4] = (),
+    ) -> Any:
+        if (plan is not None or area) and self.lock == "serializable":
             return self._begin(None, serializable=True)
         if plan is not None:
             keys, exclusive = lock_keys(plan)
             return self._begin(keys, exclusive=exclusive)
+        if area:
+            keys, exclusive = area_keys(area, str(plan_id))
+            return self._begin(keys, exclusive=exclusive, held=(set(keys), exclusive))
         if plan_id is not None:
             return self._begin([_key("plan", plan_id)])
         return self._begin([], exclusive=True)  # deletes of many plans: everyone waits
 
-    def accept(self, plan: FlightPlanRecord, *, dry_run: bool = False) -> AcceptResult:
+    def _cover(self, cur: Any, plan: FlightPlanRecord) -> None:
+        held = getattr(self._held, "keys", None)
+        if held is None or held[1]:  # SERIALIZABLE (its predicate locks cover reads), or everything
+            return
+        # the plan's cells not locked with the area (never for a plan inside it), one by one: the
+        # global key cannot be taken exclusively while it is held shared; a deadlock with another
+        # writer is detected by the server and answered as unavailable (retry)
+        keys, _ = area_keys(plan.counted_volumes, plan.id, max_cells=2**31)
+        missing = sorted(set(keys) - held[0])
+        if missing:
+            log.debug("plan %s reaches beyond its area: %d more cell locks", plan.id, len(missing))
+        for k in missing:
+            cur.execute("SELECT pg_advisory_xact_lock(%s)", (k,))
+
+    def _retrying(self, attempt_once: Callable[[], AcceptResult]) -> AcceptResult:
         if self.lock != "serializable":
-            return super().accept(plan, dry_run=dry_run)
+            return attempt_once()
         for attempt in range(_MAX_RETRIES):
             try:
-                return super().accept(plan, dry_run=dry_run)
+                return attempt_once()
             except psycopg.errors.SerializationFailure:
                 self.retries += 1
                 time.sleep(random.uniform(0, 0.002 * 2 ** min(attempt, 6)))  # [s] jittered back-off
         raise StoreUnavailableError(
             f"store {self._safe_dsn()}: {_MAX_RETRIES} serialization failures in a row", backend="postgresql"
+        )
+
+    def accept(self, plan: FlightPlanRecord, *, dry_run: bool = False) -> AcceptResult:
+        return self._retrying(lambda: super(PostgresStore, self).accept(plan, dry_run=dry_run))
+
+    def accept_planned(
+        self,
+        area: Volume4,
+        plan: Callable[[list[FlightPlanRecord]], FlightPlanRecord],
+        *,
+        plan_id: str,
+        dry_run: bool = False,
+    ) -> AcceptResult:
+        return self._retrying(
+            lambda: super(PostgresStore, self).accept_planned(area, plan, plan_id=plan_id, dry_run=dry_run)
         )
 
     def _reader(self) -> Any:
@@ -226,11 +308,7 @@ class PostgresStore(AirspaceStore):
         cur.execute("DELETE FROM volumes WHERE plan_id = %s", (plan_id,))
 
     def close(self) -> None:
-        while True:
-            try:
-                self._idle.get_nowait().close()
-            except queue.Empty:
-                break
+        self._drop_idle()
 
     def __repr__(self) -> str:
         return f"PostgresStore({self._safe_dsn()!r})"

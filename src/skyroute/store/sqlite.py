@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import sqlite3
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -21,6 +21,7 @@ from typing import Any
 from skyroute._errors import InvalidInputError, StoreUnavailableError
 from skyroute.store.base import VOLUME_COLUMNS, AirspaceStore, FlightPlanRecord
 from skyroute.store.schema import MIGRATIONS
+from skyroute.store.volume import Volume4
 
 __all__ = ["SQLiteStore"]
 
@@ -114,8 +115,14 @@ class SQLiteStore(AirspaceStore):
             c.rollback()
             raise StoreUnavailableError(f"store {self.path}: commit failed: {exc}", backend="sqlite") from exc
 
-    def _transaction(self, plan: FlightPlanRecord | None = None, *, plan_id: str | None = None) -> Any:
-        return self._begin("IMMEDIATE")
+    def _transaction(
+        self,
+        plan: FlightPlanRecord | None = None,
+        *,
+        plan_id: str | None = None,
+        area: Sequence[Volume4] = (),
+    ) -> Any:
+        return self._begin("IMMEDIATE")  # the one write lock: covers every plan and area
 
     def _reader(self) -> Any:
         return self._begin("DEFERRED")
