@@ -27,6 +27,7 @@ import os
 import random
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import uuid
@@ -109,9 +110,11 @@ def start_replica(dsn: str, port: int, log: Path) -> subprocess.Popen[bytes]:
         return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=f, env=env)
 
 
-def wait_up(port: int, deadline_s: float = 300) -> None:
+def wait_up(port: int, proc: subprocess.Popen[bytes], log: Path, deadline_s: float = 900) -> None:
     t_end = time.monotonic() + deadline_s
     while time.monotonic() < t_end:
+        if proc.poll() is not None:
+            raise RuntimeError(f"replica on port {port} exited ({proc.returncode}):\n{log.read_text()[-3000:]}")
         try:
             c = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
             c.request("GET", "/flight_planning/v1/status")
@@ -120,7 +123,31 @@ def wait_up(port: int, deadline_s: float = 300) -> None:
         except OSError:
             pass
         time.sleep(0.5)
-    raise RuntimeError(f"replica on port {port} did not come up")
+    raise RuntimeError(f"replica on port {port} did not come up in {deadline_s:.0f} s; see {log}")
+
+
+def cpu_s(pid: int, *, with_children: bool = False) -> float:
+    """CPU time [s] (user + system) of process ``pid`` from /proc; with its live children and the
+    children it has reaped (a PostgreSQL server's backends)."""
+    tick = os.sysconf("SC_CLK_TCK")
+
+    def stat(p: int) -> list[str]:
+        text = Path(f"/proc/{p}/stat").read_text()
+        return text[text.rindex(")") + 2 :].split()
+
+    f = stat(pid)
+    total = (int(f[11]) + int(f[12])) / tick
+    if with_children:
+        total += (int(f[13]) + int(f[14])) / tick
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                try:
+                    g = stat(int(d.name))
+                except (OSError, ValueError):
+                    continue
+                if int(g[1]) == pid:
+                    total += (int(g[11]) + int(g[12])) / tick
+    return total
 
 
 class Stats:
@@ -132,18 +159,25 @@ class Stats:
         self.deleted: set[str] = set()
         self.status_5xx: dict[int, int] = {}
         self.errors = 0
+        self.events: list[tuple[float, int, int]] = []  # (monotonic time answered, replica, HTTP status)
 
     def add(self, key: str) -> None:
         self.outcomes[key] = self.outcomes.get(key, 0) + 1
 
 
-def client(k: int, ports: list[int], t_stop: float, t_base: float, stats: Stats, seed: int) -> None:
+def client(
+    k: int, ports: list[int], t_stop: float, t_base: float, stats: Stats, seed: int, rate: float | None
+) -> None:
     rng = random.Random(seed)
+    t_next = time.monotonic() + (rng.uniform(0, 1 / rate) if rate else 0.0)
     port = ports[k % len(ports)]
     conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
     mine: list[str] = []
     hot = [(LON0 + 0.01 * i, LAT0 + 0.01 * i) for i in range(5)]
     while time.monotonic() < t_stop:
+        if rate:  # paced: at most `rate` requests per second from this client
+            time.sleep(max(0.0, t_next - time.monotonic()))
+            t_next = max(t_next + 1 / rate, time.monotonic() - 1.0)
         try:
             if mine and rng.random() < 0.1:
                 pid = mine.pop(rng.randrange(len(mine)))
@@ -173,6 +207,7 @@ def client(k: int, ports: list[int], t_stop: float, t_base: float, stats: Stats,
             doc = json.loads(r.read() or b"null")
             ms = (time.perf_counter() - t0) * 1000
             with stats.lock:
+                stats.events.append((time.monotonic(), k % len(ports), r.status))
                 if r.status == 200:
                     stats.upsert_ms.append(ms)
                     stats.add(doc["planning_result"])
@@ -183,10 +218,11 @@ def client(k: int, ports: list[int], t_stop: float, t_base: float, stats: Stats,
                     stats.add(f"HTTP {r.status}")
                     if r.status >= 500:
                         stats.status_5xx[r.status] = stats.status_5xx.get(r.status, 0) + 1
-                    if r.status == 503:
-                        time.sleep(0.2)
+            if r.status == 503:  # as Retry-After asks (outside the lock: other clients go on)
+                time.sleep(0.2)
         except (OSError, http.client.HTTPException) as exc:
             with stats.lock:
+                stats.events.append((time.monotonic(), k % len(ports), -1))
                 stats.errors += 1
                 stats.add(f"client error {type(exc).__name__}")
             conn.close()
@@ -231,6 +267,10 @@ def main() -> None:
     ap.add_argument("--down-s", type=float, default=3.0, help="how long PostgreSQL stays down")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument(
+        "--rate", type=float, default=None,
+        help="requests per second per client (default: none, each client sends its next request at once)",
+    )
+    ap.add_argument(
         "--lock",
         choices=["advisory", "serializable"],
         default="advisory",
@@ -243,30 +283,36 @@ def main() -> None:
     with PostgresCluster(pg_bin()) as pg:
         preload(pg.dsn, args.stored, t_base, rng)
         ports = [free_port(), free_port()]
-        logs = [pg.root / f"replica{i}.log" for i in range(2)]
+        log_dir = Path(tempfile.mkdtemp(prefix="bench-uss-"))
+        logs = [log_dir / f"replica{i}.log" for i in range(2)]
         url = pg.dsn + ("?skyroute_lock=serializable" if args.lock == "serializable" else "")
         print(f"store: PostgreSQL, accepts made exclusive by {args.lock}")
         procs = [start_replica(url, p, log) for p, log in zip(ports, logs, strict=True)]
         try:
-            for p in ports:
-                wait_up(p)
+            for p, proc, log in zip(ports, procs, logs, strict=True):
+                wait_up(p, proc, log)
+            print(f"replicas up (logs in {log_dir})")
             stats = Stats()
             t_stop = time.monotonic() + args.seconds
             threads = [
-                threading.Thread(target=client, args=(k, ports, t_stop, t_base, stats, args.seed * 1000 + k))
+                threading.Thread(
+                    target=client, args=(k, ports, t_stop, t_base, stats, args.seed * 1000 + k, args.rate)
+                )
                 for k in range(args.clients)
             ]
             t0 = time.monotonic()
+            cpu0 = [cpu_s(p.pid) for p in procs], cpu_s(pg.proc.pid, with_children=True)
             for t in threads:
                 t.start()
             if args.restart_at is not None:
                 time.sleep(args.restart_at)
                 with stats.lock:
                     before = dict(stats.outcomes)
-                pg.stop()
                 t_down = time.monotonic()
+                pg.stop()
                 time.sleep(args.down_s)
                 pg.start()
+                t_up = time.monotonic()
                 print(
                     f"postgres restarted {args.restart_at:.0f} s into the run, down {time.monotonic() - t_down:.1f} s"
                 )
@@ -274,6 +320,8 @@ def main() -> None:
                 t.join()
             elapsed = time.monotonic() - t0
             load = os.getloadavg()[0]
+            cpu_rep = sum(cpu_s(p.pid) for p in procs) - sum(cpu0[0])
+            cpu_pg = cpu_s(pg.proc.pid, with_children=True) - cpu0[1]
         finally:
             for p in procs:
                 p.terminate()
@@ -286,9 +334,14 @@ def main() -> None:
         store.close()
     ms = np.array(stats.upsert_ms)
     n = sum(stats.outcomes.values()) + len(stats.deleted)
-    print(f"run: {args.clients} clients, 2 replicas, {elapsed:.1f} s, load average {load:.2f} at the end")
+    pacing = f", each at most {args.rate:g} requests/s" if args.rate else ", closed loop (no pause)"
+    print(f"run: {args.clients} clients{pacing}, 2 replicas, {elapsed:.1f} s, load average {load:.2f} at the end")
     print(f"requests answered: {n} ({n / elapsed:.0f}/s); outcomes: {dict(sorted(stats.outcomes.items()))}; "
           f"deletes: {len(stats.deleted)}; connection errors: {stats.errors}")  # fmt: skip
+    if n:
+        pg_part = f", PostgreSQL {1000 * cpu_pg / n:.2f} ms" if args.restart_at is None else ""
+        print(f"CPU per answered request: replicas {1000 * cpu_rep / n:.2f} ms{pg_part} "
+              f"(process CPU time over the run; the cores were shared with the load above)")  # fmt: skip
     print(f"5xx other than 503: {sum(v for k, v in stats.status_5xx.items() if k != 503)}; "
           f"503: {stats.status_5xx.get(503, 0)}")  # fmt: skip
     if len(ms):
@@ -300,6 +353,19 @@ def main() -> None:
     print(f"accepted and not deleted: {len(alive)}; lost: {lost}")
     if args.restart_at is not None:
         print(f"outcomes before the restart: {before}")
+        during = [st for t, _, st in stats.events if t_down <= t < t_up]
+        print(f"while PostgreSQL was stopped or starting ({t_up - t_down:.1f} s): {len(during)} upserts answered, "
+              f"statuses {dict(sorted((c, during.count(c)) for c in set(during)))}")  # fmt: skip
+        print("timeline around the restart (1 s bins from the stop; status: count, -1 = connection error):")
+        for b in range(-2, int(t_up - t_down) + 8):
+            in_bin = [st for t, _, st in stats.events if b <= t - t_down < b + 1]
+            print(f"  {b:+3d} s: {dict(sorted((c, in_bin.count(c)) for c in set(in_bin)))}")
+        for rep in range(2):
+            ok = [t for t, r, st in stats.events if r == rep and st == 200 and t >= t_up]
+            late = [st for t, r, st in stats.events if r == rep and t >= t_up and st != 200]
+            first = f"{ok[0] - t_up:.2f} s" if ok else "never"
+            print(f"replica {rep}: first accepted/rejected answer {first} after PostgreSQL was back; "
+                  f"non-200 answers after it was back: {len(late)}")
 
 
 if __name__ == "__main__":

@@ -1,18 +1,21 @@
-"""``POST /v1/maps/{id}/flights`` over HTTP: a flight deconflicted against the airspace store.
+"""``POST /v1/maps/{id}/flights`` over HTTP: flights deconflicted against the airspace store.
 
-A small map (300 m radius) on uvicorn (127.0.0.1) with an SQLite store: a submitted flight is
-stored and blocks the same flight at the same time (409 naming it), is seen by the InterUSS
-interface (an equal-priority plan over it is rejected), and a flight allowed to wait departs
-later instead.
+A small map (300 m radius) served by two uvicorn replicas (127.0.0.1) on one store, an SQLite
+file and a throw-away PostgreSQL cluster: a submitted flight is stored and at once blocks the
+same flight on the other replica (409 naming it), is seen by the InterUSS interface (an
+equal-priority plan over it is rejected), a flight allowed to wait departs later instead, both
+replicas list the same intents (F3548 ``OperationalIntent`` models), and two flights submitted
+at once on the two replicas are both stored without meeting: each was planned in the store
+transaction that read the other's.
 """
 
 from __future__ import annotations
 
 import json
+import threading
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,10 +25,15 @@ import skyroute
 from skyroute import DEFAULT_MAP_ALTITUDE_M, default_map_path, load_city
 
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
-from live_helpers import LiveServer
-from skyroute.serve import ServedMap
-from skyroute.serve.app import create_app
-from skyroute.store import open_store, parse_volumes
+pytest.importorskip("psycopg", reason="needs the uss extra (psycopg)")
+from implicitdict import ImplicitDict  # noqa: E402
+from uas_standards.astm.f3548.v21.api import OperationalIntent  # noqa: E402
+
+from live_helpers import LiveServer  # noqa: E402
+from pg_helpers import PostgresCluster, pg_bin  # noqa: E402
+from skyroute.serve import ServedMap  # noqa: E402
+from skyroute.serve.app import create_app  # noqa: E402
+from skyroute.store import open_store, parse_volumes, volumes_meet  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -36,11 +44,25 @@ def served() -> ServedMap:
     return ServedMap("small", city, skyroute.decompose(city.field, min_cell_m=8.0))
 
 
-@pytest.fixture(scope="module")
-def live(served: ServedMap, tmp_path_factory: Any) -> Iterator[tuple[str, Path]]:
-    db = tmp_path_factory.mktemp("flights") / "airspace.db"
-    with LiveServer(create_app([served], store=open_store(f"sqlite:///{db}"), page=False)) as srv:
-        yield srv.url, db
+@pytest.fixture(scope="module", params=["sqlite", "postgresql"])
+def replicas(request: pytest.FixtureRequest, served: ServedMap, tmp_path_factory: Any) -> Iterator[tuple]:
+    """(URLs of two replicas, the store URL)."""
+    if request.param == "sqlite":
+        url = f"sqlite:///{tmp_path_factory.mktemp('flights') / 'airspace.db'}"
+        cluster = None
+    else:
+        cluster = PostgresCluster(pg_bin()).start()
+        url = cluster.dsn
+    servers = [LiveServer(create_app([served], store=open_store(url), page=False)) for _ in range(2)]
+    try:
+        for s in servers:
+            s.__enter__()
+        yield [s.url for s in servers], url
+    finally:
+        for s in servers:
+            s.__exit__(None, None, None)
+        if cluster is not None:
+            cluster.__exit__(None, None, None)
 
 
 def free_point(served: ServedMap, near: tuple[float, float]) -> list[float]:
@@ -55,10 +77,9 @@ def free_point(served: ServedMap, near: tuple[float, float]) -> list[float]:
     raise AssertionError(f"no free cell near {near}")
 
 
-def post(url: str, body: Any, method: str = "POST") -> tuple[int, Any]:
-    req = urllib.request.Request(
-        url, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}, method=method
-    )
+def call(url: str, body: Any = None, method: str = "POST") -> tuple[int, Any]:
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"}, method=method)
     try:
         with urllib.request.urlopen(req, timeout=600) as r:
             return r.status, json.loads(r.read())
@@ -66,46 +87,81 @@ def post(url: str, body: Any, method: str = "POST") -> tuple[int, Any]:
         return e.code, json.loads(e.read())
 
 
-def test_submitted_flight_is_stored_and_blocks_others(live: tuple[str, Path], served: ServedMap) -> None:
-    url, db = live
+def published(feature: dict) -> list:
+    problems: list[str] = []
+    vols = parse_volumes(feature["properties"]["operational_intent"]["volumes"], "volumes", problems)
+    assert not problems, problems
+    return vols
+
+
+def test_flights_are_stored_seen_by_every_replica_and_avoided(replicas: tuple, served: ServedMap) -> None:
+    (one, two), store_url = replicas
     a, b = free_point(served, (-200.0, -120.0)), free_point(served, (200.0, 120.0))
     flight = {"from": a, "to": b, "ground_wgs84_m": 20.0, "flight_plan_id": "own-1"}
-    status, dry = post(f"{url}/v1/maps/small/flights", flight)
+    status, dry = call(f"{one}/v1/maps/small/flights", flight)
     assert status == 200 and not dry["properties"]["submitted"], dry
-    status, f = post(f"{url}/v1/maps/small/flights", {**flight, "submit": True})
+    status, f = call(f"{one}/v1/maps/small/flights", {**flight, "submit": True})
     assert status == 201 and f["properties"]["submitted"] and f["properties"]["version"] == 1, f
+    assert f["properties"]["verified"] and f["properties"]["deconfliction"]["strategy"] == "none", f
     xy = served.geo.to_local(np.array(f["geometry"]["coordinates"]))
     assert not skyroute.route_collides(xy, served.field)
-    with open_store(f"sqlite:///{db}") as store:
+    with open_store(store_url) as store:
         stored = store.get("own-1")
-    assert stored is not None and len(stored.volumes) == len(f["properties"]["operational_intent"]["volumes"])
-    status, again = post(
-        f"{url}/v1/maps/small/flights", {**flight, "flight_plan_id": "own-2", "submit": True}
-    )
-    assert status == 409 and "own-1" in again["detail"], again
+    assert stored is not None and len(stored.volumes) == len(published(f))
+    # the other replica sees it at once: the same flight at the same time has no way out
+    status, again = call(f"{two}/v1/maps/small/flights", {**flight, "flight_plan_id": "own-2", "submit": True})
+    assert status == 409 and "own-1" in json.dumps(again), again
     # the InterUSS interface sees the stored intent: an equal-priority plan over it is rejected
     area = f["properties"]["operational_intent"]["volumes"][:1]
-    parse_volumes(area, "area", problems := [])
-    assert not problems
     body = {
-        "flight_plan": {
-            "basic_information": {"usage_state": "Planned", "uas_state": "Nominal", "area": area}
-        },
+        "flight_plan": {"basic_information": {"usage_state": "Planned", "uas_state": "Nominal", "area": area}},
         "execution_style": "IfAllowed",
         "request_id": "r-1",
     }
-    status, fp = post(f"{url}/flight_planning/v1/flight_plans/other-1", body, method="PUT")
+    status, fp = call(f"{two}/flight_planning/v1/flight_plans/other-1", body, method="PUT")
     assert status == 200 and fp["planning_result"] == "Rejected" and "own-1" in fp["notes"], fp
-    status, later = post(
-        f"{url}/v1/maps/small/flights",
-        {**flight, "flight_plan_id": "own-3", "submit": True, "depart_within_s": 3600},
+    status, later = call(
+        f"{two}/v1/maps/small/flights", {**flight, "flight_plan_id": "own-3", "submit": True, "depart_within_s": 3600}
     )
     props = later["properties"]
-    assert status == 201 and props["strategy"] != "none" and props["version"] == 1, later
-    with urllib.request.urlopen(f"{url}/v1/maps/small/intents", timeout=60) as r:
-        intents = json.loads(r.read())
+    assert status == 201 and props["deconfliction"]["strategy"] != "none" and props["version"] == 1, later
+    assert not any(volumes_meet(u, v) for u in published(f) for v in published(later)), "double booking"
+    lists = []
+    for url in (one, two):
+        status, intents = call(f"{url}/v1/maps/small/intents", method="GET")
+        assert status == 200, intents
+        lists.append(sorted(json.dumps(i, sort_keys=True) for i in intents))
+        for i in intents:
+            ImplicitDict.parse(i, OperationalIntent)  # the F3548 model
+    assert lists[0] == lists[1], "every replica lists the same intents"
     from skyroute.airspace.intent import read_intents
 
-    assert {i.id for i in read_intents(intents).intents} == {"own-1", "own-3"}  # part 1 reads them
-    status, bad = post(f"{url}/v1/maps/small/flights", {**flight, "depart": "tomorrow"})
+    assert {i.id for i in read_intents(json.loads("[" + ",".join(lists[0]) + "]")).intents} == {"own-1", "own-3"}
+    status, bad = call(f"{one}/v1/maps/small/flights", {**flight, "depart": "tomorrow"})
     assert status == 422 and bad["errors"][0]["field"] == "depart", bad
+    status, bad = call(f"{one}/v1/maps/small/intents?time_start=2026-01-02T00:00:00Z&time_end=2026-01-01T00:00:00Z",
+                       method="GET")  # fmt: skip
+    assert status == 422 and bad["errors"][0]["field"] == "time_end", bad
+
+
+def test_flights_submitted_at_once_on_two_replicas_never_meet(replicas: tuple, served: ServedMap) -> None:
+    (one, two), _ = replicas
+    a, b = free_point(served, (-200.0, -120.0)), free_point(served, (200.0, 120.0))
+    depart = "2030-06-01T12:00:00Z"  # a window no other test uses
+    out: dict[int, tuple[int, Any]] = {}
+
+    def submit(k: int, url: str) -> None:
+        body = {"from": a, "to": b, "ground_wgs84_m": 20.0, "depart": depart, "depart_within_s": 3600,
+                "submit": True, "flight_plan_id": f"race-{k}"}  # fmt: skip
+        out[k] = call(f"{url}/v1/maps/small/flights", body)
+
+    threads = [threading.Thread(target=submit, args=(k, url)) for k, url in enumerate((one, two))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(status == 201 for status, _ in out.values()), out  # the second planned around the first
+    strategies = sorted(f["properties"]["deconfliction"]["strategy"] for _, f in out.values())
+    assert strategies.count("none") == 1, strategies  # one flew as asked, the other around it
+    u, v = (published(f) for _, f in out.values())
+    assert not any(volumes_meet(x, y) for x in u for y in v), "double booking"

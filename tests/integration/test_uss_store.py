@@ -264,3 +264,34 @@ def test_postgres_restart_fails_cleanly_keeps_what_was_accepted_and_resumes() ->
         time.sleep(1.1)  # [s] idle connections are checked (an empty query) after a second idle
         assert store.get("after") is not None, "a stale pooled connection is never used"
         store.close()
+
+
+def test_replicas_must_share_the_locking_design(postgres: PostgresCluster) -> None:
+    import psycopg
+
+    with psycopg.connect(postgres.dsn, autocommit=True) as c:
+        c.execute("CREATE DATABASE mixed_locks")
+    url = postgres.dsn.rsplit("/", 1)[0] + "/mixed_locks"
+    with open_store(url):
+        with pytest.raises(InvalidInputError, match="skyroute_lock=advisory"):
+            open_store(url + "?skyroute_lock=serializable")  # would not exclude the advisory replica
+        with open_store(url) as again:
+            assert again.count() == 0
+
+
+def test_an_older_schema_is_migrated_and_a_newer_one_refused(tmp_path: Path) -> None:
+    from skyroute.store.schema import MIGRATIONS
+
+    db = tmp_path / "v1.db"
+    with sqlite3.connect(db) as c:  # a store written by the first release: migration 1 only
+        c.execute("CREATE TABLE schema_version (version INTEGER PRIMARY KEY, applied_s REAL)")
+        for stmt in MIGRATIONS["sqlite"][0]:
+            c.execute(stmt)
+        c.execute("INSERT INTO schema_version VALUES (1, 0)")
+    with open_store(str(db)) as store:
+        assert store.accept(plan("a", 24.9, 60.1)).accepted
+    with sqlite3.connect(db) as c:
+        assert [r[0] for r in c.execute("SELECT version FROM schema_version ORDER BY 1")] == [1, 2]
+        c.execute("INSERT INTO schema_version VALUES (99, 0)")
+    with pytest.raises(StoreUnavailableError, match="newer"):
+        open_store(str(db))

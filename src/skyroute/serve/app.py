@@ -23,9 +23,10 @@ Endpoints (JSON, versioned under ``/v1``; the OpenAPI document is at
 - ``GET /healthz``, ``GET /metrics`` (Prometheus text), ``GET /`` (the web planner page).
 - With an airspace store (``store=``, ``skyroute serve --store``): the InterUSS automated-testing
   flight_planning v1 interface at ``/flight_planning/v1`` (:mod:`skyroute.serve.routes.flight_planning`),
-  bearer-token auth when a :class:`~skyroute.serve.auth.TokenVerifier` is given; and
+  bearer-token auth when a :class:`~skyroute.serve.auth.TokenVerifier` is given;
   ``POST /v1/maps/{id}/flights``: a flight deconflicted against the store, optionally submitted
-  in the same transaction as its final conflict check (:mod:`skyroute.serve.routes.flights`).
+  in the same store transaction that read the airspace it was planned on; and
+  ``GET /v1/maps/{id}/intents``: the stored intents over the map (:mod:`skyroute.serve.routes.flights`).
 
 Errors are RFC 9457 problem details (:mod:`skyroute.serve.problem`): 400 malformed
 JSON, 422 invalid input (the ``errors`` member names each field), 401 missing or

@@ -13,6 +13,7 @@ route that fails, then returns the route in (lon, lat) with its metrics.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import re
@@ -86,12 +87,17 @@ class RouteVerificationError(SkyrouteError):
 
 @dataclass(frozen=True, eq=False)
 class PlannedRoute:
-    """A verified route: waypoints in local metres and in (lon, lat), metrics and properties."""
+    """A verified route: waypoints in local metres and in (lon, lat), metrics and properties.
+
+    ``intent`` is, for a deconflicted route planned with the ground's W84 height, its own F3548
+    ``OperationalIntentDetails`` (JSON: the volumes of the route as checked, W84 altitudes).
+    """
 
     waypoints_m: NDArray[np.float64]
     waypoints_lonlat: NDArray[np.float64]
     altitude_m: float
     properties: dict[str, Any]
+    intent: dict[str, Any] | None = None
 
     def feature(self) -> dict[str, Any]:
         """RFC 7946 GeoJSON Feature, as ``skyroute plan`` writes it (:func:`skyroute.export.route_geojson`).
@@ -420,9 +426,17 @@ class ServedMap:
             "airspace_version": view.version, "zones_applied": list(view.zones),
             "planner": f"skyroute {skyroute.__version__}",
         }  # fmt: skip
+        intent = None
+        if ground_wgs84_m is not None:
+            from skyroute.export.intent import intent_details
+
+            details = intent_details(
+                flight.volumes, self.geo.projection, ground_wgs84_m=ground_wgs84_m, priority=priority
+            )
+            intent = json.loads(json.dumps(details))
         return PlannedRoute(
             waypoints_m=checked.waypoints_m, waypoints_lonlat=checked.waypoints_lonlat, altitude_m=alt,
-            properties=props,
+            properties=props, intent=intent,
         )  # fmt: skip
 
     def check_point(

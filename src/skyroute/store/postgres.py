@@ -148,12 +148,29 @@ class PostgresStore(AirspaceStore):
             )
             cur.execute("SELECT coalesce(max(version), 0) FROM schema_version")
             have = int(cur.fetchone()[0])
+            if have > len(MIGRATIONS["postgresql"]):
+                raise StoreUnavailableError(
+                    f"store {self._safe_dsn()}: schema version {have} is newer than this skyroute's "
+                    f"({len(MIGRATIONS['postgresql'])}): upgrade skyroute", backend="postgresql",
+                )  # fmt: skip
             for k, statements in enumerate(MIGRATIONS["postgresql"], start=1):
                 if k > have:
                     for stmt in statements:
                         cur.execute(stmt)
                     cur.execute("INSERT INTO schema_version VALUES (%s, now())", (k,))
                     log.info("store %s: schema migrated to version %d", self._safe_dsn(), k)
+            cur.execute(
+                "INSERT INTO store_settings VALUES ('lock', %s) ON CONFLICT (key) DO NOTHING", (lock,)
+            )
+            cur.execute("SELECT value FROM store_settings WHERE key = 'lock'")
+            used = cur.fetchone()[0]
+        if used != lock:
+            self.close()
+            raise InvalidInputError(
+                f"--store {self._safe_dsn()}: this database's replicas use skyroute_lock={used}, got "
+                f"{lock}: every replica must use the same design (to change it, stop them all and "
+                f"UPDATE store_settings SET value = '{lock}' WHERE key = 'lock')"
+            )
 
     def _safe_dsn(self) -> str:
         """The DSN without a password (for messages)."""

@@ -14,6 +14,8 @@ Tables (both dialects):
   lon/lat degrees), alt_lo, alt_hi (W84 metres), t0, t1 (seconds since the epoch, UTC), the
   outline (JSON).
 - ``zones``: map_id, zone_id, document (JSON), updated_s.
+- ``store_settings`` (migration 2): key, value; ``lock`` records the PostgreSQL locking design
+  the replicas use (every replica must use the same one).
 
 4D index: SQLite, an R*Tree virtual table ``volumes_rtree`` over (x, y, altitude, time);
 PostgreSQL, a GiST index over two boxes: (lon, lat) and (time, altitude).
@@ -30,6 +32,7 @@ _PLANS = """CREATE TABLE flight_plans (
 _ZONES = """CREATE TABLE zones (
     map_id TEXT NOT NULL, zone_id TEXT NOT NULL, document TEXT NOT NULL,
     updated_s DOUBLE PRECISION NOT NULL, PRIMARY KEY (map_id, zone_id))"""
+_SETTINGS = "CREATE TABLE store_settings (key TEXT PRIMARY KEY, value TEXT NOT NULL)"
 _VOLUME_COLS = """plan_id TEXT NOT NULL REFERENCES flight_plans (id) ON DELETE CASCADE,
     ordinal INTEGER NOT NULL, off_nominal SMALLINT NOT NULL, counted SMALLINT NOT NULL,
     priority INTEGER NOT NULL,
@@ -48,6 +51,7 @@ MIGRATIONS: dict[str, tuple[tuple[str, ...], ...]] = {
             "(id, minx, maxx, miny, maxy, alt_lo, alt_hi, t0, t1)",
             _ZONES,
         ),
+        (_SETTINGS,),
     ),
     "postgresql": (
         (
@@ -59,11 +63,12 @@ MIGRATIONS: dict[str, tuple[tuple[str, ...], ...]] = {
             "CREATE INDEX volumes_4d ON volumes USING gist (area, span)",
             _ZONES,
         ),
+        (_SETTINGS,),
     ),
 }
 """Per dialect, the migrations in order; migration ``k`` (1-based) is a tuple of statements."""
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """The schema version this release writes (the number of migrations)."""
 
 assert all(len(m) == SCHEMA_VERSION for m in MIGRATIONS.values())

@@ -68,6 +68,11 @@ class SQLiteStore(AirspaceStore):
             )
             cur.execute("SELECT coalesce(max(version), 0) FROM schema_version")
             have = int(cur.fetchone()[0])
+            if have > len(MIGRATIONS["sqlite"]):
+                raise StoreUnavailableError(
+                    f"store {self.path}: schema version {have} is newer than this skyroute's "
+                    f"({len(MIGRATIONS['sqlite'])}): upgrade skyroute", backend="sqlite",
+                )  # fmt: skip
             for k, statements in enumerate(MIGRATIONS["sqlite"], start=1):
                 if k > have:
                     for stmt in statements:

@@ -30,7 +30,7 @@ try:
 except ImportError as exc:  # pragma: no cover - exercised when the extra is missing
     raise MissingDependencyError(getattr(exc, "name", None) or "fastapi", "serve", "skyroute serve") from exc
 
-__all__ = ["plan_problem", "router"]
+__all__ = ["plan_problem", "route_options", "route_schedule", "router"]
 
 _EXPORT_PROPERTIES = (
     "name", "map", "altitude_m", "length_m", "peak_risk", "cumulative_risk", "min_clearance_m",
@@ -58,14 +58,14 @@ async def plan_route(
     ] = "geojson",
 ) -> Response:
     m = served_map(catalog, map_id)
-    weight, snap, sub = _options(limits, body)
+    weight, snap, sub = route_options(limits, body)
     pts, names = _points(body, limits)
     if body.levels is not None:  # a 3D route over flight levels (issue 24)
         if body.intents is not None:
             msg = "is not taken with levels (yet): deconflict at the map's altitude"
             raise ServiceProblem(422, "invalid-input", f"intents {msg}", errors=[("intents", msg)])
         return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, metrics, pool, format)
-    schedule = _schedule(body)
+    schedule = route_schedule(body)
     t0 = time.perf_counter()
 
     def work() -> tuple[Any, dict[str, Any] | None]:
@@ -199,7 +199,7 @@ async def plan_batch(
     if len(body.pairs) > limits.max_batch:
         msg = f"at most {limits.max_batch} pairs, got {len(body.pairs)}"
         raise ServiceProblem(422, "invalid-input", f"pairs: {msg}", errors=[("pairs", msg)])
-    weight, snap, sub = _options(limits, body)
+    weight, snap, sub = route_options(limits, body)
     jobs = [_points(p, limits, prefix=f"pairs.{i}.") for i, p in enumerate(body.pairs)]
 
     def work() -> list[dict[str, Any]]:
@@ -224,7 +224,7 @@ async def plan_batch(
     )
 
 
-def _schedule(body: RouteRequest) -> Any:
+def route_schedule(body: Any) -> Any:
     """The request's :class:`~skyroute.route.schedule.Schedule` (``depart`` default: now)."""
     from skyroute.route.schedule import Schedule
 
@@ -275,9 +275,9 @@ def plan_problem(
     return ServiceProblem(500, "internal-error", "planning failed on the server; see its log")
 
 
-def _options(limits: ServiceLimits, body: RouteRequest | BatchRequest) -> tuple[float, float | None, float]:
+def route_options(limits: ServiceLimits, body: Any) -> tuple[float, float | None, float]:
     """(risk weight, snap [m], suboptimality) of a request, checked against the limits."""
-    risk_weight, snap_m, sub = body.risk_weight, body.snap_m, body.suboptimality
+    risk_weight, snap_m, sub = body.risk_weight, body.snap_m, getattr(body, "suboptimality", None)
     errors = []
     if risk_weight is not None and risk_weight > limits.max_risk_weight:
         errors.append(("risk_weight", f"must be <= {limits.max_risk_weight:g}, got {risk_weight!r}"))
