@@ -146,14 +146,26 @@ def create_app(
     app.state.catalog, app.state.limits = catalog, settings.limits
     app.state.metrics, app.state.executor = service.metrics, service.pool.executor
     add_exception_handlers(app)
+    _include_routers(app, service)
+    _add_middleware(app, service)
+    return app
+
+
+def _include_routers(app: FastAPI, service: Service) -> None:
+    """The routers (one per resource): the USS ones with a store, the page when asked for."""
     for router in (ops.router, maps_routes.router, route_routes.router, zone_routes.router):
         app.include_router(router)
-    if store is not None:
+    if service.store is not None:
         app.include_router(fp_routes.router)
         app.include_router(flight_routes.router)
-    if settings.page:
+    if service.settings.page:
         app.include_router(ops.page_router)
         app.mount("/static", ops.static_files(), name="static")
+
+
+def _add_middleware(app: FastAPI, service: Service) -> None:
+    """CORS (when origins are named) and the guard (limits, API key, metrics) outermost."""
+    settings = service.settings
     if settings.cors_origins:
         from fastapi.middleware.cors import CORSMiddleware
 
@@ -166,4 +178,3 @@ def create_app(
     app.add_middleware(
         ServiceGuard, service=app, limits=settings.limits, metrics=service.metrics, api_key=settings.api_key
     )
-    return app
