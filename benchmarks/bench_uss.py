@@ -281,11 +281,11 @@ def main() -> None:
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
     t_base = time.time() + 120
     with PostgresCluster(pg_bin()) as pg:
-        preload(pg.dsn, args.stored, t_base, rng)
         ports = [free_port(), free_port()]
         log_dir = Path(tempfile.mkdtemp(prefix="bench-uss-"))
         logs = [log_dir / f"replica{i}.log" for i in range(2)]
         url = pg.dsn + ("?skyroute_lock=serializable" if args.lock == "serializable" else "")
+        preload(url, args.stored, t_base, rng)  # the replicas' design: the store records it
         print(f"store: PostgreSQL, accepts made exclusive by {args.lock}")
         procs = [start_replica(url, p, log) for p, log in zip(ports, logs, strict=True)]
         try:

@@ -235,6 +235,30 @@ def test_invalid_plans_are_rejected_never_5xx(
     assert c.delete(1, pid)[0] == 404, f"{case}: nothing stored"
 
 
+def test_odd_plans_are_rejected_naming_the_field_never_5xx(
+    replicas: list[str], signing_key: rsa.RSAPrivateKey
+) -> None:
+    c = Client(replicas, signing_key)
+    lon, lat = spot(21)
+    bowtie, sfc = volume(lon, lat), volume(lon, lat)
+    bowtie["volume"]["outline_polygon"]["vertices"] = [
+        {"lng": lon, "lat": lat}, {"lng": lon + 0.001, "lat": lat + 0.001},
+        {"lng": lon + 0.001, "lat": lat}, {"lng": lon, "lat": lat + 0.001},
+    ]  # fmt: skip
+    sfc["volume"]["altitude_lower"]["reference"] = "SFC"
+    cases = {
+        "priority beyond a 32-bit integer": (upsert_body([volume(lon, lat)], priority=2**40), "priority"),
+        "self-intersecting outline": (upsert_body([bowtie]), "outline_polygon"),
+        "altitude not W84": (upsert_body([sfc]), "reference"),
+    }
+    for case, (body, field) in cases.items():
+        pid = fresh("odd")
+        status, answer = c.put(0, pid, body)
+        check(f"{case} rejected", status, answer, "Rejected", "NotPlanned")
+        assert field in answer["notes"], (case, answer)
+        assert c.delete(1, pid)[0] == 404, f"{case}: nothing stored"
+
+
 def test_malformed_requests_are_400(replicas: list[str], signing_key: rsa.RSAPrivateKey) -> None:
     c = Client(replicas, signing_key)
     url = f"{replicas[0]}{FP}/flight_plans/{fresh('m')}"

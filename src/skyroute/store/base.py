@@ -32,6 +32,7 @@ from skyroute.airspace.intent import COUNTED_VOLUMES
 from skyroute.store.volume import Volume4
 
 __all__ = [
+    "PRIORITY_RANGE",
     "VOLUME_COLUMNS",
     "AcceptResult",
     "AirspaceStore",
@@ -47,6 +48,8 @@ VOLUME_COLUMNS = (
     "minx", "maxx", "miny", "maxy", "alt_lo", "alt_hi", "t0", "t1", "outline",
 )  # fmt: skip
 """The columns of a ``volumes`` row (lon/lat degrees, W84 metres, seconds since the epoch)."""
+PRIORITY_RANGE = (-(2**31), 2**31 - 1)
+"""The priorities a store keeps (a 32-bit integer column)."""
 _NAMED = re.compile(r"(?<!:):([a-z_][a-z0-9_]*)")
 
 
@@ -95,6 +98,10 @@ class FlightPlanRecord:
             problems.append(f"state: one of {', '.join(COUNTED_VOLUMES)} expected, got {self.state!r}")
         if not isinstance(self.priority, int) or isinstance(self.priority, bool):
             problems.append(f"priority: an integer expected, got {self.priority!r}")
+        elif not PRIORITY_RANGE[0] <= self.priority <= PRIORITY_RANGE[1]:
+            problems.append(
+                f"priority: an integer in {PRIORITY_RANGE[0]}..{PRIORITY_RANGE[1]} expected, got {self.priority!r}"
+            )
         vols = tuple(self.volumes)
         if not vols or not all(isinstance(v, Volume4) for v in vols):
             problems.append("volumes: at least one Volume4 expected")
