@@ -41,6 +41,7 @@ MODULES = [
     "skyroute.serve.zones",
     "skyroute.viz.html",
     "skyroute.cli.serve",
+    "skyroute.store",
     "skyroute.map.geozone",
     "skyroute.map.geozone_file",
     "skyroute.map.restriction",
