@@ -42,6 +42,11 @@ def pg_bin() -> Path:
     found = find_pg_bin()
     if found is None:
         pytest.skip("no PostgreSQL server binaries (initdb, postgres): apt-get install postgresql")
+    if os.geteuid() == 0:
+        try:
+            pwd.getpwnam("postgres")
+        except KeyError:
+            pytest.skip("running as root and there is no `postgres` user to run the server as")
     return found
 
 

@@ -80,6 +80,11 @@ _INSERT = (
 )
 
 
+def _one_line(exc: BaseException) -> str:
+    """libpq's message on one line (it wraps hints onto indented lines)."""
+    return " ".join(str(exc).split())
+
+
 def _key(*parts: object) -> int:
     h = hashlib.blake2b(repr(parts).encode(), digest_size=8).digest()
     return int.from_bytes(h, "big", signed=True)
@@ -202,7 +207,7 @@ class PostgresStore(AirspaceStore):
             return psycopg.connect(self.dsn, connect_timeout=_CONNECT_TIMEOUT_S, autocommit=True)
         except psycopg.Error as exc:
             raise StoreUnavailableError(
-                f"store {self._safe_dsn()}: cannot connect: {exc}".strip(), backend="postgresql"
+                f"store {self._safe_dsn()}: cannot connect: {_one_line(exc)}", backend="postgresql"
             ) from exc
 
     def _drop_idle(self) -> None:
@@ -241,7 +246,7 @@ class PostgresStore(AirspaceStore):
             except (psycopg.OperationalError, psycopg.InterfaceError) as exc:
                 self._drop_idle()  # a lost server: the idle connections are gone with it
                 raise StoreUnavailableError(
-                    f"store {self._safe_dsn()}: {exc}".strip(), backend="postgresql"
+                    f"store {self._safe_dsn()}: {_one_line(exc)}", backend="postgresql"
                 ) from exc
             finally:
                 if ok or (
