@@ -317,3 +317,36 @@ def test_cli_keeps_uss_interfaces_on_loopback_without_a_key(tmp_path: Path) -> N
     store, auth = uss_parts(args)
     assert store is not None and auth is None and (tmp_path / "a.db").exists()
     store.close()
+
+
+def test_postgres_restart_is_503_then_resumes_with_nothing_lost(
+    served: ServedMap, signing_key: rsa.RSAPrivateKey
+) -> None:
+    pem = signing_key.public_key().public_bytes(
+        serialization.Encoding.PEM, serialization.PublicFormat.SubjectPublicKeyInfo
+    )
+    with PostgresCluster(pg_bin()) as pg:
+        app = create_app([served], store=open_store(pg.dsn), auth=TokenVerifier(pem.decode()), page=False)
+        with LiveServer(app) as srv:
+            c = Client([srv.url], signing_key)
+            lon, lat = spot(30)
+            first = fresh("before")
+            check("accepted before the restart", *c.put(0, first, upsert_body([volume(lon, lat)])),
+                  "Completed", "Planned")  # fmt: skip
+            pg.stop()
+            req = urllib.request.Request(
+                f"{srv.url}{FP}/flight_plans/{fresh('down')}", method="PUT",
+                data=json.dumps(upsert_body([volume(lon + 0.01, lat)])).encode(),
+                headers={"Content-Type": "application/json", "Authorization": f"Bearer {c.bearer}"},
+            )  # fmt: skip
+            with pytest.raises(urllib.error.HTTPError) as err:
+                urllib.request.urlopen(req, timeout=60)
+            body = json.loads(err.value.read())
+            assert err.value.code == 503 and body["code"] == "store-unavailable", body
+            assert err.value.headers["Retry-After"] == "1" and "Traceback" not in json.dumps(body)
+            pg.start()
+            status, again = c.put(0, fresh("after"), upsert_body([volume(lon, lat)]))
+            check("the plan accepted before is still there", status, again, "Rejected", "NotPlanned")
+            assert first in again["notes"], again
+            status, resumed = c.put(0, fresh("after"), upsert_body([volume(lon + 0.01, lat)]))
+            check("resumes without a restart of the service", status, resumed, "Completed", "Planned")

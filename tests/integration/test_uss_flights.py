@@ -26,14 +26,14 @@ from skyroute import DEFAULT_MAP_ALTITUDE_M, default_map_path, load_city
 
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 pytest.importorskip("psycopg", reason="needs the uss extra (psycopg)")
-from implicitdict import ImplicitDict  # noqa: E402
-from uas_standards.astm.f3548.v21.api import OperationalIntent  # noqa: E402
+from implicitdict import ImplicitDict
+from uas_standards.astm.f3548.v21.api import OperationalIntent
 
-from live_helpers import LiveServer  # noqa: E402
-from pg_helpers import PostgresCluster, pg_bin  # noqa: E402
-from skyroute.serve import ServedMap  # noqa: E402
-from skyroute.serve.app import create_app  # noqa: E402
-from skyroute.store import open_store, parse_volumes, volumes_meet  # noqa: E402
+from live_helpers import LiveServer
+from pg_helpers import PostgresCluster, pg_bin
+from skyroute.serve import ServedMap
+from skyroute.serve.app import create_app
+from skyroute.store import open_store, parse_volumes, volumes_meet
 
 pytestmark = pytest.mark.slow
 
@@ -109,20 +109,22 @@ def test_flights_are_stored_seen_by_every_replica_and_avoided(replicas: tuple, s
         stored = store.get("own-1")
     assert stored is not None and len(stored.volumes) == len(published(f))
     # the other replica sees it at once: the same flight at the same time has no way out
-    status, again = call(f"{two}/v1/maps/small/flights", {**flight, "flight_plan_id": "own-2", "submit": True})
+    again_body = {**flight, "flight_plan_id": "own-2", "submit": True}
+    status, again = call(f"{two}/v1/maps/small/flights", again_body)
     assert status == 409 and "own-1" in json.dumps(again), again
     # the InterUSS interface sees the stored intent: an equal-priority plan over it is rejected
     area = f["properties"]["operational_intent"]["volumes"][:1]
     body = {
-        "flight_plan": {"basic_information": {"usage_state": "Planned", "uas_state": "Nominal", "area": area}},
+        "flight_plan": {
+            "basic_information": {"usage_state": "Planned", "uas_state": "Nominal", "area": area}
+        },
         "execution_style": "IfAllowed",
         "request_id": "r-1",
     }
     status, fp = call(f"{two}/flight_planning/v1/flight_plans/other-1", body, method="PUT")
     assert status == 200 and fp["planning_result"] == "Rejected" and "own-1" in fp["notes"], fp
-    status, later = call(
-        f"{two}/v1/maps/small/flights", {**flight, "flight_plan_id": "own-3", "submit": True, "depart_within_s": 3600}
-    )
+    wait = {**flight, "flight_plan_id": "own-3", "submit": True, "depart_within_s": 3600}
+    status, later = call(f"{two}/v1/maps/small/flights", wait)
     props = later["properties"]
     assert status == 201 and props["deconfliction"]["strategy"] != "none" and props["version"] == 1, later
     assert not any(volumes_meet(u, v) for u in published(f) for v in published(later)), "double booking"
@@ -136,11 +138,12 @@ def test_flights_are_stored_seen_by_every_replica_and_avoided(replicas: tuple, s
     assert lists[0] == lists[1], "every replica lists the same intents"
     from skyroute.airspace.intent import read_intents
 
-    assert {i.id for i in read_intents(json.loads("[" + ",".join(lists[0]) + "]")).intents} == {"own-1", "own-3"}
+    listed = json.loads("[" + ",".join(lists[0]) + "]")
+    assert {i.id for i in read_intents(listed).intents} == {"own-1", "own-3"}
     status, bad = call(f"{one}/v1/maps/small/flights", {**flight, "depart": "tomorrow"})
     assert status == 422 and bad["errors"][0]["field"] == "depart", bad
-    status, bad = call(f"{one}/v1/maps/small/intents?time_start=2026-01-02T00:00:00Z&time_end=2026-01-01T00:00:00Z",
-                       method="GET")  # fmt: skip
+    window = "time_start=2026-01-02T00:00:00Z&time_end=2026-01-01T00:00:00Z"
+    status, bad = call(f"{one}/v1/maps/small/intents?{window}", method="GET")
     assert status == 422 and bad["errors"][0]["field"] == "time_end", bad
 
 

@@ -134,7 +134,8 @@ class FlightRequest(BaseModel):
         description="horizontal cruise speed [m/s] (default 15)",
     )  # fmt: skip
     priority: int = Field(
-        default=0, strict=True, ge=-(2**31), le=2**31 - 1, description="this flight's F3548 priority (default 0)"
+        default=0, strict=True, ge=-(2**31), le=2**31 - 1,
+        description="this flight's F3548 priority (default 0)",
     )
     depart_within_s: float = Field(
         default=0.0, strict=True, allow_inf_nan=False, ge=0.0, le=86400.0,

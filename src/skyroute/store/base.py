@@ -100,7 +100,8 @@ class FlightPlanRecord:
             problems.append(f"priority: an integer expected, got {self.priority!r}")
         elif not PRIORITY_RANGE[0] <= self.priority <= PRIORITY_RANGE[1]:
             problems.append(
-                f"priority: an integer in {PRIORITY_RANGE[0]}..{PRIORITY_RANGE[1]} expected, got {self.priority!r}"
+                f"priority: an integer in {PRIORITY_RANGE[0]}..{PRIORITY_RANGE[1]} expected, "
+                f"got {self.priority!r}"
             )
         vols = tuple(self.volumes)
         if not vols or not all(isinstance(v, Volume4) for v in vols):
@@ -206,6 +207,7 @@ class AirspaceStore(ABC):
         """Inside a transaction opened with ``area``: make sure ``plan`` is covered as if the
         transaction had been opened with it (a backend that locks less than everything takes
         the locks still missing)."""
+        return None  # a backend whose write transactions exclude each other entirely
 
     @abstractmethod
     def _reader(self) -> AbstractContextManager[Any]:
@@ -410,7 +412,8 @@ class AirspaceStore(ABC):
             return self._query(cur, area, min_priority=min_priority)
 
     def _query(self, cur: Any, area: Volume4, *, min_priority: int | None) -> list[FlightPlanRecord]:
-        ids = sorted({pid for pid, _, _ in self._candidates(cur, area, min_priority=min_priority, exclude=None)})
+        hits = self._candidates(cur, area, min_priority=min_priority, exclude=None)
+        ids = sorted({pid for pid, _, _ in hits})
         return [r for r in (self._get(cur, i) for i in ids) if r is not None]
 
     def clear_area(self, area: Volume4) -> list[str]:

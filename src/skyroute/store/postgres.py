@@ -42,8 +42,8 @@ from typing import Any
 
 from skyroute._errors import InvalidInputError, MissingDependencyError, StoreUnavailableError
 from skyroute.store.base import VOLUME_COLUMNS, AcceptResult, AirspaceStore, FlightPlanRecord
-from skyroute.store.volume import Volume4
 from skyroute.store.schema import MIGRATIONS
+from skyroute.store.volume import Volume4
 
 try:
     import psycopg

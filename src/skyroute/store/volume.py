@@ -188,7 +188,7 @@ def _altitude(value: Any, where: str, problems: list[str]) -> float:
         )
     if value.get("units", "M") != "M":
         problems.append(f"{where}.units: 'M' expected, got {value.get('units')!r}")
-    return float(v)
+    return float(v)  # type: ignore[arg-type]  # a finite number: checked above
 
 
 def _outline_of(v3: Mapping[str, Any], where: str, problems: list[str]) -> dict[str, Any] | None:

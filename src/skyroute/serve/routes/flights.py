@@ -66,8 +66,9 @@ router = APIRouter()
 
 
 def _area(m: ServedMap, t0: float, t1: float, *, margin_deg: float = 0.0) -> Volume4:
-    """The map's extent as a (lon, lat) box (grown by ``margin_deg``) x every altitude x [t0, t1]."""
-    x0, y0, x1, y1 = m.field.extent
+    """The map's extent (its decomposition's: every place a route can be) as a (lon, lat) box
+    (grown by ``margin_deg``) x every altitude x [t0, t1]."""
+    x0, y0, x1, y1 = m.decomposition.extent
     corners = np.asarray(m.geo.to_lonlat(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])))
     lo, hi = corners.min(axis=0) - margin_deg, corners.max(axis=0) + margin_deg
     square = [(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])]
