@@ -43,6 +43,7 @@ MODULES = [
     "skyroute.route.verify",
     "skyroute.viz.html",
     "skyroute.cli.serve",
+    "skyroute.store",
     "skyroute.map.geozone",
     "skyroute.map.geozone_file",
     "skyroute.map.restriction",

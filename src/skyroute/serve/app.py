@@ -23,9 +23,10 @@ Endpoints (JSON, versioned under ``/v1``; the OpenAPI document is at
 - ``GET /healthz``, ``GET /metrics`` (Prometheus text), ``GET /`` (the web planner page).
 - With an airspace store (``store=``, ``skyroute serve --store``): the InterUSS automated-testing
   flight_planning v1 interface at ``/flight_planning/v1`` (:mod:`skyroute.serve.routes.flight_planning`),
-  bearer-token auth when a :class:`~skyroute.serve.auth.TokenVerifier` is given; and
+  bearer-token auth when a :class:`~skyroute.serve.auth.TokenVerifier` is given;
   ``POST /v1/maps/{id}/flights``: a flight deconflicted against the store, optionally submitted
-  in the same transaction as its final conflict check (:mod:`skyroute.serve.routes.flights`).
+  in the same store transaction that read the airspace it was planned on; and
+  ``GET /v1/maps/{id}/intents``: the stored intents over the map (:mod:`skyroute.serve.routes.flights`).
 
 Errors are RFC 9457 problem details (:mod:`skyroute.serve.problem`): 400 malformed
 JSON, 422 invalid input (the ``errors`` member names each field), 401 missing or
@@ -155,14 +156,26 @@ def _mount(app: FastAPI, service: Service) -> None:
     """The routers, static files and middleware of ``service`` on ``app``."""
     settings = service.settings
     add_exception_handlers(app)
+    _include_routers(app, service)
+    _add_middleware(app, service)
+    return app
+
+
+def _include_routers(app: FastAPI, service: Service) -> None:
+    """The routers (one per resource): the USS ones with a store, the page when asked for."""
     for router in (ops.router, maps_routes.router, route_routes.router, zone_routes.router):
         app.include_router(router)
     if service.store is not None:
         app.include_router(fp_routes.router)
         app.include_router(flight_routes.router)
-    if settings.page:
+    if service.settings.page:
         app.include_router(ops.page_router)
         app.mount("/static", ops.static_files(), name="static")
+
+
+def _add_middleware(app: FastAPI, service: Service) -> None:
+    """CORS (when origins are named) and the guard (limits, API key, metrics) outermost."""
+    settings = service.settings
     if settings.cors_origins:
         from fastapi.middleware.cors import CORSMiddleware
 

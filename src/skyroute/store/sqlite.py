@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import sqlite3
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -21,6 +21,7 @@ from typing import Any
 from skyroute._errors import InvalidInputError, StoreUnavailableError
 from skyroute.store.base import VOLUME_COLUMNS, AirspaceStore, FlightPlanRecord
 from skyroute.store.schema import MIGRATIONS
+from skyroute.store.volume import Volume4
 
 __all__ = ["SQLiteStore"]
 
@@ -67,6 +68,11 @@ class SQLiteStore(AirspaceStore):
             )
             cur.execute("SELECT coalesce(max(version), 0) FROM schema_version")
             have = int(cur.fetchone()[0])
+            if have > len(MIGRATIONS["sqlite"]):
+                raise StoreUnavailableError(
+                    f"store {self.path}: schema version {have} is newer than this skyroute's "
+                    f"({len(MIGRATIONS['sqlite'])}): upgrade skyroute", backend="sqlite",
+                )  # fmt: skip
             for k, statements in enumerate(MIGRATIONS["sqlite"], start=1):
                 if k > have:
                     for stmt in statements:
@@ -114,8 +120,14 @@ class SQLiteStore(AirspaceStore):
             c.rollback()
             raise StoreUnavailableError(f"store {self.path}: commit failed: {exc}", backend="sqlite") from exc
 
-    def _transaction(self, plan: FlightPlanRecord | None = None, *, plan_id: str | None = None) -> Any:
-        return self._begin("IMMEDIATE")
+    def _transaction(
+        self,
+        plan: FlightPlanRecord | None = None,
+        *,
+        plan_id: str | None = None,
+        area: Sequence[Volume4] = (),
+    ) -> Any:
+        return self._begin("IMMEDIATE")  # the one write lock: covers every plan and area
 
     def _reader(self) -> Any:
         return self._begin("DEFERRED")
