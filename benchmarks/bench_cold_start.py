@@ -24,6 +24,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -49,7 +50,7 @@ def _shared_city(name: str) -> Path:
 def _child(command: str, out: Path, workdir: Path) -> None:
     """Run one command in this (fresh) process and write its phase times to ``out`` (JSON)."""
     t_start = time.perf_counter()
-    phases: list[tuple[str, float]] = []
+    phases: list[tuple[str, float, float]] = []  # (name, wall [s], process CPU [s])
     compiles: list[dict] = []
     stack: list[float] = []
 
@@ -57,23 +58,25 @@ def _child(command: str, out: Path, workdir: Path) -> None:
 
     class _Listener(ev.Listener):  # type: ignore[misc]
         def on_start(self, event):  # type: ignore[no-untyped-def]
-            stack.append(time.perf_counter())
+            stack.append((time.perf_counter(), time.thread_time()))
 
         def on_end(self, event):  # type: ignore[no-untyped-def]
-            t0 = stack.pop()
+            t0, c0 = stack.pop()
             d = event.data["dispatcher"]
             compiles.append({"kernel": f"{d.py_func.__module__}.{d.py_func.__name__}",
                              "args": str(tuple(event.data["args"])), "s": time.perf_counter() - t0,
-                             "depth": len(stack), "t": t0 - t_start})  # fmt: skip
+                             "cpu_s": time.thread_time() - c0, "depth": len(stack),
+                             "t": t0 - t_start})  # fmt: skip
 
     ev.register("numba:compile", _Listener())
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     import skyroute
     import skyroute.cli
 
-    phases.append(("imports (skyroute, numpy, numba, shapely)", time.perf_counter() - t0))
+    phases.append(("imports (skyroute, numpy, numba, shapely)", time.perf_counter() - t0,
+                   time.process_time() - c0))  # fmt: skip
     if command == "demo":
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         import matplotlib
         import matplotlib.font_manager
 
@@ -81,20 +84,22 @@ def _child(command: str, out: Path, workdir: Path) -> None:
         import matplotlib.pyplot
 
         matplotlib.font_manager.findfont("DejaVu Sans")
-        phases.append(("matplotlib first import + font cache", time.perf_counter() - t0))
+        phases.append(("matplotlib first import + font cache", time.perf_counter() - t0,
+                       time.process_time() - c0))  # fmt: skip
         _wrap_demo(phases)
         argv = ["demo", "-q", "-o", str(workdir / "demo")]
     else:
         argv = ["plan", str(_shared_city(BOSTON)), *BOSTON_ARGS, "-q", "-o", str(workdir / "route.geojson")]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rc = skyroute.cli.main(argv)
-    phases.append((f"skyroute {command} (all of main(), exit {rc})", time.perf_counter() - t0))
+    phases.append((f"skyroute {command} (all of main(), exit {rc})", time.perf_counter() - t0,
+                   time.process_time() - c0))  # fmt: skip
     kernels = _signatures()
     json.dump({"phases": phases, "compiles": compiles, "kernels": kernels,
                "total_s": time.perf_counter() - t_start}, out.open("w"))  # fmt: skip
 
 
-def _wrap_demo(phases: list[tuple[str, float]]) -> None:
+def _wrap_demo(phases: list[tuple[str, float, float]]) -> None:
     """Time the demo's steps by wrapping the functions it calls (the demo itself is unchanged)."""
     import skyroute
     import skyroute.demo
@@ -102,11 +107,12 @@ def _wrap_demo(phases: list[tuple[str, float]]) -> None:
 
     def timed(label, fn):  # type: ignore[no-untyped-def]
         def run(*a, **k):  # type: ignore[no-untyped-def]
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 return fn(*a, **k)
             finally:
-                phases.append((label() if callable(label) else label, time.perf_counter() - t0))
+                phases.append((label() if callable(label) else label, time.perf_counter() - t0,
+                               time.process_time() - c0))  # fmt: skip
 
         return run
 
@@ -139,10 +145,14 @@ def _run(python: str, command: str, cache: Path, mpl: Path, workdir: Path) -> di
     out = workdir / f"{command}.json"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), MPLCONFIGDIR=str(mpl))
     t0 = time.perf_counter()
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     subprocess.run([python, __file__, "--child", command, "--out", str(out), "--workdir", str(workdir)],
                    check=True, env=env, cwd=workdir)  # fmt: skip
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     res = json.loads(out.read_text())
     res["wall_s"] = time.perf_counter() - t0
+    # every process the command started (a background compile included), user + system [s]
+    res["cpu_s"] = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     return res
 
 
@@ -157,25 +167,31 @@ def _fresh_venv(where: Path) -> str:
 
 def _report(command: str, first: dict, second: dict) -> None:
     print(f"\n== skyroute {command}: first run (empty kernel cache) / second run ==")
-    print(f"{'phase':<60} {'first [s]':>10} {'second [s]':>10}")
-    sec = dict(second["phases"])
-    for name, s in first["phases"]:
-        print(f"{name:<60} {s:>10.3f} {sec.get(name, float('nan')):>10.3f}")
-    print(f"{'process wall time (interpreter start to exit)':<60} {first['wall_s']:>10.3f} "
-          f"{second['wall_s']:>10.3f}")  # fmt: skip
-    routes = [s for n, s in first["phases"] if n.startswith("route ")]
+    print(f"{'phase (wall; process CPU in brackets)':<60} {'first [s]':>18} {'second [s]':>18}")
+    sec = {p[0]: p[1:] for p in second["phases"]}
+    for name, s, cpu in first["phases"]:
+        s2, cpu2 = sec.get(name, (float("nan"), float("nan")))
+        print(f"{name:<60} {s:>9.3f} ({cpu:>6.2f}) {s2:>9.3f} ({cpu2:>6.2f})")
+    print(f"{'process wall time (interpreter start to exit)':<60} {first['wall_s']:>18.3f} "
+          f"{second['wall_s']:>18.3f}")  # fmt: skip
+    print(f"{'CPU time, user + system (the process and its children)':<60} {first['cpu_s']:>18.3f} "
+          f"{second['cpu_s']:>18.3f}")  # fmt: skip
+    routes = [p[1] for p in first["phases"] if p[0].startswith("route ")]
     if routes:
         med = sorted(routes)[len(routes) // 2]
         print(f"first run routes: median {med * 1e3:.1f} ms, slowest {max(routes) * 1e3:.1f} ms "
               f"({max(routes) / med:.1f}x the median)")  # fmt: skip
     print(f"\nkernel compilations, first run ({len(first['compiles'])}; inclusive times, "
           f"nested ones indented; second run: {len(second['compiles'])}):")
-    top = 0.0
+    top = top_cpu = 0.0
+    print(f"  {'kernel':<60} {'wall':>7}    {'CPU':>7}    argument types")
     for c in sorted(first["compiles"], key=lambda c: c["t"]):
         if c["depth"] == 0:
             top += c["s"]
-        print(f"  {'  ' * c['depth']}{c['kernel']:<60} {c['s']:>7.2f} s  {c['args'][:90]}")
-    print(f"  total compile time (outermost): {top:.1f} s")
+            top_cpu += c.get("cpu_s", 0.0)
+        print(f"  {'  ' * c['depth']}{c['kernel']:<60} {c['s']:>7.2f} s  {c.get('cpu_s', 0.0):>7.2f} s  "
+              f"{c['args'][:90]}")  # fmt: skip
+    print(f"  total compile time (outermost, this process): {top:.1f} s wall, {top_cpu:.1f} s CPU")
     multi = {k: v for k, v in first["kernels"].items() if len(v) > 1}
     print(f"dispatchers with more than one signature: {len(multi) or 'none'}")
     for k, v in multi.items():
