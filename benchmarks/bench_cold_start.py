@@ -95,7 +95,13 @@ def _child(command: str, out: Path, workdir: Path) -> None:
     phases.append((f"skyroute {command} (all of main(), exit {rc})", time.perf_counter() - t0,
                    time.process_time() - c0))  # fmt: skip
     kernels = _signatures()
-    json.dump({"phases": phases, "compiles": compiles, "kernels": kernels,
+    try:  # the calls' waits for the first run's background compile (skyroute.kernel_cache)
+        from skyroute.kernel_cache import background_wait_s
+
+        waited = background_wait_s()
+    except ImportError:  # a checkout from before the background compile
+        waited = 0.0
+    json.dump({"phases": phases, "compiles": compiles, "kernels": kernels, "waited_s": waited,
                "total_s": time.perf_counter() - t_start}, out.open("w"))  # fmt: skip
 
 
@@ -192,6 +198,8 @@ def _report(command: str, first: dict, second: dict) -> None:
         print(f"  {'  ' * c['depth']}{c['kernel']:<60} {c['s']:>7.2f} s  {c.get('cpu_s', 0.0):>7.2f} s  "
               f"{c['args'][:90]}")  # fmt: skip
     print(f"  total compile time (outermost, this process): {top:.1f} s wall, {top_cpu:.1f} s CPU")
+    print(f"  waits for the background compile (another process, its CPU in the process CPU time "
+          f"above): {first.get('waited_s', 0.0):.1f} s")  # fmt: skip
     multi = {k: v for k, v in first["kernels"].items() if len(v) > 1}
     print(f"dispatchers with more than one signature: {len(multi) or 'none'}")
     for k, v in multi.items():

@@ -17,6 +17,7 @@ import numpy as np
 
 import skyroute
 from skyroute._errors import InvalidInputError, MapDataError, MissingDependencyError
+from skyroute.kernel_cache import KernelCompile, background_wait_s, compile_listener
 from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, CityMap, default_map_path, load_city
 from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
@@ -91,6 +92,37 @@ def run_demo(
     """
     if echo is None:
         echo = log.info
+    compiling = _CompileClock()
+    with compile_listener(compiling):
+        return _run_demo(out_dir, deliveries, seed, quiet, progress, echo, compiling)
+
+
+class _CompileClock:
+    """Seconds [s] spent compiling kernels: numba's outermost compilations (nested ones are inside
+    them) plus the waits for a background compile (:func:`skyroute.kernel_cache.background_wait_s`)."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.compiled_s = 0.0
+        self.kernels = 0
+        self._waited0 = background_wait_s()
+
+    def __call__(self, e: KernelCompile) -> None:
+        self.depth += 1 if e.started else -1
+        if e.started:
+            self.kernels += 1
+        elif self.depth == 0:
+            self.compiled_s += e.seconds
+
+    @property
+    def seconds(self) -> float:
+        return self.compiled_s + background_wait_s() - self._waited0
+
+
+def _run_demo(
+    out_dir: Path, deliveries: int, seed: int, quiet: bool, progress: Any,
+    echo: Callable[[str], None], compiling: _CompileClock,
+) -> list[Delivery]:  # fmt: skip
     from skyroute.export import write_route, write_routes
 
     t0 = time.perf_counter()
@@ -107,11 +139,11 @@ def run_demo(
     planner = skyroute.Planner(dec, field=city.field)  # routes refined against the field
     t_build = time.perf_counter() - t0
     depot, customers = delivery_points(city, deliveries, seed=seed)
-    # the first plan of a fresh install compiles the search kernels (cached on disk afterwards):
-    # keep that one-time cost out of the per-route times
-    t_warm = time.perf_counter()
-    planner.plan(depot, customers[0])
-    t_warm = time.perf_counter() - t_warm
+    # the first route of a fresh install compiles the search, smoothing, refinement and check
+    # kernels (cached on disk afterwards): one untimed route through the same steps keeps that
+    # one-time cost out of the per-route times
+    warm = checked_route(planner, [depot, customers[0]], against=city, decimals=None, what="warm-up")
+    skyroute.route_collides(warm.waypoints_m, city.field)
     results: list[Delivery] = []
     checked = []
     for i, c in enumerate(customers, start=1):
@@ -167,7 +199,9 @@ def run_demo(
         st = dec.stats()
         echo(f"decomposition: {st['leaves']} leaves (cells {st['min_leaf_m']:.2f}-{st['max_leaf_m']:.0f} m), "
              f"map + decomposition + graph in {t_build:.2f} s"
-             + (f" (first run: {t_warm:.1f} s compiling kernels, cached from now on)" if t_warm > 0.5 else "")
+             + (f"\nfirst run: {compiling.seconds:.1f} s of this run compiled kernels ({compiling.kernels} "
+                "compilations, waits for the background compile included; cached from now on)"
+                if compiling.kernels or compiling.seconds > 0.5 else "")
              + "\n")  # fmt: skip
         echo(
             f"{'route':<12} {'length [m]':>10} {'peak risk':>10} {'cum. risk':>10} "

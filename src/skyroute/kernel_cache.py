@@ -16,6 +16,7 @@ documented exceptions (the test suite checks this at its end, ``tests/unit/test_
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib
 import logging
 import threading
@@ -28,13 +29,20 @@ import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
 __all__ = [
+    "BACKGROUND_KERNELS",
     "INTENDED_SIGNATURES",
     "KERNEL_MODULES",
+    "SIGNATURES_FILE",
+    "BackgroundCompile",
     "KernelCompile",
+    "background_wait_s",
     "compile_listener",
+    "compile_recorded",
     "excess_signatures",
     "kernel_dispatchers",
     "readonly",
+    "recorded_signatures",
+    "signature_record",
 ]
 
 log = logging.getLogger(__name__)
@@ -222,3 +230,193 @@ def compile_listener(callback: Callable[[KernelCompile], None]) -> Iterator[None
         yield
     finally:
         ev.unregister("numba:compile", listener)
+
+
+# ------------------------------------------------------------ recorded signatures, compiled ahead
+SIGNATURES_FILE = "kernel_signatures.json"
+"""The package data file listing each kernel's argument types (``scripts/record_kernel_signatures.py``
+writes it; ``tests/unit/test_kernel_signatures.py`` checks it against what the commands compile)."""
+
+BACKGROUND_KERNELS = (
+    "skyroute.decomposition._kernels.build_subtrees",
+    "skyroute.graph._astar_kernel.",
+    "skyroute.graph._heap_kernel.",
+    "skyroute.graph._landmarks_kernel.",
+    "skyroute.route.",
+    "skyroute.field.kernels.gradient",
+)
+"""The kernels (``module.name`` prefixes) a first run compiles in a background process while it
+compiles the others itself: the tree build (first needed after the field's kernels), the search,
+smoothing and refinement (after the graph's); about half of the compile time each on the demo
+and on ``skyroute plan`` (``benchmarks/bench_cold_start.py``)."""
+
+
+def _type_from_repr(text: str) -> Any:
+    """A numba type from its ``repr`` (``Array(float64, 2, 'C', True, aligned=True)``, ``int64``):
+    names of ``numba.core.types``, calls of them and constants only (never ``eval``)."""
+    import ast
+
+    from numba.core import types
+
+    names = dict(vars(types), bool=types.boolean)
+
+    def value(node: ast.AST) -> Any:
+        if isinstance(node, ast.Constant):
+            return node.value
+        if isinstance(node, ast.Name) and node.id in names:
+            return names[node.id]
+        if isinstance(node, ast.Call):
+            return value(node.func)(*map(value, node.args), **{k.arg: value(k.value) for k in node.keywords})
+        raise ValueError(f"not a numba type: {text!r}")
+
+    return value(ast.parse(text, mode="eval").body)
+
+
+@functools.cache
+def recorded_signatures() -> dict[str, list[tuple[Any, ...]]]:
+    """Each kernel's recorded argument types (numba types), by ``module.name``, in compile order.
+
+    Read (once: do not modify the result) from the package's :data:`SIGNATURES_FILE`; empty when
+    it is absent or unreadable (then nothing is compiled ahead of use, and every kernel compiles
+    on its first call as before).
+    """
+    import json
+    from importlib import resources
+
+    try:
+        data = json.loads(resources.files("skyroute").joinpath(SIGNATURES_FILE).read_text("utf-8"))
+        return {name: [tuple(_type_from_repr(t) for t in sig) for sig in sigs]
+                for name, sigs in data["kernels"].items()}  # fmt: skip
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        log.debug("no recorded kernel signatures: %s", exc)
+        return {}
+
+
+def compile_recorded(prefixes: tuple[str, ...] = ("skyroute.",)) -> int:
+    """Compile (or load from the cache) every recorded kernel of modules starting with ``prefixes``.
+
+    Returns how many signatures were made ready. This is what the background process of a first
+    run executes: the same machine code, in the same on-disk cache, as the commands' calls compile.
+    """
+    kernels = kernel_dispatchers()
+    n = 0
+    for name, sigs in recorded_signatures().items():
+        if name.startswith(prefixes) and name in kernels:
+            for sig in sigs:
+                kernels[name].compile(sig)
+                n += 1
+    return n
+
+
+def signature_record(order: list[str]) -> dict[str, Any]:
+    """The :data:`SIGNATURES_FILE` document of the kernels compiled in this process, in ``order``.
+
+    ``{"numba": version, "kernels": {"module.name": [[repr of each argument type], ...]}}``
+    (``scripts/record_kernel_signatures.py`` writes it after ``skyroute warm``'s pipeline).
+    """
+    import numba
+
+    kernels = kernel_dispatchers()
+    names = [n for n in order if n in kernels] + sorted(set(kernels) - set(order))
+    return {
+        "numba": numba.__version__,
+        "kernels": {n: [[repr(t) for t in sig] for sig in kernels[n].signatures]
+                    for n in names if kernels[n].signatures},
+    }  # fmt: skip
+
+
+_waited = {"s": 0.0}  # seconds this process's calls spent waiting for a background compile
+
+
+def background_wait_s() -> float:
+    """Seconds [s] this process's kernel calls have waited for a background compile (a first run
+    of the CLI; see :class:`BackgroundCompile`): compile time that ran in another process."""
+    return _waited["s"]
+
+
+_BACKGROUND = (
+    "import sys; from skyroute.kernel_cache import compile_recorded; compile_recorded(tuple(sys.argv[1:]))"
+)
+"""The background process's program: compile the recorded kernels named on its command line."""
+
+
+def _cached(dispatcher: Any, sig: tuple[Any, ...]) -> bool:
+    """Whether the on-disk cache holds ``sig`` for ``dispatcher`` (numba's index file; False when
+    that cannot be read)."""
+    try:
+        cache = dispatcher._cache
+        key = cache._index_key(sig, dispatcher.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # numba internals: any failure means "compile as usual"
+        return False
+
+
+class BackgroundCompile:
+    """The later-stage kernels compiled by another process while this one works (a first run).
+
+    :meth:`start` launches a Python process compiling the recorded kernels of
+    :data:`BACKGROUND_KERNELS` that the on-disk cache lacks (nothing when none is missing, when the
+    machine has one core, or ``SKYROUTE_BACKGROUND_COMPILE=0``); until it ends, this process's
+    first call of one of those kernels waits for its machine code to appear in the cache and
+    loads it (no kernel is compiled twice). If the background process fails, the call compiles
+    as usual. :meth:`stop` ends it (what it wrote is kept: numba writes cache files atomically).
+    ``waited_s`` is the time [s] calls spent waiting.
+    """
+
+    def __init__(self) -> None:
+        self.process: Any = None
+        self.waited_s = 0.0
+        self._hooked: list[Any] = []
+
+    def start(self) -> bool:
+        import os
+        import subprocess
+        import sys
+
+        if os.environ.get("SKYROUTE_BACKGROUND_COMPILE", "1") == "0" or (os.cpu_count() or 1) < 2:
+            return False
+        kernels = kernel_dispatchers()
+        todo = {name: [s for s in sigs if not _cached(kernels[name], s)]
+                for name, sigs in recorded_signatures().items()
+                if name.startswith(BACKGROUND_KERNELS) and name in kernels}  # fmt: skip
+        todo = {name: sigs for name, sigs in todo.items() if sigs}
+        if not todo:
+            return False
+        self.process = subprocess.Popen(
+            [sys.executable, "-c", _BACKGROUND, *sorted(todo)],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        for name, sigs in todo.items():
+            self._hook(kernels[name], sigs)
+        log.debug("compiling %d kernels in a background process (pid %d)", len(todo), self.process.pid)
+        return True
+
+    def _hook(self, dispatcher: Any, sigs: list[tuple[Any, ...]]) -> None:
+        cache = dispatcher._cache
+        load = cache.load_overload
+
+        def load_or_wait(sig: Any, target_context: Any) -> Any:
+            t0 = time.perf_counter()
+            while True:
+                done = self.process.poll() is not None
+                cres = load(sig, target_context)
+                if cres is not None or done or tuple(sig) not in sigs:
+                    waited = time.perf_counter() - t0
+                    self.waited_s += waited
+                    _waited["s"] += waited
+                    return cres
+                time.sleep(0.02)
+
+        cache.load_overload = load_or_wait
+        self._hooked.append(cache)
+
+    def stop(self) -> None:
+        for cache in self._hooked:
+            with contextlib.suppress(AttributeError):
+                del cache.load_overload  # the class's method again
+        self._hooked.clear()
+        if self.process is not None and self.process.poll() is None:
+            self.process.terminate()
+            with contextlib.suppress(Exception):
+                self.process.wait(timeout=5)
+        self.process = None

@@ -211,18 +211,15 @@ def test_field_accessors(city):
     assert city.repulsion_matrices()[0][2] == 300
 
 
-def test_small_and_large_batches_give_identical_risk_and_gradient(monkeypatch):
-    """The serial kernels (small inputs) and the parallel ones (large inputs) agree exactly."""
-    from skyroute.field import kernels
-
+def test_small_and_large_batches_give_identical_risk_and_gradient():
+    """A point's risk and gradient do not depend on the batch it is evaluated in."""
     field = synthetic_city(size_m=300.0, n_buildings=12, seed=5)
-    pts = np.random.default_rng(1).uniform(-20.0, 320.0, (kernels.PARALLEL_MIN_POINTS + 7, 2))
-    r_par, g_par = field.risk_and_gradient(pts)  # above the threshold: parallel kernels
-    monkeypatch.setattr(kernels, "PARALLEL_MIN_POINTS", len(pts) + 1)
-    r_ser, g_ser = field.risk_and_gradient(pts)  # now below it: serial kernels
-    np.testing.assert_array_equal(r_par, r_ser)
-    np.testing.assert_array_equal(g_par, g_ser)
-    np.testing.assert_array_equal(field.risk(pts[:5]), r_par[:5])
+    pts = np.random.default_rng(1).uniform(-20.0, 320.0, (135, 2))
+    r_all, g_all = field.risk_and_gradient(pts)
+    one = [field.risk_and_gradient(p) for p in pts[:20]]
+    np.testing.assert_array_equal([r for r, _ in one], r_all[:20])
+    np.testing.assert_array_equal([g for _, g in one], g_all[:20])
+    np.testing.assert_array_equal(field.risk(pts[:5]), r_all[:5])
 
 
 def test_extended_field_equals_a_fresh_field_of_all_units():

@@ -159,3 +159,90 @@ def test_readonly_is_one_array_type_without_copying() -> None:
     toy(readonly(a, np.int64))
     toy(readonly(r, np.int64))  # already read-only: the same type, no new specialisation
     assert excess_signatures({"toy": toy}) == {}
+
+
+# --------------------------------------------------------------- recorded signatures, background
+def test_recorded_signatures_read_as_numba_types() -> None:
+    from numba.core import types
+
+    from skyroute.kernel_cache import _type_from_repr, recorded_signatures
+
+    rec = recorded_signatures()
+    assert "skyroute.graph._astar_kernel.astar_kernel" in rec
+    assert "skyroute.decomposition._kernels.build_subtrees" in rec
+    for sigs in rec.values():
+        for sig in sigs:
+            assert all(isinstance(t, types.Type) for t in sig)
+            assert tuple(_type_from_repr(repr(t)) for t in sig) == sig  # repr round trip
+    assert _type_from_repr("Array(float64, 2, 'C', True, aligned=True)") == types.Array(
+        types.float64, 2, "C", readonly=True
+    )
+    with pytest.raises(ValueError, match="not a numba type"):
+        _type_from_repr("__import__('os').getcwd()")
+
+
+def test_recorded_signatures_are_what_the_pipeline_compiles() -> None:
+    """The package's kernel_signatures.json matches warm_kernels() (rerun
+    scripts/record_kernel_signatures.py after changing a kernel's argument types)."""
+    from skyroute.cli.warm import warm_kernels
+    from skyroute.kernel_cache import recorded_signatures
+
+    kernels = kernel_dispatchers()
+    before = {name for name, d in kernels.items() if d.signatures}
+    warm_kernels()
+    rec = recorded_signatures()
+    for name, d in kernels.items():
+        if name in rec and d.signatures:
+            assert [tuple(s) for s in d.signatures] == rec[name], name
+    new = {name for name, d in kernels.items() if d.signatures} - before
+    assert new <= set(rec), f"compiled by the pipeline but not recorded: {sorted(new - set(rec))}"
+    assert all(name in kernels for name in rec)
+
+
+def test_background_compile_starts_only_when_kernels_are_missing(monkeypatch) -> None:
+    from skyroute.cli.warm import warm_kernels
+    from skyroute.kernel_cache import BackgroundCompile
+
+    warm_kernels()  # everything in the on-disk cache
+    bg = BackgroundCompile()
+    assert bg.start() is False and bg.process is None
+    bg.stop()
+    monkeypatch.setenv("SKYROUTE_BACKGROUND_COMPILE", "0")
+    assert BackgroundCompile().start() is False
+
+
+def test_background_process_fills_the_cache_and_a_call_waits_for_it(tmp_path, monkeypatch) -> None:
+    """A real second process compiles a kernel into an empty cache; this process's first call of
+    it waits for that and loads it instead of compiling (no compile event here)."""
+    import os
+    import subprocess
+    import sys
+
+    import numba.core.config
+
+    from skyroute.graph import _adjacency_kernel
+    from skyroute.kernel_cache import _BACKGROUND, BackgroundCompile, _cached, recorded_signatures
+
+    name = "skyroute.graph._adjacency_kernel.bucket_table"
+    sig = recorded_signatures()[name][0]
+    monkeypatch.setattr(numba.core.config, "CACHE_DIR", str(tmp_path))  # a fresh cache for new dispatchers
+    fresh = njit(cache=True)(_adjacency_kernel.bucket_table.py_func)
+    assert not _cached(fresh, sig)
+    bg = BackgroundCompile()
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    bg.process = subprocess.Popen([sys.executable, "-c", _BACKGROUND, name], env=env)
+    bg._hook(fresh, [sig])
+    seen: list[KernelCompile] = []
+    try:
+        with compile_listener(seen.append):
+            fresh.compile(sig)  # as a call does: the cache first (waits), then compiling
+    finally:
+        bg.stop()
+    assert bg.waited_s > 0.0
+    assert _cached(fresh, sig)
+    assert [e for e in seen if e.started] == []  # loaded, not compiled here
+    codes = np.array([0, 3, 9], np.int64)
+    codes.setflags(write=False)
+    assert fresh(codes, np.int64(2), np.int64(3)).tolist() == _adjacency_kernel.bucket_table(
+        codes, np.int64(2), np.int64(3)
+    ).tolist()

@@ -88,8 +88,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from skyroute.airspace.deconflict import ConflictError
 
     try:
-        # a first run compiles the kernels it uses: say so on stderr (once cached, nothing shows)
-        with warm.compile_line(enabled=not progress.quiet):
+        # a first run compiles the kernels it uses: say so on stderr (once cached, nothing shows),
+        # and compile the later stages' kernels in a background process meanwhile
+        with warm.compile_line(enabled=not progress.quiet), warm.background_compile(args.command):
             return int(handler(args, progress))
     except ConflictError as exc:  # others' intents block every way out (issue 25: exit 2)
         return _fail(exc, EXIT_INPUT, debug)

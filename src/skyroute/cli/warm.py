@@ -1,7 +1,8 @@
 """``skyroute warm`` (compile the planning kernels ahead of time) and the first-run compile line.
 
 A fresh install compiles its numba kernels on first use (then loads them from the on-disk cache,
-see :mod:`skyroute.kernel_cache`). ``skyroute warm`` runs the pipeline every command uses (map
+see :mod:`skyroute.kernel_cache`); a planning command's first run compiles about half of them in a
+background process meanwhile (:func:`background_compile`). ``skyroute warm`` runs the pipeline every command uses (map
 load, field, decomposition, graph, search, smoothing, metrics, the exact check, a saved build and
 its landmarks) on a small part of the embedded map, so that images and CI pay the compilation
 once, at build time. :func:`compile_line` is the one line the CLI shows while a first run compiles.
@@ -19,9 +20,15 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from skyroute.cli.common import EXIT_OK, Progress
-from skyroute.kernel_cache import KernelCompile, compile_listener, kernel_dispatchers
+from skyroute.kernel_cache import BackgroundCompile, KernelCompile, compile_listener, kernel_dispatchers
 
-__all__ = ["add_parser", "cmd_warm", "compile_line", "warm_kernels"]
+__all__ = [
+    "PLANNING_COMMANDS", "add_parser", "background_compile", "cmd_warm", "compile_line", "warm_kernels",
+]
+
+PLANNING_COMMANDS = frozenset({"demo", "plan", "build", "batch", "serve", "bench", "render", "view", "warm"})
+"""Commands that decompose a map and plan on it: on a first run they compile part of the kernels
+in a background process (:class:`skyroute.kernel_cache.BackgroundCompile`)."""
 
 WARM_RADIUS_M = 120.0
 """Radius [m] of the part of the embedded map that ``skyroute warm`` plans on."""
@@ -73,6 +80,19 @@ def compile_line(*, enabled: bool, stream: TextIO | None = None) -> Iterator[lis
             out.flush()
 
 
+@contextlib.contextmanager
+def background_compile(command: str) -> Iterator[BackgroundCompile]:
+    """Inside the block, a first run of a planning command compiles the later-stage kernels in a
+    background process (on the machine's second core); it is ended, if still running, on exit."""
+    bg = BackgroundCompile()
+    if command in PLANNING_COMMANDS:
+        bg.start()
+    try:
+        yield bg
+    finally:
+        bg.stop()
+
+
 def warm_kernels(*, radius_m: float = WARM_RADIUS_M) -> None:
     """Run every planning step once on a small part of the embedded map (compiles their kernels).
 
@@ -82,11 +102,13 @@ def warm_kernels(*, radius_m: float = WARM_RADIUS_M) -> None:
     import numpy as np
 
     import skyroute
+    from skyroute._errors import SkyrouteError
     from skyroute.decomposition import load_build, save_build
     from skyroute.demo import DEMO_MIN_CELL_M, delivery_points
     from skyroute.map import DEFAULT_MAP_ALTITUDE_M, default_map_path
     from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT
     from skyroute.map.load import DEFAULT_CLEARANCE_M
+    from skyroute.route.smoothing import path_cost, segments_free
 
     city = skyroute.load_city(
         default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=radius_m,
@@ -99,6 +121,15 @@ def warm_kernels(*, radius_m: float = WARM_RADIUS_M) -> None:
     skyroute.evaluate_route(route.waypoints, city)
     skyroute.verify_route(route.waypoints, city)
     skyroute.route_collides(route.waypoints, city.field)
+    # what longer routes reach: refinement (the field's gradient, the segment checks) and a point
+    # snapped out of an obstacle cell
+    city.field.risk_and_gradient(route.waypoints)
+    segments_free(dec, route.waypoints)
+    path_cost(dec, route.waypoints, np.ones(len(dec)))
+    blocked = np.flatnonzero(dec.zones == 0)
+    if len(blocked):
+        with contextlib.suppress(SkyrouteError):
+            planner.plan(dec.centers[blocked[0]], customers[0], snap_m=radius_m)
     skyroute.Planner(dec, field=city.field, landmarks=2)
     with tempfile.TemporaryDirectory(prefix="skyroute-warm-") as tmp:
         path = Path(tmp) / "warm.skyroute"
@@ -120,7 +151,8 @@ def cmd_warm(args: argparse.Namespace, progress: Progress) -> int:
     n_ready = sum(1 for d in ready.values() if d.signatures)
     if not args.quiet:
         paths = sorted({str(d.stats.cache_path) for d in ready.values() if d.signatures})
-        print(f"warm: {len(compiled)} kernels compiled, {n_ready - len(compiled)} loaded from the cache, "
+        print(f"warm: {len(compiled)} kernels compiled, {n_ready - len(compiled)} loaded from the cache "
+              "(compiled by an earlier run or, meanwhile, by a background process), "
               f"in {time.perf_counter() - t0:.1f} s; {n_ready} of {len(ready)} kernels ready "
               "(the others compile on first use)")  # fmt: skip
         for p in paths[:1]:

@@ -179,7 +179,10 @@ def is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, ins
 @njit(cache=True, inline="always")
 def _grow(arr, n):  # type: ignore[no-untyped-def]
     out = np.empty(2 * arr.shape[0], arr.dtype)
-    out[:n] = arr[:n]
+    # an element loop, not ``out[:n] = arr[:n]``: the slice assignment's shape check formats its
+    # error message in compiled code (numba's str and join), seconds of a first run's compile
+    for i in range(n):
+        out[i] = arr[i]
     return out
 
 

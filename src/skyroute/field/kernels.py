@@ -2,24 +2,25 @@
 
 The plain-Python reference these are tested against lives in
 ``tests/reference.py``. All coordinates are relative to the field origin.
+
+The kernels are serial, one compilation each: a parallel ``evaluate`` and ``gradient`` beside
+serial twins for small inputs were three times the compile time of a first run's field (issue
+28, ``benchmarks/bench_cold_start.py``) for at most the second core on large inputs; processes
+that plan in parallel (batch and service workers) run one numba thread anyway.
 """
 
 from __future__ import annotations
 
 import math
-import types
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 __all__ = [
-    "PARALLEL_MIN_POINTS",
     "build_grid_lists",
     "ellipse_d2",
     "evaluate",
-    "evaluate_serial",
     "gradient",
-    "gradient_serial",
     "point_in_part",
     "prune_grid_lists",
     "prune_part_lists",
@@ -162,7 +163,7 @@ def _box_segment_d2_range(x0, y0, x1, y1, sx1, sy1, sx2, sy2):  # type: ignore[n
     return lo, hi
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def prune_grid_lists(offsets, idx, seg, seg_unit, lam_min, lam_max, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-def]
     """Drop from each cell's segment list the segments that cannot be nearest anywhere in it.
 
@@ -178,7 +179,7 @@ def prune_grid_lists(offsets, idx, seg, seg_unit, lam_min, lam_max, gx0, gy0, h,
     n_cells = nx * ny
     keep = np.zeros(idx.shape[0], dtype=np.bool_)
     counts = np.zeros(n_cells + 1, dtype=np.int64)
-    for cell in prange(n_cells):
+    for cell in range(n_cells):
         a = offsets[cell]
         b = offsets[cell + 1]
         if b == a:
@@ -217,7 +218,7 @@ def prune_grid_lists(offsets, idx, seg, seg_unit, lam_min, lam_max, gx0, gy0, h,
         counts[cell + 1] = c
     new_off = np.cumsum(counts)
     new_idx = np.empty(new_off[-1], dtype=np.int64)
-    for cell in prange(n_cells):
+    for cell in range(n_cells):
         w = new_off[cell]
         for q in range(offsets[cell], offsets[cell + 1]):
             if keep[q]:
@@ -371,7 +372,7 @@ def _nearest(
     return best, bu, bvx, bvy, comp
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def evaluate(  # type: ignore[no-untyped-def]
     pts,
     seg,
@@ -411,7 +412,7 @@ def evaluate(  # type: ignore[no-untyped-def]
     all_parts = np.arange(part_seg.shape[0])
     all_segs = np.arange(seg.shape[0])
     all_ells = np.arange(ell.shape[0])
-    for i in prange(n):
+    for i in range(n):
         px = pts[i, 0]
         py = pts[i, 1]
         best = np.inf
@@ -444,7 +445,7 @@ def evaluate(  # type: ignore[no-untyped-def]
         out_comp[i] = comp
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def gradient(pts, comp, unit, seg, ainv, ell, out):  # type: ignore[no-untyped-def]
     """Gradient of d~^2 of the component ``comp[i]`` at each point (zero where d~^2 is 0).
 
@@ -456,7 +457,7 @@ def gradient(pts, comp, unit, seg, ainv, ell, out):  # type: ignore[no-untyped-d
     cases ``grad d~^2 = 2 J^T A^-1 xbar``.
     """
     n = pts.shape[0]
-    for i in prange(n):
+    for i in range(n):
         gx = 0.0
         gy = 0.0
         k = comp[i]
@@ -503,28 +504,3 @@ def gradient(pts, comp, unit, seg, ainv, ell, out):  # type: ignore[no-untyped-d
                     gy = 2.0 * (f * qy + ky * uq)
         out[i, 0] = gx
         out[i, 1] = gy
-
-
-# Serial twins for small inputs: on an idle 2-core machine a parallel region breaks even near
-# 200 points a call and pays above (2026-12-15: `python benchmarks/bench_planner.py`'s refined
-# queries took 7.7-8.3 ms median with 128 here, 8.8-9.1 ms with 4096), so the wrappers pick by
-# size. Processes that plan in parallel (batch and service workers) run one numba thread.
-PARALLEL_MIN_POINTS = 128
-"""Inputs with fewer points run the serial kernels (results are identical)."""
-
-
-def _twin(func, name):  # type: ignore[no-untyped-def]
-    """A copy of ``func`` under another name, so numba caches its serial compilation apart.
-
-    numba names a cache entry after the function's qualified name and first line: a twin
-    made from ``evaluate.py_func`` itself shared ``evaluate``'s entry, and the two could load
-    each other's machine code (the "serial" kernel then ran in parallel, or the reverse).
-    """
-    twin = types.FunctionType(func.__code__.replace(co_name=name, co_qualname=name), func.__globals__, name)
-    twin.__qualname__ = name
-    twin.__doc__ = func.__doc__
-    return twin
-
-
-evaluate_serial = njit(cache=True)(_twin(evaluate.py_func, "evaluate_serial"))
-gradient_serial = njit(cache=True)(_twin(gradient.py_func, "gradient_serial"))

@@ -226,8 +226,7 @@ class RiskField:
         cutoff = math.log(1.0 / self._tolerance) if self._tolerance > 0 else math.inf
         fallback = exact or self._nx == 0
         if n:
-            kernel = _kernels.evaluate if n >= _kernels.PARALLEL_MIN_POINTS else _kernels.evaluate_serial
-            kernel(
+            _kernels.evaluate(
                 local, flat.seg, flat.seg_unit, flat.ainv, flat.part_seg, flat.part_unit,
                 flat.part_bbox, flat.ell, flat.ell_unit, self._gx0, self._gy0, self._h, self._nx,
                 self._ny, self._cell_seg[0], self._cell_seg[1], self._cell_part[0],
@@ -296,9 +295,7 @@ class RiskField:
         g = np.zeros((len(pts), 2))
         if len(pts):
             flat = self._flat
-            big = len(pts) >= _kernels.PARALLEL_MIN_POINTS
-            kernel = _kernels.gradient if big else _kernels.gradient_serial
-            kernel(local, comp, unit, flat.seg, flat.ainv, flat.ell, g)
+            _kernels.gradient(local, comp, unit, flat.seg, flat.ainv, flat.ell, g)
             g *= -r[:, None]
         if single:
             return float(r[0]), g[0]

@@ -14,6 +14,13 @@ from skyroute.decomposition.morton import morton_code
 
 __all__ = ["adjacency_kernel", "bucket_table", "free_neighbours", "locate_cell"]
 
+_ZERO = np.int64(0)
+_NO = np.bool_(False)
+_YES = np.bool_(True)
+"""``0``, ``False`` and ``True`` typed as ``int64`` and ``bool`` for calls of :func:`free_neighbours`
+(a compiled function of its own): literals would be typed ``Literal[...]`` and compile it again
+for each (another specialisation)."""
+
 
 @njit(cache=True)
 def bucket_table(codes, shift2, n_buckets):  # type: ignore[no-untyped-def]
@@ -54,11 +61,13 @@ def locate_cell(cx, cy, codes, level, depth, table, shift2):  # type: ignore[no-
     return lo
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, out, pos, write):  # type: ignore[no-untyped-def]
     """Free neighbours of leaf ``i``: leaves along each edge (walked), then the 4 corners.
 
-    Written sorted at ``out[pos:]`` when ``write``; returns their number.
+    Written sorted at ``out[pos:]`` when ``write``; returns their number. Compiled once and
+    called by the adjacency and the implicit search (inlined into both, it was compiled four
+    times: about a third of a first run's graph and search compile time).
     """
     side = np.int64(1) << depth
     x0 = np.int64(ix[i])
@@ -117,8 +126,15 @@ def free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, out, p
                     out[pos + b + 1] = out[pos + b]
                     b -= 1
                 out[pos + b + 1] = v
-        else:
-            out[pos : pos + n].sort()
+        else:  # Shell sort (Ciura's gaps): ``out[pos:pos + n].sort()`` compiled numba's quicksort
+            for gap in (701, 301, 132, 57, 23, 10, 4, 1):
+                for a in range(gap, n):
+                    v = out[pos + a]
+                    b = a
+                    while b >= gap and out[pos + b - gap] > v:
+                        out[pos + b] = out[pos + b - gap]
+                        b -= gap
+                    out[pos + b] = v
     return n
 
 
@@ -134,13 +150,15 @@ def adjacency_kernel(ix, iy, level, zones, codes, depth, table, shift2):  # type
     none = np.empty(0, np.int32)
     for i in prange(n_leaves):
         if zones[i] > 0:
-            indptr[i + 1] = free_neighbours(
-                i, ix, iy, level, zones, codes, depth, table, shift2, none, 0, False
+            indptr[i + 1] = free_neighbours(  # prange's index is a uint64: one int64 signature
+                np.int64(i), ix, iy, level, zones, codes, depth, table, shift2, none, _ZERO, _NO
             )
     for i in range(n_leaves):
         indptr[i + 1] += indptr[i]
     indices = np.empty(indptr[n_leaves], np.int32)
     for i in prange(n_leaves):
         if zones[i] > 0:
-            free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, indices, indptr[i], True)
+            free_neighbours(
+                np.int64(i), ix, iy, level, zones, codes, depth, table, shift2, indices, indptr[i], _YES
+            )
     return indptr, indices

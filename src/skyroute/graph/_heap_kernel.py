@@ -21,7 +21,12 @@ def heap_grow(hp):  # type: ignore[no-untyped-def]
     """A copy of ``hp`` with twice the capacity (every plane's rows kept)."""
     cap = hp.shape[1]
     out = np.empty((hp.shape[0], 2 * cap, 4), np.float64)
-    out[:, :cap] = hp
+    # element loops, not ``out[:, :cap] = hp``: the slice assignment's shape check formats its
+    # error message in compiled code (numba's str and join), seconds of a first run's compile
+    for s in range(hp.shape[0]):
+        for r in range(cap):
+            for c in range(4):
+                out[s, r, c] = hp[s, r, c]
     return out
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit
 
-from skyroute.graph._adjacency_kernel import free_neighbours
+from skyroute.graph._adjacency_kernel import _NO, _YES, _ZERO, free_neighbours
 from skyroute.graph._cost_kernel import half_side, objective_weight
 from skyroute.graph._heap_kernel import heap_grow, heap_pop, heap_push
 
@@ -62,11 +62,11 @@ def dijkstra_kernel(  # type: ignore[no-untyped-def]
         if implicit:
             q0 = np.int64(0)
             q1 = np.int64(
-                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, False)
+                free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, _ZERO, _NO)
             )
             if q1 > nbuf.shape[0]:
                 nbuf = np.empty(2 * q1, np.int32)
-            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, 0, True)
+            free_neighbours(node, ix, iy, level, zones, codes, depth, table, shift2, nbuf, _ZERO, _YES)
         else:
             q0 = np.int64(indptr[node])
             q1 = np.int64(indptr[node + 1])

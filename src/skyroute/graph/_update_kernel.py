@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from skyroute.graph._adjacency_kernel import free_neighbours
+from skyroute.graph._adjacency_kernel import _YES, free_neighbours
 
 __all__ = ["patch_fill_kernel", "patch_rows_kernel"]
 
@@ -73,7 +73,7 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
                 grown = np.empty(max(2 * buf.shape[0], need), np.int32)
                 grown[:used] = buf[:used]
                 buf = grown
-            c = free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, buf, used, True)
+            c = free_neighbours(i, ix, iy, level, zones, codes, depth, table, shift2, buf, used, _YES)
             row_at[i] = used
             row_len[i] = c
             if phase == 0:

@@ -127,6 +127,7 @@ def adjacency(dec: Decomposition) -> Adjacency:
     shift2 = 2 * (dec.depth - level)
     codes = dec.codes
     table = bucket_table(codes, shift2, 1 << (2 * level))
+    table.setflags(write=False)  # as the implicit graph's: one signature of the neighbour routine
     indptr, indices = adjacency_kernel(dec.ix, dec.iy, dec.level, dec.zones, codes, dec.depth, table, shift2)
     indptr.setflags(write=False)
     indices.setflags(write=False)

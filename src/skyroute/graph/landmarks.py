@@ -53,6 +53,7 @@ from skyroute.graph._landmarks_kernel import (
     quantise_kernel,
 )
 from skyroute.graph.adjacency import Adjacency, ImplicitAdjacency
+from skyroute.kernel_cache import readonly
 
 __all__ = [
     "UNREACHED",
@@ -67,10 +68,12 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _CHUNK = 1 << 16
-_EMPTY_F = np.empty(0, dtype=np.float64)
-_EMPTY_I4 = np.empty(0, dtype=np.int32)
-_EMPTY_I8 = np.empty(0, dtype=np.int8)
-_EMPTY_I64 = np.empty(0, dtype=np.int64)
+# read-only like the graph's arrays: the kernels' calls of the neighbour routine (compiled once,
+# skyroute.graph._adjacency_kernel.free_neighbours) then have the search's argument types
+_EMPTY_F = readonly(np.empty(0), np.float64)
+_EMPTY_I4 = readonly(np.empty(0), np.int32)
+_EMPTY_I8 = readonly(np.empty(0), np.int8)
+_EMPTY_I64 = readonly(np.empty(0), np.int64)
 
 
 @dataclass(frozen=True, eq=False)

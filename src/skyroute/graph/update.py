@@ -44,6 +44,7 @@ def patch_adjacency(old: Adjacency, patch: LeafPatch, *, threads: int | None = N
     shift2 = 2 * (dec.depth - level)
     codes = dec.codes
     table = bucket_table(codes, shift2, 1 << (2 * level))
+    table.setflags(write=False)  # as the full build's: one signature of the neighbour routine
     kept = np.ascontiguousarray(patch.kept, dtype=np.int64)
     indptr, old_of_new, removed, row_at, row_len, buf, _ = patch_rows_kernel(
         old.indptr, old.indices, kept, np.ascontiguousarray(patch.added, dtype=np.int64), dec.ix, dec.iy,
