@@ -182,11 +182,12 @@ def _report(command: str, first: dict, second: dict) -> None:
           f"{second['wall_s']:>18.3f}")  # fmt: skip
     print(f"{'CPU time, user + system (the process and its children)':<60} {first['cpu_s']:>18.3f} "
           f"{second['cpu_s']:>18.3f}")  # fmt: skip
-    routes = [p[1] for p in first["phases"] if p[0].startswith("route ")]
+    # route 0 is the demo's untimed warm-up route (it compiles or waits for the search kernels)
+    routes = [p[1] for p in first["phases"] if p[0].startswith("route ") and p[0] != "route 0"]
     if routes:
         med = sorted(routes)[len(routes) // 2]
-        print(f"first run routes: median {med * 1e3:.1f} ms, slowest {max(routes) * 1e3:.1f} ms "
-              f"({max(routes) / med:.1f}x the median)")  # fmt: skip
+        print(f"first run routes 1-{len(routes)} (route 0: the demo's untimed warm-up): median "
+              f"{med * 1e3:.1f} ms, slowest {max(routes) * 1e3:.1f} ms ({max(routes) / med:.1f}x the median)")  # fmt: skip
     print(f"\nkernel compilations, first run ({len(first['compiles'])}; inclusive times, "
           f"nested ones indented; second run: {len(second['compiles'])}):")
     top = top_cpu = 0.0

@@ -241,14 +241,14 @@ BACKGROUND_KERNELS = (
     "skyroute.decomposition._kernels.build_subtrees",
     "skyroute.graph._astar_kernel.",
     "skyroute.graph._heap_kernel.",
-    "skyroute.graph._landmarks_kernel.",
     "skyroute.route.",
     "skyroute.field.kernels.gradient",
 )
 """The kernels (``module.name`` prefixes) a first run compiles in a background process while it
 compiles the others itself: the tree build (first needed after the field's kernels), the search,
 smoothing and refinement (after the graph's); about half of the compile time each on the demo
-and on ``skyroute plan`` (``benchmarks/bench_cold_start.py``)."""
+and on ``skyroute plan`` (``benchmarks/bench_cold_start.py``). The landmark kernels (``build
+--landmarks``) are left to the commands that use them."""
 
 
 def _type_from_repr(text: str) -> Any:

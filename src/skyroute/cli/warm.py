@@ -1,11 +1,12 @@
 """``skyroute warm`` (compile the planning kernels ahead of time) and the first-run compile line.
 
 A fresh install compiles its numba kernels on first use (then loads them from the on-disk cache,
-see :mod:`skyroute.kernel_cache`); a planning command's first run compiles about half of them in a
-background process meanwhile (:func:`background_compile`). ``skyroute warm`` runs the pipeline every command uses (map
-load, field, decomposition, graph, search, smoothing, metrics, the exact check, a saved build and
-its landmarks) on a small part of the embedded map, so that images and CI pay the compilation
-once, at build time. :func:`compile_line` is the one line the CLI shows while a first run compiles.
+see :mod:`skyroute.kernel_cache`); a planning command's first run compiles about half of them in
+a background process meanwhile (:func:`background_compile`). ``skyroute warm`` runs the pipeline
+every command uses (map load, field, decomposition, graph, search, smoothing and refinement,
+snapping, metrics, the exact check, a saved build and its landmarks) on a small part of the
+embedded map, so that images and CI pay the compilation once, at build time. :func:`compile_line`
+is the one line the CLI shows while a first run compiles.
 """
 
 from __future__ import annotations
@@ -23,7 +24,12 @@ from skyroute.cli.common import EXIT_OK, Progress
 from skyroute.kernel_cache import BackgroundCompile, KernelCompile, compile_listener, kernel_dispatchers
 
 __all__ = [
-    "PLANNING_COMMANDS", "add_parser", "background_compile", "cmd_warm", "compile_line", "warm_kernels",
+    "PLANNING_COMMANDS",
+    "add_parser",
+    "background_compile",
+    "cmd_warm",
+    "compile_line",
+    "warm_kernels",
 ]
 
 PLANNING_COMMANDS = frozenset({"demo", "plan", "build", "batch", "serve", "bench", "render", "view", "warm"})
@@ -103,7 +109,7 @@ def warm_kernels(*, radius_m: float = WARM_RADIUS_M) -> None:
 
     import skyroute
     from skyroute._errors import SkyrouteError
-    from skyroute.decomposition import load_build, save_build
+    from skyroute.build import load_build, save_build
     from skyroute.demo import DEMO_MIN_CELL_M, delivery_points
     from skyroute.map import DEFAULT_MAP_ALTITUDE_M, default_map_path
     from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT
