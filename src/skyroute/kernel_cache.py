@@ -7,7 +7,10 @@ numba keeps the cache beside each module (``__pycache__``) when that folder is w
 a per-user folder (``~/.cache/numba`` on Linux, numba's ``_UserWideCacheLocator``), or in
 ``$NUMBA_CACHE_DIR`` when set: an install into a read-only ``site-packages`` is cached per user.
 A first run therefore compiles; :func:`compile_listener` lets a front end say so while it
-happens (the library itself never prints), and ``skyroute warm`` compiles ahead of time.
+happens (the library itself never prints), and ``skyroute warm`` compiles ahead of time. The
+argument types each kernel is compiled for are recorded in the package (:data:`SIGNATURES_FILE`),
+so that a first run of the CLI can compile part of the kernels in a background process
+(:class:`BackgroundCompile`) before the calls that need them.
 
 Each dispatcher is meant to hold one signature; :data:`INTENDED_SIGNATURES` lists the
 documented exceptions (the test suite checks this at its end, ``tests/unit/test_kernel_signatures.py``).

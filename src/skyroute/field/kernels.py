@@ -5,8 +5,12 @@ The plain-Python reference these are tested against lives in
 
 The kernels are serial, one compilation each: a parallel ``evaluate`` and ``gradient`` beside
 serial twins for small inputs were three times the compile time of a first run's field (issue
-28, ``benchmarks/bench_cold_start.py``) for at most the second core on large inputs; processes
-that plan in parallel (batch and service workers) run one numba thread anyway.
+28, ``benchmarks/bench_cold_start.py``) for at most the second core on large inputs. On an idle
+2-core machine the parallel kernels made ``benchmarks/bench_planner.py``'s refined queries about
+10 % faster (7.7-8.3 ms median against 8.8-9.1 ms serial, 2026-12-15); on a loaded one their
+threads made them several times slower (issue 28: 895-1212 ms against 107-137 ms at load 14-20,
+and seven times the CPU). Processes that plan in parallel (batch and service workers) run one
+numba thread anyway.
 """
 
 from __future__ import annotations
