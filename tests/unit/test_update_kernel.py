@@ -56,8 +56,8 @@ def test_culled_bound_is_the_builds_bound_exactly(seed):
         for _ in range(150):
             cx, cy = rng.uniform(-170, 170, 2)
             half = float(rng.choice([0.5, 1.0, 4.0, 16.0, 64.0]))
-            ref = _unit_exact_m(
-                cx, cy, half, u, flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
+            ref = _unit_exact_m(  # the unit as an int32, as the build passes it: one signature
+                cx, cy, half, np.int32(u), flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
                 flat.unit_ell,
             )  # fmt: skip
             hint[0] = rng.integers(0, max(n_seg, 1))
@@ -72,7 +72,7 @@ def test_culled_bound_is_the_builds_bound_exactly(seed):
                     flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, sig2, hint, True, *SCRATCH, gbox,
                 )  # fmt: skip
                 differ += sub != _unit_exact_m(
-                    cx + 0.25 * half, cy - 0.25 * half, 0.5 * half, u, flat.seg, flat.unit_seg, w,
+                    cx + 0.25 * half, cy - 0.25 * half, 0.5 * half, np.int32(u), flat.seg, flat.unit_seg, w,
                     flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell,
                 )  # fmt: skip
             culled_some += ref > 0

@@ -325,7 +325,7 @@ def landmarks(
             raise InvalidInputError("graph must be the ImplicitAdjacency of this decomposition")
         if weights is not None:
             raise InvalidInputError("weights need the CSR graph (an implicit graph stores no edges)")
-        indptr: NDArray[np.int64] = np.zeros(1, dtype=np.int64)
+        indptr: NDArray[np.int64] = readonly(np.zeros(1), np.int64)  # read-only as a CSR graph's
         indices: NDArray[np.integer] = _EMPTY_I4
         codes = np.ascontiguousarray(dec.codes)
         extra = (True, dec.ix, dec.iy, dec.zones, codes, graph.table, np.int64(graph.shift2))
@@ -338,7 +338,7 @@ def landmarks(
         raise InvalidInputError(
             f"graph must be an Adjacency or ImplicitAdjacency, got {type(graph).__name__}"
         )
-    w = _EMPTY_F if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
+    w = _EMPTY_F if weights is None else readonly(weights, np.float64)  # one kernel signature
     if weights is not None and w.shape != (len(indices),):
         raise InvalidInputError(f"weights must align with the graph's {len(indices)} edges, got {w.shape}")
     k = len(src)
