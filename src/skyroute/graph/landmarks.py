@@ -53,6 +53,7 @@ from skyroute.graph._landmarks_kernel import (
     quantise_kernel,
 )
 from skyroute.graph.adjacency import Adjacency, ImplicitAdjacency
+from skyroute.kernel_cache import readonly
 
 __all__ = [
     "UNREACHED",
@@ -67,10 +68,12 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _CHUNK = 1 << 16
-_EMPTY_F = np.empty(0, dtype=np.float64)
-_EMPTY_I4 = np.empty(0, dtype=np.int32)
-_EMPTY_I8 = np.empty(0, dtype=np.int8)
-_EMPTY_I64 = np.empty(0, dtype=np.int64)
+# read-only like the graph's arrays: the kernels' calls of the neighbour routine (compiled once,
+# skyroute.graph._adjacency_kernel.free_neighbours) then have the search's argument types
+_EMPTY_F = readonly(np.empty(0), np.float64)
+_EMPTY_I4 = readonly(np.empty(0), np.int32)
+_EMPTY_I8 = readonly(np.empty(0), np.int8)
+_EMPTY_I64 = readonly(np.empty(0), np.int64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -322,7 +325,7 @@ def landmarks(
             raise InvalidInputError("graph must be the ImplicitAdjacency of this decomposition")
         if weights is not None:
             raise InvalidInputError("weights need the CSR graph (an implicit graph stores no edges)")
-        indptr: NDArray[np.int64] = np.zeros(1, dtype=np.int64)
+        indptr: NDArray[np.int64] = readonly(np.zeros(1), np.int64)  # read-only as a CSR graph's
         indices: NDArray[np.integer] = _EMPTY_I4
         codes = np.ascontiguousarray(dec.codes)
         extra = (True, dec.ix, dec.iy, dec.zones, codes, graph.table, np.int64(graph.shift2))
@@ -335,7 +338,7 @@ def landmarks(
         raise InvalidInputError(
             f"graph must be an Adjacency or ImplicitAdjacency, got {type(graph).__name__}"
         )
-    w = _EMPTY_F if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
+    w = _EMPTY_F if weights is None else readonly(weights, np.float64)  # one kernel signature
     if weights is not None and w.shape != (len(indices),):
         raise InvalidInputError(f"weights must align with the graph's {len(indices)} edges, got {w.shape}")
     k = len(src)
