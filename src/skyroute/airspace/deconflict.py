@@ -45,9 +45,10 @@ from skyroute.common.validate import is_finite_number
 from skyroute.map.geozone import VerticalLimit, Volume, Zone
 from skyroute.route.metrics import evaluate_route
 from skyroute.route.route import Route
+from skyroute.route.route3d import Route3D
 from skyroute.route.schedule import Schedule, TimedRoute, format_time
 
-__all__ = ["ConflictError", "Deconfliction", "deconflict"]
+__all__ = ["ZONE_PREFIX", "ConflictError", "Deconfliction", "deconflict", "intent_obstacle", "no_way_out"]
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +75,9 @@ class Deconfliction:
     Attributes
     ----------
     route
-        The planned route (local metres, at the flight's cruise altitude).
+        The planned route (local metres): a :class:`~skyroute.route.route.Route` at the flight's
+        cruise altitude, or a :class:`~skyroute.route.route3d.Route3D` over flight levels
+        (:func:`~skyroute.airspace.level_deconflict.deconflict_levels`).
     timed
         The route in space and time (take-off and landing included).
     volumes
@@ -82,7 +85,8 @@ class Deconfliction:
     delay_s
         Departure delay chosen [s] (0 = as requested).
     strategy
-        ``"none"`` (nothing conflicted), ``"detour"``, ``"delay"`` or ``"delay+detour"``.
+        ``"none"`` (nothing conflicted), ``"detour"``, ``"delay"`` or ``"delay+detour"``; for a 3D
+        route also ``"level"`` (a route at another flight level).
     avoided
         Intent ids whose volumes the route detours around.
     objective
@@ -93,7 +97,7 @@ class Deconfliction:
         Planning rounds spent (every plan counts).
     """
 
-    route: Route
+    route: Route | Route3D
     timed: TimedRoute
     volumes: OwnVolumes
     delay_s: float
@@ -110,9 +114,14 @@ def _objective(way: ArrayLike, live: LiveAirspace, risk_weight: float) -> float:
     return float(m.length_m + risk_weight * m.cumulative_risk)
 
 
-def _obstacle(index: IntentIndex, v: int, buffers: Buffers) -> Zone:
+def intent_obstacle(index: IntentIndex, v: int, buffers: Buffers) -> Zone:
     """Intent volume ``v`` grown by the flight's buffers, as a PROHIBITED zone (permanent: it is
-    only ever added while the flight would meet it)."""
+    only ever added while the flight would meet it).
+
+    The outline grows by ``buffers.lateral_m`` plus 0.5 m, the altitude band (above ground) by
+    ``buffers.vertical_m`` plus 0.5 m each way: a route outside the zone has own volumes that
+    miss the intent volume. Its identifier is ``intent:<intent id>#<volume index>``.
+    """
     it = index.intents.intents[int(index.intents.volume_intent[v])]
     local = shapely.buffer(index.shapes[v], buffers.lateral_m + _GROW_M, quad_segs=8)
     shape = index.projection.project_geometries(np.array([local], dtype=object), inverse=True)[0]
@@ -169,7 +178,7 @@ class _Search:
                     new = sorted({c.volume for c in found} - {int(z.rsplit("#", 1)[1]) for z in added})
                     if not new:  # met again although it is an obstacle: take-off or landing inside it
                         return None
-                    added += self.live.add_many(_obstacle(self.index, v, self.buffers) for v in new)
+                    added += self.live.add_many(intent_obstacle(self.index, v, self.buffers) for v in new)
                     route = self.plan()
                 return None
             except (NoRouteError, InvalidInputError):
@@ -284,15 +293,7 @@ def deconflict(
                     offer(hit[0], d, "delay+detour", _ids(hit[1]))
                     break
     if not candidates:
-        ids = sorted({c.intent_id for c in best_conflicts})
-        first_c = sorted(best_conflicts, key=lambda c: c.start)[:3]
-        window = f" within {depart_within_s:g} s of the departure" if depart_within_s else ""
-        raise ConflictError(
-            f"no conflict-free route{window}: {len(ids)} intent(s) of priority >= {priority} block it: "
-            + "; ".join(c.describe() for c in first_c)
-            + (f" (and {len(best_conflicts) - 3} more conflicts)" if len(best_conflicts) > 3 else ""),
-            conflicts=best_conflicts,
-        )
+        raise no_way_out(best_conflicts, priority=priority, depart_within_s=depart_within_s)
     score, delay, strategy, route, avoided = min(candidates, key=lambda c: (c[0], c[1]))
     timed, own = s.timed(route, delay)
     left = index.conflicts(own, priority=priority)
@@ -313,6 +314,19 @@ def deconflict(
         score=score,
         rounds=s.rounds,
         conflicts_seen=tuple(best_conflicts),
+    )
+
+
+def no_way_out(conflicts: Sequence[Conflict], *, priority: int, depart_within_s: float) -> ConflictError:
+    """The error of a flight with no way out: one line naming the intents, when and where they block."""
+    ids = sorted({c.intent_id for c in conflicts})
+    first = sorted(conflicts, key=lambda c: c.start)[:3]
+    window = f" within {depart_within_s:g} s of the departure" if depart_within_s else ""
+    return ConflictError(
+        f"no conflict-free route{window}: {len(ids)} intent(s) of priority >= {priority} block it: "
+        + "; ".join(c.describe() for c in first)
+        + (f" (and {len(conflicts) - 3} more conflicts)" if len(conflicts) > 3 else ""),
+        conflicts=conflicts,
     )
 
 

@@ -113,15 +113,21 @@ def cmd_plan_levels(
     *,
     points: PointsOf,
     levels: FlightLevels | None = None,
+    schedule: Any = None,
+    depart_within_s: float = 0.0,
 ) -> int:
     """Plan, verify and write a 3D route (``skyroute plan --levels``; ``levels`` overrides the option).
 
     ``points`` reads the start and goal of ``args`` on the map (``skyroute plan``'s own reader).
+    Given a :class:`~skyroute.route.schedule.Schedule` the route is timed (every output carries
+    the times); with ``--intents`` it is deconflicted
+    (:func:`~skyroute.airspace.level_deconflict.deconflict_levels`: level change, detour, later
+    departure within ``depart_within_s`` [s]) and ``--format intent`` writes its own intent.
     """
+    from skyroute.cli import timed
     from skyroute.decomposition.level_build import is_level_build, load_level_build
     from skyroute.export.route3d import route3d_document, write_route_3d
     from skyroute.map.geozone import Ground
-    from skyroute.route.checked import checked_level_route
     from skyroute.route.level_planner import LevelPlanner
 
     _refuse_unsupported(args, from_altitude=levels is not None)
@@ -141,6 +147,11 @@ def cmd_plan_levels(
         air, zones = _level_airspace(args, path, stack, ground)
         city = air.city
     names, texts, pts = points(city, args)
+    index = None
+    if getattr(args, "intents", None):  # malformed intents: exit 2 before any decomposition
+        if city.projection is None:
+            raise InvalidInputError(f"--intents needs a map with a geographic reference: {path}")
+        index = timed.intent_index(args, city)
     if args.output is not None and city.projection is None:
         raise InvalidInputError(
             f"{path} has no geographic reference (RGeoJSON, local metres): give --origin LAT,LON "
@@ -173,11 +184,13 @@ def cmd_plan_levels(
         "clearance_m": air.clearance_m,
     }
     try:  # the one checked-route step: plan -> round -> verify in 3D -> metrics -> properties
-        checked = checked_level_route(
-            planner, pts[0], pts[-1], names=[names[0], names[-1]], smooth=smooth, refine=refine,
-            what="route", tail=tail,
+        checked = timed.checked_level_flight(
+            args, planner, index, pts, [names[0], names[-1]], schedule, smooth=smooth, refine=refine,
+            tail=tail, depart_within_s=depart_within_s,
         )  # fmt: skip
     except NoRouteError as exc:
+        if getattr(exc, "conflicts", None) is not None:  # a ConflictError: its one line names the intents
+            raise
         raise NoRouteError(f"no route {names[0]} {texts[0]} -> {names[-1]} {texts[-1]}: {exc}") from exc
     except InvalidInputError as exc:
         if exc.point_index is None or exc.detail is None:
@@ -199,7 +212,9 @@ def cmd_plan_levels(
             f"{report.min_clearance_m:.2f} m (required {report.clearance_m:g} m)",
             file=out,
         )
-    if args.output:
+    if args.output and args.format == "intent":
+        timed.write_intent(args, checked.timed, city.projection)
+    elif args.output:
         assert lonlat is not None
         from skyroute.export import MissionOptions
 

@@ -324,12 +324,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.intents and is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is a saved build; --intents needs the building map")
     if getattr(args, "levels", None) is not None or _is_level_build(args.map):  # 3D routes (issue 24)
-        if args.intents:
-            raise InvalidInputError(
-                "--intents with --levels (or a level build) is not supported yet: deconflict at one "
-                "--altitude, or plan the levels without --intents"
-            )
-        return cmd_plan_levels(args, progress, points=_checked_points)
+        return cmd_plan_levels(args, progress, points=_checked_points, schedule=schedule, depart_within_s=within_s)
     try:
         city, dec, live = load_map_with_airspace(args, progress, decompose=not args.intents)
     except OpenSkyError as exc:
@@ -547,16 +542,14 @@ def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError, schedule: Any) -
     from skyroute.route.schedule import TimedRoute
 
     a = exc.area
-    if getattr(args, "intents", None):
-        raise InvalidInputError(
-            f"{args.map}: no building reaches --altitude {a['altitude_m']:g} m, and --intents needs a map "
-            "with at least one obstacle; lower --altitude, or plan without --intents"
-        ) from exc
-    if getattr(args, "zones", None):  # around the zones alone: the one-level stack of issue 24
+    if getattr(args, "zones", None) or getattr(args, "intents", None):
+        # around the zones or others' intents alone: the one-level stack of issue 24
         from skyroute.map.level import FlightLevels
 
         single = FlightLevels.single(float(a["altitude_m"]))  # type: ignore[arg-type]
-        return cmd_plan_levels(args, None, points=_checked_points, levels=single)
+        within = timed.check_intent_options(args)
+        return cmd_plan_levels(args, None, points=_checked_points, levels=single, schedule=schedule,
+                               depart_within_s=within)  # fmt: skip
     sky = _OpenSky(a["projection"], tuple(a["extent"]), a["radius_m"])  # type: ignore[arg-type]
     names, texts, pts = _points(sky, args)
     _refuse_repeated_points(names, texts, pts)

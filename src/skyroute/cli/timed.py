@@ -20,6 +20,7 @@ __all__ = [
     "add_schedule_options",
     "buffers_from_args",
     "check_intent_options",
+    "checked_level_flight",
     "deconflicted_checked",
     "deconflicted_route",
     "intent_airspace",
@@ -285,3 +286,52 @@ def intent_airspace(args: argparse.Namespace, city: Any, live: Any, schedule: An
         min_cell_m=args.min_cell or d["min_cell"], bound=args.bound or d["bound"],
         repulsion=args.repulsion or d["repulsion"],
     )  # fmt: skip
+
+
+def checked_level_flight(
+    args: argparse.Namespace,
+    planner: Any,
+    index: Any,
+    pts: list[Any],
+    names: list[str],
+    schedule: Any,
+    *,
+    smooth: bool,
+    refine: bool,
+    tail: dict[str, Any],
+    depart_within_s: float,
+) -> Any:
+    """A 3D route through the one checked-route step, timed; with ``index``, deconflicted first.
+
+    Without intents: :func:`~skyroute.route.checked.checked_level_route`. With them:
+    :func:`~skyroute.airspace.level_deconflict.deconflict_levels`, then
+    :func:`~skyroute.route.checked.check_level_route` against the airspace without intents, then
+    the written route's own volumes checked against the intents once more.
+    """
+    from skyroute.route.checked import check_level_route, checked_level_route
+
+    if index is None:
+        return checked_level_route(
+            planner, pts[0], pts[-1], names=names, smooth=smooth, refine=refine, what="route", tail=tail,
+            schedule=schedule,
+        )  # fmt: skip
+    from skyroute.airspace.level_deconflict import deconflict_levels
+
+    out = sys.stderr if args.output == "-" else sys.stdout
+    say = None if args.quiet else (lambda msg: print(msg, file=out))
+    try:
+        found = deconflict_levels(
+            planner, pts[0], pts[-1], index, schedule, priority=args.priority, depart_within_s=depart_within_s,
+            buffers=buffers_from_args(args), smooth=smooth, refine=refine, progress=say,
+        )  # fmt: skip
+    except InvalidInputError as exc:
+        if exc.point_index is not None:
+            exc.point = names[exc.point_index]
+        raise
+    extra = schedule_tail(found, index, args)
+    checked = check_level_route(
+        found.route, planner.airspace, names=names, what="route", tail={**tail, **extra},
+        schedule=found.timed.schedule,
+    )  # fmt: skip
+    verify_deconflicted(checked, index, args)
+    return checked

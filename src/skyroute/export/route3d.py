@@ -17,6 +17,9 @@ kml       ``lon,lat,alt`` per coordinate                        ``relativeToGrou
 gpx       ``<ele>`` = ``ground.amsl_m + altitude`` (needs it);  ``<ele>`` above sea level;
           ``skyroute:altitude_above_takeoff_m`` per point       extension above take-off
 ========  ====================================================  ============================
+
+A timed route (``properties["times"]``, one ETA per waypoint) keeps its times in the GeoJSON
+and KML properties and writes them as GPX ``<time>``; the ``.plan`` mission has no times.
 """
 
 from __future__ import annotations
@@ -190,6 +193,11 @@ def route3d_kml(
     placemark = ET.SubElement(document, "Placemark")
     ET.SubElement(placemark, "name").text = name
     ET.SubElement(placemark, "description").text = _summary(props, "\n")
+    depart, arrive = props.get("depart"), props.get("arrive")
+    if isinstance(depart, str) and isinstance(arrive, str):  # a timed route: KML 2.2 TimeSpan
+        span = ET.SubElement(placemark, "TimeSpan")  # after <description>, before <ExtendedData>
+        ET.SubElement(span, "begin").text = depart
+        ET.SubElement(span, "end").text = arrive
     extended = ET.SubElement(placemark, "ExtendedData")
     for key, value in props.items():
         data = ET.SubElement(extended, "Data", {"name": key})
@@ -210,22 +218,32 @@ def route3d_gpx(
     name: str = _DEFAULT_NAME,
     ground: Ground | None = None,
 ) -> str:
-    """A GPX 1.1 ``<rte>`` of the 3D route: ``<ele>`` above sea level per point with ``ground.amsl_m``."""
+    """A GPX 1.1 ``<rte>`` of the 3D route: ``<ele>`` above sea level per point with ``ground.amsl_m``.
+
+    A timed route's ``properties["times"]`` (one RFC 3339 ETA per waypoint, ground points
+    included: :func:`skyroute.route.checked.schedule_properties`) becomes each point's ``<time>``.
+    """
     lonlat, alt, props = _check(waypoints_lonlat, altitudes_m, properties, context="cannot build GPX route")
     g = _ground(ground, "cannot build GPX route")
     root = ET.Element(
         "gpx", {"version": "1.1", "creator": "skyroute", "xmlns": _GPX_NS, "xmlns:skyroute": SKYROUTE_GPX_NS}
     )
+    times = props.get("times")
+    if not (isinstance(times, list) and len(times) == len(lonlat)):
+        times = None  # a timed route: one RFC 3339 ETA per waypoint, written as each point's <time>
     rte = ET.SubElement(root, "rte")
     ET.SubElement(rte, "name").text = name
-    ET.SubElement(rte, "desc").text = _summary({k: v for k, v in props.items() if k != "altitudes_m"}, "; ")
+    hidden = ("altitudes_m", "times") if times is not None else ("altitudes_m",)
+    ET.SubElement(rte, "desc").text = _summary({k: v for k, v in props.items() if k not in hidden}, "; ")
     if g.amsl_m is not None:
         ext = ET.SubElement(rte, "extensions")
         ET.SubElement(ext, "skyroute:ground_amsl_m").text = _fmt(g.amsl_m)
-    for (lon, lat), a in zip(lonlat, alt, strict=True):
+    for i, ((lon, lat), a) in enumerate(zip(lonlat, alt, strict=True)):
         point = ET.SubElement(rte, "rtept", {"lat": _fmt(lat), "lon": _fmt(-180.0 if lon == 180.0 else lon)})
         if g.amsl_m is not None:
             ET.SubElement(point, "ele").text = _fmt(g.amsl_m + float(a))
+        if times is not None:  # GPX 1.1 wptType order: ele, time, ..., extensions
+            ET.SubElement(point, "time").text = str(times[i])
         pext = ET.SubElement(point, "extensions")
         ET.SubElement(pext, "skyroute:altitude_above_takeoff_m").text = _fmt(float(a))
     return _xml(root)

@@ -67,6 +67,11 @@ class LevelAirspace:
         The map's clearance [m], horizontal and vertical.
     at
         The planned time the zones were evaluated at (UTC), or None without zones.
+    zones, ground, authorisations, repulsion
+        What :func:`level_airspace` was given (the zones, the ground elevation, the operator's
+        authorisations, the zones' repulsion ``A`` [m^2]): the same airspace with more zones (for
+        example others' operational intents made obstacles) is cut from them again. A saved level
+        build has none of them (its zones are baked into its fields).
     """
 
     city: CityMap
@@ -77,6 +82,10 @@ class LevelAirspace:
     solids: Solids
     clearance_m: float
     at: dt.datetime | None = None
+    zones: tuple[Zone, ...] = ()
+    ground: Ground | None = None
+    authorisations: tuple[str, ...] = ()
+    repulsion: Any = 20.0
 
     def __post_init__(self) -> None:
         n = len(self.levels)
@@ -239,5 +248,6 @@ def level_airspace(
         masks.append(mask)
     return LevelAirspace(
         city=city, levels=stack, fields=tuple(fields), blocking=tuple(masks),
-        zones_applied=tuple(applied), solids=solids, clearance_m=c, at=when,
+        zones_applied=tuple(applied), solids=solids, clearance_m=c, at=when, zones=tuple(zones),
+        ground=ground, authorisations=tuple(authorisations), repulsion=repulsion,
     )  # fmt: skip

@@ -45,6 +45,7 @@ from skyroute.route.verify import RouteVerification, verify_route
 __all__ = [
     "LONLAT_DECIMALS",
     "CheckedRoute",
+    "check_level_route",
     "check_waypoints",
     "checked_level_route",
     "checked_route",
@@ -136,18 +137,21 @@ def metric_properties(metrics: RouteMetrics) -> dict[str, Any]:
     }
 
 
-def schedule_properties(timed: TimedRoute) -> dict[str, Any]:
+def schedule_properties(timed: TimedRoute, *, ground_points: bool = False) -> dict[str, Any]:
     """The schedule every timed route output carries (times RFC 3339, UTC, to the millisecond).
 
     ``depart`` is the take-off from the ground at the first waypoint and ``arrive`` the
-    touch-down at the last one; ``times`` holds one ETA per written (cruise) waypoint, the
-    first after the climb and the last before the descent; ``duration_s`` [s] is take-off to
-    touch-down; ``speed_m_s``, ``climb_m_s``, ``descent_m_s`` are the schedule's speeds [m/s].
-    A flight at altitude 0 has no vertical legs: ``times[0]`` is ``depart``, ``times[-1]`` ``arrive``.
+    touch-down at the last one; ``times`` holds one ETA per written waypoint: for a route at one
+    altitude (whose written waypoints are the cruise ones) the first after the climb and the last
+    before the descent; with ``ground_points`` (a 3D route over flight levels, whose written
+    waypoints start and end on the ground) one per timed waypoint, ``times[0]`` = ``depart``.
+    ``duration_s`` [s] is take-off to touch-down; ``speed_m_s``, ``climb_m_s``, ``descent_m_s``
+    are the schedule's speeds [m/s]. A flight at altitude 0 has no vertical legs: ``times[0]`` is
+    ``depart``, ``times[-1]`` ``arrive``.
     """
     times = [format_time(t) for t in timed.times]
     vertical = len(timed.waypoints) >= 2 and timed.waypoints[0, 2] == 0 and timed.waypoints[1, 2] > 0
-    cruise = times[1:-1] if vertical else times
+    cruise = times[1:-1] if vertical and not ground_points else times
     s = timed.schedule
     return {
         "depart": times[0],
@@ -368,19 +372,24 @@ def checked_level_route(
     what: str = "the planned route",
     head: Mapping[str, Any] | None = None,
     tail: Tail | None = None,
+    schedule: Schedule | None = None,
 ) -> CheckedRoute:
     """The checked-route step of a 3D route over flight levels (issue 24).
 
     Plan with a :class:`~skyroute.route.level_planner.LevelPlanner` from the ground at ``start`` to
-    the ground at ``goal`` ((x, y) [m]), round the (lon, lat) to the written precision and project
-    them back (altitudes kept), verify them exactly in 3D
+    the ground at ``goal`` ((x, y) [m]), then :func:`check_level_route`: round the (lon, lat) to
+    the written precision and project them back (altitudes kept), verify them exactly in 3D
     (:func:`~skyroute.route.verify3d.verify_route_3d`: footprints extruded to their height plus
     the clearance, zones as their bands, the map's area), measure them
     (:func:`~skyroute.route.verify3d.evaluate_route_3d`) and describe them. The result's
     ``waypoints_m`` are (K, 3) (x, y, altitude above ground) [m], ``route`` the
     :class:`~skyroute.route.route3d.Route3D` as verified, ``metrics`` a
     :class:`~skyroute.route.verify3d.RouteMetrics3D`; its properties carry ``length_m``
-    (horizontal), ``climb_m``, ``descent_m``, ``objective``, ``levels_m`` and the risk.
+    (horizontal), ``climb_m``, ``descent_m``, ``objective``, ``levels_m`` and the risk. Given a
+    :class:`~skyroute.route.schedule.Schedule`, the checked waypoints are timed (cruise speed on
+    the horizontal legs, climb and descent rates on the vertical ones: take-off, level changes,
+    landing) and the properties carry :func:`schedule_properties` (one time per written waypoint,
+    the ground points included).
 
     Raises
     ------
@@ -390,8 +399,6 @@ def checked_level_route(
     UnsafeRouteError
         When the rounded route fails the exact 3D check (never returned).
     """
-    from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
-
     labels = _names(names, 2)
     try:
         route = planner.plan(start, goal, smooth=smooth, refine=refine)
@@ -402,8 +409,33 @@ def checked_level_route(
     except NoRouteError as exc:
         exc.from_point, exc.to_point = labels[0], labels[1]
         raise
-    air = planner.airspace
-    geo = air.city if getattr(air.city, "projection", None) is not None else None
+    return check_level_route(
+        route, planner.airspace, names=labels, decimals=decimals, what=what, head=head, tail=tail,
+        schedule=schedule,
+    )  # fmt: skip
+
+
+def check_level_route(
+    route: Any,
+    airspace: Any,
+    *,
+    names: Sequence[str] = ("from", "to"),
+    decimals: int | None = LONLAT_DECIMALS,
+    what: str = "the planned route",
+    head: Mapping[str, Any] | None = None,
+    tail: Tail | None = None,
+    schedule: Schedule | None = None,
+) -> CheckedRoute:
+    """The checked-route step after planning a 3D route: round, verify in 3D, measure, time, describe.
+
+    ``route`` is a :class:`~skyroute.route.route3d.Route3D` over ``airspace`` (a
+    :class:`~skyroute.map.level_airspace.LevelAirspace`: what it is verified and measured
+    against, whatever the route was planned around); the other parameters are those of
+    :func:`checked_level_route`.
+    """
+    from skyroute.route.verify3d import evaluate_route_3d, verify_route_3d
+
+    geo = airspace.city if getattr(airspace.city, "projection", None) is not None else None
     way = np.asarray(route.waypoints, dtype=np.float64)
     lonlat = None
     if geo is not None:
@@ -411,15 +443,18 @@ def checked_level_route(
         if decimals is not None:
             lonlat = np.round(lonlat, decimals)
             way = np.column_stack([np.asarray(geo.to_local(lonlat), dtype=np.float64), way[:, 2]])
-    report = verify_route_3d(way, air)
+    report = verify_route_3d(way, airspace)
     report.raise_for_violations(what=what, to_lonlat=None if geo is None else geo.to_lonlat)
     checked_route3d = dataclasses.replace(route, waypoints=way)
-    metrics = evaluate_route_3d(checked_route3d, air)
+    metrics = evaluate_route_3d(checked_route3d, airspace)
+    timed = None if schedule is None else TimedRoute.of(way, schedule)
     checked = CheckedRoute(
         route=checked_route3d, waypoints_m=way, waypoints_lonlat=lonlat, report=report,  # type: ignore[arg-type]
-        metrics=metrics, properties={}, names=tuple(labels),  # type: ignore[arg-type]
+        metrics=metrics, properties={}, names=tuple(names), timed=timed,  # type: ignore[arg-type]
     )  # fmt: skip
     props = {**(head or {}), **metrics.properties(), "search_cost": round(route.cost, 3)}
+    if timed is not None:
+        props.update(schedule_properties(timed, ground_points=True))
     if tail is not None:
         props.update(tail(checked) if callable(tail) else tail)
     return dataclasses.replace(checked, properties=props)
