@@ -150,12 +150,14 @@ def section_queries(args: argparse.Namespace) -> None:
     objs = random_intents(rng, 1000)
     index = IntentIndex(read_intents(objs), PROJ, ground_wgs84_m=0.0)
     pairs = free_pairs(live, rng, args.queries, 300.0, 1500.0)
-    plain, deconf, strategies = [], [], {}
-    for a, b in pairs:
-        t = time.perf_counter()
+    live.plan(*pairs[0])  # the kernels compiled (or loaded from the cache) before timing
+    plain, deconf, plain_cpu, deconf_cpu, strategies = [], [], [], [], {}
+    for a, b in pairs:  # side by side: each query unconstrained, then deconflicted
+        t, c = time.perf_counter(), time.process_time()
         live.plan(a, b)
         plain.append(time.perf_counter() - t)
-        t = time.perf_counter()
+        plain_cpu.append(time.process_time() - c)
+        t, c = time.perf_counter(), time.process_time()
         try:
             d = deconflict(live, a, b, index, Schedule(T0 + dt.timedelta(seconds=float(rng.uniform(0, 3000)))),
                            altitude_m=ALT, depart_within_s=1800)  # fmt: skip
@@ -163,9 +165,12 @@ def section_queries(args: argparse.Namespace) -> None:
         except ConflictError:
             strategies["refused"] = strategies.get("refused", 0) + 1
         deconf.append(time.perf_counter() - t)
+        deconf_cpu.append(time.process_time() - c)
     mp, md = statistics.median(plain), statistics.median(deconf)
+    cp, cd = statistics.median(plain_cpu), statistics.median(deconf_cpu)
     print(f"[queries] {len(pairs)} random queries (300-1500 m) against 1000 intents: unconstrained median "
-          f"{mp * 1e3:.1f} ms, deconflicted median {md * 1e3:.1f} ms ({md / mp:.2f}x); p90 deconflicted "
+          f"{mp * 1e3:.1f} ms, deconflicted median {md * 1e3:.1f} ms ({md / mp:.2f}x); process CPU time "
+          f"median {cp * 1e3:.1f} ms vs {cd * 1e3:.1f} ms ({cd / cp:.2f}x); p90 deconflicted "
           f"{np.percentile(deconf, 90) * 1e3:.1f} ms; outcomes {strategies}")
 
 

@@ -247,19 +247,47 @@ class IntentIndex:
             shapely.distance(shape, self.shapes[volume]) <= _PRECISION_M
         )
 
+    def pairs(self, own: OwnVolumes, *, priority: int = 0) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Every (own volume, intent volume) pair in conflict, for intents of priority >= ``priority``.
+
+        One vectorised pass: the STR-tree query of all own outlines at once, the altitude, time and
+        priority intervals filtered as arrays, then the exact outline test on what is left.
+        Returns ``(k, v)``: own volume indices and intent volume indices, sorted by ``k`` then ``v``.
+        """
+        empty = np.zeros(0, dtype=np.int64)
+        if self._tree is None or not len(own):
+            return empty, empty
+        k, v = (a.astype(np.int64) for a in self._tree.query(own.shapes))
+        if len(k):
+            alt, tim = self.altitude_m[v], self.intents.time_s[v]
+            keep = (
+                (alt[:, 0] <= own.altitude_m[k, 1]) & (alt[:, 1] >= own.altitude_m[k, 0])
+                & (tim[:, 0] <= own.time_s[k, 1]) & (tim[:, 1] >= own.time_s[k, 0])
+                & (self.priority[v] >= priority)
+            )  # fmt: skip
+            k, v = k[keep], v[keep]
+        if not len(k):
+            return empty, empty
+        shapes = own.shapes[k]
+        hit = np.zeros(len(k), dtype=bool)
+        circle = self._circle[v]
+        if circle.any():
+            d = shapely.distance(shapes[circle], shapely.points(self._centers[v[circle]]))
+            hit[circle] = d <= self._radius[v[circle]] + _PRECISION_M
+        poly = ~circle
+        if poly.any():
+            a, b = shapes[poly], self.shapes[v[poly]]
+            hit[poly] = shapely.intersects(a, b) | (shapely.distance(a, b) <= _PRECISION_M)
+        k, v = k[hit], v[hit]
+        order = np.lexsort((v, k))
+        return k[order], v[order]
+
     def conflicts(self, own: OwnVolumes, *, priority: int = 0, first_only: bool = False) -> list[Conflict]:
         """Every (other volume, own leg) pair in conflict, for intents of priority >= ``priority``."""
-        out: list[Conflict] = []
-        for k in range(len(own)):
-            shape = own.shapes[k]
-            cand = self.candidates(shapely.bounds(shape), own.altitude_m[k], own.time_s[k], min_priority=priority)
-            for v in cand:
-                if not self.meets(int(v), shape):
-                    continue
-                out.append(self._conflict(int(v), k, own))
-                if first_only:
-                    return out
-        return out
+        k, v = self.pairs(own, priority=priority)
+        if first_only:
+            k, v = k[:1], v[:1]
+        return [self._conflict(int(b), int(a), own) for a, b in zip(k, v, strict=True)]
 
     def _conflict(self, v: int, k: int, own: OwnVolumes) -> Conflict:
         it = self.intents.intents[int(self.intents.volume_intent[v])]

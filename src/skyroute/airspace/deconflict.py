@@ -18,12 +18,20 @@ higher priority, in space *and* time. :func:`deconflict` plans A -> B, times it
   delayed, and (when that still conflicts) the detour at that departure.
 
 Candidates are compared by ``J + delay_cost * delay`` where ``J = length + w * cumulative risk``
-is the route's objective on the map's field (intents excluded, so routes compare like for like)
+(:func:`~skyroute.route.refine.route_objective`, samples 4 m apart) is the route's objective on the map's field (intents excluded, so routes compare like for like)
 and waiting costs what flying would over the same time (``delay_cost`` = cruise speed, metres of
 objective per second). When no candidate is free: :class:`ConflictError` names the intents, when
 and where they block.
 
 Every accepted route is checked again, independently of the planner, by the index's exact test.
+
+What a query costs beyond the unconstrained plan (issue 25's target: at most 3x): the conflict
+test is one vectorised pass over the 4D index (:meth:`~skyroute.airspace.conflict.IntentIndex.pairs`);
+only volumes the flight meets in space *and* time become obstacles, added to the live airspace
+incrementally inside one :meth:`~skyroute.airspace.live.LiveAirspace.trial`; the rounds that add
+obstacles plan without refinement and only the conflict-free route is refined (then checked
+again); objectives are computed only when two candidates must be compared.
+
 Coordinates: the map's local metres; times UTC.
 """
 
@@ -43,7 +51,7 @@ from skyroute.airspace.conflict import Buffers, Conflict, IntentIndex, OwnVolume
 from skyroute.airspace.live import LiveAirspace
 from skyroute.common.validate import is_finite_number
 from skyroute.map.geozone import VerticalLimit, Volume, Zone
-from skyroute.route.metrics import evaluate_route
+from skyroute.route.refine import route_objective
 from skyroute.route.route import Route
 from skyroute.route.route3d import Route3D
 from skyroute.route.schedule import Schedule, TimedRoute, format_time
@@ -55,6 +63,8 @@ log = logging.getLogger(__name__)
 _GROW_M = 0.5
 """Extra margin [m] around an intent volume made an obstacle (on top of the flight's buffer)."""
 ZONE_PREFIX = "intent:"
+_OBJECTIVE_SAMPLE_M = 4.0
+"""Samples at most this far apart [m] when candidates' objectives are compared (a ranking, not a metric)."""
 
 
 class ConflictError(NoRouteError):
@@ -109,11 +119,6 @@ class Deconfliction:
     conflicts_seen: tuple[Conflict, ...] = field(default=())
 
 
-def _objective(way: ArrayLike, live: LiveAirspace, risk_weight: float) -> float:
-    m = evaluate_route(way, live.city.field)
-    return float(m.length_m + risk_weight * m.cumulative_risk)
-
-
 def intent_obstacle(index: IntentIndex, v: int, buffers: Buffers) -> Zone:
     """Intent volume ``v`` grown by the flight's buffers, as a PROHIBITED zone (permanent: it is
     only ever added while the flight would meet it).
@@ -158,33 +163,90 @@ class _Search:
         tr = TimedRoute.of(route.waypoints, self.schedule.delayed(delay_s), altitude_m=self.altitude_m)
         return tr, own_volumes(tr, self.buffers)
 
-    def plan(self) -> Route:
+    def plan(self, *, refine: bool | None = None) -> Route:
         self.rounds += 1
-        return self.live.plan(self.start, self.goal, **self.plan_options)
+        options = self.plan_options if refine is None else {**self.plan_options, "refine": refine}
+        return self.live.plan(self.start, self.goal, **options)
 
-    def detour(self, delay_s: float, first: Route | None) -> tuple[Route, list[str], list[Conflict]] | None:
-        """Plan around every volume met in time, repeatedly; None when no route remains."""
-        added: list[str] = []
-        seen: list[Conflict] = []
+    def free(self, route: Route, delay_s: float) -> bool:
+        """Whether ``route``, departing ``delay_s`` late, meets no intent volume that counts."""
+        return not len(self.index.pairs(self.timed(route, delay_s)[1], priority=self.priority)[0])
+
+    def detour(
+        self, delay_s: float, first: Route | None, *, preset: Sequence[int] = (), final: bool = False
+    ) -> tuple[Route, list[int]] | None:
+        """Plan around every volume met in time, repeatedly; None when no route remains.
+
+        Every round plans without refinement (the search and smoothing only). ``preset`` intent
+        volumes are obstacles from the start. With ``final`` the first conflict-free route is
+        planned once more with refinement (when the caller's options refine) and checked again
+        like every round. Returns the route and the volumes made obstacles.
+        """
+        added: list[int] = []
         with self.live.trial():  # the obstacles go again on leaving
             try:
-                route = first if first is not None else self.plan()
-                for _ in range(self.max_rounds):
+                if preset:
+                    self.live.add_many(intent_obstacle(self.index, v, self.buffers) for v in preset)
+                    added += list(preset)
+                if first is not None:
+                    route = first
+                else:
+                    route = self.plan() if final else self.plan(refine=False)
+                obstacle_rounds = 0
+                while True:
                     _, own = self.timed(route, delay_s)
-                    found = self.index.conflicts(own, priority=self.priority)
-                    if not found:
-                        return route, added, seen
-                    seen += found
-                    new = sorted({c.volume for c in found} - {int(z.rsplit("#", 1)[1]) for z in added})
-                    if not new:  # met again although it is an obstacle: take-off or landing inside it
-                        return None
-                    added += self.live.add_many(intent_obstacle(self.index, v, self.buffers) for v in new)
-                    route = self.plan()
-                return None
+                    _, found = self.index.pairs(own, priority=self.priority)
+                    if not len(found):
+                        if not final or route.refined or not self.refines:
+                            return route, added
+                        route = self.plan()  # the final one, refined; checked on the next pass
+                        continue
+                    new = sorted(set(found.tolist()) - set(added))
+                    if not new or obstacle_rounds >= self.max_rounds:
+                        return None  # met again although it is an obstacle: take-off or landing inside it
+                    self.live.add_many(intent_obstacle(self.index, v, self.buffers) for v in new)
+                    added += new
+                    obstacle_rounds += 1
+                    route = self.plan(refine=False)
             except (NoRouteError, InvalidInputError):
                 # the base route was planned from the same points, so this is the obstacles' doing:
                 # no free path, or an end point inside an intent volume made an obstacle
                 return None
+
+    def finish(self, c: _Candidate) -> _Candidate | None:
+        """The candidate as delivered: planned with refinement (when the options refine), checked.
+
+        A refined route may meet a volume its unrefined plan missed: then it detours at the same
+        departure (``"detour"`` or ``"delay+detour"``). None when that fails.
+        """
+        if not self.refines:
+            return c
+        if not c.volumes:
+            route = self.plan()
+            if self.free(route, c.delay_s):
+                return _Candidate(route, c.delay_s, c.strategy, ())
+            hit = self.detour(c.delay_s, route, final=True)
+            strategy = "delay+detour" if c.delay_s else "detour"
+        else:
+            hit = self.detour(c.delay_s, None, preset=c.volumes, final=True)
+            strategy = c.strategy
+        return None if hit is None else _Candidate(hit[0], c.delay_s, strategy, tuple(hit[1]))
+
+    @property
+    def refines(self) -> bool:
+        """Whether a plan with the caller's options refines (so an unrefined plan is not final)."""
+        option = self.plan_options.get("refine")
+        if option is not None:
+            return bool(option)
+        return bool(self.plan_options.get("smooth", True)) and bool(getattr(self.live.planner(), "refine", False))
+
+
+@dataclass(frozen=True, eq=False)
+class _Candidate:
+    route: Route
+    delay_s: float
+    strategy: str
+    volumes: tuple[int, ...]  # intent volumes made obstacles
 
 
 def deconflict(
@@ -251,57 +313,63 @@ def deconflict(
         live, index, start, goal, schedule, float(altitude_m), priority, buffers, float(risk_weight),
         dict(plan_options or {}), int(max_rounds),
     )  # fmt: skip
-    base = s.plan()  # NoRouteError here: no route even without intents
+    # every candidate is planned without refinement and compared like for like; only the one
+    # delivered is refined (and checked again): refinement is most of a query's time
+    base = s.plan(refine=False)  # NoRouteError here: no route even without intents
     delay_cost = schedule.speed_m_s
-    candidates: list[tuple[float, float, str, Route, tuple[str, ...]]] = []
-    best_conflicts: list[Conflict] = []
+    candidates: list[_Candidate] = []
+    objectives: dict[int, float] = {}
 
-    def offer(route: Route, delay: float, strategy: str, avoided: Sequence[str]) -> None:
-        j = _objective(route.waypoints, live, s.risk_weight)
-        candidates.append((j + delay_cost * delay, delay, strategy, route, tuple(avoided)))
+    def score(c: _Candidate) -> float:  # J on the map's field (each route's once) + waiting
+        if id(c.route) not in objectives:
+            objectives[id(c.route)] = route_objective(
+                c.route.waypoints, live.city.field, risk_weight=s.risk_weight, sample_m=_OBJECTIVE_SAMPLE_M
+            )
+        return objectives[id(c.route)] + delay_cost * c.delay_s
 
     _, own = s.timed(base, 0.0)
-    first = index.conflicts(own, priority=priority)
-    if not first:
-        offer(base, 0.0, "none", ())
+    _, first = index.pairs(own, priority=priority)
+    if not len(first):
+        candidates.append(_Candidate(base, 0.0, "none", ()))
     else:
-        best_conflicts = first
-        say(f"{len({c.intent_id for c in first})} intents conflict: trying a detour")
+        say(f"{len({int(index.intents.volume_intent[v]) for v in first})} intents conflict: trying a detour")
         hit = s.detour(0.0, base)
         if hit is not None:
-            offer(hit[0], 0.0, "detour", _ids(hit[1]))
-        j_base = _objective(base.waypoints, live, s.risk_weight)
-        best_score = min((c[0] for c in candidates), default=math.inf)
-        delays = np.arange(step_s, depart_within_s + 1e-9, step_s)
+            candidates.append(_Candidate(hit[0], 0.0, "detour", tuple(hit[1])))
+        delays = [float(d) for d in np.arange(step_s, depart_within_s + 1e-9, step_s)]
+        best = min((score(c) for c in candidates), default=math.inf)
         for d in delays:
-            d = float(d)
-            if j_base + delay_cost * d >= best_score:
+            waiting = _Candidate(base, d, "delay", ())
+            if candidates and score(waiting) >= best:
                 break  # no later departure can beat what we have
-            _, own = s.timed(base, d)
-            if not index.conflicts(own, priority=priority, first_only=True):
-                offer(base, d, "delay", ())
+            if s.free(base, d):
+                candidates.append(waiting)
                 break
-        best_score = min((c[0] for c in candidates), default=math.inf)
         if not candidates:
             say("no detour at the requested time: trying later departures with detours")
             for d in delays:
-                d = float(d)
-                if j_base + delay_cost * d >= best_score:
-                    break
-                hit = s.detour(d, None)
+                hit = s.detour(d, base)
                 if hit is not None:
-                    offer(hit[0], d, "delay+detour", _ids(hit[1]))
+                    candidates.append(_Candidate(hit[0], d, "delay+detour", tuple(hit[1])))
                     break
-    if not candidates:
+    chosen = None
+    for c in sorted(candidates, key=lambda c: (score(c), c.delay_s)):
+        chosen = s.finish(c)
+        if chosen is not None:
+            break
+    best_conflicts = index.conflicts(own, priority=priority) if len(first) else []
+    if chosen is None:
         raise no_way_out(best_conflicts, priority=priority, depart_within_s=depart_within_s)
-    score, delay, strategy, route, avoided = min(candidates, key=lambda c: (c[0], c[1]))
+    route, delay, strategy = chosen.route, chosen.delay_s, chosen.strategy
+    avoided = tuple(sorted({index.intents.intents[int(index.intents.volume_intent[v])].id for v in chosen.volumes}))
+    objective = score(_Candidate(route, 0.0, strategy, ()))
     timed, own = s.timed(route, delay)
     left = index.conflicts(own, priority=priority)
     if left:  # never expected: the detour loop stops only when nothing conflicts
         raise ConflictError(f"internal check: the chosen route still meets {left[0].describe()}", conflicts=left)
     log.info(
         "deconflicted by %s: departs %s (delay %.0f s), J %.1f, %d planning rounds",
-        strategy, format_time(timed.schedule.depart), delay, score - delay_cost * delay, s.rounds,
+        strategy, format_time(timed.schedule.depart), delay, objective, s.rounds,
     )  # fmt: skip
     return Deconfliction(
         route=route,
@@ -310,8 +378,8 @@ def deconflict(
         delay_s=delay,
         strategy=strategy,
         avoided=avoided,
-        objective=score - delay_cost * delay,
-        score=score,
+        objective=objective,
+        score=objective + delay_cost * delay,
         rounds=s.rounds,
         conflicts_seen=tuple(best_conflicts),
     )
@@ -328,7 +396,3 @@ def no_way_out(conflicts: Sequence[Conflict], *, priority: int, depart_within_s:
         + (f" (and {len(conflicts) - 3} more conflicts)" if len(conflicts) > 3 else ""),
         conflicts=conflicts,
     )
-
-
-def _ids(zone_ids: Sequence[str]) -> tuple[str, ...]:
-    return tuple(sorted({z[len(ZONE_PREFIX):].rsplit("#", 1)[0] for z in zone_ids}))

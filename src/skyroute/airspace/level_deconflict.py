@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from skyroute._errors import InvalidInputError, NoRouteError
-from skyroute.airspace.conflict import Buffers, Conflict, IntentIndex, OwnVolumes, own_volumes
+from skyroute.airspace.conflict import Buffers, IntentIndex, OwnVolumes, own_volumes
 from skyroute.airspace.deconflict import ZONE_PREFIX, ConflictError, Deconfliction, intent_obstacle, no_way_out
 from skyroute.common.validate import is_finite_number
 from skyroute.decomposition.open_sky import one_cell_decomposition
@@ -148,8 +148,9 @@ class _Search:
         tr = TimedRoute.of(route.waypoints, self.schedule.delayed(delay_s))
         return tr, own_volumes(tr, self.buffers)
 
-    def conflicts(self, route: Route3D, delay_s: float, *, first_only: bool = False) -> list[Conflict]:
-        return self.index.conflicts(self.timed(route, delay_s)[1], priority=self.priority, first_only=first_only)
+    def conflicts(self, route: Route3D, delay_s: float) -> list[int]:
+        """The intent volumes the route's own volumes meet, departing ``delay_s`` late."""
+        return sorted(set(self.index.pairs(self.timed(route, delay_s)[1], priority=self.priority)[1].tolist()))
 
     def plan(self, planner: LevelPlanner) -> Route3D:
         self.rounds += 1
@@ -171,18 +172,16 @@ class _Search:
                 continue  # that level cannot be reached at an end, or has no route
         return out
 
-    def detour(self, delay_s: float, first: Route3D | None) -> tuple[Route3D, list[str], list[Conflict]] | None:
+    def detour(self, delay_s: float, first: Route3D | None) -> tuple[Route3D, list[str]] | None:
         """Plan around every volume met in time, repeatedly; None when no route remains."""
         added: dict[int, Zone] = {}
-        seen: list[Conflict] = []
         try:
             route = first if first is not None else self.plan(self.planners.base)
-            for _ in range(self.max_rounds):
+            for _ in range(self.max_rounds + 1):
                 found = self.conflicts(route, delay_s)
                 if not found:
-                    return route, [z.identifier for z in added.values()], seen
-                seen += found
-                new = sorted({c.volume for c in found} - set(added))
+                    return route, [z.identifier for z in added.values()]
+                new = sorted(set(found) - set(added))
                 if not new:  # met again although it is an obstacle: take-off or landing inside it
                     return None
                 for v in new:
@@ -269,9 +268,10 @@ def deconflict_levels(
     if not first:
         offer(base, 0.0, "none", ())
     else:
-        say(f"{len({c.intent_id for c in first})} intents conflict: trying other levels and a detour")
+        say(f"{len({int(index.intents.volume_intent[v]) for v in first})} intents conflict: trying other "
+            "levels and a detour")  # fmt: skip
         for r in s.levels(base):
-            if not s.conflicts(r, 0.0, first_only=True):
+            if not s.conflicts(r, 0.0):
                 offer(r, 0.0, "level", ())
         hit = s.detour(0.0, base)
         if hit is not None:
@@ -282,18 +282,19 @@ def deconflict_levels(
         for d in delays:
             if j_base + delay_cost * d >= best:
                 break  # no later departure can beat what we have
-            if not s.conflicts(base, d, first_only=True):
+            if not s.conflicts(base, d):
                 best = min(best, offer(base, d, "delay", ()))
                 break
         if not candidates:
             say("no way out at the requested time: trying later departures with detours")
             for d in delays:
-                hit = s.detour(d, None)
+                hit = s.detour(d, base)
                 if hit is not None:
                     offer(hit[0], d, "delay+detour", _ids(hit[1]))
                     break
+    seen = index.conflicts(s.timed(base, 0.0)[1], priority=priority) if first else []
     if not candidates:
-        raise no_way_out(first, priority=priority, depart_within_s=depart_within_s)
+        raise no_way_out(seen, priority=priority, depart_within_s=depart_within_s)
     score, delay, strategy, route, avoided = min(candidates, key=lambda c: (c[0], c[1]))
     timed, own = s.timed(route, delay)
     left = index.conflicts(own, priority=priority)
@@ -305,7 +306,7 @@ def deconflict_levels(
     )  # fmt: skip
     return Deconfliction(
         route=route, timed=timed, volumes=own, delay_s=delay, strategy=strategy, avoided=avoided,
-        objective=score - delay_cost * delay, score=score, rounds=s.rounds, conflicts_seen=tuple(first),
+        objective=score - delay_cost * delay, score=score, rounds=s.rounds, conflicts_seen=tuple(seen),
     )  # fmt: skip
 
 
