@@ -37,9 +37,12 @@ Coordinates: the map's local metres; times UTC.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
+import time
 from collections.abc import Callable, Sequence
+from typing import Any
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,7 +54,7 @@ from skyroute.airspace.conflict import Buffers, Conflict, IntentIndex, OwnVolume
 from skyroute.airspace.live import LiveAirspace
 from skyroute.common.validate import is_finite_number
 from skyroute.map.geozone import VerticalLimit, Volume, Zone
-from skyroute.route.refine import route_objective
+from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path, route_objective
 from skyroute.route.route import Route
 from skyroute.route.route3d import Route3D
 from skyroute.route.schedule import Schedule, TimedRoute, format_time
@@ -158,6 +161,9 @@ class _Search:
     plan_options: dict
     max_rounds: int
     rounds: int = 0
+    objectives: dict[int, float] = field(default_factory=dict)
+    start_field: Any = None  # the live field when the search starts (what refinement evaluates)
+    refine_options: RefineOptions | None = None
 
     def timed(self, route: Route, delay_s: float) -> tuple[TimedRoute, OwnVolumes]:
         tr = TimedRoute.of(route.waypoints, self.schedule.delayed(delay_s), altitude_m=self.altitude_m)
@@ -168,39 +174,71 @@ class _Search:
         options = self.plan_options if refine is None else {**self.plan_options, "refine": refine}
         return self.live.plan(self.start, self.goal, **options)
 
-    def free(self, route: Route, delay_s: float) -> bool:
-        """Whether ``route``, departing ``delay_s`` late, meets no intent volume that counts."""
-        return not len(self.index.pairs(self.timed(route, delay_s)[1], priority=self.priority)[0])
+    def legs_met(self, route: Route, delay_s: float) -> set[int]:
+        """The legs of ``route``, departing ``delay_s`` late, whose own volumes meet a counted intent volume."""
+        return set(self.index.pairs(self.timed(route, delay_s)[1], priority=self.priority)[0].tolist())
+
+    def refined(self, route: Route) -> Route:
+        """``route`` refined as a plan with the caller's options would refine it, without planning again.
+
+        The same refinement as :meth:`skyroute.Planner.plan` (:func:`~skyroute.route.refine.refine_path`:
+        its ends fixed, every segment kept in free leaves of the current decomposition, so outside
+        every intent obstacle), against the field the flight was asked on (the live zones, not the
+        intent obstacles: they are exclusions, not risk).
+        """
+        if route.refined or not self.refines:
+            return route
+        t0 = time.perf_counter()
+        if self.refine_options is None:
+            self.refine_options = RefineOptions(sample_m=auto_sample_m(self.start_field))
+        planner = self.live.planner()
+        way = refine_path(
+            self.live.decomposition, route.waypoints, self.start_field, risk_weight=planner.risk_weight,
+            options=self.refine_options,
+        )  # fmt: skip
+        length = float(np.hypot(*np.diff(way, axis=0).T).sum())
+        return dataclasses.replace(route, waypoints=way, length_m=length, refined=True,
+                                   refine_s=route.refine_s + time.perf_counter() - t0)  # fmt: skip
+
+    def score(self, route: Route, delay_s: float) -> float:
+        """``J`` on the map's field (each route's once; intents excluded) + what waiting costs."""
+        if id(route) not in self.objectives:
+            self.objectives[id(route)] = route_objective(
+                route.waypoints, self.live.city.field, risk_weight=self.risk_weight, sample_m=_OBJECTIVE_SAMPLE_M
+            )
+        return self.objectives[id(route)] + self.schedule.speed_m_s * delay_s
 
     def detour(
-        self, delay_s: float, first: Route | None, *, preset: Sequence[int] = (), final: bool = False
-    ) -> tuple[Route, list[int]] | None:
+        self, delay_s: float, first: Route | None, *, preset: Sequence[int] = (), final: bool = False,
+        beat: float | None = None,
+    ) -> _Candidate | None:  # fmt: skip
         """Plan around every volume met in time, repeatedly; None when no route remains.
 
         Every round plans without refinement (the search and smoothing only). ``preset`` intent
-        volumes are obstacles from the start. With ``final`` the first conflict-free route is
-        planned once more with refinement (when the caller's options refine) and checked again
-        like every round. Returns the route and the volumes made obstacles.
+        volumes are obstacles from the start. With ``final``, or when the conflict-free route
+        scores below ``beat`` (it will be the one delivered), it is planned once more with
+        refinement (when the caller's options refine) in the same trial airspace, and checked
+        again like every round: the candidate is then ``finished``.
         """
         added: list[int] = []
+        strategy = "delay+detour" if delay_s else "detour"
         with self.live.trial():  # the obstacles go again on leaving
             try:
                 if preset:
                     self.live.add_many(intent_obstacle(self.index, v, self.buffers) for v in preset)
                     added += list(preset)
-                if first is not None:
-                    route = first
-                else:
-                    route = self.plan() if final else self.plan(refine=False)
+                route = first if first is not None else self.plan(refine=False)
                 obstacle_rounds = 0
                 while True:
                     _, own = self.timed(route, delay_s)
                     _, found = self.index.pairs(own, priority=self.priority)
                     if not len(found):
-                        if not final or route.refined or not self.refines:
-                            return route, added
-                        route = self.plan()  # the final one, refined; checked on the next pass
-                        continue
+                        done = route.refined or not self.refines
+                        if not done and (final or (beat is not None and self.score(route, delay_s) < beat)):
+                            final = True
+                            route = self.refined(route)  # the one delivered; checked on the next pass
+                            continue
+                        return _Candidate(route, delay_s, strategy, tuple(added), finished=done)
                     new = sorted(set(found.tolist()) - set(added))
                     if not new or obstacle_rounds >= self.max_rounds:
                         return None  # met again although it is an obstacle: take-off or landing inside it
@@ -219,18 +257,14 @@ class _Search:
         A refined route may meet a volume its unrefined plan missed: then it detours at the same
         departure (``"detour"`` or ``"delay+detour"``). None when that fails.
         """
-        if not self.refines:
+        if c.finished or not self.refines:
             return c
         if not c.volumes:
-            route = self.plan()
-            if self.free(route, c.delay_s):
-                return _Candidate(route, c.delay_s, c.strategy, ())
-            hit = self.detour(c.delay_s, route, final=True)
-            strategy = "delay+detour" if c.delay_s else "detour"
-        else:
-            hit = self.detour(c.delay_s, None, preset=c.volumes, final=True)
-            strategy = c.strategy
-        return None if hit is None else _Candidate(hit[0], c.delay_s, strategy, tuple(hit[1]))
+            route = self.refined(c.route)
+            if not self.legs_met(route, c.delay_s):
+                return _Candidate(route, c.delay_s, c.strategy, (), finished=True)
+            return self.detour(c.delay_s, route, final=True)
+        return self.detour(c.delay_s, None, preset=c.volumes, final=True)
 
     @property
     def refines(self) -> bool:
@@ -247,6 +281,7 @@ class _Candidate:
     delay_s: float
     strategy: str
     volumes: tuple[int, ...]  # intent volumes made obstacles
+    finished: bool = False  # planned as delivered (refined when the options refine) and checked
 
 
 def deconflict(
@@ -311,58 +346,55 @@ def deconflict(
     say = progress or (lambda _msg: None)
     s = _Search(
         live, index, start, goal, schedule, float(altitude_m), priority, buffers, float(risk_weight),
-        dict(plan_options or {}), int(max_rounds),
+        dict(plan_options or {}), int(max_rounds), start_field=live.field,
     )  # fmt: skip
     # every candidate is planned without refinement and compared like for like; only the one
     # delivered is refined (and checked again): refinement is most of a query's time
     base = s.plan(refine=False)  # NoRouteError here: no route even without intents
-    delay_cost = schedule.speed_m_s
     candidates: list[_Candidate] = []
-    objectives: dict[int, float] = {}
-
-    def score(c: _Candidate) -> float:  # J on the map's field (each route's once) + waiting
-        if id(c.route) not in objectives:
-            objectives[id(c.route)] = route_objective(
-                c.route.waypoints, live.city.field, risk_weight=s.risk_weight, sample_m=_OBJECTIVE_SAMPLE_M
-            )
-        return objectives[id(c.route)] + delay_cost * c.delay_s
-
-    _, own = s.timed(base, 0.0)
-    _, first = index.pairs(own, priority=priority)
-    if not len(first):
+    met = s.legs_met(base, 0.0)
+    if not met:
         candidates.append(_Candidate(base, 0.0, "none", ()))
     else:
-        say(f"{len({int(index.intents.volume_intent[v]) for v in first})} intents conflict: trying a detour")
-        hit = s.detour(0.0, base)
-        if hit is not None:
-            candidates.append(_Candidate(hit[0], 0.0, "detour", tuple(hit[1])))
+        say("intents conflict: trying a detour and later departures")
         delays = [float(d) for d in np.arange(step_s, depart_within_s + 1e-9, step_s)]
-        best = min((score(c) for c in candidates), default=math.inf)
-        for d in delays:
-            waiting = _Candidate(base, d, "delay", ())
-            if candidates and score(waiting) >= best:
-                break  # no later departure can beat what we have
-            if s.free(base, d):
-                candidates.append(waiting)
+        takeoff_met: dict[float, bool] = {0.0: 0 in met}
+        waiting = None
+        for d in delays:  # the first later departure with nothing in the way (index look-ups only)
+            legs = s.legs_met(base, d)
+            takeoff_met[d] = 0 in legs
+            if not legs:
+                waiting = _Candidate(base, d, "delay", ())
                 break
+        # a detour cannot help while the take-off column itself meets an intent
+        if not takeoff_met[0.0]:
+            hit = s.detour(0.0, base, beat=math.inf if waiting is None else s.score(base, waiting.delay_s))
+            if hit is not None:
+                candidates.append(hit)
+        if waiting is not None:
+            candidates.append(waiting)
         if not candidates:
-            say("no detour at the requested time: trying later departures with detours")
+            say("no way out at the requested time: trying later departures with detours")
             for d in delays:
-                hit = s.detour(d, base)
+                if takeoff_met.get(d, False):
+                    continue
+                hit = s.detour(d, base, beat=math.inf)
                 if hit is not None:
-                    candidates.append(_Candidate(hit[0], d, "delay+detour", tuple(hit[1])))
+                    candidates.append(hit)
                     break
     chosen = None
-    for c in sorted(candidates, key=lambda c: (score(c), c.delay_s)):
+    ranked = candidates if len(candidates) < 2 else sorted(candidates, key=lambda c: (s.score(c.route, c.delay_s), c.delay_s))
+    for c in ranked:
         chosen = s.finish(c)
         if chosen is not None:
             break
-    best_conflicts = index.conflicts(own, priority=priority) if len(first) else []
+    _, own = s.timed(base, 0.0)
+    best_conflicts = index.conflicts(own, priority=priority) if met else []
     if chosen is None:
         raise no_way_out(best_conflicts, priority=priority, depart_within_s=depart_within_s)
     route, delay, strategy = chosen.route, chosen.delay_s, chosen.strategy
     avoided = tuple(sorted({index.intents.intents[int(index.intents.volume_intent[v])].id for v in chosen.volumes}))
-    objective = score(_Candidate(route, 0.0, strategy, ()))
+    objective = s.score(route, 0.0)
     timed, own = s.timed(route, delay)
     left = index.conflicts(own, priority=priority)
     if left:  # never expected: the detour loop stops only when nothing conflicts
@@ -379,7 +411,7 @@ def deconflict(
         strategy=strategy,
         avoided=avoided,
         objective=objective,
-        score=objective + delay_cost * delay,
+        score=objective + schedule.speed_m_s * delay,
         rounds=s.rounds,
         conflicts_seen=tuple(best_conflicts),
     )

@@ -343,8 +343,11 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
 
     Every request is planned over its own stack (a ``levels`` column, ``30;60;90``) or
     ``--levels``; each route is verified in 3D; the routes are written as a GeoJSON
-    FeatureCollection (``properties.altitudes_m`` per waypoint) and one status row per request
-    to ``OUT``'s ``.status.csv``. Not resumable (yet): a re-run plans everything again.
+    FeatureCollection (``properties.altitudes_m`` and ``times`` per waypoint) and one status row per
+    request to ``OUT``'s ``.status.csv``. Each route is timed (a ``depart`` column, else
+    ``--depart``); with ``--intents`` the requests are deconflicted in order against the intents and
+    the batch's earlier flights (:class:`~skyroute.batch.level_fleet.LevelFleet`). Not resumable
+    (yet): a re-run plans everything again.
     """
     import csv
     import io
@@ -367,6 +370,7 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
         raise InvalidInputError("batch --levels does not take --snap or --suboptimality (yet)")
     requests = read_requests(args.requests)
     path = str(args.map)
+    schedule, fleet_args = _batch_schedule(args)  # malformed intents: exit 2 before any loading
     default = _stack(args) if getattr(args, "levels", None) is not None else None
     build = None
     if is_saved_build(path) and is_level_build(path):
@@ -393,6 +397,13 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
         )  # fmt: skip
     if city.projection is None:
         raise InvalidInputError(f"{path} has no geographic reference: batch requests are (lon, lat)")
+    fleet = None
+    if fleet_args is not None:  # deconflicted in request order against the intents and each other
+        from skyroute.batch.level_fleet import LevelFleet
+
+        if build is not None:
+            raise InvalidInputError(f"{path} is a saved level build; --intents needs the map file")
+        fleet = LevelFleet(projection=city.projection, schedule=schedule, **fleet_args)
     features, rows = [], []
     bar = None
     if progress is not None and not getattr(args, "quiet", False):
@@ -418,7 +429,13 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
                 assert cache is not None
                 planner = cache.planner(stack, risk_weight=weight, vertical=vertical_cost(args))
             a, b = (np.asarray(city.to_local(np.array(p)), dtype=float) for p in req.points)
-            checked = checked_level_route(planner, a, b, smooth=not args.no_smooth)
+            if fleet is not None:
+                checked = fleet.plan(req, planner, a, b, smooth=not args.no_smooth)
+            else:
+                from skyroute.batch.fleet import request_schedule
+
+                sched, _ = request_schedule(req, schedule, getattr(args, "priority", 0))
+                checked = checked_level_route(planner, a, b, smooth=not args.no_smooth, schedule=sched)
             m, w, lonlat = checked.metrics, checked.waypoints_m, checked.waypoints_lonlat
             props = {"id": req.id, **req.properties, **checked.properties}
             props.pop("levels", None)
@@ -455,6 +472,36 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
         print(f"planned {len(rows)} requests over flight levels: {by}")
         print(f"wrote {Path(args.output)} ({len(features)} routes) and {status}")
     return EXIT_OK
+
+
+def _batch_schedule(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None]:
+    """The batch's default schedule, and with ``--intents`` the :class:`~skyroute.batch.level_fleet.LevelFleet`
+    options (the intents read and checked here: malformed ones are one error naming intent and field)."""
+    from skyroute.cli import timed
+
+    if not hasattr(args, "depart"):  # a caller without the time options
+        from skyroute.route.schedule import Schedule
+
+        return Schedule.now(), None
+    schedule = timed.schedule_from_args(args)
+    within = 0.0
+    if getattr(args, "depart_within", None) is not None:
+        if not args.intents:
+            raise InvalidInputError(
+                "--depart-within is how much later flights may leave to avoid --intents: give --intents FILE"
+            )
+        from skyroute.route.schedule import parse_duration
+
+        within = parse_duration(args.depart_within, what="--depart-within")
+    if not getattr(args, "intents", None):
+        return schedule, None
+    from skyroute.airspace.intent import read_intents
+
+    intents = read_intents(args.intents, name=f"--intents {args.intents}")
+    return schedule, {
+        "intents": intents, "priority": args.priority, "depart_within_s": within,
+        "buffers": timed.buffers_from_args(args), "ground_wgs84_m": getattr(args, "ground_wgs84", None),
+    }  # fmt: skip
 
 
 def _build_planner(build: Any, risk_weight: float, args: argparse.Namespace) -> Any:

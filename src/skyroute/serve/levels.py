@@ -80,13 +80,28 @@ def plan_levels(
     levels: Sequence[float],
     names: Sequence[str] | None = None,
     risk_weight: float = DEFAULT_RISK_WEIGHT,
+    schedule: Any = None,
+    intents: Any = None,
+    priority: int = 0,
+    depart_within_s: float = 0.0,
+    ground_wgs84_m: float | None = None,
 ) -> PlannedRoute3D:
     """Plan a 3D route on a served map (:class:`~skyroute.serve.catalog.ServedMap`) over ``levels`` [m].
 
+    Given a :class:`~skyroute.route.schedule.Schedule` the route is timed (a time per waypoint,
+    climb and descent rates on the vertical legs); given ``intents`` (others' F3548 operational
+    intents, as :func:`~skyroute.airspace.intent.read_intents` reads them) it is deconflicted
+    (:func:`~skyroute.airspace.level_deconflict.deconflict_levels`: level change, detour, later
+    departure within ``depart_within_s`` [s]; ``ground_wgs84_m`` converts their W84 altitudes),
+    then checked on the airspace without intents and its own volumes checked once more.
+
     Raises
     ------
+    ConflictError
+        When no way out within ``depart_within_s`` exists (``conflicts`` names the intents).
     InvalidInputError
-        For a bad stack (:class:`~skyroute.map.level.FlightLevels`, at most :data:`MAX_LEVELS`), a
+        For malformed intents (naming the intent and field), a bad stack
+        (:class:`~skyroute.map.level.FlightLevels`, at most :data:`MAX_LEVELS`), a
         saved build (levels need the map file), live zones in force (not yet combined with
         levels), vias, or a point off the map or from which no level can be reached.
     NoRouteError
@@ -109,12 +124,17 @@ def plan_levels(
         raise InvalidInputError("levels: a 3D route goes from 'from' to 'to' (no vias yet)")
     names = list(names) if names is not None else ["from", "to"]
     a, b = (served.to_local(p, n) for p, n in zip(points_lonlat, names, strict=True))
-    planner = _cache(served).planner(stack, risk_weight=risk_weight)
-    from skyroute.route.checked import checked_level_route
+    index = None
+    if intents is not None:  # malformed intents: one error naming the intent and field, before planning
+        from skyroute.airspace.conflict import IntentIndex
+        from skyroute.airspace.intent import IntentSet, read_intents
 
+        got = intents if isinstance(intents, IntentSet) else read_intents(intents, name="intents")
+        index = IntentIndex(got, served.geo.projection, ground_wgs84_m=ground_wgs84_m)
+    planner = _cache(served).planner(stack, risk_weight=risk_weight)
     head = {"name": "skyroute route", "map": served.map_id}
     try:
-        checked = checked_level_route(planner, a, b, names=names, refine=True, head=head)
+        checked = _checked(planner, a, b, names, head, schedule, index, priority, depart_within_s)
     except InvalidInputError as exc:
         if exc.point is None or exc.detail is None:
             raise
@@ -134,6 +154,33 @@ def plan_levels(
         "verified": True, "planner": f"skyroute {skyroute.__version__}",
     }  # fmt: skip
     return PlannedRoute3D(waypoints_m=w, waypoints_lonlat=lonlat, properties=props)
+
+
+def _checked(
+    planner: Any, a: Any, b: Any, names: Sequence[str], head: dict[str, Any], schedule: Any, index: Any,
+    priority: int, depart_within_s: float,
+) -> Any:
+    """The one checked-route step of the 3D route; deconflicted first when ``index`` is given."""
+    from skyroute.route.checked import check_level_route, checked_level_route
+
+    if index is None:
+        return checked_level_route(planner, a, b, names=names, refine=True, head=head, schedule=schedule)
+    from skyroute.airspace.conflict import Buffers, own_volumes
+    from skyroute.airspace.deconflict import ConflictError
+    from skyroute.airspace.flight import deconfliction_properties
+    from skyroute.airspace.level_deconflict import deconflict_levels
+    from skyroute.route.schedule import Schedule
+
+    schedule = schedule if schedule is not None else Schedule.now()
+    d = deconflict_levels(planner, a, b, index, schedule, priority=priority, depart_within_s=depart_within_s,
+                          refine=True)  # fmt: skip
+    tail = deconfliction_properties(d, priority=priority, intents=len(index.intents))
+    checked = check_level_route(d.route, planner.airspace, names=names, head=head, tail=tail,
+                                schedule=d.timed.schedule)  # fmt: skip
+    left = index.conflicts(own_volumes(checked.timed, Buffers()), priority=priority)
+    if left:  # the written (rounded) route: never expected to differ from the planned one
+        raise ConflictError(f"the written route meets {left[0].describe()}; refusing it", conflicts=left)
+    return checked
 
 
 def _rounded(v: float) -> float | None:

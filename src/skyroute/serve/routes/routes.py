@@ -60,12 +60,9 @@ async def plan_route(
     m = served_map(catalog, map_id)
     weight, snap, sub = _options(limits, body)
     pts, names = _points(body, limits)
-    if body.levels is not None:  # a 3D route over flight levels (issue 24)
-        if body.intents is not None:
-            msg = "is not taken with levels (yet): deconflict at the map's altitude"
-            raise ServiceProblem(422, "invalid-input", f"intents {msg}", errors=[("intents", msg)])
-        return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, metrics, pool, format)
     schedule = _schedule(body)
+    if body.levels is not None:  # a 3D route over flight levels (issue 24), timed, deconflicted with intents
+        return await _plan_levels(m, body, pts, names, weight, snap, sub, metrics, pool, format, schedule)
     t0 = time.perf_counter()
 
     def work() -> tuple[Any, dict[str, Any] | None]:
@@ -156,8 +153,8 @@ _MEDIA_3D = {
 
 
 async def _plan_levels(
-    m: Any, levels: list[float], pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
-    pool: Any, format: str,
+    m: Any, body: RouteRequest, pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
+    pool: Any, format: str, schedule: Any,
 ) -> Response:
     """The 3D route of a request with ``levels`` (:func:`skyroute.serve.levels.plan_levels`)."""
     from skyroute.serve.levels import plan_levels
@@ -169,9 +166,12 @@ async def _plan_levels(
         raise ServiceProblem(422, "invalid-input", f"{', '.join(given)} {msg}", errors=errors)
     t0 = time.perf_counter()
     try:
-        route = await pool.run(lambda: plan_levels(m, pts, levels=levels, names=names, risk_weight=weight))
+        route = await pool.run(lambda: plan_levels(
+            m, pts, levels=body.levels, names=names, risk_weight=weight, schedule=schedule, intents=body.intents,
+            priority=body.priority, depart_within_s=body.depart_within_s, ground_wgs84_m=body.ground_wgs84_m,
+        ))  # fmt: skip
     except Exception as exc:
-        problem = plan_problem(exc)
+        problem = plan_problem(exc, names=names)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
         raise problem from exc
     metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
