@@ -8,12 +8,17 @@
    random intents: median query time unconstrained (``LiveAirspace.plan``) vs ``deconflict``.
 3. Random deconfliction cases with an independent 4D check: for each, a few intents placed on
    and near the unconstrained route with windows that open and close during the flight, then
-   every accepted flight's volumes intersected by brute force (shapely, no index) with every
-   intent volume of equal or higher priority. Prints the number of intersections (must be 0).
+   every accepted flight checked by ``tests/fourd_helpers.py`` (its times recomputed from the
+   waypoints and speeds, each leg buffered with shapely, every intent volume of equal or higher
+   priority read from the raw JSON; no skyroute schedule, volume or index code). Prints the
+   number of intersections (must be 0).
+4. The same for 3D routes over flight levels 30/60/90 m (``deconflict_levels``: level change,
+   detour, later departure).
 
 Usage::
 
     PYTHONPATH=src python benchmarks/bench_intents.py [--intents 10000] [--queries 60] [--cases 500]
+        [--level-cases 100] [--sections read,queries,cases,levels]
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import json
 import os
 import platform
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -174,56 +180,116 @@ def section_queries(args: argparse.Namespace) -> None:
           f"{np.percentile(deconf, 90) * 1e3:.1f} ms; outcomes {strategies}")
 
 
-def brute_force(d, objs, priority: int) -> int:
-    hits = 0
-    own = d.volumes
-    for obj in objs:
-        if obj["details"]["priority"] < priority:
-            continue
-        for v in obj["details"]["volumes"]:
-            ring = [(p["lng"], p["lat"]) for p in v["volume"]["outline_polygon"]["vertices"]]
-            poly = shapely.Polygon(PROJ.to_local(np.array(ring)))
-            lo, hi = v["volume"]["altitude_lower"]["value"], v["volume"]["altitude_upper"]["value"]
-            a = dt.datetime.fromisoformat(v["time_start"]["value"]).timestamp()
-            b = dt.datetime.fromisoformat(v["time_end"]["value"]).timestamp()
-            for k in range(len(own)):
-                if (own.time_s[k, 0] <= b and own.time_s[k, 1] >= a and own.altitude_m[k, 0] <= hi
-                        and own.altitude_m[k, 1] >= lo and own.shapes[k].intersects(poly)):
-                    hits += 1
-    return hits
+def _independent(d, objs, priority: int, buffers: Buffers, *, altitude_m: float | None = None) -> int:
+    """Intersections of the accepted flight with the intents by the independent 4D test
+    (``tests/fourd_helpers.py``: times from the waypoints and speeds, legs buffered with shapely,
+    intent volumes read from the raw JSON; no skyroute schedule, volume or index code)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from fourd_helpers import flight_hits
+
+    return len(flight_hits(d, objs, PROJ.to_local, priority=priority, buffers=buffers, altitude_m=altitude_m))
+
+
+def _case_intents(rng: np.random.Generator, i: int, points: np.ndarray, duration_s: float, z_max: float) -> tuple[list, int]:
+    """1-5 box intents on and near a route's waypoints, windows opening before or during the flight
+    and (often) closing during it; returns them and how many open and close within the flight."""
+    objs, during = [], 0
+    for j in range(int(rng.integers(1, 6))):
+        p = points[rng.integers(0, len(points))] + rng.uniform(-50, 50, 2)
+        start = float(rng.uniform(-30, duration_s + 30))  # opens before or during the flight
+        dur = float(rng.uniform(5, 1.2 * duration_s + 10))  # and may close during it
+        during += start > 0 and start + dur < duration_s
+        lo = float(rng.uniform(0, z_max))
+        objs.append(intent(i * 10 + j, [box_volume(*p, float(rng.uniform(6, 30)), lo, lo + float(rng.uniform(5, 60)),
+                                                   start, start + dur)], priority=int(rng.integers(0, 2))))  # fmt: skip
+    return objs, during
 
 
 def section_cases(args: argparse.Namespace) -> None:
     rng = np.random.default_rng(2)
     city = height_city(size_m=800.0, seed=3)
     live = LiveAirspace(city, min_cell_m=4.0, at=T0)
+    buffers = Buffers(lateral_m=5, vertical_m=5, time_s=10)
     pairs = free_pairs(live, rng, args.cases, 200.0, 700.0)
     outcomes: dict[str, int] = {}
     hits = windows_during = 0
     t0 = time.perf_counter()
     for i, (a, b) in enumerate(pairs):
         base = live.plan(a, b)
-        objs = []
-        for j in range(int(rng.integers(1, 6))):
-            p = base.waypoints[rng.integers(0, len(base.waypoints))] + rng.uniform(-50, 50, 2)
-            start = float(rng.uniform(-30, base.length_m / 15 + 30))  # opens before or during the flight
-            dur = float(rng.uniform(10, 200))  # and may close during it
-            windows_during += start > 0 and start + dur < base.length_m / 15
-            lo = float(rng.uniform(0, 45))
-            objs.append(intent(i * 10 + j, [box_volume(*p, float(rng.uniform(6, 30)), lo, lo + float(rng.uniform(5, 60)),
-                                                       start, start + dur)], priority=int(rng.integers(0, 2))))  # fmt: skip
+        objs, during = _case_intents(rng, i, base.waypoints, base.length_m / 15, 45.0)
+        windows_during += during
         index = IntentIndex(read_intents(objs), PROJ, ground_wgs84_m=0.0)
         prio = int(rng.integers(0, 2))
         try:
             d = deconflict(live, a, b, index, Schedule(T0), altitude_m=ALT, priority=prio, depart_within_s=900,
-                           step_s=30, buffers=Buffers(lateral_m=5, vertical_m=5, time_s=10))  # fmt: skip
+                           step_s=30, buffers=buffers)  # fmt: skip
         except ConflictError:
             outcomes["refused"] = outcomes.get("refused", 0) + 1
             continue
         outcomes[d.strategy] = outcomes.get(d.strategy, 0) + 1
-        hits += brute_force(d, objs, prio)
-    print(f"[cases] {len(pairs)} random deconfliction cases ({windows_during} intent windows open and close "
-          f"during the flight) in {time.perf_counter() - t0:.0f} s: outcomes {outcomes}; "
+        hits += _independent(d, objs, prio, buffers, altitude_m=ALT)
+    print(f"[cases] {len(pairs)} random deconfliction cases at {ALT:g} m ({windows_during} intent windows open "
+          f"and close during the flight) in {time.perf_counter() - t0:.0f} s: outcomes {outcomes}; "
+          f"independent 4D intersections of accepted flights: {hits}")
+
+
+def section_levels(args: argparse.Namespace) -> None:
+    """3D cases: flights over levels 30/60/90 m deconflicted by level change, detour or later departure."""
+    from skyroute.airspace.level_deconflict import ObstaclePlanners, deconflict_levels
+    from skyroute.map.level import FlightLevels
+    from skyroute.map.level_airspace import level_airspace
+    from skyroute.route.level_planner import LevelPlanner
+
+    rng = np.random.default_rng(4)
+    city = height_city(size_m=800.0, seed=3)
+    t0 = time.perf_counter()
+    planner = LevelPlanner(level_airspace(city, FlightLevels((30.0, 60.0, 90.0))), min_cell_m=4.0)
+    planners = ObstaclePlanners(planner)
+    print(f"[levels] 800 m synthetic city, levels 30/60/90 m: {planner!r}, built in {time.perf_counter() - t0:.1f} s")
+    buffers = Buffers(lateral_m=5, vertical_m=5, time_s=10)
+
+    def free() -> np.ndarray:
+        while True:
+            p = rng.uniform(20, 780, 2)
+            try:
+                planner.endpoint(p, "start")
+                return p
+            except Exception:  # a point in or under a building: draw again
+                continue
+
+    outcomes: dict[str, int] = {}
+    hits = windows_during = 0
+    times, plain = [], []
+    t0 = time.perf_counter()
+    for i in range(args.level_cases):
+        a, b = free(), free()
+        while not 200 <= np.hypot(*(b - a)) <= 700:
+            b = free()
+        c = time.perf_counter()
+        try:
+            base = planner.plan(a, b)
+        except Exception:  # no chain of free cells between them
+            continue
+        plain.append(time.perf_counter() - c)
+        duration = float(base.length_m / 15 + base.climb_m / 3 + base.descent_m / 1.5)
+        objs, during = _case_intents(rng, i, base.waypoints[:, :2], duration, 100.0)
+        windows_during += during
+        index = IntentIndex(read_intents(objs), PROJ, ground_wgs84_m=0.0)
+        prio = int(rng.integers(0, 2))
+        c = time.perf_counter()
+        try:
+            d = deconflict_levels(planners, a, b, index, Schedule(T0), priority=prio, depart_within_s=900,
+                                  step_s=30, buffers=buffers)  # fmt: skip
+        except ConflictError:
+            outcomes["refused"] = outcomes.get("refused", 0) + 1
+            continue
+        finally:
+            times.append(time.perf_counter() - c)
+        outcomes[d.strategy] = outcomes.get(d.strategy, 0) + 1
+        hits += _independent(d, objs, prio, buffers)
+    print(f"[levels] {len(times)} random 3D deconfliction cases ({windows_during} intent windows open and close "
+          f"during the flight) in {time.perf_counter() - t0:.0f} s: outcomes {outcomes}; unconstrained median "
+          f"{statistics.median(plain) * 1e3:.0f} ms, deconflicted median {statistics.median(times) * 1e3:.0f} ms; "
           f"independent 4D intersections of accepted flights: {hits}")
 
 
@@ -232,7 +298,8 @@ def main() -> None:
     p.add_argument("--intents", type=int, default=10_000)
     p.add_argument("--queries", type=int, default=60)
     p.add_argument("--cases", type=int, default=500)
-    p.add_argument("--sections", default="read,queries,cases")
+    p.add_argument("--level-cases", type=int, default=100)
+    p.add_argument("--sections", default="read,queries,cases,levels")
     args = p.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"load average {os.getloadavg()[0]:.2f}")

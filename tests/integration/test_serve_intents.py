@@ -104,3 +104,27 @@ def test_malformed_intents_are_422_naming_the_field(live):
     bad = box("broken", (24.944, 60.1705), 0.0001, 3600, 0)
     status, doc = post(live, {"from": FROM, "to": TO, "snap_m": 25, "depart": DEPART, "intents": [bad]})
     assert status == 422 and "broken" in doc["detail"] and "time_end" in doc["detail"]
+
+
+def test_a_level_route_is_timed_and_deconflicted(live):
+    """``levels`` with ``intents``: a 3D route, a time per waypoint, the intent avoided (issue 25 + 24)."""
+    body = {"from": FROM, "to": TO, "levels": [20, 40], "depart": DEPART, "ground_wgs84_m": 0.0, "intents": []}
+    status, plain = post(live, body)
+    assert status == 200, plain
+    p = plain["properties"]
+    assert p["deconfliction"]["strategy"] == "none" and len(p["times"]) == len(p["altitudes_m"])
+    assert p["times"][0] == p["depart"] == "2026-12-22T10:00:00.000Z"
+    coords = plain["geometry"]["coordinates"]
+    mid = (FROM[0] + TO[0]) / 2  # the cruise waypoint nearest the middle of the way
+    lon, lat = min((c[:2] for c in coords), key=lambda c: abs(c[0] - mid))
+    crane = box("crane-lift", (lon, lat), 0.0001, -3600, 3 * 3600)
+    status, doc = post(live, {**body, "intents": [crane]})
+    assert status == 200, doc
+    d = doc["properties"]["deconfliction"]
+    assert d["strategy"] in ("level", "detour", "delay", "delay+detour") and doc["properties"]["verified"] is True
+    goal = box("goal-block", tuple(TO), 0.0004, -3600, 3 * 3600)
+    status, doc = post(live, {**body, "intents": [goal]})
+    assert status == 409 and {c["intent_id"] for c in doc["conflicts"]} == {"goal-block"}
+    bad = box("broken", (24.944, 60.1705), 0.0001, 3600, 0)
+    status, doc = post(live, {**body, "intents": [bad]})
+    assert status == 422 and "broken" in doc["detail"] and "time_end" in doc["detail"]

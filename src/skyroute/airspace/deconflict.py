@@ -18,7 +18,7 @@ higher priority, in space *and* time. :func:`deconflict` plans A -> B, times it
   delayed, and (when that still conflicts) the detour at that departure.
 
 Candidates are compared by ``J + delay_cost * delay`` where ``J = length + w * cumulative risk``
-(:func:`~skyroute.route.refine.route_objective`, samples 4 m apart) is the route's objective on the map's field (intents excluded, so routes compare like for like)
+(:func:`~skyroute.route.refine.route_objective`, samples 8 m apart) is the route's objective on the map's field (intents excluded, so routes compare like for like)
 and waiting costs what flying would over the same time (``delay_cost`` = cruise speed, metres of
 objective per second). When no candidate is free: :class:`ConflictError` names the intents, when
 and where they block.
@@ -66,7 +66,7 @@ log = logging.getLogger(__name__)
 _GROW_M = 0.5
 """Extra margin [m] around an intent volume made an obstacle (on top of the flight's buffer)."""
 ZONE_PREFIX = "intent:"
-_OBJECTIVE_SAMPLE_M = 4.0
+_OBJECTIVE_SAMPLE_M = 8.0
 """Samples at most this far apart [m] when candidates' objectives are compared (a ranking, not a metric)."""
 
 
@@ -210,15 +210,16 @@ class _Search:
 
     def detour(
         self, delay_s: float, first: Route | None, *, preset: Sequence[int] = (), final: bool = False,
-        beat: float | None = None,
+        beat: float | None = None, prune: float | None = None,
     ) -> _Candidate | None:  # fmt: skip
         """Plan around every volume met in time, repeatedly; None when no route remains.
 
         Every round plans without refinement (the search and smoothing only). ``preset`` intent
         volumes are obstacles from the start. With ``final``, or when the conflict-free route
-        scores below ``beat`` (it will be the one delivered), it is planned once more with
-        refinement (when the caller's options refine) in the same trial airspace, and checked
-        again like every round: the candidate is then ``finished``.
+        scores below ``beat`` (it will be the one delivered), it is refined (when the caller's
+        options refine) in the same trial airspace and checked again like every round: the
+        candidate is then ``finished``. A round whose search cost (``Route.cost``, which more
+        obstacles never lower) reaches ``prune`` ends the attempt (None).
         """
         added: list[int] = []
         strategy = "delay+detour" if delay_s else "detour"
@@ -246,6 +247,8 @@ class _Search:
                     added += new
                     obstacle_rounds += 1
                     route = self.plan(refine=False)
+                    if prune is not None and route.cost >= prune:
+                        return None  # the search's cost only grows with obstacles: waiting is cheaper
             except (NoRouteError, InvalidInputError):
                 # the base route was planned from the same points, so this is the obstacles' doing:
                 # no free path, or an end point inside an intent volume made an obstacle
@@ -368,7 +371,11 @@ def deconflict(
                 break
         # a detour cannot help while the take-off column itself meets an intent
         if not takeoff_met[0.0]:
-            hit = s.detour(0.0, base, beat=math.inf if waiting is None else s.score(base, waiting.delay_s))
+            if waiting is None:
+                hit = s.detour(0.0, base, beat=math.inf)
+            else:
+                wait_cost = schedule.speed_m_s * waiting.delay_s
+                hit = s.detour(0.0, base, beat=s.score(base, 0.0) + wait_cost, prune=base.cost + wait_cost)
             if hit is not None:
                 candidates.append(hit)
         if waiting is not None:

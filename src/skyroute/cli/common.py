@@ -54,6 +54,7 @@ __all__ = [
     "parse_latlon",
     "positive_arg",
     "read_cli_zones",
+    "refuse_points_in_zones",
     "size_arg",
     "to_local_checked",
     "verify_or_refuse",
@@ -669,3 +670,15 @@ def field_summary(field: skyroute.RiskField, *, title: str) -> str:
     for (a, b), (_, c), n in field.repulsion_matrices():
         lines.append(f"    [[{a:g}, {b:g}], [{b:g}, {c:g}]]  x {n}")
     return "\n".join(lines)
+
+
+def refuse_points_in_zones(live: Any, pts: Any, names: Any, texts: Any) -> None:
+    """Refuse a plan's point inside a zone of the live airspace (one error naming the point and the zone)."""
+    for i, (xy, n, t) in enumerate(zip(pts, names, texts, strict=True)):
+        inside = live.check_route([xy])
+        if not inside.clear:
+            z = inside.violations[0]
+            raise InvalidInputError(
+                f"{n} {t} is inside zone {z.zone!r} ({z.restriction}) at {live.at.isoformat()}",
+                point=n, point_index=i, reason="zone", xy=(float(xy[0]), float(xy[1])), obstacle=z.zone,
+            )  # fmt: skip

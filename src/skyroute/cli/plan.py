@@ -32,6 +32,7 @@ from skyroute.cli.common import (
     on_map,
     parse_latlon,
     positive_arg,
+    refuse_points_in_zones,
     to_local_checked,
     verify_or_refuse,
 )
@@ -342,18 +343,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
             "(where x = y = 0 lies) to write the route as a lon/lat file"
         )
     if live is not None:
-        for i, (xy, n, t) in enumerate(zip(pts, names, texts, strict=True)):
-            inside = live.check_route([xy])
-            if not inside.clear:
-                z = inside.violations[0]
-                raise InvalidInputError(
-                    f"{n} {t} is inside zone {z.zone!r} ({z.restriction}) at {live.at.isoformat()}",
-                    point=n,
-                    point_index=i,
-                    reason="zone",
-                    xy=(float(xy[0]), float(xy[1])),
-                    obstacle=z.zone,
-                )
+        refuse_points_in_zones(live, pts, names, texts)
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
             check_not_in_building(city, xy, n, t)
