@@ -41,6 +41,7 @@ from skyroute._errors import InvalidInputError
 from skyroute.decomposition.quadtree import Decomposition
 from skyroute.graph._cost_kernel import objective_weights_kernel, paper_weights_kernel
 from skyroute.graph.adjacency import Adjacency
+from skyroute.kernel_cache import readonly
 
 __all__ = [
     "COST_NAMES",
@@ -94,7 +95,7 @@ def objective_edge_weights(
     """CSR edge weights ``scale[a] |c_a - p| + scale[b] |p - c_b|`` [m] (``p`` the midpoint of
     the shared edge or corner), aligned with ``adj.indices``; symmetric. Compiled kernel, no
     per-edge temporaries."""
-    s = np.ascontiguousarray(scale, dtype=np.float64)
+    s = readonly(scale, np.float64)  # one kernel signature whatever the caller's array
     return objective_weights_kernel(  # type: ignore[no-any-return]
         adj.indptr, adj.indices, dec.centers, dec.level, np.int64(dec.depth), float(dec.unit_m), s
     )
