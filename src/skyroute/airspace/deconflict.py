@@ -122,15 +122,7 @@ class Deconfliction:
     conflicts_seen: tuple[Conflict, ...] = field(default=())
 
 
-def intent_obstacle(index: IntentIndex, v: int, buffers: Buffers) -> Zone:
-    """Intent volume ``v`` grown by the flight's buffers, as a PROHIBITED zone (permanent: it is
-    only ever added while the flight would meet it).
-
-    The outline grows by ``buffers.lateral_m`` plus 0.5 m, the altitude band (above ground) by
-    ``buffers.vertical_m`` plus 0.5 m each way: a route outside the zone has own volumes that
-    miss the intent volume. Its identifier is ``intent:<intent id>#<volume index>``.
-    """
-    it = index.intents.intents[int(index.intents.volume_intent[v])]
+def _obstacle_volume(index: IntentIndex, v: int, buffers: Buffers) -> Volume:
     local = shapely.buffer(index.shapes[v], buffers.lateral_m + _GROW_M, quad_segs=8)
     shape = index.projection.project_geometries(np.array([local], dtype=object), inverse=True)[0]
     lo, hi = index.altitude_m[v]
@@ -138,12 +130,31 @@ def intent_obstacle(index: IntentIndex, v: int, buffers: Buffers) -> Zone:
     upper = VerticalLimit(None if not math.isfinite(hi) else float(hi) + buffers.vertical_m + _GROW_M)
     if lower.value_m is None:
         lower = VerticalLimit(-1e4)
+    return Volume(shape, lower=lower, upper=upper)
+
+
+def intent_obstacle(index: IntentIndex, v: int | Sequence[int], buffers: Buffers) -> Zone:
+    """Intent volume ``v`` (or volumes) grown by the flight's buffers, as a PROHIBITED zone
+    (permanent: it is only ever added while the flight would meet it).
+
+    The outline grows by ``buffers.lateral_m`` plus 0.5 m, the altitude band (above ground) by
+    ``buffers.vertical_m`` plus 0.5 m each way: a route outside the zone has own volumes that
+    miss the intent volume. Its identifier is ``intent:<intent id>#<volume index>`` (one volume),
+    or ``intent:#<v>+<v>...`` for several volumes in one zone (one update of the live airspace:
+    the volumes one detour round makes obstacles).
+    """
+    vs = [int(v)] if isinstance(v, int | np.integer) else [int(x) for x in v]
+    if not vs:
+        raise InvalidInputError("intent_obstacle needs at least one intent volume")
+    its = [index.intents.intents[int(index.intents.volume_intent[x])] for x in vs]
+    ids = sorted({it.id for it in its})
+    ident = f"{ZONE_PREFIX}{its[0].id}#{vs[0]}" if len(vs) == 1 else f"{ZONE_PREFIX}#{'+'.join(map(str, vs))}"
     return Zone(
-        identifier=f"{ZONE_PREFIX}{it.id}#{v}",
+        identifier=ident,
         restriction="PROHIBITED",
-        volumes=(Volume(shape, lower=lower, upper=upper),),
-        name=f"operational intent {it.id}",
-        source=f"{index.intents.source}: intent {it.index}",
+        volumes=tuple(_obstacle_volume(index, x, buffers) for x in vs),
+        name=f"operational intent {', '.join(ids)}",
+        source=f"{index.intents.source}: intent {', '.join(str(it.index) for it in its)}",
     )
 
 
@@ -226,7 +237,7 @@ class _Search:
         with self.live.trial():  # the obstacles go again on leaving
             try:
                 if preset:
-                    self.live.add_many(intent_obstacle(self.index, v, self.buffers) for v in preset)
+                    self.live.add(intent_obstacle(self.index, preset, self.buffers))
                     added += list(preset)
                 route = first if first is not None else self.plan(refine=False)
                 obstacle_rounds = 0
@@ -243,7 +254,7 @@ class _Search:
                     new = sorted(set(found.tolist()) - set(added))
                     if not new or obstacle_rounds >= self.max_rounds:
                         return None  # met again although it is an obstacle: take-off or landing inside it
-                    self.live.add_many(intent_obstacle(self.index, v, self.buffers) for v in new)
+                    self.live.add(intent_obstacle(self.index, new, self.buffers))  # one update per round
                     added += new
                     obstacle_rounds += 1
                     route = self.plan(refine=False)
