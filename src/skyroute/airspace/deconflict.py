@@ -67,6 +67,10 @@ _GROW_M = 0.5
 """Extra margin [m] around an intent volume made an obstacle (on top of the flight's buffer)."""
 ZONE_PREFIX = "intent:"
 _OBJECTIVE_SAMPLE_M = 8.0
+_AHEAD_M = 40.0
+"""A detour's first round also makes obstacles of volumes this much farther [m] from the route than its buffer ..."""
+_AHEAD_S = 60.0
+"""... and this much earlier or later [s] than its legs' windows (not those at the take-off or landing)."""
 """Samples at most this far apart [m] when candidates' objectives are compared (a ranking, not a metric)."""
 
 
@@ -211,6 +215,24 @@ class _Search:
         return dataclasses.replace(route, waypoints=way, length_m=length, refined=True,
                                    refine_s=route.refine_s + time.perf_counter() - t0)  # fmt: skip
 
+    def nearby(self, route: Route, delay_s: float) -> set[int]:
+        """Counted volumes within :data:`_AHEAD_M` of ``route``'s legs and :data:`_AHEAD_S` of their
+        windows, away from the take-off and landing columns: made obstacles with the first
+        conflicts, they save the rounds a detour beside the route would need to meet them one by one
+        (they are still only volumes active about when the flight passes)."""
+        tr = TimedRoute.of(route.waypoints, self.schedule.delayed(delay_s), altitude_m=self.altitude_m)
+        b = self.buffers
+        wide = own_volumes(tr, Buffers(lateral_m=b.lateral_m + _AHEAD_M, vertical_m=b.vertical_m,
+                                       time_s=b.time_s + _AHEAD_S))  # fmt: skip
+        near = np.unique(self.index.pairs(wide, priority=self.priority)[1])
+        if not len(near):
+            return set()
+        ends = shapely.points(np.asarray([route.waypoints[0], route.waypoints[-1]], dtype=np.float64))
+        margin = b.lateral_m + _GROW_M + 1.0
+        far = np.minimum(shapely.distance(self.index.shapes[near], ends[0]),
+                         shapely.distance(self.index.shapes[near], ends[1])) > margin  # fmt: skip
+        return set(near[far].tolist())
+
     def score(self, route: Route, delay_s: float) -> float:
         """``J`` on the map's field (each route's once; intents excluded) + what waiting costs."""
         if id(route) not in self.objectives:
@@ -254,6 +276,8 @@ class _Search:
                     new = sorted(set(found.tolist()) - set(added))
                     if not new or obstacle_rounds >= self.max_rounds:
                         return None  # met again although it is an obstacle: take-off or landing inside it
+                    if obstacle_rounds == 0:  # those a detour beside this route would meet next
+                        new = sorted(set(new) | (self.nearby(route, delay_s) - set(added)))
                     self.live.add(intent_obstacle(self.index, new, self.buffers))  # one update per round
                     added += new
                     obstacle_rounds += 1

@@ -91,8 +91,10 @@ class CheckedRoute:
         The live zones' check of ``waypoints_m`` (``check_route`` of the ``zones``
         given), None without zones.
     timed : TimedRoute or None
-        ``waypoints_m`` in space and time (take-off at the first waypoint, landing at the
-        last, both vertical legs to the cruise altitude) when a schedule was given.
+        ``waypoints_m`` in space and time when a schedule was given: for a route at one
+        altitude with a take-off at the first waypoint and a landing at the last (both vertical
+        legs to the cruise altitude), for a 3D route (:func:`check_level_route`) its (K, 3)
+        waypoints as they are (they start and end on the ground).
     """
 
     route: Route | None
