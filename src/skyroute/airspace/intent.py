@@ -199,8 +199,52 @@ class _Volumes:
         self.where: list[str] = []
 
 
+_BIG = 1e300
+"""Altitudes beyond this [m] are not finite for the fast path (the checked path says why)."""
+
+
+def _instant(text: Any) -> float | None:
+    """Seconds since the epoch of an RFC 3339 date-time with a time zone, else None."""
+    if type(text) is not str:
+        return None
+    try:
+        t = dt.datetime.fromisoformat(text.replace("z", "Z"))
+    except ValueError:
+        return None
+    return None if t.tzinfo is None else t.timestamp()
+
+
+def _well_formed(v4: Any) -> tuple[Any, float, float, float, float] | None:
+    """(Volume3D, lower, upper, start, end) of a well-formed Volume4D, read without building any
+    message; None when anything needs a look (then :func:`_read_volume` checks it field by field)."""
+    try:
+        vol3 = v4["volume"]
+        a, b = vol3["altitude_lower"], vol3["altitude_upper"]
+        lo, hi = a["value"], b["value"]
+        if type(lo) not in _REAL or type(hi) not in _REAL or not (-_BIG < lo <= hi < _BIG):
+            return None
+        if a.get("reference", "W84") != "W84" or b.get("reference", "W84") != "W84":
+            return None
+        if a.get("units", "M") != "M" or b.get("units", "M") != "M":
+            return None
+        s, e = v4["time_start"], v4["time_end"]
+        if s.get("format", "RFC3339") != "RFC3339" or e.get("format", "RFC3339") != "RFC3339":
+            return None
+        t0, t1 = _instant(s["value"]), _instant(e["value"])
+    except (TypeError, KeyError, AttributeError):
+        return None
+    if t0 is None or t1 is None or not t1 > t0 or not _is_map(vol3):
+        return None
+    return vol3, float(lo), float(hi), t0, t1
+
+
 def _read_volume(v4: Any, where: str, problems: list[str]) -> tuple[Any, Any, float, float, float, float] | None:
     n0 = len(problems)
+    fast = _well_formed(v4)
+    if fast is not None:  # the common case: only the outline is left to read
+        vol3, lo, hi, t0, t1 = fast
+        poly, circ = _outline(vol3, f"{where}.volume", problems)
+        return None if len(problems) > n0 else (poly, circ, lo, hi, t0, t1)
     if not _is_map(v4) or not _is_map(v4.get("volume")):
         problems.append(f"{where}: must be a Volume4D with a 'volume' object")
         return None
