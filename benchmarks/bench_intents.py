@@ -126,14 +126,20 @@ def section_read(args: argparse.Namespace) -> None:
         path = Path(tmp) / "intents.json"
         path.write_text(json.dumps(objs), encoding="utf-8")
         size = path.stat().st_size
-        times = []
+        times, cpu, parse = [], [], []
         for _ in range(3):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             s = read_intents(path)
             index = IntentIndex(s, PROJ, ground_wgs84_m=0.0)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+            c0 = time.process_time()
+            json.loads(path.read_text(encoding="utf-8"))  # the standard library's parse alone, side by side
+            parse.append(time.process_time() - c0)
     print(f"[read+index] {args.intents} intents, {s.n_volumes} volumes, {size / 1e6:.1f} MB JSON: "
-          f"median {statistics.median(times):.3f} s of 3 (read + index, file to IntentIndex); {index!r}")
+          f"median {statistics.median(times):.3f} s wall, {statistics.median(cpu):.3f} s process CPU of 3 "
+          f"(read + index, file to IntentIndex; json.loads of the same file alone: "
+          f"{statistics.median(parse):.3f} s CPU); {index!r}")
     from implicitdict import ImplicitDict
     from uas_standards.astm.f3548.v21.api import OperationalIntent
 
@@ -190,16 +196,19 @@ def _independent(d, objs, priority: int, buffers: Buffers, *, altitude_m: float 
     return len(flight_hits(d, objs, PROJ.to_local, priority=priority, buffers=buffers, altitude_m=altitude_m))
 
 
-def _case_intents(rng: np.random.Generator, i: int, points: np.ndarray, duration_s: float, z_max: float) -> tuple[list, int]:
+def _case_intents(
+    rng: np.random.Generator, i: int, points: np.ndarray, duration_s: float, z_max: float, levels: tuple = ()
+) -> tuple[list, int]:
     """1-5 box intents on and near a route's waypoints, windows opening before or during the flight
-    and (often) closing during it; returns them and how many open and close within the flight."""
+    and (often) closing during it (with ``levels``, their bands around one of them); returns them
+    and how many open and close within the flight."""
     objs, during = [], 0
     for j in range(int(rng.integers(1, 6))):
         p = points[rng.integers(0, len(points))] + rng.uniform(-50, 50, 2)
         start = float(rng.uniform(-30, duration_s + 30))  # opens before or during the flight
         dur = float(rng.uniform(5, 1.2 * duration_s + 10))  # and may close during it
         during += start > 0 and start + dur < duration_s
-        lo = float(rng.uniform(0, z_max))
+        lo = float(rng.choice(levels) - rng.uniform(0, 25)) if levels else float(rng.uniform(0, z_max))
         objs.append(intent(i * 10 + j, [box_volume(*p, float(rng.uniform(6, 30)), lo, lo + float(rng.uniform(5, 60)),
                                                    start, start + dur)], priority=int(rng.integers(0, 2))))  # fmt: skip
     return objs, during
@@ -272,7 +281,7 @@ def section_levels(args: argparse.Namespace) -> None:
             continue
         plain.append(time.perf_counter() - c)
         duration = float(base.length_m / 15 + base.climb_m / 3 + base.descent_m / 1.5)
-        objs, during = _case_intents(rng, i, base.waypoints[:, :2], duration, 100.0)
+        objs, during = _case_intents(rng, i, base.waypoints[:, :2], duration, 100.0, levels=(30.0, 60.0, 90.0))
         windows_during += during
         index = IntentIndex(read_intents(objs), PROJ, ground_wgs84_m=0.0)
         prio = int(rng.integers(0, 2))

@@ -17,9 +17,10 @@ higher priority, in space *and* time. :func:`deconflict` plans A -> B, times it
 - **later departure**, every ``step_s`` up to ``depart_within_s``: the unconstrained route
   delayed, and (when that still conflicts) the detour at that departure.
 
-Candidates are compared by ``J + delay_cost * delay`` where ``J = length + w * cumulative risk``
-(:func:`~skyroute.route.refine.route_objective`, samples 8 m apart) is the route's objective on the map's field (intents excluded, so routes compare like for like)
-and waiting costs what flying would over the same time (``delay_cost`` = cruise speed, metres of
+Candidates are compared by ``J + delay_cost * delay`` where ``J = integral of (1 + w r) ds`` is
+the route's objective on the leaves' risk bounds of the airspace as it was before any intent
+obstacle (:func:`~skyroute.route.smoothing.path_cost`; intents excluded, so routes compare like
+for like) and waiting costs what flying would over the same time (``delay_cost`` = cruise speed, metres of
 objective per second). When no candidate is free: :class:`ConflictError` names the intents, when
 and where they block.
 
@@ -54,7 +55,8 @@ from skyroute.airspace.conflict import Buffers, Conflict, IntentIndex, OwnVolume
 from skyroute.airspace.live import LiveAirspace
 from skyroute.common.validate import is_finite_number
 from skyroute.map.geozone import VerticalLimit, Volume, Zone
-from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path, route_objective
+from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
+from skyroute.route.smoothing import path_cost
 from skyroute.route.route import Route
 from skyroute.route.route3d import Route3D
 from skyroute.route.schedule import Schedule, TimedRoute, format_time
@@ -66,12 +68,10 @@ log = logging.getLogger(__name__)
 _GROW_M = 0.5
 """Extra margin [m] around an intent volume made an obstacle (on top of the flight's buffer)."""
 ZONE_PREFIX = "intent:"
-_OBJECTIVE_SAMPLE_M = 8.0
 _AHEAD_M = 40.0
 """A detour's first round also makes obstacles of volumes this much farther [m] from the route than its buffer ..."""
 _AHEAD_S = 60.0
 """... and this much earlier or later [s] than its legs' windows (not those at the take-off or landing)."""
-"""Samples at most this far apart [m] when candidates' objectives are compared (a ranking, not a metric)."""
 
 
 class ConflictError(NoRouteError):
@@ -178,11 +178,24 @@ class _Search:
     rounds: int = 0
     objectives: dict[int, float] = field(default_factory=dict)
     start_field: Any = None  # the live field when the search starts (what refinement evaluates)
+    start_leaves: Any = None  # (decomposition, per-leaf cost) when the search starts (what scores)
+    own: dict[int, tuple[Route, OwnVolumes]] = field(default_factory=dict)
     refine_options: RefineOptions | None = None
 
     def timed(self, route: Route, delay_s: float) -> tuple[TimedRoute, OwnVolumes]:
         tr = TimedRoute.of(route.waypoints, self.schedule.delayed(delay_s), altitude_m=self.altitude_m)
         return tr, own_volumes(tr, self.buffers)
+
+    def volumes(self, route: Route, delay_s: float) -> OwnVolumes:
+        """The own volumes of ``route`` departing ``delay_s`` late: its outlines built once, the
+        windows shifted (a later departure moves the flight in time only)."""
+        held = self.own.get(id(route))
+        if held is None or held[0] is not route:
+            held = self.own[id(route)] = (route, self.timed(route, 0.0)[1])
+        v = held[1]
+        if not delay_s:
+            return v
+        return OwnVolumes(shapes=v.shapes, altitude_m=v.altitude_m, time_s=v.time_s + float(delay_s), leg=v.leg)
 
     def plan(self, *, refine: bool | None = None) -> Route:
         self.rounds += 1
@@ -191,7 +204,7 @@ class _Search:
 
     def legs_met(self, route: Route, delay_s: float) -> set[int]:
         """The legs of ``route``, departing ``delay_s`` late, whose own volumes meet a counted intent volume."""
-        return set(self.index.pairs(self.timed(route, delay_s)[1], priority=self.priority)[0].tolist())
+        return set(self.index.pairs(self.volumes(route, delay_s), priority=self.priority)[0].tolist())
 
     def refined(self, route: Route) -> Route:
         """``route`` refined as a plan with the caller's options would refine it, without planning again.
@@ -234,11 +247,12 @@ class _Search:
         return set(near[far].tolist())
 
     def score(self, route: Route, delay_s: float) -> float:
-        """``J`` on the map's field (each route's once; intents excluded) + what waiting costs."""
+        """``J`` + what waiting costs: ``J`` on the leaves of the airspace the search started on
+        (intents excluded, every candidate alike; :func:`~skyroute.route.smoothing.path_cost`, an
+        exact leaf walk on the cells' risk bounds), each route's once."""
         if id(route) not in self.objectives:
-            self.objectives[id(route)] = route_objective(
-                route.waypoints, self.live.city.field, risk_weight=self.risk_weight, sample_m=_OBJECTIVE_SAMPLE_M
-            )
+            dec, scale = self.start_leaves
+            self.objectives[id(route)] = path_cost(dec, np.asarray(route.waypoints, dtype=np.float64), scale)
         return self.objectives[id(route)] + self.schedule.speed_m_s * delay_s
 
     def detour(
@@ -385,6 +399,7 @@ def deconflict(
     s = _Search(
         live, index, start, goal, schedule, float(altitude_m), priority, buffers, float(risk_weight),
         dict(plan_options or {}), int(max_rounds), start_field=live.field,
+        start_leaves=(live.decomposition, live.planner().scale),
     )  # fmt: skip
     # every candidate is planned without refinement and compared like for like; only the one
     # delivered is refined (and checked again): refinement is most of a query's time
