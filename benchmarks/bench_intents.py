@@ -35,7 +35,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import shapely
 
 from skyroute import synthetic_city
 from skyroute.airspace import LiveAirspace

@@ -22,7 +22,7 @@ from skyroute.cli import main
 from skyroute.map.projection import LocalProjection
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fourd_helpers import independent_hits  # noqa: E402
+from fourd_helpers import independent_hits
 
 LON0, LAT0 = 24.94, 60.17
 PROJ = LocalProjection.from_center(LON0, LAT0)

@@ -29,8 +29,8 @@ from skyroute.route.level_planner import LevelPlanner
 from skyroute.route.schedule import Schedule
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from fourd_helpers import flight_hits, leg_times  # noqa: E402
-from level_helpers import box_city  # noqa: E402
+from fourd_helpers import flight_hits, leg_times
+from level_helpers import box_city
 
 T0 = dt.datetime(2026, 12, 22, 10, tzinfo=dt.UTC)
 PROJ = LocalProjection.from_center(24.94, 60.17)

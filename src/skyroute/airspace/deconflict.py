@@ -43,8 +43,8 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
@@ -56,10 +56,10 @@ from skyroute.airspace.live import LiveAirspace
 from skyroute.common.validate import is_finite_number
 from skyroute.map.geozone import VerticalLimit, Volume, Zone
 from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
-from skyroute.route.smoothing import path_cost
 from skyroute.route.route import Route
 from skyroute.route.route3d import Route3D
 from skyroute.route.schedule import Schedule, TimedRoute, format_time
+from skyroute.route.smoothing import path_cost
 
 __all__ = ["ZONE_PREFIX", "ConflictError", "Deconfliction", "deconflict", "intent_obstacle", "no_way_out"]
 
@@ -69,7 +69,8 @@ _GROW_M = 0.5
 """Extra margin [m] around an intent volume made an obstacle (on top of the flight's buffer)."""
 ZONE_PREFIX = "intent:"
 _AHEAD_M = 40.0
-"""A detour's first round also makes obstacles of volumes this much farther [m] from the route than its buffer ..."""
+"""A detour's first round also makes obstacles of volumes this much farther [m] from the route
+than its buffer ..."""
 _AHEAD_S = 60.0
 """... and this much earlier or later [s] than its legs' windows (not those at the take-off or landing)."""
 
@@ -195,7 +196,8 @@ class _Search:
         v = held[1]
         if not delay_s:
             return v
-        return OwnVolumes(shapes=v.shapes, altitude_m=v.altitude_m, time_s=v.time_s + float(delay_s), leg=v.leg)
+        shifted = v.time_s + float(delay_s)
+        return OwnVolumes(shapes=v.shapes, altitude_m=v.altitude_m, time_s=shifted, leg=v.leg)
 
     def plan(self, *, refine: bool | None = None) -> Route:
         self.rounds += 1
@@ -203,7 +205,7 @@ class _Search:
         return self.live.plan(self.start, self.goal, **options)
 
     def legs_met(self, route: Route, delay_s: float) -> set[int]:
-        """The legs of ``route``, departing ``delay_s`` late, whose own volumes meet a counted intent volume."""
+        """The legs of ``route``, departing ``delay_s`` late, whose own volumes meet a counted volume."""
         return set(self.index.pairs(self.volumes(route, delay_s), priority=self.priority)[0].tolist())
 
     def refined(self, route: Route) -> Route:
@@ -324,7 +326,8 @@ class _Search:
         option = self.plan_options.get("refine")
         if option is not None:
             return bool(option)
-        return bool(self.plan_options.get("smooth", True)) and bool(getattr(self.live.planner(), "refine", False))
+        smooth = bool(self.plan_options.get("smooth", True))
+        return smooth and bool(getattr(self.live.planner(), "refine", False))
 
 
 @dataclass(frozen=True, eq=False)
@@ -440,7 +443,9 @@ def deconflict(
                     candidates.append(hit)
                     break
     chosen = None
-    ranked = candidates if len(candidates) < 2 else sorted(candidates, key=lambda c: (s.score(c.route, c.delay_s), c.delay_s))
+    ranked = candidates
+    if len(candidates) > 1:  # scored only when there is a choice
+        ranked = sorted(candidates, key=lambda c: (s.score(c.route, c.delay_s), c.delay_s))
     for c in ranked:
         chosen = s.finish(c)
         if chosen is not None:
@@ -450,12 +455,14 @@ def deconflict(
     if chosen is None:
         raise no_way_out(best_conflicts, priority=priority, depart_within_s=depart_within_s)
     route, delay, strategy = chosen.route, chosen.delay_s, chosen.strategy
-    avoided = tuple(sorted({index.intents.intents[int(index.intents.volume_intent[v])].id for v in chosen.volumes}))
+    owners = {int(index.intents.volume_intent[v]) for v in chosen.volumes}
+    avoided = tuple(sorted({index.intents.intents[i].id for i in owners}))
     objective = s.score(route, 0.0)
     timed, own = s.timed(route, delay)
     left = index.conflicts(own, priority=priority)
     if left:  # never expected: the detour loop stops only when nothing conflicts
-        raise ConflictError(f"internal check: the chosen route still meets {left[0].describe()}", conflicts=left)
+        msg = f"internal check: the chosen route still meets {left[0].describe()}"
+        raise ConflictError(msg, conflicts=left)
     log.info(
         "deconflicted by %s: departs %s (delay %.0f s), J %.1f, %d planning rounds",
         strategy, format_time(timed.schedule.depart), delay, objective, s.rounds,

@@ -44,7 +44,13 @@ from numpy.typing import ArrayLike
 
 from skyroute._errors import InvalidInputError, NoRouteError
 from skyroute.airspace.conflict import Buffers, IntentIndex, OwnVolumes, own_volumes
-from skyroute.airspace.deconflict import ZONE_PREFIX, ConflictError, Deconfliction, intent_obstacle, no_way_out
+from skyroute.airspace.deconflict import (
+    ZONE_PREFIX,
+    ConflictError,
+    Deconfliction,
+    intent_obstacle,
+    no_way_out,
+)
 from skyroute.common.validate import is_finite_number
 from skyroute.decomposition.open_sky import one_cell_decomposition
 from skyroute.decomposition.quadtree import Decomposition, decompose
@@ -114,7 +120,9 @@ class ObstaclePlanners:
             key = (float(z), tuple(applied))
             dec = self._decs.get(key)
             if dec is None and f is not None:
-                dec = decompose(f, extent=air.extent, zones=o["zones"], min_cell_m=o["min_cell_m"], bound=o["bound"])
+                dec = decompose(
+                    f, extent=air.extent, zones=o["zones"], min_cell_m=o["min_cell_m"], bound=o["bound"]
+                )
                 self._decs[key] = dec
                 while len(self._decs) > _MAX_CACHED:
                     self._decs.popitem(last=False)
@@ -150,7 +158,8 @@ class _Search:
 
     def conflicts(self, route: Route3D, delay_s: float) -> list[int]:
         """The intent volumes the route's own volumes meet, departing ``delay_s`` late."""
-        return sorted(set(self.index.pairs(self.timed(route, delay_s)[1], priority=self.priority)[1].tolist()))
+        _, volumes = self.index.pairs(self.timed(route, delay_s)[1], priority=self.priority)
+        return sorted(set(volumes.tolist()))
 
     def plan(self, planner: LevelPlanner) -> Route3D:
         self.rounds += 1
@@ -167,7 +176,8 @@ class _Search:
                 continue
             self.rounds += 1
             try:
-                out.append(self.planners.base.plan_single_level(self.start, self.goal, float(z), smooth=self.smooth))
+                lp = self.planners.base
+                out.append(lp.plan_single_level(self.start, self.goal, float(z), smooth=self.smooth))
             except (NoRouteError, InvalidInputError):
                 continue  # that level cannot be reached at an end, or has no route
         return out
@@ -204,7 +214,7 @@ def deconflict_levels(
     priority: int = 0,
     depart_within_s: float = 0.0,
     step_s: float = 60.0,
-    buffers: Buffers = Buffers(),
+    buffers: Buffers | None = None,
     smooth: bool = True,
     refine: bool = False,
     max_rounds: int = 8,
@@ -253,8 +263,11 @@ def deconflict_levels(
     if not isinstance(schedule, Schedule):
         raise InvalidInputError(f"schedule must be a Schedule, got {type(schedule).__name__}")
     planners = planner if isinstance(planner, ObstaclePlanners) else ObstaclePlanners(planner)
+    buffers = Buffers() if buffers is None else buffers
     say = progress or (lambda _msg: None)
-    s = _Search(planners, index, start, goal, schedule, priority, buffers, bool(smooth), bool(refine), int(max_rounds))
+    s = _Search(
+        planners, index, start, goal, schedule, priority, buffers, bool(smooth), bool(refine), int(max_rounds)
+    )
     base = s.plan(planners.base)  # errors here: no route even without intents
     delay_cost = schedule.speed_m_s
     candidates: list[tuple[float, float, str, Route3D, tuple[str, ...]]] = []
@@ -299,10 +312,12 @@ def deconflict_levels(
     timed, own = s.timed(route, delay)
     left = index.conflicts(own, priority=priority)
     if left:  # never expected: every candidate was checked free
-        raise ConflictError(f"internal check: the chosen route still meets {left[0].describe()}", conflicts=left)
+        msg = f"internal check: the chosen route still meets {left[0].describe()}"
+        raise ConflictError(msg, conflicts=left)
     log.info(
         "3D route deconflicted by %s: departs %s (delay %.0f s), levels %s, J %.1f, %d planning rounds",
-        strategy, format_time(timed.schedule.depart), delay, route.levels_m, score - delay_cost * delay, s.rounds,
+        strategy, format_time(timed.schedule.depart), delay, route.levels_m, score - delay_cost * delay,
+        s.rounds,
     )  # fmt: skip
     return Deconfliction(
         route=route, timed=timed, volumes=own, delay_s=delay, strategy=strategy, avoided=avoided,

@@ -81,7 +81,9 @@ class LevelFleet:
             held = self._obstacles[id(planner)] = ObstaclePlanners(planner)
         return held
 
-    def plan(self, request: BatchRequest, planner: Any, start: Any, goal: Any, *, smooth: bool = True) -> CheckedRoute:
+    def plan(
+        self, request: BatchRequest, planner: Any, start: Any, goal: Any, *, smooth: bool = True
+    ) -> CheckedRoute:
         """Deconflict, check and accept one request (start, goal (x, y) [m]); its properties end with
         ``deconfliction``.
 
@@ -109,5 +111,6 @@ class LevelFleet:
         details = intent_details(own, self.projection, ground_wgs84_m=ground, priority=0)
         self._fleet.append(_fleet_intent(request.id, details, own))
         fleet = read_intents(self._fleet, name="the batch's accepted flights")
-        self.index = IntentIndex(merge([self.base, fleet]), self.projection, ground_wgs84_m=self.ground_wgs84_m)
+        every = merge([self.base, fleet])
+        self.index = IntentIndex(every, self.projection, ground_wgs84_m=self.ground_wgs84_m)
         return checked

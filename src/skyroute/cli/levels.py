@@ -475,8 +475,9 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
 
 
 def _batch_schedule(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None]:
-    """The batch's default schedule, and with ``--intents`` the :class:`~skyroute.batch.level_fleet.LevelFleet`
-    options (the intents read and checked here: malformed ones are one error naming intent and field)."""
+    """The batch's default schedule, and with ``--intents`` the options of
+    :class:`~skyroute.batch.level_fleet.LevelFleet` (the intents read and checked here: malformed
+    ones are one error naming the intent and the field)."""
     from skyroute.cli import timed
 
     if not hasattr(args, "depart"):  # a caller without the time options

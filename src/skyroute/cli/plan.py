@@ -325,7 +325,8 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.intents and is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is a saved build; --intents needs the building map")
     if getattr(args, "levels", None) is not None or _is_level_build(args.map):  # 3D routes (issue 24)
-        return cmd_plan_levels(args, progress, points=_checked_points, schedule=schedule, depart_within_s=within_s)
+        return cmd_plan_levels(args, progress, points=_checked_points, schedule=schedule,
+                               depart_within_s=within_s)  # fmt: skip
     try:
         city, dec, live = load_map_with_airspace(args, progress, decompose=not args.intents)
     except OpenSkyError as exc:

@@ -321,8 +321,9 @@ def checked_level_flight(
     say = None if args.quiet else (lambda msg: print(msg, file=out))
     try:
         found = deconflict_levels(
-            planner, pts[0], pts[-1], index, schedule, priority=args.priority, depart_within_s=depart_within_s,
-            buffers=buffers_from_args(args), smooth=smooth, refine=refine, progress=say,
+            planner, pts[0], pts[-1], index, schedule, priority=args.priority,
+            depart_within_s=depart_within_s, buffers=buffers_from_args(args), smooth=smooth, refine=refine,
+            progress=say,
         )  # fmt: skip
     except InvalidInputError as exc:
         if exc.point_index is not None:

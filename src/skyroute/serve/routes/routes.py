@@ -167,8 +167,9 @@ async def _plan_levels(
     t0 = time.perf_counter()
     try:
         route = await pool.run(lambda: plan_levels(
-            m, pts, levels=body.levels, names=names, risk_weight=weight, schedule=schedule, intents=body.intents,
-            priority=body.priority, depart_within_s=body.depart_within_s, ground_wgs84_m=body.ground_wgs84_m,
+            m, pts, levels=body.levels, names=names, risk_weight=weight, schedule=schedule,
+            intents=body.intents, priority=body.priority, depart_within_s=body.depart_within_s,
+            ground_wgs84_m=body.ground_wgs84_m,
         ))  # fmt: skip
     except Exception as exc:
         problem = plan_problem(exc, names=names)
