@@ -4,6 +4,8 @@ every accepted flight checked by an independent 4D intersection (no index, no pl
 from __future__ import annotations
 
 import datetime as dt
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +17,9 @@ from skyroute.airspace.conflict import Buffers, IntentIndex
 from skyroute.airspace.deconflict import ConflictError, deconflict
 from skyroute.airspace.intent import read_intents
 from skyroute.route.schedule import Schedule
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from fourd_helpers import flight_hits
 
 T0 = dt.datetime(2026, 12, 22, 10, tzinfo=dt.UTC)
 ALT = 20.0
@@ -113,6 +118,8 @@ def test_a_volume_on_the_route_while_active_is_detoured(city, live, ends):
     assert d.strategy == "detour" and d.avoided == ("block",)
     assert d.route.length_m > base.length_m
     assert independent_conflicts(d, objs, city, priority=0) == []
+    # and from the route and schedule alone (tests/fourd_helpers.py: no skyroute volume code)
+    assert flight_hits(d, objs, city.to_local, priority=0, buffers=Buffers(), altitude_m=ALT) == []
     assert skyroute.verify_route(d.route.waypoints, city).ok
     assert not live.zones  # the temporary obstacles are gone again
 
@@ -168,10 +175,13 @@ def test_random_deconfliction_never_intersects(city, live, ends, seed):
                                priority=int(rng.integers(0, 2))))  # fmt: skip
     index = IntentIndex(read_intents(objs), city.projection, ground_wgs84_m=0.0)
     try:
+        d_buffers = Buffers(lateral_m=5, vertical_m=5, time_s=10)
         d = deconflict(live, start, goal, index, Schedule(T0), altitude_m=ALT, depart_within_s=600,
-                       buffers=Buffers(lateral_m=5, vertical_m=5, time_s=10))  # fmt: skip
+                       buffers=d_buffers)  # fmt: skip
     except ConflictError as exc:
         assert exc.conflicts
         return
     assert independent_conflicts(d, objs, city, priority=0) == []
+    # and from the route and schedule alone (tests/fourd_helpers.py: no skyroute volume code)
+    assert flight_hits(d, objs, city.to_local, priority=0, buffers=d_buffers, altitude_m=ALT) == []
     assert skyroute.verify_route(d.route.waypoints, city).ok
