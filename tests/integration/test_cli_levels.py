@@ -232,7 +232,6 @@ def test_profile_figure_of_a_3d_route(tmp_path, capsys, wall) -> None:  # type: 
         ["--via", _latlon(50, 100)],
         ["--snap", "5"],
         ["--suboptimality", "0.5"],
-        ["--format", "intent", "--ground-wgs84", "20", "-o", "x.json"],
     ],
 )
 def test_options_levels_do_not_take_are_refused_before_planning(capsys, wall, extra) -> None:  # type: ignore[no-untyped-def]

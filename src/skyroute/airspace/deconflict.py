@@ -17,22 +17,34 @@ higher priority, in space *and* time. :func:`deconflict` plans A -> B, times it
 - **later departure**, every ``step_s`` up to ``depart_within_s``: the unconstrained route
   delayed, and (when that still conflicts) the detour at that departure.
 
-Candidates are compared by ``J + delay_cost * delay`` where ``J = length + w * cumulative risk``
-is the route's objective on the map's field (intents excluded, so routes compare like for like)
-and waiting costs what flying would over the same time (``delay_cost`` = cruise speed, metres of
+Candidates are compared by ``J + delay_cost * delay`` where ``J = integral of (1 + w r) ds`` is
+the route's objective on the leaves' risk bounds of the airspace as it was before any intent
+obstacle (:func:`~skyroute.route.smoothing.path_cost`; intents excluded, so routes compare like
+for like) and waiting costs what flying would over the same time (``delay_cost`` = cruise speed, metres of
 objective per second). When no candidate is free: :class:`ConflictError` names the intents, when
 and where they block.
 
 Every accepted route is checked again, independently of the planner, by the index's exact test.
+
+What a query costs beyond the unconstrained plan (issue 25's target: at most 3x): the conflict
+test is one vectorised pass over the 4D index (:meth:`~skyroute.airspace.conflict.IntentIndex.pairs`);
+only volumes the flight meets in space *and* time become obstacles, added to the live airspace
+incrementally inside one :meth:`~skyroute.airspace.live.LiveAirspace.trial`; the rounds that add
+obstacles plan without refinement and only the conflict-free route is refined (then checked
+again); objectives are computed only when two candidates must be compared.
+
 Coordinates: the map's local metres; times UTC.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
@@ -43,17 +55,24 @@ from skyroute.airspace.conflict import Buffers, Conflict, IntentIndex, OwnVolume
 from skyroute.airspace.live import LiveAirspace
 from skyroute.common.validate import is_finite_number
 from skyroute.map.geozone import VerticalLimit, Volume, Zone
-from skyroute.route.metrics import evaluate_route
+from skyroute.route.refine import RefineOptions, auto_sample_m, refine_path
 from skyroute.route.route import Route
+from skyroute.route.route3d import Route3D
 from skyroute.route.schedule import Schedule, TimedRoute, format_time
+from skyroute.route.smoothing import path_cost
 
-__all__ = ["ConflictError", "Deconfliction", "deconflict"]
+__all__ = ["ZONE_PREFIX", "ConflictError", "Deconfliction", "deconflict", "intent_obstacle", "no_way_out"]
 
 log = logging.getLogger(__name__)
 
 _GROW_M = 0.5
 """Extra margin [m] around an intent volume made an obstacle (on top of the flight's buffer)."""
 ZONE_PREFIX = "intent:"
+_AHEAD_M = 40.0
+"""A detour's first round also makes obstacles of volumes this much farther [m] from the route
+than its buffer ..."""
+_AHEAD_S = 60.0
+"""... and this much earlier or later [s] than its legs' windows (not those at the take-off or landing)."""
 
 
 class ConflictError(NoRouteError):
@@ -74,7 +93,9 @@ class Deconfliction:
     Attributes
     ----------
     route
-        The planned route (local metres, at the flight's cruise altitude).
+        The planned route (local metres): a :class:`~skyroute.route.route.Route` at the flight's
+        cruise altitude, or a :class:`~skyroute.route.route3d.Route3D` over flight levels
+        (:func:`~skyroute.airspace.level_deconflict.deconflict_levels`).
     timed
         The route in space and time (take-off and landing included).
     volumes
@@ -82,7 +103,8 @@ class Deconfliction:
     delay_s
         Departure delay chosen [s] (0 = as requested).
     strategy
-        ``"none"`` (nothing conflicted), ``"detour"``, ``"delay"`` or ``"delay+detour"``.
+        ``"none"`` (nothing conflicted), ``"detour"``, ``"delay"`` or ``"delay+detour"``; for a 3D
+        route also ``"level"`` (a route at another flight level).
     avoided
         Intent ids whose volumes the route detours around.
     objective
@@ -93,7 +115,7 @@ class Deconfliction:
         Planning rounds spent (every plan counts).
     """
 
-    route: Route
+    route: Route | Route3D
     timed: TimedRoute
     volumes: OwnVolumes
     delay_s: float
@@ -105,15 +127,7 @@ class Deconfliction:
     conflicts_seen: tuple[Conflict, ...] = field(default=())
 
 
-def _objective(way: ArrayLike, live: LiveAirspace, risk_weight: float) -> float:
-    m = evaluate_route(way, live.city.field)
-    return float(m.length_m + risk_weight * m.cumulative_risk)
-
-
-def _obstacle(index: IntentIndex, v: int, buffers: Buffers) -> Zone:
-    """Intent volume ``v`` grown by the flight's buffers, as a PROHIBITED zone (permanent: it is
-    only ever added while the flight would meet it)."""
-    it = index.intents.intents[int(index.intents.volume_intent[v])]
+def _obstacle_volume(index: IntentIndex, v: int, buffers: Buffers) -> Volume:
     local = shapely.buffer(index.shapes[v], buffers.lateral_m + _GROW_M, quad_segs=8)
     shape = index.projection.project_geometries(np.array([local], dtype=object), inverse=True)[0]
     lo, hi = index.altitude_m[v]
@@ -121,12 +135,31 @@ def _obstacle(index: IntentIndex, v: int, buffers: Buffers) -> Zone:
     upper = VerticalLimit(None if not math.isfinite(hi) else float(hi) + buffers.vertical_m + _GROW_M)
     if lower.value_m is None:
         lower = VerticalLimit(-1e4)
+    return Volume(shape, lower=lower, upper=upper)
+
+
+def intent_obstacle(index: IntentIndex, v: int | Sequence[int], buffers: Buffers) -> Zone:
+    """Intent volume ``v`` (or volumes) grown by the flight's buffers, as a PROHIBITED zone
+    (permanent: it is only ever added while the flight would meet it).
+
+    The outline grows by ``buffers.lateral_m`` plus 0.5 m, the altitude band (above ground) by
+    ``buffers.vertical_m`` plus 0.5 m each way: a route outside the zone has own volumes that
+    miss the intent volume. Its identifier is ``intent:<intent id>#<volume index>`` (one volume),
+    or ``intent:#<v>+<v>...`` for several volumes in one zone (one update of the live airspace:
+    the volumes one detour round makes obstacles).
+    """
+    vs = [int(v)] if isinstance(v, int | np.integer) else [int(x) for x in v]
+    if not vs:
+        raise InvalidInputError("intent_obstacle needs at least one intent volume")
+    its = [index.intents.intents[int(index.intents.volume_intent[x])] for x in vs]
+    ids = sorted({it.id for it in its})
+    ident = f"{ZONE_PREFIX}{its[0].id}#{vs[0]}" if len(vs) == 1 else f"{ZONE_PREFIX}#{'+'.join(map(str, vs))}"
     return Zone(
-        identifier=f"{ZONE_PREFIX}{it.id}#{v}",
+        identifier=ident,
         restriction="PROHIBITED",
-        volumes=(Volume(shape, lower=lower, upper=upper),),
-        name=f"operational intent {it.id}",
-        source=f"{index.intents.source}: intent {it.index}",
+        volumes=tuple(_obstacle_volume(index, x, buffers) for x in vs),
+        name=f"operational intent {', '.join(ids)}",
+        source=f"{index.intents.source}: intent {', '.join(str(it.index) for it in its)}",
     )
 
 
@@ -144,38 +177,166 @@ class _Search:
     plan_options: dict
     max_rounds: int
     rounds: int = 0
+    objectives: dict[int, float] = field(default_factory=dict)
+    start_field: Any = None  # the live field when the search starts (what refinement evaluates)
+    start_leaves: Any = None  # (decomposition, per-leaf cost) when the search starts (what scores)
+    own: dict[int, tuple[Route, OwnVolumes]] = field(default_factory=dict)
+    refine_options: RefineOptions | None = None
 
     def timed(self, route: Route, delay_s: float) -> tuple[TimedRoute, OwnVolumes]:
         tr = TimedRoute.of(route.waypoints, self.schedule.delayed(delay_s), altitude_m=self.altitude_m)
         return tr, own_volumes(tr, self.buffers)
 
-    def plan(self) -> Route:
-        self.rounds += 1
-        return self.live.plan(self.start, self.goal, **self.plan_options)
+    def volumes(self, route: Route, delay_s: float) -> OwnVolumes:
+        """The own volumes of ``route`` departing ``delay_s`` late: its outlines built once, the
+        windows shifted (a later departure moves the flight in time only)."""
+        held = self.own.get(id(route))
+        if held is None or held[0] is not route:
+            held = self.own[id(route)] = (route, self.timed(route, 0.0)[1])
+        v = held[1]
+        if not delay_s:
+            return v
+        shifted = v.time_s + float(delay_s)
+        return OwnVolumes(shapes=v.shapes, altitude_m=v.altitude_m, time_s=shifted, leg=v.leg)
 
-    def detour(self, delay_s: float, first: Route | None) -> tuple[Route, list[str], list[Conflict]] | None:
-        """Plan around every volume met in time, repeatedly; None when no route remains."""
-        added: list[str] = []
-        seen: list[Conflict] = []
+    def plan(self, *, refine: bool | None = None) -> Route:
+        self.rounds += 1
+        options = self.plan_options if refine is None else {**self.plan_options, "refine": refine}
+        return self.live.plan(self.start, self.goal, **options)
+
+    def legs_met(self, route: Route, delay_s: float) -> set[int]:
+        """The legs of ``route``, departing ``delay_s`` late, whose own volumes meet a counted volume."""
+        return set(self.index.pairs(self.volumes(route, delay_s), priority=self.priority)[0].tolist())
+
+    def refined(self, route: Route) -> Route:
+        """``route`` refined as a plan with the caller's options would refine it, without planning again.
+
+        The same refinement as :meth:`skyroute.Planner.plan` (:func:`~skyroute.route.refine.refine_path`:
+        its ends fixed, every segment kept in free leaves of the current decomposition, so outside
+        every intent obstacle), against the field the flight was asked on (the live zones, not the
+        intent obstacles: they are exclusions, not risk).
+        """
+        if route.refined or not self.refines:
+            return route
+        t0 = time.perf_counter()
+        if self.refine_options is None:
+            self.refine_options = RefineOptions(sample_m=auto_sample_m(self.start_field))
+        planner = self.live.planner()
+        way = refine_path(
+            self.live.decomposition, route.waypoints, self.start_field, risk_weight=planner.risk_weight,
+            options=self.refine_options,
+        )  # fmt: skip
+        length = float(np.hypot(*np.diff(way, axis=0).T).sum())
+        return dataclasses.replace(route, waypoints=way, length_m=length, refined=True,
+                                   refine_s=route.refine_s + time.perf_counter() - t0)  # fmt: skip
+
+    def nearby(self, route: Route, delay_s: float) -> set[int]:
+        """Counted volumes within :data:`_AHEAD_M` of ``route``'s legs and :data:`_AHEAD_S` of their
+        windows, away from the take-off and landing columns: made obstacles with the first
+        conflicts, they save the rounds a detour beside the route would need to meet them one by one
+        (they are still only volumes active about when the flight passes)."""
+        tr = TimedRoute.of(route.waypoints, self.schedule.delayed(delay_s), altitude_m=self.altitude_m)
+        b = self.buffers
+        wide = own_volumes(tr, Buffers(lateral_m=b.lateral_m + _AHEAD_M, vertical_m=b.vertical_m,
+                                       time_s=b.time_s + _AHEAD_S))  # fmt: skip
+        near = np.unique(self.index.pairs(wide, priority=self.priority)[1])
+        if not len(near):
+            return set()
+        ends = shapely.points(np.asarray([route.waypoints[0], route.waypoints[-1]], dtype=np.float64))
+        margin = b.lateral_m + _GROW_M + 1.0
+        far = np.minimum(shapely.distance(self.index.shapes[near], ends[0]),
+                         shapely.distance(self.index.shapes[near], ends[1])) > margin  # fmt: skip
+        return set(near[far].tolist())
+
+    def score(self, route: Route, delay_s: float) -> float:
+        """``J`` + what waiting costs: ``J`` on the leaves of the airspace the search started on
+        (intents excluded, every candidate alike; :func:`~skyroute.route.smoothing.path_cost`, an
+        exact leaf walk on the cells' risk bounds), each route's once."""
+        if id(route) not in self.objectives:
+            dec, scale = self.start_leaves
+            self.objectives[id(route)] = path_cost(dec, np.asarray(route.waypoints, dtype=np.float64), scale)
+        return self.objectives[id(route)] + self.schedule.speed_m_s * delay_s
+
+    def detour(
+        self, delay_s: float, first: Route | None, *, preset: Sequence[int] = (), final: bool = False,
+        beat: float | None = None, prune: float | None = None,
+    ) -> _Candidate | None:  # fmt: skip
+        """Plan around every volume met in time, repeatedly; None when no route remains.
+
+        Every round plans without refinement (the search and smoothing only). ``preset`` intent
+        volumes are obstacles from the start. With ``final``, or when the conflict-free route
+        scores below ``beat`` (it will be the one delivered), it is refined (when the caller's
+        options refine) in the same trial airspace and checked again like every round: the
+        candidate is then ``finished``. A round whose search cost (``Route.cost``, which more
+        obstacles never lower) reaches ``prune`` ends the attempt (None).
+        """
+        added: list[int] = []
+        strategy = "delay+detour" if delay_s else "detour"
         with self.live.trial():  # the obstacles go again on leaving
             try:
-                route = first if first is not None else self.plan()
-                for _ in range(self.max_rounds):
+                if preset:
+                    self.live.add(intent_obstacle(self.index, preset, self.buffers))
+                    added += list(preset)
+                route = first if first is not None else self.plan(refine=False)
+                obstacle_rounds = 0
+                while True:
                     _, own = self.timed(route, delay_s)
-                    found = self.index.conflicts(own, priority=self.priority)
-                    if not found:
-                        return route, added, seen
-                    seen += found
-                    new = sorted({c.volume for c in found} - {int(z.rsplit("#", 1)[1]) for z in added})
-                    if not new:  # met again although it is an obstacle: take-off or landing inside it
-                        return None
-                    added += self.live.add_many(_obstacle(self.index, v, self.buffers) for v in new)
-                    route = self.plan()
-                return None
+                    _, found = self.index.pairs(own, priority=self.priority)
+                    if not len(found):
+                        done = route.refined or not self.refines
+                        if not done and (final or (beat is not None and self.score(route, delay_s) < beat)):
+                            final = True
+                            route = self.refined(route)  # the one delivered; checked on the next pass
+                            continue
+                        return _Candidate(route, delay_s, strategy, tuple(added), finished=done)
+                    new = sorted(set(found.tolist()) - set(added))
+                    if not new or obstacle_rounds >= self.max_rounds:
+                        return None  # met again although it is an obstacle: take-off or landing inside it
+                    if obstacle_rounds == 0:  # those a detour beside this route would meet next
+                        new = sorted(set(new) | (self.nearby(route, delay_s) - set(added)))
+                    self.live.add(intent_obstacle(self.index, new, self.buffers))  # one update per round
+                    added += new
+                    obstacle_rounds += 1
+                    route = self.plan(refine=False)
+                    if prune is not None and route.cost >= prune:
+                        return None  # the search's cost only grows with obstacles: waiting is cheaper
             except (NoRouteError, InvalidInputError):
                 # the base route was planned from the same points, so this is the obstacles' doing:
                 # no free path, or an end point inside an intent volume made an obstacle
                 return None
+
+    def finish(self, c: _Candidate) -> _Candidate | None:
+        """The candidate as delivered: planned with refinement (when the options refine), checked.
+
+        A refined route may meet a volume its unrefined plan missed: then it detours at the same
+        departure (``"detour"`` or ``"delay+detour"``). None when that fails.
+        """
+        if c.finished or not self.refines:
+            return c
+        if not c.volumes:
+            route = self.refined(c.route)
+            if not self.legs_met(route, c.delay_s):
+                return _Candidate(route, c.delay_s, c.strategy, (), finished=True)
+            return self.detour(c.delay_s, route, final=True)
+        return self.detour(c.delay_s, None, preset=c.volumes, final=True)
+
+    @property
+    def refines(self) -> bool:
+        """Whether a plan with the caller's options refines (so an unrefined plan is not final)."""
+        option = self.plan_options.get("refine")
+        if option is not None:
+            return bool(option)
+        smooth = bool(self.plan_options.get("smooth", True))
+        return smooth and bool(getattr(self.live.planner(), "refine", False))
+
+
+@dataclass(frozen=True, eq=False)
+class _Candidate:
+    route: Route
+    delay_s: float
+    strategy: str
+    volumes: tuple[int, ...]  # intent volumes made obstacles
+    finished: bool = False  # planned as delivered (refined when the options refine) and checked
 
 
 def deconflict(
@@ -240,67 +401,71 @@ def deconflict(
     say = progress or (lambda _msg: None)
     s = _Search(
         live, index, start, goal, schedule, float(altitude_m), priority, buffers, float(risk_weight),
-        dict(plan_options or {}), int(max_rounds),
+        dict(plan_options or {}), int(max_rounds), start_field=live.field,
+        start_leaves=(live.decomposition, live.planner().scale),
     )  # fmt: skip
-    base = s.plan()  # NoRouteError here: no route even without intents
-    delay_cost = schedule.speed_m_s
-    candidates: list[tuple[float, float, str, Route, tuple[str, ...]]] = []
-    best_conflicts: list[Conflict] = []
-
-    def offer(route: Route, delay: float, strategy: str, avoided: Sequence[str]) -> None:
-        j = _objective(route.waypoints, live, s.risk_weight)
-        candidates.append((j + delay_cost * delay, delay, strategy, route, tuple(avoided)))
-
-    _, own = s.timed(base, 0.0)
-    first = index.conflicts(own, priority=priority)
-    if not first:
-        offer(base, 0.0, "none", ())
+    # every candidate is planned without refinement and compared like for like; only the one
+    # delivered is refined (and checked again): refinement is most of a query's time
+    base = s.plan(refine=False)  # NoRouteError here: no route even without intents
+    candidates: list[_Candidate] = []
+    met = s.legs_met(base, 0.0)
+    if not met:
+        candidates.append(_Candidate(base, 0.0, "none", ()))
     else:
-        best_conflicts = first
-        say(f"{len({c.intent_id for c in first})} intents conflict: trying a detour")
-        hit = s.detour(0.0, base)
-        if hit is not None:
-            offer(hit[0], 0.0, "detour", _ids(hit[1]))
-        j_base = _objective(base.waypoints, live, s.risk_weight)
-        best_score = min((c[0] for c in candidates), default=math.inf)
-        delays = np.arange(step_s, depart_within_s + 1e-9, step_s)
-        for d in delays:
-            d = float(d)
-            if j_base + delay_cost * d >= best_score:
-                break  # no later departure can beat what we have
-            _, own = s.timed(base, d)
-            if not index.conflicts(own, priority=priority, first_only=True):
-                offer(base, d, "delay", ())
+        say("intents conflict: trying a detour and later departures")
+        delays = [float(d) for d in np.arange(step_s, depart_within_s + 1e-9, step_s)]
+        takeoff_met: dict[float, bool] = {0.0: 0 in met}
+        waiting = None
+        for d in delays:  # the first later departure with nothing in the way (index look-ups only)
+            legs = s.legs_met(base, d)
+            takeoff_met[d] = 0 in legs
+            if not legs:
+                waiting = _Candidate(base, d, "delay", ())
                 break
-        best_score = min((c[0] for c in candidates), default=math.inf)
+        # a detour cannot help while the take-off column itself meets an intent
+        if not takeoff_met[0.0]:
+            if waiting is None:
+                hit = s.detour(0.0, base, beat=math.inf)
+            else:
+                wait_cost = schedule.speed_m_s * waiting.delay_s
+                hit = s.detour(0.0, base, beat=s.score(base, 0.0) + wait_cost, prune=base.cost + wait_cost)
+            if hit is not None:
+                candidates.append(hit)
+        if waiting is not None:
+            candidates.append(waiting)
         if not candidates:
-            say("no detour at the requested time: trying later departures with detours")
+            say("no way out at the requested time: trying later departures with detours")
             for d in delays:
-                d = float(d)
-                if j_base + delay_cost * d >= best_score:
-                    break
-                hit = s.detour(d, None)
+                if takeoff_met.get(d, False):
+                    continue
+                hit = s.detour(d, base, beat=math.inf)
                 if hit is not None:
-                    offer(hit[0], d, "delay+detour", _ids(hit[1]))
+                    candidates.append(hit)
                     break
-    if not candidates:
-        ids = sorted({c.intent_id for c in best_conflicts})
-        first_c = sorted(best_conflicts, key=lambda c: c.start)[:3]
-        window = f" within {depart_within_s:g} s of the departure" if depart_within_s else ""
-        raise ConflictError(
-            f"no conflict-free route{window}: {len(ids)} intent(s) of priority >= {priority} block it: "
-            + "; ".join(c.describe() for c in first_c)
-            + (f" (and {len(best_conflicts) - 3} more conflicts)" if len(best_conflicts) > 3 else ""),
-            conflicts=best_conflicts,
-        )
-    score, delay, strategy, route, avoided = min(candidates, key=lambda c: (c[0], c[1]))
+    chosen = None
+    ranked = candidates
+    if len(candidates) > 1:  # scored only when there is a choice
+        ranked = sorted(candidates, key=lambda c: (s.score(c.route, c.delay_s), c.delay_s))
+    for c in ranked:
+        chosen = s.finish(c)
+        if chosen is not None:
+            break
+    _, own = s.timed(base, 0.0)
+    best_conflicts = index.conflicts(own, priority=priority) if met else []
+    if chosen is None:
+        raise no_way_out(best_conflicts, priority=priority, depart_within_s=depart_within_s)
+    route, delay, strategy = chosen.route, chosen.delay_s, chosen.strategy
+    owners = {int(index.intents.volume_intent[v]) for v in chosen.volumes}
+    avoided = tuple(sorted({index.intents.intents[i].id for i in owners}))
+    objective = s.score(route, 0.0)
     timed, own = s.timed(route, delay)
     left = index.conflicts(own, priority=priority)
     if left:  # never expected: the detour loop stops only when nothing conflicts
-        raise ConflictError(f"internal check: the chosen route still meets {left[0].describe()}", conflicts=left)
+        msg = f"internal check: the chosen route still meets {left[0].describe()}"
+        raise ConflictError(msg, conflicts=left)
     log.info(
         "deconflicted by %s: departs %s (delay %.0f s), J %.1f, %d planning rounds",
-        strategy, format_time(timed.schedule.depart), delay, score - delay_cost * delay, s.rounds,
+        strategy, format_time(timed.schedule.depart), delay, objective, s.rounds,
     )  # fmt: skip
     return Deconfliction(
         route=route,
@@ -309,12 +474,21 @@ def deconflict(
         delay_s=delay,
         strategy=strategy,
         avoided=avoided,
-        objective=score - delay_cost * delay,
-        score=score,
+        objective=objective,
+        score=objective + schedule.speed_m_s * delay,
         rounds=s.rounds,
         conflicts_seen=tuple(best_conflicts),
     )
 
 
-def _ids(zone_ids: Sequence[str]) -> tuple[str, ...]:
-    return tuple(sorted({z[len(ZONE_PREFIX):].rsplit("#", 1)[0] for z in zone_ids}))
+def no_way_out(conflicts: Sequence[Conflict], *, priority: int, depart_within_s: float) -> ConflictError:
+    """The error of a flight with no way out: one line naming the intents, when and where they block."""
+    ids = sorted({c.intent_id for c in conflicts})
+    first = sorted(conflicts, key=lambda c: c.start)[:3]
+    window = f" within {depart_within_s:g} s of the departure" if depart_within_s else ""
+    return ConflictError(
+        f"no conflict-free route{window}: {len(ids)} intent(s) of priority >= {priority} block it: "
+        + "; ".join(c.describe() for c in first)
+        + (f" (and {len(conflicts) - 3} more conflicts)" if len(conflicts) > 3 else ""),
+        conflicts=conflicts,
+    )

@@ -108,8 +108,6 @@ def _refuse_unsupported(args: argparse.Namespace, *, from_altitude: bool) -> Non
         given.append(f"--cost {args.cost}")
     if getattr(args, "suboptimality", 0.0):
         given.append("--suboptimality")
-    if getattr(args, "format", None) == "intent":
-        given.append("--format intent")
     if given:
         what = "plans around --zones where nothing reaches --altitude" if from_altitude else "--levels plans"
         raise InvalidInputError(f"{what} do not take {', '.join(given)} (yet); drop it")
@@ -165,22 +163,23 @@ def cmd_plan_levels(
     *,
     points: PointsOf,
     levels: FlightLevels | None = None,
+    schedule: Any = None,
+    depart_within_s: float = 0.0,
 ) -> int:
     """Plan, verify and write a 3D route (``skyroute plan --levels``; ``levels`` overrides the option).
 
     ``points`` reads the start and goal of ``args`` on the map (``skyroute plan``'s own reader).
+    Given a :class:`~skyroute.route.schedule.Schedule` the route is timed (every output carries
+    the times); with ``--intents`` it is deconflicted
+    (:func:`~skyroute.airspace.level_deconflict.deconflict_levels`: level change, detour, later
+    departure within ``depart_within_s`` [s]) and ``--format intent`` writes its own intent.
     """
+    from skyroute.cli import timed
     from skyroute.decomposition.level_build import is_level_build, load_level_build
     from skyroute.export.route3d import route3d_document, write_route_3d
     from skyroute.map.geozone import Ground
-    from skyroute.route.checked import checked_level_route
     from skyroute.route.level_planner import LevelPlanner
 
-    if getattr(args, "intents", None):
-        raise InvalidInputError(
-            "--intents with --levels (or a level build) is not supported yet: deconflict at one "
-            "--altitude, or plan the levels without --intents"
-        )
     _refuse_unsupported(args, from_altitude=levels is not None)
     profile = _check_profile(args)
     path = str(args.map)
@@ -199,6 +198,11 @@ def cmd_plan_levels(
         air, zones = _level_airspace(args, path, stack, ground)
         city = air.city
     names, texts, pts = points(city, args)
+    index = None
+    if getattr(args, "intents", None):  # malformed intents: exit 2 before any decomposition
+        if city.projection is None:
+            raise InvalidInputError(f"--intents needs a map with a geographic reference: {path}")
+        index = timed.intent_index(args, city)
     if args.output is not None and city.projection is None:
         raise InvalidInputError(
             f"{path} has no geographic reference (RGeoJSON, local metres): give --origin LAT,LON "
@@ -231,11 +235,13 @@ def cmd_plan_levels(
         "clearance_m": air.clearance_m,
     }
     try:  # the one checked-route step: plan -> round -> verify in 3D -> metrics -> properties
-        checked = checked_level_route(
-            planner, pts[0], pts[-1], names=[names[0], names[-1]], smooth=smooth, refine=refine,
-            what="route", tail=tail,
+        checked = timed.checked_level_flight(
+            args, planner, index, pts, [names[0], names[-1]], schedule, smooth=smooth, refine=refine,
+            tail=tail, depart_within_s=depart_within_s,
         )  # fmt: skip
     except NoRouteError as exc:
+        if getattr(exc, "conflicts", None) is not None:  # a ConflictError: its one line names the intents
+            raise
         raise NoRouteError(f"no route {names[0]} {texts[0]} -> {names[-1]} {texts[-1]}: {exc}") from exc
     except InvalidInputError as exc:
         if exc.point_index is None or exc.detail is None:
@@ -257,7 +263,9 @@ def cmd_plan_levels(
             f"{report.min_clearance_m:.2f} m (required {report.clearance_m:g} m)",
             file=out,
         )
-    if args.output:
+    if args.output and args.format == "intent":
+        timed.write_intent(args, checked.timed, city.projection)
+    elif args.output:
         assert lonlat is not None
         from skyroute.export import MissionOptions
 
@@ -281,12 +289,20 @@ def cmd_plan_levels(
     return EXIT_OK
 
 
-def plan_open_sky_zones(args: argparse.Namespace, altitude_m: Any, *, points: PointsOf) -> int:
-    """``skyroute plan --altitude M --zones Z`` on a map where no building reaches M: a stack of one.
+def plan_open_sky_zones(
+    args: argparse.Namespace, altitude_m: Any, *, points: PointsOf, schedule: Any = None,
+    depart_within_s: float = 0.0,
+) -> int:
+    """``skyroute plan --altitude M --zones Z`` (or ``--intents``) on a map where no building reaches
+    M: a stack of one.
 
-    The zones alone are the obstacles (issue 24: a level where nothing blocks is still a level).
+    The zones (and others' intents) alone are the obstacles (issue 24: a level where nothing
+    blocks is still a level); timed by ``schedule``, deconflicted within ``depart_within_s`` [s].
     """
-    return cmd_plan_levels(args, None, points=points, levels=FlightLevels.single(float(altitude_m)))
+    return cmd_plan_levels(
+        args, None, points=points, levels=FlightLevels.single(float(altitude_m)), schedule=schedule,
+        depart_within_s=depart_within_s,
+    )  # fmt: skip
 
 
 def _level_airspace(
@@ -400,9 +416,12 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
 
     Every request is planned over its own stack (a ``levels`` column, ``30;60;90``) or
     ``--levels``; each route is verified in 3D; the routes are written as a GeoJSON
-    FeatureCollection (``properties.altitudes_m`` per waypoint; with ``--ground-wgs84`` also each
-    coordinate's z above the WGS84 ellipsoid, as ``skyroute plan``) and one status row per request
-    to ``OUT``'s ``.status.csv``. Not resumable (yet): a re-run plans everything again.
+    FeatureCollection (``properties.altitudes_m`` and ``times`` per waypoint; with ``--ground-wgs84``
+    also each coordinate's z above the WGS84 ellipsoid, as ``skyroute plan``) and one status row per
+    request to ``OUT``'s ``.status.csv``. Each route is timed (a ``depart`` column, else
+    ``--depart``); with ``--intents`` the requests are deconflicted in order against the intents and
+    the batch's earlier flights (:class:`~skyroute.batch.level_fleet.LevelFleet`). Not resumable
+    (yet): a re-run plans everything again.
     """
     import csv
     import io
@@ -425,13 +444,9 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
         raise InvalidInputError("batch --levels runs in this process (yet): drop --workers and --chunk-size")
     if getattr(args, "snap", None) is not None or getattr(args, "suboptimality", 0.0):
         raise InvalidInputError("batch --levels does not take --snap or --suboptimality (yet)")
-    if getattr(args, "intents", None) or getattr(args, "depart_within", None) is not None:
-        raise InvalidInputError(
-            "batch --levels does not take --intents or --depart-within (yet): 3D routes are not "
-            "deconflicted; drop them, or plan the fleet at one --altitude"
-        )
     requests = read_requests(args.requests)
     path = str(args.map)
+    schedule, fleet_args = _batch_schedule(args)  # malformed intents: exit 2 before any loading
     default = _stack(args) if getattr(args, "levels", None) is not None else None
     build = None
     if is_saved_build(path) and is_level_build(path):
@@ -459,6 +474,13 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
     if city.projection is None:
         raise InvalidInputError(f"{path} has no geographic reference: batch requests are (lon, lat)")
     out_ground = Ground(wgs84_m=getattr(args, "ground_wgs84", None))  # GeoJSON z above the ellipsoid
+    fleet = None
+    if fleet_args is not None:  # deconflicted in request order against the intents and each other
+        from skyroute.batch.level_fleet import LevelFleet
+
+        if build is not None:
+            raise InvalidInputError(f"{path} is a saved level build; --intents needs the map file")
+        fleet = LevelFleet(projection=city.projection, schedule=schedule, **fleet_args)
     features, rows = [], []
     bar = None
     if progress is not None and not getattr(args, "quiet", False):
@@ -487,7 +509,13 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
                 assert cache is not None
                 planner = cache.planner(stack, risk_weight=weight, vertical=vertical_cost(args))
             a, b = (np.asarray(city.to_local(np.array(p)), dtype=float) for p in req.points)
-            checked = checked_level_route(planner, a, b, smooth=not args.no_smooth)
+            if fleet is not None:
+                checked = fleet.plan(req, planner, a, b, smooth=not args.no_smooth)
+            else:
+                from skyroute.batch.fleet import request_schedule
+
+                sched, _ = request_schedule(req, schedule, getattr(args, "priority", 0))
+                checked = checked_level_route(planner, a, b, smooth=not args.no_smooth, schedule=sched)
             m, w, lonlat = checked.metrics, checked.waypoints_m, checked.waypoints_lonlat
             props = {"id": req.id, **req.properties, **checked.properties}
             props.pop("levels", None)
@@ -525,6 +553,37 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
         print(f"planned {len(rows)} requests over flight levels: {by}")
         print(f"wrote {Path(args.output)} ({len(features)} routes) and {status}")
     return EXIT_OK
+
+
+def _batch_schedule(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None]:
+    """The batch's default schedule, and with ``--intents`` the options of
+    :class:`~skyroute.batch.level_fleet.LevelFleet` (the intents read and checked here: malformed
+    ones are one error naming the intent and the field)."""
+    from skyroute.cli import timed
+
+    if not hasattr(args, "depart"):  # a caller without the time options
+        from skyroute.route.schedule import Schedule
+
+        return Schedule.now(), None
+    schedule = timed.schedule_from_args(args)
+    within = 0.0
+    if getattr(args, "depart_within", None) is not None:
+        if not args.intents:
+            raise InvalidInputError(
+                "--depart-within is how much later flights may leave to avoid --intents: give --intents FILE"
+            )
+        from skyroute.route.schedule import parse_duration
+
+        within = parse_duration(args.depart_within, what="--depart-within")
+    if not getattr(args, "intents", None):
+        return schedule, None
+    from skyroute.airspace.intent import read_intents
+
+    intents = read_intents(args.intents, name=f"--intents {args.intents}")
+    return schedule, {
+        "intents": intents, "priority": args.priority, "depart_within_s": within,
+        "buffers": timed.buffers_from_args(args), "ground_wgs84_m": getattr(args, "ground_wgs84", None),
+    }  # fmt: skip
 
 
 def _build_planner(build: Any, risk_weight: float, args: argparse.Namespace) -> Any:

@@ -33,6 +33,7 @@ from skyroute.cli.common import (
     on_map,
     parse_latlon,
     positive_arg,
+    refuse_points_in_zones,
     to_local_checked,
     verify_or_refuse,
 )
@@ -324,7 +325,9 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     if args.intents and is_saved_build(args.map):
         raise InvalidInputError(f"{args.map} is a saved build; --intents needs the building map")
     if level_cli.plans_levels(args):  # 3D routes over flight levels (issue 24)
-        return level_cli.cmd_plan_levels(args, progress, points=_checked_points)
+        return level_cli.cmd_plan_levels(
+            args, progress, points=_checked_points, schedule=schedule, depart_within_s=within_s
+        )
     try:
         city, dec, live = load_map_with_airspace(args, progress, decompose=not args.intents)
     except OpenSkyError as exc:
@@ -342,18 +345,7 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
             "(where x = y = 0 lies) to write the route as a lon/lat file"
         )
     if live is not None:
-        for i, (xy, n, t) in enumerate(zip(pts, names, texts, strict=True)):
-            inside = live.check_route([xy])
-            if not inside.clear:
-                z = inside.violations[0]
-                raise InvalidInputError(
-                    f"{n} {t} is inside zone {z.zone!r} ({z.restriction}) at {live.at.isoformat()}",
-                    point=n,
-                    point_index=i,
-                    reason="zone",
-                    xy=(float(xy[0]), float(xy[1])),
-                    obstacle=z.zone,
-                )
+        refuse_points_in_zones(live, pts, names, texts)
     if args.snap is None:
         for xy, n, t in zip(pts, names, texts, strict=True):
             check_not_in_building(city, xy, n, t)
@@ -542,13 +534,12 @@ def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError, schedule: Any) -
     from skyroute.route.schedule import TimedRoute
 
     a = exc.area
-    if getattr(args, "intents", None):
-        raise InvalidInputError(
-            f"{args.map}: no building reaches --altitude {a['altitude_m']:g} m, and --intents needs a map "
-            "with at least one obstacle; lower --altitude, or plan without --intents"
-        ) from exc
-    if getattr(args, "zones", None):  # around the zones alone: the one-level stack of issue 24
-        return level_cli.plan_open_sky_zones(args, a["altitude_m"], points=_checked_points)
+    if getattr(args, "zones", None) or getattr(args, "intents", None):
+        # around the zones or others' intents alone: the one-level stack of issue 24
+        within = timed.check_intent_options(args)
+        return level_cli.plan_open_sky_zones(
+            args, a["altitude_m"], points=_checked_points, schedule=schedule, depart_within_s=within
+        )
     sky = _OpenSky(a["projection"], tuple(a["extent"]), a["radius_m"])  # type: ignore[arg-type]
     names, texts, pts = _points(sky, args)
     _refuse_repeated_points(names, texts, pts)

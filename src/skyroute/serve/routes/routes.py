@@ -60,12 +60,9 @@ async def plan_route(
     m = served_map(catalog, map_id)
     weight, snap, sub = route_options(limits, body)
     pts, names = _points(body, limits)
-    if body.levels is not None or m.levels is not None:  # a 3D route over flight levels (issue 24)
-        if body.intents is not None:
-            msg = "is not taken with levels (yet): deconflict on a map served without --levels"
-            raise ServiceProblem(422, "invalid-input", f"intents {msg}", errors=[("intents", msg)])
-        return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, metrics, pool, format)
     schedule = route_schedule(body)
+    if body.levels is not None or m.levels is not None:  # a 3D route over flight levels (issue 24), timed, deconflicted
+        return await _plan_levels(m, body, pts, names, weight, snap, sub, metrics, pool, format, schedule)
     t0 = time.perf_counter()
 
     def work() -> tuple[Any, dict[str, Any] | None]:
@@ -220,23 +217,28 @@ _MEDIA_3D = {
 
 
 async def _plan_levels(
-    m: Any, levels: list[float] | None, pts: Any, names: Any, weight: float, snap: Any, sub: float,
-    metrics: Any, pool: Any, format: str,
+    m: Any, body: RouteRequest, pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
+    pool: Any, format: str, schedule: Any,
 ) -> Response:
     """The 3D route of a request with ``levels`` or on a map with levels (``serve.levels.plan_levels``)."""
     from skyroute.serve.levels import plan_levels
 
+    levels = body.levels
     _refuse_with_levels(snap, sub)
     _check_levels(m, levels)
     t0 = time.perf_counter()
     try:
         route = await pool.run_admitted(
-            lambda: plan_levels(m, pts, levels=levels, names=names, risk_weight=weight)
-        )
+            lambda: plan_levels(
+                m, pts, levels=levels, names=names, risk_weight=weight, schedule=schedule,
+                intents=body.intents, priority=body.priority, depart_within_s=body.depart_within_s,
+                ground_wgs84_m=body.ground_wgs84_m,
+            )
+        )  # fmt: skip
     except ServiceProblem:  # shed (503): it never planned
         raise
     except Exception as exc:
-        problem = plan_problem(exc)
+        problem = plan_problem(exc, names=names)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
         raise problem from exc
     metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
