@@ -13,7 +13,9 @@ from typing import Any
 import pytest
 
 CHROMIUM_ARGS = [
+    "--headless",
     "--no-sandbox",
+    "--disable-gpu",
     "--use-angle=swiftshader",  # WebGL in headless Chromium: the software renderer
     "--enable-unsafe-swiftshader",
     "--disable-background-networking",

@@ -26,15 +26,9 @@ from skyroute.serve import ServedMap
 sync_api = pytest.importorskip("playwright.sync_api", reason="needs the playwright package (pip)")
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 from live_helpers import LiveServer, launch_chromium  # noqa: E402
+from web_helpers import DEVICES, OK, Page, free_point, inside_near_edge, zones_of  # noqa: E402
 from skyroute.serve.app import create_app  # noqa: E402
 
-READY = "document.body.dataset.ready === '1'"
-OK = "document.body.dataset.routeStatus === '200' && document.body.dataset.planning === '0'"
-DEVICES = {
-    "desktop": {"viewport": {"width": 1280, "height": 800}},
-    "phone": {"viewport": {"width": 390, "height": 844}, "has_touch": True, "is_mobile": True,
-              "device_scale_factor": 2},
-}  # fmt: skip
 pytestmark = [pytest.mark.slow, pytest.mark.parametrize("device", list(DEVICES))]
 
 
@@ -60,116 +54,10 @@ def browser() -> Iterator[Any]:
         b.close()
 
 
-class Page:
-    """One browser page on the planner, with its console errors, and helpers to place points."""
-
-    def __init__(self, browser: Any, url: str, device: str) -> None:
-        self.ctx = browser.new_context(accept_downloads=True, **DEVICES[device])
-        self.page = self.ctx.new_page()
-        self.phone = device == "phone"
-        self.errors: list[str] = []
-        self.requests: list[str] = []
-        self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
-        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
-        self.page.on("request", lambda r: self.requests.append(r.url))
-        self.page.goto(url + "/")
-        self.page.wait_for_function(READY, timeout=90_000)
-
-    def eval(self, js: str, arg: Any = None) -> Any:
-        return self.page.evaluate(js, arg)
-
-    def pixel(self, lonlat: list[float]) -> tuple[float, float]:
-        p = self.eval("ll => window.skyroute.map.project(ll)", lonlat)
-        return float(p["x"]), float(p["y"])
-
-    def show(self, points: list[list[float]]) -> None:
-        """Fit the map to the points, so each is on screen (and clear of the panel)."""
-        pts = np.array(points)
-        box = [[float(pts[:, 0].min()), float(pts[:, 1].min())], [float(pts[:, 0].max()), float(pts[:, 1].max())]]
-        pad = {"top": 90, "bottom": 120, "left": 40, "right": 60} if self.phone else \
-              {"top": 60, "bottom": 60, "left": 360, "right": 80}  # fmt: skip
-        self.eval("a => window.skyroute.map.fitBounds(a[0], {padding: a[1], animate: false})", [box, pad])
-        self.page.wait_for_timeout(150)
-
-    def tap(self, lonlat: list[float]) -> None:
-        x, y = self.pixel(lonlat)
-        if self.phone:
-            self.page.touchscreen.tap(x, y)
-        else:
-            self.page.mouse.click(x, y)
-
-    def press(self, selector: str) -> None:
-        """Press a panel control (opening the bottom sheet on a phone first, closing it after)."""
-        if self.phone and self.page.locator("#panel-body").is_hidden():
-            self.page.click("#panel-toggle")
-        self.page.locator(selector).scroll_into_view_if_needed()
-        if self.phone:
-            self.page.tap(selector)
-        else:
-            self.page.click(selector)
-
-    def close_panel(self) -> None:
-        if self.phone and self.page.locator("#panel-body").is_visible():
-            self.page.click("#panel-toggle")
-
-    def route(self) -> dict[str, Any]:
-        return self.eval("window.skyroute.state.plan.route")  # type: ignore[no-any-return]
-
-    def plan_ab(self, a: list[float], b: list[float]) -> dict[str, Any]:
-        self.show([a, b])
-        self.tap(a)
-        self.tap(b)
-        self.page.wait_for_function(OK, timeout=60_000)
-        return self.route()
-
-    def done(self, allowed: tuple[str, ...] = ()) -> None:
-        self.ctx.close()
-        errors = [e for e in self.errors if not any(a in e for a in allowed)]
-        assert errors == [], errors
-        assert all(u.startswith(("http://127.0.0.1", "blob:", "data:")) for u in self.requests), self.requests
-
-
-def _free(served: ServedMap, xy: tuple[float, float]) -> list[float]:
-    """(lon, lat) of the centre of the big safest-zone leaf nearest to ``xy`` [m]."""
-    dec = served.decomposition
-    ok = np.flatnonzero((dec.zones == dec.safest_zone) & (dec.sizes >= 8.0))
-    k = ok[np.argmin(np.hypot(*(dec.centers[ok] - np.array(xy)).T))]
-    return [float(v) for v in served.geo.to_lonlat(dec.centers[k])]
-
-
-def _inside_near_edge(served: ServedMap, depth_m: float) -> tuple[list[float], Any]:
-    """A point ``depth_m`` inside a blocking building near (0, 0), with open air just outside it."""
-    units = sorted(
-        (u for u in served.field.units if not u.properties.get("fence")),
-        key=lambda u: u.geometry.distance(shapely.Point(0, 0)),
-    )
-    everything = shapely.union_all([u.geometry for u in units])
-    for u in units[:40]:
-        g = u.geometry
-        ring = g.exterior if hasattr(g, "exterior") else g.geoms[0].exterior
-        for t in np.linspace(0, ring.length, 24, endpoint=False):
-            p = ring.interpolate(t)
-            q = ring.interpolate(t + 1.0)
-            nx, ny = q.y - p.y, -(q.x - p.x)
-            n = np.hypot(nx, ny)
-            for sign in (1, -1):
-                inner = shapely.Point(p.x - sign * depth_m * nx / n, p.y - sign * depth_m * ny / n)
-                outer = shapely.Point(p.x + sign * 15 * nx / n, p.y + sign * 15 * ny / n)
-                if g.contains(inner) and g.distance(inner) >= depth_m * 0.8 and everything.distance(outer) > 8:
-                    ll = served.geo.to_lonlat(np.array([inner.x, inner.y]))
-                    return [float(v) for v in ll], inner
-    pytest.fail("no building edge with open air next to it")
-
-
-def _zones(live: LiveServer) -> dict[str, Any]:
-    with urllib.request.urlopen(live.url + "/v1/maps/helsinki/zones", timeout=60) as r:
-        return json.loads(r.read())  # type: ignore[no-any-return]
-
-
 # -- 1: the download is the route on screen ---------------------------------------------------------
 def test_download_is_the_route_on_screen(live: LiveServer, served: ServedMap, browser: Any, device: str) -> None:
     p = Page(browser, live.url, device)
-    a, b = _free(served, (-150.0, -120.0)), _free(served, (200.0, 140.0))
+    a, b = free_point(served, (-150.0, -120.0)), free_point(served, (200.0, 140.0))
     first = p.plan_ab(a, b)
     # changing the risk weight (Enter) plans again with it: the route shown is the new one
     p.press("#risk-weight")
@@ -203,8 +91,8 @@ def test_point_in_a_building_is_moved_and_said(
     live: LiveServer, served: ServedMap, browser: Any, device: str
 ) -> None:
     p = Page(browser, live.url, device)
-    a = _free(served, (-150.0, -120.0))
-    inside, inner = _inside_near_edge(served, 3.0)
+    a = free_point(served, (-150.0, -120.0))
+    inside, inner = inside_near_edge(served, 3.0)
     route = p.plan_ab(a, inside)
     pts = route["properties"]["points"]
     assert pts[-1]["label"] == "B" and pts[-1]["moved_m"] >= 2.0
@@ -274,7 +162,7 @@ def test_status_and_tooltips_on_screen(live: LiveServer, served: ServedMap, brow
         assert p.page.locator("#panel-body").is_hidden()
     else:
         assert "Click" in hint and "Keys" in hint
-    p.plan_ab(_free(served, (-150.0, -120.0)), _free(served, (150.0, 120.0)))
+    p.plan_ab(free_point(served, (-150.0, -120.0)), free_point(served, (150.0, 120.0)))
     # status and the route's summary stay in view, with the panel collapsed on a phone
     assert p.page.locator("#status").is_visible() and p.page.locator("#summary").is_visible()
     assert " m · risk " in p.page.inner_text("#summary")
@@ -315,7 +203,7 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     live: LiveServer, served: ServedMap, browser: Any, device: str, tmp_path: Path
 ) -> None:
     p = Page(browser, live.url, device)
-    a, b = _free(served, (-180.0, 0.0)), _free(served, (180.0, 0.0))
+    a, b = free_point(served, (-180.0, 0.0)), free_point(served, (180.0, 0.0))
     first = p.plan_ab(a, b)
     mid = first["geometry"]["coordinates"][len(first["geometry"]["coordinates"]) // 2][:2]
     # draw a circle on the route's middle, named, with a band and a time window
@@ -332,7 +220,7 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     p.page.wait_for_function(
         f"{OK} && window.skyroute.state.plan.route.properties.zones_applied.length === 1", timeout=60_000
     )
-    listing = _zones(live)
+    listing = zones_of(live)
     mine = [f for f in listing["features"] if f["properties"].get("name") == f"crane {device}"]
     assert len(mine) == 1 and mine[0]["properties"]["upper_m"] == 120
     routed = served.geo.to_local(np.array(p.route()["geometry"]["coordinates"])[:, :2])
@@ -341,7 +229,7 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     assert p.page.locator(f"#zone-list li[data-zone='{mine[0]['properties']['id']}']").count() == 1
     # a zone added by another client appears without a reload
     other = {"type": "Feature", "properties": {"id": f"other-{device}", "radius_m": 10},
-             "geometry": {"type": "Point", "coordinates": _free(served, (0.0, -200.0))}}  # fmt: skip
+             "geometry": {"type": "Point", "coordinates": free_point(served, (0.0, -200.0))}}  # fmt: skip
     req = urllib.request.Request(live.url + "/v1/maps/helsinki/zones", data=json.dumps(other).encode(),
                                  headers={"Content-Type": "application/json"})  # fmt: skip
     urllib.request.urlopen(req, timeout=60).close()
@@ -351,7 +239,7 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     upload = tmp_path / "zone.geojson"
     upload.write_text(json.dumps({"type": "FeatureCollection", "features": [
         {"type": "Feature", "properties": {"id": f"upload-{device}", "name": "upload", "radius_m": 8},
-         "geometry": {"type": "Point", "coordinates": _free(served, (0.0, 200.0))}}]}), encoding="utf-8")  # fmt: skip
+         "geometry": {"type": "Point", "coordinates": free_point(served, (0.0, 200.0))}}]}), encoding="utf-8")  # fmt: skip
     if p.phone and p.page.locator("#panel-body").is_hidden():
         p.page.click("#panel-toggle")
     p.page.set_input_files("#zone-file", str(upload))
@@ -362,7 +250,7 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     p.page.wait_for_function(
         f"{OK} && window.skyroute.state.plan.route.properties.zones_applied.length === 2", timeout=60_000
     )
-    ids = {f["properties"]["id"] for f in _zones(live)["features"]}
+    ids = {f["properties"]["id"] for f in zones_of(live)["features"]}
     assert mine[0]["properties"]["id"] not in ids
     for ident in (f"other-{device}", f"upload-{device}"):  # leave the map as found
         urllib.request.urlopen(urllib.request.Request(
@@ -391,11 +279,11 @@ def test_basemap_under_the_buildings(live: LiveServer, browser: Any, device: str
 # -- 7: editing a plan ----------------------------------------------------------------------------------------------
 def test_edit_plan_replace_swap_and_vias(live: LiveServer, served: ServedMap, browser: Any, device: str) -> None:
     p = Page(browser, live.url, device)
-    a, b = _free(served, (-150.0, -100.0)), _free(served, (150.0, 100.0))
+    a, b = free_point(served, (-150.0, -100.0)), free_point(served, (150.0, 100.0))
     p.plan_ab(a, b)
     # a later tap does not move B: the mode is off until chosen
     assert p.eval("window.skyroute.state.mode") is None
-    a2 = _free(served, (-150.0, 100.0))
+    a2 = free_point(served, (-150.0, 100.0))
     p.show([a, b, a2])
     p.press("#modes button[data-mode='A']")
     p.close_panel()
@@ -408,7 +296,7 @@ def test_edit_plan_replace_swap_and_vias(live: LiveServer, served: ServedMap, br
     p.page.wait_for_function(f"{OK} && Math.abs(window.skyroute.state.plan.route.geometry.coordinates[0][0]"
                              f" - {b[0]}) < 1e-7", timeout=60_000)  # fmt: skip
     # add a via, then drag it: the route passes through it
-    via = _free(served, (0.0, -200.0))
+    via = free_point(served, (0.0, -200.0))
     p.show([a2, b, via])
     p.press("#modes button[data-mode='via']")
     p.close_panel()
@@ -416,7 +304,7 @@ def test_edit_plan_replace_swap_and_vias(live: LiveServer, served: ServedMap, br
     p.page.wait_for_function(f"{OK} && window.skyroute.state.plan.route.properties.points.length === 3",
                              timeout=60_000)  # fmt: skip
     assert p.page.locator(".marker-via").count() == 1
-    via2 = _free(served, (60.0, -220.0))
+    via2 = free_point(served, (60.0, -220.0))
     x0, y0 = p.pixel(p.eval("window.skyroute.state.plan.vias[0]"))
     x1, y1 = p.pixel(via2)
     if p.phone:
@@ -449,8 +337,8 @@ def test_risk_colours_warning_and_checked_options(
 ) -> None:
     p = Page(browser, live.url, device)
     assert p.page.title().startswith("Helsinki center")
-    a = _free(served, (-150.0, -120.0))
-    _, inner = _inside_near_edge(served, 1.0)
+    a = free_point(served, (-150.0, -120.0))
+    _, inner = inside_near_edge(served, 1.0)
     b = [float(v) for v in served.geo.to_lonlat(np.array([inner.x, inner.y]))]
     route = p.plan_ab(a, b)  # B snapped out of a building: the route ends next to it
     props = route["properties"]
@@ -465,7 +353,7 @@ def test_risk_colours_warning_and_checked_options(
     # a safe route is drawn without the warning
     p.press("#modes button[data-mode='B']")
     p.close_panel()
-    safe_b = _free(served, (-60.0, -160.0))
+    safe_b = free_point(served, (-60.0, -160.0))
     p.show([a, safe_b])
     p.tap(safe_b)
     p.page.wait_for_function(OK + " && document.body.dataset.routeWarning === '0'", timeout=60_000)

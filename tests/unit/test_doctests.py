@@ -35,6 +35,7 @@ MODULES = [
     "skyroute.viz.decomposition_plot",
     "skyroute.viz.route_plot",
     "skyroute.web.layers",
+    "skyroute.web.airspace",
     "skyroute.serve.limits",
     "skyroute.serve.metrics",
     "skyroute.serve.problem",

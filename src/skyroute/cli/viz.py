@@ -36,8 +36,15 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
         p = sub.add_parser(name, parents=[common], help="write an offline interactive HTML map")
     else:
         raise ValueError(f"unknown viz command {name!r}")
-    p.add_argument("map", metavar="MAP", help="building map file or a saved build (skyroute build)")
-    p.add_argument("--altitude", type=positive_arg("--altitude"), help="flight altitude [m] (building maps)")
+    p.add_argument(
+        "map", metavar="MAP", nargs="?", default=None,
+        help="building map file or a saved build (skyroute build); default: the embedded Helsinki map "
+             "at its default altitude and radius, as skyroute serve shows it",
+    )  # fmt: skip
+    p.add_argument(
+        "--altitude", type=positive_arg("--altitude"),
+        help="flight altitude [m] (building maps; the embedded map's default when it is the map)",
+    )  # fmt: skip
     p.add_argument(
         "--center", metavar="LAT,LON", help="clip the map to a circle around LAT,LON (with --radius)"
     )
@@ -164,6 +171,24 @@ def _parse_layers(text: str, have_routes: bool) -> list[str]:
     return layers
 
 
+def embedded_defaults(args: argparse.Namespace) -> None:
+    """No MAP, or the embedded map itself: its default altitude and radius, as ``skyroute serve``."""
+    from skyroute.map import DEFAULT_MAP_ALTITUDE_M, DEFAULT_MAP_RADIUS_M, default_map_path
+
+    if args.map is None:
+        args.map = str(default_map_path())
+    try:
+        embedded = Path(args.map).resolve() == default_map_path().resolve()
+    except OSError:
+        embedded = False
+    if not embedded:
+        return
+    if args.altitude is None:
+        args.altitude = DEFAULT_MAP_ALTITUDE_M
+    if args.radius is None and args.center is None:
+        args.radius = DEFAULT_MAP_RADIUS_M
+
+
 def _viz_module(name: str, purpose: str) -> Any:
     """Import ``skyroute.viz.<name>``, naming the ``viz`` extra when matplotlib is missing."""
     import importlib
@@ -187,6 +212,7 @@ def run_render(args: argparse.Namespace, progress: Any) -> int:
         raise InvalidInputError(f"-o {out}: the figure must be .png, .svg or .pdf")
     layers = _parse_layers(args.layers, args.routes is not None)
     t0 = time.perf_counter()
+    embedded_defaults(args)
     city, dec = load_map(args, progress, decompose="cells" in layers)
     routes = load_routes(args.routes, city) if args.routes else []
     extent = parse_bbox(args.bbox, city) if args.bbox else None
@@ -221,6 +247,7 @@ def run_view(args: argparse.Namespace, progress: Any) -> int:
     if args.max_cells is not None and args.max_cells < 0:
         raise InvalidInputError(f"--max-cells must be >= 0, got {args.max_cells!r}")
     t0 = time.perf_counter()
+    embedded_defaults(args)
     city, dec = load_map(args, progress, decompose=args.cells)
     routes = load_routes(args.routes, city) if args.routes else None
     max_cells = html.DEFAULT_MAX_CELLS if args.max_cells is None else args.max_cells

@@ -24,7 +24,7 @@ from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.city_map import CityMap
 from skyroute.map.level import FlightLevels
 
-__all__ = ["MAX_LEVELS", "PlannedRoute3D", "plan_levels"]
+__all__ = ["MAX_LEVELS", "PlannedRoute3D", "export_levels", "plan_levels"]
 
 MAX_LEVELS = 8
 """Most levels a request may name (each new level is a decomposition of the map)."""
@@ -134,6 +134,48 @@ def plan_levels(
         "verified": True, "planner": f"skyroute {skyroute.__version__}",
     }  # fmt: skip
     return PlannedRoute3D(waypoints_m=w, waypoints_lonlat=lonlat, properties=props)
+
+
+def export_levels(
+    served: Any,
+    waypoints_lonlat: Sequence[tuple[float, float]],
+    altitudes_m: Sequence[float],
+    *,
+    levels: Sequence[float],
+    properties: dict[str, Any],
+) -> PlannedRoute3D:
+    """A 3D route the service returned (``POST .../routes`` with ``levels``), checked again for a file.
+
+    ``waypoints_lonlat`` are WGS84 (lon, lat) [degrees], ``altitudes_m`` each waypoint's altitude
+    above ground [m] and ``levels`` the stack it was planned over (``properties.flight_levels_m``).
+    The waypoints are verified exactly in 3D against that stack's airspace (footprints extruded
+    to their height plus the clearance, the map's area) and the route is refused when they fail:
+    a file written from the result is the route the page shows, never a new plan.
+
+    Raises
+    ------
+    InvalidInputError
+        For a bad stack, altitudes that do not match the waypoints, or a saved build.
+    UnsafeRouteError
+        When the waypoints fail the 3D check.
+    """
+    from skyroute.route.verify3d import verify_route_3d
+
+    stack = FlightLevels(tuple(levels))
+    if not isinstance(served.geo, CityMap):
+        raise InvalidInputError(f"map {served.map_id!r} is a saved build of one altitude: no 3D routes")
+    alt = np.asarray(altitudes_m, dtype=np.float64)
+    if alt.shape != (len(waypoints_lonlat),) or not np.isfinite(alt).all() or (alt < 0).any():
+        raise InvalidInputError(
+            f"properties.altitudes_m must hold one altitude >= 0 [m] per waypoint ({len(waypoints_lonlat)}), "
+            f"got {len(alt)}"
+        )
+    lonlat = np.asarray(waypoints_lonlat, dtype=np.float64)
+    way = np.column_stack([np.asarray(served.geo.to_local(lonlat), dtype=np.float64), alt])
+    air = _cache(served).planner(stack).airspace
+    report = verify_route_3d(way, air)
+    report.raise_for_violations(what="the route to export", to_lonlat=served.geo.to_lonlat)
+    return PlannedRoute3D(waypoints_m=way, waypoints_lonlat=lonlat, properties=dict(properties))
 
 
 def _rounded(v: float) -> float | None:

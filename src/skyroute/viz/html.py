@@ -47,6 +47,7 @@ from skyroute.decomposition import Decomposition
 from skyroute.map.projection import LocalProjection
 from skyroute.route.checked import check_waypoints
 from skyroute.viz.style import extent_of, field_of
+from skyroute.web import basemap as web_basemap
 from skyroute.web.layers import MapLayers
 from skyroute.web.page import file_page
 
@@ -235,9 +236,13 @@ def html_map(
     note = None
     if decomposition is not None and not with_cells:
         note = f"{len(decomposition):,} cells: more than {max_cells:,}, so the cells layer is left out"
+    basemap = None
+    if georeferenced:  # streets, water, parks and names: the embedded map's, or an OSM file's own
+        source = getattr(city, "source", None)
+        basemap = web_basemap.basemap_for(None if source is None else str(source), tuple(served.info()["extent"]))
     return file_page(
         served, routes=page_routes, title=str(name), cells=with_cells, georeferenced=georeferenced,
-        cells_note=note,
+        cells_note=note, basemap=basemap,
     )  # fmt: skip
 
 

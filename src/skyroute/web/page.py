@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
+from skyroute.map.level import DEFAULT_LEVELS_M
 from skyroute.web import layers
 
 __all__ = ["STATIC_DIR", "STATIC_FILES", "display_name", "file_page", "page_html", "service_page"]
@@ -38,11 +39,17 @@ STATIC_FILES = (
     "vendor/maplibre-gl/maplibre-gl.js",
     "vendor/maplibre-gl/maplibre-gl.css",
     "vendor/maplibre-gl/LICENSE.txt",
+    "levels.js",
+    "airspace.js",
     "planner.js",
     "planner.css",
     "page.html",
 )
 """The page's static files, relative to ``skyroute/web/static``."""
+
+_SCRIPTS = ("levels.js", "airspace.js", "planner.js")
+"""The page's own scripts in load order: the parts first (they register on
+``window.skyrouteParts``), then ``planner.js``, which starts them."""
 
 
 def _static(name: str) -> str:
@@ -74,14 +81,15 @@ def page_html(config: Mapping[str, Any], *, title: str, inline: bool) -> str:
         lib_js = _static("vendor/maplibre-gl/maplibre-gl.js")
         lib_js = lib_js.replace("//# sourceMappingURL=maplibre-gl.js.map", "")
         head = f"<style>{lib_css}</style>\n<style>{_static('planner.css')}</style>"
-        tail = f"<script>{lib_js}</script>\n<script>{_static('planner.js')}</script>"
-        if "</script" in lib_js.lower() or "</script" in _static("planner.js").lower():  # pragma: no cover
-            raise RuntimeError("a vendored script holds '</script'; it cannot be inlined")
+        scripts = [lib_js] + [_static(name) for name in _SCRIPTS]
+        if any("</script" in text.lower() for text in scripts):  # pragma: no cover
+            raise RuntimeError("a static script holds '</script'; it cannot be inlined")
+        tail = "\n".join(f"<script>{text}</script>" for text in scripts)
     else:
         head = ('<link rel="stylesheet" href="/static/vendor/maplibre-gl/maplibre-gl.css">\n'
                 '<link rel="stylesheet" href="/static/planner.css">')  # fmt: skip
-        tail = ('<script src="/static/vendor/maplibre-gl/maplibre-gl.js"></script>\n'
-                '<script src="/static/planner.js"></script>')  # fmt: skip
+        tail = "\n".join(f'<script src="/static/{name}"></script>'
+                         for name in ("vendor/maplibre-gl/maplibre-gl.js", *_SCRIPTS))  # fmt: skip
     notice = ("Map library: MapLibre GL JS (BSD-3-Clause), bundled; "
               "licence text in skyroute/web/static/vendor/maplibre-gl/LICENSE.txt")  # fmt: skip
     # one pass over the template: a placeholder inside the filled-in text is never replaced again
@@ -106,7 +114,8 @@ def _map_entry(served: Any) -> dict[str, Any]:
 def service_page(catalog: Iterable[Any], *, api_key_required: bool) -> str:
     """The page the service shows at ``/`` (links ``/static``; layers come from the API)."""
     maps = [_map_entry(m) for m in catalog]
-    config = {"mode": "service", "api": "/v1", "maps": maps, "apiKeyRequired": bool(api_key_required)}
+    config = {"mode": "service", "api": "/v1", "maps": maps, "apiKeyRequired": bool(api_key_required),
+              "levels": list(DEFAULT_LEVELS_M)}  # fmt: skip
     title = display_name(maps[0]["name"]) if len(maps) == 1 else "skyroute planner"
     return page_html(config, title=str(title), inline=False)
 

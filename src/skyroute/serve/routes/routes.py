@@ -15,7 +15,9 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 
-from skyroute._errors import InvalidInputError, MissingDependencyError, NoRouteError
+from skyroute._errors import InvalidInputError, MissingDependencyError, NoRouteError, UnsafeRouteError
+from skyroute.route.checked import schedule_properties
+from skyroute.route.schedule import TimedRoute
 from skyroute.serve.catalog import DEFAULT_RISK_WEIGHT, PlannedRoute, PointError, RouteVerificationError
 from skyroute.serve.deps import CatalogDep, LimitsDep, MetricsDep, PoolDep, served_map
 from skyroute.serve.limits import ServiceLimits
@@ -23,6 +25,7 @@ from skyroute.serve.problem import ServiceProblem, problem_body
 from skyroute.serve.responses import export_response, json_response
 from skyroute.serve.schemas import ROUTE_RESPONSES, BatchRequest, RouteExport, RoutePair, RouteRequest
 from skyroute.serve.wording import risk_profile, route_points, user_message
+from skyroute.web.airspace import route_schedule, route_volumes
 
 try:
     from fastapi import APIRouter, Query
@@ -64,7 +67,8 @@ async def plan_route(
         if body.intents is not None:
             msg = "is not taken with levels (yet): deconflict at the map's altitude"
             raise ServiceProblem(422, "invalid-input", f"intents {msg}", errors=[("intents", msg)])
-        return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, metrics, pool, format)
+        schedule = _schedule(body)
+        return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, schedule, metrics, pool, format)
     schedule = _schedule(body)
     t0 = time.perf_counter()
 
@@ -89,6 +93,7 @@ async def plan_route(
         feat["properties"]["risk_profile"] = risk_profile(
             route.waypoints_m, view.field, view.metrics_map(m.geo), m.geo.to_lonlat
         )
+        feat["properties"]["volumes"] = _volumes(route.waypoints_m, feat["properties"], m, m.altitude_m)
         return route, feat
 
     try:
@@ -129,6 +134,8 @@ async def export_route(
         for k in _EXPORT_PROPERTIES
         if isinstance(body.properties.get(k), str | int | float | bool)
     }
+    if body.properties.get("flight_levels_m") is not None:  # a 3D route over flight levels
+        return await _export_levels(m, coords, body.properties, props, pool, format)
 
     def work() -> PlannedRoute:
         lonlat = np.asarray(coords, dtype=np.float64)
@@ -150,14 +157,46 @@ async def export_route(
     return export_response(route, format)
 
 
+async def _export_levels(
+    m: Any, coords: list[tuple[float, float]], given: dict[str, Any], props: dict[str, Any], pool: Any,
+    format: str,
+) -> Response:
+    """``routes:export`` of a 3D route: verified in 3D over its stack, written with its altitudes."""
+    from skyroute.serve.levels import export_levels
+
+    levels, alts = given.get("flight_levels_m"), given.get("altitudes_m")
+    ok = lambda v: isinstance(v, list) and all(isinstance(a, int | float) for a in v)  # noqa: E731
+    for name, value in (("flight_levels_m", levels), ("altitudes_m", alts)):
+        if not ok(value):
+            msg = "must be a list of numbers [m] (as the service returned the route)"
+            raise ServiceProblem(422, "invalid-input", f"properties.{name} {msg}", errors=[(f"properties.{name}", msg)])
+    for i, ll in enumerate(coords):
+        m.to_local(ll, f"geometry.coordinates.{i}")
+    props["map"] = m.map_id
+    try:
+        route = await pool.run(lambda: export_levels(m, coords, alts, levels=levels, properties=props))
+    except PointError as exc:
+        raise ServiceProblem(422, "invalid-input", str(exc), errors=[(exc.field, exc.message)]) from exc
+    except InvalidInputError as exc:
+        raise ServiceProblem(422, "invalid-input", str(exc), errors=[("properties", str(exc))]) from exc
+    except (RouteVerificationError, UnsafeRouteError) as exc:
+        msg = "this route touches a building of the map: plan it again"
+        raise ServiceProblem(422, "invalid-input", f"geometry: {msg}", errors=[("geometry", msg)]) from exc
+    stem = f"skyroute-{m.map_id}"
+    return Response(
+        content=route.document(format).encode("utf-8"), media_type=_MEDIA_3D[format],
+        headers={"Content-Disposition": f'attachment; filename="{stem}.{format}"'},
+    )  # fmt: skip
+
+
 _MEDIA_3D = {
     "plan": "application/json", "kml": "application/vnd.google-earth.kml+xml", "gpx": "application/gpx+xml",
 }  # fmt: skip
 
 
 async def _plan_levels(
-    m: Any, levels: list[float], pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
-    pool: Any, format: str,
+    m: Any, levels: list[float], pts: Any, names: Any, weight: float, snap: Any, sub: float, schedule: Any,
+    metrics: Any, pool: Any, format: str,
 ) -> Response:
     """The 3D route of a request with ``levels`` (:func:`skyroute.serve.levels.plan_levels`)."""
     from skyroute.serve.levels import plan_levels
@@ -171,12 +210,17 @@ async def _plan_levels(
     try:
         route = await pool.run(lambda: plan_levels(m, pts, levels=levels, names=names, risk_weight=weight))
     except Exception as exc:
-        problem = plan_problem(exc)
+        problem = plan_problem(exc, names=names)
         metrics.observe_plan(m.map_id, problem.code, time.perf_counter() - t0)
         raise problem from exc
     metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
     if format == "geojson":
-        return json_response(route.feature(), media_type="application/geo+json")
+        feat = route.feature()
+        p = feat["properties"]
+        p.update(schedule_properties(TimedRoute.of(route.waypoints_m, schedule)))
+        p["points"] = route_points(pts, names, route.waypoints_lonlat, route.waypoints_m[:, :2], m.geo.to_local)
+        p["volumes"] = _volumes(route.waypoints_m, p, m, None)
+        return json_response(feat, media_type="application/geo+json")
     stem = f"skyroute-{m.map_id}"
     return Response(
         content=route.document(format).encode("utf-8"), media_type=_MEDIA_3D[format],
@@ -222,6 +266,14 @@ async def plan_batch(
     return json_response(
         {"map": m.map_id, "count": len(results), "ok": ok, "failed": len(results) - ok, "results": results}
     )
+
+
+def _volumes(way: Any, props: dict[str, Any], m: Any, altitude_m: float | None) -> list[dict[str, Any]]:
+    """The route's own 4D volumes for the page (:func:`skyroute.web.airspace.route_volumes`)."""
+    alt = altitude_m if altitude_m is not None and math.isfinite(altitude_m) else None
+    if alt is None and np.asarray(way).shape[1] == 2:
+        return []
+    return route_volumes(way, route_schedule(props), to_lonlat=m.geo.to_lonlat, altitude_m=alt)
 
 
 def _schedule(body: RouteRequest) -> Any:

@@ -151,6 +151,20 @@
   map.addControl(new maplibregl.AttributionControl({ compact: false, customAttribution: attribution }), "bottom-right");
   window.skyroute = { map: map, state: state, config: cfg };
 
+  // -- parts: levels.js (altitude and profile), airspace.js (intents, time slider) -------------------
+  // each file loaded before this one pushes a function(api) onto window.skyrouteParts; the object it
+  // returns may have init(), layers(), loaded(data), request(body, plan) -> error text or null,
+  // route(feature or null), problem(error) -> text or null, metrics(properties, addRow) and poll()
+  var parts = [];
+  function each(name) {
+    var args = Array.prototype.slice.call(arguments, 1);
+    return parts.map(function (part) { return typeof part[name] === "function" ? part[name].apply(part, args) : undefined; });
+  }
+  function first(name) {
+    var out = each.apply(null, arguments).filter(function (v) { return v !== undefined && v !== null && v !== ""; });
+    return out.length ? out[0] : null;
+  }
+
   function addBasemap(bm) {
     if (!bm || !bm.features || !bm.features.length) { return; }
     map.addSource("basemap", { type: "geojson", data: bm });
@@ -237,6 +251,7 @@
                             0, "#1a9850", 0.3, "#91cf60", 0.6, "#fee08b", 0.8, "#fc8d59", 1, "#d73027"] } });
     map.addLayer({ id: "routes-hit", type: "line", source: "routes",
                    paint: { "line-color": "#000000", "line-opacity": 0, "line-width": 18 } });
+    each("layers");
   }
 
   // -- routes: drawing and figures --------------------------------------------------------------
@@ -303,6 +318,7 @@
   function selectRoute(i) {
     state.selected = i;
     drawRoutes();
+    each("route", state.routes[i] || null);
     document.body.dataset.selected = String(i);
   }
   var METRICS = [
@@ -344,6 +360,12 @@
       var tr = el("tr", bad ? { "class": "warn" } : null);
       tr.appendChild(el("td", null, m[1]));
       tr.appendChild(el("td", { "data-key": m[0] }, typeof v === "number" ? fmt(v, m[2], m[3]) : v));
+      body.appendChild(tr);
+    });
+    each("metrics", p, function (label, key, text) {
+      var tr = el("tr");
+      tr.appendChild(el("td", null, label));
+      tr.appendChild(el("td", { "data-key": key }, text));
       body.appendChild(tr);
     });
     $("summary").textContent = fmt(p.length_m, 0, "m") + " · risk " + fmt(p.peak_risk, 2) +
@@ -426,6 +448,7 @@
     state.routes = route ? [route] : [];
     state.selected = route ? 0 : -1;
     drawRoutes();
+    each("route", route);
   }
   function plan() {
     if (!state.plan.A || !state.plan.B) { setRoute(null); return; }
@@ -438,10 +461,14 @@
       return;
     }
     var asked = JSON.parse(JSON.stringify({ A: state.plan.A, B: state.plan.B, vias: state.plan.vias, options: state.plan.options }));
+    var body = routeBody(asked);
+    var refused = first("request", body, asked);
+    if (refused) { setStatus(refused, "error"); document.body.dataset.routeStatus = "invalid"; return; }
     var ticket = ++state.planning;
     setStatus("planning…", "busy");
     document.body.dataset.planning = "1";
-    call("POST", "/routes", routeBody(asked)).then(function (route) {
+    call("POST", "/routes", body).then(function (route) {
+      route.request = body; // the request this route answers (what the plan state describes)
       if (ticket !== state.planning) { return; } // a newer request is on its way
       document.body.dataset.planning = "0";
       // the markers move to the points the route uses (a point snapped out of a building)
@@ -461,6 +488,8 @@
         (warn.length ? "Careful: " + warn.join(", ") + ". The route is verified, but it flies close to hazards"
                      : "Route planned and verified against the buildings" +
                        (zones.length ? " and " + zones.length + " no-fly zone(s)" : ""));
+      var more = each("said", route).filter(Boolean);
+      if (more.length) { text += ". " + more.join(". "); }
       setStatus(text, warn.length ? "warn" : "ok");
       document.body.dataset.routeStatus = "200";
     }).catch(function (err) {
@@ -472,7 +501,8 @@
         state.plan.A = state.lastGood.A; state.plan.B = state.lastGood.B; state.plan.vias = state.lastGood.vias.slice();
         syncMarkers();
       } else if (state.plan.B) { setMode("B"); }
-      setStatus(err.status ? err.message + keep : "the service cannot be reached: " + err.message, "error");
+      var said = err.status ? first("problem", err) : null;
+      setStatus(err.status ? (said || err.message) + keep : "the service cannot be reached: " + err.message, "error");
       document.body.dataset.routeStatus = String(err.status || "network");
     });
   }
@@ -562,7 +592,8 @@
     loadZones().then(function (changed) {
       var r = state.plan.route;
       if (changed && r && r.properties.airspace_version !== state.airspace) { plan(); }
-    }).finally(function () { setTimeout(pollZones, ZONES_POLL_MS); });
+    }).then(function () { return Promise.all(each("poll")); })
+      .finally(function () { setTimeout(pollZones, ZONES_POLL_MS); });
   }
   function listZones() {
     var ul = $("zone-list");
@@ -789,6 +820,12 @@
     $("altitude").textContent = info.altitude_m ? fmt(info.altitude_m, 0, "m") : "–";
     // hook for flight levels (issue 24): a map whose info lists levels shows them; planning stays at the map's altitude
     if (info.levels && info.levels.length) { $("altitude").textContent = info.levels.map(function (l) { return fmt(l, 0, "m"); }).join(" / "); }
+    var api = { map: map, state: state, config: cfg, info: info, service: SERVICE, tap: TAP, $: $, el: el,
+                clear: clear, fmt: fmt, setStatus: setStatus, call: call, apiUrl: apiUrl, plan: function () { plan(); },
+                layerGroups: LAYER_GROUPS, legendRow: legendRow, circlePolygon: circlePolygon,
+                metresBetween: metresBetween, touch: touch, phone: phone, empty: EMPTY };
+    parts = (window.skyrouteParts || []).map(function (make) { return make(api) || {}; });
+    each("init");
     buildToggles();
     buildLegend();
     $("panel-toggle").addEventListener("click", function () { setPanel(document.body.classList.contains("panel-closed")); });
@@ -845,6 +882,8 @@
         state.selected = state.routes.length ? 0 : -1;
       }
       drawRoutes();
+      if (!SERVICE) { each("route", state.routes[state.selected] || null); }
+      each("loaded", { buildings: data[0], basemap: data[2] });
       return loadZones();
     }).then(function () {
       if (SERVICE) { setTimeout(pollZones, ZONES_POLL_MS); }
