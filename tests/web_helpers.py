@@ -51,8 +51,9 @@ class Page:
         """Fit the map to the points, so each is on screen (and clear of the panel)."""
         pts = np.array(points)
         box = [[float(pts[:, 0].min()), float(pts[:, 1].min())], [float(pts[:, 0].max()), float(pts[:, 1].max())]]
-        pad = {"top": 90, "bottom": 120, "left": 40, "right": 60} if self.phone else \
-              {"top": 60, "bottom": 60, "left": 360, "right": 80}  # fmt: skip
+        # clear of the panel, the time bar (top) and the altitude profile (bottom)
+        pad = {"top": 110, "bottom": 200, "left": 40, "right": 60} if self.phone else \
+              {"top": 70, "bottom": 180, "left": 360, "right": 80}  # fmt: skip
         self.eval("a => window.skyroute.map.fitBounds(a[0], {padding: a[1], animate: false})", [box, pad])
         self.page.wait_for_timeout(150)
 

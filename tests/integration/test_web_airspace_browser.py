@@ -137,9 +137,11 @@ def test_levels_plan_a_3d_route_drawn_in_the_profile(live: LiveServer, served: S
     p.press("#level-90")
     p.page.wait_for_function(f"{OK} && window.skyroute.state.plan.route.properties.flight_levels_m.length === 2",
                              timeout=180_000)  # fmt: skip
+    via = free_point(served, (0.0, -120.0))
+    p.show([a, b, via])
     p.press("#modes button[data-mode='via']")
     p.close_panel()
-    p.tap(free_point(served, (0.0, -220.0)))
+    p.tap(via)
     p.page.wait_for_function("document.body.dataset.routeStatus === 'invalid'", timeout=10_000)
     assert "via points are not planned over flight levels" in p.page.inner_text("#status")
     p.done()
