@@ -152,27 +152,32 @@ def test_intents_from_a_file_deconflict_the_route(
     live: LiveServer, served: ServedMap, browser: Any, device: str, tmp_path: Path
 ) -> None:
     p = Page(browser, live.url, device)
-    a_m, b_m = np.array([-220.0, 20.0]), np.array([220.0, 20.0])
-    a, b = free_point(served, tuple(a_m)), free_point(served, tuple(b_m))
+    a, b = free_point(served, (-220.0, 20.0)), free_point(served, (220.0, 20.0))
+    first = p.plan_ab(a, b)
+    assert "deconfliction" not in first["properties"]
     now = dt.datetime.now(dt.UTC)
-    # "crane": active now across the middle of the way; "later": only from in 25 min
-    mid_m = (np.array(served.geo.to_local(np.array(a))) + np.array(served.geo.to_local(np.array(b)))) / 2
-    crane_ll, crane = _square(served, mid_m, 40.0)
+    # "crane": active now on the middle of the route; "later": only from in 25 min
+    line = shapely.LineString(served.geo.to_local(np.array(first["geometry"]["coordinates"])[:, :2]))
+    mid_m = np.array(line.interpolate(0.5, normalized=True).coords[0])
+    crane_ll, crane = _square(served, mid_m, 30.0)
     later_ll, later = _square(served, mid_m + np.array([0.0, 120.0]), 30.0)
     t_crane = (now - dt.timedelta(minutes=1), now + dt.timedelta(minutes=20))
-    t_later = (now + dt.timedelta(minutes=25), now + dt.timedelta(minutes=40))
+    t_later = (now + dt.timedelta(minutes=25), now + dt.timedelta(minutes=90))  # past the slider's 1 h
     doc = [_intent(f"crane-{device}", crane_ll, *t_crane), _intent(f"later-{device}", later_ll, *t_later)]
     path = tmp_path / "intents.json"
     path.write_text(json.dumps(doc), encoding="utf-8")
     if p.phone:
         p.page.click("#panel-toggle")
-    p.page.set_input_files("#intent-file", str(path))
+    p.page.set_input_files("#intent-file", str(path))  # loaded, drawn and planned around at once
     p.page.wait_for_function("document.body.dataset.intents === '2'", timeout=10_000)
     assert p.page.locator(f"#intent-list li[data-intent='crane-{device}']").count() == 1
+    p.page.wait_for_function(f"{OK} && Boolean(window.skyroute.state.plan.route.properties.deconfliction)",
+                             timeout=120_000)  # fmt: skip
     p.close_panel()
-    route = p.plan_ab(a, b)
+    route = p.route()
     dec = route["properties"]["deconfliction"]
     assert dec["intents"] == 2 and dec["strategy"] != "none", dec
+    assert _meets(first, crane, *t_crane, served)  # the first route flew through the crane's volume
     assert not _meets(route, crane, *t_crane, served) and not _meets(route, later, *t_later, served)
     assert "other flight(s)" in p.page.inner_text("#status")
     assert p.eval("window.skyroute.map.querySourceFeatures('route-volumes').length") >= 1
@@ -188,7 +193,7 @@ def test_intents_from_a_file_deconflict_the_route(
     # B inside the active crane volume, with no wait allowed: said in words, the route kept
     p.press("#modes button[data-mode='B']")
     p.close_panel()
-    p.tap(free_point(served, tuple(mid_m)))
+    p.tap([float(v) for v in served.geo.to_lonlat(mid_m)])
     p.page.wait_for_function("document.body.dataset.routeStatus === '409'", timeout=120_000)
     status = p.page.inner_text("#status")
     assert "other flights block every way" in status and f"crane-{device}" in status, status
