@@ -142,3 +142,40 @@ def test_view_file_in_chromium(page_file: tuple[Path, object, list], browser: ob
     assert not errors and not phone_errors, errors + phone_errors
     local = ("file:", "blob:", "data:", "about:")
     assert all(u.startswith(local) for u in requests + phone_requests), requests + phone_requests
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("device", ["desktop", "phone"])
+def test_view_of_the_embedded_map_as_serve_shows_it(browser: object, tmp_path: Path, device: str) -> None:
+    """``skyroute view -o map.html`` with no MAP and no --altitude (issue 29, item 6): the embedded map
+    at its default altitude and radius (the buildings serve shows), its basemap, zoomable out to all of it."""
+    import subprocess
+    import sys
+
+    from skyroute import DEFAULT_MAP_RADIUS_M
+
+    out = tmp_path / "map.html"
+    run = subprocess.run([sys.executable, "-m", "skyroute", "view", "-o", str(out), "--quiet"],
+                         capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
+    opts = {"viewport": {"width": 1280, "height": 800}} if device == "desktop" else \
+           {"viewport": {"width": 390, "height": 844}, "has_touch": True, "is_mobile": True}  # fmt: skip
+    ctx = browser.new_context(**opts)
+    page = ctx.new_page()
+    errors, requests = _watch(page)
+    page.goto(out.as_uri())
+    page.wait_for_function(READY, timeout=90_000)
+    info = page.evaluate("window.skyroute.config.maps[0]")
+    assert info["buildings"] == len(city.buildings) < 572 and info["altitude_m"] == DEFAULT_MAP_ALTITUDE_M
+    assert int(page.evaluate("document.body.dataset.basemap")) > 500
+    assert page.evaluate("window.skyroute.map.getStyle().layers.some(l => l.id === 'basemap-street')")
+    # zoomed all the way out, the whole map is in view
+    page.evaluate("window.skyroute.map.jumpTo({zoom: window.skyroute.map.getMinZoom()})")
+    page.wait_for_timeout(300)
+    view = page.evaluate("window.skyroute.map.getBounds().toArray()")
+    ext = info["extent"]
+    assert view[0][0] <= ext[0] and view[0][1] <= ext[1] and view[1][0] >= ext[2] and view[1][1] >= ext[3], (view, ext)
+    ctx.close()
+    assert not errors, errors
+    assert all(u.startswith(("file:", "blob:", "data:", "about:")) for u in requests), requests
