@@ -99,8 +99,8 @@ def main() -> None:
     t0 = time.perf_counter()
 
     # Helsinki, the embedded map
-    hel = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M,
-                    unknown_height="assume:12")  # the published figures: unknown heights as 12 m
+    # the planner's default unknown-height policy: a building with no usable height is an obstacle
+    hel = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
     hel_dec = skyroute.decompose(hel.field, min_cell_m=2.0)
     routes, labels = deliveries(hel, hel_dec, 6, seed=0)
     save_figure(map_figure(hel, routes, labels=labels, decomposition=hel_dec, size_in=(8.0, 6.2)),
@@ -114,7 +114,6 @@ def main() -> None:
     if path.exists():
         bos = load_city(
             path, altitude_m=BOSTON["altitude_m"], center=BOSTON["center"], radius_m=BOSTON["radius_m"],
-            unknown_height="assume:12",
         )
         bos_dec = skyroute.decompose(bos.field, min_cell_m=2.0)
         save_figure(cells_figure(bos, bos_dec), out / "boston_decomposition.png", dpi=150)

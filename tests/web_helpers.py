@@ -50,7 +50,10 @@ class Page:
     def show(self, points: list[list[float]]) -> None:
         """Fit the map to the points, so each is on screen (and clear of the panel)."""
         pts = np.array(points)
-        box = [[float(pts[:, 0].min()), float(pts[:, 1].min())], [float(pts[:, 0].max()), float(pts[:, 1].max())]]
+        box = [
+            [float(pts[:, 0].min()), float(pts[:, 1].min())],
+            [float(pts[:, 0].max()), float(pts[:, 1].max())],
+        ]
         # clear of the panel, the time bar (top) and the altitude profile (bottom)
         pad = {"top": 110, "bottom": 200, "left": 40, "right": 60} if self.phone else \
               {"top": 70, "bottom": 180, "left": 360, "right": 80}  # fmt: skip
@@ -121,7 +124,11 @@ def inside_near_edge(served: ServedMap, depth_m: float) -> tuple[list[float], An
             for sign in (1, -1):
                 inner = shapely.Point(p.x - sign * depth_m * nx / n, p.y - sign * depth_m * ny / n)
                 outer = shapely.Point(p.x + sign * 15 * nx / n, p.y + sign * 15 * ny / n)
-                if g.contains(inner) and g.distance(inner) >= depth_m * 0.8 and everything.distance(outer) > 8:
+                if (
+                    g.contains(inner)
+                    and g.distance(inner) >= depth_m * 0.8
+                    and everything.distance(outer) > 8
+                ):
                     ll = served.geo.to_lonlat(np.array([inner.x, inner.y]))
                     return [float(v) for v in ll], inner
     pytest.fail("no building edge with open air next to it")

@@ -17,12 +17,12 @@ import shapely
 
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 
-from level_helpers import box_city  # noqa: E402
-from live_helpers import LiveServer  # noqa: E402
-from skyroute import decompose  # noqa: E402
-from skyroute.map.projection import LocalProjection  # noqa: E402
-from skyroute.serve.app import create_app  # noqa: E402
-from skyroute.serve.catalog import ServedMap  # noqa: E402
+from level_helpers import box_city
+from live_helpers import LiveServer
+from skyroute import decompose
+from skyroute.map.projection import LocalProjection
+from skyroute.serve.app import create_app
+from skyroute.serve.catalog import ServedMap
 
 PROJ = LocalProjection.from_center(24.94, 60.17)
 
@@ -31,7 +31,10 @@ PROJ = LocalProjection.from_center(24.94, 60.17)
 def live() -> Iterator[LiveServer]:
     wall = box_city([(90, 0, 110, 200)], [40.0], projection=PROJ, clearance_m=1.0)
     block = box_city([(90, 0, 110, 120)], [40.0], projection=PROJ, clearance_m=1.0)
-    maps = [ServedMap(name, c, decompose(c.field, min_cell_m=4.0)) for name, c in (("wall", wall), ("block", block))]
+    maps = [
+        ServedMap(name, c, decompose(c.field, min_cell_m=4.0))
+        for name, c in (("wall", wall), ("block", block))
+    ]
     with LiveServer(create_app(maps)) as srv:
         yield srv
 
@@ -54,7 +57,9 @@ def _lonlat(*xy: tuple[float, float]) -> list[list[float]]:
 def test_a_route_carries_its_own_volumes(live: LiveServer) -> None:
     a, b = _lonlat((20.0, 170.0), (180.0, 170.0))
     depart = "2030-01-01T10:00:00Z"
-    status, feat = _post(live, "/v1/maps/block/routes", {"from": a, "to": b, "depart": depart, "speed_m_s": 10})
+    status, feat = _post(
+        live, "/v1/maps/block/routes", {"from": a, "to": b, "depart": depart, "speed_m_s": 10}
+    )
     assert status == 200, feat
     p = feat["properties"]
     vols = p["volumes"]
@@ -84,7 +89,9 @@ def test_a_3d_route_exports_as_returned_and_a_tampered_one_is_refused(live: Live
     status, plan = _post(live, "/v1/maps/wall/routes:export?format=plan", feat)
     assert status == 200, plan
     items = [it for it in plan["mission"]["items"] if it.get("command") == 16]  # a .plan is JSON
-    assert sorted({round(it["params"][6]) for it in items}) == sorted({round(h) for h in p["altitudes_m"] if h > 0})
+    assert sorted({round(it["params"][6]) for it in items}) == sorted(
+        {round(h) for h in p["altitudes_m"] if h > 0}
+    )
     # the same route, lowered to 30 m where it crosses the 40 m wall: refused, nothing written
     low = json.loads(json.dumps(feat))
     low["properties"]["altitudes_m"] = [min(h, 30.0) for h in p["altitudes_m"]]
@@ -94,3 +101,13 @@ def test_a_3d_route_exports_as_returned_and_a_tampered_one_is_refused(live: Live
     bad["properties"]["altitudes_m"] = p["altitudes_m"][:-1]
     status, problem = _post(live, "/v1/maps/wall/routes:export?format=kml", bad)
     assert status == 422 and "altitudes_m" in problem["detail"], problem
+
+
+def test_a_clear_straight_leg_is_two_waypoints_and_a_0_m_route_is_refused(live: LiveServer) -> None:
+    a, b = _lonlat((10.0, 185.0), (190.0, 185.0))  # over open air, 74 m from the block's top
+    status, feat = _post(live, "/v1/maps/block/routes", {"from": a, "to": b})
+    assert status == 200, feat
+    assert len(feat["geometry"]["coordinates"]) == 2 and feat["properties"]["waypoints"] == 2
+    status, problem = _post(live, "/v1/maps/block/routes", {"from": a, "to": a})
+    assert status == 422, problem
+    assert "same place" in problem["detail"] and "B" in problem["detail"], problem

@@ -175,7 +175,8 @@ def test_view_of_the_embedded_map_as_serve_shows_it(browser: object, tmp_path: P
     page.wait_for_timeout(300)
     view = page.evaluate("window.skyroute.map.getBounds().toArray()")
     ext = info["extent"]
-    assert view[0][0] <= ext[0] and view[0][1] <= ext[1] and view[1][0] >= ext[2] and view[1][1] >= ext[3], (view, ext)
+    inside = view[0][0] <= ext[0] and view[0][1] <= ext[1] and view[1][0] >= ext[2] and view[1][1] >= ext[3]
+    assert inside, (view, ext)
     ctx.close()
     assert not errors, errors
     assert all(u.startswith(("file:", "blob:", "data:", "about:")) for u in requests), requests

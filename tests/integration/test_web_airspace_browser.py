@@ -30,8 +30,8 @@ from skyroute.serve import ServedMap
 sync_api = pytest.importorskip("playwright.sync_api", reason="needs the playwright package (pip)")
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 from live_helpers import LiveServer, launch_chromium  # noqa: E402
-from web_helpers import DEVICES, OK, Page, free_point  # noqa: E402
 from skyroute.serve.app import create_app  # noqa: E402
+from web_helpers import DEVICES, OK, Page, free_point  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.parametrize("device", list(DEVICES))]
 
@@ -67,13 +67,22 @@ def _iso(t: dt.datetime) -> str:
 
 def _intent(ident: str, ring_lonlat: np.ndarray, t0: dt.datetime, t1: dt.datetime) -> dict[str, Any]:
     """An Accepted F3548 OperationalIntent of one volume: the ring, every altitude, [t0, t1]."""
-    vol = {"volume": {"outline_polygon": {"vertices": [{"lng": float(x), "lat": float(y)} for x, y in ring_lonlat]},
-                      "altitude_lower": {"value": -1000, "reference": "W84", "units": "M"},
-                      "altitude_upper": {"value": 10000, "reference": "W84", "units": "M"}},
-           "time_start": {"value": _iso(t0), "format": "RFC3339"}, "time_end": {"value": _iso(t1), "format": "RFC3339"}}  # fmt: skip
-    ref = {"id": ident, "manager": "test-uss", "uss_availability": "Normal", "version": 1, "state": "Accepted",
-           "ovn": f"ovn-{ident}", "time_start": vol["time_start"], "time_end": vol["time_end"],
-           "uss_base_url": "https://uss.example", "subscription_id": "sub-1"}  # fmt: skip
+    when = {"value": _iso(t0), "format": "RFC3339"}, {"value": _iso(t1), "format": "RFC3339"}
+    vertices = [{"lng": float(x), "lat": float(y)} for x, y in ring_lonlat]
+    vol = {
+        "volume": {
+            "outline_polygon": {"vertices": vertices},
+            "altitude_lower": {"value": -1000, "reference": "W84", "units": "M"},
+            "altitude_upper": {"value": 10000, "reference": "W84", "units": "M"},
+        },
+        "time_start": when[0],
+        "time_end": when[1],
+    }
+    ref = {
+        "id": ident, "manager": "test-uss", "uss_availability": "Normal", "version": 1, "state": "Accepted",
+        "ovn": f"ovn-{ident}", "time_start": when[0], "time_end": when[1],
+        "uss_base_url": "https://uss.example", "subscription_id": "sub-1",
+    }  # fmt: skip
     return {"reference": ref, "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0}}
 
 
@@ -83,11 +92,17 @@ def _square(served: ServedMap, centre_m: np.ndarray, half_m: float) -> tuple[np.
     return np.asarray(served.geo.to_lonlat(ring)), shapely.Polygon(ring)
 
 
-def _meets(route: dict[str, Any], outline_m: shapely.Polygon, t0: dt.datetime, t1: dt.datetime, served: ServedMap) -> bool:
+def _meets(
+    route: dict[str, Any], outline_m: shapely.Polygon, t0: dt.datetime, t1: dt.datetime, served: ServedMap
+) -> bool:
     """Whether one of the route's own volumes meets the outline during [t0, t1] (an independent 4D test)."""
     for v in route["properties"]["volumes"]:
         s, e = dt.datetime.fromisoformat(v["start"]), dt.datetime.fromisoformat(v["end"])
-        if s <= t1 and t0 <= e and shapely.Polygon(served.geo.to_local(np.array(v["outline"]))).intersects(outline_m):
+        if (
+            s <= t1
+            and t0 <= e
+            and shapely.Polygon(served.geo.to_local(np.array(v["outline"]))).intersects(outline_m)
+        ):
             return True
     return False
 
@@ -101,7 +116,9 @@ def _profile_clears_buildings(profile: dict[str, Any]) -> None:
 
 
 # -- issue 24 in the page: levels selectable, an altitude profile under the map ---------------------------
-def test_levels_plan_a_3d_route_drawn_in_the_profile(live: LiveServer, served: ServedMap, browser: Any, device: str) -> None:
+def test_levels_plan_a_3d_route_drawn_in_the_profile(
+    live: LiveServer, served: ServedMap, browser: Any, device: str
+) -> None:
     p = Page(browser, live.url, device)
     a, b = free_point(served, (-200.0, -150.0)), free_point(served, (220.0, 160.0))
     flat = p.plan_ab(a, b)
@@ -115,7 +132,8 @@ def test_levels_plan_a_3d_route_drawn_in_the_profile(live: LiveServer, served: S
     # flight levels: chosen in the panel, planned at once
     p.press("#altitude-choice")
     p.page.select_option("#altitude-choice", "levels")
-    p.page.wait_for_function(f"{OK} && Array.isArray(window.skyroute.state.plan.route.properties.flight_levels_m)",
+    levels_js = "Array.isArray(window.skyroute.state.plan.route.properties.flight_levels_m)"
+    p.page.wait_for_function(f"{OK} && {levels_js}",
                              timeout=180_000)  # fmt: skip
     route = p.route()
     props = route["properties"]
@@ -135,7 +153,8 @@ def test_levels_plan_a_3d_route_drawn_in_the_profile(live: LiveServer, served: S
     assert {round(it["params"][6]) for it in way} == {round(v) for v in alts if v > 0}
     # a level ticked off: replanned over the rest; a via with levels is refused in words
     p.press("#level-90")
-    p.page.wait_for_function(f"{OK} && window.skyroute.state.plan.route.properties.flight_levels_m.length === 2",
+    two = "window.skyroute.state.plan.route.properties.flight_levels_m.length === 2"
+    p.page.wait_for_function(f"{OK} && {two}",
                              timeout=180_000)  # fmt: skip
     via = free_point(served, (0.0, -120.0))
     p.show([a, b, via])
@@ -185,9 +204,13 @@ def test_intents_from_a_file_deconflict_the_route(
     assert p.page.locator("#timebar").is_visible()
     p.page.focus("#time-slider")
     p.page.keyboard.press("Home")
-    p.page.wait_for_function(f"window.skyroute.state.timeView.intents.join() === 'crane-{device}'", timeout=10_000)
+    p.page.wait_for_function(
+        f"window.skyroute.state.timeView.intents.join() === 'crane-{device}'", timeout=10_000
+    )
     p.page.keyboard.press("End")
-    p.page.wait_for_function(f"window.skyroute.state.timeView.intents.join() === 'later-{device}'", timeout=10_000)
+    p.page.wait_for_function(
+        f"window.skyroute.state.timeView.intents.join() === 'later-{device}'", timeout=10_000
+    )
     assert p.eval("window.skyroute.state.timeView.volumes.length") == 0  # the flight is over by then
     assert "intent(s) active" in p.page.inner_text("#time-label")
     # B inside the active crane volume, with no wait allowed: said in words, the route kept
@@ -201,8 +224,10 @@ def test_intents_from_a_file_deconflict_the_route(
     p.done(allowed=("status of 409",))
 
 
-# -- issue 26 in the page: the map's stored intents ------------------------------------------------------------
-def test_stored_intents_appear_and_are_avoided(live: LiveServer, served: ServedMap, browser: Any, device: str) -> None:
+# -- issue 26 in the page: the map's stored intents --------------------------------------------------
+def test_stored_intents_appear_and_are_avoided(
+    live: LiveServer, served: ServedMap, browser: Any, device: str
+) -> None:
     p = Page(browser, live.url, device)
     assert p.eval("document.body.dataset.intents") == "0"
     # another client stores a flight across the map (skyroute's own USS endpoint, submitted)
@@ -229,7 +254,11 @@ def test_stored_intents_appear_and_are_avoided(live: LiveServer, served: ServedM
         assert not _meets(route, outline, t0, t1, served)
     # unticked: the page plans without them (the straight way through)
     p.press("#avoid-intents")
-    p.page.wait_for_function(f"{OK} && !window.skyroute.state.plan.route.properties.deconfliction", timeout=120_000)
-    urllib.request.urlopen(urllib.request.Request(  # leave the store as found
-        f"{live.url}/flight_planning/v1/flight_plans/north-{device}", method="DELETE"), timeout=60).close()  # fmt: skip
+    p.page.wait_for_function(
+        f"{OK} && !window.skyroute.state.plan.route.properties.deconfliction", timeout=120_000
+    )
+    gone = urllib.request.Request(
+        f"{live.url}/flight_planning/v1/flight_plans/north-{device}", method="DELETE"
+    )
+    urllib.request.urlopen(gone, timeout=60).close()  # leave the store as found
     p.done()

@@ -26,8 +26,8 @@ from skyroute.serve import ServedMap
 sync_api = pytest.importorskip("playwright.sync_api", reason="needs the playwright package (pip)")
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 from live_helpers import LiveServer, launch_chromium  # noqa: E402
-from web_helpers import DEVICES, OK, Page, free_point, inside_near_edge, zones_of  # noqa: E402
 from skyroute.serve.app import create_app  # noqa: E402
+from web_helpers import DEVICES, OK, Page, free_point, inside_near_edge, zones_of  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.parametrize("device", list(DEVICES))]
 

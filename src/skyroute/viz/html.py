@@ -239,7 +239,8 @@ def html_map(
     basemap = None
     if georeferenced:  # streets, water, parks and names: the embedded map's, or an OSM file's own
         source = getattr(city, "source", None)
-        basemap = web_basemap.basemap_for(None if source is None else str(source), tuple(served.info()["extent"]))
+        extent = tuple(served.info()["extent"])
+        basemap = web_basemap.basemap_for(None if source is None else str(source), extent)
     return file_page(
         served, routes=page_routes, title=str(name), cells=with_cells, georeferenced=georeferenced,
         cells_note=note, basemap=basemap,

@@ -60,7 +60,7 @@ def route_volumes(
     *,
     to_lonlat: Callable[[Any], Any],
     altitude_m: float | None = None,
-    buffers: Buffers = Buffers(),
+    buffers: Buffers | None = None,
 ) -> list[dict[str, Any]]:
     """The route's own volumes, one per leg: ``{"leg", "outline", "altitude_m", "start", "end"}``.
 
@@ -95,7 +95,7 @@ def route_volumes(
     ([0, 1, 2], [20.0, 40.0], '2026-12-22T09:59:30.000Z')
     """
     timed = TimedRoute.of(waypoints_m, schedule, altitude_m=altitude_m)
-    vols = own_volumes(timed, buffers)
+    vols = own_volumes(timed, Buffers() if buffers is None else buffers)
     out = []
     for shape, band, window, leg in zip(vols.shapes, vols.altitude_m, vols.time_s, vols.leg, strict=True):
         ring = np.asarray(shapely.get_coordinates(shapely.get_exterior_ring(shape)), dtype=np.float64)

@@ -63,12 +63,15 @@ async def plan_route(
     m = served_map(catalog, map_id)
     weight, snap, sub = _options(limits, body)
     pts, names = _points(body, limits)
+    _refuse_same_place(m, pts, names)
     if body.levels is not None:  # a 3D route over flight levels (issue 24)
         if body.intents is not None:
             msg = "is not taken with levels (yet): deconflict at the map's altitude"
             raise ServiceProblem(422, "invalid-input", f"intents {msg}", errors=[("intents", msg)])
         schedule = _schedule(body)
-        return await _plan_levels(m, body.levels, pts, names, weight, snap, sub, schedule, metrics, pool, format)
+        return await _plan_levels(
+            m, body.levels, pts, names, weight, snap, sub, schedule, metrics, pool, format
+        )
     schedule = _schedule(body)
     t0 = time.perf_counter()
 
@@ -169,7 +172,8 @@ async def _export_levels(
     for name, value in (("flight_levels_m", levels), ("altitudes_m", alts)):
         if not ok(value):
             msg = "must be a list of numbers [m] (as the service returned the route)"
-            raise ServiceProblem(422, "invalid-input", f"properties.{name} {msg}", errors=[(f"properties.{name}", msg)])
+            field = f"properties.{name}"
+            raise ServiceProblem(422, "invalid-input", f"{field} {msg}", errors=[(field, msg)])
     for i, ll in enumerate(coords):
         m.to_local(ll, f"geometry.coordinates.{i}")
     props["map"] = m.map_id
@@ -218,7 +222,9 @@ async def _plan_levels(
         feat = route.feature()
         p = feat["properties"]
         p.update(schedule_properties(TimedRoute.of(route.waypoints_m, schedule)))
-        p["points"] = route_points(pts, names, route.waypoints_lonlat, route.waypoints_m[:, :2], m.geo.to_local)
+        p["points"] = route_points(
+            pts, names, route.waypoints_lonlat, route.waypoints_m[:, :2], m.geo.to_local
+        )
         p["volumes"] = _volumes(route.waypoints_m, p, m, None)
         return json_response(feat, media_type="application/geo+json")
     stem = f"skyroute-{m.map_id}"
@@ -266,6 +272,17 @@ async def plan_batch(
     return json_response(
         {"map": m.map_id, "count": len(results), "ok": ok, "failed": len(results) - ok, "results": results}
     )
+
+
+_SAME_PLACE_M = 1.0  # [m] a route whose points all lie this close to A goes nowhere
+
+
+def _refuse_same_place(m: Any, pts: Sequence[tuple[float, float]], names: Sequence[str]) -> None:
+    """A 422 for a route that goes nowhere (every point within 1 m of A): never a verified 0 m route."""
+    xy = np.asarray(m.geo.to_local(np.asarray(pts, dtype=np.float64)), dtype=np.float64)
+    if np.all(np.hypot(*(xy - xy[0]).T) < _SAME_PLACE_M):
+        msg = "B is the same place as A: a route needs somewhere to go; move B"
+        raise ServiceProblem(422, "invalid-input", msg, errors=[(names[-1], msg)])
 
 
 def _volumes(way: Any, props: dict[str, Any], m: Any, altitude_m: float | None) -> list[dict[str, Any]]:
