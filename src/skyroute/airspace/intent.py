@@ -4,7 +4,7 @@ An operational intent (``OperationalIntent``: ``reference`` + ``details``) is a 
 volumes: an outline (polygon or circle, WGS84 lon/lat), an altitude band (metres above the
 WGS84 ellipsoid, ``W84``) and a time window (RFC 3339, UTC). :func:`read_intents` reads a JSON
 array of them (a file, text or the parsed list) into an :class:`IntentSet`: the intents and all
-their volumes as flat arrays, indexed in 4D (:class:`~skyroute.airspace.intent_index.IntentIndex`).
+their volumes as flat arrays, indexed in 4D (:class:`~skyroute.airspace.conflict.IntentIndex`).
 
 Which volumes count (ASTM F3548-21, ``OperationalIntentDetails``): an ``Accepted`` or
 ``Activated`` intent occupies its ``volumes``; a ``Nonconforming`` one its ``volumes`` and its

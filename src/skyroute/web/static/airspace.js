@@ -218,6 +218,12 @@
                      paint: { "fill-color": VOLUME_COLOR, "fill-opacity": 0.03 } }, "routes-casing");
       map.addLayer({ id: "route-volumes-line", type: "line", source: "route-volumes",
                      paint: { "line-color": VOLUME_COLOR, "line-width": 1, "line-dasharray": [2, 2] } }, "routes-casing");
+      if (sky.service) {
+        var box = $("legend");
+        box.appendChild(el("h3", null, "Others' flights (time slider)"));
+        box.appendChild(sky.legendRow(INTENT_COLOR, "another flight's intent volume (solid: active at the slider's time)"));
+        box.appendChild(sky.legendRow(VOLUME_COLOR, "this route's own volumes"));
+      }
       redraw();
     },
     loaded: function () { return loadStored(); },
