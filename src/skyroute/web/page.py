@@ -111,11 +111,15 @@ def _map_entry(served: Any) -> dict[str, Any]:
     return info
 
 
-def service_page(catalog: Iterable[Any], *, api_key_required: bool) -> str:
-    """The page the service shows at ``/`` (links ``/static``; layers come from the API)."""
+def service_page(catalog: Iterable[Any], *, api_key_required: bool, stored_intents: bool = False) -> str:
+    """The page the service shows at ``/`` (links ``/static``; layers come from the API).
+
+    ``stored_intents``: the service keeps an airspace store, so the page reads and draws the
+    map's stored intents (``GET /v1/maps/{id}/intents``).
+    """
     maps = [_map_entry(m) for m in catalog]
     config = {"mode": "service", "api": "/v1", "maps": maps, "apiKeyRequired": bool(api_key_required),
-              "levels": list(DEFAULT_LEVELS_M)}  # fmt: skip
+              "levels": list(DEFAULT_LEVELS_M), "storedIntents": bool(stored_intents)}  # fmt: skip
     title = display_name(maps[0]["name"]) if len(maps) == 1 else "skyroute planner"
     return page_html(config, title=str(title), inline=False)
 

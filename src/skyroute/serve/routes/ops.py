@@ -5,13 +5,13 @@ from __future__ import annotations
 import os
 
 from skyroute._errors import MissingDependencyError
+from skyroute.serve.deps import CatalogDep, MetricsDep, SettingsDep, get_service
+from skyroute.serve.responses import json_response
 from skyroute.web import page as web_page
 from skyroute.web.page import STATIC_DIR
-from skyroute.serve.deps import CatalogDep, MetricsDep, SettingsDep
-from skyroute.serve.responses import json_response
 
 try:
-    from fastapi import APIRouter
+    from fastapi import APIRouter, Request
     from fastapi.responses import HTMLResponse, PlainTextResponse, Response
     from fastapi.staticfiles import StaticFiles
 except ImportError as exc:  # pragma: no cover - exercised when the extra is missing
@@ -41,8 +41,11 @@ async def metrics_text(metrics: MetricsDep) -> Response:
 
 
 @page_router.get("/", include_in_schema=False)
-async def index(catalog: CatalogDep, settings: SettingsDep) -> Response:
-    html = web_page.service_page(catalog, api_key_required=settings.api_key is not None)
+async def index(catalog: CatalogDep, settings: SettingsDep, request: Request) -> Response:
+    service = await get_service(request)
+    html = web_page.service_page(
+        catalog, api_key_required=settings.api_key is not None, stored_intents=service.store is not None
+    )
     return HTMLResponse(html, headers={"Cache-Control": "no-cache"})
 
 

@@ -19,7 +19,7 @@
   var state = sky.state;
   state.intents = { stored: [], file: [], fileName: null };
   state.timeView = { time_ms: Date.now(), intents: [], volumes: [] };
-  var storeAvailable = sky.service;
+  var storeAvailable = sky.service && sky.config.storedIntents === true;
   var follow = true; // the slider follows the clock until the user moves it
   var storedKey = "";
 
@@ -164,7 +164,7 @@
         state.intents.stored = Array.isArray(list) ? list : [];
         redraw();
       }).catch(function (err) {
-        if (err.status === 404 || err.status === 405) { storeAvailable = false; redraw(); }
+        if (err.status === 401 || err.status === 403 || err.status === 404) { storeAvailable = false; redraw(); }
       });
   }
   function loadFile(file) {
