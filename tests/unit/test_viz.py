@@ -541,7 +541,10 @@ def test_html_map_escapes_map_properties(tmp_path: Path) -> None:
     path.write_text(json.dumps(doc), encoding="utf-8")
     city = load_city(path, altitude_m=20.0)
     page = viz.html_map(city, routes=[{"waypoints": np.array([[-5.0, -5.0], [-5.0, 40.0]]), "name": evil}])
-    assert "<img" not in page and page.count("</script>") == 3  # the data block, the library, our script
+    from skyroute.web.page import SCRIPT_FILES
+
+    # the data block, the library, our scripts
+    assert "<img" not in page and page.count("</script>") == 2 + len(SCRIPT_FILES)
     data = _page_data(page)
     assert data["layers"]["map"]["buildings"]["features"][0]["properties"]["name"] == evil
     assert data["routes"][0]["properties"]["name"] == evil

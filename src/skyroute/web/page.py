@@ -30,7 +30,7 @@ from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.level import DEFAULT_LEVELS_M
 from skyroute.web import layers
 
-__all__ = ["STATIC_DIR", "STATIC_FILES", "display_name", "file_page", "page_html", "service_page"]
+__all__ = ["SCRIPT_FILES", "STATIC_DIR", "STATIC_FILES", "display_name", "file_page", "page_html", "service_page"]
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 """The folder of the page's static files (``skyroute/web/static``; the service serves it at ``/static``)."""
@@ -47,7 +47,7 @@ STATIC_FILES = (
 )
 """The page's static files, relative to ``skyroute/web/static``."""
 
-_SCRIPTS = ("levels.js", "airspace.js", "planner.js")
+SCRIPT_FILES = ("levels.js", "airspace.js", "planner.js")
 """The page's own scripts in load order: the parts first (they register on
 ``window.skyrouteParts``), then ``planner.js``, which starts them."""
 
@@ -81,7 +81,7 @@ def page_html(config: Mapping[str, Any], *, title: str, inline: bool) -> str:
         lib_js = _static("vendor/maplibre-gl/maplibre-gl.js")
         lib_js = lib_js.replace("//# sourceMappingURL=maplibre-gl.js.map", "")
         head = f"<style>{lib_css}</style>\n<style>{_static('planner.css')}</style>"
-        scripts = [lib_js] + [_static(name) for name in _SCRIPTS]
+        scripts = [lib_js] + [_static(name) for name in SCRIPT_FILES]
         if any("</script" in text.lower() for text in scripts):  # pragma: no cover
             raise RuntimeError("a static script holds '</script'; it cannot be inlined")
         tail = "\n".join(f"<script>{text}</script>" for text in scripts)
@@ -89,7 +89,7 @@ def page_html(config: Mapping[str, Any], *, title: str, inline: bool) -> str:
         head = ('<link rel="stylesheet" href="/static/vendor/maplibre-gl/maplibre-gl.css">\n'
                 '<link rel="stylesheet" href="/static/planner.css">')  # fmt: skip
         tail = "\n".join(f'<script src="/static/{name}"></script>'
-                         for name in ("vendor/maplibre-gl/maplibre-gl.js", *_SCRIPTS))  # fmt: skip
+                         for name in ("vendor/maplibre-gl/maplibre-gl.js", *SCRIPT_FILES))  # fmt: skip
     notice = ("Map library: MapLibre GL JS (BSD-3-Clause), bundled; "
               "licence text in skyroute/web/static/vendor/maplibre-gl/LICENSE.txt")  # fmt: skip
     # one pass over the template: a placeholder inside the filled-in text is never replaced again
