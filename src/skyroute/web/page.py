@@ -30,7 +30,9 @@ from skyroute.graph.cost import DEFAULT_RISK_WEIGHT
 from skyroute.map.level import DEFAULT_LEVELS_M
 from skyroute.web import layers
 
-__all__ = ["SCRIPT_FILES", "STATIC_DIR", "STATIC_FILES", "display_name", "file_page", "page_html", "service_page"]
+__all__ = [
+    "SCRIPT_FILES", "STATIC_DIR", "STATIC_FILES", "display_name", "file_page", "page_html", "service_page",
+]  # fmt: skip
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 """The folder of the page's static files (``skyroute/web/static``; the service serves it at ``/static``)."""
