@@ -115,7 +115,7 @@
     if (follow) { state.timeView.time_ms = now; }
     state.timeView.time_ms = Math.min(Math.max(state.timeView.time_ms, Number(s.min)), Number(s.max));
     s.value = String(state.timeView.time_ms);
-    $("timebar").hidden = !(intentFc.features.length || volumeFc.features.length);
+    $("timebar").hidden = !intentFc.features.length; // the route's own volumes alone need no slider
     restyle();
   }
   function redraw() {

@@ -118,6 +118,8 @@
     var pr = profileOf(shown);
     sky.state.profile = pr;
     box.hidden = false;
+    // on a phone the profile sits just above the collapsed panel, whatever its header holds
+    box.style.bottom = sky.phone() ? $("panel").offsetHeight + "px" : "";
     var W = Math.max(200, chart.clientWidth || 600), H = sky.phone() ? 86 : 110, L = 34, R = 8, T = 8, B = 18;
     var known = pr.buildings.map(function (b) { return b.height_m || 0; });
     var top = Math.max.apply(null, pr.altitude_m.concat(known, [10])) * 1.15;
@@ -176,6 +178,11 @@
       $("altitude-choice").addEventListener("change", function () { sync(); sky.plan(); });
       $("profile-hide").addEventListener("click", function () { hidden = true; drawProfile(); });
       window.addEventListener("resize", drawProfile);
+      if (window.ResizeObserver) { // the collapsed panel grows with its status: the profile stays above it
+        new ResizeObserver(function () {
+          if (!$("profile").hidden) { $("profile").style.bottom = sky.phone() ? $("panel").offsetHeight + "px" : ""; }
+        }).observe($("panel"));
+      }
       sync();
     },
     loaded: function (data) { indexBuildings(data.buildings); drawProfile(); },

@@ -450,7 +450,8 @@
     drawRoutes();
     each("route", route);
   }
-  function plan() {
+  function plan(force) {
+    // force: plan again even when the request is the one the route shown answers (the zones changed)
     if (!state.plan.A || !state.plan.B) { setRoute(null); return; }
     var opt = readOptions();
     if (opt.errors.length) { setStatus(opt.errors.join("; "), "error"); document.body.dataset.routeStatus = "invalid"; return; }
@@ -464,6 +465,10 @@
     var body = routeBody(asked);
     var refused = first("request", body, asked);
     if (refused) { setStatus(refused, "error"); document.body.dataset.routeStatus = "invalid"; return; }
+    var shown = state.plan.route && state.plan.route.request;
+    if (force !== true && shown && JSON.stringify(shown) === JSON.stringify(body) && document.body.dataset.planning !== "1") {
+      return; // the route shown already answers exactly this (an option's change event after Enter)
+    }
     var ticket = ++state.planning;
     setStatus("planning…", "busy");
     document.body.dataset.planning = "1";
@@ -591,7 +596,7 @@
   function pollZones() {
     loadZones().then(function (changed) {
       var r = state.plan.route;
-      if (changed && r && r.properties.airspace_version !== state.airspace) { plan(); }
+      if (changed && r && r.properties.airspace_version !== state.airspace) { plan(true); }
     }).then(function () { return Promise.all(each("poll")); })
       .finally(function () { setTimeout(pollZones, ZONES_POLL_MS); });
   }
@@ -604,7 +609,7 @@
       li.appendChild(el("span", null, String(p.name || p.id) + (p.applies === false ? " (not now)" : "")));
       var b = el("button", { type: "button", "class": "delete-zone", "aria-label": "delete zone " + String(p.name || p.id) }, "delete");
       b.addEventListener("click", function () {
-        call("DELETE", "/zones/" + encodeURIComponent(p.id)).then(function () { return loadZones(); }).then(function () { plan(); })
+        call("DELETE", "/zones/" + encodeURIComponent(p.id)).then(function () { return loadZones(); }).then(function () { plan(true); })
           .catch(function (err) { setStatus(err.message, "error"); });
       });
       li.appendChild(b);
@@ -626,7 +631,7 @@
     return call("POST", "/zones", doc).then(function (out) {
       setStatus("zone added: " + out.zones.map(function (z) { return z.properties.name || z.id; }).join(", "), "ok");
       return loadZones();
-    }).then(function () { plan(); }).catch(function (err) { setStatus("the zone was not added: " + err.message, "error"); });
+    }).then(function () { plan(true); }).catch(function (err) { setStatus("the zone was not added: " + err.message, "error"); });
   }
   function startDraw(kind) {
     state.draw = { kind: kind, pts: [] };
