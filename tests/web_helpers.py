@@ -126,7 +126,7 @@ def inside_near_edge(served: ServedMap, depth_m: float) -> tuple[list[float], An
                 outer = shapely.Point(p.x + sign * 15 * nx / n, p.y + sign * 15 * ny / n)
                 if (
                     g.contains(inner)
-                    and g.distance(inner) >= depth_m * 0.8
+                    and ring.distance(inner) >= depth_m * 0.8  # inside, depth_m from the edge
                     and everything.distance(outer) > 8
                 ):
                     ll = served.geo.to_lonlat(np.array([inner.x, inner.y]))
