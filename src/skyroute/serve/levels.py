@@ -207,7 +207,3 @@ def _checked(
     if left:  # the written (rounded) route: never expected to differ from the planned one
         raise ConflictError(f"the written route meets {left[0].describe()}; refusing it", conflicts=left)
     return checked
-
-
-def _rounded(v: float) -> float | None:
-    return round(float(v), 3) if math.isfinite(v) else None

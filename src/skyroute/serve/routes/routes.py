@@ -16,6 +16,8 @@ from typing import Annotated, Any, Literal
 import numpy as np
 
 from skyroute._errors import InvalidInputError, MissingDependencyError, NoRouteError
+from skyroute.route.checked import schedule_properties
+from skyroute.route.schedule import TimedRoute
 from skyroute.serve.catalog import DEFAULT_RISK_WEIGHT, PlannedRoute, PointError, RouteVerificationError
 from skyroute.serve.deps import CatalogDep, LimitsDep, MetricsDep, PoolDep, served_map
 from skyroute.serve.limits import ServiceLimits
@@ -23,6 +25,8 @@ from skyroute.serve.problem import ServiceProblem, problem_body
 from skyroute.serve.responses import export_response, json_response
 from skyroute.serve.schemas import ROUTE_RESPONSES, BatchRequest, RouteExport, RoutePair, RouteRequest
 from skyroute.serve.wording import risk_profile, route_points, user_message
+from skyroute.web.airspace import route_schedule as props_schedule
+from skyroute.web.airspace import route_volumes
 
 try:
     from fastapi import APIRouter, Query
@@ -60,6 +64,7 @@ async def plan_route(
     m = served_map(catalog, map_id)
     weight, snap, sub = route_options(limits, body)
     pts, names = _points(body, limits)
+    _refuse_same_place(m, pts, names)
     schedule = route_schedule(body)
     if body.levels is not None or m.levels is not None:  # a 3D route over flight levels (issue 24), timed, deconflicted
         return await _plan_levels(m, body, pts, names, weight, snap, sub, metrics, pool, format, schedule)
@@ -86,6 +91,7 @@ async def plan_route(
         feat["properties"]["risk_profile"] = risk_profile(
             route.waypoints_m, view.field, view.metrics_map(m.geo), m.geo.to_lonlat
         )
+        feat["properties"]["volumes"] = _volumes(route.waypoints_m, feat["properties"], m, m.altitude_m)
         return route, feat
 
     try:
@@ -243,7 +249,13 @@ async def _plan_levels(
         raise problem from exc
     metrics.observe_plan(m.map_id, "ok", time.perf_counter() - t0)
     if format == "geojson":
-        return json_response(route.feature(), media_type="application/geo+json")
+        feat = route.feature()
+        p = feat["properties"]
+        if "times" not in p:
+            p.update(schedule_properties(TimedRoute.of(route.waypoints_m, schedule)))
+        p["points"] = route_points(pts, names, route.waypoints_lonlat, route.waypoints_m[:, :2], m.geo.to_local)
+        p["volumes"] = _volumes(route.waypoints_m, p, m, None)
+        return json_response(feat, media_type="application/geo+json")
     return _document_response(m, route, format)
 
 
@@ -319,6 +331,25 @@ async def plan_batch(
     return json_response(
         {"map": m.map_id, "count": len(results), "ok": ok, "failed": len(results) - ok, "results": results}
     )
+
+
+_SAME_PLACE_M = 1.0  # [m] a route whose points all lie this close to A goes nowhere
+
+
+def _refuse_same_place(m: Any, pts: Sequence[tuple[float, float]], names: Sequence[str]) -> None:
+    """A 422 for a route that goes nowhere (every point within 1 m of A): never a verified 0 m route."""
+    xy = np.asarray(m.geo.to_local(np.asarray(pts, dtype=np.float64)), dtype=np.float64)
+    if np.all(np.hypot(*(xy - xy[0]).T) < _SAME_PLACE_M):
+        msg = "B is the same place as A: a route needs somewhere to go; move B"
+        raise ServiceProblem(422, "invalid-input", msg, errors=[(names[-1], msg)])
+
+
+def _volumes(way: Any, props: dict[str, Any], m: Any, altitude_m: float | None) -> list[dict[str, Any]]:
+    """The route's own 4D volumes for the page (:func:`skyroute.web.airspace.route_volumes`)."""
+    alt = altitude_m if altitude_m is not None and math.isfinite(altitude_m) else None
+    if alt is None and np.asarray(way).shape[1] == 2:
+        return []
+    return route_volumes(way, props_schedule(props), to_lonlat=m.geo.to_lonlat, altitude_m=alt)
 
 
 def route_schedule(body: Any) -> Any:
