@@ -56,8 +56,10 @@ def main() -> None:
     field = skyroute.synthetic_city(size_m=size_m, n_buildings=n_b, seed=1, repulsion=100.0)
     dec = skyroute.decompose(field, min_cell_m=args.min_cell)
     n = len(dec)
-    print(f"synthetic city {args.size_km:g} km, {n_b} buildings, min cell {args.min_cell:g} m: "
-          f"{n} leaves ({time.perf_counter() - t0:.1f} s)")  # fmt: skip
+    print(
+        f"synthetic city {args.size_km:g} km, {n_b} buildings, min cell {args.min_cell:g} m: "
+        f"{n} leaves ({time.perf_counter() - t0:.1f} s)"
+    )
     k = args.landmarks
     t0 = time.perf_counter()
     if args.real:
@@ -83,13 +85,20 @@ def main() -> None:
         t1 = time.perf_counter()
         save_build(with_lm, city, dec, landmarks=lm, landmarks_risk_weight=DEFAULT_RISK_WEIGHT)
         t2 = time.perf_counter()
-        print(f"save: {t1 - t0:.2f} s without, {t2 - t1:.2f} s with landmarks; files "
-              f"{plain.stat().st_size / 2**20:.0f} MiB and {with_lm.stat().st_size / 2**20:.0f} MiB")  # fmt: skip
+        print(
+            f"save: {t1 - t0:.2f} s without, {t2 - t1:.2f} s with landmarks; files "
+            f"{plain.stat().st_size / 2**20:.0f} MiB and {with_lm.stat().st_size / 2**20:.0f} MiB"
+        )
         del lm
         rows = []
         for name, path in (("without landmarks", plain), (f"with {k} landmarks", with_lm)):
-            rows.append((name, _median_open(path, args.repeat, verify=True),
-                         _median_open(path, args.repeat, verify=False)))  # fmt: skip
+            rows.append(
+                (
+                    name,
+                    _median_open(path, args.repeat, verify=True),
+                    _median_open(path, args.repeat, verify=False),
+                )
+            )
         print(f"open (load_build, mmap=True, median of {args.repeat}, warm page cache):")
         for name, full, quick in rows:
             print(f"  {name:22s} {full:6.3f} s   (verify=False: {quick:.3f} s)")
@@ -101,8 +110,10 @@ def main() -> None:
         t1 = time.perf_counter()
         skyroute.Planner(b.decomposition, landmarks=b.landmarks_for(DEFAULT_RISK_WEIGHT))
         t2 = time.perf_counter()
-        print(f"Planner on the opened build: {t1 - t0:.2f} s without landmarks, {t2 - t1:.2f} s with its "
-              "landmarks (the fingerprint check)")  # fmt: skip
+        print(
+            f"Planner on the opened build: {t1 - t0:.2f} s without landmarks, {t2 - t1:.2f} s with its "
+            "landmarks (the fingerprint check)"
+        )
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs; load {os.getloadavg()}"
     )

@@ -34,8 +34,10 @@ def main() -> None:
     maps = [(p, args.altitude) for p in sorted(cities_dir().glob("*.geojson"))]
     maps.append((default_map_path(), DEFAULT_MAP_ALTITUDE_M))
     skyroute.Planner(skyroute.decompose(skyroute.synthetic_city(n_buildings=5, size_m=200), min_cell_m=2.0))
-    print(f"{'map':<26} {'load s':>7} {'dec s':>6} {'graph s':>7} {'leaves':>8} {'blocking':>8} "
-          f"{'q median ms':>11} {'q p95 ms':>8}")  # fmt: skip
+    print(
+        f"{'map':<26} {'load s':>7} {'dec s':>6} {'graph s':>7} {'leaves':>8} {'blocking':>8} "
+        f"{'q median ms':>11} {'q p95 ms':>8}"
+    )
     for path, altitude in maps:
         t0 = time.perf_counter()
         # the README's timings were measured with unknown heights taken as 12 m

@@ -63,18 +63,25 @@ def _child(command: str, out: Path, workdir: Path) -> None:
         def on_end(self, event):  # type: ignore[no-untyped-def]
             t0, c0 = stack.pop()
             d = event.data["dispatcher"]
-            compiles.append({"kernel": f"{d.py_func.__module__}.{d.py_func.__name__}",
-                             "args": str(tuple(event.data["args"])), "s": time.perf_counter() - t0,
-                             "cpu_s": time.thread_time() - c0, "depth": len(stack),
-                             "t": t0 - t_start})  # fmt: skip
+            compiles.append(
+                {
+                    "kernel": f"{d.py_func.__module__}.{d.py_func.__name__}",
+                    "args": str(tuple(event.data["args"])),
+                    "s": time.perf_counter() - t0,
+                    "cpu_s": time.thread_time() - c0,
+                    "depth": len(stack),
+                    "t": t0 - t_start,
+                }
+            )
 
     ev.register("numba:compile", _Listener())
     t0, c0 = time.perf_counter(), time.process_time()
     import skyroute
     import skyroute.cli
 
-    phases.append(("imports (skyroute, numpy, numba, shapely)", time.perf_counter() - t0,
-                   time.process_time() - c0))  # fmt: skip
+    phases.append(
+        ("imports (skyroute, numpy, numba, shapely)", time.perf_counter() - t0, time.process_time() - c0)
+    )
     if command == "demo":
         t0, c0 = time.perf_counter(), time.process_time()
         import matplotlib
@@ -84,16 +91,18 @@ def _child(command: str, out: Path, workdir: Path) -> None:
         import matplotlib.pyplot
 
         matplotlib.font_manager.findfont("DejaVu Sans")
-        phases.append(("matplotlib first import + font cache", time.perf_counter() - t0,
-                       time.process_time() - c0))  # fmt: skip
+        phases.append(
+            ("matplotlib first import + font cache", time.perf_counter() - t0, time.process_time() - c0)
+        )
         _wrap_demo(phases)
         argv = ["demo", "-q", "-o", str(workdir / "demo")]
     else:
         argv = ["plan", str(_shared_city(BOSTON)), *BOSTON_ARGS, "-q", "-o", str(workdir / "route.geojson")]
     t0, c0 = time.perf_counter(), time.process_time()
     rc = skyroute.cli.main(argv)
-    phases.append((f"skyroute {command} (all of main(), exit {rc})", time.perf_counter() - t0,
-                   time.process_time() - c0))  # fmt: skip
+    phases.append(
+        (f"skyroute {command} (all of main(), exit {rc})", time.perf_counter() - t0, time.process_time() - c0)
+    )
     kernels = _signatures()
     try:  # the calls' waits for the first run's background compile (skyroute.kernel_cache)
         from skyroute.kernel_cache import background_wait_s
@@ -101,8 +110,16 @@ def _child(command: str, out: Path, workdir: Path) -> None:
         waited = background_wait_s()
     except ImportError:  # a checkout from before the background compile
         waited = 0.0
-    json.dump({"phases": phases, "compiles": compiles, "kernels": kernels, "waited_s": waited,
-               "total_s": time.perf_counter() - t_start}, out.open("w"))  # fmt: skip
+    json.dump(
+        {
+            "phases": phases,
+            "compiles": compiles,
+            "kernels": kernels,
+            "waited_s": waited,
+            "total_s": time.perf_counter() - t_start,
+        },
+        out.open("w"),
+    )
 
 
 def _wrap_demo(phases: list[tuple[str, float, float]]) -> None:
@@ -117,8 +134,13 @@ def _wrap_demo(phases: list[tuple[str, float, float]]) -> None:
             try:
                 return fn(*a, **k)
             finally:
-                phases.append((label() if callable(label) else label, time.perf_counter() - t0,
-                               time.process_time() - c0))  # fmt: skip
+                phases.append(
+                    (
+                        label() if callable(label) else label,
+                        time.perf_counter() - t0,
+                        time.process_time() - c0,
+                    )
+                )
 
         return run
 
@@ -152,8 +174,12 @@ def _run(python: str, command: str, cache: Path, mpl: Path, workdir: Path) -> di
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), MPLCONFIGDIR=str(mpl))
     t0 = time.perf_counter()
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    subprocess.run([python, __file__, "--child", command, "--out", str(out), "--workdir", str(workdir)],
-                   check=True, env=env, cwd=workdir)  # fmt: skip
+    subprocess.run(
+        [python, __file__, "--child", command, "--out", str(out), "--workdir", str(workdir)],
+        check=True,
+        env=env,
+        cwd=workdir,
+    )
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     res = json.loads(out.read_text())
     res["wall_s"] = time.perf_counter() - t0
@@ -178,29 +204,41 @@ def _report(command: str, first: dict, second: dict) -> None:
     for name, s, cpu in first["phases"]:
         s2, cpu2 = sec.get(name, (float("nan"), float("nan")))
         print(f"{name:<60} {s:>9.3f} ({cpu:>6.2f}) {s2:>9.3f} ({cpu2:>6.2f})")
-    print(f"{'process wall time (interpreter start to exit)':<60} {first['wall_s']:>18.3f} "
-          f"{second['wall_s']:>18.3f}")  # fmt: skip
-    print(f"{'CPU time, user + system (the process and its children)':<60} {first['cpu_s']:>18.3f} "
-          f"{second['cpu_s']:>18.3f}")  # fmt: skip
+    print(
+        f"{'process wall time (interpreter start to exit)':<60} {first['wall_s']:>18.3f} "
+        f"{second['wall_s']:>18.3f}"
+    )
+    print(
+        f"{'CPU time, user + system (the process and its children)':<60} {first['cpu_s']:>18.3f} "
+        f"{second['cpu_s']:>18.3f}"
+    )
     # route 0 is the demo's untimed warm-up route (it compiles or waits for the search kernels)
     routes = [p[1] for p in first["phases"] if p[0].startswith("route ") and p[0] != "route 0"]
     if routes:
         med = sorted(routes)[len(routes) // 2]
-        print(f"first run routes 1-{len(routes)} (route 0: the demo's untimed warm-up): median "
-              f"{med * 1e3:.1f} ms, slowest {max(routes) * 1e3:.1f} ms ({max(routes) / med:.1f}x the median)")  # fmt: skip
-    print(f"\nkernel compilations, first run ({len(first['compiles'])}; inclusive times, "
-          f"nested ones indented; second run: {len(second['compiles'])}):")
+        print(
+            f"first run routes 1-{len(routes)} (route 0: the demo's untimed warm-up): median "
+            f"{med * 1e3:.1f} ms, slowest {max(routes) * 1e3:.1f} ms ({max(routes) / med:.1f}x the median)"
+        )
+    print(
+        f"\nkernel compilations, first run ({len(first['compiles'])}; inclusive times, "
+        f"nested ones indented; second run: {len(second['compiles'])}):"
+    )
     top = top_cpu = 0.0
     print(f"  {'kernel':<60} {'wall':>7}    {'CPU':>7}    argument types")
     for c in sorted(first["compiles"], key=lambda c: c["t"]):
         if c["depth"] == 0:
             top += c["s"]
             top_cpu += c.get("cpu_s", 0.0)
-        print(f"  {'  ' * c['depth']}{c['kernel']:<60} {c['s']:>7.2f} s  {c.get('cpu_s', 0.0):>7.2f} s  "
-              f"{c['args'][:90]}")  # fmt: skip
+        print(
+            f"  {'  ' * c['depth']}{c['kernel']:<60} {c['s']:>7.2f} s  {c.get('cpu_s', 0.0):>7.2f} s  "
+            f"{c['args'][:90]}"
+        )
     print(f"  total compile time (outermost, this process): {top:.1f} s wall, {top_cpu:.1f} s CPU")
-    print(f"  waits for the background compile (another process, its CPU in the process CPU time "
-          f"above): {first.get('waited_s', 0.0):.1f} s")  # fmt: skip
+    print(
+        f"  waits for the background compile (another process, its CPU in the process CPU time "
+        f"above): {first.get('waited_s', 0.0):.1f} s"
+    )
     multi = {k: v for k, v in first["kernels"].items() if len(v) > 1}
     print(f"dispatchers with more than one signature: {len(multi) or 'none'}")
     for k, v in multi.items():
@@ -222,8 +260,10 @@ def main() -> None:
     if args.child:
         _child(args.child, Path(args.out), Path(args.workdir))
         return
-    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, load average {os.getloadavg()[0]:.2f} at start")  # fmt: skip
+    print(
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}, load average {os.getloadavg()[0]:.2f} at start"
+    )
     results = {}
     with tempfile.TemporaryDirectory(prefix="skyroute-cold-") as tmp:
         base = Path(tmp)

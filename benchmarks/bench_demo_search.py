@@ -42,8 +42,10 @@ def main() -> None:
     centres = np.asarray(dec.centers)
     rng = np.random.default_rng(args.seed)
     pairs = [centres[rng.choice(free, 2, replace=False)] for _ in range(args.pairs)]
-    print(f"demo map search: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; "
-          f"{len(dec)} leaves; {args.landmarks} landmarks in {lm_s:.2f} s")  # fmt: skip
+    print(
+        f"demo map search: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; "
+        f"{len(dec)} leaves; {args.landmarks} landmarks in {lm_s:.2f} s"
+    )
     k = args.landmarks
     for name, planner in (("plain A*", plain), (f"ALT {k} one-way", one_way), (f"ALT {k} both ways", alt)):
         for a, b in pairs[:5]:  # warm-up
@@ -59,8 +61,10 @@ def main() -> None:
             times.append(time.perf_counter() - t)
             expanded.append(r.expanded)
         ms = np.array(times) * 1e3
-        print(f"  {name:17s}: {len(ms)} routes, median {np.median(ms):.2f} ms, mean {ms.mean():.2f} ms, "
-              f"expanded median {np.median(expanded):.0f}")  # fmt: skip
+        print(
+            f"  {name:17s}: {len(ms)} routes, median {np.median(ms):.2f} ms, mean {ms.mean():.2f} ms, "
+            f"expanded median {np.median(expanded):.0f}"
+        )
 
 
 if __name__ == "__main__":

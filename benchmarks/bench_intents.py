@@ -53,7 +53,10 @@ ALT = 40.0
 
 
 def rfc(s: float) -> dict:
-    return {"value": (T0 + dt.timedelta(seconds=float(s))).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
+    return {
+        "value": (T0 + dt.timedelta(seconds=float(s))).isoformat().replace("+00:00", "Z"),
+        "format": "RFC3339",
+    }
 
 
 def box_volume(x, y, r, lo, hi, t0, t1) -> dict:
@@ -71,11 +74,19 @@ def box_volume(x, y, r, lo, hi, t0, t1) -> dict:
 
 def intent(i: int, vols: list, priority: int = 0) -> dict:
     return {
-        "reference": {"id": f"oi-{i:06d}", "manager": "uss-b", "uss_availability": "Normal", "version": 1,
-                      "state": "Accepted", "time_start": vols[0]["time_start"], "time_end": vols[-1]["time_end"],
-                      "uss_base_url": "https://uss-b.example", "subscription_id": "sub"},
+        "reference": {
+            "id": f"oi-{i:06d}",
+            "manager": "uss-b",
+            "uss_availability": "Normal",
+            "version": 1,
+            "state": "Accepted",
+            "time_start": vols[0]["time_start"],
+            "time_end": vols[-1]["time_end"],
+            "uss_base_url": "https://uss-b.example",
+            "subscription_id": "sub",
+        },
         "details": {"volumes": vols, "off_nominal_volumes": [], "priority": priority},
-    }  # fmt: skip
+    }
 
 
 def random_intents(rng: np.random.Generator, n: int, size_m: float = 2000.0) -> list[dict]:
@@ -86,7 +97,9 @@ def random_intents(rng: np.random.Generator, n: int, size_m: float = 2000.0) -> 
         for _ in range(3):
             x, y = rng.uniform(0, size_m, 2)
             lo = float(rng.uniform(0, 100))
-            vols.append(box_volume(x, y, float(rng.uniform(10, 60)), lo, lo + float(rng.uniform(10, 50)), a, a + 300))
+            vols.append(
+                box_volume(x, y, float(rng.uniform(10, 60)), lo, lo + float(rng.uniform(10, 50)), a, a + 300)
+            )
             a += 300
         out.append(intent(i, vols))
     return out
@@ -100,11 +113,24 @@ def height_city(size_m: float = 2000.0, seed: int = 1) -> CityMap:
     heights = np.where(rng.random(n) < 0.125, rng.uniform(40, 150, n), rng.uniform(8, 30, n)).round(1)
     blocking = heights >= ALT
     ids = [f"s{i}" for i in range(n)]
-    table = BuildingTable(geoms, heights, np.zeros(n), blocking, ids, [None] * n, ["tagged"] * n, np.zeros(n, bool))
+    table = BuildingTable(
+        geoms, heights, np.zeros(n), blocking, ids, [None] * n, ["tagged"] * n, np.zeros(n, bool)
+    )
     units = [Unit(g, 20.0, properties={"osm_id": ids[i]}) for i, g in enumerate(geoms) if blocking[i]]
     extent = (-20.0, -20.0, size_m + 20, size_m + 20)
-    return CityMap(RiskField(units, extent=extent), table, PROJ.center, PROJ, extent, ALT, None, None,
-                   Path("synthetic"), "geojson", name="synthetic 2 km")  # fmt: skip
+    return CityMap(
+        RiskField(units, extent=extent),
+        table,
+        PROJ.center,
+        PROJ,
+        extent,
+        ALT,
+        None,
+        None,
+        Path("synthetic"),
+        "geojson",
+        name="synthetic 2 km",
+    )
 
 
 def free_pairs(live: LiveAirspace, rng: np.random.Generator, n: int, lo: float, hi: float) -> list:
@@ -135,10 +161,12 @@ def section_read(args: argparse.Namespace) -> None:
             c0 = time.process_time()
             json.loads(path.read_text(encoding="utf-8"))  # the standard library's parse alone, side by side
             parse.append(time.process_time() - c0)
-    print(f"[read+index] {args.intents} intents, {s.n_volumes} volumes, {size / 1e6:.1f} MB JSON: "
-          f"median {statistics.median(times):.3f} s wall, {statistics.median(cpu):.3f} s process CPU of 3 "
-          f"(read + index, file to IntentIndex; json.loads of the same file alone: "
-          f"{statistics.median(parse):.3f} s CPU); {index!r}")
+    print(
+        f"[read+index] {args.intents} intents, {s.n_volumes} volumes, {size / 1e6:.1f} MB JSON: "
+        f"median {statistics.median(times):.3f} s wall, {statistics.median(cpu):.3f} s process CPU of 3 "
+        f"(read + index, file to IntentIndex; json.loads of the same file alone: "
+        f"{statistics.median(parse):.3f} s CPU); {index!r}"
+    )
     from implicitdict import ImplicitDict
     from uas_standards.astm.f3548.v21.api import OperationalIntent
 
@@ -147,8 +175,10 @@ def section_read(args: argparse.Namespace) -> None:
     for o in objs[:k]:
         ImplicitDict.parse(o, OperationalIntent)
     per = (time.perf_counter() - t0) / k
-    print(f"[read design B] ImplicitDict.parse (uas-standards models): {per * 1e3:.2f} ms per intent, "
-          f"{per * args.intents:.1f} s for {args.intents} (design A, the direct reader, is what ships)")
+    print(
+        f"[read design B] ImplicitDict.parse (uas-standards models): {per * 1e3:.2f} ms per intent, "
+        f"{per * args.intents:.1f} s for {args.intents} (design A, the direct reader, is what ships)"
+    )
 
 
 def section_queries(args: argparse.Namespace) -> None:
@@ -156,8 +186,10 @@ def section_queries(args: argparse.Namespace) -> None:
     city = height_city()
     t0 = time.perf_counter()
     live = LiveAirspace(city, min_cell_m=2.0, at=T0)
-    print(f"[city] 2 km synthetic city at {ALT:g} m: {len(city.field)} blocking buildings, "
-          f"{len(live.decomposition)} leaves, airspace built in {time.perf_counter() - t0:.1f} s")
+    print(
+        f"[city] 2 km synthetic city at {ALT:g} m: {len(city.field)} blocking buildings, "
+        f"{len(live.decomposition)} leaves, airspace built in {time.perf_counter() - t0:.1f} s"
+    )
     objs = random_intents(rng, 1000)
     index = IntentIndex(read_intents(objs), PROJ, ground_wgs84_m=0.0)
     pairs = free_pairs(live, rng, args.queries, 300.0, 1500.0)
@@ -170,8 +202,15 @@ def section_queries(args: argparse.Namespace) -> None:
         plain_cpu.append(time.process_time() - c)
         t, c = time.perf_counter(), time.process_time()
         try:
-            d = deconflict(live, a, b, index, Schedule(T0 + dt.timedelta(seconds=float(rng.uniform(0, 3000)))),
-                           altitude_m=ALT, depart_within_s=1800)  # fmt: skip
+            d = deconflict(
+                live,
+                a,
+                b,
+                index,
+                Schedule(T0 + dt.timedelta(seconds=float(rng.uniform(0, 3000)))),
+                altitude_m=ALT,
+                depart_within_s=1800,
+            )
             strategies[d.strategy] = strategies.get(d.strategy, 0) + 1
         except ConflictError:
             strategies["refused"] = strategies.get("refused", 0) + 1
@@ -179,10 +218,12 @@ def section_queries(args: argparse.Namespace) -> None:
         deconf_cpu.append(time.process_time() - c)
     mp, md = statistics.median(plain), statistics.median(deconf)
     cp, cd = statistics.median(plain_cpu), statistics.median(deconf_cpu)
-    print(f"[queries] {len(pairs)} random queries (300-1500 m) against 1000 intents: unconstrained median "
-          f"{mp * 1e3:.1f} ms, deconflicted median {md * 1e3:.1f} ms ({md / mp:.2f}x); process CPU time "
-          f"median {cp * 1e3:.1f} ms vs {cd * 1e3:.1f} ms ({cd / cp:.2f}x); p90 deconflicted "
-          f"{np.percentile(deconf, 90) * 1e3:.1f} ms; outcomes {strategies}")
+    print(
+        f"[queries] {len(pairs)} random queries (300-1500 m) against 1000 intents: unconstrained median "
+        f"{mp * 1e3:.1f} ms, deconflicted median {md * 1e3:.1f} ms ({md / mp:.2f}x); process CPU time "
+        f"median {cp * 1e3:.1f} ms vs {cd * 1e3:.1f} ms ({cd / cp:.2f}x); p90 deconflicted "
+        f"{np.percentile(deconf, 90) * 1e3:.1f} ms; outcomes {strategies}"
+    )
 
 
 def _independent(d, objs, priority: int, buffers: Buffers, *, altitude_m: float | None = None) -> int:
@@ -208,8 +249,17 @@ def _case_intents(
         dur = float(rng.uniform(5, 1.2 * duration_s + 10))  # and may close during it
         during += start > 0 and start + dur < duration_s
         lo = float(rng.choice(levels) - rng.uniform(0, 25)) if levels else float(rng.uniform(0, z_max))
-        objs.append(intent(i * 10 + j, [box_volume(*p, float(rng.uniform(6, 30)), lo, lo + float(rng.uniform(5, 60)),
-                                                   start, start + dur)], priority=int(rng.integers(0, 2))))  # fmt: skip
+        objs.append(
+            intent(
+                i * 10 + j,
+                [
+                    box_volume(
+                        *p, float(rng.uniform(6, 30)), lo, lo + float(rng.uniform(5, 60)), start, start + dur
+                    )
+                ],
+                priority=int(rng.integers(0, 2)),
+            )
+        )
     return objs, during
 
 
@@ -229,16 +279,28 @@ def section_cases(args: argparse.Namespace) -> None:
         index = IntentIndex(read_intents(objs), PROJ, ground_wgs84_m=0.0)
         prio = int(rng.integers(0, 2))
         try:
-            d = deconflict(live, a, b, index, Schedule(T0), altitude_m=ALT, priority=prio, depart_within_s=900,
-                           step_s=30, buffers=buffers)  # fmt: skip
+            d = deconflict(
+                live,
+                a,
+                b,
+                index,
+                Schedule(T0),
+                altitude_m=ALT,
+                priority=prio,
+                depart_within_s=900,
+                step_s=30,
+                buffers=buffers,
+            )
         except ConflictError:
             outcomes["refused"] = outcomes.get("refused", 0) + 1
             continue
         outcomes[d.strategy] = outcomes.get(d.strategy, 0) + 1
         hits += _independent(d, objs, prio, buffers, altitude_m=ALT)
-    print(f"[cases] {len(pairs)} random deconfliction cases at {ALT:g} m ({windows_during} intent windows open "
-          f"and close during the flight) in {time.perf_counter() - t0:.0f} s: outcomes {outcomes}; "
-          f"independent 4D intersections of accepted flights: {hits}")
+    print(
+        f"[cases] {len(pairs)} random deconfliction cases at {ALT:g} m ({windows_during} intent windows open "
+        f"and close during the flight) in {time.perf_counter() - t0:.0f} s: outcomes {outcomes}; "
+        f"independent 4D intersections of accepted flights: {hits}"
+    )
 
 
 def section_levels(args: argparse.Namespace) -> None:
@@ -253,7 +315,9 @@ def section_levels(args: argparse.Namespace) -> None:
     t0 = time.perf_counter()
     planner = LevelPlanner(level_airspace(city, FlightLevels((30.0, 60.0, 90.0))), min_cell_m=4.0)
     planners = ObstaclePlanners(planner)
-    print(f"[levels] 800 m synthetic city, levels 30/60/90 m: {planner!r}, built in {time.perf_counter() - t0:.1f} s")
+    print(
+        f"[levels] 800 m synthetic city, levels 30/60/90 m: {planner!r}, built in {time.perf_counter() - t0:.1f} s"
+    )
     buffers = Buffers(lateral_m=5, vertical_m=5, time_s=10)
 
     def free() -> np.ndarray:
@@ -280,14 +344,25 @@ def section_levels(args: argparse.Namespace) -> None:
             continue
         plain.append(time.perf_counter() - c)
         duration = float(base.length_m / 15 + base.climb_m / 3 + base.descent_m / 1.5)
-        objs, during = _case_intents(rng, i, base.waypoints[:, :2], duration, 100.0, levels=(30.0, 60.0, 90.0))
+        objs, during = _case_intents(
+            rng, i, base.waypoints[:, :2], duration, 100.0, levels=(30.0, 60.0, 90.0)
+        )
         windows_during += during
         index = IntentIndex(read_intents(objs), PROJ, ground_wgs84_m=0.0)
         prio = int(rng.integers(0, 2))
         c = time.perf_counter()
         try:
-            d = deconflict_levels(planners, a, b, index, Schedule(T0), priority=prio, depart_within_s=900,
-                                  step_s=30, buffers=buffers)  # fmt: skip
+            d = deconflict_levels(
+                planners,
+                a,
+                b,
+                index,
+                Schedule(T0),
+                priority=prio,
+                depart_within_s=900,
+                step_s=30,
+                buffers=buffers,
+            )
         except ConflictError:
             outcomes["refused"] = outcomes.get("refused", 0) + 1
             continue
@@ -295,10 +370,12 @@ def section_levels(args: argparse.Namespace) -> None:
             times.append(time.perf_counter() - c)
         outcomes[d.strategy] = outcomes.get(d.strategy, 0) + 1
         hits += _independent(d, objs, prio, buffers)
-    print(f"[levels] {len(times)} random 3D deconfliction cases ({windows_during} intent windows open and close "
-          f"during the flight) in {time.perf_counter() - t0:.0f} s: outcomes {outcomes}; unconstrained median "
-          f"{statistics.median(plain) * 1e3:.0f} ms, deconflicted median {statistics.median(times) * 1e3:.0f} ms; "
-          f"independent 4D intersections of accepted flights: {hits}")
+    print(
+        f"[levels] {len(times)} random 3D deconfliction cases ({windows_during} intent windows open and close "
+        f"during the flight) in {time.perf_counter() - t0:.0f} s: outcomes {outcomes}; unconstrained median "
+        f"{statistics.median(plain) * 1e3:.0f} ms, deconflicted median {statistics.median(times) * 1e3:.0f} ms; "
+        f"independent 4D intersections of accepted flights: {hits}"
+    )
 
 
 def main() -> None:
@@ -309,8 +386,10 @@ def main() -> None:
     p.add_argument("--level-cases", type=int, default=100)
     p.add_argument("--sections", default="read,queries,cases,levels")
     args = p.parse_args()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-          f"load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
     for name in args.sections.split(","):
         globals()[f"section_{name}"](args)
 

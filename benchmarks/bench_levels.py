@@ -80,14 +80,30 @@ def synthetic_height_city(*, size_m: float, clearance_m: float, seed: int) -> Ci
     tower = rng.random(n) < 0.125
     heights = np.where(tower, rng.uniform(40.0, 150.0, n), rng.uniform(8.0, 30.0, n)).round(1)
     ids = [f"s{i}" for i in range(n)]
-    table = BuildingTable(geoms, heights, np.zeros(n), np.ones(n, bool), ids, [None] * n, ["tagged"] * n,
-                          np.zeros(n, bool))  # fmt: skip
-    units = [Unit(grow_by_clearance(g, clearance_m), 20.0, properties={"osm_id": ids[i], "height_source": "tagged"})
-             for i, g in enumerate(geoms)]  # fmt: skip
+    table = BuildingTable(
+        geoms, heights, np.zeros(n), np.ones(n, bool), ids, [None] * n, ["tagged"] * n, np.zeros(n, bool)
+    )
+    units = [
+        Unit(
+            grow_by_clearance(g, clearance_m), 20.0, properties={"osm_id": ids[i], "height_source": "tagged"}
+        )
+        for i, g in enumerate(geoms)
+    ]
     pad = 20.0
     extent = (-pad, -pad, size_m + pad, size_m + pad)
-    return CityMap(RiskField(units, extent=extent), table, None, None, extent, 1e-3, 500.0, None,
-                   Path("synthetic"), "geojson", clearance_m=clearance_m)  # fmt: skip
+    return CityMap(
+        RiskField(units, extent=extent),
+        table,
+        None,
+        None,
+        extent,
+        1e-3,
+        500.0,
+        None,
+        Path("synthetic"),
+        "geojson",
+        clearance_m=clearance_m,
+    )
 
 
 def load(scene: str, levels: FlightLevels, args: argparse.Namespace) -> CityMap:
@@ -186,19 +202,33 @@ def run_scene(scene: str, args: argparse.Namespace) -> dict[str, object]:
     gains_a = np.array(gains) if gains else np.zeros(1)
     j_a = np.array(j_gains) if j_gains else np.zeros(1)
     return {
-        "scene": scene, "levels": levels.text(), "nodes": len(multi.graph), "transitions": multi.graph.transitions,
-        "planned": planned, "refused": refused, "routes": routes, "collisions": collisions, "own": own,
-        "better": float(np.mean(gains_a >= 0.005)), "mean_gain": float(gains_a.mean()),
-        "max_gain": float(gains_a.max()), "worst": float(gains_a.min()), "worst_j": float(j_a.min()),
+        "scene": scene,
+        "levels": levels.text(),
+        "nodes": len(multi.graph),
+        "transitions": multi.graph.transitions,
+        "planned": planned,
+        "refused": refused,
+        "routes": routes,
+        "collisions": collisions,
+        "own": own,
+        "better": float(np.mean(gains_a >= 0.005)),
+        "mean_gain": float(gains_a.mean()),
+        "max_gain": float(gains_a.max()),
+        "worst": float(gains_a.min()),
+        "worst_j": float(j_a.min()),
         "j_losses": float(np.mean(j_a < -0.001)),
         "mean_j": float(j_a.mean()),
-        "build_multi_s": build_multi, "build_one_s": build_one, "cpu_multi_s": cpu_multi, "cpu_one_s": cpu_one,
+        "build_multi_s": build_multi,
+        "build_one_s": build_one,
+        "cpu_multi_s": cpu_multi,
+        "cpu_one_s": cpu_one,
         "query_multi_ms": 1e3 * float(np.median(q_multi)) if q_multi else math.nan,
         "query_one_ms": 1e3 * float(np.median(q_one)) if q_one else math.nan,
         "cpu_q_multi_ms": 1e3 * float(np.median(c_multi)) if c_multi else math.nan,
         "cpu_q_one_ms": 1e3 * float(np.median(c_one)) if c_one else math.nan,
-        "city": multi.airspace.city, "pairs": both,
-    }  # fmt: skip
+        "city": multi.airspace.city,
+        "pairs": both,
+    }
 
 
 def _cli_run(argv: list[str]) -> tuple[float, float]:
@@ -248,29 +278,47 @@ def main() -> None:
     p.add_argument("--radius", type=float, default=800.0, help="clip radius of the real maps [m]")
     p.add_argument("--clearance", type=float, default=1.0)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--climb-cost", type=float, default=None, help="metres of level flight per metre up "
-                   "(default: the energy model's)")  # fmt: skip
+    p.add_argument(
+        "--climb-cost",
+        type=float,
+        default=None,
+        help="metres of level flight per metre up (default: the energy model's)",
+    )
     p.add_argument("--descent-cost", type=float, default=None, help="... per metre down")
-    p.add_argument("--whole-runs", type=int, default=0, help="time N whole skyroute plan runs per real map "
-                   "and mode (stack, one level, --altitude), on N of the routes (default 0: none)")  # fmt: skip
+    p.add_argument(
+        "--whole-runs",
+        type=int,
+        default=0,
+        help="time N whole skyroute plan runs per real map "
+        "and mode (stack, one level, --altitude), on N of the routes (default 0: none)",
+    )
     args = p.parse_args()
     rows = []
     for s in (s.strip() for s in args.scenes.split(",")):
         if s:
             rows.append(run_scene(s, args))
             r = rows[-1]
-            print(f"{s}: {r['planned']} planned, {r['refused']} refused, {r['routes']} routes checked", flush=True)
+            print(
+                f"{s}: {r['planned']} planned, {r['refused']} refused, {r['routes']} routes checked",
+                flush=True,
+            )
     climb = args.climb_cost if args.climb_cost is not None else DEFAULT_VERTICAL_COST.climb_cost
     descent = args.descent_cost if args.descent_cost is not None else DEFAULT_VERTICAL_COST.descent_cost
     print(f"climb cost {climb:.2f}, descent cost {descent:.2f} (metres of level flight per metre)")
-    print(f"levels {args.levels} m vs one level {args.ref_level:g} m; min cell {args.min_cell:g} m, "
-          f"clearance {args.clearance:g} m, real maps within {args.radius:g} m; {os.cpu_count()} CPUs; "
-          f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}\n")  # fmt: skip
-    print("Quality and safety (gain = 1 - J(levels) / J(best single level); J: search cost, and of the "
-          "smoothed waypoints)\n")  # fmt: skip
-    print("| scene | nodes | queries | routes | collisions (independent / verify_route_3d) | levels better "
-          ">= 0.5 % | mean gain | max gain | worst (search J) | worst (waypoint J) | waypoint J worse "
-          "> 0.1 % |")  # fmt: skip
+    print(
+        f"levels {args.levels} m vs one level {args.ref_level:g} m; min cell {args.min_cell:g} m, "
+        f"clearance {args.clearance:g} m, real maps within {args.radius:g} m; {os.cpu_count()} CPUs; "
+        f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}\n"
+    )
+    print(
+        "Quality and safety (gain = 1 - J(levels) / J(best single level); J: search cost, and of the "
+        "smoothed waypoints)\n"
+    )
+    print(
+        "| scene | nodes | queries | routes | collisions (independent / verify_route_3d) | levels better "
+        ">= 0.5 % | mean gain | max gain | worst (search J) | worst (waypoint J) | waypoint J worse "
+        "> 0.1 % |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
@@ -279,8 +327,10 @@ def main() -> None:
             f"| {100 * r['worst']:.3f} % | {100 * r['worst_j']:.3f} % | {100 * r['j_losses']:.1f} % |"
         )
     print("\nTime, one level vs the stack (wall; CPU = process time)\n")
-    print("| scene | build wall 1 / K [s] | ratio | build CPU 1 / K [s] | ratio | query median wall 1 / K "
-          "[ms] | ratio | query median CPU 1 / K [ms] | ratio |")  # fmt: skip
+    print(
+        "| scene | build wall 1 / K [s] | ratio | build CPU 1 / K [s] | ratio | query median wall 1 / K "
+        "[ms] | ratio | query median CPU 1 / K [ms] | ratio |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
@@ -289,20 +339,26 @@ def main() -> None:
             f"| {r['cpu_multi_s'] / r['cpu_one_s']:.2f} | {r['query_one_ms']:.1f} / {r['query_multi_ms']:.1f} "
             f"| {r['query_multi_ms'] / r['query_one_ms']:.2f} | {r['cpu_q_one_ms']:.1f} / {r['cpu_q_multi_ms']:.1f} "
             f"| {r['cpu_q_multi_ms'] / r['cpu_q_one_ms']:.2f} |"
-        )  # fmt: skip
+        )
     total = sum(int(r["routes"]) for r in rows)  # type: ignore[call-overload]
     bad = sum(int(r["collisions"]) for r in rows)  # type: ignore[call-overload]
     own = sum(int(r["own"]) for r in rows)  # type: ignore[call-overload]
-    print(f"\n{bad} collisions in 3D over {total} routes by the independent extrusion check ({own} by "
-          "verify_route_3d); 'worst' is the largest loss of levels against the best single level (the "
-          "multi-level optimum is never worse: >= -0.1 %)")  # fmt: skip
+    print(
+        f"\n{bad} collisions in 3D over {total} routes by the independent extrusion check ({own} by "
+        "verify_route_3d); 'worst' is the largest loss of levels against the best single level (the "
+        "multi-level optimum is never worse: >= -0.1 %)"
+    )
     real = [r for r in rows if r["scene"] in REAL and r["pairs"]]
     if args.whole_runs > 0 and real:
-        print(f"\nWhole skyroute plan runs (new process each; median of N; load average "
-              f"{' '.join(f'{v:.2f}' for v in os.getloadavg())})\n")  # fmt: skip
-        print(f"| scene | N | --levels {args.levels} wall / CPU [s] | --levels {args.ref_level:g} wall / CPU [s] "
-              f"| --altitude {args.ref_level:g} wall / CPU [s] | ratio to --levels {args.ref_level:g} wall / CPU "
-              f"| ratio to --altitude {args.ref_level:g} wall / CPU |")  # fmt: skip
+        print(
+            f"\nWhole skyroute plan runs (new process each; median of N; load average "
+            f"{' '.join(f'{v:.2f}' for v in os.getloadavg())})\n"
+        )
+        print(
+            f"| scene | N | --levels {args.levels} wall / CPU [s] | --levels {args.ref_level:g} wall / CPU [s] "
+            f"| --altitude {args.ref_level:g} wall / CPU [s] | ratio to --levels {args.ref_level:g} wall / CPU "
+            f"| ratio to --altitude {args.ref_level:g} wall / CPU |"
+        )
         print("|---|---|---|---|---|---|---|")
         for r in real:
             w = whole_runs(r, args)

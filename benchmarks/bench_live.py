@@ -97,11 +97,15 @@ def main() -> int:
     if not path.exists():
         print(f"shared city data {path} is absent (set SKYROUTE_SHARED_DATA)")
         return 1
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.1f} (other jobs share the cores); python {sys.version.split()[0]}")  # fmt: skip
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load average {os.getloadavg()[0]:.1f} (other jobs share the cores); python {sys.version.split()[0]}"
+    )
     city = skyroute.load_city(path, altitude_m=args.altitude, radius_m=args.radius)
-    print(f"map: {args.city}, radius {args.radius:g} m, altitude {args.altitude:g} m: {len(city.field)} units; "
-          f"min_cell_m={args.min_cell:g}")  # fmt: skip
+    print(
+        f"map: {args.city}, radius {args.radius:g} m, altitude {args.altitude:g} m: {len(city.field)} units; "
+        f"min_cell_m={args.min_cell:g}"
+    )
     live = LiveAirspace(city, min_cell_m=args.min_cell, at="2026-12-20T10:00Z")
     base_dec, base_adj = live.decomposition, live.adjacency
     print(f"base build: {len(base_dec)} leaves, {base_adj.n_edges} directed edges")
@@ -139,8 +143,10 @@ def main() -> int:
     print(
         f"  remove it: median {statistics.median(remove_ms):.1f} ms; restores the previous build exactly: {restored}"
     )
-    print(f"  full rebuild (decomposition + graph): median {med_full:.1f} ms "
-          f"-> add is {med_full / med_add:.1f}x faster")  # fmt: skip
+    print(
+        f"  full rebuild (decomposition + graph): median {med_full:.1f} ms "
+        f"-> add is {med_full / med_add:.1f}x faster"
+    )
 
     # -- random sequence ------------------------------------------------------------------
     times, modes, ok = [], {"patch": 0, "rebuild": 0, "none": 0}, True
@@ -165,9 +171,11 @@ def main() -> int:
                 ok = False
                 print(f"MISMATCH at step {step}")
                 break
-    print(f"\n{len(times)} random adds/removes (radius 20-{args.zone_radius:g} m): median {statistics.median(times):.1f} ms, "
-          f"90th percentile {np.percentile(times, 90):.1f} ms, max {max(times):.1f} ms; {modes}; "
-          f"{len(live.active)} zones active at the end")  # fmt: skip
+    print(
+        f"\n{len(times)} random adds/removes (radius 20-{args.zone_radius:g} m): median {statistics.median(times):.1f} ms, "
+        f"90th percentile {np.percentile(times, 90):.1f} ms, max {max(times):.1f} ms; {modes}; "
+        f"{len(live.active)} zones active at the end"
+    )
     if not args.no_verify:
         print(f"  identical to a full rebuild at every step: {ok}")
     targets = med_add <= 50.0 and med_full / med_add >= 20.0

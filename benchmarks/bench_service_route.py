@@ -64,11 +64,15 @@ def main() -> None:
     ok, times = run(todo)
     wall = time.perf_counter() - t0
     ms = np.array(times) * 1e3
-    print(f"skyroute service route cost: {platform.machine()}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f}; map {served.map_id!r}, {len(dec)} leaves")  # fmt: skip
-    print(f"  {len(todo)} requests ({ok} routes, {len(todo) - ok} without a route): "
-          f"{wall / len(todo) * 1e3:.2f} ms per request, median {np.median(ms):.2f} ms, "
-          f"p99 {np.percentile(ms, 99):.2f} ms (one thread)")  # fmt: skip
+    print(
+        f"skyroute service route cost: {platform.machine()}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()[0]:.2f}; map {served.map_id!r}, {len(dec)} leaves"
+    )
+    print(
+        f"  {len(todo)} requests ({ok} routes, {len(todo) - ok} without a route): "
+        f"{wall / len(todo) * 1e3:.2f} ms per request, median {np.median(ms):.2f} ms, "
+        f"p99 {np.percentile(ms, 99):.2f} ms (one thread)"
+    )
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()

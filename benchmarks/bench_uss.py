@@ -118,7 +118,9 @@ def wait_up(port: int, proc: subprocess.Popen[bytes], log: Path, deadline_s: flo
     t_end = time.monotonic() + deadline_s
     while time.monotonic() < t_end:
         if proc.poll() is not None:
-            raise RuntimeError(f"replica on port {port} exited ({proc.returncode}):\n{log.read_text()[-3000:]}")
+            raise RuntimeError(
+                f"replica on port {port} exited ({proc.returncode}):\n{log.read_text()[-3000:]}"
+            )
         try:
             c = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
             c.request("GET", "/flight_planning/v1/status")
@@ -205,8 +207,12 @@ def client(
             )
             pid = f"c{k}-{uuid.uuid4().hex[:10]}"
             t0 = time.perf_counter()
-            conn.request("PUT", f"/flight_planning/v1/flight_plans/{pid}", json.dumps(body),
-                         {"Content-Type": "application/json"})  # fmt: skip
+            conn.request(
+                "PUT",
+                f"/flight_planning/v1/flight_plans/{pid}",
+                json.dumps(body),
+                {"Content-Type": "application/json"},
+            )
             r = conn.getresponse()
             doc = json.loads(r.read() or b"null")
             ms = (time.perf_counter() - t0) * 1000
@@ -271,7 +277,9 @@ def main() -> None:
     ap.add_argument("--down-s", type=float, default=3.0, help="how long PostgreSQL stays down")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument(
-        "--rate", type=float, default=None,
+        "--rate",
+        type=float,
+        default=None,
         help="requests per second per client (default: none, each client sends its next request at once)",
     )
     ap.add_argument(
@@ -345,29 +353,43 @@ def main() -> None:
     ms = np.array(stats.upsert_ms)
     n = sum(stats.outcomes.values()) + len(stats.deleted)
     pacing = f", each at most {args.rate:g} requests/s" if args.rate else ", closed loop (no pause)"
-    print(f"run: {args.clients} clients{pacing}, 2 replicas, {elapsed:.1f} s, load average {load:.2f} at the end")
-    print(f"requests answered: {n} ({n / elapsed:.0f}/s); outcomes: {dict(sorted(stats.outcomes.items()))}; "
-          f"deletes: {len(stats.deleted)}; connection errors: {stats.errors}")  # fmt: skip
+    print(
+        f"run: {args.clients} clients{pacing}, 2 replicas, {elapsed:.1f} s, load average {load:.2f} at the end"
+    )
+    print(
+        f"requests answered: {n} ({n / elapsed:.0f}/s); outcomes: {dict(sorted(stats.outcomes.items()))}; "
+        f"deletes: {len(stats.deleted)}; connection errors: {stats.errors}"
+    )
     if n:
         pg_part = f", PostgreSQL {1000 * cpu_pg / n:.2f} ms" if args.restart_at is None else ""
-        print(f"CPU per answered request: replicas {1000 * cpu_rep / n:.2f} ms{pg_part} "
-              f"(process CPU time over the run; the cores were shared with the load above)")  # fmt: skip
-    print(f"5xx other than 503: {sum(v for k, v in stats.status_5xx.items() if k != 503)}; "
-          f"503: {stats.status_5xx.get(503, 0)}")  # fmt: skip
+        print(
+            f"CPU per answered request: replicas {1000 * cpu_rep / n:.2f} ms{pg_part} "
+            f"(process CPU time over the run; the cores were shared with the load above)"
+        )
+    print(
+        f"5xx other than 503: {sum(v for k, v in stats.status_5xx.items() if k != 503)}; "
+        f"503: {stats.status_5xx.get(503, 0)}"
+    )
     if len(ms):
-        print(f"upsert latency (200 answers): p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms, "
-              f"max {ms.max():.1f} ms")  # fmt: skip
+        print(
+            f"upsert latency (200 answers): p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms, "
+            f"max {ms.max():.1f} ms"
+        )
     print(
         f"store after: {n_plans} plans, {n_vols} counted volumes; double bookings (independent 4D check): {double}"
     )
     print(f"accepted and not deleted: {len(alive)}; lost: {lost}")
-    print(f"PostgreSQL transactions (the preload included): {commits} committed, {rollbacks} rolled back "
-          "(with --lock serializable: serialization failures, each retried)")  # fmt: skip
+    print(
+        f"PostgreSQL transactions (the preload included): {commits} committed, {rollbacks} rolled back "
+        "(with --lock serializable: serialization failures, each retried)"
+    )
     if args.restart_at is not None:
         print(f"outcomes before the restart: {before}")
         during = [st for t, _, st in stats.events if t_down <= t < t_up]
-        print(f"while PostgreSQL was stopped or starting ({t_up - t_down:.1f} s): {len(during)} upserts answered, "
-              f"statuses {dict(sorted((c, during.count(c)) for c in set(during)))}")  # fmt: skip
+        print(
+            f"while PostgreSQL was stopped or starting ({t_up - t_down:.1f} s): {len(during)} upserts answered, "
+            f"statuses {dict(sorted((c, during.count(c)) for c in set(during)))}"
+        )
         print("timeline around the restart (1 s bins from the stop; status: count, -1 = connection error):")
         for b in range(-2, int(t_up - t_down) + 8):
             in_bin = [st for t, _, st in stats.events if b <= t - t_down < b + 1]
@@ -376,8 +398,10 @@ def main() -> None:
             ok = [t for t, r, st in stats.events if r == rep and st == 200 and t >= t_up]
             late = [st for t, r, st in stats.events if r == rep and t >= t_up and st != 200]
             first = f"{ok[0] - t_up:.2f} s" if ok else "never"
-            print(f"replica {rep}: first accepted/rejected answer {first} after PostgreSQL was back; "
-                  f"non-200 answers after it was back: {len(late)}")
+            print(
+                f"replica {rep}: first accepted/rejected answer {first} after PostgreSQL was back; "
+                f"non-200 answers after it was back: {len(late)}"
+            )
 
 
 if __name__ == "__main__":

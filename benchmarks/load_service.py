@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
 import os
 import socket
@@ -107,19 +108,26 @@ def route_bodies(url: str, n: int, seed: int, snap_m: float) -> tuple[str, list[
         tx, ty = fx - i, fy - j
 
         def bl(a: np.ndarray) -> float:
-            return float((a[j, i] * (1 - tx) + a[j, i + 1] * tx) * (1 - ty)
-                         + (a[j + 1, i] * (1 - tx) + a[j + 1, i + 1] * tx) * ty)  # fmt: skip
+            return float(
+                (a[j, i] * (1 - tx) + a[j, i + 1] * tx) * (1 - ty)
+                + (a[j + 1, i] * (1 - tx) + a[j + 1, i + 1] * tx) * ty
+            )
 
         return [round(bl(lon), 7), round(bl(lat), 7)]
 
     snap = {"snap_m": snap_m} if snap_m > 0 else {}
     bodies: list[bytes] = []
     while len(bodies) < n:  # keep the routable pairs (a free point may sit in a closed courtyard)
-        pairs = [{"from": lonlat(a), "to": lonlat(b), **snap}
-                 for a, b in (rng.choice(ok, 2, replace=False) for _ in range(50))]  # fmt: skip
+        pairs = [
+            {"from": lonlat(a), "to": lonlat(b), **snap}
+            for a, b in (rng.choice(ok, 2, replace=False) for _ in range(50))
+        ]
         doc = {"pairs": [{"from": p["from"], "to": p["to"]} for p in pairs], **snap}
-        req = urllib.request.Request(url + f"/v1/maps/{info['id']}/routes:batch", json.dumps(doc).encode(),
-                                     headers={"Content-Type": "application/json"})  # fmt: skip
+        req = urllib.request.Request(
+            url + f"/v1/maps/{info['id']}/routes:batch",
+            json.dumps(doc).encode(),
+            headers={"Content-Type": "application/json"},
+        )
         with urllib.request.urlopen(req, timeout=300) as resp:
             results = json.loads(resp.read())["results"]
         bodies += [json.dumps(pairs[x["index"]]).encode() for x in results if x["status"] == 200]
@@ -158,8 +166,10 @@ class Connection:
     async def request(self, path: str, body: bytes | None) -> tuple[str, str | None]:
         """(status, Retry-After or None) of one request; raises on transport failures."""
         if body is not None:
-            req = (f"POST {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\nContent-Type: application/json\r\n"
-                   f"Content-Length: {len(body)}\r\n\r\n").encode() + body  # fmt: skip
+            req = (
+                f"POST {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\nContent-Type: application/json\r\n"
+                f"Content-Length: {len(body)}\r\n\r\n"
+            ).encode() + body
         else:
             req = f"GET {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n\r\n".encode()
         reused = self.writer is not None
@@ -182,7 +192,9 @@ class Connection:
             head = await self.reader.readuntil(b"\r\n\r\n")
         lines = head.decode("latin-1").split("\r\n")
         status = lines[0].split(" ")[1]
-        headers = {h.split(":", 1)[0].strip().lower(): h.split(":", 1)[1].strip() for h in lines[1:] if ":" in h}
+        headers = {
+            h.split(":", 1)[0].strip().lower(): h.split(":", 1)[1].strip() for h in lines[1:] if ":" in h
+        }
         await self.reader.readexactly(int(headers["content-length"]))
         if headers.get("connection", "").lower() == "close":
             self.close()
@@ -194,7 +206,14 @@ class Connection:
         self.reader = self.writer = None
 
 
-_TRANSPORT = (OSError, asyncio.IncompleteReadError, asyncio.LimitOverrunError, KeyError, IndexError, ValueError)
+_TRANSPORT = (
+    OSError,
+    asyncio.IncompleteReadError,
+    asyncio.LimitOverrunError,
+    KeyError,
+    IndexError,
+    ValueError,
+)
 
 
 async def _one(conn: Connection, path: str, body: bytes | None, t0: float, tally: Tally) -> str | None:
@@ -214,8 +233,16 @@ async def _one(conn: Connection, path: str, body: bytes | None, t0: float, tally
     return retry if status in ("503", "429") else None
 
 
-async def closed_loop(host: str, port: int, path: str, bodies: list[bytes], clients: int, seconds: float,
-                      honour_retry_after: bool, limit: int | None = None) -> tuple[Tally, float]:  # fmt: skip
+async def closed_loop(
+    host: str,
+    port: int,
+    path: str,
+    bodies: list[bytes],
+    clients: int,
+    seconds: float,
+    honour_retry_after: bool,
+    limit: int | None = None,
+) -> tuple[Tally, float]:
     tally = Tally()
     t_start = time.perf_counter()
     stop_at = t_start + seconds
@@ -236,8 +263,9 @@ async def closed_loop(host: str, port: int, path: str, bodies: list[bytes], clie
     return tally, time.perf_counter() - t_start
 
 
-async def open_loop(host: str, port: int, path: str, bodies: list[bytes], rate: float, seconds: float,
-                    seed: int) -> tuple[Tally, float]:  # fmt: skip
+async def open_loop(
+    host: str, port: int, path: str, bodies: list[bytes], rate: float, seconds: float, seed: int
+) -> tuple[Tally, float]:
     tally = Tally()
     idle: list[Connection] = []
     tasks: set[asyncio.Task[None]] = set()
@@ -270,10 +298,8 @@ def _tree_pids(pid: int) -> list[int]:
     while todo:
         p = todo.pop()
         out.append(p)
-        try:
+        with contextlib.suppress(OSError):
             todo += [int(c) for c in Path(f"/proc/{p}/task/{p}/children").read_text().split()]
-        except OSError:
-            pass
     return out
 
 
@@ -324,12 +350,17 @@ def run_one(name: str, root: Path | None, args: argparse.Namespace) -> dict[str,
         before = server_usage(proc.pid) if proc is not None else {}
         load0 = os.getloadavg()[0]
         if args.mode == "open":
-            tally, wall = asyncio.run(open_loop(host, port_, path, bodies, args.rate, args.seconds, args.seed))
+            tally, wall = asyncio.run(
+                open_loop(host, port_, path, bodies, args.rate, args.seconds, args.seed)
+            )
         else:
             clients = 1 if args.mode == "sequential" else args.clients
             limit = args.requests if args.mode == "sequential" else None
-            tally, wall = asyncio.run(closed_loop(host, port_, path, bodies, clients, args.seconds,
-                                                  not args.ignore_retry_after, limit))  # fmt: skip
+            tally, wall = asyncio.run(
+                closed_loop(
+                    host, port_, path, bodies, clients, args.seconds, not args.ignore_retry_after, limit
+                )
+            )
         after = server_usage(proc.pid) if proc is not None else {}
     finally:
         if proc is not None:
@@ -347,12 +378,16 @@ def run_one(name: str, root: Path | None, args: argparse.Namespace) -> dict[str,
     print(f"  200 latency      {_pct(tally.ok)}")
     print(f"  shed (503/429)   {_pct(tally.shed)}; without Retry-After: {tally.shed_without_retry_after}")
     print(f"  other statuses   {_pct(tally.other)}")
-    print(f"  statuses         {dict(sorted(tally.statuses.items()))}; 5xx other than 503: {fivexx}; "
-          f"transport errors and time-outs: {errors}")  # fmt: skip
+    print(
+        f"  statuses         {dict(sorted(tally.statuses.items()))}; 5xx other than 503: {fivexx}; "
+        f"transport errors and time-outs: {errors}"
+    )
     if proc is not None:
         per = cpu_s / len(tally.ok) * 1e3 if tally.ok else float("nan")
-        print(f"  server           RSS {after['rss_mib']:.0f} MiB (peak {after['hwm_mib']:.0f} MiB), "
-              f"CPU {cpu_s:.1f} s = {per:.1f} ms per answered route")  # fmt: skip
+        print(
+            f"  server           RSS {after['rss_mib']:.0f} MiB (peak {after['hwm_mib']:.0f} MiB), "
+            f"CPU {cpu_s:.1f} s = {per:.1f} ms per answered route"
+        )
     ok_ms = np.array(tally.ok) * 1e3
     return {
         "routes_per_s": len(tally.ok) / wall,
@@ -374,21 +409,36 @@ def main() -> None:
     ap.add_argument("--min-cell", type=float, default=3.0, help="min cell [m] of the started services' map")
     ap.add_argument("--workers", type=int, default=1, help="worker processes of the started services")
     ap.add_argument("--threads", type=int, default=None, help="planning threads per worker (default theirs)")
-    ap.add_argument("--serve-arg", action="append", default=[], help="extra argument of this checkout's serve")
+    ap.add_argument(
+        "--serve-arg", action="append", default=[], help="extra argument of this checkout's serve"
+    )
     ap.add_argument("--snap", type=float, default=10.0, help="snap_m of the requests (0: none)")
     ap.add_argument("--ignore-retry-after", action="store_true", help="closed loop: do not wait on 503/429")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--target", choices=("routes", "healthz"), default="routes",
-                    help="what the clients ask: random routes (default) or GET /healthz (the HTTP stack alone)")  # fmt: skip
+    ap.add_argument(
+        "--target",
+        choices=("routes", "healthz"),
+        default="routes",
+        help="what the clients ask: random routes (default) or GET /healthz (the HTTP stack alone)",
+    )
     args = ap.parse_args()
-    if not (1 <= args.clients <= MAX_CLIENTS and 0 < args.seconds <= MAX_SECONDS and 0 < args.rate <= MAX_RATE):
-        raise SystemExit(f"--clients 1..{MAX_CLIENTS}, --rate in (0, {MAX_RATE:g}], --seconds in (0, {MAX_SECONDS:g}]")
+    if not (
+        1 <= args.clients <= MAX_CLIENTS and 0 < args.seconds <= MAX_SECONDS and 0 < args.rate <= MAX_RATE
+    ):
+        raise SystemExit(
+            f"--clients 1..{MAX_CLIENTS}, --rate in (0, {MAX_RATE:g}], --seconds in (0, {MAX_SECONDS:g}]"
+        )
     if args.url and urllib.parse.urlsplit(args.url).hostname != "127.0.0.1":
         raise SystemExit("--url must be on 127.0.0.1: this benchmark never leaves the machine")
-    what = {"sequential": f"{args.requests} requests, one client", "closed": f"{args.clients} closed-loop clients",
-            "open": f"Poisson arrivals at {args.rate:g}/s"}[args.mode]  # fmt: skip
-    print(f"load_service: {what} for at most {args.seconds:g} s, {args.target}, snap_m {args.snap:g}; "
-          f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.2f}")  # fmt: skip
+    what = {
+        "sequential": f"{args.requests} requests, one client",
+        "closed": f"{args.clients} closed-loop clients",
+        "open": f"Poisson arrivals at {args.rate:g}/s",
+    }[args.mode]
+    print(
+        f"load_service: {what} for at most {args.seconds:g} s, {args.target}, snap_m {args.snap:g}; "
+        f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.2f}"
+    )
     runs = []
     if args.baseline is not None:
         saved, args.serve_arg = args.serve_arg, []  # the baseline takes its own defaults
@@ -397,8 +447,10 @@ def main() -> None:
     runs.append(("this", run_one("this", None if args.url else ROOT, args)))
     if len(runs) == 2:
         b, t = runs[0][1], runs[1][1]
-        print("ratios this / baseline (same session): "
-              + ", ".join(f"{k} {t[k] / b[k]:.2f}" if b[k] and b[k] == b[k] else f"{k} n/a" for k in t))  # fmt: skip
+        print(
+            "ratios this / baseline (same session): "
+            + ", ".join(f"{k} {t[k] / b[k]:.2f}" if b[k] and b[k] == b[k] else f"{k} n/a" for k in t)
+        )
 
 
 if __name__ == "__main__":

@@ -257,11 +257,17 @@ def main() -> None:
         "--queries", type=int, default=None, help="queries per map (default 50 synthetic, 30 real)"
     )
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--maps", default="synthetic," + ",".join(REAL_MAPS),
-                    help="comma-separated, from synthetic," + ",".join(REAL_MAPS))  # fmt: skip
+    ap.add_argument(
+        "--maps",
+        default="synthetic," + ",".join(REAL_MAPS),
+        help="comma-separated, from synthetic," + ",".join(REAL_MAPS),
+    )
     ap.add_argument("--budget-s", type=float, default=420.0, help="wall-time cap for larp's queries [s]")
-    ap.add_argument("--larp-cache", default=None,
-                    help="JSON file of larp results per map and query set: reused when the queries match")  # fmt: skip
+    ap.add_argument(
+        "--larp-cache",
+        default=None,
+        help="JSON file of larp results per map and query set: reused when the queries match",
+    )
     ap.add_argument("--no-larp", action="store_true", help="run skyroute only")
     args = ap.parse_args()
     larp = lpio = None

@@ -46,7 +46,11 @@ def main() -> None:
     bodies = []
     for _ in range(n):
         ll = m.geo.to_lonlat(centres[rng.choice(free, 2, replace=False)])
-        doc = {"from": [round(float(v), 7) for v in ll[0]], "to": [round(float(v), 7) for v in ll[1]], "snap_m": 10}
+        doc = {
+            "from": [round(float(v), 7) for v in ll[0]],
+            "to": [round(float(v), 7) for v in ll[1]],
+            "snap_m": 10,
+        }
         bodies.append(json.dumps(doc).encode())
     parts: dict[str, list[float]] = {k: [] for k in STAGES}
 
@@ -66,7 +70,9 @@ def main() -> None:
         props["points"] = route_points(pts, names, route.waypoints_lonlat, route.waypoints_m, m.geo.to_local)
         t.append(time.perf_counter())
         view = m.view()
-        props["risk_profile"] = risk_profile(route.waypoints_m, view.field, view.metrics_map(m.geo), m.geo.to_lonlat)
+        props["risk_profile"] = risk_profile(
+            route.waypoints_m, view.field, view.metrics_map(m.geo), m.geo.to_lonlat
+        )
         t.append(time.perf_counter())
         json_response(feat, media_type="application/geo+json")
         t.append(time.perf_counter())
@@ -81,8 +87,10 @@ def main() -> None:
     for raw in bodies[20:]:
         one(raw)
     cpu = time.process_time() - t0
-    print(f"service request CPU: {cpu / len(bodies[20:]) * 1e3:.2f} ms per request ({len(bodies) - 20} requests), "
-          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")  # fmt: skip
+    print(
+        f"service request CPU: {cpu / len(bodies[20:]) * 1e3:.2f} ms per request ({len(bodies) - 20} requests), "
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}"
+    )
     for k, v in parts.items():
         print(f"  {k:8s} median {np.median(v) * 1e3:7.2f} ms  mean {np.mean(v) * 1e3:7.2f} ms")
     if "--profile" in sys.argv:

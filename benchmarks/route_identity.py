@@ -9,6 +9,7 @@ a callable cost with computed weights, implicit graph with ALT; suboptimality 0 
 refined routes and vias. Saved per query: waypoint bytes, cost, expanded, cell bytes, length, or
 the error's class and message. The old commit can be run with PYTHONPATH=<its src>.
 """
+
 from __future__ import annotations
 
 import pickle
@@ -26,15 +27,21 @@ def maps():
     city = load_city("/work/shared/data/cities/boston_seaport.geojson", altitude_m=25, radius_m=500)
     yield "boston", city, 100
 
+
 CONFIGS = {  # name: (planner options, suboptimalities, smooth)
     "plain": (dict(), (0.0, 0.5), True),
     "lm_oneway": (dict(landmarks=6, bidirectional=False), (0.0,), False),
     "lm_bidir": (dict(landmarks=6), (0.0, 0.5), False),
     "bidir": (dict(bidirectional=True), (0.0,), False),
     "paper": (dict(cost="paper"), (0.0, 0.5), True),
-    "callable_computed": (dict(cost=lambda r: 1.0 + 3.0 * r, risk="leaf", store_weights=False), (0.0,), False),
+    "callable_computed": (
+        dict(cost=lambda r: 1.0 + 3.0 * r, risk="leaf", store_weights=False),
+        (0.0,),
+        False,
+    ),
     "implicit_lm": (dict(graph="implicit", landmarks=6), (0.0,), False),
 }
+
 
 def run():
     out = {}
@@ -50,7 +57,9 @@ def run():
                 for a, b in pts:
                     try:
                         r = p.plan(a, b, snap_m=30.0, suboptimality=sub, refine=False, smooth=smooth)
-                        rows.append((r.waypoints.tobytes(), r.cost, r.expanded, r.cells.tobytes(), r.length_m))
+                        rows.append(
+                            (r.waypoints.tobytes(), r.cost, r.expanded, r.cells.tobytes(), r.length_m)
+                        )
                     except skyroute.SkyrouteError as e:
                         rows.append((type(e).__name__, str(e)))
                 out[(name, cname, sub)] = rows
@@ -78,6 +87,7 @@ def run():
         out[(name, "via", 0.0)] = rows
     return out
 
+
 if __name__ == "__main__":
     mode, path = sys.argv[1], sys.argv[2]
     out = run()
@@ -87,7 +97,7 @@ if __name__ == "__main__":
     else:
         with open(path, "rb") as f:
             ref = pickle.load(f)
-        assert ref.keys() == out.keys(), (ref.keys() ^ out.keys())
+        assert ref.keys() == out.keys(), ref.keys() ^ out.keys()
         bad = 0
         for k in ref:
             for i, (x, y) in enumerate(zip(ref[k], out[k], strict=True)):

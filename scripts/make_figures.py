@@ -67,8 +67,13 @@ def deliveries(city, dec, n: int, seed: int) -> tuple[list[np.ndarray], list[str
 
 def cells_figure(city, dec) -> object:
     """The decomposition alone (zone key beside it), titled with the map, altitude and leaf count."""
-    return map_figure(city, decomposition=dec, layers=["cells"], size_in=(8.0, 6.2),
-                      title=map_title(city, detail=f"{len(dec):,} leaves"))  # fmt: skip
+    return map_figure(
+        city,
+        decomposition=dec,
+        layers=["cells"],
+        size_in=(8.0, 6.2),
+        title=map_title(city, detail=f"{len(dec):,} leaves"),
+    )
 
 
 def paper_figure(city, dec, path: Path) -> None:
@@ -103,8 +108,11 @@ def main() -> None:
     hel = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
     hel_dec = skyroute.decompose(hel.field, min_cell_m=2.0)
     routes, labels = deliveries(hel, hel_dec, 6, seed=0)
-    save_figure(map_figure(hel, routes, labels=labels, decomposition=hel_dec, size_in=(8.0, 6.2)),
-                out / "helsinki_routes.png", dpi=150)  # fmt: skip
+    save_figure(
+        map_figure(hel, routes, labels=labels, decomposition=hel_dec, size_in=(8.0, 6.2)),
+        out / "helsinki_routes.png",
+        dpi=150,
+    )
     save_figure(cells_figure(hel, hel_dec), out / "helsinki_decomposition.png", dpi=150)
     print(f"helsinki: {len(hel_dec):,} leaves")
 
@@ -113,7 +121,10 @@ def main() -> None:
     path = shared_cities() / BOSTON["file"]
     if path.exists():
         bos = load_city(
-            path, altitude_m=BOSTON["altitude_m"], center=BOSTON["center"], radius_m=BOSTON["radius_m"],
+            path,
+            altitude_m=BOSTON["altitude_m"],
+            center=BOSTON["center"],
+            radius_m=BOSTON["radius_m"],
         )
         bos_dec = skyroute.decompose(bos.field, min_cell_m=2.0)
         save_figure(cells_figure(bos, bos_dec), out / "boston_decomposition.png", dpi=150)
@@ -123,8 +134,15 @@ def main() -> None:
         )
         centre = (-250.0, -250.0, 250.0, 250.0)
         title = map_title(bos, detail="risk field, centre 500 m")
-        fig = map_figure(bos, routes, labels=labels, layers=["field", "routes"], extent=centre,
-                         size_in=(8.0, 6.2), title=title)  # fmt: skip
+        fig = map_figure(
+            bos,
+            routes,
+            labels=labels,
+            layers=["field", "routes"],
+            extent=centre,
+            size_in=(8.0, 6.2),
+            title=title,
+        )
         save_figure(fig, out / "boston_field.png", dpi=150)
         paper_city, paper_dec, paper_routes = bos, bos_dec, (routes, labels)
         print(f"boston: {len(bos_dec):,} leaves")

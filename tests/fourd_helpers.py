@@ -56,15 +56,35 @@ def intent_volumes(objs, to_local, *, ground_m):  # type: ignore[no-untyped-def]
                 shape = shapely.Point(float(x), float(y)).buffer(float(c["radius"]["value"]), quad_segs=64)
             lo = geo.get("altitude_lower", {}).get("value", -1e9) - ground_m
             hi = geo.get("altitude_upper", {}).get("value", 1e9) - ground_m
-            out.append((obj["reference"]["id"], int(details.get("priority", 0)), shape, lo, hi,
-                        _seconds(v["time_start"]), _seconds(v["time_end"])))  # fmt: skip
+            out.append(
+                (
+                    obj["reference"]["id"],
+                    int(details.get("priority", 0)),
+                    shape,
+                    lo,
+                    hi,
+                    _seconds(v["time_start"]),
+                    _seconds(v["time_end"]),
+                )
+            )
     return out
 
 
 def independent_hits(  # type: ignore[no-untyped-def]
-    waypoints_xyz, depart_s, objs, to_local, *, priority, ground_m=0.0, lateral_m, vertical_m, time_s,
-    speed, climb, descent,
-):  # fmt: skip
+    waypoints_xyz,
+    depart_s,
+    objs,
+    to_local,
+    *,
+    priority,
+    ground_m=0.0,
+    lateral_m,
+    vertical_m,
+    time_s,
+    speed,
+    climb,
+    descent,
+):
     """Every (intent id, leg) whose volume of equal or higher priority meets the flight's leg in 4D.
 
     ``waypoints_xyz`` (K, 3) local metres, z above ground (take-off and landing legs included);
@@ -101,7 +121,16 @@ def flight_hits(d, objs, to_local, *, priority, buffers, altitude_m=None, ground
         w = np.vstack([[w[0, 0], w[0, 1], 0.0], cruise, [w[-1, 0], w[-1, 1], 0.0]])
     s = d.timed.schedule
     return independent_hits(
-        w, s.depart.timestamp(), objs, to_local, priority=priority, ground_m=ground_m,
-        lateral_m=buffers.lateral_m, vertical_m=buffers.vertical_m, time_s=buffers.time_s,
-        speed=s.speed_m_s, climb=s.climb_m_s, descent=s.descent_m_s,
-    )  # fmt: skip
+        w,
+        s.depart.timestamp(),
+        objs,
+        to_local,
+        priority=priority,
+        ground_m=ground_m,
+        lateral_m=buffers.lateral_m,
+        vertical_m=buffers.vertical_m,
+        time_s=buffers.time_s,
+        speed=s.speed_m_s,
+        climb=s.climb_m_s,
+        descent=s.descent_m_s,
+    )

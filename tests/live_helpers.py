@@ -28,8 +28,12 @@ CHROMIUM_ARGS = [
 
 def chromium_path() -> str:
     """The system Chromium (``$SKYROUTE_CHROMIUM``, ``/usr/bin/chromium``, PATH), or skip with the reason."""
-    for cand in (os.environ.get("SKYROUTE_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium"),
-                 shutil.which("chromium-browser")):  # fmt: skip
+    for cand in (
+        os.environ.get("SKYROUTE_CHROMIUM"),
+        "/usr/bin/chromium",
+        shutil.which("chromium"),
+        shutil.which("chromium-browser"),
+    ):
         if cand and Path(cand).exists():
             return cand
     pytest.skip("Chromium not found (apt-get install chromium, or set SKYROUTE_CHROMIUM)")

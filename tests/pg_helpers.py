@@ -71,10 +71,22 @@ class PostgresCluster:
             self._as = ["runuser", "-u", "postgres", "--"]
             self._ids = {"user": pw.pw_uid, "group": pw.pw_gid, "extra_groups": []}
         subprocess.run(
-            [*self._as, str(self.bin / "initdb"), "-D", str(self.data), "-U", "postgres", "-A", "trust",
-             "-E", "UTF8", "--no-sync"],
-            check=True, capture_output=True,
-        )  # fmt: skip
+            [
+                *self._as,
+                str(self.bin / "initdb"),
+                "-D",
+                str(self.data),
+                "-U",
+                "postgres",
+                "-A",
+                "trust",
+                "-E",
+                "UTF8",
+                "--no-sync",
+            ],
+            check=True,
+            capture_output=True,
+        )
 
     def start(self) -> PostgresCluster:
         if self.proc is not None and self.proc.poll() is None:
@@ -95,11 +107,25 @@ class PostgresCluster:
 
     def _popen(self, log: object) -> subprocess.Popen[bytes]:
         return subprocess.Popen(
-            [str(self.bin / "postgres"), "-D", str(self.data), "-p", str(self.port),
-             "-k", str(self.sock), "-c", "listen_addresses=127.0.0.1", "-c", "fsync=off",
-             "-c", "max_connections=200"],
-            stdout=log, stderr=subprocess.STDOUT, **self._ids,  # type: ignore[arg-type]
-        )  # fmt: skip
+            [
+                str(self.bin / "postgres"),
+                "-D",
+                str(self.data),
+                "-p",
+                str(self.port),
+                "-k",
+                str(self.sock),
+                "-c",
+                "listen_addresses=127.0.0.1",
+                "-c",
+                "fsync=off",
+                "-c",
+                "max_connections=200",
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            **self._ids,  # type: ignore[arg-type]
+        )
 
     def stop(self) -> None:
         if self.proc is not None and self.proc.poll() is None:

@@ -47,9 +47,16 @@ def reference_decompose(
     ``split_risk`` defaults to ``decompose``'s default (0.01); the grid ignores it.
     """
     return reference_build(
-        field, extent=extent, zones=tuple(zones), min_cell_m=min_cell_m, max_cell_m=max_cell_m,
-        bound=bound, uniform=uniform, progress=None, split_risk=None if uniform else split_risk,
-    )  # fmt: skip
+        field,
+        extent=extent,
+        zones=tuple(zones),
+        min_cell_m=min_cell_m,
+        max_cell_m=max_cell_m,
+        bound=bound,
+        uniform=uniform,
+        progress=None,
+        split_risk=None if uniform else split_risk,
+    )
 
 
 def reference_build(
@@ -118,9 +125,21 @@ def reference_build(
             ]
         )
         cell_zone, _, pair_m = classify_level(
-            centers, n, pair_off, pair_unit, flat.seg, flat.unit_seg, flat.ainv, w,
-            flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, thresholds, bound == "exact",
-        )  # fmt: skip
+            centers,
+            n,
+            pair_off,
+            pair_unit,
+            flat.seg,
+            flat.unit_seg,
+            flat.ainv,
+            w,
+            flat.part_seg,
+            flat.unit_part,
+            flat.ell,
+            flat.unit_ell,
+            thresholds,
+            bound == "exact",
+        )
         counts = np.diff(pair_off)
         parent_of_pair = np.repeat(np.arange(len(ix)), counts)
         has_pairs = counts > 0

@@ -55,8 +55,11 @@ class Page:
             [float(pts[:, 0].max()), float(pts[:, 1].max())],
         ]
         # clear of the panel, the time bar (top) and the altitude profile (bottom)
-        pad = {"top": 110, "bottom": 200, "left": 40, "right": 60} if self.phone else \
-              {"top": 70, "bottom": 180, "left": 360, "right": 80}  # fmt: skip
+        pad = (
+            {"top": 110, "bottom": 200, "left": 40, "right": 60}
+            if self.phone
+            else {"top": 70, "bottom": 180, "left": 360, "right": 80}
+        )
         self.eval("a => window.skyroute.map.fitBounds(a[0], {padding: a[1], animate: false})", [box, pad])
         self.page.wait_for_timeout(150)
 

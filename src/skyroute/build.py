@@ -115,11 +115,17 @@ class SavedBuild:
         if float(risk_weight) != self.landmarks_risk_weight:
             log.info(
                 "%s: planning without its landmarks: they are for risk weight %g, the planner uses %g",
-                where, self.landmarks_risk_weight, float(risk_weight),
-            )  # fmt: skip
+                where,
+                self.landmarks_risk_weight,
+                float(risk_weight),
+            )
             return None
-        log.info("%s: planning with its %d landmarks (risk weight %g)", where, self.landmarks.count,
-                 self.landmarks_risk_weight)  # fmt: skip
+        log.info(
+            "%s: planning with its %d landmarks (risk weight %g)",
+            where,
+            self.landmarks.count,
+            self.landmarks_risk_weight,
+        )
         return self.landmarks
 
     @functools.cached_property
@@ -210,9 +216,12 @@ def landmark_section(
             f"{w:g}, landmarks=K).landmarks)"
         )
     return LandmarkSection(
-        levels=np.ascontiguousarray(landmarks.levels, dtype=np.dtype("<u2")), leaves=landmarks.leaves,
-        step_m=landmarks.step_m, fingerprint=landmarks.fingerprint, risk_weight=w,
-    )  # fmt: skip
+        levels=np.ascontiguousarray(landmarks.levels, dtype=np.dtype("<u2")),
+        leaves=landmarks.leaves,
+        step_m=landmarks.step_m,
+        fingerprint=landmarks.fingerprint,
+        risk_weight=w,
+    )
 
 
 def _field_text(field: RiskField) -> str:
@@ -258,9 +267,11 @@ def save_build(
     text = city.field_rgeojson if isinstance(city, SavedBuild) else _field_text(city.field)
     section = landmark_section(decomposition, landmarks, landmarks_risk_weight)
     save_decomposition(
-        path, decomposition, attachments={"field.rgeojson": text, "map.json": json.dumps(meta, indent=1)},
+        path,
+        decomposition,
+        attachments={"field.rgeojson": text, "map.json": json.dumps(meta, indent=1)},
         landmarks=section,
-    )  # fmt: skip
+    )
 
 
 def _map_number(meta: dict[str, Any], key: str) -> float | None:
@@ -337,9 +348,11 @@ def load_build(path: str | os.PathLike[str], *, mmap: bool = True, verify: bool 
     if section is not None:
         try:
             lm = Landmarks(
-                leaves=section.leaves, levels=section.levels, step_m=section.step_m,
+                leaves=section.leaves,
+                levels=section.levels,
+                step_m=section.step_m,
                 fingerprint=section.fingerprint,
-            )  # fmt: skip
+            )
         except InvalidInputError as exc:
             raise InvalidInputError(f"{path}: landmarks: {exc}") from None
         weight = section.risk_weight

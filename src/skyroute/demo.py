@@ -120,9 +120,14 @@ class _CompileClock:
 
 
 def _run_demo(
-    out_dir: Path, deliveries: int, seed: int, quiet: bool, progress: Any,
-    echo: Callable[[str], None], compiling: _CompileClock,
-) -> list[Delivery]:  # fmt: skip
+    out_dir: Path,
+    deliveries: int,
+    seed: int,
+    quiet: bool,
+    progress: Any,
+    echo: Callable[[str], None],
+    compiling: _CompileClock,
+) -> list[Delivery]:
     from skyroute.export import write_route, write_routes
 
     t0 = time.perf_counter()
@@ -131,9 +136,12 @@ def _run_demo(
             f"demo output {str(out_dir)!r} exists and is not a folder; give a folder (-o)"
         )
     city = load_city(
-        default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M,
-        unknown_height=DEFAULT_UNKNOWN_HEIGHT, clearance_m=DEFAULT_CLEARANCE_M,
-    )  # fmt: skip
+        default_map_path(),
+        altitude_m=DEFAULT_MAP_ALTITUDE_M,
+        radius_m=DEFAULT_MAP_RADIUS_M,
+        unknown_height=DEFAULT_UNKNOWN_HEIGHT,
+        clearance_m=DEFAULT_CLEARANCE_M,
+    )
     levels = progress.levels("decomposing") if progress is not None else None
     dec = skyroute.decompose(city.field, min_cell_m=DEMO_MIN_CELL_M, progress=levels)
     planner = skyroute.Planner(dec, field=city.field)  # routes refined against the field
@@ -151,7 +159,11 @@ def _run_demo(
         # writes its (lon, lat) unrounded (decimals=None), as it always has; the minimum clearance
         # written is the verification's own
         done = checked_route(
-            planner, [depot, c], against=city, decimals=None, what=f"delivery-{i}",
+            planner,
+            [depot, c],
+            against=city,
+            decimals=None,
+            what=f"delivery-{i}",
             tail=lambda ck: {
                 "min_clearance_m": round(ck.report.min_clearance_m, 3),
                 "clearance_m": DEFAULT_CLEARANCE_M,
@@ -160,7 +172,7 @@ def _run_demo(
                 "min_cell_m": DEMO_MIN_CELL_M,
                 "planner": f"skyroute {skyroute.__version__}",
             },
-        )  # fmt: skip
+        )
         assert done.route is not None
         checked.append(done)
         results.append(
@@ -176,16 +188,27 @@ def _run_demo(
     exported = []
     for d, done in zip(results, checked, strict=True):
         lonlat = done.waypoints_lonlat
-        exported.append({"name": d.name, "waypoints_lonlat": lonlat, "altitude_m": DEFAULT_MAP_ALTITUDE_M,
-                         "properties": done.properties})  # fmt: skip
+        exported.append(
+            {
+                "name": d.name,
+                "waypoints_lonlat": lonlat,
+                "altitude_m": DEFAULT_MAP_ALTITUDE_M,
+                "properties": done.properties,
+            }
+        )
         write_route(out_dir / f"{d.name}.plan", lonlat, altitude_m=DEFAULT_MAP_ALTITUDE_M)
     write_routes(out_dir / "routes.geojson", exported)
     figure = out_dir / "deliveries.png"
     try:
         from skyroute.viz import save_route_figure
 
-        save_route_figure(city, [d.route.waypoints for d in results], figure, decomposition=dec,
-                          labels=[d.name for d in results])  # fmt: skip
+        save_route_figure(
+            city,
+            [d.route.waypoints for d in results],
+            figure,
+            decomposition=dec,
+            labels=[d.name for d in results],
+        )
     except (ImportError, MissingDependencyError) as exc:
         log.warning("figure skipped: %s", exc)
         figure = None  # type: ignore[assignment]
@@ -197,12 +220,17 @@ def _run_demo(
             f"(radius {DEFAULT_MAP_RADIUS_M:g} m). © OpenStreetMap contributors"
         )
         st = dec.stats()
-        echo(f"decomposition: {st['leaves']} leaves (cells {st['min_leaf_m']:.2f}-{st['max_leaf_m']:.0f} m), "
-             f"map + decomposition + graph in {t_build:.2f} s"
-             + (f"\nfirst run: {compiling.seconds:.1f} s of this run compiled kernels ({compiling.kernels} "
+        echo(
+            f"decomposition: {st['leaves']} leaves (cells {st['min_leaf_m']:.2f}-{st['max_leaf_m']:.0f} m), "
+            f"map + decomposition + graph in {t_build:.2f} s"
+            + (
+                f"\nfirst run: {compiling.seconds:.1f} s of this run compiled kernels ({compiling.kernels} "
                 "compilations, waits for the background compile included; cached from now on)"
-                if compiling.kernels or compiling.seconds > 0.5 else "")
-             + "\n")  # fmt: skip
+                if compiling.kernels or compiling.seconds > 0.5
+                else ""
+            )
+            + "\n"
+        )
         echo(
             f"{'route':<12} {'length [m]':>10} {'peak risk':>10} {'cum. risk':>10} "
             f"{'time [ms]':>10} {'clear [m]':>10}"
@@ -213,9 +241,13 @@ def _run_demo(
                 f"{d.metrics.cumulative_risk:>10.2f} {d.route.time_s * 1e3:>10.2f} "
                 f"{d.verified_clearance_m:>10.2f}"
             )
-        echo(f"\nevery route verified against the exact footprints: at least {DEFAULT_CLEARANCE_M:g} m "
-             f"from every blocking building ({s['unknown_heights']} buildings without a usable height "
-             "count as obstacles)")  # fmt: skip
-        echo(f"wrote {out_dir / 'routes.geojson'}, {len(results)} QGroundControl .plan files"
-             + (f" and {figure}" if figure else " (no figure: pip install 'skyroute[viz]')"))  # fmt: skip
+        echo(
+            f"\nevery route verified against the exact footprints: at least {DEFAULT_CLEARANCE_M:g} m "
+            f"from every blocking building ({s['unknown_heights']} buildings without a usable height "
+            "count as obstacles)"
+        )
+        echo(
+            f"wrote {out_dir / 'routes.geojson'}, {len(results)} QGroundControl .plan files"
+            + (f" and {figure}" if figure else " (no figure: pip install 'skyroute[viz]')")
+        )
     return results

@@ -288,8 +288,10 @@ def recorded_signatures() -> dict[str, list[tuple[Any, ...]]]:
 
     try:
         data = json.loads(resources.files("skyroute").joinpath(SIGNATURES_FILE).read_text("utf-8"))
-        return {name: [tuple(_type_from_repr(t) for t in sig) for sig in sigs]
-                for name, sigs in data["kernels"].items()}  # fmt: skip
+        return {
+            name: [tuple(_type_from_repr(t) for t in sig) for sig in sigs]
+            for name, sigs in data["kernels"].items()
+        }
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         log.debug("no recorded kernel signatures: %s", exc)
         return {}
@@ -323,9 +325,12 @@ def signature_record(order: list[str]) -> dict[str, Any]:
     names = [n for n in order if n in kernels] + sorted(set(kernels) - set(order))
     return {
         "numba": numba.__version__,
-        "kernels": {n: [[repr(t) for t in sig] for sig in kernels[n].signatures]
-                    for n in names if kernels[n].signatures},
-    }  # fmt: skip
+        "kernels": {
+            n: [[repr(t) for t in sig] for sig in kernels[n].signatures]
+            for n in names
+            if kernels[n].signatures
+        },
+    }
 
 
 _waited = {"s": 0.0}  # seconds this process's calls spent waiting for a background compile
@@ -379,16 +384,20 @@ class BackgroundCompile:
         if os.environ.get("SKYROUTE_BACKGROUND_COMPILE", "1") == "0" or (os.cpu_count() or 1) < 2:
             return False
         kernels = kernel_dispatchers()
-        todo = {name: [s for s in sigs if not _cached(kernels[name], s)]
-                for name, sigs in recorded_signatures().items()
-                if name.startswith(BACKGROUND_KERNELS) and name in kernels}  # fmt: skip
+        todo = {
+            name: [s for s in sigs if not _cached(kernels[name], s)]
+            for name, sigs in recorded_signatures().items()
+            if name.startswith(BACKGROUND_KERNELS) and name in kernels
+        }
         todo = {name: sigs for name, sigs in todo.items() if sigs}
         if not todo:
             return False
         self.process = subprocess.Popen(
             [sys.executable, "-c", _BACKGROUND, *sorted(todo)],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-        )  # fmt: skip
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         for name, sigs in todo.items():
             self._hook(kernels[name], sigs)
         log.debug("compiling %d kernels in a background process (pid %d)", len(todo), self.process.pid)

@@ -68,16 +68,28 @@ def test_data_rgj_reads_with_every_dialect_feature(caplog: pytest.LogCaptureFixt
     with caplog.at_level(logging.INFO, logger="skyroute"):
         field = read_rgeojson(AUTHORS / "data.rgj")
     assert [u.kind for u in field.units] == [
-        "Point", "Point", "Point", "LineString", "Rectangle", "Ellipse", "Polygon", "Rectangle",
-    ]  # fmt: skip
+        "Point",
+        "Point",
+        "Point",
+        "LineString",
+        "Rectangle",
+        "Ellipse",
+        "Polygon",
+        "Rectangle",
+    ]
     assert field.metadata == {"name": "data", "crs": None}
     block, pond, crown, pad = field.units[4], field.units[5], field.units[6], field.units[7]
     assert block.geometry.bounds == (68.0, 0.0, 85.0, 22.0)  # corners [[68, 22], [85, 0]]
     assert pad.geometry.bounds == (-1.0, -1.0, 1.0, 1.0)  # corners [[1, 1], [-1, -1]]
     assert pond.center == (20.0, 75.0) and pond.shape.tolist() == [[8.0, 0.0], [0.0, 4.0]]
     assert list(crown.geometry.exterior.coords) == [
-        (75.0, 75.0), (75.0, 85.0), (80.0, 80.0), (85.0, 85.0), (85.0, 75.0), (75.0, 75.0),
-    ]  # fmt: skip
+        (75.0, 75.0),
+        (75.0, 85.0),
+        (80.0, 80.0),
+        (85.0, 85.0),
+        (85.0, 75.0),
+        (75.0, 75.0),
+    ]
     notes = [r for r in caplog.records if "single outer ring" in r.getMessage()]
     assert len(notes) == 1 and notes[0].levelno == logging.INFO
     assert "features[6].geometry.coordinates" in notes[0].getMessage()

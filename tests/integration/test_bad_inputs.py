@@ -110,9 +110,21 @@ def test_tiny_min_cell_is_refused_with_the_options_to_change(capsys):
     from skyroute import default_map_path
 
     code, out, err = _run(
-        capsys, "plan", str(default_map_path()), "--altitude", "20", "--radius", "300",
-        "--from", "60.1705,24.9410", "--to", "60.1690,24.9480", "--min-cell", "0.001", "-q",
-    )  # fmt: skip
+        capsys,
+        "plan",
+        str(default_map_path()),
+        "--altitude",
+        "20",
+        "--radius",
+        "300",
+        "--from",
+        "60.1705,24.9410",
+        "--to",
+        "60.1690,24.9480",
+        "--min-cell",
+        "0.001",
+        "-q",
+    )
     assert code == 2 and out == ""
     _assert_one_error(err, "--min-cell", "--radius", "--max-memory", "leaves")
 
@@ -188,9 +200,19 @@ def test_output_equal_to_the_input_map_is_refused(tmp_path, capsys):
     src.write_bytes(default_map_path().read_bytes())
     before = src.read_bytes()
     code, _, err = _run(
-        capsys, "plan", str(src), "--altitude", "20", "--from", "60.1705,24.9410", "--to", "60.1690,24.9480",
-        "-o", str(src), "-q",
-    )  # fmt: skip
+        capsys,
+        "plan",
+        str(src),
+        "--altitude",
+        "20",
+        "--from",
+        "60.1705,24.9410",
+        "--to",
+        "60.1690,24.9480",
+        "-o",
+        str(src),
+        "-q",
+    )
     assert code == 2
     _assert_one_error(err, "is the input")
     assert src.read_bytes() == before
@@ -204,9 +226,19 @@ def test_output_that_is_a_symlink_is_refused(tmp_path, capsys):
     link = tmp_path / "link.geojson"
     os.symlink(real, link)
     code, _, err = _run(
-        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
-        "--to", "60.1690,24.9480", "-o", str(link), "-q",
-    )  # fmt: skip
+        capsys,
+        "plan",
+        str(default_map_path()),
+        "--altitude",
+        "20",
+        "--from",
+        "60.1705,24.9410",
+        "--to",
+        "60.1690,24.9480",
+        "-o",
+        str(link),
+        "-q",
+    )
     assert code == 2
     _assert_one_error(err, "symbolic link")
     assert link.is_symlink() and real.read_text(encoding="utf-8") == "{}"
@@ -216,9 +248,17 @@ def test_same_start_and_goal_is_refused(capsys):
     from skyroute import default_map_path
 
     code, _, err = _run(
-        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
-        "--to", "60.1705,24.9410", "-q",
-    )  # fmt: skip
+        capsys,
+        "plan",
+        str(default_map_path()),
+        "--altitude",
+        "20",
+        "--from",
+        "60.1705,24.9410",
+        "--to",
+        "60.1705,24.9410",
+        "-q",
+    )
     assert code == 2
     _assert_one_error(err, "same point")
 
@@ -227,9 +267,19 @@ def test_format_without_output_is_refused(capsys):
     from skyroute import default_map_path
 
     code, _, err = _run(
-        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
-        "--to", "60.1690,24.9480", "--format", "kml", "-q",
-    )  # fmt: skip
+        capsys,
+        "plan",
+        str(default_map_path()),
+        "--altitude",
+        "20",
+        "--from",
+        "60.1705,24.9410",
+        "--to",
+        "60.1690,24.9480",
+        "--format",
+        "kml",
+        "-q",
+    )
     assert code == 2
     _assert_one_error(err, "--format kml needs -o")
 
@@ -239,16 +289,37 @@ def test_output_with_an_unknown_extension_is_refused_before_planning(tmp_path, c
 
     out = tmp_path / "route.shp"
     code, stdout, err = _run(
-        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
-        "--to", "60.1690,24.9480", "-o", str(out),
-    )  # fmt: skip
+        capsys,
+        "plan",
+        str(default_map_path()),
+        "--altitude",
+        "20",
+        "--from",
+        "60.1705,24.9410",
+        "--to",
+        "60.1690,24.9480",
+        "-o",
+        str(out),
+    )
     assert code == 2
     _assert_one_error(err, "-o ", "'.shp'", "--format")
     assert "route:" not in stdout and "format=" not in err and not out.exists()
     code, _, err = _run(
-        capsys, "plan", str(default_map_path()), "--altitude", "20", "--from", "60.1705,24.9410",
-        "--to", "60.1690,24.9480", "-o", str(out), "--format", "gpx", "-q",
-    )  # fmt: skip
+        capsys,
+        "plan",
+        str(default_map_path()),
+        "--altitude",
+        "20",
+        "--from",
+        "60.1705,24.9410",
+        "--to",
+        "60.1690,24.9480",
+        "-o",
+        str(out),
+        "--format",
+        "gpx",
+        "-q",
+    )
     assert code == 0, err
     assert out.read_text(encoding="utf-8").startswith("<?xml") and "<gpx" in out.read_text(encoding="utf-8")
 

@@ -54,8 +54,18 @@ def test_three_rows_per_planner_and_adaptive_succeeds(bench_dir: Path) -> None:
 
 
 def test_queries_file_reproduces_the_queries(bench_dir: Path, tmp_path: Path) -> None:
-    code = cli.main(["bench", "--queries-file", str(bench_dir / "queries.json"), "--planners", "adaptive",
-                     "-o", str(tmp_path), "--quiet"])  # fmt: skip
+    code = cli.main(
+        [
+            "bench",
+            "--queries-file",
+            str(bench_dir / "queries.json"),
+            "--planners",
+            "adaptive",
+            "-o",
+            str(tmp_path),
+            "--quiet",
+        ]
+    )
     assert code == 0
     a = json.loads((bench_dir / "queries.json").read_text())["maps"][0]["queries"]
     b = json.loads((tmp_path / "queries.json").read_text())["maps"][0]["queries"]
@@ -69,9 +79,25 @@ def test_bad_planner_is_invalid_input(tmp_path: Path) -> None:
 
 def test_risk_weights_add_planners_and_a_pareto_plot(tmp_path: Path) -> None:
     out = tmp_path / "pareto"
-    code = cli.main(["bench", str(default_map_path()), "--radius", "250", "--queries", "3",
-                     "--planners", "adaptive,apf", "--apf-time", "2", "--risk-weights", "0,20",
-                     "-o", str(out), "--quiet"])  # fmt: skip
+    code = cli.main(
+        [
+            "bench",
+            str(default_map_path()),
+            "--radius",
+            "250",
+            "--queries",
+            "3",
+            "--planners",
+            "adaptive,apf",
+            "--apf-time",
+            "2",
+            "--risk-weights",
+            "0,20",
+            "-o",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["planners"]) == {"adaptive", "adaptive@w=0", "adaptive@w=20", "apf"}

@@ -36,8 +36,18 @@ def builds(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def _plan_argv(build: Path, out: Path, *extra: str) -> list[str]:
-    return ["plan", str(build), "--from", f"{A[1]},{A[0]}", "--to", f"{B[1]},{B[0]}", "-o", str(out), "-q",
-            *extra]  # fmt: skip
+    return [
+        "plan",
+        str(build),
+        "--from",
+        f"{A[1]},{A[0]}",
+        "--to",
+        f"{B[1]},{B[0]}",
+        "-o",
+        str(out),
+        "-q",
+        *extra,
+    ]
 
 
 def test_build_stores_the_landmarks_and_says_so(builds: dict[str, Path], capsys, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

@@ -38,8 +38,22 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 def plan_args(endpoints, *extra: str) -> list[str]:
     a, b, _ = endpoints
     center = "60.171586,24.94429"
-    return ["plan", MAP, "--altitude", ALT, "--center", center, "--radius", str(DEFAULT_MAP_RADIUS_M),
-            "--from", a, "--to", b, "--quiet", *extra]  # fmt: skip
+    return [
+        "plan",
+        MAP,
+        "--altitude",
+        ALT,
+        "--center",
+        center,
+        "--radius",
+        str(DEFAULT_MAP_RADIUS_M),
+        "--from",
+        a,
+        "--to",
+        b,
+        "--quiet",
+        *extra,
+    ]
 
 
 def test_version(capsys):
@@ -89,8 +103,20 @@ def test_plan_to_every_format(tmp_path, capsys, endpoints):
 
 def test_build_then_plan_from_saved_file(tmp_path, capsys, endpoints):
     saved = tmp_path / "helsinki.skyroute"
-    code, _, err = run(capsys, "build", MAP, "--altitude", ALT, "--center", "60.171586,24.94429",
-                       "--radius", str(DEFAULT_MAP_RADIUS_M), "-o", str(saved), "--quiet")  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "build",
+        MAP,
+        "--altitude",
+        ALT,
+        "--center",
+        "60.171586,24.94429",
+        "--radius",
+        str(DEFAULT_MAP_RADIUS_M),
+        "-o",
+        str(saved),
+        "--quiet",
+    )
     assert code == 0, err
     a, b, _ = endpoints
     out_file = tmp_path / "r.geojson"
@@ -177,8 +203,18 @@ def test_unknown_format_and_missing_file(tmp_path, capsys, endpoints):
 def test_no_building_data_in_area(tmp_path, capsys):
     empty = tmp_path / "empty.geojson"
     empty.write_text(json.dumps({"type": "FeatureCollection", "features": []}))
-    code, _, err = run(capsys, "plan", str(empty), "--altitude", "30", "--from", "60.17,24.94",
-                       "--to", "60.171,24.941", "--quiet")  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        str(empty),
+        "--altitude",
+        "30",
+        "--from",
+        "60.17,24.94",
+        "--to",
+        "60.171,24.941",
+        "--quiet",
+    )
     assert code == 2
     assert "no building" in err
 
@@ -204,9 +240,22 @@ def test_no_route_exit_code(tmp_path, capsys):
     feat = {"type": "Feature", "properties": {"height": 60}, "geometry": geometry}
     path = tmp_path / "ring.geojson"
     path.write_text(json.dumps({"type": "FeatureCollection", "features": [feat]}))
-    code, _, err = run(capsys, "plan", str(path), "--altitude", "30", "--from", f"{lat0},{lon0}",
-                       "--to", f"{lat0 + d},{lon0 + 2 * d}", "--quiet", "--center", f"{lat0},{lon0}",
-                       "--radius", "400")  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        str(path),
+        "--altitude",
+        "30",
+        "--from",
+        f"{lat0},{lon0}",
+        "--to",
+        f"{lat0 + d},{lon0 + 2 * d}",
+        "--quiet",
+        "--center",
+        f"{lat0},{lon0}",
+        "--radius",
+        "400",
+    )
     assert code == 3, err
     assert "no route" in err
 

@@ -47,11 +47,19 @@ def box(ident: str, center: tuple[float, float], half_deg: float, t0: float, t1:
         **over,
     }
     return {
-        "reference": {"id": ident, "manager": "other", "uss_availability": "Normal", "version": 1,
-                      "state": "Accepted", "time_start": _t(t0), "time_end": _t(t1),
-                      "uss_base_url": "https://other.example", "subscription_id": "s"},
+        "reference": {
+            "id": ident,
+            "manager": "other",
+            "uss_availability": "Normal",
+            "version": 1,
+            "state": "Accepted",
+            "time_start": _t(t0),
+            "time_end": _t(t1),
+            "uss_base_url": "https://other.example",
+            "subscription_id": "s",
+        },
         "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0},
-    }  # fmt: skip
+    }
 
 
 def write(path: Path, intents: list) -> str:

@@ -43,12 +43,20 @@ def _ring(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
 @pytest.fixture()
 def gap_wall(tmp_path: Path) -> str:
     """A 40 m wall across the map (x 90..110) with a 40 m gap at y 80..120, two corner markers."""
-    boxes = [((90, 0, 110, 80), 40.0), ((90, 120, 110, 200), 40.0), ((0, 0, 2, 2), 5.0), ((198, 198, 200, 200), 5.0)]
+    boxes = [
+        ((90, 0, 110, 80), 40.0),
+        ((90, 120, 110, 200), 40.0),
+        ((0, 0, 2, 2), 5.0),
+        ((198, 198, 200, 200), 5.0),
+    ]
     feats = [
-        {"type": "Feature", "properties": {"height": h, "osm_id": f"way/{i}"},
-         "geometry": {"type": "Polygon", "coordinates": [_ring(*b)]}}
+        {
+            "type": "Feature",
+            "properties": {"height": h, "osm_id": f"way/{i}"},
+            "geometry": {"type": "Polygon", "coordinates": [_ring(*b)]},
+        }
         for i, (b, h) in enumerate(boxes)
-    ]  # fmt: skip
+    ]
     path = tmp_path / "gap.geojson"
     path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
     return str(path)
@@ -58,7 +66,9 @@ def _t(s: float) -> dict:
     return {"value": (T0 + dt.timedelta(seconds=s)).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
 
 
-def intent(ident: str, box: tuple[float, float, float, float], t0: float, t1: float, *, lo=0.0, hi=300.0, **over):
+def intent(
+    ident: str, box: tuple[float, float, float, float], t0: float, t1: float, *, lo=0.0, hi=300.0, **over
+):
     vol = {
         "volume": {
             "outline_polygon": {"vertices": [{"lng": a, "lat": b} for a, b in _ring(*box)[:-1]]},
@@ -70,11 +80,19 @@ def intent(ident: str, box: tuple[float, float, float, float], t0: float, t1: fl
         **over,
     }
     return {
-        "reference": {"id": ident, "manager": "other", "uss_availability": "Normal", "version": 1,
-                      "state": "Accepted", "time_start": _t(t0), "time_end": _t(t1),
-                      "uss_base_url": "https://other.example", "subscription_id": "s"},
+        "reference": {
+            "id": ident,
+            "manager": "other",
+            "uss_availability": "Normal",
+            "version": 1,
+            "state": "Accepted",
+            "time_start": _t(t0),
+            "time_end": _t(t1),
+            "uss_base_url": "https://other.example",
+            "subscription_id": "s",
+        },
         "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0},
-    }  # fmt: skip
+    }
 
 
 def write(path: Path, intents: list) -> str:
@@ -83,8 +101,23 @@ def write(path: Path, intents: list) -> str:
 
 
 def args(gap_wall: str, intents: str, *extra: str) -> list[str]:
-    return ["plan", gap_wall, "--levels", "30,60", "--ground-wgs84", "0", "--depart", DEPART,
-            "--from", _latlon(20, 100), "--to", _latlon(180, 100), "--intents", intents, *extra]  # fmt: skip
+    return [
+        "plan",
+        gap_wall,
+        "--levels",
+        "30,60",
+        "--ground-wgs84",
+        "0",
+        "--depart",
+        DEPART,
+        "--from",
+        _latlon(20, 100),
+        "--to",
+        _latlon(180, 100),
+        "--intents",
+        intents,
+        *extra,
+    ]
 
 
 def hits(feature: dict, objs: list) -> list:
@@ -94,9 +127,18 @@ def hits(feature: dict, objs: list) -> list:
     w = np.column_stack([xy, p["altitudes_m"]])
     depart = dt.datetime.fromisoformat(p["depart"].replace("Z", "+00:00")).timestamp()
     return independent_hits(
-        w, depart, objs, PROJ.to_local, priority=p["deconfliction"]["priority"], lateral_m=10.0,
-        vertical_m=10.0, time_s=30.0, speed=p["speed_m_s"], climb=p["climb_m_s"], descent=p["descent_m_s"],
-    )  # fmt: skip
+        w,
+        depart,
+        objs,
+        PROJ.to_local,
+        priority=p["deconfliction"]["priority"],
+        lateral_m=10.0,
+        vertical_m=10.0,
+        time_s=30.0,
+        speed=p["speed_m_s"],
+        climb=p["climb_m_s"],
+        descent=p["descent_m_s"],
+    )
 
 
 def test_nothing_in_the_way_flies_the_gap_and_every_waypoint_has_a_time(tmp_path, gap_wall, capsys):
@@ -135,7 +177,12 @@ def test_an_intent_in_the_gap_at_every_altitude_is_detoured_around(tmp_path, gap
 def test_a_short_intent_over_the_start_is_waited_out(tmp_path, gap_wall, capsys):
     objs = [intent("pad", (0, 80, 40, 120), -600, 45)]  # over the take-off until 45 s after departure
     out = tmp_path / "r.geojson"
-    assert main([*args(gap_wall, write(tmp_path / "i.json", objs), "--depart-within", "5m"), "-q", "-o", str(out)]) == 0
+    assert (
+        main(
+            [*args(gap_wall, write(tmp_path / "i.json", objs), "--depart-within", "5m"), "-q", "-o", str(out)]
+        )
+        == 0
+    )
     doc = json.loads(out.read_text(encoding="utf-8"))
     d = doc["properties"]["deconfliction"]
     assert d["strategy"] == "delay" and 60 <= d["delay_s"] <= 180 and hits(doc, objs) == []
@@ -156,8 +203,8 @@ def test_no_way_out_is_exit_2_naming_the_intent_and_nothing_is_lost(tmp_path, ga
     ("mutate", "field"),
     [
         (lambda o: o["details"]["volumes"][0].update(time_end=_t(-7200)), "time_end"),
-        (lambda o: o["details"]["volumes"][0]["volume"]["outline_polygon"].update(vertices=[{"lng": 24.94, "lat": 60.17}] * 2), "vertices"),
-        (lambda o: o["details"]["volumes"][0]["volume"]["altitude_lower"].update(value=500.0), "altitude_lower"),
+        (lambda o: o["details"]["volumes"][0]["volume"]["outline_polygon"].update(vertices=[{"lng": 24.94, "lat": 60.17}] * 2), "vertices"),  # noqa: E501
+        (lambda o: o["details"]["volumes"][0]["volume"]["altitude_lower"].update(value=500.0), "altitude_lower"),  # noqa: E501
         (lambda o: o["details"].update(volumes=[]), "volumes"),
         (lambda o: o["reference"].update(state="Dancing"), "state"),
     ],
@@ -167,7 +214,13 @@ def test_malformed_intents_are_exit_2_naming_intent_and_field(tmp_path, gap_wall
     mutate(bad)
     out = tmp_path / "r.geojson"
     out.write_text("earlier", encoding="utf-8")
-    code = main([*args(gap_wall, write(tmp_path / "i.json", [intent("fine", (0, 0, 5, 5), 0, 60), bad])), "-o", str(out)])
+    code = main(
+        [
+            *args(gap_wall, write(tmp_path / "i.json", [intent("fine", (0, 0, 5, 5), 0, 60), bad])),
+            "-o",
+            str(out),
+        ]
+    )
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1, err
     assert ("broken" in err or "intent 1" in err) and field in err and "Traceback" not in err
@@ -191,7 +244,9 @@ def test_own_intent_of_a_level_route_follows_its_altitudes(tmp_path, gap_wall, c
 
     objs = [intent("gap-30", (80, 70, 120, 130), -600, 7200, lo=20.0, hi=40.0)]
     own = tmp_path / "own.json"
-    code = main([*args(gap_wall, write(tmp_path / "i.json", objs)), "-q", "--format", "intent", "-o", str(own)])
+    code = main(
+        [*args(gap_wall, write(tmp_path / "i.json", objs)), "-q", "--format", "intent", "-o", str(own)]
+    )
     assert code == 0, capsys.readouterr().err
     details = ImplicitDict.parse(json.loads(own.read_text(encoding="utf-8")), OperationalIntentDetails)
     tops = [v.volume.altitude_upper.value for v in details.volumes]
@@ -209,13 +264,35 @@ def test_a_3d_fleet_is_deconflicted_in_request_order(tmp_path, gap_wall, capsys)
     req = tmp_path / "req.csv"
     req.write_text("\n".join(rows) + "\n", encoding="utf-8")
     out = tmp_path / "routes.geojson"
-    code = main(["batch", str(req), "--map", gap_wall, "--levels", "30,60", "--ground-wgs84", "0",
-                 "--intents", write(tmp_path / "none.json", []), "--depart-within", "10m", "-q", "-o", str(out)])  # fmt: skip
+    code = main(
+        [
+            "batch",
+            str(req),
+            "--map",
+            gap_wall,
+            "--levels",
+            "30,60",
+            "--ground-wgs84",
+            "0",
+            "--intents",
+            write(tmp_path / "none.json", []),
+            "--depart-within",
+            "10m",
+            "-q",
+            "-o",
+            str(out),
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     feats = json.loads(out.read_text(encoding="utf-8"))["features"]
     assert [f["properties"]["id"] for f in feats] == ["f0", "f1", "f2"]
     assert feats[0]["properties"]["deconfliction"]["strategy"] == "none"
-    assert {f["properties"]["deconfliction"]["strategy"] for f in feats[1:]} <= {"level", "detour", "delay", "delay+detour"}
+    assert {f["properties"]["deconfliction"]["strategy"] for f in feats[1:]} <= {
+        "level",
+        "detour",
+        "delay",
+        "delay+detour",
+    }
     for k, f in enumerate(feats):  # each flight against the earlier ones, as their own intents
         earlier = [_as_intent(g, f"f{j}") for j, g in enumerate(feats[:k])]
         assert hits({**f, "properties": {**f["properties"], "deconfliction": {"priority": 0}}}, earlier) == []
@@ -226,13 +303,21 @@ def _as_intent(feature: dict, ident: str) -> dict:
     p = feature["properties"]
     xy = PROJ.to_local(np.array(feature["geometry"]["coordinates"])[:, :2])
     z = p["altitudes_m"]
-    times = [dt.datetime.fromisoformat(t.replace("Z", "+00:00")).timestamp() - T0.timestamp() for t in p["times"]]
+    times = [
+        dt.datetime.fromisoformat(t.replace("Z", "+00:00")).timestamp() - T0.timestamp() for t in p["times"]
+    ]
     vols = []
     for k in range(len(xy) - 1):
         x0, x1 = sorted((xy[k, 0], xy[k + 1, 0]))
         y0, y1 = sorted((xy[k, 1], xy[k + 1, 1]))
-        box = intent(ident, (x0 - 10, y0 - 10, x1 + 10, y1 + 10), times[k] - 30, times[k + 1] + 30,
-                     lo=min(z[k], z[k + 1]) - 10, hi=max(z[k], z[k + 1]) + 10)  # fmt: skip
+        box = intent(
+            ident,
+            (x0 - 10, y0 - 10, x1 + 10, y1 + 10),
+            times[k] - 30,
+            times[k + 1] + 30,
+            lo=min(z[k], z[k + 1]) - 10,
+            hi=max(z[k], z[k + 1]) + 10,
+        )
         vols += box["details"]["volumes"]
     out = intent(ident, (0, 0, 1, 1), 0, 1)
     out["details"]["volumes"] = vols

@@ -53,8 +53,21 @@ def wall(tmp_path: Path) -> str:
 
 def test_plan_levels_climbs_over_the_wall_and_writes_altitudes(tmp_path, capsys, wall) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "r.geojson"
-    code, stdout, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100),
-                            "--to", _latlon(180, 100), "--ground-wgs84", "19.5", "-o", str(out))  # fmt: skip
+    code, stdout, err = run(
+        capsys,
+        "plan",
+        wall,
+        "--levels",
+        "30,60",
+        "--from",
+        _latlon(20, 100),
+        "--to",
+        _latlon(180, 100),
+        "--ground-wgs84",
+        "19.5",
+        "-o",
+        str(out),
+    )
     assert code == 0, err
     assert (
         "level 30 m: 1 buildings block" in stdout
@@ -69,8 +82,22 @@ def test_plan_levels_climbs_over_the_wall_and_writes_altitudes(tmp_path, capsys,
     assert props["flight_levels_m"] == [30.0, 60.0] and props["objective"] <= props["search_cost"]
     for fmt in ("plan", "kml", "gpx"):
         path = tmp_path / f"r.{fmt}"
-        code, _, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100), "--to",
-                           _latlon(180, 100), "--home-elevation", "7", "-o", str(path), "-q")  # fmt: skip
+        code, _, err = run(
+            capsys,
+            "plan",
+            wall,
+            "--levels",
+            "30,60",
+            "--from",
+            _latlon(20, 100),
+            "--to",
+            _latlon(180, 100),
+            "--home-elevation",
+            "7",
+            "-o",
+            str(path),
+            "-q",
+        )
         assert code == 0, err
     items = json.loads((tmp_path / "r.plan").read_text())["mission"]["items"]
     assert items[0]["command"] == 22 and items[-1]["command"] == 21
@@ -105,14 +132,26 @@ def test_bad_level_lists_exit_2_with_one_line(capsys, wall, levels, needle) -> N
 
 
 def test_levels_and_altitude_together_are_refused(capsys, wall) -> None:  # type: ignore[no-untyped-def]
-    code, _, err = run(capsys, "plan", wall, "--levels", "30,60", "--altitude", "30",
-                       "--from", _latlon(20, 100), "--to", _latlon(180, 100))  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        wall,
+        "--levels",
+        "30,60",
+        "--altitude",
+        "30",
+        "--from",
+        _latlon(20, 100),
+        "--to",
+        _latlon(180, 100),
+    )
     assert code == 2 and "not both" in err
 
 
 def test_a_start_on_a_roof_is_refused_by_name(capsys, wall) -> None:  # type: ignore[no-untyped-def]
-    code, _, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(100, 100),
-                       "--to", _latlon(180, 100))  # fmt: skip
+    code, _, err = run(
+        capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(100, 100), "--to", _latlon(180, 100)
+    )
     assert code == 2 and "--from" in err and "way/0" in err
 
 
@@ -123,8 +162,21 @@ def test_zones_on_an_open_sky_map_plan_around_the_zone(tmp_path, capsys) -> None
     zpath = tmp_path / "z.geojson"
     zpath.write_text(json.dumps(zone), encoding="utf-8")
     out = tmp_path / "r.geojson"
-    code, _, err = run(capsys, "plan", low, "--altitude", "20", "--zones", str(zpath), "--from",
-                       _latlon(20, 100), "--to", _latlon(180, 100), "-o", str(out))  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        low,
+        "--altitude",
+        "20",
+        "--zones",
+        str(zpath),
+        "--from",
+        _latlon(20, 100),
+        "--to",
+        _latlon(180, 100),
+        "-o",
+        str(out),
+    )
     assert code == 0, err
     props = json.loads(out.read_text())["properties"]
     assert props["zones_applied"] == ["TFR"] and props["length_m"] > 161.0  # around, not through
@@ -152,8 +204,14 @@ def test_build_levels_then_plan_on_the_build(tmp_path, capsys, wall) -> None:  #
 
 def test_batch_levels_plans_each_row_over_its_stack(tmp_path, capsys, wall) -> None:  # type: ignore[no-untyped-def]
     rows = ["id,from_lat,from_lon,to_lat,to_lon,levels"]
-    for i, (a, b, lv) in enumerate([((20, 100), (180, 100), ""), ((20, 50), (180, 150), "30;60"),
-                                    ((100, 100), (180, 100), ""), ((20, 20), (40, 20), "30")]):  # fmt: skip
+    for i, (a, b, lv) in enumerate(
+        [
+            ((20, 100), (180, 100), ""),
+            ((20, 50), (180, 150), "30;60"),
+            ((100, 100), (180, 100), ""),
+            ((20, 20), (40, 20), "30"),
+        ]
+    ):
         (la, lo), (lb, lob) = (_latlon(*a).split(","), _latlon(*b).split(","))
         rows.append(f"r{i},{la},{lo},{lb},{lob},{lv}")
     req = tmp_path / "req.csv"
@@ -181,8 +239,9 @@ def test_batch_on_a_level_build_with_bad_level_columns_and_ground_z(tmp_path, ca
     req = tmp_path / "req.csv"
     req.write_text("\n".join(rows) + "\n", encoding="utf-8")
     out = tmp_path / "routes.geojson"
-    code, stdout, err = run(capsys, "batch", str(req), "--map", str(saved), "--ground-wgs84", "19.5",
-                            "-o", str(out))  # fmt: skip
+    code, stdout, err = run(
+        capsys, "batch", str(req), "--map", str(saved), "--ground-wgs84", "19.5", "-o", str(out)
+    )
     assert code == 0, err
     assert "ok 2" in stdout and "invalid 3" in stdout
     feats = json.loads(out.read_text())["features"]
@@ -201,28 +260,73 @@ def test_batch_on_a_level_build_with_bad_level_columns_and_ground_z(tmp_path, ca
     assert code == 2 and "strictly increasing" in err and len(err.strip().splitlines()) == 1
     intents = tmp_path / "intents.json"
     intents.write_text("[]", encoding="utf-8")
-    code, _, err = run(capsys, "batch", str(req), "--map", wall, "--levels", "30,60",
-                       "--intents", str(intents), "-o", str(out))  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "batch",
+        str(req),
+        "--map",
+        wall,
+        "--levels",
+        "30,60",
+        "--intents",
+        str(intents),
+        "-o",
+        str(out),
+    )
     assert code == 2 and "--intents" in err and len(err.strip().splitlines()) == 1
-    code, _, err = run(capsys, "batch", str(req), "--map", wall, "--levels", "30,60", "--workers", "2",
-                       "-o", str(out))  # fmt: skip
+    code, _, err = run(
+        capsys, "batch", str(req), "--map", wall, "--levels", "30,60", "--workers", "2", "-o", str(out)
+    )
     assert code == 2 and "--workers" in err and len(err.strip().splitlines()) == 1
 
 
 def test_profile_figure_of_a_3d_route(tmp_path, capsys, wall) -> None:  # type: ignore[no-untyped-def]
     pytest.importorskip("matplotlib")
     fig = tmp_path / "profile.svg"
-    code, stdout, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100),
-                            "--to", _latlon(180, 100), "--profile", str(fig))  # fmt: skip
+    code, stdout, err = run(
+        capsys,
+        "plan",
+        wall,
+        "--levels",
+        "30,60",
+        "--from",
+        _latlon(20, 100),
+        "--to",
+        _latlon(180, 100),
+        "--profile",
+        str(fig),
+    )
     assert code == 0, err
     assert f"wrote {fig}" in stdout
     root = ET.parse(fig).getroot()
     assert root.tag.endswith("svg") and len(list(root.iter())) > 50
-    code, _, err = run(capsys, "plan", wall, "--altitude", "30", "--from", _latlon(20, 100),
-                       "--to", _latlon(180, 100), "--profile", str(tmp_path / "p.png"))  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        wall,
+        "--altitude",
+        "30",
+        "--from",
+        _latlon(20, 100),
+        "--to",
+        _latlon(180, 100),
+        "--profile",
+        str(tmp_path / "p.png"),
+    )
     assert code == 2 and "--profile" in err and "--levels" in err
-    code, _, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100),
-                       "--to", _latlon(180, 100), "--profile", str(tmp_path / "p.gif"))  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        wall,
+        "--levels",
+        "30,60",
+        "--from",
+        _latlon(20, 100),
+        "--to",
+        _latlon(180, 100),
+        "--profile",
+        str(tmp_path / "p.gif"),
+    )
     assert code == 2 and ".png, .svg or .pdf" in err and not (tmp_path / "p.gif").exists()
 
 
@@ -235,7 +339,17 @@ def test_profile_figure_of_a_3d_route(tmp_path, capsys, wall) -> None:  # type: 
     ],
 )
 def test_options_levels_do_not_take_are_refused_before_planning(capsys, wall, extra) -> None:  # type: ignore[no-untyped-def]
-    code, out, err = run(capsys, "plan", wall, "--levels", "30,60", "--from", _latlon(20, 100),
-                         "--to", _latlon(180, 100), *extra)  # fmt: skip
+    code, out, err = run(
+        capsys,
+        "plan",
+        wall,
+        "--levels",
+        "30,60",
+        "--from",
+        _latlon(20, 100),
+        "--to",
+        _latlon(180, 100),
+        *extra,
+    )
     assert code == 2 and "(yet)" in err and len(err.strip().splitlines()) == 1
     assert "route:" not in out  # refused before any planning

@@ -84,8 +84,13 @@ def test_clearance_is_kept_and_reported(tmp_path, capsys, endpoints, city):
 
 def test_saved_build_refuses_map_options(capsys, saved_build, endpoints):
     a, b = endpoints
-    for extra in (["--altitude", "30"], ["--min-cell", "1"], ["--bound", "paper"], ["--clearance", "2"],
-                  ["--unknown-height", "assume:5"]):  # fmt: skip
+    for extra in (
+        ["--altitude", "30"],
+        ["--min-cell", "1"],
+        ["--bound", "paper"],
+        ["--clearance", "2"],
+        ["--unknown-height", "assume:5"],
+    ):
         code, _, err = run(capsys, "plan", str(saved_build), "--from", a, "--to", b, *extra)
         assert code == 2, extra
         assert "is a saved build" in err and extra[0] in err and "cannot be applied" in err
@@ -183,15 +188,32 @@ def test_negative_coordinates_and_the_antimeridian(tmp_path, capsys):
     feats = []
     for i, lon in enumerate([179.995, -179.995]):
         ring = [[lon, -16.8], [lon + 0.001, -16.8], [lon + 0.001, -16.799], [lon, -16.799], [lon, -16.8]]
-        feats.append({"type": "Feature", "properties": {"height": 30, "osm_id": f"way/{i}"},
-                      "geometry": {"type": "Polygon", "coordinates": [ring]}})  # fmt: skip
+        feats.append(
+            {
+                "type": "Feature",
+                "properties": {"height": 30, "osm_id": f"way/{i}"},
+                "geometry": {"type": "Polygon", "coordinates": [ring]},
+            }
+        )
     path = tmp_path / "fiji.geojson"
     path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
     c = load_city(path, altitude_m=20.0)
     assert abs(abs(c.center[0]) - 180.0) < 0.01  # not lon 0
     out = tmp_path / "r.geojson"
-    code, _, err = run(capsys, "plan", str(path), "--altitude", "20", "--from", "-16.7995,179.9975",
-                       "--to", "-16.7995,-179.9975", "-o", str(out), "-q")  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        str(path),
+        "--altitude",
+        "20",
+        "--from",
+        "-16.7995,179.9975",
+        "--to",
+        "-16.7995,-179.9975",
+        "-o",
+        str(out),
+        "-q",
+    )
     assert code == 0, err
     coords = json.loads(out.read_text())["geometry"]["coordinates"]
     assert coords[0][:2] == [179.9975, -16.7995] and coords[-1][:2] == [-179.9975, -16.7995]
@@ -213,16 +235,42 @@ def test_rgeojson_maps_plan_with_local_points(tmp_path, capsys):
     assert "verified clearance" in stdout
     code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from", "1,2", "--to-xy", "120,70")
     assert code == 2 and "--from-xy" in err and "--origin" in err
-    code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70",
-                       "-o", str(tmp_path / "r.geojson"))  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        field,
+        "--altitude",
+        "10",
+        "--from-xy",
+        "-20,-20",
+        "--to-xy",
+        "120,70",
+        "-o",
+        str(tmp_path / "r.geojson"),
+    )
     assert code == 2 and "--origin" in err
     out = tmp_path / "r.gpx"
-    code, _, err = run(capsys, "plan", field, "--altitude", "10", "--from-xy", "-20,-20", "--to-xy", "120,70",
-                       "--origin", "1.29,103.85", "-o", str(out), "-q")  # fmt: skip
+    code, _, err = run(
+        capsys,
+        "plan",
+        field,
+        "--altitude",
+        "10",
+        "--from-xy",
+        "-20,-20",
+        "--to-xy",
+        "120,70",
+        "--origin",
+        "1.29,103.85",
+        "-o",
+        str(out),
+        "-q",
+    )
     assert code == 0, err
     assert out.exists()
-    code, _, err = run(capsys, "plan", MAP, "--altitude", "20", "--origin", "1,2", "--from-xy", "0,0",
-                       "--to-xy", "10,0")  # fmt: skip
+    code, _, err = run(
+        capsys, "plan", MAP, "--altitude", "20", "--origin", "1,2", "--from-xy", "0,0", "--to-xy", "10,0"
+    )
     assert code == 2 and "--origin is for RGeoJSON maps" in err
 
 
@@ -242,20 +290,28 @@ def _box(x0: float, y0: float, x1: float, y1: float) -> list[list[float]]:
 
 
 def _map(tmp_path: Path, rings: list[tuple[list[list[list[float]]], dict]], name: str = "m.geojson") -> str:
-    feats = [{"type": "Feature", "properties": props, "geometry": {"type": "Polygon", "coordinates": r}}
-             for r, props in rings]  # fmt: skip
+    feats = [
+        {"type": "Feature", "properties": props, "geometry": {"type": "Polygon", "coordinates": r}}
+        for r, props in rings
+    ]
     path = tmp_path / name
     path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
     return str(path)
 
 
 def test_open_sky_gives_the_straight_route(tmp_path, capsys):
-    low = _map(tmp_path, [([_box(x, x, x + 20, x + 20)], {"height": h, "osm_id": f"way/{i}"})
-                          for i, (x, h) in enumerate([(0, 8), (50, 15), (100, 12)])])  # fmt: skip
+    low = _map(
+        tmp_path,
+        [
+            ([_box(x, x, x + 20, x + 20)], {"height": h, "osm_id": f"way/{i}"})
+            for i, (x, h) in enumerate([(0, 8), (50, 15), (100, 12)])
+        ],
+    )
     out = tmp_path / "r.geojson"
     a, v, b = _latlon(5, 60), _latlon(60, 100), _latlon(110, 10)  # the map's extent is x, y 0..120 m
-    code, stdout, err = run(capsys, "plan", low, "--altitude", "20", "--from", a, "--via", v, "--to", b,
-                            "-o", str(out))  # fmt: skip
+    code, stdout, err = run(
+        capsys, "plan", low, "--altitude", "20", "--from", a, "--via", v, "--to", b, "-o", str(out)
+    )
     assert code == 0, err
     assert "open sky: no building" in stdout and "15 m (way/1)" in stdout
     feature = json.loads(out.read_text())
@@ -271,8 +327,19 @@ def test_open_sky_gives_the_straight_route(tmp_path, capsys):
     assert code == 2 and "outside the map area" in err
     rings = [([_box(0, 0, 20, 20)], {"height": 5}), ([_box(50, 0, 70, 20)], {"building": "yes"})]
     unknown = _map(tmp_path, rings, name="unknown.geojson")
-    code, stdout, err = run(capsys, "plan", unknown, "--altitude", "20", "--from", _latlon(25, 10),
-                            "--to", _latlon(45, 10), "--snap", "5")  # fmt: skip
+    code, stdout, err = run(
+        capsys,
+        "plan",
+        unknown,
+        "--altitude",
+        "20",
+        "--from",
+        _latlon(25, 10),
+        "--to",
+        _latlon(45, 10),
+        "--snap",
+        "5",
+    )
     assert code == 0, err
     assert "open sky" not in stdout  # the untagged one is an obstacle
     code, _, err = run(capsys, "build", low, "--altitude", "20", "-o", str(tmp_path / "b.skyroute"))
@@ -281,9 +348,14 @@ def test_open_sky_gives_the_straight_route(tmp_path, capsys):
 
 def test_enclosed_goal_is_named_with_its_buildings(tmp_path, capsys):
     yard = _box(0, 0, 100, 100), _box(30, 30, 70, 70)[::-1]
-    path = _map(tmp_path, [([*yard], {"height": 30, "osm_id": "way/1", "name": "Yard block"}),
-                           ([_box(-150, -150, -140, -140)], {"height": 30, "osm_id": "way/2"}),
-                           ([_box(200, 200, 210, 210)], {"height": 30, "osm_id": "way/3"})])  # fmt: skip
+    path = _map(
+        tmp_path,
+        [
+            ([*yard], {"height": 30, "osm_id": "way/1", "name": "Yard block"}),
+            ([_box(-150, -150, -140, -140)], {"height": 30, "osm_id": "way/2"}),
+            ([_box(200, 200, 210, 210)], {"height": 30, "osm_id": "way/3"}),
+        ],
+    )
     inside, outside = _latlon(50, 50), _latlon(-100, -100)
     code, _, err = run(capsys, "plan", path, "--altitude", "20", "--from", outside, "--to", inside)
     assert code == 3, err
@@ -329,8 +401,11 @@ def test_routes_that_are_not_geojson_are_named(tmp_path, capsys, endpoints):
     mission = tmp_path / "r.plan"
     assert run(capsys, *plan(endpoints, "-o", str(mission), "-q"))[0] == 0
     view = ["view", MAP, "--altitude", "20", "--radius", "300", "-o", str(tmp_path / "v.html"), "-q"]
-    for path, what in ((gpx, "is a GPX file, not GeoJSON"), (mission, "is a QGroundControl .plan mission"),
-                       (Path(MAP), "572 polygon feature(s) and no LineString")):  # fmt: skip
+    for path, what in (
+        (gpx, "is a GPX file, not GeoJSON"),
+        (mission, "is a QGroundControl .plan mission"),
+        (Path(MAP), "572 polygon feature(s) and no LineString"),
+    ):
         code, _, err = run(capsys, *view, "--routes", str(path))
         assert code == 2 and what in err and "Traceback" not in err, err
         assert len(err.strip().splitlines()) == 1

@@ -110,8 +110,12 @@ def test_serve_a_build_with_landmarks_gives_the_routes_of_skyroute_plan_on_it(tm
         status, feature = _post(f"{url}/v1/maps/lm/routes", {"from": list(a), "to": list(b)})
     assert status == 200, feature
     out = tmp_path / "plan.geojson"
-    assert cli_main(["plan", str(build), "--from", f"{a[1]},{a[0]}", "--to", f"{b[1]},{b[0]}", "-o", str(out),
-                     "-q"]) == 0  # fmt: skip
+    assert (
+        cli_main(
+            ["plan", str(build), "--from", f"{a[1]},{a[0]}", "--to", f"{b[1]},{b[0]}", "-o", str(out), "-q"]
+        )
+        == 0
+    )
     written = json.loads(out.read_text())
     assert feature["geometry"] == written["geometry"]
     for key in ("length_m", "peak_risk", "cumulative_risk", "min_clearance_m"):
@@ -170,8 +174,9 @@ def test_serve_workers_share_live_zones(tmp_path: Path) -> None:
     assert line.distance(shapely.Point(city.to_local(np.array(centre)))) >= 0.99 * 40.0
 
 
-def test_serve_refuses_an_open_bind_without_a_key(capsys: pytest.CaptureFixture[str],
-                                                  monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
+def test_serve_refuses_an_open_bind_without_a_key(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.delenv("SKYROUTE_API_KEY", raising=False)
     assert cli_main(["serve", "--host", "0.0.0.0", "--port", "9"]) == 2
     err = capsys.readouterr().err

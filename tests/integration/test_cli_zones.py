@@ -23,16 +23,40 @@ def test_zones_command_lists_what_applies(capsys):
     assert "5 zones (ed269)" in out
     assert "HEL001 'Government quarter': PROHIBITED" in out and "APPLIES: no-fly" in out
     assert "HEL005" in out and "3 apply" in out and "2 close the airspace: HEL001, HEL002" in out
-    code = main(["zones", str(DATA / "ed269_helsinki.json"), "--at", "2026-12-21T10:00Z", "--altitude", "20",
-                 "--authorisation", "HEL002"])  # fmt: skip
+    code = main(
+        [
+            "zones",
+            str(DATA / "ed269_helsinki.json"),
+            "--at",
+            "2026-12-21T10:00Z",
+            "--altitude",
+            "20",
+            "--authorisation",
+            "HEL002",
+        ]
+    )
     assert "1 close the airspace: HEL001" in capsys.readouterr().out
 
 
 def test_plan_with_zones_diverts_and_records_them(tmp_path, capsys):
     plain, zoned = tmp_path / "plain.geojson", tmp_path / "zoned.geojson"
     assert main(["plan", MAP, *ROUTE, "-q", "-o", str(plain)]) == 0
-    assert main(["plan", MAP, *ROUTE, "--zones", str(DATA / "nofly.geojson"), "--at", "2026-12-21T10:00Z",
-                 "-o", str(zoned)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "plan",
+                MAP,
+                *ROUTE,
+                "--zones",
+                str(DATA / "nofly.geojson"),
+                "--at",
+                "2026-12-21T10:00Z",
+                "-o",
+                str(zoned),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "zones at 2026-12-21T10:00:00+00:00: 2 apply (crane, rooftops)" in out
     a = json.loads(plain.read_text(encoding="utf-8"))
@@ -49,8 +73,21 @@ def test_plan_with_zones_diverts_and_records_them(tmp_path, capsys):
 
 def test_plan_refuses_an_endpoint_inside_a_zone(capsys):
     zones = ["--zones", str(DATA / "nofly.geojson"), "--at", "2026-12-21T10:00Z"]
-    code = main(["plan", MAP, "--altitude", "20", "--radius", "500", "--from", "60.1740,24.9430",
-                 "--to", "60.1740,24.9455", *zones])  # fmt: skip
+    code = main(
+        [
+            "plan",
+            MAP,
+            "--altitude",
+            "20",
+            "--radius",
+            "500",
+            "--from",
+            "60.1740,24.9430",
+            "--to",
+            "60.1740,24.9455",
+            *zones,
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "inside zone 'crane' (PROHIBITED)" in err
 

@@ -105,8 +105,9 @@ def rfc3339(offset_s: float) -> str:
     return (dt.datetime.now(dt.UTC) + dt.timedelta(seconds=offset_s)).isoformat().replace("+00:00", "Z")
 
 
-def volume(lon: float, lat: float, *, w: float = 0.001, alt=(50.0, 120.0), t=(60.0, 1800.0),
-           vertices: int = 4) -> dict:  # fmt: skip
+def volume(
+    lon: float, lat: float, *, w: float = 0.001, alt=(50.0, 120.0), t=(60.0, 1800.0), vertices: int = 4
+) -> dict:
     corners = [(lon, lat), (lon + w, lat), (lon + w, lat + w), (lon, lat + w)][:vertices]
     return {
         "volume": {
@@ -196,8 +197,12 @@ def test_nominal_conflict_priority_and_delete_across_replicas(
     check("not meeting in altitude accepted", status, body, "Completed", "Planned")
     later = upsert_body([volume(lon, lat, t=(1900, 2500))])
     check("not meeting in time accepted", *c.put(0, fresh("later"), later), "Completed", "Planned")
-    check("higher priority accepted over lower", *c.put(1, hi, upsert_body([volume(lon, lat)], priority=10)),
-          "Completed", "Planned")  # fmt: skip
+    check(
+        "higher priority accepted over lower",
+        *c.put(1, hi, upsert_body([volume(lon, lat)], priority=10)),
+        "Completed",
+        "Planned",
+    )
     status, body = c.put(0, fresh("eq-hi"), upsert_body([volume(lon, lat)], priority=10))
     check("equal (high) priority conflict rejected", status, body, "Rejected", "NotPlanned")
     status, body = c.delete(1, hi)
@@ -331,14 +336,19 @@ def test_postgres_restart_is_503_then_resumes_with_nothing_lost(
             c = Client([srv.url], signing_key)
             lon, lat = spot(30)
             first = fresh("before")
-            check("accepted before the restart", *c.put(0, first, upsert_body([volume(lon, lat)])),
-                  "Completed", "Planned")  # fmt: skip
+            check(
+                "accepted before the restart",
+                *c.put(0, first, upsert_body([volume(lon, lat)])),
+                "Completed",
+                "Planned",
+            )
             pg.stop()
             req = urllib.request.Request(
-                f"{srv.url}{FP}/flight_plans/{fresh('down')}", method="PUT",
+                f"{srv.url}{FP}/flight_plans/{fresh('down')}",
+                method="PUT",
                 data=json.dumps(upsert_body([volume(lon + 0.01, lat)])).encode(),
                 headers={"Content-Type": "application/json", "Authorization": f"Bearer {c.bearer}"},
-            )  # fmt: skip
+            )
             with pytest.raises(urllib.error.HTTPError) as err:
                 urllib.request.urlopen(req, timeout=60)
             body = json.loads(err.value.read())

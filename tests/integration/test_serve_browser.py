@@ -111,7 +111,9 @@ def test_plan_on_the_map_in_chromium(
     mid = [float(v) for v in served.geo.to_lonlat(xy[len(xy) // 2])]
     hits = page.evaluate(
         "ll => window.skyroute.map.queryRenderedFeatures(window.skyroute.map.project(ll),"
-        " {layers: ['routes-line']}).length", mid)  # fmt: skip
+        " {layers: ['routes-line']}).length",
+        mid,
+    )
     assert hits >= 1
     page.screenshot(path=str(tmp_path / "planned.png"))
 
@@ -169,8 +171,9 @@ def test_plan_on_the_map_in_chromium(
 
 @pytest.mark.slow
 def test_phone_layout_and_pinch_zoom(live: LiveServer, browser: object) -> None:
-    ctx = browser.new_context(viewport={"width": 390, "height": 844}, has_touch=True, is_mobile=True,
-                              device_scale_factor=2)  # fmt: skip
+    ctx = browser.new_context(
+        viewport={"width": 390, "height": 844}, has_touch=True, is_mobile=True, device_scale_factor=2
+    )
     page = ctx.new_page()
     watch = Watch(page)
     page.goto(live.url + "/")
@@ -226,8 +229,11 @@ def test_live_zones_are_drawn_in_chromium(browser: object) -> None:
     zone = {"type": "Feature", "properties": {"id": "crane", "radius_m": 30},
             "geometry": {"type": "Point", "coordinates": centre}}  # fmt: skip
     with LiveServer(create_app([served])) as srv:
-        req = urllib.request.Request(srv.url + "/v1/maps/helsinki/zones", data=json.dumps(zone).encode(),
-                                     headers={"Content-Type": "application/json"})  # fmt: skip
+        req = urllib.request.Request(
+            srv.url + "/v1/maps/helsinki/zones",
+            data=json.dumps(zone).encode(),
+            headers={"Content-Type": "application/json"},
+        )
         with urllib.request.urlopen(req, timeout=60) as resp:
             assert resp.status == 201
         ctx = browser.new_context(viewport={"width": 1000, "height": 700})
@@ -239,8 +245,9 @@ def test_live_zones_are_drawn_in_chromium(browser: object) -> None:
         x, y = _pixel(page, centre)
         hits = page.evaluate(
             "p => window.skyroute.map.queryRenderedFeatures([p[0], p[1]], {layers: ['zones-fill']})"
-            ".map(f => f.properties.id)", [x, y],
-        )  # fmt: skip
+            ".map(f => f.properties.id)",
+            [x, y],
+        )
         assert hits == ["crane"]
         page.mouse.move(x, y)  # the tooltip names it (as text)
         page.wait_for_function("!document.getElementById('tooltip').hidden", timeout=10_000)
@@ -248,9 +255,13 @@ def test_live_zones_are_drawn_in_chromium(browser: object) -> None:
         assert "no-fly zone crane" in tip and "applies now" in tip
         assert "Live no-fly zones" in page.inner_text("#legend")
         far = _pixel(page, _free_lonlat(served, (-180.0, 0.0)))
-        assert page.evaluate(
-            "p => window.skyroute.map.queryRenderedFeatures([p[0], p[1]], {layers: ['zones-fill']}).length",
-            list(far),
-        ) == 0  # fmt: skip
+        assert (
+            page.evaluate(
+                "p => window.skyroute.map"
+                ".queryRenderedFeatures([p[0], p[1]], {layers: ['zones-fill']}).length",
+                list(far),
+            )
+            == 0
+        )
         assert not watch.errors, watch.errors
         ctx.close()

@@ -130,8 +130,11 @@ def zoned() -> Iterator[tuple[LiveServer, ServedMap]]:
 
 
 def _crane(lonlat: list[float], ident: str = "crane", radius_m: float = 40.0) -> dict:
-    return {"type": "Feature", "properties": {"id": ident, "name": "Tower crane", "radius_m": radius_m},
-            "geometry": {"type": "Point", "coordinates": lonlat}}  # fmt: skip
+    return {
+        "type": "Feature",
+        "properties": {"id": ident, "name": "Tower crane", "radius_m": radius_m},
+        "geometry": {"type": "Point", "coordinates": lonlat},
+    }
 
 
 def _line_m(served: ServedMap, feature: dict) -> shapely.LineString:

@@ -43,11 +43,19 @@ def box(ident: str, center: tuple[float, float], half_deg: float, t0: float, t1:
         **over,
     }
     return {
-        "reference": {"id": ident, "manager": "other", "uss_availability": "Normal", "version": 1,
-                      "state": "Accepted", "time_start": _t(t0), "time_end": _t(t1),
-                      "uss_base_url": "https://other.example", "subscription_id": "s"},
+        "reference": {
+            "id": ident,
+            "manager": "other",
+            "uss_availability": "Normal",
+            "version": 1,
+            "state": "Accepted",
+            "time_start": _t(t0),
+            "time_end": _t(t1),
+            "uss_base_url": "https://other.example",
+            "subscription_id": "s",
+        },
         "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0},
-    }  # fmt: skip
+    }
 
 
 def post(url: str, body: object) -> tuple[int, dict]:
@@ -108,7 +116,14 @@ def test_malformed_intents_are_422_naming_the_field(live):
 
 def test_a_level_route_is_timed_and_deconflicted(live):
     """``levels`` with ``intents``: a 3D route, a time per waypoint, the intent avoided (issue 25 + 24)."""
-    body = {"from": FROM, "to": TO, "levels": [20, 40], "depart": DEPART, "ground_wgs84_m": 0.0, "intents": []}
+    body = {
+        "from": FROM,
+        "to": TO,
+        "levels": [20, 40],
+        "depart": DEPART,
+        "ground_wgs84_m": 0.0,
+        "intents": [],
+    }
     status, plain = post(live, body)
     assert status == 200, plain
     p = plain["properties"]
@@ -121,7 +136,10 @@ def test_a_level_route_is_timed_and_deconflicted(live):
     status, doc = post(live, {**body, "intents": [crane]})
     assert status == 200, doc
     d = doc["properties"]["deconfliction"]
-    assert d["strategy"] in ("level", "detour", "delay", "delay+detour") and doc["properties"]["verified"] is True
+    assert (
+        d["strategy"] in ("level", "detour", "delay", "delay+detour")
+        and doc["properties"]["verified"] is True
+    )
     goal = box("goal-block", tuple(TO), 0.0004, -3600, 3 * 3600)
     status, doc = post(live, {**body, "intents": [goal]})
     assert status == 409 and {c["intent_id"] for c in doc["conflicts"]} == {"goal-block"}

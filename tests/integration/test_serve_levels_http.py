@@ -183,9 +183,14 @@ def _wall_file(tmp_path: Path) -> Path:
         return [_lonlat(x, y) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0))]
 
     boxes = [((90, 0, 110, 200), 40.0), ((0, 0, 2, 2), 5.0), ((198, 198, 200, 200), 5.0)]
-    feats = [{"type": "Feature", "properties": {"height": h, "osm_id": f"way/{i}"},
-              "geometry": {"type": "Polygon", "coordinates": [ring(*b)]}}
-             for i, (b, h) in enumerate(boxes)]  # fmt: skip
+    feats = [
+        {
+            "type": "Feature",
+            "properties": {"height": h, "osm_id": f"way/{i}"},
+            "geometry": {"type": "Polygon", "coordinates": [ring(*b)]},
+        }
+        for i, (b, h) in enumerate(boxes)
+    ]
     path = tmp_path / "wall.geojson"
     path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
     return path
@@ -223,8 +228,13 @@ def test_skyroute_serve_levels_serves_the_map_with_its_levels(tmp_path: Path) ->
     finally:
         proc.terminate()
         proc.wait(timeout=30)
-    bad = subprocess.run([*cmd[:5], "--levels", "60,30", "--port", str(port)], env=env, capture_output=True,
-                         text=True, timeout=120)  # fmt: skip
+    bad = subprocess.run(
+        [*cmd[:5], "--levels", "60,30", "--port", str(port)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert bad.returncode == 2 and "strictly increasing" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1
 
@@ -232,8 +242,11 @@ def test_skyroute_serve_levels_serves_the_map_with_its_levels(tmp_path: Path) ->
 def _zone(ident: str, box: tuple[float, float, float, float], lower_m: float, upper_m: float) -> dict:
     x0, y0, x1, y1 = box
     ring = [_lonlat(x, y) for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0))]
-    return {"type": "Feature", "properties": {"id": ident, "lower_m": lower_m, "upper_m": upper_m},
-            "geometry": {"type": "Polygon", "coordinates": [ring]}}  # fmt: skip
+    return {
+        "type": "Feature",
+        "properties": {"id": ident, "lower_m": lower_m, "upper_m": upper_m},
+        "geometry": {"type": "Polygon", "coordinates": [ring]},
+    }
 
 
 def _send(method: str, url: str, body: object | None = None) -> tuple[int, dict]:

@@ -102,6 +102,7 @@ def test_a_full_service_sheds_at_once_with_retry_after(one_slot: LiveServer, ser
 def test_rate_limit_per_client_is_429_with_retry_after(served: ServedMap) -> None:
     limits = ServiceLimits(rate_limit_per_s=1.0)
     with LiveServer(create_app([served], limits=limits, api_key=KEY)) as srv:
+
         def get(path: str) -> tuple[int, dict[str, str], bytes]:
             req = urllib.request.Request(srv.url + path, headers={"X-API-Key": KEY})
             try:

@@ -40,8 +40,9 @@ def live() -> Iterator[LiveServer]:
 
 
 def _post(live: LiveServer, path: str, body: Any) -> tuple[int, Any]:
-    req = urllib.request.Request(live.url + path, data=json.dumps(body).encode(),
-                                 headers={"Content-Type": "application/json"})  # fmt: skip
+    req = urllib.request.Request(
+        live.url + path, data=json.dumps(body).encode(), headers={"Content-Type": "application/json"}
+    )
     try:
         with urllib.request.urlopen(req, timeout=120) as r:
             text = r.read().decode()

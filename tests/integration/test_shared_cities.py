@@ -107,9 +107,8 @@ def test_footprints_are_exact_and_valid(loaded, documents, name):
     assert set(shapely.get_type_id(fps)) <= {3, 6}  # Polygon, MultiPolygon
     # the footprints are the file's polygons, projected: same area, no hulls
     feats = [
-        f for f in documents[name]["features"]
-        if f["geometry"] and f["properties"].get("building") != "no"
-    ]  # fmt: skip
+        f for f in documents[name]["features"] if f["geometry"] and f["properties"].get("building") != "no"
+    ]
     raw = np.array([shapely.geometry.shape(f["geometry"]) for f in feats], dtype=object)
     local = city.projection.project_geometries(raw)
     ok = shapely.is_valid(local)

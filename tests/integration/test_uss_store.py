@@ -28,8 +28,17 @@ def square(lon: float, lat: float, w: float = 0.001) -> dict:
     return {"polygon": [(lon, lat), (lon + w, lat), (lon + w, lat + w), (lon, lat + w)]}
 
 
-def plan(pid: str, lon: float, lat: float, *, alt=(0.0, 100.0), t=(0.0, 600.0), priority: int = 0,
-         state: str = "Accepted", w: float = 0.001) -> FlightPlanRecord:  # fmt: skip
+def plan(
+    pid: str,
+    lon: float,
+    lat: float,
+    *,
+    alt=(0.0, 100.0),
+    t=(0.0, 600.0),
+    priority: int = 0,
+    state: str = "Accepted",
+    w: float = 0.001,
+) -> FlightPlanRecord:
     vol = Volume4(square(lon, lat, w), alt, (NOW + t[0], NOW + t[1]))
     return FlightPlanRecord(pid, (vol,), priority=priority, state=state)
 

@@ -31,8 +31,11 @@ def page_file(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object, l
     # the embedded map, clipped small, with one building renamed to markup that must stay text
     doc = json.loads(default_map_path().read_text(encoding="utf-8"))
     city0 = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=250.0)
-    tallest = str(city0.buildings.ids[int(np.nanargmax(np.where(np.isfinite(city0.buildings.heights),
-                                                                city0.buildings.heights, -1)))])  # fmt: skip
+    tallest = str(
+        city0.buildings.ids[
+            int(np.nanargmax(np.where(np.isfinite(city0.buildings.heights), city0.buildings.heights, -1)))
+        ]
+    )
     for f in doc["features"]:
         if f["properties"].get("osm_id") == tallest:
             f["properties"]["name"] = EVIL
@@ -155,12 +158,19 @@ def test_view_of_the_embedded_map_as_serve_shows_it(browser: object, tmp_path: P
     from skyroute import DEFAULT_MAP_RADIUS_M
 
     out = tmp_path / "map.html"
-    run = subprocess.run([sys.executable, "-m", "skyroute", "view", "-o", str(out), "--quiet"],
-                         capture_output=True, text=True, timeout=600)  # fmt: skip
+    run = subprocess.run(
+        [sys.executable, "-m", "skyroute", "view", "-o", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stderr
     city = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M)
-    opts = {"viewport": {"width": 1280, "height": 800}} if device == "desktop" else \
-           {"viewport": {"width": 390, "height": 844}, "has_touch": True, "is_mobile": True}  # fmt: skip
+    opts = (
+        {"viewport": {"width": 1280, "height": 800}}
+        if device == "desktop"
+        else {"viewport": {"width": 390, "height": 844}, "has_touch": True, "is_mobile": True}
+    )
     ctx = browser.new_context(**opts)
     page = ctx.new_page()
     errors, requests = _watch(page)

@@ -133,8 +133,7 @@ def test_levels_plan_a_3d_route_drawn_in_the_profile(
     p.press("#altitude-choice")
     p.page.select_option("#altitude-choice", "levels")
     levels_js = "Array.isArray(window.skyroute.state.plan.route.properties.flight_levels_m)"
-    p.page.wait_for_function(f"{OK} && {levels_js}",
-                             timeout=180_000)  # fmt: skip
+    p.page.wait_for_function(f"{OK} && {levels_js}", timeout=180_000)
     route = p.route()
     props = route["properties"]
     assert props["flight_levels_m"] == [30.0, 60.0, 90.0] == p.eval("window.skyroute.state.levels")
@@ -154,8 +153,7 @@ def test_levels_plan_a_3d_route_drawn_in_the_profile(
     # a level ticked off: replanned over the rest; a via with levels is refused in words
     p.press("#level-90")
     two = "window.skyroute.state.plan.route.properties.flight_levels_m.length === 2"
-    p.page.wait_for_function(f"{OK} && {two}",
-                             timeout=180_000)  # fmt: skip
+    p.page.wait_for_function(f"{OK} && {two}", timeout=180_000)
     via = free_point(served, (0.0, -120.0))
     p.show([a, b, via])
     p.press("#modes button[data-mode='via']")
@@ -190,8 +188,9 @@ def test_intents_from_a_file_deconflict_the_route(
     p.page.set_input_files("#intent-file", str(path))  # loaded, drawn and planned around at once
     p.page.wait_for_function("document.body.dataset.intents === '2'", timeout=10_000)
     assert p.page.locator(f"#intent-list li[data-intent='crane-{device}']").count() == 1
-    p.page.wait_for_function(f"{OK} && Boolean(window.skyroute.state.plan.route.properties.deconfliction)",
-                             timeout=120_000)  # fmt: skip
+    p.page.wait_for_function(
+        f"{OK} && Boolean(window.skyroute.state.plan.route.properties.deconfliction)", timeout=120_000
+    )
     p.close_panel()
     route = p.route()
     dec = route["properties"]["deconfliction"]
@@ -234,8 +233,11 @@ def test_stored_intents_appear_and_are_avoided(
     s, g = free_point(served, (0.0, -230.0)), free_point(served, (0.0, 230.0))
     body = {"from": s, "to": g, "ground_wgs84_m": 20.0, "submit": True, "flight_plan_id": f"north-{device}",
             "speed_m_s": 2.0}  # fmt: skip
-    req = urllib.request.Request(live.url + "/v1/maps/helsinki/flights", data=json.dumps(body).encode(),
-                                 headers={"Content-Type": "application/json"})  # fmt: skip
+    req = urllib.request.Request(
+        live.url + "/v1/maps/helsinki/flights",
+        data=json.dumps(body).encode(),
+        headers={"Content-Type": "application/json"},
+    )
     with urllib.request.urlopen(req, timeout=180) as r:
         stored = json.loads(r.read())
     assert stored["properties"]["submitted"] is True

@@ -55,7 +55,9 @@ def browser() -> Iterator[Any]:
 
 
 # -- 1: the download is the route on screen ---------------------------------------------------------
-def test_download_is_the_route_on_screen(live: LiveServer, served: ServedMap, browser: Any, device: str) -> None:
+def test_download_is_the_route_on_screen(
+    live: LiveServer, served: ServedMap, browser: Any, device: str
+) -> None:
     p = Page(browser, live.url, device)
     a, b = free_point(served, (-150.0, -120.0)), free_point(served, (200.0, 140.0))
     first = p.plan_ab(a, b)
@@ -63,8 +65,9 @@ def test_download_is_the_route_on_screen(live: LiveServer, served: ServedMap, br
     p.press("#risk-weight")
     p.page.fill("#risk-weight", "0")
     p.page.press("#risk-weight", "Enter")
-    p.page.wait_for_function(f"{OK} && window.skyroute.state.plan.route.properties.risk_weight === 0",
-                             timeout=60_000)  # fmt: skip
+    p.page.wait_for_function(
+        f"{OK} && window.skyroute.state.plan.route.properties.risk_weight === 0", timeout=60_000
+    )
     shown = p.route()
     assert shown["properties"]["length_m"] <= first["properties"]["length_m"] + 1e-6
     n_requests = len([u for u in p.requests if u.endswith("/routes")])
@@ -92,7 +95,7 @@ def test_point_in_a_building_is_moved_and_said(
 ) -> None:
     p = Page(browser, live.url, device)
     a = free_point(served, (-150.0, -120.0))
-    inside, inner = inside_near_edge(served, 3.0)
+    inside, _inner = inside_near_edge(served, 3.0)
     route = p.plan_ab(a, inside)
     pts = route["properties"]["points"]
     assert pts[-1]["label"] == "B" and pts[-1]["moved_m"] >= 2.0
@@ -154,7 +157,9 @@ def test_walled_courtyard_is_said_in_words(browser: Any, device: str, tmp_path: 
 
 
 # -- 3: a phone talks back --------------------------------------------------------------------------------
-def test_status_and_tooltips_on_screen(live: LiveServer, served: ServedMap, browser: Any, device: str) -> None:
+def test_status_and_tooltips_on_screen(
+    live: LiveServer, served: ServedMap, browser: Any, device: str
+) -> None:
     p = Page(browser, live.url, device)
     hint = p.page.locator("#hint").text_content() or ""
     if p.phone:
@@ -168,8 +173,10 @@ def test_status_and_tooltips_on_screen(live: LiveServer, served: ServedMap, brow
     assert " m · risk " in p.page.inner_text("#summary")
     # a building's tooltip: shown (tap or hover), inside the screen, and gone on the next tap / move away
     centre = [float(v) for v in served.geo.to_lonlat(np.array([0.0, 0.0]))]
-    big = min((u for u in served.field.units if not u.properties.get("fence")),
-              key=lambda u: u.geometry.distance(shapely.Point(0, 0)) - u.geometry.area ** 0.5)  # fmt: skip
+    big = min(
+        (u for u in served.field.units if not u.properties.get("fence")),
+        key=lambda u: u.geometry.distance(shapely.Point(0, 0)) - u.geometry.area**0.5,
+    )
     rp = big.geometry.representative_point()
     ll = [float(v) for v in served.geo.to_lonlat(np.array([rp.x, rp.y]))]
     p.eval("ll => window.skyroute.map.jumpTo({center: ll, zoom: 18})", ll)
@@ -178,8 +185,10 @@ def test_status_and_tooltips_on_screen(live: LiveServer, served: ServedMap, brow
     x = vw - 12  # next to the right edge: the tooltip must turn to stay on screen
     y = 300.0
     target = p.eval("a => window.skyroute.map.unproject(a).toArray()", [x, y])
-    p.eval("a => window.skyroute.map.jumpTo({center: [2 * a[1][0] - a[0][0], 2 * a[1][1] - a[0][1]]})",
-           [target, ll])  # fmt: skip
+    p.eval(
+        "a => window.skyroute.map.jumpTo({center: [2 * a[1][0] - a[0][0], 2 * a[1][1] - a[0][1]]})",
+        [target, ll],
+    )
     p.page.wait_for_timeout(300)
     if p.phone:
         p.page.touchscreen.tap(x, y)
@@ -230,21 +239,38 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     # a zone added by another client appears without a reload
     other = {"type": "Feature", "properties": {"id": f"other-{device}", "radius_m": 10},
              "geometry": {"type": "Point", "coordinates": free_point(served, (0.0, -200.0))}}  # fmt: skip
-    req = urllib.request.Request(live.url + "/v1/maps/helsinki/zones", data=json.dumps(other).encode(),
-                                 headers={"Content-Type": "application/json"})  # fmt: skip
+    req = urllib.request.Request(
+        live.url + "/v1/maps/helsinki/zones",
+        data=json.dumps(other).encode(),
+        headers={"Content-Type": "application/json"},
+    )
     urllib.request.urlopen(req, timeout=60).close()
-    p.page.wait_for_function(f"document.querySelector(\"#zone-list li[data-zone='other-{device}']\") !== null",
-                             timeout=20_000)  # fmt: skip
+    p.page.wait_for_function(
+        f"document.querySelector(\"#zone-list li[data-zone='other-{device}']\") !== null", timeout=20_000
+    )
     # upload a GeoJSON zone file
     upload = tmp_path / "zone.geojson"
-    upload.write_text(json.dumps({"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"id": f"upload-{device}", "name": "upload", "radius_m": 8},
-         "geometry": {"type": "Point", "coordinates": free_point(served, (0.0, 200.0))}}]}), encoding="utf-8")  # fmt: skip
+    upload.write_text(
+        json.dumps(
+            {
+                "type": "FeatureCollection",
+                "features": [
+                    {
+                        "type": "Feature",
+                        "properties": {"id": f"upload-{device}", "name": "upload", "radius_m": 8},
+                        "geometry": {"type": "Point", "coordinates": free_point(served, (0.0, 200.0))},
+                    }
+                ],
+            }
+        ),
+        encoding="utf-8",
+    )
     if p.phone and p.page.locator("#panel-body").is_hidden():
         p.page.click("#panel-toggle")
     p.page.set_input_files("#zone-file", str(upload))
-    p.page.wait_for_function(f"document.querySelector(\"#zone-list li[data-zone='upload-{device}']\") !== null",
-                             timeout=20_000)  # fmt: skip
+    p.page.wait_for_function(
+        f"document.querySelector(\"#zone-list li[data-zone='upload-{device}']\") !== null", timeout=20_000
+    )
     # delete the drawn zone: the route goes back through the middle
     p.press(f"#zone-list li[data-zone='{mine[0]['properties']['id']}'] button.delete-zone")
     p.page.wait_for_function(
@@ -253,12 +279,13 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     ids = {f["properties"]["id"] for f in zones_of(live)["features"]}
     assert mine[0]["properties"]["id"] not in ids
     for ident in (f"other-{device}", f"upload-{device}"):  # leave the map as found
-        urllib.request.urlopen(urllib.request.Request(
-            f"{live.url}/v1/maps/helsinki/zones/{ident}", method="DELETE"), timeout=60).close()  # fmt: skip
+        urllib.request.urlopen(
+            urllib.request.Request(f"{live.url}/v1/maps/helsinki/zones/{ident}", method="DELETE"), timeout=60
+        ).close()
     p.done()
 
 
-# -- 5: the basemap ----------------------------------------------------------------------------------------------
+# -- 5: the basemap ------------------------------------------------------------------------------------------
 def test_basemap_under_the_buildings(live: LiveServer, browser: Any, device: str) -> None:
     p = Page(browser, live.url, device)
     ids = p.eval("window.skyroute.map.getStyle().layers.map(l => l.id)")
@@ -276,8 +303,10 @@ def test_basemap_under_the_buildings(live: LiveServer, browser: Any, device: str
     p.done()
 
 
-# -- 7: editing a plan ----------------------------------------------------------------------------------------------
-def test_edit_plan_replace_swap_and_vias(live: LiveServer, served: ServedMap, browser: Any, device: str) -> None:
+# -- 7: editing a plan ---------------------------------------------------------------------------------------
+def test_edit_plan_replace_swap_and_vias(
+    live: LiveServer, served: ServedMap, browser: Any, device: str
+) -> None:
     p = Page(browser, live.url, device)
     a, b = free_point(served, (-150.0, -100.0)), free_point(served, (150.0, 100.0))
     p.plan_ab(a, b)
@@ -293,23 +322,30 @@ def test_edit_plan_replace_swap_and_vias(live: LiveServer, served: ServedMap, br
     assert np.allclose(r[0][:2], a2, atol=2e-5) and np.allclose(r[-1][:2], b, atol=1e-7)
     # swap
     p.press("#swap")
-    p.page.wait_for_function(f"{OK} && Math.abs(window.skyroute.state.plan.route.geometry.coordinates[0][0]"
-                             f" - {b[0]}) < 1e-7", timeout=60_000)  # fmt: skip
+    p.page.wait_for_function(
+        f"{OK} && Math.abs(window.skyroute.state.plan.route.geometry.coordinates[0][0] - {b[0]}) < 1e-7",
+        timeout=60_000,
+    )
     # add a via, then drag it: the route passes through it
     via = free_point(served, (0.0, -200.0))
     p.show([a2, b, via])
     p.press("#modes button[data-mode='via']")
     p.close_panel()
     p.tap(via)
-    p.page.wait_for_function(f"{OK} && window.skyroute.state.plan.route.properties.points.length === 3",
-                             timeout=60_000)  # fmt: skip
+    p.page.wait_for_function(
+        f"{OK} && window.skyroute.state.plan.route.properties.points.length === 3", timeout=60_000
+    )
     assert p.page.locator(".marker-via").count() == 1
     via2 = free_point(served, (60.0, -220.0))
     x0, y0 = p.pixel(p.eval("window.skyroute.state.plan.vias[0]"))
     x1, y1 = p.pixel(via2)
     if p.phone:
         cdp = p.ctx.new_cdp_session(p.page)
-        for kind, (x, y) in [("touchStart", (x0, y0))] + [("touchMove", (x0 + (x1 - x0) * t / 8, y0 + (y1 - y0) * t / 8)) for t in range(1, 9)] + [("touchEnd", (x1, y1))]:  # noqa: E501
+        for kind, (x, y) in (
+            [("touchStart", (x0, y0))]
+            + [("touchMove", (x0 + (x1 - x0) * t / 8, y0 + (y1 - y0) * t / 8)) for t in range(1, 9)]
+            + [("touchEnd", (x1, y1))]
+        ):
             pts = [] if kind == "touchEnd" else [{"x": x, "y": y, "id": 0}]
             cdp.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": pts})
             p.page.wait_for_timeout(20)
@@ -319,7 +355,8 @@ def test_edit_plan_replace_swap_and_vias(live: LiveServer, served: ServedMap, br
         p.page.mouse.move(x1, y1, steps=8)
         p.page.mouse.up()
     p.page.wait_for_function(
-        f"{OK} && Math.abs(window.skyroute.state.plan.route.properties.points[1].requested[0] - {via[0]}) > 1e-6",
+        f"{OK} && Math.abs(window.skyroute.state.plan.route.properties.points[1].requested[0]"
+        f" - {via[0]}) > 1e-6",
         timeout=60_000,
     )
     route = p.route()
@@ -331,7 +368,7 @@ def test_edit_plan_replace_swap_and_vias(live: LiveServer, served: ServedMap, br
     p.done()
 
 
-# -- 8: risky looks risky; bad options are named ---------------------------------------------------------------------
+# -- 8: risky looks risky; bad options are named -------------------------------------------------------------
 def test_risk_colours_warning_and_checked_options(
     live: LiveServer, served: ServedMap, browser: Any, device: str
 ) -> None:
@@ -343,7 +380,10 @@ def test_risk_colours_warning_and_checked_options(
     route = p.plan_ab(a, b)  # B snapped out of a building: the route ends next to it
     props = route["properties"]
     segs = p.eval("window.skyroute.map.querySourceFeatures('route-risk').length")
-    assert segs >= 1 and len(props["risk_profile"]["segment_peak_risk"]) == len(route["geometry"]["coordinates"]) - 1
+    assert (
+        segs >= 1
+        and len(props["risk_profile"]["segment_peak_risk"]) == len(route["geometry"]["coordinates"]) - 1
+    )
     warn = props["peak_risk"] >= 0.6 or props["min_clearance_m"] < 5.0
     assert warn  # next to a building
     assert p.eval("document.body.dataset.routeWarning") == "1"

@@ -44,8 +44,10 @@ def _free_point(rng, boxes, margin):  # type: ignore[no-untyped-def]
     """A point of the map at least ``margin`` [m] outside every box (so the query plans, mostly)."""
     for _ in range(200):
         p = rng.uniform(2.0, 198.0, 2)
-        if all(not (x0 - margin <= p[0] <= x1 + margin and y0 - margin <= p[1] <= y1 + margin)
-               for x0, y0, x1, y1 in boxes):  # fmt: skip
+        if all(
+            not (x0 - margin <= p[0] <= x1 + margin and y0 - margin <= p[1] <= y1 + margin)
+            for x0, y0, x1, y1 in boxes
+        ):
             return p
     return rng.uniform(2.0, 198.0, 2)  # a crowded city: the planner refuses the point, skipped below
 
@@ -117,5 +119,13 @@ def test_no_route_enters_a_zone_band(scene, seed):  # type: ignore[no-untyped-de
         zone_boxes = [b for b, _, _, _ in zones]
         # zones as extruded boxes between their limits (the projection round trip moves them by
         # far less than the 1e-6 m slack of the independent check)
-        assert violates_3d(route.waypoints, zone_boxes, [hi for _, _, hi, _ in zones], 1.0,
-                           bottoms=[lo for _, lo, _, _ in zones]) is None  # fmt: skip
+        assert (
+            violates_3d(
+                route.waypoints,
+                zone_boxes,
+                [hi for _, _, hi, _ in zones],
+                1.0,
+                bottoms=[lo for _, lo, _, _ in zones],
+            )
+            is None
+        )

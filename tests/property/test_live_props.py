@@ -173,10 +173,19 @@ def test_time_switches_patch_to_the_same_state(bound):
     for i in range(6):
         z = _zone(rng, city, i)
         start = f"2026-12-20T{8 + i:02d}:00Z"
-        zones.append(Zone(z.identifier, z.restriction, z.volumes, (
-            skyroute.airspace.TimePeriod(start=skyroute.airspace.parse_time(start),
-                                         end=skyroute.airspace.parse_time("2026-12-20T18:00Z")),
-        )))  # fmt: skip
+        zones.append(
+            Zone(
+                z.identifier,
+                z.restriction,
+                z.volumes,
+                (
+                    skyroute.airspace.TimePeriod(
+                        start=skyroute.airspace.parse_time(start),
+                        end=skyroute.airspace.parse_time("2026-12-20T18:00Z"),
+                    ),
+                ),
+            )
+        )
     live = LiveAirspace(city, zones=zones, min_cell_m=4.0, bound=bound, at="2026-12-20T07:00Z")
     assert live.active == ()
     for hour, expected in [(9, 2), (12, 5), (20, 0), (13, 6)]:

@@ -123,8 +123,13 @@ def test_bad_options(town):
     stored = LeafGraph.from_decomposition(dec, adj, weights=p.weights)
     objective = EdgeCost(p.scale, form="objective", h_scale=1.0)
     with pytest.raises(InvalidInputError, match="symmetric cost"):
-        astar(LeafGraph.from_decomposition(dec, adj), s, g, cost=EdgeCost(p.scale, form="paper", h_scale=1.0),
-              bidirectional=True)  # fmt: skip
+        astar(
+            LeafGraph.from_decomposition(dec, adj),
+            s,
+            g,
+            cost=EdgeCost(p.scale, form="paper", h_scale=1.0),
+            bidirectional=True,
+        )
     with pytest.raises(InvalidInputError, match="optimal search"):
         astar(stored, s, g, cost=objective, suboptimality=0.5, bidirectional=True)
     # the reverse labels are the workspace's own second half, never the forward ones

@@ -58,8 +58,19 @@ def _assert_same(a: Decomposition, b: Decomposition) -> None:
         x, y = getattr(a, name), getattr(b, name)
         assert np.array_equal(x, y), name
         assert x.dtype == y.dtype, name
-    for name in ("origin", "root_size", "depth", "extent", "zone_bounds", "bound", "kind", "min_cell_m",
-                 "max_cell_m", "build_s", "metadata"):  # fmt: skip
+    for name in (
+        "origin",
+        "root_size",
+        "depth",
+        "extent",
+        "zone_bounds",
+        "bound",
+        "kind",
+        "min_cell_m",
+        "max_cell_m",
+        "build_s",
+        "metadata",
+    ):
         assert getattr(a, name) == getattr(b, name), name
 
 
@@ -89,10 +100,20 @@ def test_save_load_is_the_identity(room, tmp_path, make, mmap):
 def test_save_load_keeps_metadata_and_attachments(room, tmp_path):
     dec = decompose(room, min_cell_m=2.0)
     dec = Decomposition(
-        origin=dec.origin, root_size=dec.root_size, depth=dec.depth, ix=dec.ix, iy=dec.iy,
-        level=dec.level, zones=dec.zones, extent=dec.extent, zone_bounds=dec.zone_bounds,
-        bound=dec.bound, kind=dec.kind, metadata={"city": "room", "n": 3}, min_cell_m=2.0,
-    )  # fmt: skip
+        origin=dec.origin,
+        root_size=dec.root_size,
+        depth=dec.depth,
+        ix=dec.ix,
+        iy=dec.iy,
+        level=dec.level,
+        zones=dec.zones,
+        extent=dec.extent,
+        zone_bounds=dec.zone_bounds,
+        bound=dec.bound,
+        kind=dec.kind,
+        metadata={"city": "room", "n": 3},
+        min_cell_m=2.0,
+    )
     save_decomposition(tmp_path / "d.skyroute", dec, attachments={"map.rgeojson": '{"type": "x", "é": 1}'})
     back, att = load_decomposition(tmp_path / "d.skyroute")
     _assert_same(dec, back)
@@ -124,9 +145,16 @@ def test_another_process_opens_the_same_build(saved):
 
 def _city(field: RiskField, **kw):
     return SimpleNamespace(
-        field=field, extent=field.extent, projection=None, altitude_m=50.0, band_m=None,
-        radius_m=300.0, source="synthetic", summary={"buildings": len(field)}, **kw,
-    )  # fmt: skip
+        field=field,
+        extent=field.extent,
+        projection=None,
+        altitude_m=50.0,
+        band_m=None,
+        radius_m=300.0,
+        source="synthetic",
+        summary={"buildings": len(field)},
+        **kw,
+    )
 
 
 def test_saved_build_round_trip_parses_the_field_lazily(tmp_path):
@@ -406,18 +434,75 @@ def _zip64_bomb(path, name: str, size: int, members: dict[str, bytes]) -> None:
     off = len(raw)
     fname = name.encode()
     extra = struct.pack("<HHQQ", 1, 16, size, data_len)
-    raw += struct.pack("<4sHHHHHIII HH".replace(" ", ""), b"PK\x03\x04", 45, 0, 8, 0, 0x21, 0,
-                       0xFFFFFFFF, 0xFFFFFFFF, len(fname), len(extra)) + fname + extra  # fmt: skip
+    raw += (
+        struct.pack(
+            "<4sHHHHHIII HH".replace(" ", ""),
+            b"PK\x03\x04",
+            45,
+            0,
+            8,
+            0,
+            0x21,
+            0,
+            0xFFFFFFFF,
+            0xFFFFFFFF,
+            len(fname),
+            len(extra),
+        )
+        + fname
+        + extra
+    )
     raw += block * n_blocks + tail
     cd = bytearray()
     for zi, hoff in entries:
-        cd += struct.pack(
-            "<4sHHHHHHIIIHHHHHII", b"PK\x01\x02", 20, 20, 0, zi.compress_type, 0, 0x21, zi.CRC,
-            zi.compress_size, zi.file_size, len(zi.filename), 0, 0, 0, 0, 0, hoff,
-        ) + zi.filename.encode()  # fmt: skip
+        cd += (
+            struct.pack(
+                "<4sHHHHHHIIIHHHHHII",
+                b"PK\x01\x02",
+                20,
+                20,
+                0,
+                zi.compress_type,
+                0,
+                0x21,
+                zi.CRC,
+                zi.compress_size,
+                zi.file_size,
+                len(zi.filename),
+                0,
+                0,
+                0,
+                0,
+                0,
+                hoff,
+            )
+            + zi.filename.encode()
+        )
     cd_extra = struct.pack("<HHQQQ", 1, 24, size, data_len, off)
-    cd += struct.pack("<4sHHHHHHIIIHHHHHII", b"PK\x01\x02", 45, 45, 0, 8, 0, 0x21, 0, 0xFFFFFFFF, 0xFFFFFFFF,
-                      len(fname), len(cd_extra), 0, 0, 0, 0, 0xFFFFFFFF) + fname + cd_extra  # fmt: skip
+    cd += (
+        struct.pack(
+            "<4sHHHHHHIIIHHHHHII",
+            b"PK\x01\x02",
+            45,
+            45,
+            0,
+            8,
+            0,
+            0x21,
+            0,
+            0xFFFFFFFF,
+            0xFFFFFFFF,
+            len(fname),
+            len(cd_extra),
+            0,
+            0,
+            0,
+            0,
+            0xFFFFFFFF,
+        )
+        + fname
+        + cd_extra
+    )
     cd_off = len(raw)
     raw += cd
     n = len(entries) + 1
@@ -678,8 +763,9 @@ def test_a_planner_on_the_loaded_landmarks_finds_the_same_costs(lm_scene, lm_bui
     plain = Planner(b.decomposition)
     pts = free_points(dec, np.random.default_rng(3), 16)
     for s, g in zip(pts[::2], pts[1::2], strict=True):
-        assert with_lm.plan(s, g, smooth=False).cost == pytest.approx(plain.plan(s, g, smooth=False).cost,
-                                                                       rel=1e-12)  # fmt: skip
+        assert with_lm.plan(s, g, smooth=False).cost == pytest.approx(
+            plain.plan(s, g, smooth=False).cost, rel=1e-12
+        )
 
 
 def test_landmarks_for_a_planner_that_cannot_use_them(lm_build, caplog):

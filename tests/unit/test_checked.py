@@ -36,8 +36,13 @@ def town(tmp_path_factory: pytest.TempPathFactory) -> skyroute.CityMap:
     for k, geom in enumerate([BLOCK, COURTYARD]):
         rings = [geom.exterior, *geom.interiors]
         coords = [[_ll(x, y) for x, y in ring.coords] for ring in rings]
-        feats.append({"type": "Feature", "properties": {"height": 60.0, "name": f"b{k}"},
-                      "geometry": {"type": "Polygon", "coordinates": coords}})  # fmt: skip
+        feats.append(
+            {
+                "type": "Feature",
+                "properties": {"height": 60.0, "name": f"b{k}"},
+                "geometry": {"type": "Polygon", "coordinates": coords},
+            }
+        )
     path = Path(tmp_path_factory.mktemp("checked")) / "town.geojson"
     path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}))
     return skyroute.load_city(path, altitude_m=30.0, center=CENTER, radius_m=180.0)
@@ -70,12 +75,23 @@ def test_a_route_through_a_via_is_planned_rounded_verified_and_measured(town, pl
 
 def test_properties_are_head_metrics_tail_in_order(town, planner) -> None:
     c = checked_route(
-        planner, [(-100.0, 0.0), (100.0, -20.0)], against=town, head={"name": "r", "map": "town"},
+        planner,
+        [(-100.0, 0.0), (100.0, -20.0)],
+        against=town,
+        head={"name": "r", "map": "town"},
         tail=lambda ck: {"waypoints": len(ck.waypoints_m), "verified_clearance_m": ck.report.min_clearance_m},
-    )  # fmt: skip
+    )
     p = c.properties
-    assert list(p) == ["name", "map", "length_m", "peak_risk", "cumulative_risk", "min_clearance_m",
-                       "waypoints", "verified_clearance_m"]  # fmt: skip
+    assert list(p) == [
+        "name",
+        "map",
+        "length_m",
+        "peak_risk",
+        "cumulative_risk",
+        "min_clearance_m",
+        "waypoints",
+        "verified_clearance_m",
+    ]
     assert p["name"] == "r" and p["map"] == "town"
     assert p["length_m"] == round(c.metrics.length_m, 3)
     assert p["peak_risk"] == round(c.metrics.peak_risk, 6)
@@ -200,8 +216,15 @@ def test_the_service_names_the_point_and_the_leg_from_the_fields(town, planner) 
     a, b, c = _ll(-100.0, 0.0), _ll(0.0, -100.0), _ll(100.0, -20.0)
     ok = served.plan([a, b, c])
     assert ok.properties["map"] == "town" and ok.properties["verified"] is True
-    assert list(ok.properties)[:7] == ["name", "map", "altitude_m", "length_m", "peak_risk",
-                                       "cumulative_risk", "min_clearance_m"]  # fmt: skip
+    assert list(ok.properties)[:7] == [
+        "name",
+        "map",
+        "altitude_m",
+        "length_m",
+        "peak_risk",
+        "cumulative_risk",
+        "min_clearance_m",
+    ]
     with pytest.raises(PointError) as info:  # a via in the block, which a 0.5 m snap cannot free
         served.plan([a, _ll(0.0, 0.0), c], snap_m=0.5)
     exc = info.value

@@ -510,9 +510,11 @@ def test_rgeojson_is_dispatched_without_projection(rgeojson_path):
 @pytest.fixture(scope="module")
 def default_city() -> CityMap:
     return load_city(
-        default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=DEFAULT_MAP_RADIUS_M,
+        default_map_path(),
+        altitude_m=DEFAULT_MAP_ALTITUDE_M,
+        radius_m=DEFAULT_MAP_RADIUS_M,
         unknown_height="assume:12",
-    )  # fmt: skip
+    )
 
 
 def test_embedded_map_file():
@@ -526,8 +528,18 @@ def test_embedded_map_file():
     lon, lat = doc["center_lonlat"]
     assert 24.93 < lon < 24.96 and 60.16 < lat < 60.18
     props = doc["features"][0]["properties"]
-    for key in ("osm_id", "name", "height", "height_tag", "building:levels", "min_height",
-                "building:min_level", "roof:height", "roof:levels", "building"):  # fmt: skip
+    for key in (
+        "osm_id",
+        "name",
+        "height",
+        "height_tag",
+        "building:levels",
+        "min_height",
+        "building:min_level",
+        "roof:height",
+        "roof:levels",
+        "building",
+    ):
         assert key in props
     assert (path.parent / "NOTICE.md").is_file()
     assert "ODbL" in (path.parent / "NOTICE.md").read_text(encoding="utf-8")
@@ -540,8 +552,12 @@ def test_embedded_map_has_real_obstacles(default_city):
     assert s["heights"]["tagged"] + s["heights"]["levels"] > s["blocking"]
     courtyards = sum(len(getattr(fp, "interiors", [])) > 0 for fp in default_city.buildings.footprints)
     assert courtyards > 10  # Helsinki blocks keep their courtyards
-    assert default_city.extent == (-DEFAULT_MAP_RADIUS_M, -DEFAULT_MAP_RADIUS_M,
-                                   DEFAULT_MAP_RADIUS_M, DEFAULT_MAP_RADIUS_M)  # fmt: skip
+    assert default_city.extent == (
+        -DEFAULT_MAP_RADIUS_M,
+        -DEFAULT_MAP_RADIUS_M,
+        DEFAULT_MAP_RADIUS_M,
+        DEFAULT_MAP_RADIUS_M,
+    )
     whole = load_city(default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M)
     assert whole.summary()["buildings"] == 572
 

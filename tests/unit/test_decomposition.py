@@ -349,8 +349,9 @@ def test_paper_bound_blocks_a_cell_whose_corner_touches_a_line_end():
     """Found by Hypothesis: the line ends exactly at the corner two cells share, at exactly
     n / sqrt 2 from their centres; in the field's origin-relative coordinates that distance
     came out a few ulps larger, and the paper bound freed both cells."""
-    field = RiskField([Unit(shapely.LineString([(8, 8.923905959589288), (8, 41)]), np.eye(2) * 2.0)],
-                      tolerance=1e-12)  # fmt: skip
+    field = RiskField(
+        [Unit(shapely.LineString([(8, 8.923905959589288), (8, 41)]), np.eye(2) * 2.0)], tolerance=1e-12
+    )
     dec = decompose(field, extent=(0.0, 0.0, 64.0, 64.0), min_cell_m=1.0, bound="paper")
     meets = leaves_meeting_geometry(dec, field)
     corner = np.flatnonzero(meets & np.all(np.isin(leaf_boxes(dec)[:, [1, 3]], [41.0, 42.0]), axis=1))

@@ -97,12 +97,24 @@ def test_the_old_import_paths_still_work_and_warn(scene, tmp_path):
     import skyroute.decomposition as decomposition
     from skyroute.decomposition import build_file
 
-    for old, new in ((decomposition, "SavedBuild"), (build_file, "SavedBuild"), (build_file, "load_build"),
-                     (build_file, "save_build"), (build_file, "load_decomposition")):  # fmt: skip
+    for old, new in (
+        (decomposition, "SavedBuild"),
+        (build_file, "SavedBuild"),
+        (build_file, "load_build"),
+        (build_file, "save_build"),
+        (build_file, "load_decomposition"),
+    ):
         with pytest.warns(DeprecationWarning, match=f"import {new} from skyroute|{new} is deprecated"):
             value = getattr(old, new)
-        assert value is {"SavedBuild": SavedBuild, "load_build": load_build, "save_build": save_build,
-                         "load_decomposition": load_decomposition}[new]  # fmt: skip
+        assert (
+            value
+            is {
+                "SavedBuild": SavedBuild,
+                "load_build": load_build,
+                "save_build": save_build,
+                "load_decomposition": load_decomposition,
+            }[new]
+        )
     with pytest.raises(AttributeError):
         decomposition.no_such_name  # noqa: B018
     with pytest.warns(DeprecationWarning, match="save_decomposition"):

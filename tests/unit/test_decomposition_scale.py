@@ -147,8 +147,11 @@ def test_derived_arrays_match_their_numpy_definitions():
 def test_leaf_arrays_are_compact():
     dec = decompose(MAPS["town exact"][0], min_cell_m=2.0)
     assert (dec.ix.dtype, dec.iy.dtype, dec.level.dtype, dec.zones.dtype) == (
-        np.int32, np.int32, np.int8, np.int8
-    )  # fmt: skip
+        np.int32,
+        np.int32,
+        np.int8,
+        np.int8,
+    )
     adj = adjacency(dec)
     assert adj.indices.dtype == np.int32 and adj.indptr.dtype == np.int64
 

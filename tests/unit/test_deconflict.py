@@ -27,7 +27,9 @@ ALT = 20.0
 
 @pytest.fixture(scope="module")
 def city():
-    return skyroute.load_city(skyroute.default_map_path(), altitude_m=ALT, radius_m=300.0, unknown_height="default")
+    return skyroute.load_city(
+        skyroute.default_map_path(), altitude_m=ALT, radius_m=300.0, unknown_height="default"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -59,11 +61,19 @@ def box_intent(city, ident, xy, r, t0, t1, *, lo=0.0, hi=100.0, priority=0):
         "time_end": t(t1),
     }
     return {
-        "reference": {"id": ident, "manager": "other", "uss_availability": "Normal", "version": 1,
-                      "state": "Accepted", "time_start": t(t0), "time_end": t(t1),
-                      "uss_base_url": "https://other.example", "subscription_id": "s"},
+        "reference": {
+            "id": ident,
+            "manager": "other",
+            "uss_availability": "Normal",
+            "version": 1,
+            "state": "Accepted",
+            "time_start": t(t0),
+            "time_end": t(t1),
+            "uss_base_url": "https://other.example",
+            "subscription_id": "s",
+        },
         "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": priority},
-    }  # fmt: skip
+    }
 
 
 def midpoint(route):
@@ -92,9 +102,11 @@ def independent_conflicts(result, objs, city, *, priority, ground=0.0):
             for k in range(len(own)):
                 if (
                     own.shapes[k].intersects(poly)
-                    and own.altitude_m[k, 0] <= hi and own.altitude_m[k, 1] >= lo
-                    and own.time_s[k, 0] <= b and own.time_s[k, 1] >= a
-                ):  # fmt: skip
+                    and own.altitude_m[k, 0] <= hi
+                    and own.altitude_m[k, 1] >= lo
+                    and own.time_s[k, 0] <= b
+                    and own.time_s[k, 1] >= a
+                ):
                     hits.append((obj["reference"]["id"], k))
     return hits
 
@@ -170,14 +182,25 @@ def test_random_deconfliction_never_intersects(city, live, ends, seed):
     for i in range(int(rng.integers(1, 6))):
         p = base.waypoints[rng.integers(0, len(base.waypoints))] + rng.uniform(-60, 60, 2)
         a = float(rng.uniform(-60, 120))
-        objs.append(box_intent(city, f"r{i}", p, float(rng.uniform(8, 30)), a, a + float(rng.uniform(20, 200)),
-                               lo=float(rng.uniform(0, 30)), hi=float(rng.uniform(35, 90)),
-                               priority=int(rng.integers(0, 2))))  # fmt: skip
+        objs.append(
+            box_intent(
+                city,
+                f"r{i}",
+                p,
+                float(rng.uniform(8, 30)),
+                a,
+                a + float(rng.uniform(20, 200)),
+                lo=float(rng.uniform(0, 30)),
+                hi=float(rng.uniform(35, 90)),
+                priority=int(rng.integers(0, 2)),
+            )
+        )
     index = IntentIndex(read_intents(objs), city.projection, ground_wgs84_m=0.0)
     try:
         d_buffers = Buffers(lateral_m=5, vertical_m=5, time_s=10)
-        d = deconflict(live, start, goal, index, Schedule(T0), altitude_m=ALT, depart_within_s=600,
-                       buffers=d_buffers)  # fmt: skip
+        d = deconflict(
+            live, start, goal, index, Schedule(T0), altitude_m=ALT, depart_within_s=600, buffers=d_buffers
+        )
     except ConflictError as exc:
         assert exc.conflicts
         return

@@ -66,8 +66,11 @@ def test_polygonal_part_of_a_collection():
 
 
 def test_reader_keeps_ids_and_tags_and_skips_non_polygons():
-    doc = _fc({"type": "Polygon", "coordinates": [SQUARE]}, {"type": "Point", "coordinates": [24.9, 60.1]},
-              props={"building:levels": "5"})  # fmt: skip
+    doc = _fc(
+        {"type": "Polygon", "coordinates": [SQUARE]},
+        {"type": "Point", "coordinates": [24.9, 60.1]},
+        props={"building:levels": "5"},
+    )
     doc["features"][0]["id"] = "way/7"
     r = read_geojson_buildings(doc, source="t.geojson")
     assert len(r) == 1 and r.skipped == 1

@@ -61,7 +61,7 @@ def test_context_collects_then_fails_once():
     ("value", "problem"),
     [
         (1e13, "10000000000000.0 is out of range (|coordinate| <= 1e+12 m)"),
-        ("1", "expected a number, got a string (\"1\")"),
+        ("1", 'expected a number, got a string ("1")'),
         ([1], "expected a number, got an array ([1]) (wrong nesting?)"),
     ],
 )

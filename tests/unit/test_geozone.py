@@ -104,8 +104,11 @@ def test_amsl_needs_the_ground_elevation():
         w.applies(at="2026-12-20T10:00Z", altitude_m=50, ground=Ground(amsl_m=380.0))
     # every zone that cannot be placed is listed at once
     with pytest.raises(InvalidInputError) as info:
-        applicable_zones([zone("A", ref="AMSL", lower=1, upper=2), zone("B", ref="AMSL", lower=1, upper=2)],
-                         at="2026-12-20T10:00Z", altitude_m=50)  # fmt: skip
+        applicable_zones(
+            [zone("A", ref="AMSL", lower=1, upper=2), zone("B", ref="AMSL", lower=1, upper=2)],
+            at="2026-12-20T10:00Z",
+            altitude_m=50,
+        )
     assert len(info.value.problems) == 2 and "'A'" in info.value.problems[0]
 
 

@@ -27,8 +27,12 @@ def test_ed269_sample_fields():
     z = by_id(zf.zones)
     assert list(z) == ["HEL001", "HEL002", "HEL003", "HEL004", "HEL005"]
     assert [z[k].restriction for k in z] == [
-        "PROHIBITED", "REQ_AUTHORISATION", "CONDITIONAL", "NO_RESTRICTION", "PROHIBITED",
-    ]  # fmt: skip
+        "PROHIBITED",
+        "REQ_AUTHORISATION",
+        "CONDITIONAL",
+        "NO_RESTRICTION",
+        "PROHIBITED",
+    ]
     hel1 = z["HEL001"]
     # "0" (a string) and null upper limit are accepted: ground to unlimited
     assert hel1.volumes[0].lower.value_m == 0.0 and hel1.volumes[0].upper.value_m is None
@@ -144,7 +148,7 @@ def test_geojson_bad_zones_reported_together():
         _feature(CIRCLE, id="dup", radius_m=10),
         _feature(CIRCLE, id="dup", radius_m=10),
         _feature(CIRCLE, id="fine", radius_m=10),
-    )  # fmt: skip
+    )
     with pytest.raises(InvalidInputError) as info:
         read_zone_file(doc)
     problems = info.value.problems
@@ -171,13 +175,25 @@ RING = [[[24.9, 60.1], [24.91, 60.1], [24.91, 60.11], [24.9, 60.1]]]
 
 def test_ed318_wrong_unit_and_missing_identifier():
     doc = _fc(
-        {"type": "Feature", "properties": {"identifier": "U1", "type": "PROHIBITED"},
-         "geometry": {"type": "Polygon", "coordinates": RING,
-                      "layer": {"upper": 1, "upperReference": "AGL", "lower": 0, "uom": "km"}}},
-        {"type": "Feature", "properties": {"type": "PROHIBITED", "name": "x"},
-         "geometry": {"type": "Polygon", "coordinates": RING,
-                      "layer": {"upper": 1, "upperReference": "AGL", "lower": 0, "lowerReference": "AGL"}}},
-    )  # fmt: skip
+        {
+            "type": "Feature",
+            "properties": {"identifier": "U1", "type": "PROHIBITED"},
+            "geometry": {
+                "type": "Polygon",
+                "coordinates": RING,
+                "layer": {"upper": 1, "upperReference": "AGL", "lower": 0, "uom": "km"},
+            },
+        },
+        {
+            "type": "Feature",
+            "properties": {"type": "PROHIBITED", "name": "x"},
+            "geometry": {
+                "type": "Polygon",
+                "coordinates": RING,
+                "layer": {"upper": 1, "upperReference": "AGL", "lower": 0, "lowerReference": "AGL"},
+            },
+        },
+    )
     with pytest.raises(InvalidInputError) as info:
         read_zone_file(doc, format="ed318")
     text = "\n".join(info.value.problems)

@@ -25,7 +25,10 @@ T0 = dt.datetime(2026, 12, 22, 10, tzinfo=dt.UTC)
 
 
 def t(seconds: float) -> dict:
-    return {"value": (T0 + dt.timedelta(seconds=seconds)).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
+    return {
+        "value": (T0 + dt.timedelta(seconds=seconds)).isoformat().replace("+00:00", "Z"),
+        "format": "RFC3339",
+    }
 
 
 def square(x: float, y: float, r: float) -> dict:
@@ -35,7 +38,12 @@ def square(x: float, y: float, r: float) -> dict:
 
 def circle(x: float, y: float, r: float) -> dict:
     lon, lat = PROJ.to_lonlat([x, y])
-    return {"outline_circle": {"center": {"lng": float(lon), "lat": float(lat)}, "radius": {"value": r, "units": "M"}}}
+    return {
+        "outline_circle": {
+            "center": {"lng": float(lon), "lat": float(lat)},
+            "radius": {"value": r, "units": "M"},
+        }
+    }
 
 
 def volume(outline: dict, lo: float, hi: float, t0: float, t1: float) -> dict:
@@ -53,12 +61,19 @@ def volume(outline: dict, lo: float, hi: float, t0: float, t1: float) -> dict:
 def intent(ident: str, volumes: list, *, state="Accepted", priority=0, off_nominal=()) -> dict:
     return {
         "reference": {
-            "id": ident, "manager": "uss-a", "uss_availability": "Normal", "version": 1, "state": state,
-            "ovn": None, "time_start": t(0), "time_end": t(3600), "uss_base_url": "https://uss-a.example",
+            "id": ident,
+            "manager": "uss-a",
+            "uss_availability": "Normal",
+            "version": 1,
+            "state": state,
+            "ovn": None,
+            "time_start": t(0),
+            "time_end": t(3600),
+            "uss_base_url": "https://uss-a.example",
             "subscription_id": "00000000-0000-4000-8000-000000000000",
         },
         "details": {"volumes": list(volumes), "off_nominal_volumes": list(off_nominal), "priority": priority},
-    }  # fmt: skip
+    }
 
 
 def random_intents(rng: np.random.Generator, n: int) -> list[dict]:
@@ -71,7 +86,9 @@ def random_intents(rng: np.random.Generator, n: int) -> list[dict]:
             lo = float(rng.uniform(0, 80))
             a = float(rng.uniform(0, 3000))
             outline = circle(x, y, r) if rng.random() < 0.3 else square(x, y, r)
-            vols.append(volume(outline, lo, lo + float(rng.uniform(5, 60)), a, a + float(rng.uniform(30, 900))))
+            vols.append(
+                volume(outline, lo, lo + float(rng.uniform(5, 60)), a, a + float(rng.uniform(30, 900)))
+            )
         state = str(rng.choice(list(COUNTED_VOLUMES)))
         off = [vols.pop()] if state in ("Nonconforming", "Contingent") and len(vols) > 1 else []
         if state == "Contingent":
@@ -83,12 +100,14 @@ def random_intents(rng: np.random.Generator, n: int) -> list[dict]:
 # -- reading -----------------------------------------------------------------------------
 def test_states_count_the_volumes_the_standard_says():
     nominal, off = volume(square(0, 0, 20), 0, 50, 0, 600), volume(square(100, 0, 20), 0, 50, 0, 600)
-    s = read_intents([
-        intent("a", [nominal], state="Accepted", off_nominal=[off]),     # Accepted: nominal only
-        intent("b", [nominal], state="Activated"),
-        intent("c", [nominal], state="Nonconforming", off_nominal=[off]),  # both
-        intent("d", [], state="Contingent", off_nominal=[off]),            # off-nominal only
-    ])  # fmt: skip
+    s = read_intents(
+        [
+            intent("a", [nominal], state="Accepted", off_nominal=[off]),  # Accepted: nominal only
+            intent("b", [nominal], state="Activated"),
+            intent("c", [nominal], state="Nonconforming", off_nominal=[off]),  # both
+            intent("d", [], state="Contingent", off_nominal=[off]),  # off-nominal only
+        ]
+    )
     ids = [s.intents[i].id for i in s.volume_intent]
     assert ids == ["a", "b", "c", "c", "d"]
     assert s.off_nominal.tolist() == [False, False, False, True, True]
@@ -107,8 +126,16 @@ def test_times_altitudes_and_circles_are_read():
     ("mutate", "names"),
     [
         (lambda o: o["details"]["volumes"][0].update(time_end=t(-10)), "details.volumes[0]: time_end"),
-        (lambda o: o["details"]["volumes"][0]["volume"]["outline_polygon"].update(vertices=[{"lng": 24.9, "lat": 60.1}] * 2), "at least 3 vertices"),
-        (lambda o: o["details"]["volumes"][0]["volume"]["altitude_lower"].update(value=500), "altitude_lower 500"),
+        (
+            lambda o: o["details"]["volumes"][0]["volume"]["outline_polygon"].update(
+                vertices=[{"lng": 24.9, "lat": 60.1}] * 2
+            ),
+            "at least 3 vertices",
+        ),
+        (
+            lambda o: o["details"]["volumes"][0]["volume"]["altitude_lower"].update(value=500),
+            "altitude_lower 500",
+        ),
         (lambda o: o["details"].update(volumes=[]), "needs at least one volume"),
         (lambda o: o["reference"].update(state="Ended"), "reference.state"),
         (lambda o: o["details"]["volumes"][0].update(time_start={"value": "10:00"}), "time_start.value"),
@@ -117,7 +144,10 @@ def test_times_altitudes_and_circles_are_read():
     ],
 )
 def test_malformed_intents_name_the_intent_and_the_field(mutate, names):
-    good = [intent("ok", [volume(square(0, 0, 20), 0, 50, 0, 600)]), intent("bad-one", [volume(square(0, 0, 20), 0, 50, 0, 600)])]
+    good = [
+        intent("ok", [volume(square(0, 0, 20), 0, 50, 0, 600)]),
+        intent("bad-one", [volume(square(0, 0, 20), 0, 50, 0, 600)]),
+    ]
     mutate(good[1])
     with pytest.raises(InvalidInputError) as info:
         read_intents(good, name="others.json")
@@ -156,11 +186,16 @@ def _via_models(objs: list[dict]) -> list[tuple]:
         members = COUNTED_VOLUMES[m.reference.state.value]
         for member in members:
             for v in getattr(m.details, member) or []:
-                rows.append((
-                    m.reference.id, member == "off_nominal_volumes",
-                    v.volume.altitude_lower.value, v.volume.altitude_upper.value,
-                    v.time_start.value.datetime.timestamp(), v.time_end.value.datetime.timestamp(),
-                ))  # fmt: skip
+                rows.append(
+                    (
+                        m.reference.id,
+                        member == "off_nominal_volumes",
+                        v.volume.altitude_lower.value,
+                        v.volume.altitude_upper.value,
+                        v.time_start.value.datetime.timestamp(),
+                        v.time_end.value.datetime.timestamp(),
+                    )
+                )
     return rows
 
 
@@ -170,7 +205,9 @@ def test_fast_reading_agrees_with_the_uas_standards_models():
     s = read_intents(objs)
     mine = [
         (s.intents[i].id, bool(off), *alt, *tim)
-        for i, off, alt, tim in zip(s.volume_intent, s.off_nominal, s.altitude_w84.tolist(), s.time_s.tolist(), strict=True)
+        for i, off, alt, tim in zip(
+            s.volume_intent, s.off_nominal, s.altitude_w84.tolist(), s.time_s.tolist(), strict=True
+        )
     ]
     assert mine == _via_models(objs)
     assert s.model(3).reference.id == objs[3]["reference"]["id"]
@@ -199,10 +236,16 @@ def test_index_candidates_match_brute_force():
             lo, hi = s.altitude_w84[v] - 5.0
             t0, t1 = s.time_s[v]
             if (
-                b[0] <= box[2] and b[2] >= box[0] and b[1] <= box[3] and b[3] >= box[1]
-                and lo <= alt[1] and hi >= alt[0] and t0 <= tim[1] and t1 >= tim[0]
+                b[0] <= box[2]
+                and b[2] >= box[0]
+                and b[1] <= box[3]
+                and b[3] >= box[1]
+                and lo <= alt[1]
+                and hi >= alt[0]
+                and t0 <= tim[1]
+                and t1 >= tim[0]
                 and s.intents[s.volume_intent[v]].priority >= prio
-            ):  # fmt: skip
+            ):
                 want.append(v)
         assert got.tolist() == want
 
@@ -223,7 +266,9 @@ def test_own_volumes_wholly_contain_the_timed_flight():
     b = Buffers(lateral_m=8, vertical_m=5, time_s=20)
     for _ in range(20):
         w = np.cumsum(rng.uniform(-150, 150, (int(rng.integers(2, 7)), 2)), axis=0)
-        tr = TimedRoute.of(w, Schedule(T0, speed_m_s=float(rng.uniform(3, 20))), altitude_m=float(rng.uniform(10, 100)))
+        tr = TimedRoute.of(
+            w, Schedule(T0, speed_m_s=float(rng.uniform(3, 20))), altitude_m=float(rng.uniform(10, 100))
+        )
         own = own_volumes(tr, b)
         # sample the flight in space and time: every sample lies in some own volume (in 4D)
         for k in range(len(tr.waypoints) - 1):
@@ -231,11 +276,12 @@ def test_own_volumes_wholly_contain_the_timed_flight():
                 p = tr.waypoints[k] + f * (tr.waypoints[k + 1] - tr.waypoints[k])
                 when = T0.timestamp() + tr.offsets_s[k] + f * (tr.offsets_s[k + 1] - tr.offsets_s[k])
                 inside = [
-                    j for j in range(len(own))
+                    j
+                    for j in range(len(own))
                     if own.shapes[j].buffer(1e-6).contains(shapely.Point(p[:2]))
                     and own.altitude_m[j, 0] <= p[2] <= own.altitude_m[j, 1]
                     and own.time_s[j, 0] <= when <= own.time_s[j, 1]
-                ]  # fmt: skip
+                ]
                 assert inside, (k, f)
 
 

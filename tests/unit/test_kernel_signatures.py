@@ -243,6 +243,7 @@ def test_background_process_fills_the_cache_and_a_call_waits_for_it(tmp_path, mo
     assert [e for e in seen if e.started] == []  # loaded, not compiled here
     codes = np.array([0, 3, 9], np.int64)
     codes.setflags(write=False)
-    assert fresh(codes, np.int64(2), np.int64(3)).tolist() == _adjacency_kernel.bucket_table(
-        codes, np.int64(2), np.int64(3)
-    ).tolist()
+    assert (
+        fresh(codes, np.int64(2), np.int64(3)).tolist()
+        == _adjacency_kernel.bucket_table(codes, np.int64(2), np.int64(3)).tolist()
+    )

@@ -111,10 +111,13 @@ def test_random_maps_implicit_graph_and_active_landmarks(seed):
         want = plain.plan(a, b, smooth=False).cost
         assert imp.plan(a, b, smooth=False).cost == pytest.approx(want, rel=1e-12)
         _, cost, _ = astar(
-            LeafGraph.from_decomposition(dec, ref.adjacency, weights=ref.weights), s, g,
-            cost=EdgeCost(ref.scale, form="objective", h_scale=1.0), landmarks=ref.landmarks,
+            LeafGraph.from_decomposition(dec, ref.adjacency, weights=ref.weights),
+            s,
+            g,
+            cost=EdgeCost(ref.scale, form="objective", h_scale=1.0),
+            landmarks=ref.landmarks,
             active_landmarks=2,
-        )  # fmt: skip
+        )
         assert cost == pytest.approx(want, rel=1e-12)
 
 
@@ -138,10 +141,12 @@ def test_a_closed_courtyard_is_proved_unreachable(courtyard):
     assert bound[int(dec.locate((5.0, 95.0)))] == np.inf
     adj = alt.adjacency
     path, cost, expanded = astar(
-        LeafGraph.from_decomposition(dec, adj, weights=alt.weights), int(dec.locate(inside)),
-        int(dec.locate((5.0, 95.0))), cost=EdgeCost(alt.scale, form="objective", h_scale=1.0),
+        LeafGraph.from_decomposition(dec, adj, weights=alt.weights),
+        int(dec.locate(inside)),
+        int(dec.locate((5.0, 95.0))),
+        cost=EdgeCost(alt.scale, form="objective", h_scale=1.0),
         landmarks=alt.landmarks,
-    )  # fmt: skip
+    )
     assert len(path) == 0 and cost == np.inf and expanded == 0
 
 
@@ -200,9 +205,12 @@ def test_save_load_and_the_fingerprint(planner, lm_planner, tmp_path):
     with pytest.raises(InvalidInputError, match=r"other\.npz: not a landmarks file"):
         load_landmarks(tmp_path / "other.npz")
     np.savez(
-        tmp_path / "bad.npz", leaves=lm.leaves, levels=lm.levels.astype(np.int32), step_m=lm.step_m,
+        tmp_path / "bad.npz",
+        leaves=lm.leaves,
+        levels=lm.levels.astype(np.int32),
+        step_m=lm.step_m,
         fingerprint=np.frombuffer(b"x", dtype=np.uint8),
-    )  # fmt: skip
+    )
     with pytest.raises(InvalidInputError, match=r"bad\.npz: levels must be uint16"):
         load_landmarks(tmp_path / "bad.npz")
     with pytest.raises(InvalidInputError, match=r"missing\.npz: cannot read"):

@@ -54,7 +54,10 @@ def planners(planner):
 
 
 def rfc(s: float) -> dict:
-    return {"value": (T0 + dt.timedelta(seconds=float(s))).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
+    return {
+        "value": (T0 + dt.timedelta(seconds=float(s))).isoformat().replace("+00:00", "Z"),
+        "format": "RFC3339",
+    }
 
 
 def box_intent(ident, xy, r, t0, t1, *, lo=0.0, hi=200.0, priority=0, state="Accepted"):
@@ -70,11 +73,19 @@ def box_intent(ident, xy, r, t0, t1, *, lo=0.0, hi=200.0, priority=0, state="Acc
         "time_end": rfc(t1),
     }
     return {
-        "reference": {"id": ident, "manager": "other", "uss_availability": "Normal", "version": 1,
-                      "state": state, "time_start": rfc(t0), "time_end": rfc(t1),
-                      "uss_base_url": "https://other.example", "subscription_id": "s"},
+        "reference": {
+            "id": ident,
+            "manager": "other",
+            "uss_availability": "Normal",
+            "version": 1,
+            "state": state,
+            "time_start": rfc(t0),
+            "time_end": rfc(t1),
+            "uss_base_url": "https://other.example",
+            "subscription_id": "s",
+        },
         "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": priority},
-    }  # fmt: skip
+    }
 
 
 def index_of(objs):
@@ -102,7 +113,10 @@ def test_a_level_route_is_timed_leg_by_leg(planner):
     own = own_volumes(c.timed, BUF)
     assert len(own) == len(w) - 1
     for k in range(len(w) - 1):  # each leg's altitude band follows the route
-        assert own.altitude_m[k, 0] == min(w[k, 2], w[k + 1, 2]) - 5 and own.altitude_m[k, 1] == max(w[k, 2], w[k + 1, 2]) + 5
+        assert (
+            own.altitude_m[k, 0] == min(w[k, 2], w[k + 1, 2]) - 5
+            and own.altitude_m[k, 1] == max(w[k, 2], w[k + 1, 2]) + 5
+        )
 
 
 def test_gpx_of_a_timed_level_route_carries_a_time_per_point(planner):
@@ -128,7 +142,10 @@ def test_a_volume_in_the_routes_band_is_left_by_a_level_change(planner, planners
     assert d.strategy == "level" and d.route.levels_m == (60.0,) and d.avoided == ()
     accepted(d, objs, planner)
     above = [box_intent("above", (150, 150), 100, -600, 7200, lo=52, hi=68)]  # not in the route's band
-    assert deconflict_levels(planners, START, GOAL, index_of(above), Schedule(T0), buffers=BUF).strategy == "none"
+    assert (
+        deconflict_levels(planners, START, GOAL, index_of(above), Schedule(T0), buffers=BUF).strategy
+        == "none"
+    )
 
 
 def test_a_tall_volume_while_active_is_detoured_around(planner, planners):
@@ -140,8 +157,9 @@ def test_a_tall_volume_while_active_is_detoured_around(planner, planners):
 
 def test_a_short_window_is_waited_out_when_that_is_cheaper(planner, planners):
     objs = [box_intent("brief", (200, 150), 250, -600, 30)]  # the whole map, closes 30 s after departure
-    d = deconflict_levels(planners, START, GOAL, index_of(objs), Schedule(T0), depart_within_s=600, step_s=30,
-                          buffers=BUF)
+    d = deconflict_levels(
+        planners, START, GOAL, index_of(objs), Schedule(T0), depart_within_s=600, step_s=30, buffers=BUF
+    )
     assert d.strategy == "delay" and 0 < d.delay_s <= 120
     accepted(d, objs, planner)
 
@@ -177,12 +195,31 @@ def test_random_level_deconfliction_never_intersects(planner, planners, seed):
         p = base.waypoints[int(rng.integers(1, len(base.waypoints) - 1)), :2] + rng.uniform(-40, 40, 2)
         a = float(rng.uniform(-30, 40))  # opens before or during the flight, may close during it
         lo = float(rng.uniform(0, 60))
-        objs.append(box_intent(f"r{i}", p, float(rng.uniform(5, 25)), a, a + float(rng.uniform(10, 120)),
-                               lo=lo, hi=lo + float(rng.uniform(5, 40)), priority=int(rng.integers(0, 2))))  # fmt: skip
+        objs.append(
+            box_intent(
+                f"r{i}",
+                p,
+                float(rng.uniform(5, 25)),
+                a,
+                a + float(rng.uniform(10, 120)),
+                lo=lo,
+                hi=lo + float(rng.uniform(5, 40)),
+                priority=int(rng.integers(0, 2)),
+            )
+        )
     prio = int(rng.integers(0, 2))
     try:
-        d = deconflict_levels(planners, START, GOAL, index_of(objs), Schedule(T0), priority=prio,
-                              depart_within_s=300, step_s=30, buffers=BUF)  # fmt: skip
+        d = deconflict_levels(
+            planners,
+            START,
+            GOAL,
+            index_of(objs),
+            Schedule(T0),
+            priority=prio,
+            depart_within_s=300,
+            step_s=30,
+            buffers=BUF,
+        )
     except ConflictError as exc:
         assert exc.conflicts
         return

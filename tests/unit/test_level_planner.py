@@ -164,7 +164,6 @@ def test_planner_cache_decomposes_each_altitude_once() -> None:
     assert r.cost <= a.plan((20.0, 100.0), (180.0, 100.0)).cost + 1e-9  # more levels: never worse
 
 
-
 def test_the_independent_extrusion_check_catches_what_it_must() -> None:
     """tests/level_helpers.extrusion_violation, the check of the property test and the benchmark."""
     import math

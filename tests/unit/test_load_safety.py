@@ -39,8 +39,11 @@ IMPLAUSIBLE = [
 
 def _feature(i: int, box: shapely.Polygon, props: dict) -> dict:
     ring = shapely.get_coordinates(PROJ.project_geometries(box, inverse=True).exterior).tolist()
-    return {"type": "Feature", "properties": {"osm_id": f"way/{i}", **props},
-            "geometry": {"type": "Polygon", "coordinates": [ring]}}  # fmt: skip
+    return {
+        "type": "Feature",
+        "properties": {"osm_id": f"way/{i}", **props},
+        "geometry": {"type": "Polygon", "coordinates": [ring]},
+    }
 
 
 def _map(path: Path, props: list[dict]) -> Path:

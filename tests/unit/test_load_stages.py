@@ -52,9 +52,16 @@ def _records(tags, *, boxes=None, metadata=None, fmt="geojson"):
 
 def _validate_kw(**over):
     kw = dict(
-        altitude_m=30.0, band_m=None, center=None, radius_m=None, level_height_m=3.5,
-        default_height_m=12.0, unknown_height="obstacle", simplify_m=None, clearance_m=0.0,
-    )  # fmt: skip
+        altitude_m=30.0,
+        band_m=None,
+        center=None,
+        radius_m=None,
+        level_height_m=3.5,
+        default_height_m=12.0,
+        unknown_height="obstacle",
+        simplify_m=None,
+        clearance_m=0.0,
+    )
     kw.update(over)
     return kw
 
@@ -68,8 +75,11 @@ def test_validate_returns_floats_and_passes_none_through():
 
 def test_validate_collects_every_problem_in_order():
     with pytest.raises(InvalidInputError) as info:
-        _validate(**_validate_kw(altitude_m=0, band_m=-1, radius_m=float("nan"), clearance_m=-0.5,
-                                 unknown_height="sometimes"))  # fmt: skip
+        _validate(
+            **_validate_kw(
+                altitude_m=0, band_m=-1, radius_m=float("nan"), clearance_m=-0.5, unknown_height="sometimes"
+            )
+        )
     problems = info.value.problems
     assert [p.split(" ")[0] for p in problems[:4]] == ["altitude_m", "band_m", "radius_m", "clearance_m"]
     assert len(problems) == 5 and "sometimes" in problems[4]
@@ -165,8 +175,13 @@ def test_clip_cuts_drops_and_leaves_the_input_alone():
 
 def test_kept_indices_and_the_empty_area_message():
     records = _records([{}, {}, {}])
-    assert _kept(np.array([None, shapely.box(0, 0, 1, 1), shapely.box(2, 2, 3, 3)]), records, SOURCE,
-                 radius=None, lonlat=CENTER).tolist() == [1, 2]  # fmt: skip
+    assert _kept(
+        np.array([None, shapely.box(0, 0, 1, 1), shapely.box(2, 2, 3, 3)]),
+        records,
+        SOURCE,
+        radius=None,
+        lonlat=CENTER,
+    ).tolist() == [1, 2]
     with pytest.raises(MapDataError, match=r"none of the 3 buildings in tiny\.geojson lie within 50 m of"):
         _kept(np.array([None, None, None]), records, SOURCE, radius=50.0, lonlat=CENTER)
     with pytest.raises(MapDataError, match=r"lie with a usable footprint; the data covers lon 24\.94"):
@@ -219,11 +234,25 @@ def test_simplify_counts_the_footprints_that_lost_vertices():
 def _units(tops, bottoms, *, altitude_m=30.0, band_m=None, clearance_m=0.0):
     n = len(tops)
     records = _records([{"name": f"b{k}"} for k in range(n)])
-    heights = _Heights(np.arange(n), np.array(tops, float), np.array(bottoms, float),
-                       np.array(["tagged"] * n, dtype="<U8"), 0, 0)  # fmt: skip
+    heights = _Heights(
+        np.arange(n),
+        np.array(tops, float),
+        np.array(bottoms, float),
+        np.array(["tagged"] * n, dtype="<U8"),
+        0,
+        0,
+    )
     footprints = np.array([shapely.box(40.0 * k, 0, 40.0 * k + 20, 20) for k in range(n)], dtype=object)
-    return _building_units(records, heights, footprints, np.zeros(n, dtype=bool), altitude_m=altitude_m,
-                           band_m=band_m, clearance_m=clearance_m, repulsion=A)  # fmt: skip
+    return _building_units(
+        records,
+        heights,
+        footprints,
+        np.zeros(n, dtype=bool),
+        altitude_m=altitude_m,
+        band_m=band_m,
+        clearance_m=clearance_m,
+        repulsion=A,
+    )
 
 
 def test_building_units_block_by_the_flight_band():
@@ -231,8 +260,13 @@ def test_building_units_block_by_the_flight_band():
     table, units, tallest = _units([50.0, 20.0, 60.0, 60.0, np.inf], [0.0, 0.0, 32.0, 40.0, 0.0], band_m=5.0)
     assert table.blocking.tolist() == [True, False, True, False, True]
     assert [u.properties["osm_id"] for u in units] == ["way/0", "way/2", "way/4"]
-    assert units[0].properties == {"osm_id": "way/0", "name": "b0", "height": 50.0, "bottom": 0.0,
-                                   "height_source": "tagged"}  # fmt: skip
+    assert units[0].properties == {
+        "osm_id": "way/0",
+        "name": "b0",
+        "height": 50.0,
+        "bottom": 0.0,
+        "height_source": "tagged",
+    }
     assert units[2].properties["height"] is None  # an infinite top has no height
     assert tallest == (60.0, "way/2")  # the first of the finite tallest
 
@@ -284,7 +318,17 @@ def test_open_sky_error_names_the_tallest_and_carries_the_area():
 )
 def test_metadata_attribution(fmt, declared, expect):
     records = _records([{}], metadata={"name": "Tiny", **declared}, fmt=fmt)
-    meta = _metadata(records, SOURCE, fmt, PROJ, CENTER, altitude_m=30.0, band_m=None, radius_m=None,
-                     clearance_m=1.0, unknown_height="obstacle")  # fmt: skip
+    meta = _metadata(
+        records,
+        SOURCE,
+        fmt,
+        PROJ,
+        CENTER,
+        altitude_m=30.0,
+        band_m=None,
+        radius_m=None,
+        clearance_m=1.0,
+        unknown_height="obstacle",
+    )
     assert meta["attribution"] == expect and meta["name"] == "Tiny" and meta["format"] == fmt
     assert meta["center_lonlat"] == list(CENTER) and meta["projection"] == PROJ.to_dict()

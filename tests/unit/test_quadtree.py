@@ -35,8 +35,9 @@ def test_quadtree_still_exports_the_name(name):
 
 
 def test_quadtree_all_is_unchanged():
-    assert sorted(quadtree.__all__) == sorted(n for n in BEFORE_SPLIT if n not in (
-        "bytes_for_leaves", "leaves_within", "Bound"))  # fmt: skip
+    assert sorted(quadtree.__all__) == sorted(
+        n for n in BEFORE_SPLIT if n not in ("bytes_for_leaves", "leaves_within", "Bound")
+    )
     for name in quadtree.__all__:
         assert hasattr(quadtree, name)
 

@@ -80,9 +80,16 @@ def test_health_and_maps(client: TestClient, served: ServedMap) -> None:
     assert sum(m["leaves"]["per_zone"].values()) == len(served.decomposition)
     assert m["blocking_buildings"] == int(served.geo.buildings.blocking.sum())
     doc = client.get("/openapi.json").json()
-    assert {"/v1/maps", "/v1/maps/{map_id}/routes", "/v1/maps/{map_id}/routes:batch",
-            "/v1/maps/{map_id}/cells", "/healthz", "/metrics", "/v1/maps/{map_id}/zones",
-            "/v1/maps/{map_id}/zones/{zone_id}"} <= set(doc["paths"])  # fmt: skip
+    assert {
+        "/v1/maps",
+        "/v1/maps/{map_id}/routes",
+        "/v1/maps/{map_id}/routes:batch",
+        "/v1/maps/{map_id}/cells",
+        "/healthz",
+        "/metrics",
+        "/v1/maps/{map_id}/zones",
+        "/v1/maps/{map_id}/zones/{zone_id}",
+    } <= set(doc["paths"])
     assert {"get", "post"} <= set(doc["paths"]["/v1/maps/{map_id}/zones"])
     assert "delete" in doc["paths"]["/v1/maps/{map_id}/zones/{zone_id}"]
 
@@ -174,11 +181,13 @@ def test_batch(client: TestClient, served: ServedMap) -> None:
     assert doc["ok"] == 2 and doc["failed"] == 1
     assert doc["results"][1]["problem"]["errors"][0]["field"] == "pairs.1.from"
     assert doc["results"][0]["route"]["properties"]["verified"] is True
-    too_many = _problem(client.post("/v1/maps/helsinki/routes:batch", json={"pairs": pairs * 2}), 422,
-                        "invalid-input")  # fmt: skip
+    too_many = _problem(
+        client.post("/v1/maps/helsinki/routes:batch", json={"pairs": pairs * 2}), 422, "invalid-input"
+    )
     assert _fields(too_many) == ["pairs"]
-    assert _fields(_problem(client.post("/v1/maps/helsinki/routes:batch", json={"pairs": []}), 422,
-                            "invalid-input")) == ["pairs"]  # fmt: skip
+    assert _fields(
+        _problem(client.post("/v1/maps/helsinki/routes:batch", json={"pairs": []}), 422, "invalid-input")
+    ) == ["pairs"]
 
 
 def test_cells_in_a_box(client: TestClient, served: ServedMap) -> None:
@@ -188,8 +197,9 @@ def test_cells_in_a_box(client: TestClient, served: ServedMap) -> None:
     assert resp.status_code == 200
     feats = resp.json()["features"]
     box = shapely.box(lon0, lat0, lon1, lat1)
-    assert feats and all(shapely.intersects(shapely.Polygon(f["geometry"]["coordinates"][0]), box)
-                         for f in feats)  # fmt: skip
+    assert feats and all(
+        shapely.intersects(shapely.Polygon(f["geometry"]["coordinates"][0]), box) for f in feats
+    )
     # every leaf whose centre lies in the box is there
     dec = served.decomposition
     c = dec.centers
@@ -200,8 +210,9 @@ def test_cells_in_a_box(client: TestClient, served: ServedMap) -> None:
     compact = client.get("/v1/maps/helsinki/cells", params={"format": "compact"}).json()
     assert len(compact["zone"]) == len(dec) and compact["grid_error_m"] < 0.01
     for bbox in ("1,2,3", "a,b,c,d", f"{lon1},{lat0},{lon0},{lat1}"):
-        assert _fields(_problem(client.get("/v1/maps/helsinki/cells", params={"bbox": bbox}), 422,
-                                "invalid-input")) == ["bbox"]  # fmt: skip
+        assert _fields(
+            _problem(client.get("/v1/maps/helsinki/cells", params={"bbox": bbox}), 422, "invalid-input")
+        ) == ["bbox"]
     whole = _problem(client.get("/v1/maps/helsinki/cells"), 422, "invalid-input")  # more than max_cells
     assert "smaller box" in whole["detail"] and _fields(whole) == ["bbox"]
 
@@ -218,24 +229,34 @@ def test_invalid_input_names_the_field(client: TestClient, served: ServedMap) ->
     a, b = _free_points(served, 2, seed=5)
     url = "/v1/maps/helsinki/routes"
     assert _fields(_problem(client.post(url, json={"from": a}), 422, "invalid-input")) == ["to"]
-    assert _fields(_problem(client.post(url, json={"from": [200.0, 60.0], "to": b}), 422,
-                            "invalid-input")) == ["from.0"]  # fmt: skip
+    assert _fields(
+        _problem(client.post(url, json={"from": [200.0, 60.0], "to": b}), 422, "invalid-input")
+    ) == ["from.0"]
     assert _fields(_problem(client.post(url, json={"from": a, "to": [b[0]]}), 422, "invalid-input")) == [
         "to.1"
     ]
-    assert "from" in _fields(_problem(client.post(url, json={"from": ["24.9", 60.1], "to": b}), 422,
-                                      "invalid-input"))[0]  # fmt: skip
-    assert _fields(_problem(client.post(url, json={"from": a, "to": b, "speed": 3}), 422,
-                            "invalid-input")) == ["speed"]  # fmt: skip
-    assert _fields(_problem(client.post(url, json={"from": a, "to": b, "snap_m": -1}), 422,
-                            "invalid-input")) == ["snap_m"]  # fmt: skip
-    assert _fields(_problem(client.post(url, json={"from": a, "to": b, "risk_weight": 1e6}), 422,
-                            "invalid-input")) == ["risk_weight"]  # fmt: skip
+    assert (
+        "from"
+        in _fields(_problem(client.post(url, json={"from": ["24.9", 60.1], "to": b}), 422, "invalid-input"))[
+            0
+        ]
+    )
+    assert _fields(
+        _problem(client.post(url, json={"from": a, "to": b, "speed": 3}), 422, "invalid-input")
+    ) == ["speed"]
+    assert _fields(
+        _problem(client.post(url, json={"from": a, "to": b, "snap_m": -1}), 422, "invalid-input")
+    ) == ["snap_m"]
+    assert _fields(
+        _problem(client.post(url, json={"from": a, "to": b, "risk_weight": 1e6}), 422, "invalid-input")
+    ) == ["risk_weight"]
     for bad in (-0.5, 3.0, "0.5"):
-        assert _fields(_problem(client.post(url, json={"from": a, "to": b, "suboptimality": bad}), 422,
-                                "invalid-input")) == ["suboptimality"]  # fmt: skip
-    assert _fields(_problem(client.post(url, json={"from": a, "to": b, "via": [a] * 4}), 422,
-                            "invalid-input")) == ["via"]  # fmt: skip
+        assert _fields(
+            _problem(client.post(url, json={"from": a, "to": b, "suboptimality": bad}), 422, "invalid-input")
+        ) == ["suboptimality"]
+    assert _fields(
+        _problem(client.post(url, json={"from": a, "to": b, "via": [a] * 4}), 422, "invalid-input")
+    ) == ["via"]
     assert _fields(_problem(client.post(url, json=[1, 2]), 422, "invalid-input")) == ["body"]
     # swapped coordinates: on the map when swapped back, and the message says so
     swapped = _problem(client.post(url, json={"from": a, "to": [b[1], b[0]]}), 422, "invalid-input")
@@ -312,15 +333,15 @@ def test_body_too_large_is_413(client: TestClient, served: ServedMap) -> None:
     big = json.dumps({"from": a, "to": b, "via": [a] * 3000}).encode()
     assert len(big) > 20_000
     json_type = {"content-type": "application/json"}
-    _problem(client.post("/v1/maps/helsinki/routes", content=big, headers=json_type),
-             413, "body-too-large")  # fmt: skip
+    _problem(client.post("/v1/maps/helsinki/routes", content=big, headers=json_type), 413, "body-too-large")
 
     def chunks():  # no Content-Length: the limit is enforced while reading
         for i in range(0, len(big), 4096):
             yield big[i : i + 4096]
 
-    _problem(client.post("/v1/maps/helsinki/routes", content=chunks(), headers=json_type),
-             413, "body-too-large")  # fmt: skip
+    _problem(
+        client.post("/v1/maps/helsinki/routes", content=chunks(), headers=json_type), 413, "body-too-large"
+    )
     assert client.get("/healthz").status_code == 200  # the service is fine afterwards
 
 
@@ -360,15 +381,23 @@ def test_refuses_a_route_that_fails_verification(served: ServedMap) -> None:
     route = tampered.planner(6.0).plan(*ends)
     assert shapely.LineString(route.waypoints).intersects(footprint)  # the planner flies through it
     with TestClient(create_app([tampered])) as c:
-        body = _problem(c.post("/v1/maps/tampered/routes",
-                               json={"from": [float(v) for v in city.to_lonlat(ends[0])],
-                                     "to": [float(v) for v in city.to_lonlat(ends[1])]}),
-                        500, "route-failed-verification")  # fmt: skip
+        body = _problem(
+            c.post(
+                "/v1/maps/tampered/routes",
+                json={
+                    "from": [float(v) for v in city.to_lonlat(ends[0])],
+                    "to": [float(v) for v in city.to_lonlat(ends[1])],
+                },
+            ),
+            500,
+            "route-failed-verification",
+        )
     assert "geometry" not in body and "refused" in body["detail"] and "enters building" in body["detail"]
 
 
-def test_internal_errors_carry_no_traceback(client: TestClient, served: ServedMap,
-                                            monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
+def test_internal_errors_carry_no_traceback(
+    client: TestClient, served: ServedMap, monkeypatch: pytest.MonkeyPatch
+) -> None:
     a, b = _free_points(served, 2, seed=9)
 
     def boom(*args, **kwargs):

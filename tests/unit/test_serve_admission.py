@@ -21,8 +21,9 @@ def _shed(a: Admission) -> ServiceProblem:
 def test_full_queue_is_503_at_once_with_retry_after() -> None:
     seen: list[tuple[int, int]] = []
     reasons: list[str] = []
-    a = Admission(2, max_queue=1, max_wait_s=10.0, on_change=lambda r, w: seen.append((r, w)),
-                  on_shed=reasons.append)  # fmt: skip
+    a = Admission(
+        2, max_queue=1, max_wait_s=10.0, on_change=lambda r, w: seen.append((r, w)), on_shed=reasons.append
+    )
     tickets = [a.admit() for _ in range(3)]
     for t in tickets[:2]:
         a.start(t)
@@ -107,8 +108,11 @@ def test_every_kernel_releases_the_gil_and_threads_default_to_the_cores() -> Non
     from skyroute.kernel_cache import kernel_dispatchers
     from skyroute.serve.deps import PlanningPool, _threadsafe_numba, cpu_cores
 
-    holding = [name for name, d in kernel_dispatchers(include_inline=True).items()
-               if not d.targetoptions.get("nogil")]  # fmt: skip
+    holding = [
+        name
+        for name, d in kernel_dispatchers(include_inline=True).items()
+        if not d.targetoptions.get("nogil")
+    ]
     assert holding == [], f"kernels holding the GIL (planning threads would not run in parallel): {holding}"
     pool = PlanningPool.for_limits(ServiceLimits())
     try:

@@ -37,8 +37,14 @@ def _counts(text: str) -> dict[tuple[str, str, str], int]:
 
 def test_requests_are_counted_by_route_template(served: ServedMap) -> None:
     with TestClient(create_app([served])) as c:
-        for path in ("/healthz", "/v1/maps", "/v1/maps/helsinki/zones", "/v1/maps/nowhere/cells", "/",
-                     "/no/such/path"):  # fmt: skip
+        for path in (
+            "/healthz",
+            "/v1/maps",
+            "/v1/maps/helsinki/zones",
+            "/v1/maps/nowhere/cells",
+            "/",
+            "/no/such/path",
+        ):
             c.get(path)
         c.post("/v1/maps/helsinki/routes", json={})
         c.delete("/v1/maps/helsinki/zones/a/b")

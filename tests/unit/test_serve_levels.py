@@ -75,4 +75,8 @@ def test_a_point_on_the_roof_is_named_by_its_field() -> None:
     a, b = (tuple(float(v) for v in PROJ.to_lonlat(np.array(p))) for p in ((100.0, 100.0), (180.0, 100.0)))
     with pytest.raises(PointError) as info:
         plan_levels(m, [a, b], levels=[30, 60])
-    assert info.value.field == "from" and info.value.reason == "obstacle" and info.value.obstacle == "building b0"
+    assert (
+        info.value.field == "from"
+        and info.value.reason == "obstacle"
+        and info.value.obstacle == "building b0"
+    )

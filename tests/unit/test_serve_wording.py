@@ -44,8 +44,13 @@ def _reference(route_m: np.ndarray, field: Any, metrics_map: Any, to_lonlat: Any
     at = None
     if best[2] is not None:
         at = [round(float(v), 8) for v in np.asarray(to_lonlat(best[2]), dtype=np.float64)]
-    return {"segment_peak_risk": peaks, "min_clearance_lonlat": at, "min_clearance_segment": best[1],
-            "risk_warning": RISK_WARNING, "clearance_warning_m": CLEARANCE_WARNING_M}  # fmt: skip
+    return {
+        "segment_peak_risk": peaks,
+        "min_clearance_lonlat": at,
+        "min_clearance_segment": best[1],
+        "risk_warning": RISK_WARNING,
+        "clearance_warning_m": CLEARANCE_WARNING_M,
+    }
 
 
 def _routes(m: ServedMap, n: int, seed: int) -> list[np.ndarray]:
@@ -93,6 +98,7 @@ def test_risk_profile_edge_cases(tiny_room: skyroute.RiskField) -> None:
     # a repeated waypoint (a zero-length leg) and a leg grazing the pillar's corner
     way = np.array([[5.0, 5.0], [5.0, 5.0], [18.0, 11.0], [35.0, 25.0]])
     assert risk_profile(way, tiny_room, tiny_room, ident) == _reference(way, tiny_room, tiny_room, ident)
+
 
 def test_vectorised_clearances_equal_nearest_obstacle(tiny_room: skyroute.RiskField, rng: Any) -> None:
     a = rng.uniform(0, 40, (50, 2))

@@ -57,24 +57,70 @@ def test_culled_bound_is_the_builds_bound_exactly(seed):
             cx, cy = rng.uniform(-170, 170, 2)
             half = float(rng.choice([0.5, 1.0, 4.0, 16.0, 64.0]))
             ref = _unit_exact_m(  # the unit as an int32, as the build passes it: one signature
-                cx, cy, half, np.int32(u), flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
+                cx,
+                cy,
+                half,
+                np.int32(u),
+                flat.seg,
+                flat.unit_seg,
+                w,
+                flat.part_seg,
+                flat.unit_part,
+                flat.ell,
                 flat.unit_ell,
-            )  # fmt: skip
+            )
             hint[0] = rng.integers(0, max(n_seg, 1))
             got = _exact_m_culled(
-                cx, cy, half, u, flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
-                flat.unit_ell, sig2, hint, False, *SCRATCH, gbox,
-            )  # fmt: skip
+                cx,
+                cy,
+                half,
+                u,
+                flat.seg,
+                flat.unit_seg,
+                w,
+                flat.part_seg,
+                flat.unit_part,
+                flat.ell,
+                flat.unit_ell,
+                sig2,
+                hint,
+                False,
+                *SCRATCH,
+                gbox,
+            )
             differ += got != ref
             if ref >= 0.0:  # outside the unit: a square inside this one is outside too
                 sub = _exact_m_culled(
-                    cx + 0.25 * half, cy - 0.25 * half, 0.5 * half, u, flat.seg, flat.unit_seg, w,
-                    flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell, sig2, hint, True, *SCRATCH, gbox,
-                )  # fmt: skip
+                    cx + 0.25 * half,
+                    cy - 0.25 * half,
+                    0.5 * half,
+                    u,
+                    flat.seg,
+                    flat.unit_seg,
+                    w,
+                    flat.part_seg,
+                    flat.unit_part,
+                    flat.ell,
+                    flat.unit_ell,
+                    sig2,
+                    hint,
+                    True,
+                    *SCRATCH,
+                    gbox,
+                )
                 differ += sub != _unit_exact_m(
-                    cx + 0.25 * half, cy - 0.25 * half, 0.5 * half, np.int32(u), flat.seg, flat.unit_seg, w,
-                    flat.part_seg, flat.unit_part, flat.ell, flat.unit_ell,
-                )  # fmt: skip
+                    cx + 0.25 * half,
+                    cy - 0.25 * half,
+                    0.5 * half,
+                    np.int32(u),
+                    flat.seg,
+                    flat.unit_seg,
+                    w,
+                    flat.part_seg,
+                    flat.unit_part,
+                    flat.ell,
+                    flat.unit_ell,
+                )
             culled_some += ref > 0
     assert differ == 0
     assert culled_some > 100  # most cells are outside the units: culling had work to do
@@ -92,7 +138,21 @@ def test_culling_never_hides_a_touching_segment():
     for start in range(int(flat.unit_seg[1])):
         hint[0] = start
         m = _exact_m_culled(
-            x0 + 1.0, y0, 1.0, 0, flat.seg, flat.unit_seg, w, flat.part_seg, flat.unit_part, flat.ell,
-            flat.unit_ell, 0.999 / 20.0, hint, False, *SCRATCH, gbox,
-        )  # fmt: skip
+            x0 + 1.0,
+            y0,
+            1.0,
+            0,
+            flat.seg,
+            flat.unit_seg,
+            w,
+            flat.part_seg,
+            flat.unit_part,
+            flat.ell,
+            flat.unit_ell,
+            0.999 / 20.0,
+            hint,
+            False,
+            *SCRATCH,
+            gbox,
+        )
         assert m == -1.0

@@ -104,8 +104,16 @@ def test_route_pixels_are_on_the_route(scene, tmp_path: Path) -> None:
     field, _ = scene
     fig, ax = _bare_axes()
     route = np.array([[10.0, 20.0], [90.0, 20.0], [90.0, 80.0]])  # [m]
-    viz.plot_routes(field, [route], ax=ax, buildings=False, legend=False, scale_bar=False,
-                    north_arrow=False, route_width=2.0)  # fmt: skip
+    viz.plot_routes(
+        field,
+        [route],
+        ax=ax,
+        buildings=False,
+        legend=False,
+        scale_bar=False,
+        north_arrow=False,
+        route_width=2.0,
+    )
     img = _read(viz.save_figure(fig, tmp_path / "route.png", dpi=100))
     colour = np.array(to_rgb(viz.figures.OKABE_ITO[0]))
     r, _ = _pixel(0, 20)
@@ -149,8 +157,9 @@ def test_route_figure_on_a_city(helsinki, tmp_path: Path) -> None:
     planner = skyroute.Planner(dec)
     route = planner.plan(np.array([-300.0, -250.0]), np.array([300.0, 250.0]), snap_m=60.0)
     for ext in ("png", "svg", "pdf"):
-        out = viz.save_route_figure(city, [route.waypoints], tmp_path / f"routes.{ext}", decomposition=dec,
-                                    labels=["delivery-1"])  # fmt: skip
+        out = viz.save_route_figure(
+            city, [route.waypoints], tmp_path / f"routes.{ext}", decomposition=dec, labels=["delivery-1"]
+        )
         assert out.stat().st_size > 5_000
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".")], "temporary files left behind"
     img = _read(tmp_path / "routes.png")
@@ -367,16 +376,25 @@ LAYOUTS = [
 )
 def test_map_figures_clip_nothing_and_hide_nothing(maps, size, paper, layers) -> None:
     for name, m, dec, routes in maps:
-        fig = viz.map_figure(m, routes, labels=[f"delivery {i + 1}" for i in range(len(routes))],
-                             decomposition=dec, layers=layers, paper=paper)  # fmt: skip
+        fig = viz.map_figure(
+            m,
+            routes,
+            labels=[f"delivery {i + 1}" for i in range(len(routes))],
+            decomposition=dec,
+            layers=layers,
+            paper=paper,
+        )
         assert _layout_problems(fig) == [], (name, size, layers)
         assert _covered_vertices(fig) == [], (name, size, layers)
         # every route is listed somewhere (in the map or in the figure key), and every text is legible
         labels = {t.get_text() for leg in fig.findobj(Legend) for t in leg.get_texts()}
         assert {f"delivery {i + 1}" for i in range(len(routes))} <= labels, name
         if paper:
-            small = [(t.get_text(), t.get_fontsize()) for t in fig.findobj(Text)
-                     if t.get_visible() and t.get_text() and t.get_fontsize() < 6.0]  # fmt: skip
+            small = [
+                (t.get_text(), t.get_fontsize())
+                for t in fig.findobj(Text)
+                if t.get_visible() and t.get_text() and t.get_fontsize() < 6.0
+            ]
             assert small == [], (name, small)
             width_mm = fig.get_size_inches()[0] * 25.4
             assert width_mm == pytest.approx(89.0 if paper == "single" else 183.0)
@@ -390,8 +408,13 @@ def test_route_legend_goes_to_an_empty_corner_or_outside(helsinki) -> None:
     city, _ = helsinki
     # one short route in the middle: the legend fits in a corner of the round map, covering no building
     fig = Figure(figsize=(9.0, 8.0), layout="constrained")
-    ax = viz.plot_routes(city, [np.array([[-50.0, -20.0], [60.0, 30.0]])], labels=["r"], ax=fig.add_subplot(),
-                         extent=(-750.0, -750.0, 750.0, 750.0))  # fmt: skip
+    ax = viz.plot_routes(
+        city,
+        [np.array([[-50.0, -20.0], [60.0, 30.0]])],
+        labels=["r"],
+        ax=fig.add_subplot(),
+        extent=(-750.0, -750.0, 750.0, 750.0),
+    )
     inner = [leg for leg in ax.findobj(Legend) if leg not in fig.legends]
     assert len(inner) == 1
     r = _drawn(fig)
@@ -571,8 +594,17 @@ def test_html_map_without_geographic_reference(scene, tmp_path: Path) -> None:
 def _routes_file(city, tmp_path: Path) -> Path:
     xy = np.array([[-300.0, -250.0], [0.0, 0.0], [200.0, 100.0]])
     path = tmp_path / "routes.geojson"
-    write_routes(path, [{"name": "r1", "waypoints_lonlat": city.to_lonlat(xy), "altitude_m": 20.0,
-                         "properties": {"length_m": 1.0, "peak_risk": 0.5}}])  # fmt: skip
+    write_routes(
+        path,
+        [
+            {
+                "name": "r1",
+                "waypoints_lonlat": city.to_lonlat(xy),
+                "altitude_m": 20.0,
+                "properties": {"length_m": 1.0, "peak_risk": 0.5},
+            }
+        ],
+    )
     return path
 
 
@@ -586,8 +618,23 @@ def test_cli_render_and_view(helsinki, tmp_path: Path) -> None:
     _not_blank(_read(fig))
     bbox = "60.166,24.935,60.171,24.945"
     out = tmp_path / "zoom.svg"
-    assert cli_main(["render", *base, "--layers", "field,buildings,routes", "--routes", routes,
-                     "--bbox", bbox, "-o", str(out)]) == 0  # fmt: skip
+    assert (
+        cli_main(
+            [
+                "render",
+                *base,
+                "--layers",
+                "field,buildings,routes",
+                "--routes",
+                routes,
+                "--bbox",
+                bbox,
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert out.stat().st_size > 10_000
     page = tmp_path / "map.html"
     assert cli_main(["view", *base, "--routes", routes, "--cells", "-o", str(page)]) == 0
@@ -610,8 +657,10 @@ def test_cli_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert cli_main(["render", m, "--altitude", "20", "-o", str(tmp_path / "x.gif")]) == 2
     assert cli_main(["view", m, "--altitude", "20", "-o", str(tmp_path / "x.png")]) == 2
     bad = tmp_path / "bad.geojson"
-    bad.write_text('{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {}, '
-                   '"geometry": {"type": "Point", "coordinates": [24.9, 60.1]}}]}')  # fmt: skip
+    bad.write_text(
+        '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {}, '
+        '"geometry": {"type": "Point", "coordinates": [24.9, 60.1]}}]}'
+    )
     assert (
         cli_main(["view", m, "--altitude", "20", "--routes", str(bad), "-o", str(tmp_path / "x.html")]) == 2
     )

@@ -34,8 +34,9 @@ def test_map_layers_of_a_field_without_buildings_table():
     field = skyroute.synthetic_city(n_buildings=4, size_m=150.0, seed=1)
     dec = skyroute.decompose(field, min_cell_m=6.0)
     proj = skyroute.LocalProjection.from_center(0.0, 0.0)
-    geo = SimpleNamespace(field=field, extent=dec.extent, projection=proj, to_lonlat=proj.to_lonlat,
-                          to_local=proj.to_local)  # fmt: skip
+    geo = SimpleNamespace(
+        field=field, extent=dec.extent, projection=proj, to_lonlat=proj.to_lonlat, to_local=proj.to_local
+    )
     info = MapLayers("f", geo, dec, name="f").info()
     assert info["buildings"] == info["blocking_buildings"] == len(field)
     assert info["altitude_m"] is None and info["leaves"]["count"] == len(dec)

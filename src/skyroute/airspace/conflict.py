@@ -118,7 +118,13 @@ def own_volumes(route: TimedRoute, buffers: Buffers = Buffers()) -> OwnVolumes:
     if same.any():
         lines[same] = shapely.points(a[same, :2])
     shapes = shapely.buffer(lines, buffers.lateral_m, quad_segs=_CAPSULE_QUAD_SEGS)
-    z = np.stack([np.minimum(a[:, 2], b[:, 2]) - buffers.vertical_m, np.maximum(a[:, 2], b[:, 2]) + buffers.vertical_m], 1)
+    z = np.stack(
+        [
+            np.minimum(a[:, 2], b[:, 2]) - buffers.vertical_m,
+            np.maximum(a[:, 2], b[:, 2]) + buffers.vertical_m,
+        ],
+        1,
+    )
     times = np.stack([t[:-1] - buffers.time_s, t[1:] + buffers.time_s], axis=1)
     return OwnVolumes(shapes=shapes, altitude_m=z, time_s=times, leg=np.arange(len(a), dtype=np.int64))
 
@@ -181,7 +187,9 @@ class IntentIndex:
         self, intents: IntentSet, projection: LocalProjection, *, ground_wgs84_m: float | None = None
     ) -> None:
         if ground_wgs84_m is not None and not is_finite_number(ground_wgs84_m):
-            raise InvalidInputError(f"ground_wgs84_m must be a finite number [m] or None, got {ground_wgs84_m!r}")
+            raise InvalidInputError(
+                f"ground_wgs84_m must be a finite number [m] or None, got {ground_wgs84_m!r}"
+            )
         self.intents = intents
         self.projection = projection
         self.ground_wgs84_m = None if ground_wgs84_m is None else float(ground_wgs84_m)
@@ -194,7 +202,8 @@ class IntentIndex:
         if circle.any():
             centers[circle] = projection.to_local(intents.circles[circle, :2])
             shapes[circle] = shapely.buffer(
-                shapely.points(centers[circle]), intents.circles[circle, 2] * _CIRCLE_SCALE + _PRECISION_M,
+                shapely.points(centers[circle]),
+                intents.circles[circle, 2] * _CIRCLE_SCALE + _PRECISION_M,
                 quad_segs=16,
             )
             # the buffer's chords cut inside the circle: the exact test below uses the distance
@@ -212,8 +221,9 @@ class IntentIndex:
             if n:
                 log.warning(
                     "no ground elevation (ground_wgs84_m): each of the %d intent volumes is taken to "
-                    "span every altitude", n,
-                )  # fmt: skip
+                    "span every altitude",
+                    n,
+                )
         else:
             self.altitude_m = intents.altitude_w84 - self.ground_wgs84_m
         self.priority = intents.priority
@@ -222,7 +232,12 @@ class IntentIndex:
         return len(self.shapes)
 
     def candidates(
-        self, bounds: Sequence[float], altitude_m: Sequence[float], time_s: Sequence[float], *, min_priority: int
+        self,
+        bounds: Sequence[float],
+        altitude_m: Sequence[float],
+        time_s: Sequence[float],
+        *,
+        min_priority: int,
     ) -> NDArray[np.int64]:
         """Volumes whose box, altitude band and time window meet the given ones (priority >= min)."""
         if self._tree is None:
@@ -232,10 +247,12 @@ class IntentIndex:
             return idx
         alt, tim = self.altitude_m[idx], self.intents.time_s[idx]
         keep = (
-            (alt[:, 0] <= altitude_m[1]) & (alt[:, 1] >= altitude_m[0])
-            & (tim[:, 0] <= time_s[1]) & (tim[:, 1] >= time_s[0])
+            (alt[:, 0] <= altitude_m[1])
+            & (alt[:, 1] >= altitude_m[0])
+            & (tim[:, 0] <= time_s[1])
+            & (tim[:, 1] >= time_s[0])
             & (self.priority[idx] >= min_priority)
-        )  # fmt: skip
+        )
         return np.sort(idx[keep])
 
     def meets(self, volume: int, shape: shapely.Geometry) -> bool:
@@ -261,10 +278,12 @@ class IntentIndex:
         if len(k):
             alt, tim = self.altitude_m[v], self.intents.time_s[v]
             keep = (
-                (alt[:, 0] <= own.altitude_m[k, 1]) & (alt[:, 1] >= own.altitude_m[k, 0])
-                & (tim[:, 0] <= own.time_s[k, 1]) & (tim[:, 1] >= own.time_s[k, 0])
+                (alt[:, 0] <= own.altitude_m[k, 1])
+                & (alt[:, 1] >= own.altitude_m[k, 0])
+                & (tim[:, 0] <= own.time_s[k, 1])
+                & (tim[:, 1] >= own.time_s[k, 0])
                 & (self.priority[v] >= priority)
-            )  # fmt: skip
+            )
             k, v = k[keep], v[keep]
         if not len(k):
             return empty, empty

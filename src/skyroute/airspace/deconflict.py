@@ -223,12 +223,20 @@ class _Search:
             self.refine_options = RefineOptions(sample_m=auto_sample_m(self.start_field))
         planner = self.live.planner()
         way = refine_path(
-            self.live.decomposition, route.waypoints, self.start_field, risk_weight=planner.risk_weight,
+            self.live.decomposition,
+            route.waypoints,
+            self.start_field,
+            risk_weight=planner.risk_weight,
             options=self.refine_options,
-        )  # fmt: skip
+        )
         length = float(np.hypot(*np.diff(way, axis=0).T).sum())
-        return dataclasses.replace(route, waypoints=way, length_m=length, refined=True,
-                                   refine_s=route.refine_s + time.perf_counter() - t0)  # fmt: skip
+        return dataclasses.replace(
+            route,
+            waypoints=way,
+            length_m=length,
+            refined=True,
+            refine_s=route.refine_s + time.perf_counter() - t0,
+        )
 
     def nearby(self, route: Route, delay_s: float) -> set[int]:
         """Counted volumes within :data:`_AHEAD_M` of ``route``'s legs and :data:`_AHEAD_S` of their
@@ -237,15 +245,21 @@ class _Search:
         (they are still only volumes active about when the flight passes)."""
         tr = TimedRoute.of(route.waypoints, self.schedule.delayed(delay_s), altitude_m=self.altitude_m)
         b = self.buffers
-        wide = own_volumes(tr, Buffers(lateral_m=b.lateral_m + _AHEAD_M, vertical_m=b.vertical_m,
-                                       time_s=b.time_s + _AHEAD_S))  # fmt: skip
+        wide = own_volumes(
+            tr, Buffers(lateral_m=b.lateral_m + _AHEAD_M, vertical_m=b.vertical_m, time_s=b.time_s + _AHEAD_S)
+        )
         near = np.unique(self.index.pairs(wide, priority=self.priority)[1])
         if not len(near):
             return set()
         ends = shapely.points(np.asarray([route.waypoints[0], route.waypoints[-1]], dtype=np.float64))
         margin = b.lateral_m + _GROW_M + 1.0
-        far = np.minimum(shapely.distance(self.index.shapes[near], ends[0]),
-                         shapely.distance(self.index.shapes[near], ends[1])) > margin  # fmt: skip
+        far = (
+            np.minimum(
+                shapely.distance(self.index.shapes[near], ends[0]),
+                shapely.distance(self.index.shapes[near], ends[1]),
+            )
+            > margin
+        )
         return set(near[far].tolist())
 
     def score(self, route: Route, delay_s: float) -> float:
@@ -258,9 +272,15 @@ class _Search:
         return self.objectives[id(route)] + self.schedule.speed_m_s * delay_s
 
     def detour(
-        self, delay_s: float, first: Route | None, *, preset: Sequence[int] = (), final: bool = False,
-        beat: float | None = None, prune: float | None = None,
-    ) -> _Candidate | None:  # fmt: skip
+        self,
+        delay_s: float,
+        first: Route | None,
+        *,
+        preset: Sequence[int] = (),
+        final: bool = False,
+        beat: float | None = None,
+        prune: float | None = None,
+    ) -> _Candidate | None:
         """Plan around every volume met in time, repeatedly; None when no route remains.
 
         Every round plans without refinement (the search and smoothing only). ``preset`` intent
@@ -350,7 +370,7 @@ def deconflict(
     priority: int = 0,
     depart_within_s: float = 0.0,
     step_s: float = 60.0,
-    buffers: Buffers = Buffers(),
+    buffers: Buffers | None = None,
     risk_weight: float = 6.0,
     max_rounds: int = 8,
     plan_options: dict | None = None,
@@ -375,7 +395,7 @@ def deconflict(
     step_s
         Departure delays tried: every ``step_s`` seconds up to ``depart_within_s``.
     buffers
-        Own volumes' navigation and timing buffers.
+        Own volumes' navigation and timing buffers (None: the documented defaults, ``Buffers()``).
     risk_weight
         ``w`` of the objective used to compare candidates.
     max_rounds
@@ -400,10 +420,20 @@ def deconflict(
         raise InvalidInputError(f"priority must be an integer, got {priority!r}")
     say = progress or (lambda _msg: None)
     s = _Search(
-        live, index, start, goal, schedule, float(altitude_m), priority, buffers, float(risk_weight),
-        dict(plan_options or {}), int(max_rounds), start_field=live.field,
+        live,
+        index,
+        start,
+        goal,
+        schedule,
+        float(altitude_m),
+        priority,
+        Buffers() if buffers is None else buffers,
+        float(risk_weight),
+        dict(plan_options or {}),
+        int(max_rounds),
+        start_field=live.field,
         start_leaves=(live.decomposition, live.planner().scale),
-    )  # fmt: skip
+    )
     # every candidate is planned without refinement and compared like for like; only the one
     # delivered is refined (and checked again): refinement is most of a query's time
     base = s.plan(refine=False)  # NoRouteError here: no route even without intents
@@ -465,8 +495,12 @@ def deconflict(
         raise ConflictError(msg, conflicts=left)
     log.info(
         "deconflicted by %s: departs %s (delay %.0f s), J %.1f, %d planning rounds",
-        strategy, format_time(timed.schedule.depart), delay, objective, s.rounds,
-    )  # fmt: skip
+        strategy,
+        format_time(timed.schedule.depart),
+        delay,
+        objective,
+        s.rounds,
+    )
     return Deconfliction(
         route=route,
         timed=timed,

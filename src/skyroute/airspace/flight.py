@@ -192,15 +192,29 @@ def plan_deconflicted(
     )
     altitude = float(city.altitude_m)
     d = deconflict(
-        live, start, goal, index, schedule, altitude_m=altitude, priority=priority,
-        depart_within_s=depart_within_s, step_s=step_s, buffers=buffers, risk_weight=risk_weight,
+        live,
+        start,
+        goal,
+        index,
+        schedule,
+        altitude_m=altitude,
+        priority=priority,
+        depart_within_s=depart_within_s,
+        step_s=step_s,
+        buffers=buffers,
+        risk_weight=risk_weight,
         plan_options={"snap_m": snap_m},
-    )  # fmt: skip
+    )
     checked = check_waypoints(
-        d.route.waypoints, city, route=d.route, names=("from", "to"), zones=live,
-        schedule=d.timed.schedule, altitude_m=altitude,
+        d.route.waypoints,
+        city,
+        route=d.route,
+        names=("from", "to"),
+        zones=live,
+        schedule=d.timed.schedule,
+        altitude_m=altitude,
         tail=deconfliction_properties(d, priority=priority, intents=len(got)),
-    )  # fmt: skip
+    )
     assert checked.timed is not None
     volumes = own_volumes(checked.timed, buffers)
     left = index.conflicts(volumes, priority=priority)

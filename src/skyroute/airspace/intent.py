@@ -157,7 +157,9 @@ def _outline(vol3: Mapping[str, Any], where: str, problems: list[str]) -> tuple[
         verts = poly.get("vertices") if _is_map(poly) else None
         if not isinstance(verts, list) or len(verts) < 3:
             n = len(verts) if isinstance(verts, list) else verts
-            problems.append(f"{where}.outline_polygon.vertices: a polygon needs at least 3 vertices, got {n!r}")
+            problems.append(
+                f"{where}.outline_polygon.vertices: a polygon needs at least 3 vertices, got {n!r}"
+            )
             return None, None
         try:  # the fast path: well-formed vertices, checked as one array
             # (ranges and finiteness are checked for all outlines at once: _check_outlines)
@@ -238,7 +240,9 @@ def _well_formed(v4: Any) -> tuple[Any, float, float, float, float] | None:
     return vol3, float(lo), float(hi), t0, t1
 
 
-def _read_volume(v4: Any, where: str, problems: list[str]) -> tuple[Any, Any, float, float, float, float] | None:
+def _read_volume(
+    v4: Any, where: str, problems: list[str]
+) -> tuple[Any, Any, float, float, float, float] | None:
     n0 = len(problems)
     fast = _well_formed(v4)
     if fast is not None:  # the common case: only the outline is left to read
@@ -432,7 +436,9 @@ def _checked_outlines(cols: _Volumes, problems: list[str]) -> NDArray[np.object_
     bad = np.flatnonzero(~np.logical_and.reduceat(ok, starts))
     for j in bad:
         k = np.flatnonzero(is_poly)[j]
-        problems.append(f"{cols.where[k]}.volume.outline_polygon: vertices must be finite lng/lat degrees in range")
+        problems.append(
+            f"{cols.where[k]}.volume.outline_polygon: vertices must be finite lng/lat degrees in range"
+        )
     if len(bad):
         return np.full(len(cols.intent), None, dtype=object)
     outlines = _polygons(cols)
@@ -442,7 +448,9 @@ def _checked_outlines(cols: _Volumes, problems: list[str]) -> NDArray[np.object_
         if not a > 0:
             problems.append(f"{cols.where[k]}.volume.outline_polygon: the vertices enclose no area")
         elif not ok:
-            problems.append(f"{cols.where[k]}.volume.outline_polygon: edges cross (F3548: edges may not cross)")
+            problems.append(
+                f"{cols.where[k]}.volume.outline_polygon: edges cross (F3548: edges may not cross)"
+            )
     return outlines
 
 
@@ -488,7 +496,9 @@ def _load(source: Any) -> tuple[Any, str]:
     try:
         return json.loads(text), name
     except json.JSONDecodeError as exc:
-        raise InvalidInputError(f"{name}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+        raise InvalidInputError(
+            f"{name}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
+        ) from None
 
 
 def _intent_number(problem: str) -> int:
@@ -528,7 +538,7 @@ def read_intents(source: Any, *, name: str | None = None) -> IntentSet:
     >>> read_intents('{"a": 1}')
     Traceback (most recent call last):
     ...
-    skyroute._errors.InvalidInputError: <intents JSON>: must be a JSON array of F3548 OperationalIntent objects, got an object
+    skyroute._errors.InvalidInputError: <intents JSON>: must be a JSON array of F3548 OperationalIntent ...
     """
     data, where = _load(source)
     where = name or where
@@ -536,7 +546,9 @@ def read_intents(source: Any, *, name: str | None = None) -> IntentSet:
         data = data["operational_intents"]
     if not isinstance(data, list):
         kind = "an object" if _is_map(data) else type(data).__name__
-        raise InvalidInputError(f"{where}: must be a JSON array of F3548 OperationalIntent objects, got {kind}")
+        raise InvalidInputError(
+            f"{where}: must be a JSON array of F3548 OperationalIntent objects, got {kind}"
+        )
     problems: list[str] = []
     cols = _Volumes()
     intents = [_read_intent(i, obj, problems, cols) for i, obj in enumerate(data)]

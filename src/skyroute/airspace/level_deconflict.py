@@ -105,9 +105,14 @@ class ObstaclePlanners:
         """The base airspace with ``extra`` zones too (same map, stack, time, ground, authorisations)."""
         air = self.base.airspace
         return level_airspace(
-            air.city, air.levels, zones=(*air.zones, *extra), at=air.at, ground=air.ground,
-            authorisations=air.authorisations, repulsion=air.repulsion,
-        )  # fmt: skip
+            air.city,
+            air.levels,
+            zones=(*air.zones, *extra),
+            at=air.at,
+            ground=air.ground,
+            authorisations=air.authorisations,
+            repulsion=air.repulsion,
+        )
 
     def planner(self, extra: Sequence[Zone]) -> LevelPlanner:
         """A :class:`~skyroute.route.level_planner.LevelPlanner` of the airspace with ``extra`` zones."""
@@ -130,12 +135,24 @@ class ObstaclePlanners:
                 self._decs.move_to_end(key)
             decs.append(dec)
         like = next((d for d in decs if d is not None), self.base.decompositions[0])
-        full = [d if d is not None else one_cell_decomposition(
-            like, air.extent, min_cell_m=o["min_cell_m"], zone_bounds=o["zones"], bound=o["bound"])
-            for d in decs]  # fmt: skip
+        full = [
+            d
+            if d is not None
+            else one_cell_decomposition(
+                like, air.extent, min_cell_m=o["min_cell_m"], zone_bounds=o["zones"], bound=o["bound"]
+            )
+            for d in decs
+        ]
         b = self.base
-        return LevelPlanner(air, min_cell_m=o["min_cell_m"], bound=o["bound"], zones=o["zones"],
-                            risk_weight=b.risk_weight, vertical=b.vertical, decompositions=full)  # fmt: skip
+        return LevelPlanner(
+            air,
+            min_cell_m=o["min_cell_m"],
+            bound=o["bound"],
+            zones=o["zones"],
+            risk_weight=b.risk_weight,
+            vertical=b.vertical,
+            decompositions=full,
+        )
 
 
 @dataclass
@@ -281,8 +298,10 @@ def deconflict_levels(
     if not first:
         offer(base, 0.0, "none", ())
     else:
-        say(f"{len({int(index.intents.volume_intent[v]) for v in first})} intents conflict: trying other "
-            "levels and a detour")  # fmt: skip
+        say(
+            f"{len({int(index.intents.volume_intent[v]) for v in first})} intents conflict: trying other "
+            "levels and a detour"
+        )
         for r in s.levels(base):
             if not s.conflicts(r, 0.0):
                 offer(r, 0.0, "level", ())
@@ -316,13 +335,25 @@ def deconflict_levels(
         raise ConflictError(msg, conflicts=left)
     log.info(
         "3D route deconflicted by %s: departs %s (delay %.0f s), levels %s, J %.1f, %d planning rounds",
-        strategy, format_time(timed.schedule.depart), delay, route.levels_m, score - delay_cost * delay,
+        strategy,
+        format_time(timed.schedule.depart),
+        delay,
+        route.levels_m,
+        score - delay_cost * delay,
         s.rounds,
-    )  # fmt: skip
+    )
     return Deconfliction(
-        route=route, timed=timed, volumes=own, delay_s=delay, strategy=strategy, avoided=avoided,
-        objective=score - delay_cost * delay, score=score, rounds=s.rounds, conflicts_seen=tuple(seen),
-    )  # fmt: skip
+        route=route,
+        timed=timed,
+        volumes=own,
+        delay_s=delay,
+        strategy=strategy,
+        avoided=avoided,
+        objective=score - delay_cost * delay,
+        score=score,
+        rounds=s.rounds,
+        conflicts_seen=tuple(seen),
+    )
 
 
 def _ids(zone_ids: Sequence[str]) -> tuple[str, ...]:

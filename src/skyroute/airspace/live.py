@@ -317,9 +317,13 @@ class LiveAirspace:
         if not hit:
             return None
         return zone_unit(
-            zone, self._projection, volumes=hit[0][1], authorisations=self._auth,
-            repulsion=self._repulsion, conditional_repulsion=self._conditional,
-        )  # fmt: skip
+            zone,
+            self._projection,
+            volumes=hit[0][1],
+            authorisations=self._auth,
+            repulsion=self._repulsion,
+            conditional_repulsion=self._conditional,
+        )
 
     def _make_field(self) -> RiskField:
         # the map's units are flattened once; each change flattens only the zones' units
@@ -381,8 +385,12 @@ class LiveAirspace:
         )
         log.info(
             "airspace update (%s) %s: +%d/-%d leaves in %.1f ms",
-            mode, ", ".join(changed), added_leaves, removed_leaves, 1e3 * self.last_update.seconds,
-        )  # fmt: skip
+            mode,
+            ", ".join(changed),
+            added_leaves,
+            removed_leaves,
+            1e3 * self.last_update.seconds,
+        )
 
     def _target(self) -> dict[str, Unit]:
         """The active units for the current time and authorisations (current ones first, in order)."""
@@ -458,9 +466,18 @@ class LiveAirspace:
             yield self
         finally:
             (
-                self._zones, self._units, self._shapes, self._field, self._dec, self._adj,
-                self._planner, self.version, self.last_update, self._at, self._auth,
-            ) = saved  # fmt: skip
+                self._zones,
+                self._units,
+                self._shapes,
+                self._field,
+                self._dec,
+                self._adj,
+                self._planner,
+                self.version,
+                self.last_update,
+                self._at,
+                self._auth,
+            ) = saved
 
     def remove(self, identifier: str) -> Zone:
         """Remove a zone by identifier and return it.

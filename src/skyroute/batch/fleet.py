@@ -91,12 +91,19 @@ def _fleet_intent(rid: str, details: Any, volumes: Any) -> dict[str, Any]:
 
     return {
         "reference": {
-            "id": f"fleet:{rid}", "manager": "skyroute batch", "uss_availability": "Normal", "version": 1,
-            "state": "Accepted", "ovn": "", "time_start": when(t0, False), "time_end": when(t1, True),
-            "uss_base_url": "https://localhost", "subscription_id": "",
+            "id": f"fleet:{rid}",
+            "manager": "skyroute batch",
+            "uss_availability": "Normal",
+            "version": 1,
+            "state": "Accepted",
+            "ovn": "",
+            "time_start": when(t0, False),
+            "time_end": when(t1, True),
+            "uss_base_url": "https://localhost",
+            "subscription_id": "",
         },
         "details": {**details, "priority": FLEET_PRIORITY},
-    }  # fmt: skip
+    }
 
 
 def plan_fleet(
@@ -162,15 +169,30 @@ def plan_fleet(
             sched, prio = request_schedule(r, schedule, priority)
             start, goal = (np.asarray(city.to_local(np.asarray(p)), dtype=np.float64) for p in r.points)
             d = deconflict(
-                live, start, goal, index, sched, altitude_m=altitude, priority=prio,
-                depart_within_s=depart_within_s, step_s=step_s, buffers=buffers,
-                risk_weight=6.0 if r.risk_weight is None else r.risk_weight, plan_options=plan_options,
-            )  # fmt: skip
+                live,
+                start,
+                goal,
+                index,
+                sched,
+                altitude_m=altitude,
+                priority=prio,
+                depart_within_s=depart_within_s,
+                step_s=step_s,
+                buffers=buffers,
+                risk_weight=6.0 if r.risk_weight is None else r.risk_weight,
+                plan_options=plan_options,
+            )
             checked = check_waypoints(
-                d.route.waypoints, city, route=d.route, names=("start", "goal"), zones=live,
-                metrics_step_m=opts.metrics_step_m, schedule=d.timed.schedule, altitude_m=altitude,
+                d.route.waypoints,
+                city,
+                route=d.route,
+                names=("start", "goal"),
+                zones=live,
+                metrics_step_m=opts.metrics_step_m,
+                schedule=d.timed.schedule,
+                altitude_m=altitude,
                 tail=deconfliction_properties(d, priority=prio, intents=len(index.intents)),
-            )  # fmt: skip
+            )
             assert checked.timed is not None and checked.waypoints_lonlat is not None
             own = own_volumes(checked.timed, buffers)
             left = index.conflicts(own, priority=prio)
@@ -207,7 +229,15 @@ def plan_fleet(
         props = {k: v for k, v in checked.properties.items() if k not in ("length_m", "peak_risk")}
         props = {k: v for k, v in props.items() if k not in ("cumulative_risk", "min_clearance_m")}
         yield BatchResult(
-            index=i, id=r.id, status="ok", waypoints_m=checked.waypoints_m, lonlat=checked.waypoints_lonlat,
-            length_m=m.length_m, peak_risk=m.peak_risk, cumulative_risk=m.cumulative_risk,
-            min_clearance_m=m.min_clearance_m, time_s=route.time_s, properties=props,
-        )  # fmt: skip
+            index=i,
+            id=r.id,
+            status="ok",
+            waypoints_m=checked.waypoints_m,
+            lonlat=checked.waypoints_lonlat,
+            length_m=m.length_m,
+            peak_risk=m.peak_risk,
+            cumulative_risk=m.cumulative_risk,
+            min_clearance_m=m.min_clearance_m,
+            time_s=route.time_s,
+            properties=props,
+        )

@@ -96,12 +96,20 @@ class LevelFleet:
         """
         schedule, priority = request_schedule(request, self.schedule, self.priority)
         d = deconflict_levels(
-            self._planners(planner), start, goal, self.index, schedule, priority=priority,
-            depart_within_s=self.depart_within_s, buffers=self.buffers, smooth=smooth,
-        )  # fmt: skip
+            self._planners(planner),
+            start,
+            goal,
+            self.index,
+            schedule,
+            priority=priority,
+            depart_within_s=self.depart_within_s,
+            buffers=self.buffers,
+            smooth=smooth,
+        )
         tail = deconfliction_properties(d, priority=priority, intents=len(self.index.intents))
-        checked = check_level_route(d.route, planner.airspace, names=("start", "goal"), tail=tail,
-                                    schedule=d.timed.schedule)  # fmt: skip
+        checked = check_level_route(
+            d.route, planner.airspace, names=("start", "goal"), tail=tail, schedule=d.timed.schedule
+        )
         assert checked.timed is not None
         own = own_volumes(checked.timed, self.buffers)
         left = self.index.conflicts(own, priority=priority)

@@ -79,9 +79,12 @@ def iter_batch(
             path = Path(tmp) / "build.skyroute"
             if not in_process:  # workers open a file: write the in-memory build once
                 save_build(
-                    path, build, build.decomposition, landmarks=build.landmarks,
+                    path,
+                    build,
+                    build.decomposition,
+                    landmarks=build.landmarks,
                     landmarks_risk_weight=build.landmarks_risk_weight,
-                )  # fmt: skip
+                )
         else:
             path = Path(os.fspath(build))
             if not path.is_file():

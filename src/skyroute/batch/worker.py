@@ -217,9 +217,11 @@ def build_from_parts(parts: dict[str, Any]) -> SavedBuild:
     if h.get("landmarks") is not None:
         lh = h["landmarks"]
         lm = Landmarks(
-            leaves=np.array(lh["leaves"], dtype=np.int64), levels=a["landmark_levels"],
-            step_m=np.array(lh["step_m"], dtype=np.float64), fingerprint=str(lh["fingerprint"]),
-        )  # fmt: skip
+            leaves=np.array(lh["leaves"], dtype=np.int64),
+            levels=a["landmark_levels"],
+            step_m=np.array(lh["step_m"], dtype=np.float64),
+            fingerprint=str(lh["fingerprint"]),
+        )
         weight = float(lh["risk_weight"])
     meta = json.loads(parts["map_json"])
     e = [float(v) for v in meta["extent"]]
@@ -295,8 +297,10 @@ class PlanningContext:
         if not inside:
             raise InvalidInputError(
                 f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is outside the map area",
-                point=what, point_index=index, reason="outside",
-            )  # fmt: skip
+                point=what,
+                point_index=index,
+                reason="outside",
+            )
         if self.options.snap_m is None:
             report = verify_route(xy[None, :], b, check_area=False)
             if not report.ok:
@@ -305,9 +309,12 @@ class PlanningContext:
                 raise InvalidInputError(
                     f"{what} {lonlat[1]:.7g},{lonlat[0]:.7g} (LAT,LON) is {where} {v.label}; "
                     "pick a point in open air",
-                    point=what, point_index=index, reason="obstacle", xy=(float(xy[0]), float(xy[1])),
+                    point=what,
+                    point_index=index,
+                    reason="obstacle",
+                    xy=(float(xy[0]), float(xy[1])),
                     obstacle=v.label,
-                )  # fmt: skip
+                )
         return xy
 
     def plan(self, item: WorkItem) -> BatchResult:
@@ -323,10 +330,16 @@ class PlanningContext:
             # `skyroute plan` writes them, and the route those rounded waypoints describe; risk from
             # the build's field, clearance to its exact obstacles (as `skyroute plan`)
             checked = checked_route(
-                self.planner(weight), xy, against=self.build, names=names, smooth=opts.smooth,
-                snap_m=opts.snap_m, suboptimality=opts.suboptimality, decimals=LONLAT_DECIMALS,
+                self.planner(weight),
+                xy,
+                against=self.build,
+                names=names,
+                smooth=opts.smooth,
+                snap_m=opts.snap_m,
+                suboptimality=opts.suboptimality,
+                decimals=LONLAT_DECIMALS,
                 metrics_step_m=opts.metrics_step_m,
-            )  # fmt: skip
+            )
         except NoRouteError as exc:
             return BatchResult(index=index, id=rid, status="no_route", error=str(exc))
         except UnsafeRouteError as exc:

@@ -133,8 +133,12 @@ def table_markdown(summary: dict[str, Any]) -> str:
     if summary.get("interrupted"):
         out += ["**Interrupted run: partial results.**", ""]
     out += _table(summary["overall"], planners)
-    out += ["", "Time, risks and length: mean +- std over the successful queries",
-            "(time is wall time per query; one-time builds are listed below).", ""]  # fmt: skip
+    out += [
+        "",
+        "Time, risks and length: mean +- std over the successful queries",
+        "(time is wall time per query; one-time builds are listed below).",
+        "",
+    ]
     for m in summary["maps"]:
         out += [f"### {m}", "", *_table(summary["per_map"][m], planners), ""]
     out += ["## Failure reasons", "", "| planner | reasons |", "| --- | --- |"]
@@ -142,8 +146,13 @@ def table_markdown(summary: dict[str, Any]) -> str:
         f = summary["overall"][p]["failures"]
         text = ", ".join(f"{k}: {v}" for k, v in sorted(f.items(), key=lambda kv: -kv[1])) or "none"
         out.append(f"| {LABELS.get(p, p)} | {text} |")
-    out += ["", "## One-time builds", "", "| map | planner | build [s] | leaves | smallest cell [m] |",
-            "| --- | --- | --- | --- | --- |"]  # fmt: skip
+    out += [
+        "",
+        "## One-time builds",
+        "",
+        "| map | planner | build [s] | leaves | smallest cell [m] |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for m, per in summary["builds"].items():
         for p in _order(list(per)):
             b = per[p]

@@ -269,8 +269,12 @@ def judge(
     else:
         out["success"], out["reason"] = True, ""
         m = evaluate_route(waypoints, scenario.field)
-        out.update(peak_risk=m.peak_risk, cumulative_risk=m.cumulative_risk, length_m=m.length_m,
-                   min_clearance_m=m.min_clearance_m)  # fmt: skip
+        out.update(
+            peak_risk=m.peak_risk,
+            cumulative_risk=m.cumulative_risk,
+            length_m=m.length_m,
+            min_clearance_m=m.min_clearance_m,
+        )
     return out
 
 

@@ -296,9 +296,12 @@ def load_scenario(
 ) -> Scenario:
     """Load ``spec``'s map and draw its queries (or use the given ones)."""
     city = load_city(
-        spec.path, altitude_m=spec.altitude_m, radius_m=spec.radius_m,
-        unknown_height=BENCH_UNKNOWN_HEIGHT, clearance_m=BENCH_CLEARANCE_M,
-    )  # fmt: skip
+        spec.path,
+        altitude_m=spec.altitude_m,
+        radius_m=spec.radius_m,
+        unknown_height=BENCH_UNKNOWN_HEIGHT,
+        clearance_m=BENCH_CLEARANCE_M,
+    )
     if queries is None:
         center, radius = _query_disk(city)
         ext = city.field.extent if city.field.extent is not None else city.extent
@@ -353,8 +356,12 @@ def load_queries(path: str | os.PathLike[str]) -> list[tuple[MapSpec, NDArray[np
     out = []
     for k, m in enumerate(doc["maps"]):
         try:
-            spec = MapSpec(str(m["name"]), str(m["path"]), float(m["altitude_m"]),
-                           None if m["radius_m"] is None else float(m["radius_m"]))  # fmt: skip
+            spec = MapSpec(
+                str(m["name"]),
+                str(m["path"]),
+                float(m["altitude_m"]),
+                None if m["radius_m"] is None else float(m["radius_m"]),
+            )
             q = np.array([[it["start_xy"], it["goal_xy"]] for it in m["queries"]], dtype=np.float64)
         except (KeyError, TypeError, ValueError) as exc:
             raise InvalidInputError(f"{str(path)!r}: map entry {k} is malformed: {exc}") from exc

@@ -1,7 +1,8 @@
 """The ``skyroute`` command line: one module per command group.
 
-:mod:`~skyroute.cli.common` (map options, the map-loading helper, ``LAT,LON``
-parsing), :mod:`~skyroute.cli.plan` (plan, build, info), :mod:`~skyroute.cli.demo`
+:mod:`~skyroute.cli.common` (map options, the map-loading helper),
+:mod:`~skyroute.cli.arguments` (``LAT,LON`` parsing, option types), :mod:`~skyroute.cli.plan`
+(plan; the parsers of build and info), :mod:`~skyroute.cli.build` (build, info), :mod:`~skyroute.cli.demo`
 (demo, fetch), :mod:`~skyroute.cli.bench` (bench), :mod:`~skyroute.cli.viz`
 (render, view), :mod:`~skyroute.cli.serve` (serve), :mod:`~skyroute.cli.zones` (zones),
 :mod:`~skyroute.cli.batch` (batch) and :mod:`~skyroute.cli.warm` (warm: compile the kernels ahead of

@@ -124,9 +124,11 @@ def run_batch(args: argparse.Namespace, progress: Any) -> int:
         return run_batch_levels(args, progress)  # 3D routes over flight levels (issue 24)
     requests = read_requests(args.requests)
     options = BatchOptions(
-        snap_m=args.snap, smooth=not args.no_smooth, metrics_step_m=args.metrics_step,
+        snap_m=args.snap,
+        smooth=not args.no_smooth,
+        metrics_step_m=args.metrics_step,
         suboptimality=args.suboptimality,
-    )  # fmt: skip
+    )
     if args.intents:
         return _run_fleet(args, progress, requests, options)
     if args.depart_within is not None:
@@ -249,10 +251,16 @@ def _run_fleet(args: argparse.Namespace, progress: Any, requests: list[Any], opt
     t1 = time.perf_counter()
     try:
         for result in plan_fleet(
-            requests, live, intents=intents, schedule=schedule, priority=args.priority,
-            depart_within_s=within, buffers=timed.buffers_from_args(args),
-            ground_wgs84_m=getattr(args, "ground_wgs84", None), options=options,
-        ):  # fmt: skip
+            requests,
+            live,
+            intents=intents,
+            schedule=schedule,
+            priority=args.priority,
+            depart_within_s=within,
+            buffers=timed.buffers_from_args(args),
+            ground_wgs84_m=getattr(args, "ground_wgs84", None),
+            options=options,
+        ):
             writer.write(requests[result.index], result)
             counts[result.status] += 1
     except BaseException:

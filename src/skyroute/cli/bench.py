@@ -56,34 +56,71 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> argparse
     )
     shared = scenarios.shared_cities_dir()
     here = str(shared).replace("%", "%%") + ("" if shared.is_dir() else ", absent")
-    p.add_argument("maps", nargs="*", metavar="MAP",
-                   help="building files (default: every *.geojson in the shared city folder, then the "
-                   "embedded map; the folder is $SKYROUTE_SHARED_DATA, else ../shared/data/cities "
-                   f"beside the checkout: here {here})")  # fmt: skip
-    p.add_argument("--altitude", type=positive_arg("--altitude"), default=None,
-                   help="flight altitude [m] for the named maps (default: the paper's, else 50)")  # fmt: skip
-    p.add_argument("--radius", type=positive_arg("--radius"), default=None,
-                   help="clip radius [m] for the named maps (default: the paper's, else file's)")  # fmt: skip
+    p.add_argument(
+        "maps",
+        nargs="*",
+        metavar="MAP",
+        help="building files (default: every *.geojson in the shared city folder, then the "
+        "embedded map; the folder is $SKYROUTE_SHARED_DATA, else ../shared/data/cities "
+        f"beside the checkout: here {here})",
+    )
+    p.add_argument(
+        "--altitude",
+        type=positive_arg("--altitude"),
+        default=None,
+        help="flight altitude [m] for the named maps (default: the paper's, else 50)",
+    )
+    p.add_argument(
+        "--radius",
+        type=positive_arg("--radius"),
+        default=None,
+        help="clip radius [m] for the named maps (default: the paper's, else file's)",
+    )
     p.add_argument("--queries", type=_positive_int, default=150, help="queries per map (default 150)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--planners", default=",".join(runner.ALL_PLANNERS),
-                   help="comma-separated, from " + ",".join(runner.ALL_PLANNERS))  # fmt: skip
-    p.add_argument("--rrt-time", type=positive_arg("--rrt-time"), default=5.0,
-                   help="Informed RRT* wall-clock budget per query [s] (default 5)")  # fmt: skip
-    p.add_argument("--apf-time", type=positive_arg("--apf-time"), default=10.0,
-                   help="M-APF wall-clock budget per query [s] (default 10)")  # fmt: skip
-    p.add_argument("--min-cell", type=positive_arg("--min-cell"), default=runner.DEFAULT_MIN_CELL_M,
-                   help="smallest cell side of the adaptive decompositions [m] (default 2)")  # fmt: skip
-    p.add_argument("--risk-weight", type=nonnegative_arg("--risk-weight"), default=DEFAULT_RISK_WEIGHT,
-                   help="risk weight w of adaptive, adaptive-paper and grid "
-                   f"(default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
-    p.add_argument("--risk-weights", type=_weights_arg, default=(),
-                   help="comma-separated weights: also run each of adaptive, adaptive-paper and grid "
-                   "(those in --planners) at each w, and plot length vs cumulative risk "
-                   "(pareto.png)")  # fmt: skip
+    p.add_argument(
+        "--planners",
+        default=",".join(runner.ALL_PLANNERS),
+        help="comma-separated, from " + ",".join(runner.ALL_PLANNERS),
+    )
+    p.add_argument(
+        "--rrt-time",
+        type=positive_arg("--rrt-time"),
+        default=5.0,
+        help="Informed RRT* wall-clock budget per query [s] (default 5)",
+    )
+    p.add_argument(
+        "--apf-time",
+        type=positive_arg("--apf-time"),
+        default=10.0,
+        help="M-APF wall-clock budget per query [s] (default 10)",
+    )
+    p.add_argument(
+        "--min-cell",
+        type=positive_arg("--min-cell"),
+        default=runner.DEFAULT_MIN_CELL_M,
+        help="smallest cell side of the adaptive decompositions [m] (default 2)",
+    )
+    p.add_argument(
+        "--risk-weight",
+        type=nonnegative_arg("--risk-weight"),
+        default=DEFAULT_RISK_WEIGHT,
+        help=f"risk weight w of adaptive, adaptive-paper and grid (default {DEFAULT_RISK_WEIGHT:g})",
+    )
+    p.add_argument(
+        "--risk-weights",
+        type=_weights_arg,
+        default=(),
+        help="comma-separated weights: also run each of adaptive, adaptive-paper and grid "
+        "(those in --planners) at each w, and plot length vs cumulative risk "
+        "(pareto.png)",
+    )
     p.add_argument("--queries-file", default=None, help="reuse the maps and queries of a queries.json")
-    p.add_argument("--include-unlicensed", action="store_true",
-                   help="also benchmark shared files of unclear licence (sf_downtown)")  # fmt: skip
+    p.add_argument(
+        "--include-unlicensed",
+        action="store_true",
+        help="also benchmark shared files of unclear licence (sf_downtown)",
+    )
     p.add_argument(
         "-o", "--output", default="skyroute-bench", help="output folder (default ./skyroute-bench)"
     )
@@ -122,9 +159,13 @@ def run(args: argparse.Namespace, progress: Any) -> int:
     weights = tuple(getattr(args, "risk_weights", ()) or ())
     planners += tuple(runner.weighted_name(p, w) for p in planners if p in runner.WEIGHTED for w in weights)
     config = runner.BenchConfig(
-        planners=planners, min_cell_m=args.min_cell, rrt_time_s=args.rrt_time, apf_time_s=args.apf_time,
-        seed=args.seed, risk_weight=getattr(args, "risk_weight", DEFAULT_RISK_WEIGHT),
-    )  # fmt: skip
+        planners=planners,
+        min_cell_m=args.min_cell,
+        rrt_time_s=args.rrt_time,
+        apf_time_s=args.apf_time,
+        seed=args.seed,
+        risk_weight=getattr(args, "risk_weight", DEFAULT_RISK_WEIGHT),
+    )
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise InvalidInputError(f"-o {str(out)!r} exists and is not a folder")

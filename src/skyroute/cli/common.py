@@ -1,5 +1,6 @@
 """Shared pieces of the command line: the map options and the one map-loading helper
-every command uses, ``LAT,LON`` parsing, option types, progress bars, exit codes.
+every command uses, progress bars, exit codes; ``LAT,LON`` parsing and the option types
+live in :mod:`skyroute.cli.arguments` (re-exported here).
 
 Coordinates on the command line are ``LAT,LON`` (as map apps show them);
 every Python API takes (lon, lat).
@@ -10,18 +11,26 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
-import math
-import os
-import re
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import skyroute
 from skyroute._errors import InvalidInputError, MissingDependencyError, SkyrouteError
+from skyroute.cli.arguments import (
+    COORDINATE_OPTIONS,
+    check_output_path,
+    count_arg,
+    finite_arg,
+    join_negative_coordinates,
+    landmarks_arg,
+    nonnegative_arg,
+    parse_latlon,
+    positive_arg,
+    size_arg,
+)
 from skyroute.decomposition.quadtree import DEFAULT_MAX_MEMORY_BYTES
 from skyroute.map.height import DEFAULT_UNKNOWN_HEIGHT, parse_unknown_height
 from skyroute.map.load import DEFAULT_CLEARANCE_M
@@ -102,187 +111,6 @@ class Progress:
         return tqdm(items, desc=desc, leave=False, delay=1.0, disable=None)
 
 
-def parse_latlon(text: str, *, what: str) -> tuple[float, float]:
-    """``"LAT,LON"`` -> (lon, lat), validated, with a hint when the two look swapped."""
-    parts = [p.strip() for p in str(text).replace(";", ",").split(",")]
-    if len(parts) != 2:
-        raise InvalidInputError(f"{what} must be LAT,LON (two numbers separated by a comma), got {text!r}")
-    try:
-        lat, lon = float(parts[0]), float(parts[1])
-    except ValueError as exc:
-        raise InvalidInputError(f"{what} must be LAT,LON in degrees, got {text!r}") from exc
-    if not (math.isfinite(lat) and math.isfinite(lon)):
-        raise InvalidInputError(f"{what} must be finite, got {text!r}")
-    if not -90.0 <= lat <= 90.0:
-        hint = " (did you swap latitude and longitude? the order is LAT,LON)" if -90 <= lon <= 90 else ""
-        raise InvalidInputError(f"{what}: latitude {lat!r} is outside [-90, 90]{hint}")
-    if not -180.0 <= lon <= 180.0:
-        raise InvalidInputError(f"{what}: longitude {lon!r} is outside [-180, 180]")
-    return lon, lat
-
-
-def positive_arg(name: str) -> Callable[[str], float]:
-    """An argparse ``type`` accepting finite numbers > 0; errors name the option."""
-
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
-        return v
-
-    return conv
-
-
-def nonnegative_arg(name: str) -> Callable[[str], float]:
-    """An argparse ``type`` accepting finite numbers >= 0; errors name the option."""
-
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
-        if not (math.isfinite(v) and v >= 0):
-            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {text!r}")
-        return v
-
-    return conv
-
-
-def finite_arg(name: str) -> Callable[[str], float]:
-    """An argparse ``type`` accepting any finite number (negative too); errors name the option."""
-
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from exc
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number, got {text!r}")
-        return v
-
-    return conv
-
-
-def landmarks_arg(text: str) -> int:
-    """An argparse ``type`` for ``--landmarks K``: an integer from 0 (none) to 64."""
-    try:
-        v = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(
-            f"--landmarks must be an integer from 0 (none) to 64, got {text!r}"
-        ) from exc
-    if not 0 <= v <= 64:
-        raise argparse.ArgumentTypeError(f"--landmarks must be an integer from 0 (none) to 64, got {text!r}")
-    return v
-
-
-def count_arg(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from exc
-    if not 1 <= v <= 50:
-        raise argparse.ArgumentTypeError(f"must be between 1 and 50, got {text!r}")
-    return v
-
-
-COORDINATE_OPTIONS = (
-    "--from",
-    "--to",
-    "--via",
-    "--center",
-    "--point",
-    "--origin",
-    "--from-xy",
-    "--to-xy",
-    "--via-xy",
-    "--levels",
-)
-"""Options whose value is a coordinate pair (or, ``--levels``, a list of numbers); ``--from
--16.8,179.99`` is taken as ``--from=-16.8,179.99`` (argparse would read the value as an option)."""
-
-_NEGATIVE_PAIR = re.compile(r"^-\s*(\d|\.\d)")
-
-
-def join_negative_coordinates(argv: Sequence[str]) -> list[str]:
-    """``[..., "--from", "-16.8,179.99", ...]`` -> ``[..., "--from=-16.8,179.99", ...]``.
-
-    argparse reads any token starting with ``-`` as an option, so a southern
-    latitude or a western longitude after a coordinate option would be an
-    error; ``--from=-16.8,179.99`` always works and is what this produces.
-
-    Examples
-    --------
-    >>> join_negative_coordinates(["plan", "m.geojson", "--from", "-16.8,179.99", "--to", "1,2"])
-    ['plan', 'm.geojson', '--from=-16.8,179.99', '--to', '1,2']
-    """
-    out: list[str] = []
-    i = 0
-    argv = list(argv)
-    while i < len(argv):
-        tok = argv[i]
-        if tok == "--":
-            out.extend(argv[i:])
-            break
-        if tok in COORDINATE_OPTIONS and i + 1 < len(argv) and _NEGATIVE_PAIR.match(argv[i + 1]):
-            out.append(f"{tok}={argv[i + 1]}")
-            i += 2
-            continue
-        out.append(tok)
-        i += 1
-    return out
-
-
-def check_output_path(output: str, *, inputs: Sequence[str | None] = (), what: str = "-o") -> Path:
-    """Refuse an output that would overwrite an input or replace a symbolic link.
-
-    Returns the output path. ``-`` (standard output) is returned as is.
-    """
-    if output == "-":
-        return Path("-")
-    out = Path(output)
-    if out.is_symlink():
-        raise InvalidInputError(
-            f"{what} {output}: is a symbolic link; skyroute replaces outputs atomically and would "
-            "replace the link itself, so give the real path instead"
-        )
-    for given in inputs:
-        if given is None:
-            continue
-        src = Path(given)
-        try:
-            same = out.exists() and src.exists() and os.path.samefile(out, src)
-        except OSError:
-            same = False
-        if same or out.resolve() == src.resolve():
-            raise InvalidInputError(f"{what} {output}: is the input {given}; refusing to overwrite it")
-    if out.is_dir():
-        raise InvalidInputError(f"{what} {output}: is a folder; give a file name")
-    return out
-
-
-def size_arg(name: str) -> Callable[[str], int]:
-    """An argparse ``type`` for a memory size: ``4G``, ``512M``, ``2.5GiB`` or a byte count."""
-
-    units = {"": 1, "b": 1, "k": 2**10, "kb": 2**10, "kib": 2**10, "m": 2**20, "mb": 2**20, "mib": 2**20,
-             "g": 2**30, "gb": 2**30, "gib": 2**30, "t": 2**40, "tb": 2**40, "tib": 2**40}  # fmt: skip
-
-    def conv(text: str) -> int:
-        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?\d+)?)\s*([a-zA-Z]*)\s*", text)
-        unit = units.get(m.group(2).lower()) if m else None
-        if m is None or unit is None:
-            raise argparse.ArgumentTypeError(f"{name} must be a size such as 4G, 512M or 2GiB, got {text!r}")
-        value = float(m.group(1)) * unit
-        if not (math.isfinite(value) and value >= 1):
-            raise argparse.ArgumentTypeError(f"{name} must be at least 1 byte, got {text!r}")
-        return int(value)
-
-    return conv
-
-
 MAP_OPTION_DEFAULTS: dict[str, Any] = {
     "band": None,
     "center": None,
@@ -323,54 +151,81 @@ def add_map_options(p: argparse.ArgumentParser, *, altitude_required: bool) -> N
         required=altitude_required,
         help="flight altitude above ground [m]; buildings reaching it are obstacles",
     )
-    p.add_argument("--band", type=nonnegative_arg("--band"), default=None,
-                   help="height of the flight band above --altitude [m] (default: 0)")  # fmt: skip
+    p.add_argument(
+        "--band",
+        type=nonnegative_arg("--band"),
+        default=None,
+        help="height of the flight band above --altitude [m] (default: 0)",
+    )
     p.add_argument(
         "--center", metavar="LAT,LON", help="clip the map to a circle around LAT,LON (with --radius)"
     )
     p.add_argument("--radius", type=positive_arg("--radius"), help="clip radius [m] (default: the whole map)")
     p.add_argument("--restrictions", metavar="GEOJSON", help="GeoJSON (lon, lat) of no-fly polygons")
-    p.add_argument("--repulsion", type=positive_arg("--repulsion"), default=None,
-                   help=f"repulsion a of A = a I [m^2] (default: {d['repulsion']:g})")  # fmt: skip
     p.add_argument(
-        "--min-cell", type=positive_arg("--min-cell"), default=None, metavar="M",
+        "--repulsion",
+        type=positive_arg("--repulsion"),
+        default=None,
+        help=f"repulsion a of A = a I [m^2] (default: {d['repulsion']:g})",
+    )
+    p.add_argument(
+        "--min-cell",
+        type=positive_arg("--min-cell"),
+        default=None,
+        metavar="M",
         help="upper bound on the finest cell side [m]: cells are the map's square halved until they "
-             f"are at most M wide, so the finest may be smaller (default: {d['min_cell']:g})",
-    )  # fmt: skip
-    p.add_argument("--bound", choices=("exact", "paper"), default=None,
-                   help=f"cell risk bound (default: {d['bound']})")  # fmt: skip
+        f"are at most M wide, so the finest may be smaller (default: {d['min_cell']:g})",
+    )
     p.add_argument(
-        "--unknown-height", type=unknown_height_arg, default=None, metavar="obstacle|assume:M",
+        "--bound", choices=("exact", "paper"), default=None, help=f"cell risk bound (default: {d['bound']})"
+    )
+    p.add_argument(
+        "--unknown-height",
+        type=unknown_height_arg,
+        default=None,
+        metavar="obstacle|assume:M",
         help="buildings with no usable height (missing, not a number, negative, NaN, above 1000 m): "
-             "'obstacle' blocks at every altitude, 'assume:M' takes them as M metres tall "
-             f"(default: {d['unknown_height']})",
-    )  # fmt: skip
+        "'obstacle' blocks at every altitude, 'assume:M' takes them as M metres tall "
+        f"(default: {d['unknown_height']})",
+    )
     p.add_argument(
-        "--clearance", type=nonnegative_arg("--clearance"), default=None, metavar="M",
+        "--clearance",
+        type=nonnegative_arg("--clearance"),
+        default=None,
+        metavar="M",
         help="keep routes at least M metres from every blocking footprint and no-fly zone "
-             f"(obstacles are grown by M before planning; default: {d['clearance']:g})",
-    )  # fmt: skip
+        f"(obstacles are grown by M before planning; default: {d['clearance']:g})",
+    )
     p.add_argument(
-        "--max-memory", type=size_arg("--max-memory"), default=None, metavar="SIZE",
+        "--max-memory",
+        type=size_arg("--max-memory"),
+        default=None,
+        metavar="SIZE",
         help="refuse decompositions needing more memory than SIZE, e.g. 8G or 500M "
-             f"(default: {d['max_memory'] // 2**30}G)",
-    )  # fmt: skip
+        f"(default: {d['max_memory'] // 2**30}G)",
+    )
     add_zone_options(p)
 
 
 def add_zone_options(p: argparse.ArgumentParser) -> None:
     """``--zones FILE`` (repeatable), ``--at``, ``--authorisation ID`` and the ground elevations."""
     p.add_argument(
-        "--zones", action="append", default=[], metavar="FILE",
+        "--zones",
+        action="append",
+        default=[],
+        metavar="FILE",
         help="zone file (GeoJSON no-fly areas, ED-269 or ED-318); repeatable",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--at", help="planned time for --zones, ISO 8601, e.g. 2026-12-20T10:00Z (default: now, UTC)"
     )
     p.add_argument(
-        "--authorisation", action="append", default=[], metavar="ID",
+        "--authorisation",
+        action="append",
+        default=[],
+        metavar="ID",
         help="identifier of a REQ_AUTHORISATION zone the operator may enter; repeatable",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--ground-amsl",
         type=finite_arg("--ground-amsl"),
@@ -510,16 +365,23 @@ def load_map_with_airspace(
 
         at = getattr(args, "at", None)
         live = LiveAirspace(
-            city, zones=zones, at=at, authorisations=getattr(args, "authorisation", None) or (),
+            city,
+            zones=zones,
+            at=at,
+            authorisations=getattr(args, "authorisation", None) or (),
             ground_amsl_m=getattr(args, "ground_amsl", None),
             ground_wgs84_m=getattr(args, "ground_wgs84", None),
-            min_cell_m=_option(args, "min_cell"), bound=_option(args, "bound"),
+            min_cell_m=_option(args, "min_cell"),
+            bound=_option(args, "bound"),
             repulsion=_option(args, "repulsion"),
-        )  # fmt: skip
+        )
         log.info(
-            "zones: %d read, %d apply at %s: %s", len(zones), len(live.active), live.at.isoformat(),
+            "zones: %d read, %d apply at %s: %s",
+            len(zones),
+            len(live.active),
+            live.at.isoformat(),
             ", ".join(live.active) or "none",
-        )  # fmt: skip
+        )
         return dataclasses.replace(city, field=live.field), live.decomposition, live
     if not decompose:
         return city, None, None
@@ -680,5 +542,9 @@ def refuse_points_in_zones(live: Any, pts: Any, names: Any, texts: Any) -> None:
             z = inside.violations[0]
             raise InvalidInputError(
                 f"{n} {t} is inside zone {z.zone!r} ({z.restriction}) at {live.at.isoformat()}",
-                point=n, point_index=i, reason="zone", xy=(float(xy[0]), float(xy[1])), obstacle=z.zone,
-            )  # fmt: skip
+                point=n,
+                point_index=i,
+                reason="zone",
+                xy=(float(xy[0]), float(xy[1])),
+                obstacle=z.zone,
+            )

@@ -41,6 +41,12 @@ def cmd_fetch(args: argparse.Namespace, progress: Progress) -> int:
 def cmd_demo(args: argparse.Namespace, progress: Progress) -> int:
     from skyroute.demo import run_demo
 
-    run_demo(Path(args.output), deliveries=args.deliveries, seed=args.seed, quiet=args.quiet,
-             progress=progress, echo=print)  # fmt: skip
+    run_demo(
+        Path(args.output),
+        deliveries=args.deliveries,
+        seed=args.seed,
+        quiet=args.quiet,
+        progress=progress,
+        echo=print,
+    )
     return EXIT_OK

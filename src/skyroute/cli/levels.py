@@ -49,34 +49,46 @@ def add_level_options(p: argparse.ArgumentParser, *, planning: bool = True, prof
     default = ",".join(f"{z:g}" for z in DEFAULT_LEVELS_M)
     if not planning:
         p.add_argument(
-            "--levels", default=None, metavar="M,M,...",
+            "--levels",
+            default=None,
+            metavar="M,M,...",
             help="build every flight level of this stack [m above ground], e.g. 30,60,90, instead of "
-                 f"one --altitude ('default' is {default}); plan on it with skyroute plan (3D routes)",
-        )  # fmt: skip
+            f"one --altitude ('default' is {default}); plan on it with skyroute plan (3D routes)",
+        )
         return
     p.add_argument(
-        "--levels", default=None, metavar="M,M,...",
+        "--levels",
+        default=None,
+        metavar="M,M,...",
         help="plan in 3D over these flight levels [m above ground], e.g. 30,60,90 (instead of "
-             f"--altitude; the route may change level; 'default' is {default}); it takes off at the "
-             "start and lands at the goal",
-    )  # fmt: skip
+        f"--altitude; the route may change level; 'default' is {default}); it takes off at the "
+        "start and lands at the goal",
+    )
     p.add_argument(
-        "--climb-cost", type=nonnegative_arg("--climb-cost"), default=None, metavar="C",
+        "--climb-cost",
+        type=nonnegative_arg("--climb-cost"),
+        default=None,
+        metavar="C",
         help="with --levels: metres of level flight one metre climbed costs (default "
-             f"{DEFAULT_VERTICAL_COST.climb_cost:.2f}, from a multirotor energy model, docs/levels.md)",
-    )  # fmt: skip
+        f"{DEFAULT_VERTICAL_COST.climb_cost:.2f}, from a multirotor energy model, docs/levels.md)",
+    )
     p.add_argument(
-        "--descent-cost", type=nonnegative_arg("--descent-cost"), default=None, metavar="C",
+        "--descent-cost",
+        type=nonnegative_arg("--descent-cost"),
+        default=None,
+        metavar="C",
         help="with --levels: the same per metre descended "
-             f"(default {DEFAULT_VERTICAL_COST.descent_cost:.2f})",
-    )  # fmt: skip
+        f"(default {DEFAULT_VERTICAL_COST.descent_cost:.2f})",
+    )
     if not profile:
         return
     p.add_argument(
-        "--profile", default=None, metavar="FIG",
+        "--profile",
+        default=None,
+        metavar="FIG",
         help="with --levels: also draw the route's altitude profile (altitude against distance, the "
-             "buildings under it) to FIG (.png, .svg or .pdf; needs skyroute[viz])",
-    )  # fmt: skip
+        "buildings under it) to FIG (.png, .svg or .pdf; needs skyroute[viz])",
+    )
 
 
 def vertical_cost(args: argparse.Namespace) -> VerticalCost:
@@ -214,11 +226,15 @@ def cmd_plan_levels(
         print(air.summary_text(), file=out)
     update = progress.levels("decomposing levels") if progress is not None else None
     planner = LevelPlanner(
-        air, min_cell_m=build.min_cell_m if build is not None else _option(args, "min_cell"),
-        bound=_option(args, "bound"), risk_weight=args.risk_weight, vertical=vertical_cost(args),
-        max_memory_bytes=_option(args, "max_memory"), progress=update,
+        air,
+        min_cell_m=build.min_cell_m if build is not None else _option(args, "min_cell"),
+        bound=_option(args, "bound"),
+        risk_weight=args.risk_weight,
+        vertical=vertical_cost(args),
+        max_memory_bytes=_option(args, "max_memory"),
+        progress=update,
         decompositions=None if build is None else build.decompositions,
-    )  # fmt: skip
+    )
     smooth = not args.no_smooth
     refine = smooth and not args.no_refine
     vc = planner.vertical
@@ -236,9 +252,17 @@ def cmd_plan_levels(
     }
     try:  # the one checked-route step: plan -> round -> verify in 3D -> metrics -> properties
         checked = timed.checked_level_flight(
-            args, planner, index, pts, [names[0], names[-1]], schedule, smooth=smooth, refine=refine,
-            tail=tail, depart_within_s=depart_within_s,
-        )  # fmt: skip
+            args,
+            planner,
+            index,
+            pts,
+            [names[0], names[-1]],
+            schedule,
+            smooth=smooth,
+            refine=refine,
+            tail=tail,
+            depart_within_s=depart_within_s,
+        )
     except NoRouteError as exc:
         if getattr(exc, "conflicts", None) is not None:  # a ConflictError: its one line names the intents
             raise
@@ -273,12 +297,20 @@ def cmd_plan_levels(
         amsl = getattr(args, "home_elevation", None)
         g_out = Ground(amsl_m=amsl if amsl is not None else ground.amsl_m, wgs84_m=ground.wgs84_m)
         if args.output == "-":
-            text = route3d_document(args.format or "geojson", lonlat, w[:, 2], properties=props,
-                                    mission=mission, ground=g_out)  # fmt: skip
+            text = route3d_document(
+                args.format or "geojson", lonlat, w[:, 2], properties=props, mission=mission, ground=g_out
+            )
             sys.stdout.write(text)
         else:
-            write_route_3d(args.output, lonlat, w[:, 2], format=args.format, properties=props,
-                           mission=mission, ground=g_out)  # fmt: skip
+            write_route_3d(
+                args.output,
+                lonlat,
+                w[:, 2],
+                format=args.format,
+                properties=props,
+                mission=mission,
+                ground=g_out,
+            )
             if not quiet:
                 print(f"wrote {args.output}")
     if profile is not None:
@@ -290,7 +322,11 @@ def cmd_plan_levels(
 
 
 def plan_open_sky_zones(
-    args: argparse.Namespace, altitude_m: Any, *, points: PointsOf, schedule: Any = None,
+    args: argparse.Namespace,
+    altitude_m: Any,
+    *,
+    points: PointsOf,
+    schedule: Any = None,
     depart_within_s: float = 0.0,
 ) -> int:
     """``skyroute plan --altitude M --zones Z`` (or ``--intents``) on a map where no building reaches
@@ -300,9 +336,13 @@ def plan_open_sky_zones(
     blocks is still a level); timed by ``schedule``, deconflicted within ``depart_within_s`` [s].
     """
     return cmd_plan_levels(
-        args, None, points=points, levels=FlightLevels.single(float(altitude_m)), schedule=schedule,
+        args,
+        None,
+        points=points,
+        levels=FlightLevels.single(float(altitude_m)),
+        schedule=schedule,
         depart_within_s=depart_within_s,
-    )  # fmt: skip
+    )
 
 
 def _level_airspace(
@@ -317,17 +357,27 @@ def _level_airspace(
     if center is not None and getattr(args, "radius", None) is None:
         raise InvalidInputError("--center needs --radius (the clip circle's radius [m])")
     city = load_city_levels(
-        path, levels=stack, clearance_m=clearance, center=center, radius_m=getattr(args, "radius", None),
-        repulsion=_option(args, "repulsion"), restrictions=getattr(args, "restrictions", None),
+        path,
+        levels=stack,
+        clearance_m=clearance,
+        center=center,
+        radius_m=getattr(args, "radius", None),
+        repulsion=_option(args, "repulsion"),
+        restrictions=getattr(args, "restrictions", None),
         unknown_height=_option(args, "unknown_height"),
-    )  # fmt: skip
+    )
     if getattr(args, "origin", None) is not None:
         city = with_origin(city, args.origin, path=path)
     zones = read_cli_zones(args)
     air = level_airspace(
-        city, stack, zones=zones, at=getattr(args, "at", None), ground=ground,
-        authorisations=getattr(args, "authorisation", None) or (), repulsion=_option(args, "repulsion"),
-    )  # fmt: skip
+        city,
+        stack,
+        zones=zones,
+        at=getattr(args, "at", None),
+        ground=ground,
+        authorisations=getattr(args, "authorisation", None) or (),
+        repulsion=_option(args, "repulsion"),
+    )
     return air, zones
 
 
@@ -378,9 +428,12 @@ def cmd_build_levels(args: argparse.Namespace, progress: Progress | None) -> int
     air, _ = _level_airspace(args, path, stack, ground)
     update = progress.levels("decomposing levels") if progress is not None else None
     planner = LevelPlanner(
-        air, min_cell_m=_option(args, "min_cell"), bound=_option(args, "bound"),
-        max_memory_bytes=_option(args, "max_memory"), progress=update,
-    )  # fmt: skip
+        air,
+        min_cell_m=_option(args, "min_cell"),
+        bound=_option(args, "bound"),
+        max_memory_bytes=_option(args, "max_memory"),
+        progress=update,
+    )
     save_level_build(args.output, air, planner.decompositions)
     if not getattr(args, "quiet", False):
         leaves = sum(len(d) for d in planner.decompositions)
@@ -468,9 +521,13 @@ def run_batch_levels(args: argparse.Namespace, progress: Progress | None) -> int
         )
         city = air.city
         cache = LevelPlannerCache(
-            city, min_cell_m=_option(args, "min_cell"), bound=_option(args, "bound"), zones=zones,
-            at=air.at, authorisations=getattr(args, "authorisation", None) or (),
-        )  # fmt: skip
+            city,
+            min_cell_m=_option(args, "min_cell"),
+            bound=_option(args, "bound"),
+            zones=zones,
+            at=air.at,
+            authorisations=getattr(args, "authorisation", None) or (),
+        )
     if city.projection is None:
         raise InvalidInputError(f"{path} has no geographic reference: batch requests are (lon, lat)")
     out_ground = Ground(wgs84_m=getattr(args, "ground_wgs84", None))  # GeoJSON z above the ellipsoid
@@ -581,9 +638,12 @@ def _batch_schedule(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | Non
 
     intents = read_intents(args.intents, name=f"--intents {args.intents}")
     return schedule, {
-        "intents": intents, "priority": args.priority, "depart_within_s": within,
-        "buffers": timed.buffers_from_args(args), "ground_wgs84_m": getattr(args, "ground_wgs84", None),
-    }  # fmt: skip
+        "intents": intents,
+        "priority": args.priority,
+        "depart_within_s": within,
+        "buffers": timed.buffers_from_args(args),
+        "ground_wgs84_m": getattr(args, "ground_wgs84", None),
+    }
 
 
 def _build_planner(build: Any, risk_weight: float, args: argparse.Namespace) -> Any:
@@ -593,6 +653,11 @@ def _build_planner(build: Any, risk_weight: float, args: argparse.Namespace) -> 
     cache = build.__dict__.setdefault("_planners", {})
     key = (float(risk_weight), vertical_cost(args))
     if key not in cache:
-        cache[key] = LevelPlanner(build.airspace, min_cell_m=build.min_cell_m, risk_weight=risk_weight,
-                                  vertical=key[1], decompositions=build.decompositions)  # fmt: skip
+        cache[key] = LevelPlanner(
+            build.airspace,
+            min_cell_m=build.min_cell_m,
+            risk_weight=risk_weight,
+            vertical=key[1],
+            decompositions=build.decompositions,
+        )
     return cache[key]

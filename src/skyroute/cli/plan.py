@@ -1,4 +1,7 @@
-"""``skyroute plan``, ``skyroute build`` and ``skyroute info``: one map, its build, its routes."""
+"""``skyroute plan`` and the parsers of ``plan``, ``build`` and ``info``: one map, its routes.
+
+The commands ``build`` and ``info`` run in :mod:`skyroute.cli.build`.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +9,6 @@ import argparse
 import dataclasses
 import math
 import sys
-import time
 from typing import Any
 
 import numpy as np
@@ -16,6 +18,7 @@ import skyroute
 from skyroute._errors import InvalidInputError, NoRouteError, OpenSkyError, UnsafeRouteError
 from skyroute.cli import levels as level_cli
 from skyroute.cli import timed
+from skyroute.cli.build import cmd_build, cmd_info
 from skyroute.cli.common import (
     EXIT_OK,
     Progress,
@@ -23,11 +26,9 @@ from skyroute.cli.common import (
     check_not_in_building,
     check_output_path,
     describe_heights,
-    field_summary,
     finite_arg,
     is_saved_build,
     landmarks_arg,
-    load_map,
     load_map_with_airspace,
     nonnegative_arg,
     on_map,
@@ -41,24 +42,32 @@ from skyroute.graph.cost import COST_NAMES, DEFAULT_RISK_WEIGHT
 from skyroute.map.load import DEFAULT_CLEARANCE_M
 from skyroute.route.checked import CheckedRoute, checked_route
 
-__all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]
+__all__ = ["add_parsers", "cmd_build", "cmd_info", "cmd_plan", "route_properties"]  # build, info: cli.build
 
 
 def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     """Register ``info``, ``plan`` and ``build`` on the CLI's subparsers."""
     p = sub.add_parser("info", parents=[common], help="summarise a map, a field or a saved build")
     p.add_argument("map", metavar="FILE")
-    p.add_argument("--altitude", type=positive_arg("--altitude"), default=None,
-                   help="flight altitude [m]: show which buildings block and the risk field "
-                   "(default: summarise the file's buildings and heights)")  # fmt: skip
+    p.add_argument(
+        "--altitude",
+        type=positive_arg("--altitude"),
+        default=None,
+        help="flight altitude [m]: show which buildings block and the risk field "
+        "(default: summarise the file's buildings and heights)",
+    )
     p.add_argument("--center", metavar="LAT,LON", help="clip to a circle around LAT,LON (with --altitude)")
     p.add_argument("--radius", type=positive_arg("--radius"), help="clip radius [m] (with --altitude)")
 
     p.set_defaults(run=cmd_info)
 
     p = sub.add_parser("plan", parents=[common], help="plan a route on a map or a saved build")
-    p.add_argument("map", metavar="MAP", help="building map (GeoJSON, .osm, .osm.bz2, .osm.pbf, Overpass), "
-                   "RGeoJSON field, or a file saved by `skyroute build`")  # fmt: skip
+    p.add_argument(
+        "map",
+        metavar="MAP",
+        help="building map (GeoJSON, .osm, .osm.bz2, .osm.pbf, Overpass), "
+        "RGeoJSON field, or a file saved by `skyroute build`",
+    )
     add_map_options(p, altitude_required=False)
     p.add_argument(
         "--from", dest="start", metavar="LAT,LON", help="start (a minus sign is fine: --from -16.8,179.99)"
@@ -73,39 +82,66 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     p.add_argument("--to-xy", dest="goal_xy", metavar="X,Y", help="goal in the map's local metres (RGeoJSON)")
     p.add_argument("--via-xy", action="append", default=[], metavar="X,Y", help="waypoint in local metres")
     p.add_argument(
-        "--origin", metavar="LAT,LON",
+        "--origin",
+        metavar="LAT,LON",
         help="for RGeoJSON maps (local metres, no geographic reference): where the local origin (0, 0) "
-             "is, so LAT,LON points work and routes can be written",
-    )  # fmt: skip
+        "is, so LAT,LON points work and routes can be written",
+    )
     p.add_argument(
-        "--snap", type=nonnegative_arg("--snap"), default=None, metavar="M",
+        "--snap",
+        type=nonnegative_arg("--snap"),
+        default=None,
+        metavar="M",
         help="move points inside an obstacle cell to the nearest free cell up to M metres away "
-             "(every move is reported; default: refuse such points)",
-    )  # fmt: skip
+        "(every move is reported; default: refuse such points)",
+    )
     p.add_argument("--no-smooth", action="store_true", help="keep the raw cell-path waypoints")
-    p.add_argument("--risk-weight", type=nonnegative_arg("--risk-weight"), default=DEFAULT_RISK_WEIGHT,
-                   help="w of the objective J = integral of (1 + w r) ds: metres of detour per "
-                   f"risk x metre avoided (default {DEFAULT_RISK_WEIGHT:g})")  # fmt: skip
-    p.add_argument("--cost", choices=COST_NAMES, default="objective",
-                   help="objective (default) or the paper's zone-scaled cost")  # fmt: skip
-    p.add_argument("--no-refine", action="store_true",
-                   help="do not refine the smoothed route against the risk field")  # fmt: skip
-    p.add_argument("--suboptimality", type=nonnegative_arg("--suboptimality"), default=0.0,
-                   help="weighted A* for long routes on metro-size maps: the cell path costs at most "
-                   "(1 + E) x the optimum and is found much faster (default 0: optimal)")  # fmt: skip
-    p.add_argument("-o", "--output", help="write the route here ('-' for standard output)")
-    p.add_argument("--format", choices=("geojson", "plan", "kml", "gpx", "intent"),
-                   help="output format (default: from -o's extension; geojson for '-'); intent: the "
-                   "flight's own F3548 OperationalIntentDetails JSON (needs --ground-wgs84)")  # fmt: skip
-    p.add_argument("--firmware", choices=("px4", "ardupilot"), default="px4",
-                   help="autopilot of a .plan mission (default: px4)")  # fmt: skip
     p.add_argument(
-        "--home-elevation", type=finite_arg("--home-elevation"), default=None, metavar="M",
+        "--risk-weight",
+        type=nonnegative_arg("--risk-weight"),
+        default=DEFAULT_RISK_WEIGHT,
+        help="w of the objective J = integral of (1 + w r) ds: metres of detour per "
+        f"risk x metre avoided (default {DEFAULT_RISK_WEIGHT:g})",
+    )
+    p.add_argument(
+        "--cost",
+        choices=COST_NAMES,
+        default="objective",
+        help="objective (default) or the paper's zone-scaled cost",
+    )
+    p.add_argument(
+        "--no-refine", action="store_true", help="do not refine the smoothed route against the risk field"
+    )
+    p.add_argument(
+        "--suboptimality",
+        type=nonnegative_arg("--suboptimality"),
+        default=0.0,
+        help="weighted A* for long routes on metro-size maps: the cell path costs at most "
+        "(1 + E) x the optimum and is found much faster (default 0: optimal)",
+    )
+    p.add_argument("-o", "--output", help="write the route here ('-' for standard output)")
+    p.add_argument(
+        "--format",
+        choices=("geojson", "plan", "kml", "gpx", "intent"),
+        help="output format (default: from -o's extension; geojson for '-'); intent: the "
+        "flight's own F3548 OperationalIntentDetails JSON (needs --ground-wgs84)",
+    )
+    p.add_argument(
+        "--firmware",
+        choices=("px4", "ardupilot"),
+        default="px4",
+        help="autopilot of a .plan mission (default: px4)",
+    )
+    p.add_argument(
+        "--home-elevation",
+        type=finite_arg("--home-elevation"),
+        default=None,
+        metavar="M",
         help="elevation of the take-off point above mean sea level [m]: GPX <ele> is then written "
-             "(M + altitude, above sea level as GPX means it); GeoJSON z needs --ground-wgs84 (height "
-             "above the WGS84 ellipsoid). Without them, files carry the altitude above take-off only "
-             "(GeoJSON properties, GPX extensions; .plan and KML are relative to home/ground anyway)",
-    )  # fmt: skip
+        "(M + altitude, above sea level as GPX means it); GeoJSON z needs --ground-wgs84 (height "
+        "above the WGS84 ellipsoid). Without them, files carry the altitude above take-off only "
+        "(GeoJSON properties, GPX extensions; .plan and KML are relative to home/ground anyway)",
+    )
     level_cli.add_level_options(p, profile=True)
     timed.add_schedule_options(p)
     p.set_defaults(run=cmd_plan)
@@ -116,16 +152,22 @@ def add_parsers(sub: Any, common: argparse.ArgumentParser) -> None:
     level_cli.add_level_options(p, planning=False)
     p.add_argument("-o", "--output", required=True, help="output file (.skyroute)")
     p.add_argument(
-        "--landmarks", type=landmarks_arg, default=0, metavar="K",
+        "--landmarks",
+        type=landmarks_arg,
+        default=0,
+        metavar="K",
         help="also compute K ALT landmarks (1-64; default 0: none) and store them in the build: exact "
-             "queries on it (plan, batch, serve) are then much faster on long routes; 2 B per leaf "
-             "and landmark. They serve the objective cost at one risk weight (--risk-weight)",
-    )  # fmt: skip
+        "queries on it (plan, batch, serve) are then much faster on long routes; 2 B per leaf "
+        "and landmark. They serve the objective cost at one risk weight (--risk-weight)",
+    )
     p.add_argument(
-        "--risk-weight", type=nonnegative_arg("--risk-weight"), default=None, metavar="W",
+        "--risk-weight",
+        type=nonnegative_arg("--risk-weight"),
+        default=None,
+        metavar="W",
         help="the risk weight the landmarks are for (with --landmarks; default "
-             f"{DEFAULT_RISK_WEIGHT:g}, as `skyroute plan`): plans at another weight do without them",
-    )  # fmt: skip
+        f"{DEFAULT_RISK_WEIGHT:g}, as `skyroute plan`): plans at another weight do without them",
+    )
     p.set_defaults(run=cmd_build)
 
 
@@ -175,11 +217,16 @@ def _tail_properties(
         },
         "planning_time_s": round(route.time_s, 6),
         "planner": f"skyroute {skyroute.__version__}",
-        "altitude_m": altitude, "bound": dec.bound, "min_cell_m": dec.min_cell_m,
-        "cost": args.cost, "risk_weight": args.risk_weight, "refined": route.refined,
-        "clearance_m": c.report.clearance_m, "snaps": snaps,
+        "altitude_m": altitude,
+        "bound": dec.bound,
+        "min_cell_m": dec.min_cell_m,
+        "cost": args.cost,
+        "risk_weight": args.risk_weight,
+        "refined": route.refined,
+        "clearance_m": c.report.clearance_m,
+        "snaps": snaps,
         **({} if live is None else {"zones_at": live.at.isoformat(), "zones_applied": list(live.active)}),
-    }  # fmt: skip
+    }
 
 
 def _cli_point_error(exc: InvalidInputError) -> InvalidInputError:
@@ -370,19 +417,41 @@ def cmd_plan(args: argparse.Namespace, progress: Progress) -> int:
     try:
         if index is not None:  # planned around others' intents, then the same checked step as every route
             checked = timed.deconflicted_checked(
-                args, city, live, index, pts, names, schedule, altitude_m=altitude, depart_within_s=within_s,
-                tail=tail, verify=lambda way: verify_or_refuse(way, city),
-            )  # fmt: skip
+                args,
+                city,
+                live,
+                index,
+                pts,
+                names,
+                schedule,
+                altitude_m=altitude,
+                depart_within_s=within_s,
+                tail=tail,
+                verify=lambda way: verify_or_refuse(way, city),
+            )
         else:
             planner = skyroute.Planner(
-                dec, cost=args.cost, risk_weight=args.risk_weight, field=city.field, refine=refine,
+                dec,
+                cost=args.cost,
+                risk_weight=args.risk_weight,
+                field=city.field,
+                refine=refine,
                 landmarks=_build_landmarks(city, dec, risk_weight=args.risk_weight, cost=args.cost),
-            )  # fmt: skip
+            )
             checked = checked_route(
-                planner, pts, against=city, names=names, smooth=not args.no_smooth, snap_m=args.snap,
-                suboptimality=args.suboptimality, zones=live, verify=lambda way: verify_or_refuse(way, city),
-                tail=tail, schedule=schedule, altitude_m=altitude,
-            )  # fmt: skip
+                planner,
+                pts,
+                against=city,
+                names=names,
+                smooth=not args.no_smooth,
+                snap_m=args.snap,
+                suboptimality=args.suboptimality,
+                zones=live,
+                verify=lambda way: verify_or_refuse(way, city),
+                tail=tail,
+                schedule=schedule,
+                altitude_m=altitude,
+            )
     except InvalidInputError as exc:
         raise _cli_point_error(exc) from exc
     except NoRouteError as exc:
@@ -481,8 +550,15 @@ def _emit(
             args.format, lonlat, altitude=altitude, props=props, firmware=args.firmware, ground=ground
         )
         return
-    write_route(args.output, lonlat, format=args.format, altitude_m=altitude, properties=props,
-                mission=MissionOptions(firmware=args.firmware), ground=ground)  # fmt: skip
+    write_route(
+        args.output,
+        lonlat,
+        format=args.format,
+        altitude_m=altitude,
+        properties=props,
+        mission=MissionOptions(firmware=args.firmware),
+        ground=ground,
+    )
     if not args.quiet:
         print(f"wrote {args.output}")
 
@@ -553,13 +629,17 @@ def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError, schedule: Any) -
     length = float(np.hypot(*np.diff(waypoints, axis=0).T).sum())
     tallest = (
         f"the tallest of its {a['buildings']} buildings is {a['tallest_m']:g} m ({a['tallest_id']})"
-        if a.get("tallest_m") is not None else f"none of its {a['buildings']} buildings has a known height"
-    )  # fmt: skip
+        if a.get("tallest_m") is not None
+        else f"none of its {a['buildings']} buildings has a known height"
+    )
     altitude = float(a["altitude_m"])  # type: ignore[arg-type]
     out = sys.stderr if args.output == "-" else sys.stdout
     if not args.quiet:
-        print(f"open sky: no building in {args.map} reaches {altitude:g} m ({tallest}); "
-              "the straight route is clear", file=out)  # fmt: skip
+        print(
+            f"open sky: no building in {args.map} reaches {altitude:g} m ({tallest}); "
+            "the straight route is clear",
+            file=out,
+        )
         print(f"route: {len(waypoints)} waypoints, {length:.1f} m, straight (open sky)", file=out)
     props = {
         "length_m": round(length, 3), "peak_risk": 0.0, "cumulative_risk": 0.0, "open_sky": True,
@@ -573,119 +653,4 @@ def _plan_open_sky(args: argparse.Namespace, exc: OpenSkyError, schedule: Any) -
         timed.write_intent(args, flight, sky.projection)
     elif args.output:
         _emit(args, lonlat, altitude=altitude, props=props)
-    return EXIT_OK
-
-
-def peak_rss_bytes() -> int:
-    """Peak resident memory of this process so far [bytes] (0 where the platform does not say)."""
-    try:
-        import resource
-    except ImportError:  # Windows
-        return 0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return int(rss if sys.platform == "darwin" else rss * 1024)
-
-
-def cmd_build(args: argparse.Namespace, progress: Progress) -> int:
-    from skyroute import build
-
-    if getattr(args, "levels", None) is not None:  # every flight level (issue 24)
-        return level_cli.cmd_build_levels(args, progress)
-    if args.altitude is None:
-        raise InvalidInputError("skyroute build needs --altitude M (one flight level) or --levels M,M,...")
-    if is_saved_build(args.map):
-        raise InvalidInputError(f"{args.map} is already a saved build; give a map file")
-    check_output_path(args.output, inputs=[args.map, getattr(args, "restrictions", None)])
-    if args.output == "-":
-        raise InvalidInputError("-o -: a saved build is a binary file; give a file name")
-    if args.risk_weight is not None and not args.landmarks:
-        raise InvalidInputError(
-            "--risk-weight is the risk weight the build's landmarks are computed for: give --landmarks K "
-            "too (plans choose their own risk weight)"
-        )
-    weight = DEFAULT_RISK_WEIGHT if args.risk_weight is None else float(args.risk_weight)
-    t0 = time.perf_counter()
-    city, dec = load_map(args, progress)
-    t1 = time.perf_counter()
-    heights = describe_heights(city)
-    if heights and not args.quiet:
-        print(heights)
-    lm = None
-    if args.landmarks:
-        if not args.quiet:
-            print(
-                f"computing {args.landmarks} landmarks over {len(dec)} leaves (risk weight {weight:g}) ...",
-                file=sys.stderr, flush=True,
-            )  # fmt: skip
-        lm = _compute_landmarks(dec, args.landmarks, risk_weight=weight, progress=progress)
-    t_lm = time.perf_counter()
-    build.save_build(
-        args.output, city, dec, landmarks=lm, landmarks_risk_weight=None if lm is None else weight
-    )
-    t2 = time.perf_counter()
-    if not args.quiet:
-        st = dec.stats()
-        free = len(dec) - st["leaves_per_zone"].get(0, 0)
-        print(
-            f"saved {args.output}: {st['leaves']} leaves, {free} free "
-            f"(bound {dec.bound}, min cell {st['min_leaf_m']:.2f} m, depth {dec.depth})"
-        )
-        counts = np.bincount(dec.level.astype(np.int64), minlength=dec.depth + 1)
-        print("  leaves by level: " + ", ".join(f"{k}: {int(c)}" for k, c in enumerate(counts) if c))
-        if lm is not None:
-            print(
-                f"  landmarks: {lm.count} (risk weight {weight:g}), {t_lm - t1:.2f} s, "
-                f"{lm.levels.nbytes / 2**20:.1f} MiB ({2 * lm.count} B per leaf)"
-            )
-        print(
-            f"  time: map + decomposition {t1 - t0:.2f} s (decomposition {dec.build_s:.2f} s), "
-            + (f"landmarks {t_lm - t1:.2f} s, " if lm is not None else "")
-            + f"write {t2 - t_lm:.2f} s; peak memory {peak_rss_bytes() / 2**30:.2f} GiB"
-        )
-    return EXIT_OK
-
-
-def _compute_landmarks(dec: Any, count: int, *, risk_weight: float, progress: Progress | None) -> Any:
-    """What ``Planner(dec, risk_weight=w, landmarks=count)`` computes (its graph and cost), with a bar."""
-    update = progress.levels("landmarks") if progress is not None else None
-    return skyroute.Planner(dec, risk_weight=risk_weight).compute_landmarks(count, progress=update)
-
-
-def cmd_info(args: argparse.Namespace, progress: Progress) -> int:
-    from skyroute import build
-    from skyroute.map.format import sniff_format
-
-    if is_saved_build(args.map):
-        b = build.load_build(args.map)
-        print(b.summary_text())
-        return EXIT_OK
-    fmt = sniff_format(args.map)
-    if fmt == "rgeojson" and args.altitude is None:
-        from skyroute.field.rgeojson import read_rgeojson
-
-        print(field_summary(read_rgeojson(args.map), title=args.map))
-        return EXIT_OK
-    if args.altitude is None:
-        from skyroute.map.load import buildings_summary_text, summarize_buildings
-
-        if args.center or args.radius:
-            raise InvalidInputError(
-                "--center and --radius clip the map's field: give --altitude with them "
-                "(without --altitude, info summarises the whole file)"
-            )
-        print(buildings_summary_text(summarize_buildings(args.map)))
-        return EXIT_OK
-    from skyroute.map import load_city
-
-    center = parse_latlon(args.center, what="--center") if args.center else None
-    try:
-        city = load_city(args.map, altitude_m=args.altitude, center=center, radius_m=args.radius)
-    except OpenSkyError as exc:
-        from skyroute.map.load import buildings_summary_text, summarize_buildings
-
-        print("\n".join(buildings_summary_text(summarize_buildings(args.map)).splitlines()[:-1]))
-        print(f"open sky at {args.altitude:g} m: {str(exc).split(';')[0]}; plan flies straight routes")
-        return EXIT_OK
-    print(city.summary_text())
-    print(field_summary(city.field, title="risk field"))
     return EXIT_OK

@@ -72,47 +72,103 @@ def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     p = sub.add_parser(
         "serve", parents=[common], help="run the planning service and web planner (skyroute[serve])"
     )
-    p.add_argument("maps", metavar="MAP", nargs="*",
-                   help="building maps or saved builds (default: the embedded Helsinki map)")  # fmt: skip
+    p.add_argument(
+        "maps",
+        metavar="MAP",
+        nargs="*",
+        help="building maps or saved builds (default: the embedded Helsinki map)",
+    )
     add_map_options(p, altitude_required=False)
-    p.add_argument("--levels", action="append", default=None, metavar="M,M,...",
-                   help="serve the maps with these flight levels [m above ground] ('default': "
-                   "30,45,60,90,120): requests without their own levels get 3D routes over them; once "
-                   "for every map or once per MAP in order")  # fmt: skip
+    p.add_argument(
+        "--levels",
+        action="append",
+        default=None,
+        metavar="M,M,...",
+        help="serve the maps with these flight levels [m above ground] ('default': "
+        "30,45,60,90,120): requests without their own levels get 3D routes over them; once "
+        "for every map or once per MAP in order",
+    )
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, loopback only)")
     p.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
-    p.add_argument("--api-key", default=None,
-                   help=f"key clients send in the X-API-Key header (or set ${API_KEY_ENV}); "
-                   "required when --host is not a loopback address")  # fmt: skip
-    p.add_argument("--cors-origin", action="append", default=[], metavar="ORIGIN",
-                   help="allow browser calls from this origin (repeatable; default: CORS off)")  # fmt: skip
-    p.add_argument("--max-batch", type=positive_arg("--max-batch"), default=None,
-                   help="most pairs per batch request (default 100)")  # fmt: skip
-    p.add_argument("--threads", type=positive_arg("--threads"), default=None,
-                   help="planning threads per process (default: one per CPU core); the planning "
-                   "kernels release the GIL: threads plan in parallel over one copy of each map")  # fmt: skip
-    p.add_argument("--max-queue", type=_nonnegative_int_arg, default=None, metavar="N",
-                   help="planning requests that may wait for a thread (default 4 per thread); "
-                   "beyond it requests get 503 with Retry-After at once")  # fmt: skip
-    p.add_argument("--max-queue-wait", type=positive_arg("--max-queue-wait"), default=None, metavar="S",
-                   help="longest wait [s] of an admitted request for a planning thread "
-                   "(default 0.1), expected at admission from the measured cost and checked again "
-                   "when a thread takes it; longer, and it gets 503 at once or before it plans")  # fmt: skip
-    p.add_argument("--rate-limit", type=positive_arg("--rate-limit"), default=None, metavar="R",
-                   help="requests/s each client (API key and address) may send to /v1 on average, "
-                   "in bursts of one second's worth; beyond it 429 with Retry-After (default none)")
-    p.add_argument("--workers", type=count_arg, default=None,
-                   help="service processes (uvicorn workers; default 1, the threads share the maps); "
-                   "each loads the maps, live zones are shared")  # fmt: skip
-    p.add_argument("--store", default=None, metavar="URL",
-                   help="airspace store of the USS interfaces: sqlite:///PATH.db or postgresql://... "
-                   f"(default: sqlite in ${STATE_DIR_ENV} or the working directory, {DEFAULT_STORE_FILE}; "
-                   "'none': no USS interfaces)")  # fmt: skip
-    p.add_argument("--auth-public-key", default=None, metavar="PEM",
-                   help="RSA public key (PEM file) verifying the USS interfaces' bearer tokens (RS256); "
-                   "without one they are served on loopback only")  # fmt: skip
-    p.add_argument("--auth-audience", default=None, metavar="AUD",
-                   help="audience (aud) the bearer tokens must carry (default: not checked)")  # fmt: skip
+    p.add_argument(
+        "--api-key",
+        default=None,
+        help=f"key clients send in the X-API-Key header (or set ${API_KEY_ENV}); "
+        "required when --host is not a loopback address",
+    )
+    p.add_argument(
+        "--cors-origin",
+        action="append",
+        default=[],
+        metavar="ORIGIN",
+        help="allow browser calls from this origin (repeatable; default: CORS off)",
+    )
+    p.add_argument(
+        "--max-batch",
+        type=positive_arg("--max-batch"),
+        default=None,
+        help="most pairs per batch request (default 100)",
+    )
+    p.add_argument(
+        "--threads",
+        type=positive_arg("--threads"),
+        default=None,
+        help="planning threads per process (default: one per CPU core); the planning "
+        "kernels release the GIL: threads plan in parallel over one copy of each map",
+    )
+    p.add_argument(
+        "--max-queue",
+        type=_nonnegative_int_arg,
+        default=None,
+        metavar="N",
+        help="planning requests that may wait for a thread (default 4 per thread); "
+        "beyond it requests get 503 with Retry-After at once",
+    )
+    p.add_argument(
+        "--max-queue-wait",
+        type=positive_arg("--max-queue-wait"),
+        default=None,
+        metavar="S",
+        help="longest wait [s] of an admitted request for a planning thread "
+        "(default 0.1), expected at admission from the measured cost and checked again "
+        "when a thread takes it; longer, and it gets 503 at once or before it plans",
+    )
+    p.add_argument(
+        "--rate-limit",
+        type=positive_arg("--rate-limit"),
+        default=None,
+        metavar="R",
+        help="requests/s each client (API key and address) may send to /v1 on average, "
+        "in bursts of one second's worth; beyond it 429 with Retry-After (default none)",
+    )
+    p.add_argument(
+        "--workers",
+        type=count_arg,
+        default=None,
+        help="service processes (uvicorn workers; default 1, the threads share the maps); "
+        "each loads the maps, live zones are shared",
+    )
+    p.add_argument(
+        "--store",
+        default=None,
+        metavar="URL",
+        help="airspace store of the USS interfaces: sqlite:///PATH.db or postgresql://... "
+        f"(default: sqlite in ${STATE_DIR_ENV} or the working directory, {DEFAULT_STORE_FILE}; "
+        "'none': no USS interfaces)",
+    )
+    p.add_argument(
+        "--auth-public-key",
+        default=None,
+        metavar="PEM",
+        help="RSA public key (PEM file) verifying the USS interfaces' bearer tokens (RS256); "
+        "without one they are served on loopback only",
+    )
+    p.add_argument(
+        "--auth-audience",
+        default=None,
+        metavar="AUD",
+        help="audience (aud) the bearer tokens must carry (default: not checked)",
+    )
     p.set_defaults(run=cmd_serve)
 
 
@@ -132,8 +188,9 @@ def uss_parts(args: argparse.Namespace) -> tuple[Any, Any]:
     elif not is_loopback(args.host):
         log.warning(
             "no --auth-public-key: the USS interfaces (/flight_planning/v1) are not served on %s "
-            "(only on a loopback address without authentication)", args.host,
-        )  # fmt: skip
+            "(only on a loopback address without authentication)",
+            args.host,
+        )
         return None, None
     if url is None:
         url = f"sqlite:///{Path(os.environ.get(STATE_DIR_ENV) or '.') / DEFAULT_STORE_FILE}"
@@ -209,8 +266,13 @@ def served_maps(
             served.append(ServedMap(ident, geo, dec, zone_store=store, levels=stack))
         except InvalidInputError as exc:
             raise InvalidInputError(f"{path}: --levels: {exc}") from exc
-        log.info("map %s: %s, %d leaves%s", ident, path, len(dec),
-                 "" if stack is None else f", flight levels {stack.text()} m")  # fmt: skip
+        log.info(
+            "map %s: %s, %d leaves%s",
+            ident,
+            path,
+            len(dec),
+            "" if stack is None else f", flight levels {stack.text()} m",
+        )
     return served
 
 
@@ -314,8 +376,10 @@ def cmd_serve(args: argparse.Namespace, progress: Progress) -> int:
         )
         if not args.quiet:
             names = ", ".join(m.map_id for m in served)
-            print(f"skyroute serve: {len(served)} map(s) ({names}) at http://{shown}:{args.port}/  "
-                  "(Ctrl-C stops)")  # fmt: skip
+            print(
+                f"skyroute serve: {len(served)} map(s) ({names}) at http://{shown}:{args.port}/  "
+                "(Ctrl-C stops)"
+            )
         uvicorn.run(app, host=args.host, port=args.port, log_level=log_level)
         return EXIT_OK
     # several processes: each loads the maps (checked here first, so a bad map fails once, now);
@@ -329,8 +393,16 @@ def cmd_serve(args: argparse.Namespace, progress: Progress) -> int:
         if key is not None:
             os.environ[_KEY_ENV] = key
         if not args.quiet:
-            print(f"skyroute serve: {names} at http://{shown}:{args.port}/ in {workers} worker processes "
-                  "(Ctrl-C stops)")  # fmt: skip
-        uvicorn.run("skyroute.cli.serve:worker_app", factory=True, workers=workers, host=args.host,
-                    port=args.port, log_level=log_level)  # fmt: skip
+            print(
+                f"skyroute serve: {names} at http://{shown}:{args.port}/ in {workers} worker processes "
+                "(Ctrl-C stops)"
+            )
+        uvicorn.run(
+            "skyroute.cli.serve:worker_app",
+            factory=True,
+            workers=workers,
+            host=args.host,
+            port=args.port,
+            log_level=log_level,
+        )
     return EXIT_OK

@@ -184,11 +184,19 @@ def deconflicted_route(
     out = sys.stderr if args.output == "-" else sys.stdout
     say = None if quiet else (lambda msg: print(msg, file=out))
     return deconflict(
-        live, pts[0], pts[-1], index, schedule, altitude_m=altitude_m, priority=args.priority,
-        depart_within_s=depart_within_s, buffers=buffers_from_args(args), risk_weight=args.risk_weight,
+        live,
+        pts[0],
+        pts[-1],
+        index,
+        schedule,
+        altitude_m=altitude_m,
+        priority=args.priority,
+        depart_within_s=depart_within_s,
+        buffers=buffers_from_args(args),
+        risk_weight=args.risk_weight,
         plan_options={"smooth": not args.no_smooth, "snap_m": args.snap, "suboptimality": args.suboptimality},
         progress=say,
-    )  # fmt: skip
+    )
 
 
 def deconflicted_checked(
@@ -223,10 +231,16 @@ def deconflicted_checked(
         quiet=args.quiet,
     )
     checked = check_waypoints(
-        found.route.waypoints, city, route=found.route, names=names, zones=live, verify=verify,
-        tail=lambda c: {**tail(c), **schedule_tail(found, index, args)}, schedule=found.timed.schedule,
+        found.route.waypoints,
+        city,
+        route=found.route,
+        names=names,
+        zones=live,
+        verify=verify,
+        tail=lambda c: {**tail(c), **schedule_tail(found, index, args)},
+        schedule=found.timed.schedule,
         altitude_m=altitude_m,
-    )  # fmt: skip
+    )
     verify_deconflicted(checked, index, args)
     return checked
 
@@ -255,9 +269,11 @@ def write_intent(args: argparse.Namespace, timed: Any, projection: Any) -> None:
     from skyroute.export.intent import intent_details, intent_json
 
     details = intent_details(
-        own_volumes(timed, buffers_from_args(args)), projection, ground_wgs84_m=args.ground_wgs84,
+        own_volumes(timed, buffers_from_args(args)),
+        projection,
+        ground_wgs84_m=args.ground_wgs84,
         priority=args.priority,
-    )  # fmt: skip
+    )
     text = intent_json(details)
     if args.output == "-":
         sys.stdout.write(text)
@@ -281,11 +297,14 @@ def intent_airspace(args: argparse.Namespace, city: Any, live: Any, schedule: An
         )
     d = MAP_OPTION_DEFAULTS
     return LiveAirspace(
-        city, at=schedule.depart, ground_wgs84_m=getattr(args, "ground_wgs84", None),
+        city,
+        at=schedule.depart,
+        ground_wgs84_m=getattr(args, "ground_wgs84", None),
         ground_amsl_m=getattr(args, "ground_amsl", None),
-        min_cell_m=args.min_cell or d["min_cell"], bound=args.bound or d["bound"],
+        min_cell_m=args.min_cell or d["min_cell"],
+        bound=args.bound or d["bound"],
         repulsion=args.repulsion or d["repulsion"],
-    )  # fmt: skip
+    )
 
 
 def checked_level_flight(
@@ -312,27 +331,46 @@ def checked_level_flight(
 
     if index is None:
         return checked_level_route(
-            planner, pts[0], pts[-1], names=names, smooth=smooth, refine=refine, what="route", tail=tail,
+            planner,
+            pts[0],
+            pts[-1],
+            names=names,
+            smooth=smooth,
+            refine=refine,
+            what="route",
+            tail=tail,
             schedule=schedule,
-        )  # fmt: skip
+        )
     from skyroute.airspace.level_deconflict import deconflict_levels
 
     out = sys.stderr if args.output == "-" else sys.stdout
     say = None if args.quiet else (lambda msg: print(msg, file=out))
     try:
         found = deconflict_levels(
-            planner, pts[0], pts[-1], index, schedule, priority=args.priority,
-            depart_within_s=depart_within_s, buffers=buffers_from_args(args), smooth=smooth, refine=refine,
+            planner,
+            pts[0],
+            pts[-1],
+            index,
+            schedule,
+            priority=args.priority,
+            depart_within_s=depart_within_s,
+            buffers=buffers_from_args(args),
+            smooth=smooth,
+            refine=refine,
             progress=say,
-        )  # fmt: skip
+        )
     except InvalidInputError as exc:
         if exc.point_index is not None:
             exc.point = names[exc.point_index]
         raise
     extra = schedule_tail(found, index, args)
     checked = check_level_route(
-        found.route, planner.airspace, names=names, what="route", tail={**tail, **extra},
+        found.route,
+        planner.airspace,
+        names=names,
+        what="route",
+        tail={**tail, **extra},
         schedule=found.timed.schedule,
-    )  # fmt: skip
+    )
     verify_deconflicted(checked, index, args)
     return checked

@@ -37,14 +37,18 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
     else:
         raise ValueError(f"unknown viz command {name!r}")
     p.add_argument(
-        "map", metavar="MAP", nargs="?", default=None,
+        "map",
+        metavar="MAP",
+        nargs="?",
+        default=None,
         help="building map file or a saved build (skyroute build); default: the embedded Helsinki map "
-             "at its default altitude and radius, as skyroute serve shows it",
-    )  # fmt: skip
+        "at its default altitude and radius, as skyroute serve shows it",
+    )
     p.add_argument(
-        "--altitude", type=positive_arg("--altitude"),
+        "--altitude",
+        type=positive_arg("--altitude"),
         help="flight altitude [m] (building maps; the embedded map's default when it is the map)",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--center", metavar="LAT,LON", help="clip the map to a circle around LAT,LON (with --radius)"
     )

@@ -43,9 +43,10 @@ WARM_RADIUS_M = 120.0
 def add_parser(sub: Any, common: argparse.ArgumentParser) -> None:
     """Register ``warm`` on the CLI's subparsers."""
     p = sub.add_parser(
-        "warm", parents=[common],
+        "warm",
+        parents=[common],
         help="compile the planning kernels ahead of time (for images and CI; cached on disk)",
-    )  # fmt: skip
+    )
     p.set_defaults(run=cmd_warm)
 
 
@@ -81,8 +82,10 @@ def compile_line(*, enabled: bool, stream: TextIO | None = None) -> Iterator[lis
     finally:
         n = sum(1 for e in events if e.started)
         if n:
-            out.write(f"\rfirst run: compiled {n} planning kernels in {time.perf_counter() - t0[0]:.1f} s "
-                      "(cached on disk from now on)\x1b[K\n")  # fmt: skip
+            out.write(
+                f"\rfirst run: compiled {n} planning kernels in {time.perf_counter() - t0[0]:.1f} s "
+                "(cached on disk from now on)\x1b[K\n"
+            )
             out.flush()
 
 
@@ -117,9 +120,12 @@ def warm_kernels(*, radius_m: float = WARM_RADIUS_M) -> None:
     from skyroute.route.smoothing import path_cost, segments_free
 
     city = skyroute.load_city(
-        default_map_path(), altitude_m=DEFAULT_MAP_ALTITUDE_M, radius_m=radius_m,
-        unknown_height=DEFAULT_UNKNOWN_HEIGHT, clearance_m=DEFAULT_CLEARANCE_M,
-    )  # fmt: skip
+        default_map_path(),
+        altitude_m=DEFAULT_MAP_ALTITUDE_M,
+        radius_m=radius_m,
+        unknown_height=DEFAULT_UNKNOWN_HEIGHT,
+        clearance_m=DEFAULT_CLEARANCE_M,
+    )
     dec = skyroute.decompose(city.field, min_cell_m=DEMO_MIN_CELL_M)
     planner = skyroute.Planner(dec, field=city.field)
     depot, customers = delivery_points(city, 1, seed=0, min_separation_m=0.5 * radius_m)
@@ -157,10 +163,12 @@ def cmd_warm(args: argparse.Namespace, progress: Progress) -> int:
     n_ready = sum(1 for d in ready.values() if d.signatures)
     if not args.quiet:
         paths = sorted({str(d.stats.cache_path) for d in ready.values() if d.signatures})
-        print(f"warm: {len(compiled)} kernels compiled, {n_ready - len(compiled)} loaded from the cache "
-              "(compiled by an earlier run or, meanwhile, by a background process), "
-              f"in {time.perf_counter() - t0:.1f} s; {n_ready} of {len(ready)} kernels ready "
-              "(the others compile on first use)")  # fmt: skip
+        print(
+            f"warm: {len(compiled)} kernels compiled, {n_ready - len(compiled)} loaded from the cache "
+            "(compiled by an earlier run or, meanwhile, by a background process), "
+            f"in {time.perf_counter() - t0:.1f} s; {n_ready} of {len(ready)} kernels ready "
+            "(the others compile on first use)"
+        )
         for p in paths[:1]:
             print(f"kernel cache: {p}" + (f" (and {len(paths) - 1} more folders)" if len(paths) > 1 else ""))
     return EXIT_OK

@@ -22,9 +22,11 @@ def add_parser(sub: Any, name: str, common: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", nargs="+", help="zone file(s)")
     p.add_argument("--at", help="planned time, ISO 8601 (default: now, UTC)")
     p.add_argument(
-        "--altitude", type=positive_arg("--altitude"), default=None,
+        "--altitude",
+        type=positive_arg("--altitude"),
+        default=None,
         help="flight altitude above ground [m]; without it every altitude counts",
-    )  # fmt: skip
+    )
     p.add_argument("--band", type=float, default=0.0, help="height of the flight band above --altitude [m]")
     p.add_argument("--authorisation", action="append", default=[], metavar="ID", help="authorised zone id")
     p.add_argument(
@@ -53,8 +55,12 @@ def cmd_zones(args: argparse.Namespace, progress: Progress) -> int:
         zf = read_zone_file(path)
         print(f"{path}: {len(zf)} zones ({zf.format})")
         if args.altitude is not None:
-            hits = {z.identifier for z, _ in applicable_zones(
-                zf.zones, at=at, altitude_m=args.altitude, band_m=args.band, ground=ground)}  # fmt: skip
+            hits = {
+                z.identifier
+                for z, _ in applicable_zones(
+                    zf.zones, at=at, altitude_m=args.altitude, band_m=args.band, ground=ground
+                )
+            }
             where = f"at {at.isoformat()}, {args.altitude:g} m"
         else:
             hits = {z.identifier for z in zf.zones if z.restriction != "NO_RESTRICTION" and z.active_at(at)}
@@ -71,6 +77,8 @@ def cmd_zones(args: argparse.Namespace, progress: Progress) -> int:
             name = f" {z.name!r}" if z.name else ""
             print(f"  {z.identifier}{name}: {z.restriction}; {_band(z)}; {z.describe_time()} -> {state}")
         blocking = sorted(i for i in hits if next(z for z in zf.zones if z.identifier == i).blocks(auth))
-        print(f"  {len(hits)} apply {where}; {len(blocking)} close the airspace" + (
-            f": {', '.join(blocking)}" if blocking else ""))  # fmt: skip
+        print(
+            f"  {len(hits)} apply {where}; {len(blocking)} close the airspace"
+            + (f": {', '.join(blocking)}" if blocking else "")
+        )
     return EXIT_OK

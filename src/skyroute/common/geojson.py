@@ -249,10 +249,12 @@ def _ensure_valid(geom: shapely.Geometry, path: str, ctx: Context) -> shapely.Ge
     else:
         repaired = shapely.MultiPolygon(polys)
     ctx.log.warning(
-        "%s: %s: invalid polygon (%s) repaired with shapely.make_valid, "
-        "keeping its polygonal part (%s)",
-        ctx.source, path, reason, repaired.geom_type,
-    )  # fmt: skip
+        "%s: %s: invalid polygon (%s) repaired with shapely.make_valid, keeping its polygonal part (%s)",
+        ctx.source,
+        path,
+        reason,
+        repaired.geom_type,
+    )
     return repaired
 
 

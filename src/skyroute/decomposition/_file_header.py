@@ -173,8 +173,10 @@ def _check_landmarks(lm: Any, n: int) -> dict[str, Any]:
     """The header's ``landmarks`` object: types, ranges and the levels member's dtype and shape."""
     if not isinstance(lm, dict) or sorted(lm) != sorted(_LANDMARK_KEYS):
         keys = sorted(lm) if isinstance(lm, dict) else lm
-        raise _Bad(f"header field 'landmarks' must be null or an object with keys {list(_LANDMARK_KEYS)}, "
-                   f"got {keys!r}")  # fmt: skip
+        raise _Bad(
+            f"header field 'landmarks' must be null or an object with keys {list(_LANDMARK_KEYS)}, "
+            f"got {keys!r}"
+        )
     k = lm["count"]
     if not (_is_int(k) and 1 <= k <= MAX_LANDMARKS):
         raise _Bad(f"header field 'landmarks.count' must be an integer from 1 to {MAX_LANDMARKS}, got {k!r}")
@@ -185,9 +187,11 @@ def _check_landmarks(lm: Any, n: int) -> dict[str, Any]:
         raise _Bad(f"header field 'landmarks.risk_weight' must be a finite number >= 0, got {w!r}")
     leaves = lm["leaves"]
     if not (
-        isinstance(leaves, list) and len(leaves) == k and all(_is_int(v) and 0 <= v < n for v in leaves)
+        isinstance(leaves, list)
+        and len(leaves) == k
+        and all(_is_int(v) and 0 <= v < n for v in leaves)
         and len(set(leaves)) == k
-    ):  # fmt: skip
+    ):
         raise _Bad(
             f"header field 'landmarks.leaves' must be {k} distinct leaf indices in [0, {n}), got {leaves!r}"
         )
@@ -199,8 +203,10 @@ def _check_landmarks(lm: Any, n: int) -> dict[str, Any]:
         raise _Bad(f"header field 'landmarks.fingerprint' must be 64 hex digits, got {fp!r}")
     want = {"dtype": _LEVELS_DTYPE.str, "shape": [n, k]}
     if lm["levels"] != want:
-        raise _Bad(f"header field 'landmarks.levels' must be {want!r} for {n} leaves and {k} landmarks, "
-                   f"got {lm['levels']!r}")  # fmt: skip
+        raise _Bad(
+            f"header field 'landmarks.levels' must be {want!r} for {n} leaves and {k} landmarks, "
+            f"got {lm['levels']!r}"
+        )
     return {
         "count": k,
         "risk_weight": float(w),

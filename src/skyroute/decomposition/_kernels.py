@@ -43,6 +43,7 @@ __all__ = [
     "unit_contains_cell",
 ]
 
+
 @njit(cache=True, nogil=True, parallel=True)
 def classify_level(  # type: ignore[no-untyped-def]
     centers,
@@ -90,7 +91,6 @@ def classify_level(  # type: ignore[no-untyped-def]
                 zmin = z
         cell_zone[c] = zmin
     return cell_zone, pair_zone, pair_m
-
 
 
 @njit(cache=True, nogil=True)
@@ -208,11 +208,35 @@ def _push_pending(p_ix, p_iy, p_fl, p_off, p_units, n_pend, ix, iy, floor_m, buf
 
 @njit(cache=True, nogil=True)
 def build_subtrees(  # type: ignore[no-untyped-def]
-    root_ix, root_iy, root_floor, root_off, root_units, level0,
-    depth, ox, oy, unit, max_cell_m, uniform, nx_lim, ny_lim,
-    seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell, thresholds, exact, m_split, cut,
-    counter, max_leaves,
-):  # fmt: skip
+    root_ix,
+    root_iy,
+    root_floor,
+    root_off,
+    root_units,
+    level0,
+    depth,
+    ox,
+    oy,
+    unit,
+    max_cell_m,
+    uniform,
+    nx_lim,
+    ny_lim,
+    seg,
+    unit_seg,
+    ainv,
+    w,
+    part_seg,
+    unit_part,
+    ell,
+    unit_ell,
+    thresholds,
+    exact,
+    m_split,
+    cut,
+    counter,
+    max_leaves,
+):
     """Algorithm 1, depth first, below each of the given cells (all at level ``level0``).
 
     Root ``r`` is the cell at finest-grid corner ``(root_ix[r], root_iy[r])`` with
@@ -313,9 +337,27 @@ def build_subtrees(  # type: ignore[no-untyped-def]
             cx = ox + (ix + 0.5 * span) * unit
             cy = oy + (iy + 0.5 * span) * unit
             zone, cell_m, child_floor, top, inside = classify_cell(
-                cx, cy, n, floor_m, buf, a, b, b, seg, unit_seg, ainv, w, part_seg, unit_part,
-                ell, unit_ell, thresholds, exact, m_split, not uniform and n <= max_cell_m,
-            )  # fmt: skip
+                cx,
+                cy,
+                n,
+                floor_m,
+                buf,
+                a,
+                b,
+                b,
+                seg,
+                unit_seg,
+                ainv,
+                w,
+                part_seg,
+                unit_part,
+                ell,
+                unit_ell,
+                thresholds,
+                exact,
+                m_split,
+                not uniform and n <= max_cell_m,
+            )
             safest = thresholds.shape[0] + 1
             if is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):
                 o_ix[n_out] = ix
@@ -343,10 +385,19 @@ def build_subtrees(  # type: ignore[no-untyped-def]
             break
     counter[0] += n_out - reported - n_pend  # pending roots are placeholders, not leaves
     return (
-        r_count, o_ix[:n_out].copy(), o_iy[:n_out].copy(), o_lv[:n_out].copy(), o_z[:n_out].copy(),
-        o_m[:n_out].copy(), p_ix[:n_pend].copy(), p_iy[:n_pend].copy(), p_fl[:n_pend].copy(),
-        p_off[: n_pend + 1].copy(), p_units[: p_off[n_pend]].copy(), aborted,
-    )  # fmt: skip
+        r_count,
+        o_ix[:n_out].copy(),
+        o_iy[:n_out].copy(),
+        o_lv[:n_out].copy(),
+        o_z[:n_out].copy(),
+        o_m[:n_out].copy(),
+        p_ix[:n_pend].copy(),
+        p_iy[:n_pend].copy(),
+        p_fl[:n_pend].copy(),
+        p_off[: n_pend + 1].copy(),
+        p_units[: p_off[n_pend]].copy(),
+        aborted,
+    )
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -139,9 +139,32 @@ def _exact_m_culled(  # type: ignore[no-untyped-def]
 
 @njit(cache=True, nogil=True)
 def _classify_one(  # type: ignore[no-untyped-def]
-    cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell,
-    thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
-):  # fmt: skip
+    cx,
+    cy,
+    n,
+    floor_m,
+    u,
+    nu,
+    buf,
+    seg,
+    unit_seg,
+    ainv,
+    w,
+    part_seg,
+    unit_part,
+    ell,
+    unit_ell,
+    thresholds,
+    exact,
+    m_split,
+    stop_inside,
+    sig2,
+    hint,
+    outside,
+    qx,
+    qy,
+    gbox,
+):
     """:func:`classify_cell` with ``u`` as the only candidate (``nu == 1``) or none (``nu == 0``).
 
     Same results; with the exact bound the unit's bound comes from :func:`_exact_m_culled`.
@@ -151,15 +174,48 @@ def _classify_one(  # type: ignore[no-untyped-def]
     if nu == 0 or not exact or sig2 <= 0.0:
         buf[0] = u
         zone, cell_m, child_floor, top, inside = classify_cell(
-            cx, cy, n, floor_m, buf, _ZERO, nu, nu, seg, unit_seg, ainv, w, part_seg, unit_part,
-            ell, unit_ell, thresholds, exact, m_split, stop_inside,
-        )  # fmt: skip
+            cx,
+            cy,
+            n,
+            floor_m,
+            buf,
+            _ZERO,
+            nu,
+            nu,
+            seg,
+            unit_seg,
+            ainv,
+            w,
+            part_seg,
+            unit_part,
+            ell,
+            unit_ell,
+            thresholds,
+            exact,
+            m_split,
+            stop_inside,
+        )
         return zone, cell_m, child_floor, top > nu, inside, False
     half = 0.5 * n
     m = _exact_m_culled(
-        cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell, sig2, hint, outside, qx, qy,
+        cx,
+        cy,
+        half,
+        u,
+        seg,
+        unit_seg,
+        w,
+        part_seg,
+        unit_part,
+        ell,
+        unit_ell,
+        sig2,
+        hint,
+        outside,
+        qx,
+        qy,
         gbox,
-    )  # fmt: skip
+    )
     zone = 0 if m < 0.0 else _bin(m, thresholds)
     mm = m if m > 0.0 else 0.0
     cell_m = floor_m
@@ -187,10 +243,33 @@ def _grow(arr, n):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, nogil=True)
 def add_unit_kernel(  # type: ignore[no-untyped-def]
-    o_lv, o_z, o_m, o_codes, u, c_lo, c_hi,
-    depth, ox, oy, unit, max_cell_m, uniform, nx_lim, ny_lim,
-    seg, unit_seg, ainv, w, part_seg, unit_part, ell, unit_ell, thresholds, exact, m_split,
-):  # fmt: skip
+    o_lv,
+    o_z,
+    o_m,
+    o_codes,
+    u,
+    c_lo,
+    c_hi,
+    depth,
+    ox,
+    oy,
+    unit,
+    max_cell_m,
+    uniform,
+    nx_lim,
+    ny_lim,
+    seg,
+    unit_seg,
+    ainv,
+    w,
+    part_seg,
+    unit_part,
+    ell,
+    unit_ell,
+    thresholds,
+    exact,
+    m_split,
+):
     """What adding unit ``u`` changes in the old leaves (Morton order), decided from ``u`` alone.
 
     The arguments after ``u`` are the build's (``_Builder._common``; ``nx_lim`` and
@@ -297,9 +376,32 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
         child_nu = 0
         if fresh:  # below a replaced old leaf: the build's own step with u as the only candidate
             zone, cell_m, child_floor, kept_u, inside, child_out = _classify_one(
-                cx, cy, n, floor_m, u, nu, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
-                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
-            )  # fmt: skip
+                cx,
+                cy,
+                n,
+                floor_m,
+                u,
+                nu,
+                buf,
+                seg,
+                unit_seg,
+                ainv,
+                w,
+                part_seg,
+                unit_part,
+                ell,
+                unit_ell,
+                thresholds,
+                exact,
+                m_split,
+                stop_inside,
+                sig2,
+                hint,
+                outside,
+                qx,
+                qy,
+                gbox,
+            )
             visited += 1
             if is_leaf(k, depth, uniform, n, max_cell_m, zone, safest, cell_m, m_split, inside):
                 n_ix[n_new] = ix
@@ -319,9 +421,32 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                 continue  # zone 0 stays zone 0 with bound 0
             ro = o_m[j] if old_leaf else np.inf
             zu, cell_m, child_floor, kept_u, inside, child_out = _classify_one(
-                cx, cy, n, ro, u, _ONE, buf, seg, unit_seg, ainv, w, part_seg, unit_part,
-                ell, unit_ell, thresholds, exact, m_split, stop_inside, sig2, hint, outside, qx, qy, gbox,
-            )  # fmt: skip
+                cx,
+                cy,
+                n,
+                ro,
+                u,
+                _ONE,
+                buf,
+                seg,
+                unit_seg,
+                ainv,
+                w,
+                part_seg,
+                unit_part,
+                ell,
+                unit_ell,
+                thresholds,
+                exact,
+                m_split,
+                stop_inside,
+                sig2,
+                hint,
+                outside,
+                qx,
+                qy,
+                gbox,
+            )
             visited += 1
             kind = -1  # the operation on the old leaves of this cell, if any
             hi = j + 1  # (an old leaf)
@@ -386,16 +511,47 @@ def add_unit_kernel(  # type: ignore[no-untyped-def]
                 s_fl[sp] = child_floor
                 sp += 1
     return (
-        n_ix[:n_new], n_iy[:n_new], n_lv[:n_new], n_z[:n_new], n_m[:n_new], op_kind[:n_op], op_lo[:n_op],
-        op_hi[:n_op], op_m[:n_op], op_new[:n_op], op_cell[:n_op], visited,
-    )  # fmt: skip
+        n_ix[:n_new],
+        n_iy[:n_new],
+        n_lv[:n_new],
+        n_z[:n_new],
+        n_m[:n_new],
+        op_kind[:n_op],
+        op_lo[:n_op],
+        op_hi[:n_op],
+        op_m[:n_op],
+        op_new[:n_op],
+        op_cell[:n_op],
+        visited,
+    )
 
 
 @njit(cache=True, nogil=True)
 def splice_leaves(  # type: ignore[no-untyped-def]
-    o_ix, o_iy, o_lv, o_z, o_m, o_span, o_centers, o_codes,
-    n_ix, n_iy, n_lv, n_z, n_m, op_kind, op_lo, op_hi, op_m, op_new, op_cell, depth, ox, oy, unit,
-):  # fmt: skip
+    o_ix,
+    o_iy,
+    o_lv,
+    o_z,
+    o_m,
+    o_span,
+    o_centers,
+    o_codes,
+    n_ix,
+    n_iy,
+    n_lv,
+    n_z,
+    n_m,
+    op_kind,
+    op_lo,
+    op_hi,
+    op_m,
+    op_new,
+    op_cell,
+    depth,
+    ox,
+    oy,
+    unit,
+):
     """The new leaf arrays: the old ones with the operations of :func:`add_unit_kernel` applied.
 
     Operation ``q`` (in Morton order) either lowers the bound of old leaves
@@ -482,6 +638,16 @@ def splice_leaves(  # type: ignore[no-untyped-def]
                 r += 1
         cur = hi
     return (
-        ix_out, iy_out, lv_out, z_out, m_out, span_out, c_out, code_out, kept, added,
-        changed[:n_changed].copy(), regions,
-    )  # fmt: skip
+        ix_out,
+        iy_out,
+        lv_out,
+        z_out,
+        m_out,
+        span_out,
+        c_out,
+        code_out,
+        kept,
+        added,
+        changed[:n_changed].copy(),
+        regions,
+    )

@@ -57,9 +57,12 @@ def __getattr__(name: str) -> Any:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     warnings.warn(
         f"skyroute.decomposition.build_file is deprecated; import {name} from {where}"
-        + (" (it takes a LandmarkSection; skyroute.build.save_build takes a planner's Landmarks)"
-           if name == "save_decomposition" else ""),
+        + (
+            " (it takes a LandmarkSection; skyroute.build.save_build takes a planner's Landmarks)"
+            if name == "save_decomposition"
+            else ""
+        ),
         DeprecationWarning,
         stacklevel=2,
-    )  # fmt: skip
+    )
     return value

@@ -225,11 +225,17 @@ class _Builder:
         n = len(level)
         units = np.ascontiguousarray(level.pair_unit, dtype=np.int32)
         r_count, _, _, _, o_z, o_m, p_ix, p_iy, p_fl, p_off, p_units, _ = build_subtrees(
-            np.ascontiguousarray(level.ix, dtype=np.int64), np.ascontiguousarray(level.iy, dtype=np.int64),
+            np.ascontiguousarray(level.ix, dtype=np.int64),
+            np.ascontiguousarray(level.iy, dtype=np.int64),
             np.ascontiguousarray(level.floor_m, dtype=np.float64),
-            np.ascontiguousarray(level.pair_off, dtype=np.int64), units, k, *self._common, k + 1,
-            np.zeros(1, np.int64), np.int64(2**62),
-        )  # fmt: skip
+            np.ascontiguousarray(level.pair_off, dtype=np.int64),
+            units,
+            k,
+            *self._common,
+            k + 1,
+            np.zeros(1, np.int64),
+            np.int64(2**62),
+        )
         first = np.cumsum(r_count) - r_count
         leaf = np.zeros(n, dtype=bool)
         if n:
@@ -264,10 +270,17 @@ class _Builder:
         counter = np.zeros(1, np.int64)
         cap = np.int64(2**62 if max_leaves is None else max_leaves)
         _, t_ix, t_iy, t_lv, t_z, t_m, p_ix, p_iy, p_fl, p_off, p_units, stop = build_subtrees(
-            np.zeros(1, np.int64), np.zeros(1, np.int64), np.full(1, np.inf),
-            np.array([0, n_units], dtype=np.int64), np.arange(n_units, dtype=np.int32), 0,
-            *self._common, cut, counter, cap,
-        )  # fmt: skip
+            np.zeros(1, np.int64),
+            np.zeros(1, np.int64),
+            np.full(1, np.inf),
+            np.array([0, n_units], dtype=np.int64),
+            np.arange(n_units, dtype=np.int32),
+            0,
+            *self._common,
+            cut,
+            counter,
+            cap,
+        )
         if stop:
             self._too_many(int(counter[0]), max_leaves)
         n_pend = len(p_ix)
@@ -278,9 +291,17 @@ class _Builder:
         def run(c: int) -> tuple[NDArray[Any], ...]:
             a, b = int(bounds[c]), int(bounds[c + 1])
             res = build_subtrees(
-                p_ix[a:b], p_iy[a:b], p_fl[a:b], p_off[a : b + 1] - p_off[a],
-                p_units[p_off[a] : p_off[b]], cut, *self._common, -1, counter, cap,
-            )  # fmt: skip
+                p_ix[a:b],
+                p_iy[a:b],
+                p_fl[a:b],
+                p_off[a : b + 1] - p_off[a],
+                p_units[p_off[a] : p_off[b]],
+                cut,
+                *self._common,
+                -1,
+                counter,
+                cap,
+            )
             return (*res[:6], res[11])  # type: ignore[no-any-return]
 
         parts: list[tuple[NDArray[Any], ...]] = []
@@ -300,8 +321,10 @@ class _Builder:
         contrib[pend] = counts
         dest_top = np.cumsum(contrib) - contrib
         total = int(contrib.sum())
-        sub = [np.concatenate([p[i] for p in parts]) if parts else t[:0] for i, t in
-               enumerate((t_ix, t_iy, t_lv, t_z, t_m), start=1)]  # fmt: skip
+        sub = [
+            np.concatenate([p[i] for p in parts]) if parts else t[:0]
+            for i, t in enumerate((t_ix, t_iy, t_lv, t_z, t_m), start=1)
+        ]
         del parts
         dest_sub = np.repeat(dest_top[pend] - (np.cumsum(counts) - counts), counts) + np.arange(len(sub[0]))
         out = scatter_leaves(  # type: ignore[call-arg]

@@ -548,9 +548,14 @@ def open_decomposition(
                     "`skyroute build`"
                 )
         code = check_leaves(
-            arrays["ix"], arrays["iy"], arrays["level"], arrays["zones"], arrays["risk_m"], h["depth"],
+            arrays["ix"],
+            arrays["iy"],
+            arrays["level"],
+            arrays["zones"],
+            arrays["risk_m"],
+            h["depth"],
             np.asarray(h["zone_bounds"], dtype=np.float64),
-        )  # fmt: skip
+        )
         if code:
             raise _Bad(f"corrupted decomposition ({_LEAF_ERRORS[code]})")
         if lm is not None and (arrays["zones"][lm["leaves"]] == 0).any():
@@ -587,7 +592,10 @@ def open_decomposition(
         lm["leaves"].setflags(write=False)
         lm["step_m"].setflags(write=False)
         section = LandmarkSection(
-            levels=levels, leaves=lm["leaves"], step_m=lm["step_m"], fingerprint=lm["fingerprint"],
+            levels=levels,
+            leaves=lm["leaves"],
+            step_m=lm["step_m"],
+            fingerprint=lm["fingerprint"],
             risk_weight=lm["risk_weight"],
-        )  # fmt: skip
+        )
     return DecompositionFile(decomposition=dec, attachments=attachments, landmarks=section)

@@ -81,8 +81,10 @@ class LevelBuild:
     def summary_text(self) -> str:
         levels = self.airspace.levels.text()
         leaves = sum(len(d) for d in self.decompositions)
-        return (f"level build {self.source}: levels {levels} m, {leaves} leaves, clearance "
-                f"{self.airspace.clearance_m:g} m\n{self.airspace.summary_text()}")  # fmt: skip
+        return (
+            f"level build {self.source}: levels {levels} m, {leaves} leaves, clearance "
+            f"{self.airspace.clearance_m:g} m\n{self.airspace.summary_text()}"
+        )
 
 
 def _npy(arr: Any) -> bytes:
@@ -126,11 +128,15 @@ def save_level_build(
     city = airspace.city
     members["map.rgeojson"] = _field_text(city.field).encode("utf-8")
     s = airspace.solids
-    members["solids.json"] = json.dumps({
-        "wkb": [shapely.to_wkb(g, hex=True) for g in s.geoms],
-        "bottom_m": [_finite_or_none(v) for v in s.bottom_m], "top_m": [_finite_or_none(v) for v in s.top_m],
-        "kinds": list(s.kinds), "labels": list(s.labels),
-    }).encode("utf-8")  # fmt: skip
+    members["solids.json"] = json.dumps(
+        {
+            "wkb": [shapely.to_wkb(g, hex=True) for g in s.geoms],
+            "bottom_m": [_finite_or_none(v) for v in s.bottom_m],
+            "top_m": [_finite_or_none(v) for v in s.top_m],
+            "kinds": list(s.kinds),
+            "labels": list(s.labels),
+        }
+    ).encode("utf-8")
     header: dict[str, Any] = {
         "format": LEVEL_BUILD_FORMAT, "version": _VERSION,
         "levels_m": list(airspace.levels.altitudes_m), "clearance_m": airspace.clearance_m,
@@ -239,15 +245,31 @@ def _assemble(head: dict[str, Any], members: dict[str, bytes], where: str) -> Le
     b = np.flatnonzero(np.array([k == "building" for k in solids.kinds], dtype=bool))
     nb = len(b)
     labels = [solids.labels[i] for i in b]
-    table = BuildingTable(geoms[b], hi[b], np.maximum(lo[b], 0.0), np.ones(nb, bool), labels, [None] * nb,
-                          ["tagged"] * nb, np.zeros(nb, bool))  # fmt: skip
+    table = BuildingTable(
+        geoms[b],
+        hi[b],
+        np.maximum(lo[b], 0.0),
+        np.ones(nb, bool),
+        labels,
+        [None] * nb,
+        ["tagged"] * nb,
+        np.zeros(nb, bool),
+    )
     city = CityMap(
-        field=base, buildings=table, center=None if m["center"] is None else tuple(m["center"]),  # type: ignore[arg-type]
-        projection=projection, extent=extent, altitude_m=levels.lowest_m,  # type: ignore[arg-type]
-        band_m=levels.highest_m - levels.lowest_m, radius_m=m["radius_m"], source=Path(m["source"]),
-        format="geojson", name=m.get("name"), attribution=m.get("attribution"),
+        field=base,
+        buildings=table,
+        center=None if m["center"] is None else tuple(m["center"]),  # type: ignore[arg-type]
+        projection=projection,
+        extent=extent,
+        altitude_m=levels.lowest_m,  # type: ignore[arg-type]
+        band_m=levels.highest_m - levels.lowest_m,
+        radius_m=m["radius_m"],
+        source=Path(m["source"]),
+        format="geojson",
+        name=m.get("name"),
+        attribution=m.get("attribution"),
         clearance_m=float(head["clearance_m"]),
-    )  # fmt: skip
+    )
     fields: list[RiskField | None] = []
     decs: list[Decomposition | None] = []
     for k, is_open in enumerate(head["open"]):
@@ -257,24 +279,48 @@ def _assemble(head: dict[str, Any], members: dict[str, bytes], where: str) -> Le
             continue
         arrs = {n: np.load(io.BytesIO(members[f"level-{k}/{n}.npy"]), allow_pickle=False) for n in _ARRAYS}
         fields.append(read_rgeojson(json.loads(members[f"level-{k}/field.rgeojson"])))
-        decs.append(Decomposition(
-            origin=(float(g["origin"][0]), float(g["origin"][1])), root_size=float(g["root_size"]),
-            depth=int(g["depth"]), ix=arrs["ix"], iy=arrs["iy"], level=arrs["level"], zones=arrs["zones"],
-            extent=extent, zone_bounds=tuple(float(v) for v in g["zone_bounds"]), bound=str(g["bound"]),  # type: ignore[arg-type]
-            min_cell_m=float(g["min_cell_m"]), risk_m=arrs["risk_m"], split_risk=g["split_risk"],
-        ))  # fmt: skip
+        decs.append(
+            Decomposition(
+                origin=(float(g["origin"][0]), float(g["origin"][1])),
+                root_size=float(g["root_size"]),
+                depth=int(g["depth"]),
+                ix=arrs["ix"],
+                iy=arrs["iy"],
+                level=arrs["level"],
+                zones=arrs["zones"],
+                extent=extent,
+                zone_bounds=tuple(float(v) for v in g["zone_bounds"]),
+                bound=str(g["bound"]),  # type: ignore[arg-type]
+                min_cell_m=float(g["min_cell_m"]),
+                risk_m=arrs["risk_m"],
+                split_risk=g["split_risk"],
+            )
+        )
     like = next((d for d in decs if d is not None), None)
     full = tuple(
-        d if d is not None else one_cell_decomposition(like, extent, min_cell_m=float(g["min_cell_m"]),  # type: ignore[arg-type]
-                                                   zone_bounds=g["zone_bounds"], bound=str(g["bound"]))
+        d
+        if d is not None
+        else one_cell_decomposition(
+            like,
+            extent,
+            min_cell_m=float(g["min_cell_m"]),  # type: ignore[arg-type]
+            zone_bounds=g["zone_bounds"],
+            bound=str(g["bound"]),
+        )
         for d in decs
-    )  # fmt: skip
+    )
     c = float(head["clearance_m"])
     is_b = np.array([k == "building" for k in solids.kinds], dtype=bool)
     masks = tuple((solids.band_mask(z, clearance_m=c) & is_b)[b] for z in levels)
     at = None if head["at"] is None else dt.datetime.fromisoformat(head["at"])
     air = LevelAirspace(
-        city=city, levels=levels, fields=tuple(fields), blocking=masks,
-        zones_applied=tuple(tuple(z) for z in head["zones_applied"]), solids=solids, clearance_m=c, at=at,
-    )  # fmt: skip
+        city=city,
+        levels=levels,
+        fields=tuple(fields),
+        blocking=masks,
+        zones_applied=tuple(tuple(z) for z in head["zones_applied"]),
+        solids=solids,
+        clearance_m=c,
+        at=at,
+    )
     return LevelBuild(air, full, float(g["min_cell_m"]), where)

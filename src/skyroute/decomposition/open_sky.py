@@ -35,9 +35,17 @@ def one_cell_decomposition(
         origin = (0.5 * (x0 + x1) - 0.5 * root, 0.5 * (y0 + y1) - 0.5 * root)
     zb = tuple(float(b) for b in zone_bounds)
     return Decomposition(
-        origin=(float(origin[0]), float(origin[1])), root_size=float(root), depth=int(depth),
-        ix=np.zeros(1, np.int32), iy=np.zeros(1, np.int32), level=np.zeros(1, np.int8),
-        zones=np.full(1, len(zb) + 1, np.int8), extent=tuple(float(v) for v in extent),  # type: ignore[arg-type]
-        zone_bounds=zb, bound=bound, min_cell_m=float(min_cell_m), risk_m=np.full(1, np.inf),
+        origin=(float(origin[0]), float(origin[1])),
+        root_size=float(root),
+        depth=int(depth),
+        ix=np.zeros(1, np.int32),
+        iy=np.zeros(1, np.int32),
+        level=np.zeros(1, np.int8),
+        zones=np.full(1, len(zb) + 1, np.int8),
+        extent=tuple(float(v) for v in extent),  # type: ignore[arg-type]
+        zone_bounds=zb,
+        bound=bound,
+        min_cell_m=float(min_cell_m),
+        risk_m=np.full(1, np.inf),
         metadata={"open": True},
-    )  # fmt: skip
+    )

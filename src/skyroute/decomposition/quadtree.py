@@ -148,16 +148,26 @@ def _build(
 ) -> Decomposition:
     t0 = time.perf_counter()
     b = _Builder(
-        field, extent=extent, zones=zones, min_cell_m=min_cell_m, max_cell_m=max_cell_m,
-        bound=bound, uniform=uniform, split_risk=split_risk,
-    )  # fmt: skip
+        field,
+        extent=extent,
+        zones=zones,
+        min_cell_m=min_cell_m,
+        max_cell_m=max_cell_m,
+        bound=bound,
+        uniform=uniform,
+        split_risk=split_risk,
+    )
     max_leaves = None if max_memory_bytes is None else max(1, leaves_within(max_memory_bytes))
     ix, iy, level, zone, risk_m = b.build(threads=threads, progress=progress, max_leaves=max_leaves)
     dec = b.decomposition(ix, iy, level, zone, risk_m, build_s=time.perf_counter() - t0, presorted=True)
     log.info(
         "decomposition (%s, %s bound): %d leaves, depth %d, %.3f s",
-        dec.kind, bound, len(dec), dec.depth, dec.build_s,
-    )  # fmt: skip
+        dec.kind,
+        bound,
+        len(dec),
+        dec.depth,
+        dec.build_s,
+    )
     return dec
 
 
@@ -256,14 +266,26 @@ def decompose(
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
     budget = _check_budget(max_memory_bytes)
     stop_risk = z[-1] if sr is None else sr
-    _check_memory(estimate_leaves(field, extent=ext, min_cell_m=float(min_cell_m), stop_risk=stop_risk),
-                  max_memory_bytes=budget, min_cell_m=float(min_cell_m),
-                  width_m=max(ext[2] - ext[0], ext[3] - ext[1]), how="at least")  # fmt: skip
-    return _build(
-        field, extent=ext, zones=z, min_cell_m=float(min_cell_m), max_cell_m=float(max_cell_m),
-        bound=b, uniform=False, progress=progress, split_risk=sr, threads=_check_threads(threads),
+    _check_memory(
+        estimate_leaves(field, extent=ext, min_cell_m=float(min_cell_m), stop_risk=stop_risk),
         max_memory_bytes=budget,
-    )  # fmt: skip
+        min_cell_m=float(min_cell_m),
+        width_m=max(ext[2] - ext[0], ext[3] - ext[1]),
+        how="at least",
+    )
+    return _build(
+        field,
+        extent=ext,
+        zones=z,
+        min_cell_m=float(min_cell_m),
+        max_cell_m=float(max_cell_m),
+        bound=b,
+        uniform=False,
+        progress=progress,
+        split_risk=sr,
+        threads=_check_threads(threads),
+        max_memory_bytes=budget,
+    )
 
 
 def grid(
@@ -291,9 +313,22 @@ def grid(
     ext = _check_extent(extent) if extent is not None else _default_extent(field, z)
     width = max(ext[2] - ext[0], ext[3] - ext[1])
     budget = _check_budget(max_memory_bytes)
-    _check_memory(float(_grid_cells(ext, cell_m)), max_memory_bytes=budget,
-                  min_cell_m=float(cell_m), width_m=width, how="")  # fmt: skip
+    _check_memory(
+        float(_grid_cells(ext, cell_m)),
+        max_memory_bytes=budget,
+        min_cell_m=float(cell_m),
+        width_m=width,
+        how="",
+    )
     return _build(
-        field, extent=ext, zones=z, min_cell_m=float(cell_m), max_cell_m=math.inf,
-        bound=b, uniform=True, progress=progress, threads=_check_threads(threads), max_memory_bytes=budget,
-    )  # fmt: skip
+        field,
+        extent=ext,
+        zones=z,
+        min_cell_m=float(cell_m),
+        max_cell_m=math.inf,
+        bound=b,
+        uniform=True,
+        progress=progress,
+        threads=_check_threads(threads),
+        max_memory_bytes=budget,
+    )

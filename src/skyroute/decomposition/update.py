@@ -272,12 +272,17 @@ def _build_fresh(
     appended to ``out``; returns how many cells it decided (each split cell adds 3 to the leaves).
     """
     _, ix, iy, lv, zone, m, *_ = build_subtrees(
-        np.ascontiguousarray(roots.ix, dtype=np.int64), np.ascontiguousarray(roots.iy, dtype=np.int64),
+        np.ascontiguousarray(roots.ix, dtype=np.int64),
+        np.ascontiguousarray(roots.iy, dtype=np.int64),
         np.ascontiguousarray(roots.floor_m, dtype=np.float64),
         np.ascontiguousarray(roots.pair_off, dtype=np.int64),
-        np.ascontiguousarray(roots.pair_unit, dtype=np.int32), roots.k, *builder._common, -1,
-        np.zeros(1, np.int64), np.int64(2**62),
-    )  # fmt: skip
+        np.ascontiguousarray(roots.pair_unit, dtype=np.int32),
+        roots.k,
+        *builder._common,
+        -1,
+        np.zeros(1, np.int64),
+        np.int64(2**62),
+    )
     out.append((ix, iy, lv, zone, m))
     return len(ix) + (len(ix) - len(roots)) // 3
 
@@ -339,9 +344,21 @@ def _spliced(
 ) -> LeafPatch:
     """The :class:`LeafPatch` of the old leaves, new leaves and operations (:func:`splice_leaves`)."""
     ix, iy, lv, zone, risk_m, span, centers, codes, kept, added, changed, regions = splice_leaves(  # type: ignore[call-arg]
-        dec.ix, dec.iy, dec.level, dec.zones, _risk(dec), dec.span, dec.centers, dec.codes, *new, *ops,
-        dec.depth, float(dec.origin[0]), float(dec.origin[1]), dec.unit_m,
-    )  # fmt: skip
+        dec.ix,
+        dec.iy,
+        dec.level,
+        dec.zones,
+        _risk(dec),
+        dec.span,
+        dec.centers,
+        dec.codes,
+        *new,
+        *ops,
+        dec.depth,
+        float(dec.origin[0]),
+        float(dec.origin[1]),
+        dec.unit_m,
+    )
     new_dec = builder.decomposition(ix, iy, lv, zone, risk_m, build_s=0.0, presorted=True)
     for arr in (span, centers, codes):
         arr.setflags(write=False)
@@ -354,10 +371,16 @@ def _spliced(
 
 def _builder(dec: Decomposition, field: RiskField) -> _Builder:
     return _Builder(
-        field, extent=dec.extent, zones=dec.zone_bounds, min_cell_m=dec.min_cell_m, max_cell_m=dec.max_cell_m,
+        field,
+        extent=dec.extent,
+        zones=dec.zone_bounds,
+        min_cell_m=dec.min_cell_m,
+        max_cell_m=dec.max_cell_m,
         bound=dec.bound,  # type: ignore[arg-type]
-        uniform=False, split_risk=dec.split_risk, geometry=(dec.origin, dec.root_size, dec.depth),
-    )  # fmt: skip
+        uniform=False,
+        split_risk=dec.split_risk,
+        geometry=(dec.origin, dec.root_size, dec.depth),
+    )
 
 
 def update_decomposition(

@@ -9,8 +9,8 @@ plus the height above ground), times RFC 3339 in UTC with a ``Z``.
 
 ``off_nominal_volumes`` is empty (an Accepted intent has none); ``priority`` is the operator's.
 Rounding never shrinks a volume: altitudes are floored/ceiled to the centimetre, times to the
-millisecond, and outline vertices are rounded outward-safe: to 1e-7 degree (~1 cm) after growing each polygon by
-2 cm, so rounding never moves an edge inside the flight's buffer.
+millisecond, and outline vertices are rounded outward-safe: to 1e-7 degree (~1 cm) after growing
+each polygon by 2 cm, so rounding never moves an edge inside the flight's buffer.
 """
 
 from __future__ import annotations

@@ -149,11 +149,16 @@ def route3d_plan(
 
     def item(command: int, lon: float, lat: float, z: float) -> dict[str, Any]:
         return {
-            "type": "SimpleItem", "autoContinue": True, "command": command, "doJumpId": 0,
+            "type": "SimpleItem",
+            "autoContinue": True,
+            "command": command,
+            "doJumpId": 0,
             "frame": _MAV_FRAME_GLOBAL_RELATIVE_ALT,
             "params": [0, 0, 0, None, float(lat), float(lon), float(z)],
-            "AMSLAltAboveTerrain": None, "Altitude": float(z), "AltitudeMode": _QGC_ALTITUDE_MODE_RELATIVE,
-        }  # fmt: skip
+            "AMSLAltAboveTerrain": None,
+            "Altitude": float(z),
+            "AltitudeMode": _QGC_ALTITUDE_MODE_RELATIVE,
+        }
 
     air = np.flatnonzero(alt > 0)
     items = []
@@ -166,16 +171,22 @@ def route3d_plan(
         it["doJumpId"] = seq
     home_lon, home_lat = (float(v) for v in lonlat[0])
     return {
-        "fileType": "Plan", "version": 1, "groundStation": "skyroute",
+        "fileType": "Plan",
+        "version": 1,
+        "groundStation": "skyroute",
         "mission": {
-            "version": 2, "firmwareType": options.firmware_type, "vehicleType": _MAV_TYPE_QUADROTOR,
-            "cruiseSpeed": options.cruise_speed_m_s, "hoverSpeed": options.hover_speed_m_s,
+            "version": 2,
+            "firmwareType": options.firmware_type,
+            "vehicleType": _MAV_TYPE_QUADROTOR,
+            "cruiseSpeed": options.cruise_speed_m_s,
+            "hoverSpeed": options.hover_speed_m_s,
             "globalPlanAltitudeMode": _QGC_ALTITUDE_MODE_RELATIVE,
-            "plannedHomePosition": [home_lat, home_lon, 0], "items": items,
+            "plannedHomePosition": [home_lat, home_lon, 0],
+            "items": items,
         },
         "geoFence": {"circles": [], "polygons": [], "version": 2},
         "rallyPoints": {"points": [], "version": 2},
-    }  # fmt: skip
+    }
 
 
 def route3d_kml(
@@ -293,6 +304,7 @@ def write_route_3d(
                 f"cannot tell the export format of {os.fspath(path)!r}: name it "
                 f"{', '.join(_EXT)}, or give format="
             )
-    text = route3d_document(fmt, waypoints_lonlat, altitudes_m, properties=properties, name=name,
-                            mission=mission, ground=ground)  # fmt: skip
+    text = route3d_document(
+        fmt, waypoints_lonlat, altitudes_m, properties=properties, name=name, mission=mission, ground=ground
+    )
     atomic_write_text(path, text)

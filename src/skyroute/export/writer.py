@@ -69,13 +69,15 @@ ExportFormat = Literal["geojson", "plan", "kml", "gpx"]
 
 #: Export formats, in the order error messages list them.
 FORMATS: tuple[str, ...] = ("geojson", "plan", "kml", "gpx")
-EXTENSIONS: Mapping[str, str] = MappingProxyType({
-    ".geojson": "geojson",
-    ".json": "geojson",
-    ".plan": "plan",
-    ".kml": "kml",
-    ".gpx": "gpx",
-})  # fmt: skip
+EXTENSIONS: Mapping[str, str] = MappingProxyType(
+    {
+        ".geojson": "geojson",
+        ".json": "geojson",
+        ".plan": "plan",
+        ".kml": "kml",
+        ".gpx": "gpx",
+    }
+)
 """File extension (lower case) -> the export format :func:`write_route` picks for it."""
 _EXTENSIONS = EXTENSIONS
 

@@ -429,16 +429,36 @@ def evaluate(  # type: ignore[no-untyped-def]
         if fx >= 0.0 and fy >= 0.0 and fx < nx and fy < ny:
             cell = int(fy) * nx + int(fx)
             best, bu, bvx, bvy, comp = _nearest(
-                px, py, cell_part_idx[cell_part_off[cell] : cell_part_off[cell + 1]],
+                px,
+                py,
+                cell_part_idx[cell_part_off[cell] : cell_part_off[cell + 1]],
                 cell_seg_idx[cell_seg_off[cell] : cell_seg_off[cell + 1]],
                 cell_ell_idx[cell_ell_off[cell] : cell_ell_off[cell + 1]],
-                seg, seg_unit, ainv, part_seg, part_unit, part_bbox, ell, ell_unit,
-            )  # fmt: skip
+                seg,
+                seg_unit,
+                ainv,
+                part_seg,
+                part_unit,
+                part_bbox,
+                ell,
+                ell_unit,
+            )
         if fallback and best >= cutoff:
             best, bu, bvx, bvy, comp = _nearest(
-                px, py, all_parts, all_segs, all_ells, seg, seg_unit, ainv, part_seg, part_unit,
-                part_bbox, ell, ell_unit,
-            )  # fmt: skip
+                px,
+                py,
+                all_parts,
+                all_segs,
+                all_ells,
+                seg,
+                seg_unit,
+                ainv,
+                part_seg,
+                part_unit,
+                part_bbox,
+                ell,
+                ell_unit,
+            )
         if best == 0.0:
             bvx = 0.0
             bvy = 0.0

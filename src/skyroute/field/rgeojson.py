@@ -209,14 +209,22 @@ def _feature_units(feature: FeatureInput, ctx: Context) -> list[Unit]:
     if len(pieces) > 1:
         ctx.log.debug(
             "%s: %s: GeometryCollection with differing repulsion matrices read as %d units",
-            ctx.source, feature.node.path, len(pieces),
-        )  # fmt: skip
+            ctx.source,
+            feature.node.path,
+            len(pieces),
+        )
     units = []
     for node, repulsion in pieces:
         unit = make_unit(
-            node.geometry, repulsion, node.kind, feature.properties, node.corners, node.path, ctx,
+            node.geometry,
+            repulsion,
+            node.kind,
+            feature.properties,
+            node.corners,
+            node.path,
+            ctx,
             shape=node.shape,
-        )  # fmt: skip
+        )
         if unit is not None:
             units.append(unit)
     return units

@@ -187,20 +187,35 @@ class RiskField:
             self._cell_seg = self._pruned_segments(cell_seg)
         pb = flat.part_bbox
         cell_part = _kernels.build_grid_lists(
-            np.ascontiguousarray(pb[:, :2]), np.ascontiguousarray(pb[:, 2:]),
-            self._gx0, self._gy0, h, nx, ny,
-        )  # fmt: skip
+            np.ascontiguousarray(pb[:, :2]),
+            np.ascontiguousarray(pb[:, 2:]),
+            self._gx0,
+            self._gy0,
+            h,
+            nx,
+            ny,
+        )
         # only the parts that hold some point of a cell (fewer ring scans)
-        self._cell_part = cell_part if not prune else _kernels.prune_part_lists(
-            cell_part[0], cell_part[1], flat.seg, flat.part_seg, self._gx0, self._gy0, h, nx, ny
-        )  # fmt: skip
+        self._cell_part = (
+            cell_part
+            if not prune
+            else _kernels.prune_part_lists(
+                cell_part[0], cell_part[1], flat.seg, flat.part_seg, self._gx0, self._gy0, h, nx, ny
+            )
+        )
         self._cell_ell = _kernels.build_grid_lists(ell_lo, ell_hi, self._gx0, self._gy0, h, nx, ny)
         log.debug(
             "risk field: %d units, %d segments, %d polygon parts, grid %dx%d (h=%.3g m), "
             "%d segment and %d part entries",
-            len(self._units), len(flat.seg), len(flat.part_seg), nx, ny, h, len(self._cell_seg[1]),
+            len(self._units),
+            len(flat.seg),
+            len(flat.part_seg),
+            nx,
+            ny,
+            h,
+            len(self._cell_seg[1]),
             len(self._cell_part[1]),
-        )  # fmt: skip
+        )
 
     def _pruned_segments(self, cell_seg: tuple[NDArray[np.int64], NDArray[np.int64]]) -> Any:
         flat = self._flat
@@ -210,9 +225,18 @@ class RiskField:
         lam_min = np.maximum((mid - rad) * (1.0 - 1e-9) - 1e-12 * mid, 0.0)
         lam_max = (mid + rad) * (1.0 + 1e-9)
         return _kernels.prune_grid_lists(
-            cell_seg[0], cell_seg[1], flat.seg, flat.seg_unit, lam_min, lam_max,
-            self._gx0, self._gy0, self._h, self._nx, self._ny,
-        )  # fmt: skip
+            cell_seg[0],
+            cell_seg[1],
+            flat.seg,
+            flat.seg_unit,
+            lam_min,
+            lam_max,
+            self._gx0,
+            self._gy0,
+            self._h,
+            self._nx,
+            self._ny,
+        )
 
     def _run(self, pts: NDArray[np.float64], *, exact: bool):
         self._ensure_grid()
@@ -227,12 +251,33 @@ class RiskField:
         fallback = exact or self._nx == 0
         if n:
             _kernels.evaluate(
-                local, flat.seg, flat.seg_unit, flat.ainv, flat.part_seg, flat.part_unit,
-                flat.part_bbox, flat.ell, flat.ell_unit, self._gx0, self._gy0, self._h, self._nx,
-                self._ny, self._cell_seg[0], self._cell_seg[1], self._cell_part[0],
-                self._cell_part[1], self._cell_ell[0], self._cell_ell[1], cutoff, fallback,
-                d2, vec, unit, comp,
-            )  # fmt: skip
+                local,
+                flat.seg,
+                flat.seg_unit,
+                flat.ainv,
+                flat.part_seg,
+                flat.part_unit,
+                flat.part_bbox,
+                flat.ell,
+                flat.ell_unit,
+                self._gx0,
+                self._gy0,
+                self._h,
+                self._nx,
+                self._ny,
+                self._cell_seg[0],
+                self._cell_seg[1],
+                self._cell_part[0],
+                self._cell_part[1],
+                self._cell_ell[0],
+                self._cell_ell[1],
+                cutoff,
+                fallback,
+                d2,
+                vec,
+                unit,
+                comp,
+            )
         return d2, vec, unit, comp, local
 
     # -- public API -----------------------------------------------------------
@@ -397,19 +442,30 @@ class RiskField:
         origin = self._flat.origin
         if not extra:
             return RiskField(
-                self._units, extent=self._extent, tolerance=self._tolerance, metadata=self._metadata,
-                origin=(float(origin[0]), float(origin[1])), _flat=self._flat,
-                _unit_bounds=self._unit_bounds, _radii=self._radii,
-            )  # fmt: skip
+                self._units,
+                extent=self._extent,
+                tolerance=self._tolerance,
+                metadata=self._metadata,
+                origin=(float(origin[0]), float(origin[1])),
+                _flat=self._flat,
+                _unit_bounds=self._unit_bounds,
+                _radii=self._radii,
+            )
         # only the new units are flattened, boxed and sized (each unit's values do not depend
         # on the others, so these equal a fresh field's)
         flat = concat_flat(self._flat, flatten(extra, origin))
         bounds = np.vstack([self._unit_bounds, np.array([u.geometry.bounds for u in extra])])
         radii = np.concatenate([self._radii, _influence_radii(extra, self._tolerance)])
         return RiskField(
-            self._units + extra, extent=self._extent, tolerance=self._tolerance, metadata=self._metadata,
-            origin=(float(origin[0]), float(origin[1])), _flat=flat, _unit_bounds=bounds, _radii=radii,
-        )  # fmt: skip
+            self._units + extra,
+            extent=self._extent,
+            tolerance=self._tolerance,
+            metadata=self._metadata,
+            origin=(float(origin[0]), float(origin[1])),
+            _flat=flat,
+            _unit_bounds=bounds,
+            _radii=radii,
+        )
 
     def replace(
         self,

@@ -34,10 +34,34 @@ def _with_landmarks(h, lm, lm_steps, lm_cols, node, goal_levels):  # type: ignor
 
 @njit(cache=True, nogil=True)
 def astar_kernel(  # type: ignore[no-untyped-def]
-    indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
-    implicit, ix, iy, zones, codes, table, shift2, g, parent, seen, stamp, reopen,
-    lm, lm_steps, lm_cols,
-):  # fmt: skip
+    indptr,
+    indices,
+    weights,
+    mode,
+    scale,
+    level,
+    depth,
+    unit,
+    centers,
+    start,
+    goal,
+    h_scale,
+    implicit,
+    ix,
+    iy,
+    zones,
+    codes,
+    table,
+    shift2,
+    g,
+    parent,
+    seen,
+    stamp,
+    reopen,
+    lm,
+    lm_steps,
+    lm_cols,
+):
     """A* with lazy deletion; returns ``(path, cost, expanded)`` (empty path if unreachable).
 
     Edge weights are ``weights[q]`` (``mode`` 0) or computed on the fly from the per-leaf
@@ -184,17 +208,51 @@ def _edge_weight(mode, weights, q, scale, level, depth, unit, centers, a, b):  #
     if mode == MODE_STORED:
         return weights[q]
     return objective_weight(
-        centers[a, 0], centers[a, 1], half_side(level[a], depth, unit), scale[a],
-        centers[b, 0], centers[b, 1], half_side(level[b], depth, unit), scale[b],
-    )  # fmt: skip
+        centers[a, 0],
+        centers[a, 1],
+        half_side(level[a], depth, unit),
+        scale[a],
+        centers[b, 0],
+        centers[b, 1],
+        half_side(level[b], depth, unit),
+        scale[b],
+    )
 
 
 @njit(cache=True, nogil=True)
 def bidirectional_kernel(  # type: ignore[no-untyped-def]
-    indptr, indices, weights, mode, scale, level, depth, unit, centers, start, goal, h_scale,
-    implicit, ix, iy, zones, codes, table, shift2, g_f, parent_f, seen_f, stamp_f,
-    g_r, parent_r, seen_r, stamp_r, pot, lm, lm_steps, lm_cols,
-):  # fmt: skip
+    indptr,
+    indices,
+    weights,
+    mode,
+    scale,
+    level,
+    depth,
+    unit,
+    centers,
+    start,
+    goal,
+    h_scale,
+    implicit,
+    ix,
+    iy,
+    zones,
+    codes,
+    table,
+    shift2,
+    g_f,
+    parent_f,
+    seen_f,
+    stamp_f,
+    g_r,
+    parent_r,
+    seen_r,
+    stamp_r,
+    pot,
+    lm,
+    lm_steps,
+    lm_cols,
+):
     """Bidirectional A* for a symmetric cost; returns ``(path, cost, expanded)`` like :func:`astar_kernel`.
 
     Both searches run on the reduced costs of the average potential ``p(n) = (h_goal(n) -

@@ -28,9 +28,24 @@ MAX_LEVEL = 65534
 
 @njit(cache=True, nogil=True)
 def dijkstra_kernel(  # type: ignore[no-untyped-def]
-    indptr, indices, weights, scale, level, depth, unit, centers, source, dist,
-    implicit, ix, iy, zones, codes, table, shift2,
-):  # fmt: skip
+    indptr,
+    indices,
+    weights,
+    scale,
+    level,
+    depth,
+    unit,
+    centers,
+    source,
+    dist,
+    implicit,
+    ix,
+    iy,
+    zones,
+    codes,
+    table,
+    shift2,
+):
     """Objective-cost distances [m] from leaf ``source`` to every leaf, written to ``dist``.
 
     ``dist`` (L,) float64 is overwritten (``inf`` where unreached). Edge weights are

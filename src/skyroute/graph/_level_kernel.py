@@ -16,9 +16,24 @@ _HEAP_ROWS = 1024
 
 @njit(cache=True, nogil=True)
 def level_astar_kernel(  # type: ignore[no-untyped-def]
-    indptr, indices, weights, centers, node_z, src_nodes, src_cost, dst_nodes, dst_cost,
-    gx, gy, h_scale, h_down, g, parent, seen, stamp,
-):  # fmt: skip
+    indptr,
+    indices,
+    weights,
+    centers,
+    node_z,
+    src_nodes,
+    src_cost,
+    dst_nodes,
+    dst_cost,
+    gx,
+    gy,
+    h_scale,
+    h_down,
+    g,
+    parent,
+    seen,
+    stamp,
+):
     """A* over a CSR graph with stored weights, from a virtual source to a virtual target.
 
     The source (the ground at the start) has edges to ``src_nodes`` costing ``src_cost``;

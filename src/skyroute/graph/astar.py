@@ -44,7 +44,6 @@ from skyroute.graph.leaf_graph import LeafGraph
 __all__ = ["SearchWorkspace", "WorkspacePool", "astar"]
 
 
-
 def _empty(shape: int | tuple[int, int], dtype: type) -> NDArray:
     a = np.empty(shape, dtype=dtype)
     a.setflags(write=False)  # read-only like the graph's arrays: one compiled signature per kernel
@@ -264,9 +263,20 @@ def _kernel_args(graph: LeafGraph, cost: EdgeCost, source: int, target: int, h_s
         mode = MODE_OBJECTIVE if cost.form == "objective" else MODE_PAPER
         w, s = _EMPTY_F, cost.scale
     return (
-        indptr, indices, w, mode, s, graph.level, np.int64(graph.depth), graph.unit_m, graph.centers,
-        np.int64(source), np.int64(target), float(h_scale), *edges,
-    )  # fmt: skip
+        indptr,
+        indices,
+        w,
+        mode,
+        s,
+        graph.level,
+        np.int64(graph.depth),
+        graph.unit_m,
+        graph.centers,
+        np.int64(source),
+        np.int64(target),
+        float(h_scale),
+        *edges,
+    )
 
 
 def _landmark_args(

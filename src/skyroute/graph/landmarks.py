@@ -177,9 +177,12 @@ def save_landmarks(path: str | os.PathLike[str], lm: Landmarks) -> None:
         raise InvalidInputError(f"lm must be a Landmarks, got {type(lm).__name__}")
     with atomic_write(path, "wb") as fh:
         np.savez(
-            fh, leaves=lm.leaves, levels=lm.levels, step_m=lm.step_m,
+            fh,
+            leaves=lm.leaves,
+            levels=lm.levels,
+            step_m=lm.step_m,
             fingerprint=np.frombuffer(lm.fingerprint.encode("ascii"), dtype=np.uint8),
-        )  # fmt: skip
+        )
 
 
 def load_landmarks(path: str | os.PathLike[str]) -> Landmarks:
@@ -206,9 +209,11 @@ def load_landmarks(path: str | os.PathLike[str]) -> Landmarks:
             raise InvalidInputError(f"{path}: {k} must be {np.dtype(dt)}, got {arrays[k].dtype}")
     try:
         lm = Landmarks(
-            leaves=arrays["leaves"], levels=arrays["levels"], step_m=arrays["step_m"],
+            leaves=arrays["leaves"],
+            levels=arrays["levels"],
+            step_m=arrays["step_m"],
             fingerprint=arrays["fingerprint"].tobytes().decode("ascii"),
-        )  # fmt: skip
+        )
     except (InvalidInputError, UnicodeDecodeError) as exc:
         raise InvalidInputError(f"{path}: {exc}") from exc
     for a in (lm.leaves, lm.levels, lm.step_m):

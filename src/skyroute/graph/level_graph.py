@@ -294,10 +294,24 @@ def level_graph(
         arr.setflags(write=False)
     h = float(np.min(scale, where=free, initial=np.inf)) if free.any() else 1.0
     graph = LevelGraph(
-        decompositions=decs, altitudes_m=z, offsets=offsets, indptr=indptr, indices=indices, weights=wts,
-        centers=centers, node_z=node_z, scale=scale, max_risk=max_risk, free=free, transitions=transitions,
-        h_scale=h, vertical=vertical, risk_weight=w, clearance_m=c, build_s=time.perf_counter() - t0,
-    )  # fmt: skip
+        decompositions=decs,
+        altitudes_m=z,
+        offsets=offsets,
+        indptr=indptr,
+        indices=indices,
+        weights=wts,
+        centers=centers,
+        node_z=node_z,
+        scale=scale,
+        max_risk=max_risk,
+        free=free,
+        transitions=transitions,
+        h_scale=h,
+        vertical=vertical,
+        risk_weight=w,
+        clearance_m=c,
+        build_s=time.perf_counter() - t0,
+    )
     log.info("level graph: %s, %.3f s", graph, graph.build_s)
     return graph
 
@@ -358,9 +372,12 @@ def endpoint_edges(
         vert.append(per_metre * zk + graph.risk_weight * zk * r_col)
         costs.append(horiz + vert[-1])
     return EndpointEdges(
-        (float(p[0]), float(p[1])), np.array(nodes, dtype=np.int64), np.array(costs, dtype=np.float64),
-        np.array(vert, dtype=np.float64), tuple(blocked),
-    )  # fmt: skip
+        (float(p[0]), float(p[1])),
+        np.array(nodes, dtype=np.int64),
+        np.array(costs, dtype=np.float64),
+        np.array(vert, dtype=np.float64),
+        tuple(blocked),
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -420,11 +437,22 @@ def level_search(
         return np.empty(0, np.int64), math.inf, 0
     ro = readonly  # one compiled signature: every array the kernel only reads is read-only
     path, cost, expanded = level_astar_kernel(
-        ro(graph.indptr, np.int64), ro(graph.indices, np.int32), ro(graph.weights, np.float64),
-        ro(graph.centers, np.float64), ro(graph.node_z, np.float64),
-        ro(source.nodes, np.int64), ro(source.costs, np.float64), ro(target.nodes, np.int64),
+        ro(graph.indptr, np.int64),
+        ro(graph.indices, np.int32),
+        ro(graph.weights, np.float64),
+        ro(graph.centers, np.float64),
+        ro(graph.node_z, np.float64),
+        ro(source.nodes, np.int64),
+        ro(source.costs, np.float64),
+        ro(target.nodes, np.int64),
         ro(target.costs, np.float64),
-        float(target.point[0]), float(target.point[1]), float(h.h_scale), float(h.h_down),
-        ws.g, ws.parent, ws.seen, ws.next_stamp(),
-    )  # fmt: skip
+        float(target.point[0]),
+        float(target.point[1]),
+        float(h.h_scale),
+        float(h.h_down),
+        ws.g,
+        ws.parent,
+        ws.seen,
+        ws.next_stamp(),
+    )
     return path, float(cost), int(expanded)

@@ -47,9 +47,19 @@ def patch_adjacency(old: Adjacency, patch: LeafPatch, *, threads: int | None = N
     table.setflags(write=False)  # as the full build's: one signature of the neighbour routine
     kept = np.ascontiguousarray(patch.kept, dtype=np.int64)
     indptr, old_of_new, removed, row_at, row_len, buf, _ = patch_rows_kernel(
-        old.indptr, old.indices, kept, np.ascontiguousarray(patch.added, dtype=np.int64), dec.ix, dec.iy,
-        dec.level, dec.zones, codes, dec.depth, table, shift2,
-    )  # fmt: skip
+        old.indptr,
+        old.indices,
+        kept,
+        np.ascontiguousarray(patch.added, dtype=np.int64),
+        dec.ix,
+        dec.iy,
+        dec.level,
+        dec.zones,
+        codes,
+        dec.depth,
+        table,
+        shift2,
+    )
     indices = np.empty(int(indptr[-1]), dtype=np.int32)
     rest = (old.indptr, old.indices, kept, dec.zones, old_of_new, removed, row_at, row_len, buf)
     n = len(dec)

@@ -179,8 +179,11 @@ def _kept(
     keep = np.array([g is not None for g in geoms], dtype=bool)
     if not keep.any():
         bounds = shapely.total_bounds(records.geometries)
-        where = (f"within {radius:g} m of center ({lonlat[0]!r}, {lonlat[1]!r})"
-                 if radius is not None else "with a usable footprint")  # fmt: skip
+        where = (
+            f"within {radius:g} m of center ({lonlat[0]!r}, {lonlat[1]!r})"
+            if radius is not None
+            else "with a usable footprint"
+        )
         raise MapDataError(
             f"no building data in the area: none of the {len(records)} buildings in {source} "
             f"lie {where}; the data covers lon {bounds[0]:.5f} to {bounds[2]:.5f}, "
@@ -243,8 +246,10 @@ def _heights(
     if ignored:
         log.warning(
             "%s: %d buildings without a usable height were dropped (unknown_height='ignore'); "
-            "routes may cross them", source, ignored,
-        )  # fmt: skip
+            "routes may cross them",
+            source,
+            ignored,
+        )
     bad_bottom = bottoms >= tops
     bottoms[bad_bottom] = 0.0
     sel = ~unknown if policy == "ignore" else np.ones(len(idx), dtype=bool)
@@ -332,8 +337,10 @@ def _restriction_units(
     extra = [] if restrictions is None else restriction_units(restrictions, projection, repulsion)
     exact = tuple(u.geometry for u in extra)
     if clearance_m:
-        extra = [dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance_m), kind="")
-                 for u in extra]  # fmt: skip
+        extra = [
+            dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance_m), kind="")
+            for u in extra
+        ]
     return extra, exact
 
 
@@ -359,19 +366,24 @@ def _open_sky_error(
     """The error of a map where nothing blocks: it names the tallest building, carries the area."""
     said = (
         f"the tallest of the {buildings} buildings is {tallest[0]:g} m ({tallest[1]})"
-        if tallest is not None else "no building has a height"
-    )  # fmt: skip
+        if tallest is not None
+        else "no building has a height"
+    )
     return OpenSkyError(
         f"no building reaches altitude {altitude:g} m in the area: {said}; the planner "
         "needs at least one obstacle: lower altitude_m (CLI --altitude), or add restrictions "
         "(every straight line in the area is clear: skyroute plan flies it)",
         area={
-            "source": str(source), "projection": projection, "extent": extent, "radius_m": radius,
-            "altitude_m": altitude, "buildings": buildings,
+            "source": str(source),
+            "projection": projection,
+            "extent": extent,
+            "radius_m": radius,
+            "altitude_m": altitude,
+            "buildings": buildings,
             "tallest_m": None if tallest is None else tallest[0],
             "tallest_id": None if tallest is None else tallest[1],
         },
-    )  # fmt: skip
+    )
 
 
 def _metadata(

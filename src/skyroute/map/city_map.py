@@ -243,10 +243,11 @@ class CityMap:
     def summary_text(self) -> str:
         """A few human-readable lines describing the map (see :meth:`summary`)."""
         s = self.summary()
-        where = (
-            f"within {s['radius_m']:g} m of" if s["radius_m"] is not None else "around"
-        ) + (f" (lon {s['center_lonlat'][0]:.6f}, lat {s['center_lonlat'][1]:.6f})"
-             if s["center_lonlat"] else " the local origin")  # fmt: skip
+        where = (f"within {s['radius_m']:g} m of" if s["radius_m"] is not None else "around") + (
+            f" (lon {s['center_lonlat'][0]:.6f}, lat {s['center_lonlat'][1]:.6f})"
+            if s["center_lonlat"]
+            else " the local origin"
+        )
         lines = [
             f"{s['name'] or Path(s['source']).name} [{s['format']}] {s['source']}",
             f"{s['buildings']} buildings {where} (of {s['buildings_in_file']} in the file)",
@@ -266,8 +267,11 @@ class CityMap:
                 f"heights: {h['tagged']} tagged, {h['levels']} from levels"
                 + "".join(f", {u}" for u in unknown)
             )
-        band = f"{s['altitude_m']:g} m" if not s["band_m"] else (
-            f"{s['altitude_m']:g}-{s['altitude_m'] + s['band_m']:g} m")  # fmt: skip
+        band = (
+            f"{s['altitude_m']:g} m"
+            if not s["band_m"]
+            else (f"{s['altitude_m']:g}-{s['altitude_m'] + s['band_m']:g} m")
+        )
         tallest = f"; tallest {s['tallest_m']:g} m ({s['tallest_id']})" if s["tallest_m"] is not None else ""
         lines.append(f"flight band {band}: {s['blocking']} buildings block{tallest}")
         x0, y0, x1, y1 = s["extent_m"]

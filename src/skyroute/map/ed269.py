@@ -67,11 +67,15 @@ def _read_ed269(items: Sequence[Any], key: str, ctx: Context) -> list[Zone]:
                 if scale is None:
                     continue
                 band = _band(
-                    g.get("lowerLimit"), g.get("lowerVerticalReference", _MISSING),
-                    g.get("upperLimit"), g.get("upperVerticalReference", _MISSING),
-                    f"{w}.", z, scale=scale,
+                    g.get("lowerLimit"),
+                    g.get("lowerVerticalReference", _MISSING),
+                    g.get("upperLimit"),
+                    g.get("upperVerticalReference", _MISSING),
+                    f"{w}.",
+                    z,
+                    scale=scale,
                     names=("lowerLimit", "lowerVerticalReference", "upperLimit", "upperVerticalReference"),
-                )  # fmt: skip
+                )
                 hp = g.get("horizontalProjection", _MISSING)
                 hw = f"{w}.horizontalProjection"
                 shape: shapely.Geometry | None = None

@@ -81,12 +81,20 @@ def _read_features(doc: Mapping[str, Any], ctx: Context, *, ed318: bool, static:
                 band = None
             else:
                 scale = _units(layer.get("uom", _MISSING), "geometry.layer.uom", z, default="m")
-                band = None if scale is None else _band(
-                    layer.get("lower"), layer.get("lowerReference", _MISSING),
-                    layer.get("upper"), layer.get("upperReference", _MISSING),
-                    "geometry.layer.", z, scale=scale,
-                    names=("lower", "lowerReference", "upper", "upperReference"),
-                )  # fmt: skip
+                band = (
+                    None
+                    if scale is None
+                    else _band(
+                        layer.get("lower"),
+                        layer.get("lowerReference", _MISSING),
+                        layer.get("upper"),
+                        layer.get("upperReference", _MISSING),
+                        "geometry.layer.",
+                        z,
+                        scale=scale,
+                        names=("lower", "lowerReference", "upper", "upperReference"),
+                    )
+                )
             ext = geom_raw.get("extent") if isinstance(geom_raw, Mapping) else None
             radius = (
                 ext.get("radius", _MISSING) if isinstance(ext, Mapping) else props.get("radius_m", _MISSING)
@@ -114,9 +122,15 @@ def _read_features(doc: Mapping[str, Any], ctx: Context, *, ed318: bool, static:
             restriction = _restriction(props.get("restriction", "PROHIBITED"), "properties.restriction", z)
             periods = _geojson_periods(props, z)
             band = _band(
-                props.get("lower_m"), "AGL", props.get("upper_m"), "AGL", "properties.", z, scale=1.0,
+                props.get("lower_m"),
+                "AGL",
+                props.get("upper_m"),
+                "AGL",
+                "properties.",
+                z,
+                scale=1.0,
                 names=("lower_m", "", "upper_m", ""),
-            )  # fmt: skip
+            )
             radius = props.get("radius_m", _MISSING)
             what = f"zone {label} ({path}.properties.repulsion)"
             extra = {"name": _text(props.get("name")), "repulsion": _repulsion(props, what, z)}

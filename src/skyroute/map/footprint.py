@@ -253,10 +253,13 @@ def read_geojson_buildings(data: Mapping[str, Any], *, source: str = "<GeoJSON>"
             problems.append(f"feature {i}: bad {kind} coordinates ({exc})")
             continue
         fid = next(
-            (v for v in (props.get("osm_id"), feat.get("id"), props.get("id"),
-                         props.get("source_id")) if v is not None),
+            (
+                v
+                for v in (props.get("osm_id"), feat.get("id"), props.get("id"), props.get("source_id"))
+                if v is not None
+            ),
             None,
-        )  # fmt: skip
+        )
         geoms.append(geom)
         ids.append(None if fid is None else str(fid))
         tags.append(props)

@@ -156,9 +156,13 @@ def read_zone_file(
         raise InvalidInputError(f"static restrictions are plain GeoJSON, got format={format!r}")
     fmt = "geojson" if static else format if format is not None else _sniff(doc)
     ctx = Context(
-        source=name, fmt="zone file", strict=False, log=log,
-        geometry_types=_STATIC_TYPES if static else _ZONE_TYPES, read_repulsion=False,
-    )  # fmt: skip
+        source=name,
+        fmt="zone file",
+        strict=False,
+        log=log,
+        geometry_types=_STATIC_TYPES if static else _ZONE_TYPES,
+        read_repulsion=False,
+    )
     if fmt not in ZONE_FORMATS:
         if format is not None:
             raise InvalidInputError(f"format must be one of {ZONE_FORMATS}, got {format!r}")

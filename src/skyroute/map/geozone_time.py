@@ -99,10 +99,13 @@ def _daily(items: Any, where: str, z: _Zone) -> tuple[DailyPeriod, ...] | None:
             continue
         out.append(
             DailyPeriod(
-                days=days, start=start, end=end,
-                start_event=str(s_ev) if s_ev else None, end_event=str(e_ev) if e_ev else None,
+                days=days,
+                start=start,
+                end=end,
+                start_event=str(s_ev) if s_ev else None,
+                end_event=str(e_ev) if e_ev else None,
             )
-        )  # fmt: skip
+        )
     return tuple(out) if ok else None
 
 

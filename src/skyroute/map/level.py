@@ -122,8 +122,11 @@ class FlightLevels:
 
 
 def _show(values: list[Any]) -> str:
-    return "[" + ", ".join(repr(v) if not isinstance(v, float) or not v.is_integer() else f"{v:g}"
-                           for v in values) + "]"  # fmt: skip
+    return (
+        "["
+        + ", ".join(repr(v) if not isinstance(v, float) or not v.is_integer() else f"{v:g}" for v in values)
+        + "]"
+    )
 
 
 def parse_levels(text: str) -> FlightLevels:

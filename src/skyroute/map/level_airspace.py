@@ -133,9 +133,12 @@ def load_city_levels(
             raise InvalidInputError(f"load_city_levels takes levels=, not {name}=")
     levels.check_clearance(float(clearance_m))
     return load_city(
-        path, altitude_m=_BASE_ALTITUDE_M, band_m=levels.highest_m + float(clearance_m),
-        clearance_m=clearance_m, **options,
-    )  # fmt: skip
+        path,
+        altitude_m=_BASE_ALTITUDE_M,
+        band_m=levels.highest_m + float(clearance_m),
+        clearance_m=clearance_m,
+        **options,
+    )
 
 
 def _building_units(city: CityMap) -> dict[int, Unit]:
@@ -221,22 +224,40 @@ def level_airspace(
             u = known.get(int(i)) or made.get(int(i))
             if u is None:
                 t = city.buildings
-                u = Unit(grow_by_clearance(t.footprints[i], c), a, properties={
-                    "osm_id": t.ids[i], "name": t.names[i],
-                    "height": float(t.heights[i]) if np.isfinite(t.heights[i]) else None,
-                    "bottom": float(t.bottoms[i]), "height_source": str(t.height_source[i]),
-                })  # fmt: skip
+                u = Unit(
+                    grow_by_clearance(t.footprints[i], c),
+                    a,
+                    properties={
+                        "osm_id": t.ids[i],
+                        "name": t.names[i],
+                        "height": float(t.heights[i]) if np.isfinite(t.heights[i]) else None,
+                        "bottom": float(t.bottoms[i]),
+                        "height_source": str(t.height_source[i]),
+                    },
+                )
                 made[int(i)] = u
             units.append(u)
         extra = []
         if zones:
             assert city.projection is not None
             # a zone within the clearance above or below the level applies too (as buildings do)
-            extra = zone_units(zones, city.projection, at=when, altitude_m=z - c, band_m=2.0 * c,
-                               ground=ground, authorisations=authorisations, repulsion=a)  # fmt: skip
+            extra = zone_units(
+                zones,
+                city.projection,
+                at=when,
+                altitude_m=z - c,
+                band_m=2.0 * c,
+                ground=ground,
+                authorisations=authorisations,
+                repulsion=a,
+            )
             if c:
-                extra = [dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, c), kind="")
-                         if not u.properties.get("soft") else u for u in extra]  # fmt: skip
+                extra = [
+                    dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, c), kind="")
+                    if not u.properties.get("soft")
+                    else u
+                    for u in extra
+                ]
         applied.append(tuple(dict.fromkeys(str(u.properties["zone"]) for u in extra)))
         all_units = [*units, *others, *extra]
         if not all_units:
@@ -247,7 +268,16 @@ def level_airspace(
         mask.setflags(write=False)
         masks.append(mask)
     return LevelAirspace(
-        city=city, levels=stack, fields=tuple(fields), blocking=tuple(masks),
-        zones_applied=tuple(applied), solids=solids, clearance_m=c, at=when, zones=tuple(zones),
-        ground=ground, authorisations=tuple(authorisations), repulsion=repulsion,
-    )  # fmt: skip
+        city=city,
+        levels=stack,
+        fields=tuple(fields),
+        blocking=tuple(masks),
+        zones_applied=tuple(applied),
+        solids=solids,
+        clearance_m=c,
+        at=when,
+        zones=tuple(zones),
+        ground=ground,
+        authorisations=tuple(authorisations),
+        repulsion=repulsion,
+    )

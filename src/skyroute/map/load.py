@@ -315,9 +315,16 @@ def load_city(
     """
     t0 = time.perf_counter()
     altitude, band, lonlat, radius, simplify, clearance = _validate(
-        altitude_m, band_m, center, radius_m, level_height_m, default_height_m,
-        unknown_height, simplify_m, clearance_m,
-    )  # fmt: skip
+        altitude_m,
+        band_m,
+        center,
+        radius_m,
+        level_height_m,
+        default_height_m,
+        unknown_height,
+        simplify_m,
+        clearance_m,
+    )
     policy, assumed_m = parse_unknown_height(unknown_height, default_height_m=default_height_m)
     a = validate_repulsion(repulsion)
     source = Path(path)
@@ -347,9 +354,15 @@ def load_city(
     if simplify is not None:
         footprints, stats["simplified"] = _simplify(footprints, simplify)
     table, units, tallest = _building_units(
-        records, heights, footprints, clipped[heights.index],
-        altitude_m=altitude, band_m=band, clearance_m=clearance, repulsion=a,
-    )  # fmt: skip
+        records,
+        heights,
+        footprints,
+        clipped[heights.index],
+        altitude_m=altitude,
+        band_m=band,
+        clearance_m=clearance,
+        repulsion=a,
+    )
     if tallest is not None:
         stats["tallest_m"], stats["tallest_id"] = tallest
     extra, exact_restrictions = _restriction_units(restrictions, projection, a, clearance_m=clearance)
@@ -358,10 +371,17 @@ def load_city(
     if not units and not extra:
         raise _open_sky_error(source, projection, extent, radius, altitude, len(table), tallest)
     metadata = _metadata(
-        records, source, fmt, projection, lonlat,
-        altitude_m=altitude, band_m=band, radius_m=radius, clearance_m=clearance,
+        records,
+        source,
+        fmt,
+        projection,
+        lonlat,
+        altitude_m=altitude,
+        band_m=band,
+        radius_m=radius,
+        clearance_m=clearance,
         unknown_height=stats["unknown_height"],
-    )  # fmt: skip
+    )
     fence = [] if radius is None else [clip_fence(extent, radius, a)]
     field = RiskField([*units, *extra, *fence], extent=extent, metadata=metadata)
     name, attribution = metadata["name"], metadata["attribution"]
@@ -384,8 +404,13 @@ def load_city(
     )
     log.info(
         "loaded %s in %.2f s: %d buildings, %d blocking at %g m, %d units",
-        source, time.perf_counter() - t0, len(table), len(units), altitude, len(field),
-    )  # fmt: skip
+        source,
+        time.perf_counter() - t0,
+        len(table),
+        len(units),
+        altitude,
+        len(field),
+    )
     return city
 
 
@@ -438,9 +463,11 @@ def _rgeojson_city(source: Path, altitude: float, band: float | None, clearance:
         field = field.replace(extent=extent)
     if clearance:
         field = field.replace(
-            units=[dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance), kind="")
-                   for u in units]
-        )  # fmt: skip
+            units=[
+                dataclasses.replace(u, geometry=grow_by_clearance(u.geometry, clearance), kind="")
+                for u in units
+            ]
+        )
     n = len(units)
     ids = np.empty(n, dtype=object)
     ids[:] = [

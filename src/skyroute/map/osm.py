@@ -138,8 +138,10 @@ def read_osm(
         log.info(
             "%s: skipped %d unclosed building ways and %d buildings osmium could not assemble "
             "(missing nodes or members, broken rings)",
-            p, open_ways, failed,
-        )  # fmt: skip
+            p,
+            open_ways,
+            failed,
+        )
     return BuildingRecords(arr, ids, tags, fmt, {}, open_ways + failed)
 
 

@@ -232,9 +232,13 @@ def zone_units(
     units = []
     for zone, vols in applicable_zones(zones, at=at, altitude_m=altitude_m, band_m=band_m, ground=ground):
         u = zone_unit(
-            zone, projection, volumes=vols, authorisations=authorisations,
-            repulsion=repulsion, conditional_repulsion=conditional_repulsion,
-        )  # fmt: skip
+            zone,
+            projection,
+            volumes=vols,
+            authorisations=authorisations,
+            repulsion=repulsion,
+            conditional_repulsion=conditional_repulsion,
+        )
         if u is not None:
             units.append(u)
     return units

@@ -232,9 +232,12 @@ class Solids:
         """The solids where ``keep`` is True, in order."""
         idx = np.flatnonzero(np.asarray(keep, dtype=bool))
         return Solids(
-            self.geoms[idx], self.bottom_m[idx], self.top_m[idx],
-            tuple(self.kinds[i] for i in idx), tuple(self.labels[i] for i in idx),
-        )  # fmt: skip
+            self.geoms[idx],
+            self.bottom_m[idx],
+            self.top_m[idx],
+            tuple(self.kinds[i] for i in idx),
+            tuple(self.labels[i] for i in idx),
+        )
 
 
 def _as_xyz(waypoints_xyz: ArrayLike) -> NDArray[np.float64]:
@@ -340,5 +343,6 @@ def solids_of(
                 hi.append(top)
                 kinds.append("zone")
                 labels.append(f"zone {zone.identifier!r}" + (f" ({zone.name})" if zone.name else ""))
-    return Solids(np.array([*geoms, None], dtype=object)[:-1], np.array(lo), np.array(hi), tuple(kinds),
-                  tuple(labels))  # fmt: skip
+    return Solids(
+        np.array([*geoms, None], dtype=object)[:-1], np.array(lo), np.array(hi), tuple(kinds), tuple(labels)
+    )

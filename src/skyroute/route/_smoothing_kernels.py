@@ -100,9 +100,19 @@ def segments_cost_kernel(units, idx, min_zone, scale, codes, span, ixs, iys, zon
     for q in range(idx.shape[0]):
         k = idx[q]
         out[q] = segment_cost_kernel(
-            units[k, 0], units[k, 1], units[k + 1, 0], units[k + 1, 1], min_zone, scale,
-            codes, span, ixs, iys, zones, side,
-        )  # fmt: skip
+            units[k, 0],
+            units[k, 1],
+            units[k + 1, 0],
+            units[k + 1, 1],
+            min_zone,
+            scale,
+            codes,
+            span,
+            ixs,
+            iys,
+            zones,
+            side,
+        )
     return out
 
 

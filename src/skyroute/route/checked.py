@@ -278,10 +278,22 @@ def checked_route(
             exc.from_point, exc.to_point = names[exc.leg], names[exc.leg + 1]
         raise
     return check_waypoints(
-        route.waypoints, against, route=route, names=names, geo=geo, decimals=decimals, zones=zones,
-        verify=verify, what=what, metrics_map=metrics_map, metrics_step_m=metrics_step_m,
-        head=head, tail=tail, schedule=schedule, altitude_m=altitude_m,
-    )  # fmt: skip
+        route.waypoints,
+        against,
+        route=route,
+        names=names,
+        geo=geo,
+        decimals=decimals,
+        zones=zones,
+        verify=verify,
+        what=what,
+        metrics_map=metrics_map,
+        metrics_step_m=metrics_step_m,
+        head=head,
+        tail=tail,
+        schedule=schedule,
+        altitude_m=altitude_m,
+    )
 
 
 def check_waypoints(
@@ -340,9 +352,16 @@ def check_waypoints(
     metrics = evaluate_route(way, against if metrics_map is None else metrics_map, step_m=metrics_step_m)
     timed = None if schedule is None else TimedRoute.of(way, schedule, altitude_m=altitude_m)
     checked = CheckedRoute(
-        route=route, waypoints_m=way, waypoints_lonlat=lonlat, report=report, metrics=metrics,
-        properties={}, names=tuple(names), zone_check=zone_check, timed=timed,
-    )  # fmt: skip
+        route=route,
+        waypoints_m=way,
+        waypoints_lonlat=lonlat,
+        report=report,
+        metrics=metrics,
+        properties={},
+        names=tuple(names),
+        zone_check=zone_check,
+        timed=timed,
+    )
     props = {**(head or {}), **metric_properties(metrics)}
     if timed is not None:
         props.update(schedule_properties(timed))
@@ -412,9 +431,15 @@ def checked_level_route(
         exc.from_point, exc.to_point = labels[0], labels[1]
         raise
     return check_level_route(
-        route, planner.airspace, names=labels, decimals=decimals, what=what, head=head, tail=tail,
+        route,
+        planner.airspace,
+        names=labels,
+        decimals=decimals,
+        what=what,
+        head=head,
+        tail=tail,
         schedule=schedule,
-    )  # fmt: skip
+    )
 
 
 def check_level_route(
@@ -451,9 +476,15 @@ def check_level_route(
     metrics = evaluate_route_3d(checked_route3d, airspace)
     timed = None if schedule is None else TimedRoute.of(way, schedule)
     checked = CheckedRoute(
-        route=checked_route3d, waypoints_m=way, waypoints_lonlat=lonlat, report=report,  # type: ignore[arg-type]
-        metrics=metrics, properties={}, names=tuple(names), timed=timed,  # type: ignore[arg-type]
-    )  # fmt: skip
+        route=checked_route3d,
+        waypoints_m=way,
+        waypoints_lonlat=lonlat,
+        report=report,  # type: ignore[arg-type]
+        metrics=metrics,
+        properties={},
+        names=tuple(names),
+        timed=timed,  # type: ignore[arg-type]
+    )
     props = {**(head or {}), **metrics.properties(), "search_cost": round(route.cost, 3)}
     if timed is not None:
         props.update(schedule_properties(timed, ground_points=True))

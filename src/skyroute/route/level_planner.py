@@ -155,21 +155,39 @@ class LevelPlanner:
         else:
             built: list[Decomposition | None] = []
             for k, f in enumerate(airspace.fields):
-                built.append(None if f is None else decompose(
-                    f, extent=airspace.extent, zones=zones, min_cell_m=min_cell_m, bound=bound,  # type: ignore[arg-type]
-                    split_risk=split_risk, max_memory_bytes=max_memory_bytes,
-                ))  # fmt: skip
+                built.append(
+                    None
+                    if f is None
+                    else decompose(
+                        f,
+                        extent=airspace.extent,
+                        zones=zones,
+                        min_cell_m=min_cell_m,
+                        bound=bound,  # type: ignore[arg-type]
+                        split_risk=split_risk,
+                        max_memory_bytes=max_memory_bytes,
+                    )
+                )
                 if progress is not None:
                     progress(k + 1, n)
             like = next((d for d in built if d is not None), None)
-            decs = [d if d is not None else one_cell_decomposition(
-                like, airspace.extent, min_cell_m=float(min_cell_m), zone_bounds=zones, bound=bound)
-                for d in built]  # fmt: skip
+            decs = [
+                d
+                if d is not None
+                else one_cell_decomposition(
+                    like, airspace.extent, min_cell_m=float(min_cell_m), zone_bounds=zones, bound=bound
+                )
+                for d in built
+            ]
         self.decompositions: tuple[Decomposition, ...] = tuple(decs)
         self.graph: LevelGraph = level_graph(
-            self.decompositions, airspace.levels.altitudes_m, airspace.solids,
-            clearance_m=airspace.clearance_m, risk_weight=risk_weight, vertical=vertical,
-        )  # fmt: skip
+            self.decompositions,
+            airspace.levels.altitudes_m,
+            airspace.solids,
+            clearance_m=airspace.clearance_m,
+            risk_weight=risk_weight,
+            vertical=vertical,
+        )
         self.risk_weight = self.graph.risk_weight
         self.vertical = vertical
         self._workspaces = WorkspacePool(len(self.graph))
@@ -196,20 +214,27 @@ class LevelPlanner:
         if not (x0 <= p[0] <= x1 and y0 <= p[1] <= y1):
             detail = f"is outside the map's extent ({x0:.6g}, {y0:.6g}, {x1:.6g}, {y1:.6g}) [m]"
             raise InvalidInputError(
-                f"{name} ({float(p[0])!r}, {float(p[1])!r}) {detail}", point=name,
-                point_index=0 if name == "start" else 1, reason="outside", detail=detail,
+                f"{name} ({float(p[0])!r}, {float(p[1])!r}) {detail}",
+                point=name,
+                point_index=0 if name == "start" else 1,
+                reason="outside",
+                detail=detail,
                 xy=(float(p[0]), float(p[1])),
-            )  # fmt: skip
+            )
         side = "start" if name == "start" else "goal"
         risk = self._ground_risk(p)
         edges = endpoint_edges(self.graph, p, self.airspace.solids, side=side, ground_risk=risk)
         if not len(edges.nodes):
             detail, obstacle = self._why_blocked(p, edges)
             raise InvalidInputError(
-                f"{name} ({float(p[0]):.6g}, {float(p[1]):.6g}): {detail}", point=name,
-                point_index=0 if name == "start" else 1, reason="obstacle", detail=detail,
-                xy=(float(p[0]), float(p[1])), obstacle=obstacle,
-            )  # fmt: skip
+                f"{name} ({float(p[0]):.6g}, {float(p[1]):.6g}): {detail}",
+                point=name,
+                point_index=0 if name == "start" else 1,
+                reason="obstacle",
+                detail=detail,
+                xy=(float(p[0]), float(p[1])),
+                obstacle=obstacle,
+            )
         return edges
 
     def _why_blocked(self, p: NDArray[np.float64], edges: EndpointEdges) -> tuple[str, str | None]:
@@ -220,10 +245,16 @@ class LevelPlanner:
         hits = solids.segment_hits(np.array([[p[0], p[1], 0.0], [p[0], p[1], top]]), clearance_m=c)
         if hits:
             _, j, (_, _, z), _ = hits[0]
-            return (f"no flight level can be reached from the ground there: the column meets "
-                    f"{solids.labels[j]} at {z:.1f} m (clearance {c:g} m)", solids.labels[j])  # fmt: skip
-        return ("no flight level can be reached from the ground there: at every level its cell touches an "
-                "obstacle (a smaller min_cell_m, or move the point)", None)  # fmt: skip
+            return (
+                f"no flight level can be reached from the ground there: the column meets "
+                f"{solids.labels[j]} at {z:.1f} m (clearance {c:g} m)",
+                solids.labels[j],
+            )
+        return (
+            "no flight level can be reached from the ground there: at every level its cell touches an "
+            "obstacle (a smaller min_cell_m, or move the point)",
+            None,
+        )
 
     # -- planning ---------------------------------------------------------------------
     def plan(
@@ -257,9 +288,11 @@ class LevelPlanner:
             raise NoRouteError(
                 f"no route from start ({src.point[0]:.6g}, {src.point[1]:.6g}) to goal ({dst.point[0]:.6g}, "
                 f"{dst.point[1]:.6g}) at levels {self.airspace.levels.text()} m: no chain of free cells and "
-                f"free columns joins them ({expanded} cells searched)", leg=0, from_point="start",
+                f"free columns joins them ({expanded} cells searched)",
+                leg=0,
+                from_point="start",
                 to_point="goal",
-            )  # fmt: skip
+            )
         t1 = time.perf_counter()
         way, objective, levels = self._waypoints(nodes, src, dst, smooth=smooth, refine=refine and smooth)
         t2 = time.perf_counter()
@@ -268,10 +301,18 @@ class LevelPlanner:
                 log.warning("route objective %.6g above its search cost %.6g", objective, cost)
             objective = min(objective, cost)
         return Route3D(
-            waypoints=way, cost=cost, objective=objective, nodes=nodes, levels_m=levels,
-            smoothed=smooth, start=np.array(src.point), goal=np.array(dst.point), search_s=t1 - t0,
-            smooth_s=t2 - t1, expanded=expanded,
-        )  # fmt: skip
+            waypoints=way,
+            cost=cost,
+            objective=objective,
+            nodes=nodes,
+            levels_m=levels,
+            smoothed=smooth,
+            start=np.array(src.point),
+            goal=np.array(dst.point),
+            search_s=t1 - t0,
+            smooth_s=t2 - t1,
+            expanded=expanded,
+        )
 
     def _waypoints(
         self,
@@ -350,10 +391,18 @@ class LevelPlanner:
         t1 = time.perf_counter()
         way, objective, levels = self._waypoints(nodes, src1, dst1, smooth=smooth)
         return Route3D(
-            waypoints=way, cost=cost, objective=min(objective, cost), nodes=nodes, levels_m=levels,
-            smoothed=smooth, start=np.array(src.point), goal=np.array(dst.point), search_s=t1 - t0,
-            smooth_s=time.perf_counter() - t1, expanded=expanded,
-        )  # fmt: skip
+            waypoints=way,
+            cost=cost,
+            objective=min(objective, cost),
+            nodes=nodes,
+            levels_m=levels,
+            smoothed=smooth,
+            start=np.array(src.point),
+            goal=np.array(dst.point),
+            search_s=t1 - t0,
+            smooth_s=time.perf_counter() - t1,
+            expanded=expanded,
+        )
 
 
 def _only(e: EndpointEdges, lo: int, hi: int) -> EndpointEdges:
@@ -449,16 +498,34 @@ class LevelPlannerCache:
             air = level_airspace(self.city, stack, **self._air)
             for z, f in zip(stack, air.fields, strict=True):
                 if z not in self._decs:
-                    self._decs[z] = None if f is None else decompose(
-                        f, extent=air.extent, min_cell_m=self.min_cell_m, bound=self.bound  # type: ignore[arg-type]
-                    )  # fmt: skip
+                    self._decs[z] = (
+                        None
+                        if f is None
+                        else decompose(
+                            f,
+                            extent=air.extent,
+                            min_cell_m=self.min_cell_m,
+                            bound=self.bound,  # type: ignore[arg-type]
+                        )
+                    )
             built = [self._decs[z] for z in stack]
             like = next((d for d in self._decs.values() if d is not None), None)
-            decs = [d if d is not None else one_cell_decomposition(
-                like, air.extent, min_cell_m=self.min_cell_m, zone_bounds=DEFAULT_ZONES, bound=self.bound)
-                for d in built]  # fmt: skip
-            planner = LevelPlanner(air, min_cell_m=self.min_cell_m, bound=self.bound, risk_weight=risk_weight,
-                                   vertical=vertical, decompositions=decs)  # fmt: skip
+            decs = [
+                d
+                if d is not None
+                else one_cell_decomposition(
+                    like, air.extent, min_cell_m=self.min_cell_m, zone_bounds=DEFAULT_ZONES, bound=self.bound
+                )
+                for d in built
+            ]
+            planner = LevelPlanner(
+                air,
+                min_cell_m=self.min_cell_m,
+                bound=self.bound,
+                risk_weight=risk_weight,
+                vertical=vertical,
+                decompositions=decs,
+            )
             self._planners[key] = planner
             while len(self._planners) > self._max:
                 self._planners.popitem(last=False)

@@ -251,9 +251,12 @@ class Planner:
         self.landmarks_s = time.perf_counter() - t_lm if isinstance(landmarks, Landmarks) else 0.0
         self.build_s = time.perf_counter() - t0
         log.info(
-            "graph (%s): %d leaves, %s edges, %.3f s", graph, len(decomposition),
-            "implicit" if self._adjacency is None else self._adjacency.n_edges, self.build_s,
-        )  # fmt: skip
+            "graph (%s): %d leaves, %s edges, %.3f s",
+            graph,
+            len(decomposition),
+            "implicit" if self._adjacency is None else self._adjacency.n_edges,
+            self.build_s,
+        )
 
     def compute_landmarks(
         self, count: int, *, progress: Callable[[int, int], None] | None = None
@@ -272,9 +275,13 @@ class Planner:
             )
         g_obj = self._implicit if self._implicit is not None else self.adjacency
         return build_landmarks(
-            self.decomposition, self._scale, count=count, graph=g_obj,
-            weights=self.weights if self._store_weights else None, progress=progress,
-        )  # fmt: skip
+            self.decomposition,
+            self._scale,
+            count=count,
+            graph=g_obj,
+            weights=self.weights if self._store_weights else None,
+            progress=progress,
+        )
 
     @property
     def adjacency(self) -> Adjacency:
@@ -340,18 +347,35 @@ class Planner:
         # nearest point of each free closed square, pulled slightly inside it (and kept
         # inside the extent: the root square may reach beyond it); one pass, no temporaries
         k, qx, qy, d = nearest_free_point(
-            float(p[0]), float(p[1]), dec.ix, dec.iy, dec.level, dec.zones, dec.depth,
-            dec.origin[0], dec.origin[1], dec.unit_m, xmin, ymin, xmax, ymax,
-        )  # fmt: skip
+            float(p[0]),
+            float(p[1]),
+            dec.ix,
+            dec.iy,
+            dec.level,
+            dec.zones,
+            dec.depth,
+            dec.origin[0],
+            dec.origin[1],
+            dec.unit_m,
+            xmin,
+            ymin,
+            xmax,
+            ymax,
+        )
         if k < 0 or d > snap_m:
             detail = (
                 f"({float(p[0])!r}, {float(p[1])!r}) lies in an obstacle cell and no free cell "
                 f"is within snap_m = {snap_m:g} m"
             )
             raise InvalidInputError(
-                f"{name} {detail}", point=name, point_index=index, reason="no_free_cell", detail=detail,
-                xy=xy, snap_m=snap_m,
-            )  # fmt: skip
+                f"{name} {detail}",
+                point=name,
+                point_index=index,
+                reason="no_free_cell",
+                detail=detail,
+                xy=xy,
+                snap_m=snap_m,
+            )
         return np.array([qx, qy]), int(k), float(d)
 
     # -- planning -----------------------------------------------------------------
@@ -423,8 +447,13 @@ class Planner:
                 a = np.asarray(given, dtype=float).reshape(2)
                 log.info(
                     "%s (%.6g, %.6g) lies in an obstacle cell: moved %.2f m to (%.6g, %.6g)",
-                    name, a[0], a[1], d, float(p[0]), float(p[1]),
-                )  # fmt: skip
+                    name,
+                    a[0],
+                    a[1],
+                    d,
+                    float(p[0]),
+                    float(p[1]),
+                )
         return ends
 
     def _search(
@@ -437,10 +466,15 @@ class Planner:
         ws = self._workspaces.acquire()
         try:
             cells, cost, expanded = astar(
-                self._search_graph, s_leaf, g_leaf, cost=self._edge_cost,
-                landmarks=self.landmarks if optimal else None, workspace=ws,
-                bidirectional=self.bidirectional and optimal, suboptimality=suboptimality,
-            )  # fmt: skip
+                self._search_graph,
+                s_leaf,
+                g_leaf,
+                cost=self._edge_cost,
+                landmarks=self.landmarks if optimal else None,
+                workspace=ws,
+                bidirectional=self.bidirectional and optimal,
+                suboptimality=suboptimality,
+            )
         finally:
             self._workspaces.release(ws)
         if len(cells) == 0:
@@ -562,11 +596,14 @@ class Planner:
             expanded=sum(leg.expanded for leg in legs),
             refined=all(leg.refined for leg in legs),
             refine_s=sum(leg.refine_s for leg in legs),
-            snaps=tuple({
-                i + sn.point: dataclasses.replace(sn, point=i + sn.point)
-                for i, leg in enumerate(legs) for sn in leg.snaps
-            }.values()),
-        )  # fmt: skip
+            snaps=tuple(
+                {
+                    i + sn.point: dataclasses.replace(sn, point=i + sn.point)
+                    for i, leg in enumerate(legs)
+                    for sn in leg.snaps
+                }.values()
+            ),
+        )
 
     def __repr__(self) -> str:
         edges = "implicit graph" if self._adjacency is None else f"{self._adjacency.n_edges} edges"

@@ -89,9 +89,12 @@ class Route:
         w = as_waypoints(self.waypoints)
         if len(w) < 2:
             raise InvalidInputError(f"a route needs at least 2 waypoints, got {len(w)}")
-        for name, value in (("waypoints", w), ("cells", np.array(self.cells, dtype=np.int64)),
-                            ("start", np.array(self.start, dtype=np.float64)),
-                            ("goal", np.array(self.goal, dtype=np.float64))):  # fmt: skip
+        for name, value in (
+            ("waypoints", w),
+            ("cells", np.array(self.cells, dtype=np.int64)),
+            ("start", np.array(self.start, dtype=np.float64)),
+            ("goal", np.array(self.goal, dtype=np.float64)),
+        ):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         if not (math.isfinite(self.length_m) and self.length_m >= 0):

@@ -79,9 +79,12 @@ class Route3D:
                 "a 3D route's legs are horizontal or vertical; "
                 f"leg {int(np.flatnonzero(sloped)[0])} is sloped"
             )
-        for name, value in (("waypoints", w), ("nodes", np.array(self.nodes, dtype=np.int64)),
-                            ("start", np.array(self.start, dtype=np.float64)),
-                            ("goal", np.array(self.goal, dtype=np.float64))):  # fmt: skip
+        for name, value in (
+            ("waypoints", w),
+            ("nodes", np.array(self.nodes, dtype=np.int64)),
+            ("start", np.array(self.start, dtype=np.float64)),
+            ("goal", np.array(self.goal, dtype=np.float64)),
+        ):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "levels_m", tuple(float(z) for z in self.levels_m))
@@ -125,5 +128,7 @@ class Route3D:
 
     def __repr__(self) -> str:
         levels = "/".join(f"{z:g}" for z in self.levels_m)
-        return (f"Route3D({len(self.waypoints)} waypoints, {self.length_m:.1f} m at {levels} m, "
-                f"climb {self.climb_m:g} m, J {self.objective:.1f})")  # fmt: skip
+        return (
+            f"Route3D({len(self.waypoints)} waypoints, {self.length_m:.1f} m at {levels} m, "
+            f"climb {self.climb_m:g} m, J {self.objective:.1f})"
+        )

@@ -93,7 +93,9 @@ def parse_duration(text: Any, *, what: str = "duration") -> float:
                 seconds += float(number) * units[ch]
                 number = ""
             else:
-                raise InvalidInputError(f"{what} must look like 30m, 90s, 1h30m or a number of seconds, got {text!r}")
+                raise InvalidInputError(
+                    f"{what} must look like 30m, 90s, 1h30m or a number of seconds, got {text!r}"
+                )
         if number:
             seconds += float(number)
     else:
@@ -208,7 +210,9 @@ class TimedRoute:
         w = np.asarray(self.waypoints, dtype=np.float64)
         t = np.asarray(self.offsets_s, dtype=np.float64)
         if w.ndim != 2 or w.shape[1] != 3 or t.shape != (len(w),):
-            raise InvalidInputError(f"TimedRoute needs (N, 3) waypoints and (N,) times, got {w.shape}, {t.shape}")
+            raise InvalidInputError(
+                f"TimedRoute needs (N, 3) waypoints and (N,) times, got {w.shape}, {t.shape}"
+            )
         if len(t) and (not np.isfinite(t).all() or (np.diff(t) < 0).any()):
             raise InvalidInputError("TimedRoute times must be finite and non-decreasing")
         w.setflags(write=False)
@@ -218,7 +222,7 @@ class TimedRoute:
 
     @classmethod
     def of(cls, waypoints: ArrayLike, schedule: Schedule, *, altitude_m: float | None = None) -> TimedRoute:
-        """Time ``waypoints``: (N, 3) as they are, or (N, 2) flown at ``altitude_m`` with take-off and landing."""
+        """Time ``waypoints``: (N, 3) as they are, or (N, 2) at ``altitude_m`` with take-off and landing."""
         w = np.asarray(waypoints, dtype=np.float64)
         if w.ndim == 2 and w.shape[1] == 2:
             if altitude_m is None:
@@ -247,4 +251,3 @@ class TimedRoute:
     def __repr__(self) -> str:
         departs = format_time(self.schedule.depart)
         return f"TimedRoute({len(self.waypoints)} waypoints, departs {departs}, {self.duration_s:.1f} s)"
-

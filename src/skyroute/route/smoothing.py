@@ -45,9 +45,13 @@ MAX_MISSES = 8
 def _arrays(dec: Decomposition):  # type: ignore[no-untyped-def]
     # one argument type per kernel parameter (read-only, C-contiguous, fixed dtypes): one compilation
     return (
-        readonly(dec.codes, np.int64), readonly(dec.span, np.int64), readonly(dec.ix, np.int32),
-        readonly(dec.iy, np.int32), readonly(dec.zones, np.int8), np.int64(1) << np.int64(dec.depth),
-    )  # fmt: skip
+        readonly(dec.codes, np.int64),
+        readonly(dec.span, np.int64),
+        readonly(dec.ix, np.int32),
+        readonly(dec.iy, np.int32),
+        readonly(dec.zones, np.int8),
+        np.int64(1) << np.int64(dec.depth),
+    )
 
 
 def _ones(dec: Decomposition) -> NDArray[np.float64]:

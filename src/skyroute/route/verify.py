@@ -288,8 +288,9 @@ def obstacle_geometries(city_or_field: Any) -> tuple[NDArray[np.object_], tuple[
     return obs.geoms, obs.kinds, obs.labels
 
 
-def _nearest(line: shapely.Geometry, geoms: NDArray[np.object_], labels: Sequence[str],
-             tree: shapely.STRtree) -> tuple[float, str | None]:  # fmt: skip
+def _nearest(
+    line: shapely.Geometry, geoms: NDArray[np.object_], labels: Sequence[str], tree: shapely.STRtree
+) -> tuple[float, str | None]:
     if not len(geoms):
         return math.inf, None
     idx, dist = tree.query_nearest(line, return_distance=True, all_matches=False)
@@ -428,8 +429,14 @@ def _outside(w: NDArray[np.float64], area: tuple[str, tuple[float, ...]]) -> Vio
         excess = float(d[k] - r)
         if excess <= CLEARANCE_TOLERANCE_M + 1e-9 * r:
             return None
-        return Violation("outside_map", -1, "the map area", (float(w[k, 0]), float(w[k, 1])), excess,
-                         max(0, min(k, len(w) - 2)))  # fmt: skip
+        return Violation(
+            "outside_map",
+            -1,
+            "the map area",
+            (float(w[k, 0]), float(w[k, 1])),
+            excess,
+            max(0, min(k, len(w) - 2)),
+        )
     x0, y0, x1, y1 = params
     box = shapely.box(x0, y0, x1, y1)
     tol = CLEARANCE_TOLERANCE_M + 1e-9 * max(abs(v) for v in params)
@@ -437,8 +444,14 @@ def _outside(w: NDArray[np.float64], area: tuple[str, tuple[float, ...]]) -> Vio
         return None
     d = shapely.distance(shapely.points(w), box)
     k = int(np.argmax(d))
-    return Violation("outside_map", -1, "the map area", (float(w[k, 0]), float(w[k, 1])), float(d[k]),
-                     max(0, min(k, len(w) - 2)))  # fmt: skip
+    return Violation(
+        "outside_map",
+        -1,
+        "the map area",
+        (float(w[k, 0]), float(w[k, 1])),
+        float(d[k]),
+        max(0, min(k, len(w) - 2)),
+    )
 
 
 def verify_route(

@@ -102,8 +102,11 @@ def verify_route_3d(
         raise InvalidInputError(f"clearance_m must be a finite number >= 0, got {clearance_m!r}")
     violations = []
     for seg, j, (x, y, z), d in solids.segment_hits(w, clearance_m=float(c)):
-        violations.append(Violation(_KIND[solids.kinds[j]], int(j), f"{solids.labels[j]} at {z:.1f} m",
-                                    (x, y), float(d), int(seg)))  # fmt: skip
+        violations.append(
+            Violation(
+                _KIND[solids.kinds[j]], int(j), f"{solids.labels[j]} at {z:.1f} m", (x, y), float(d), int(seg)
+            )
+        )
     if area is not None:
         tol = CLEARANCE_TOLERANCE_M + 1e-9 * max(1.0, *(abs(v) for v in area.bounds))
         line = (
@@ -114,8 +117,16 @@ def verify_route_3d(
         if not area.buffer(tol).covers(line):
             d = shapely.distance(shapely.points(w[:, :2]), area)
             k = int(np.argmax(d))
-            violations.append(Violation("outside_map", -1, "the map area", (float(w[k, 0]), float(w[k, 1])),
-                                        float(d[k]), max(0, min(k, len(w) - 2))))  # fmt: skip
+            violations.append(
+                Violation(
+                    "outside_map",
+                    -1,
+                    "the map area",
+                    (float(w[k, 0]), float(w[k, 1])),
+                    float(d[k]),
+                    max(0, min(k, len(w) - 2)),
+                )
+            )
     nearest, label = solids.clearance(w)
     return RouteVerification(tuple(violations), nearest, label, float(c), len(solids))
 
@@ -157,11 +168,15 @@ class RouteMetrics3D:
     def properties(self) -> dict[str, Any]:
         """JSON-ready properties of a written route (rounded as the 2D ones)."""
         return {
-            "length_m": round(self.length_m, 3), "climb_m": round(self.climb_m, 3),
-            "descent_m": round(self.descent_m, 3), "objective": round(self.objective, 3),
-            "peak_risk": round(self.peak_risk, 6), "cumulative_risk": round(self.cumulative_risk, 4),
-            "min_clearance_m": round(self.min_clearance_m, 3), "levels_m": list(self.levels_m),
-        }  # fmt: skip
+            "length_m": round(self.length_m, 3),
+            "climb_m": round(self.climb_m, 3),
+            "descent_m": round(self.descent_m, 3),
+            "objective": round(self.objective, 3),
+            "peak_risk": round(self.peak_risk, 6),
+            "cumulative_risk": round(self.cumulative_risk, 4),
+            "min_clearance_m": round(self.min_clearance_m, 3),
+            "levels_m": list(self.levels_m),
+        }
 
 
 def _risk_at(airspace: LevelAirspace, k: int, xy: NDArray[np.float64]) -> float:
@@ -201,13 +216,23 @@ def evaluate_route_3d(route: Route3D, airspace: LevelAirspace) -> RouteMetrics3D
         ends = []
         for zz in (a[2], b[2]):
             hit = np.flatnonzero(z_levels == zz)
-            ends.append(_risk_at(airspace, int(hit[0]), a[:2]) if len(hit) else
-                        float(np.atleast_1d(airspace.city.field.risk(a[:2].reshape(1, 2)))[0]))  # fmt: skip
+            ends.append(
+                _risk_at(airspace, int(hit[0]), a[:2])
+                if len(hit)
+                else float(np.atleast_1d(airspace.city.field.risk(a[:2].reshape(1, 2)))[0])
+            )
         r = max(ends)
         peak, cum = max(peak, r), cum + r * abs(b[2] - a[2])
         i += 1
     clearance, _ = airspace.solids.clearance(w)
     return RouteMetrics3D(
-        length_m=length, climb_m=climb, descent_m=descent, objective=route.objective, cost=route.cost,
-        peak_risk=peak, cumulative_risk=cum, min_clearance_m=clearance, levels_m=route.levels_m,
-    )  # fmt: skip
+        length_m=length,
+        climb_m=climb,
+        descent_m=descent,
+        objective=route.objective,
+        cost=route.cost,
+        peak_risk=peak,
+        cumulative_risk=cum,
+        min_clearance_m=clearance,
+        levels_m=route.levels_m,
+    )

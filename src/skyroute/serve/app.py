@@ -154,11 +154,9 @@ def create_app(
 
 def _mount(app: FastAPI, service: Service) -> None:
     """The routers, static files and middleware of ``service`` on ``app``."""
-    settings = service.settings
     add_exception_handlers(app)
     _include_routers(app, service)
     _add_middleware(app, service)
-    return app
 
 
 def _include_routers(app: FastAPI, service: Service) -> None:

@@ -326,9 +326,10 @@ class ServedMap:
                 if self._on_map(swapped):
                     hint = f"; did you swap them? [{lat!r}, {lon!r}] is on the map (the order is [lon, lat])"
             raise PointError(
-                field_name, f"[{lon!r}, {lat!r}] (lon, lat) is outside the map {self.map_id!r}{hint}",
+                field_name,
+                f"[{lon!r}, {lat!r}] (lon, lat) is outside the map {self.map_id!r}{hint}",
                 reason="outside",
-            )  # fmt: skip
+            )
         return xy
 
     def _on_map(self, xy: NDArray[np.float64]) -> bool:
@@ -366,8 +367,11 @@ class ServedMap:
             When the route touches the exact blocking geometry (never returned).
         """
         t0 = time.perf_counter()
-        names = list(names) if names is not None else (
-            ["from"] + [f"via.{i}" for i in range(len(points_lonlat) - 2)] + ["to"])  # fmt: skip
+        names = (
+            list(names)
+            if names is not None
+            else (["from"] + [f"via.{i}" for i in range(len(points_lonlat) - 2)] + ["to"])
+        )
         if len(points_lonlat) < 2 or len(names) != len(points_lonlat):
             raise InvalidInputError(f"a route needs at least 2 points, got {len(points_lonlat)}")
         pts = [self.to_local(p, n) for p, n in zip(points_lonlat, names, strict=True)]
@@ -403,32 +407,51 @@ class ServedMap:
             # CLI); verified against the map's blocking geometry and the view's zones, risk from the
             # airspace's field, clearance to the map's exact obstacles (as `skyroute plan`)
             checked = checked_route(
-                view.planner(risk_weight), pts, against=self.geo, names=names, snap_m=snap_m or None,
-                suboptimality=suboptimality, decimals=ROUTE_DECIMALS,
-                verify=lambda way: self.verify(way, view=view), metrics_map=view.metrics_map(self.geo),
-                head={"name": "skyroute route", "map": self.map_id,
-                      "altitude_m": alt if math.isfinite(alt) else None},
-                tail=tail, schedule=schedule, altitude_m=alt if math.isfinite(alt) else 0.0,
-            )  # fmt: skip
+                view.planner(risk_weight),
+                pts,
+                against=self.geo,
+                names=names,
+                snap_m=snap_m or None,
+                suboptimality=suboptimality,
+                decimals=ROUTE_DECIMALS,
+                verify=lambda way: self.verify(way, view=view),
+                metrics_map=view.metrics_map(self.geo),
+                head={
+                    "name": "skyroute route",
+                    "map": self.map_id,
+                    "altitude_m": alt if math.isfinite(alt) else None,
+                },
+                tail=tail,
+                schedule=schedule,
+                altitude_m=alt if math.isfinite(alt) else 0.0,
+            )
         except NoRouteError as exc:
             if exc.leg is None:
                 raise
             raise NoRouteError(
                 f"no route from {exc.from_point} to {exc.to_point}: {exc}",
-                leg=exc.leg, from_point=exc.from_point, to_point=exc.to_point,
-            ) from exc  # fmt: skip
+                leg=exc.leg,
+                from_point=exc.from_point,
+                to_point=exc.to_point,
+            ) from exc
         except InvalidInputError as exc:
             if exc.point is None or exc.detail is None:
                 raise
             raise PointError(
-                exc.point, exc.detail, point_index=exc.point_index, reason=exc.reason, xy=exc.xy,
+                exc.point,
+                exc.detail,
+                point_index=exc.point_index,
+                reason=exc.reason,
+                xy=exc.xy,
                 snap_m=exc.snap_m,
-            ) from exc  # fmt: skip
+            ) from exc
         assert checked.waypoints_lonlat is not None  # the map has a geographic reference
         return PlannedRoute(
-            waypoints_m=checked.waypoints_m, waypoints_lonlat=checked.waypoints_lonlat, altitude_m=alt,
+            waypoints_m=checked.waypoints_m,
+            waypoints_lonlat=checked.waypoints_lonlat,
+            altitude_m=alt,
             properties=checked.properties,
-        )  # fmt: skip
+        )
 
     def plan_deconflicted(
         self,
@@ -466,10 +489,18 @@ class ServedMap:
             self.check_point(xy, n, zones_only=bool(snap_m))
         with self.zones.airspace() as live:
             flight = plan_deconflicted(
-                self.geo, points_lonlat[0], points_lonlat[1], intents=intents, schedule=schedule,
-                priority=priority, depart_within_s=depart_within_s, ground_wgs84_m=ground_wgs84_m,
-                snap_m=snap_m or None, risk_weight=risk_weight, live=live,
-            )  # fmt: skip
+                self.geo,
+                points_lonlat[0],
+                points_lonlat[1],
+                intents=intents,
+                schedule=schedule,
+                priority=priority,
+                depart_within_s=depart_within_s,
+                ground_wgs84_m=ground_wgs84_m,
+                snap_m=snap_m or None,
+                risk_weight=risk_weight,
+                live=live,
+            )
         view = self.view()
         checked = flight.checked
         report = self.verify(checked.waypoints_m, view=view)
@@ -495,9 +526,12 @@ class ServedMap:
             )
             intent = json.loads(json.dumps(details))
         return PlannedRoute(
-            waypoints_m=checked.waypoints_m, waypoints_lonlat=checked.waypoints_lonlat, altitude_m=alt,
-            properties=props, intent=intent,
-        )  # fmt: skip
+            waypoints_m=checked.waypoints_m,
+            waypoints_lonlat=checked.waypoints_lonlat,
+            altitude_m=alt,
+            properties=props,
+            intent=intent,
+        )
 
     def check_point(
         self,
@@ -531,10 +565,12 @@ class ServedMap:
             where = f"inside {v.label}"
         hint = "" if zones_only else " or give snap_m"
         raise PointError(
-            field_name, f"the point is {where}; pick a point in open air{hint}",
+            field_name,
+            f"the point is {where}; pick a point in open air{hint}",
             reason="zone" if v.kind == "restriction" else "obstacle",
-            xy=(float(pt[0, 0]), float(pt[0, 1])), obstacle=v.label,
-        )  # fmt: skip
+            xy=(float(pt[0, 0]), float(pt[0, 1])),
+            obstacle=v.label,
+        )
 
     def verify(
         self, waypoints_m: NDArray[np.float64], *, view: AirspaceView | None = None

@@ -209,8 +209,9 @@ class PlanningPool:
         if threads > 1 and not _threadsafe_numba():
             log.warning(
                 "numba's threading layer is workqueue (not thread-safe): planning in 1 thread, not %d; "
-                "install OpenMP (libgomp) or tbb, or run --workers processes", threads,
-            )  # fmt: skip
+                "install OpenMP (libgomp) or tbb, or run --workers processes",
+                threads,
+            )
             threads = 1
         return cls(
             threads,

@@ -63,9 +63,7 @@ class PlannedRoute3D:
         return route3d_document(fmt, self.waypoints_lonlat, self.altitudes_m, properties=props, name=name)
 
 
-def level_planner(
-    served: Any, levels: FlightLevels, *, risk_weight: float = DEFAULT_RISK_WEIGHT
-) -> Any:
+def level_planner(served: Any, levels: FlightLevels, *, risk_weight: float = DEFAULT_RISK_WEIGHT) -> Any:
     """The :class:`~skyroute.route.level_planner.LevelPlanner` of ``levels`` on a served map (cached)."""
     return served.level_planners().planner(levels, risk_weight=risk_weight)
 
@@ -81,9 +79,11 @@ def verify_levels_route(served: Any, waypoints_xyz: NDArray[np.float64]) -> Any:
     from skyroute.route.verify3d import verify_route_3d
 
     return verify_route_3d(
-        waypoints_xyz, served.level_solids(), clearance_m=float(served.geo.clearance_m),
+        waypoints_xyz,
+        served.level_solids(),
+        clearance_m=float(served.geo.clearance_m),
         area=area_geometry(served.geo),
-    )  # fmt: skip
+    )
 
 
 def plan_levels(
@@ -114,9 +114,10 @@ def plan_levels(
     ConflictError
         When no way out within ``depart_within_s`` exists (``conflicts`` names the intents).
     InvalidInputError
-        For malformed intents (naming the intent and field), a bad stack (:class:`~skyroute.map.level.FlightLevels`, at most :data:`MAX_LEVELS`), a
-        saved build (levels need the map file), vias, or a point off the map or from which no
-        level can be reached. Live zones of the map apply at the levels their bands cover.
+        For malformed intents (naming the intent and field), a bad stack
+        (:class:`~skyroute.map.level.FlightLevels`, at most :data:`MAX_LEVELS`), a saved build
+        (levels need the map file), vias, or a point off the map or from which no level can be
+        reached. Live zones of the map apply at the levels their bands cover.
     NoRouteError
         When no chain of free cells and columns joins the points.
     UnsafeRouteError
@@ -161,8 +162,14 @@ def plan_levels(
             raise
         from skyroute.serve.catalog import PointError
 
-        raise PointError(exc.point, exc.detail, point_index=exc.point_index, reason=exc.reason,
-                         xy=exc.xy, obstacle=exc.obstacle) from exc  # fmt: skip
+        raise PointError(
+            exc.point,
+            exc.detail,
+            point_index=exc.point_index,
+            reason=exc.reason,
+            xy=exc.xy,
+            obstacle=exc.obstacle,
+        ) from exc
     report, route, w = checked.report, checked.route, checked.waypoints_m
     lonlat = checked.waypoints_lonlat
     props = {
@@ -183,8 +190,15 @@ def _rounded(v: float) -> float | None:
 
 
 def _checked(
-    planner: Any, a: Any, b: Any, names: Sequence[str], head: dict[str, Any], schedule: Any, index: Any,
-    priority: int, depart_within_s: float,
+    planner: Any,
+    a: Any,
+    b: Any,
+    names: Sequence[str],
+    head: dict[str, Any],
+    schedule: Any,
+    index: Any,
+    priority: int,
+    depart_within_s: float,
 ) -> Any:
     """The one checked-route step of the 3D route; deconflicted first when ``index`` is given."""
     from skyroute.route.checked import check_level_route, checked_level_route
@@ -198,11 +212,13 @@ def _checked(
     from skyroute.route.schedule import Schedule
 
     schedule = schedule if schedule is not None else Schedule.now()
-    d = deconflict_levels(planner, a, b, index, schedule, priority=priority, depart_within_s=depart_within_s,
-                          refine=True)  # fmt: skip
+    d = deconflict_levels(
+        planner, a, b, index, schedule, priority=priority, depart_within_s=depart_within_s, refine=True
+    )
     tail = deconfliction_properties(d, priority=priority, intents=len(index.intents))
-    checked = check_level_route(d.route, planner.airspace, names=names, head=head, tail=tail,
-                                schedule=d.timed.schedule)  # fmt: skip
+    checked = check_level_route(
+        d.route, planner.airspace, names=names, head=head, tail=tail, schedule=d.timed.schedule
+    )
     left = index.conflicts(own_volumes(checked.timed, Buffers()), priority=priority)
     if left:  # the written (rounded) route: never expected to differ from the planned one
         raise ConflictError(f"the written route meets {left[0].describe()}; refusing it", conflicts=left)

@@ -124,43 +124,58 @@ class Metrics:
         """All metrics as Prometheus text exposition (``text/plain; version=0.0.4``)."""
         out: list[str] = []
         with self._lock:
-            out += ["# HELP skyroute_http_requests_total HTTP requests by method, route and status.",
-                    "# TYPE skyroute_http_requests_total counter"]  # fmt: skip
+            out += [
+                "# HELP skyroute_http_requests_total HTTP requests by method, route and status.",
+                "# TYPE skyroute_http_requests_total counter",
+            ]
             for (method, route, status), n in sorted(self._requests.items()):
                 out.append(
                     f"skyroute_http_requests_total{_labels(method=method, route=route, status=status)} {n}"
                 )
-            out += ["# HELP skyroute_http_requests_in_flight Requests being handled now.",
-                    "# TYPE skyroute_http_requests_in_flight gauge",
-                    f"skyroute_http_requests_in_flight {self._in_flight}"]  # fmt: skip
-            out += ["# HELP skyroute_http_request_duration_seconds Time to answer a request [s].",
-                    "# TYPE skyroute_http_request_duration_seconds histogram"]  # fmt: skip
+            out += [
+                "# HELP skyroute_http_requests_in_flight Requests being handled now.",
+                "# TYPE skyroute_http_requests_in_flight gauge",
+                f"skyroute_http_requests_in_flight {self._in_flight}",
+            ]
+            out += [
+                "# HELP skyroute_http_request_duration_seconds Time to answer a request [s].",
+                "# TYPE skyroute_http_request_duration_seconds histogram",
+            ]
             for (method, route), h in sorted(self._latency.items()):
-                out += self._histogram("skyroute_http_request_duration_seconds", h,
-                                       {"method": method, "route": route})  # fmt: skip
-            out += ["# HELP skyroute_routes_planned_total Routes planned by map and outcome.",
-                    "# TYPE skyroute_routes_planned_total counter"]  # fmt: skip
+                out += self._histogram(
+                    "skyroute_http_request_duration_seconds", h, {"method": method, "route": route}
+                )
+            out += [
+                "# HELP skyroute_routes_planned_total Routes planned by map and outcome.",
+                "# TYPE skyroute_routes_planned_total counter",
+            ]
             for (map_id, outcome), n in sorted(self._plans.items()):
                 out.append(f"skyroute_routes_planned_total{_labels(map=map_id, outcome=outcome)} {n}")
-            out += ["# HELP skyroute_planning_duration_seconds Time to plan and verify one route [s].",
-                    "# TYPE skyroute_planning_duration_seconds histogram"]  # fmt: skip
+            out += [
+                "# HELP skyroute_planning_duration_seconds Time to plan and verify one route [s].",
+                "# TYPE skyroute_planning_duration_seconds histogram",
+            ]
             for map_id, h in sorted(self._plan_time.items()):
                 out += self._histogram("skyroute_planning_duration_seconds", h, {"map": map_id})
             running, waiting = self._planning
-            out += ["# HELP skyroute_planning_in_flight Planning requests running in a planning thread now.",
-                    "# TYPE skyroute_planning_in_flight gauge",
-                    f"skyroute_planning_in_flight {running}",
-                    "# HELP skyroute_planning_queue_depth Planning requests waiting for a thread now.",
-                    "# TYPE skyroute_planning_queue_depth gauge",
-                    f"skyroute_planning_queue_depth {waiting}",
-                    "# HELP skyroute_requests_shed_total Requests refused at once (503/429) by reason.",
-                    "# TYPE skyroute_requests_shed_total counter"]  # fmt: skip
+            out += [
+                "# HELP skyroute_planning_in_flight Planning requests running in a planning thread now.",
+                "# TYPE skyroute_planning_in_flight gauge",
+                f"skyroute_planning_in_flight {running}",
+                "# HELP skyroute_planning_queue_depth Planning requests waiting for a thread now.",
+                "# TYPE skyroute_planning_queue_depth gauge",
+                f"skyroute_planning_queue_depth {waiting}",
+                "# HELP skyroute_requests_shed_total Requests refused at once (503/429) by reason.",
+                "# TYPE skyroute_requests_shed_total counter",
+            ]
             for reason in sorted({"queue-full", "queue-timeout", "rate-limited", *self._shed}):
                 out.append(
                     f"skyroute_requests_shed_total{_labels(reason=reason)} {self._shed.get(reason, 0)}"
                 )
-            out += ["# HELP skyroute_planning_queue_wait_seconds Wait of planning requests for a thread [s].",
-                    "# TYPE skyroute_planning_queue_wait_seconds histogram"]  # fmt: skip
+            out += [
+                "# HELP skyroute_planning_queue_wait_seconds Wait of planning requests for a thread [s].",
+                "# TYPE skyroute_planning_queue_wait_seconds histogram",
+            ]
             out += self._histogram("skyroute_planning_queue_wait_seconds", self._queue_wait, {})
         return "\n".join(out) + "\n"
 

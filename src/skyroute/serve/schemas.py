@@ -93,18 +93,28 @@ class RouteRequest(BaseModel):
         default=None, description="departure (take-off) time, RFC 3339 with a time zone (default: now, UTC)"
     )
     speed_m_s: float | None = Field(
-        default=None, strict=True, allow_inf_nan=False, gt=0.0, le=200.0,
+        default=None,
+        strict=True,
+        allow_inf_nan=False,
+        gt=0.0,
+        le=200.0,
         description="horizontal cruise speed [m/s] (default 15, as `skyroute plan --speed`)",
-    )  # fmt: skip
+    )
     priority: int = Field(default=0, strict=True, description="this flight's F3548 priority (default 0)")
     depart_within_s: float = Field(
-        default=0.0, strict=True, allow_inf_nan=False, ge=0.0, le=7 * 86400.0,
+        default=0.0,
+        strict=True,
+        allow_inf_nan=False,
+        ge=0.0,
+        le=7 * 86400.0,
         description="how much later [s] the flight may leave to avoid intents (default 0)",
-    )  # fmt: skip
+    )
     ground_wgs84_m: float | None = Field(
-        default=None, strict=True, allow_inf_nan=False,
+        default=None,
+        strict=True,
+        allow_inf_nan=False,
         description="ground height above the WGS84 ellipsoid [m] (default: intents span every altitude)",
-    )  # fmt: skip
+    )
     intents: list[dict[str, Any]] | None = Field(
         default=None, description="others' F3548 OperationalIntent objects (reference + details) to avoid"
     )
@@ -124,34 +134,52 @@ class FlightRequest(BaseModel):
     from_: LonLat = Field(alias="from", description="start [lon, lat] (WGS84 degrees)")
     to: LonLat = Field(description="goal [lon, lat] (WGS84 degrees)")
     ground_wgs84_m: float = Field(
-        strict=True, allow_inf_nan=False, ge=-500.0, le=9000.0,
+        strict=True,
+        allow_inf_nan=False,
+        ge=-500.0,
+        le=9000.0,
         description="ground height above the WGS84 ellipsoid [m] (F3548 altitudes are W84)",
-    )  # fmt: skip
+    )
     depart: str | None = Field(
         default=None, description="departure (take-off) time, RFC 3339 with a time zone (default: now, UTC)"
     )
     speed_m_s: float | None = Field(
-        default=None, strict=True, allow_inf_nan=False, gt=0.0, le=200.0,
+        default=None,
+        strict=True,
+        allow_inf_nan=False,
+        gt=0.0,
+        le=200.0,
         description="horizontal cruise speed [m/s] (default 15)",
-    )  # fmt: skip
+    )
     priority: int = Field(
-        default=0, strict=True, ge=-(2**31), le=2**31 - 1,
+        default=0,
+        strict=True,
+        ge=-(2**31),
+        le=2**31 - 1,
         description="this flight's F3548 priority (default 0)",
     )
     depart_within_s: float = Field(
-        default=0.0, strict=True, allow_inf_nan=False, ge=0.0, le=86400.0,
+        default=0.0,
+        strict=True,
+        allow_inf_nan=False,
+        ge=0.0,
+        le=86400.0,
         description="how much later [s] the flight may leave to avoid stored intents (default 0)",
-    )  # fmt: skip
+    )
     risk_weight: float | None = _WEIGHT
     snap_m: float | None = _SNAP
     submit: bool = Field(
-        default=False, strict=True,
+        default=False,
+        strict=True,
         description="store the flight's intent, in the transaction that read the airspace it was planned on",
-    )  # fmt: skip
+    )
     flight_plan_id: str | None = Field(
-        default=None, min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_.:-]+$",
+        default=None,
+        min_length=1,
+        max_length=200,
+        pattern=r"^[A-Za-z0-9_.:-]+$",
         description="the stored plan's id (default: a new skyroute-<uuid>); an existing id is updated",
-    )  # fmt: skip
+    )
 
 
 class RoutePair(BaseModel):

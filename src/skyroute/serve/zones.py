@@ -265,13 +265,19 @@ class AirspaceView:
         if self.blocking is None:
             return report
         zones = verify_route(waypoints_m, self.blocking, clearance_m=0.0, check_area=False)
-        violations = tuple(sorted((*report.violations, *zones.violations),
-                                  key=lambda v: (v.kind == "outside_map", v.distance_m)))  # fmt: skip
+        violations = tuple(
+            sorted(
+                (*report.violations, *zones.violations), key=lambda v: (v.kind == "outside_map", v.distance_m)
+            )
+        )
         nearest = report if report.min_clearance_m <= zones.min_clearance_m else zones
         return RouteVerification(
-            violations, nearest.min_clearance_m, nearest.nearest, report.clearance_m,
+            violations,
+            nearest.min_clearance_m,
+            nearest.nearest,
+            report.clearance_m,
             report.obstacles + zones.obstacles,
-        )  # fmt: skip
+        )
 
 
 def _fields_of(exc: InvalidInputError) -> list[tuple[str, str]]:
@@ -306,8 +312,12 @@ def _zone_feature(zone: Zone, *, applies: bool, blocking: bool) -> dict[str, Any
         "time": zone.describe_time(),
         "volumes": [_volume(v) for v in zone.volumes],
     }
-    return {"type": "Feature", "id": zone.identifier, "properties": props,
-            "geometry": shapely.geometry.mapping(shapely.set_precision(shape, 1e-7))}  # fmt: skip
+    return {
+        "type": "Feature",
+        "id": zone.identifier,
+        "properties": props,
+        "geometry": shapely.geometry.mapping(shapely.set_precision(shape, 1e-7)),
+    }
 
 
 class LiveZones:
@@ -393,9 +403,13 @@ class LiveZones:
             dec = self._base
             t0 = time.perf_counter()
             self._live = LiveAirspace(
-                self.city, at=dt.datetime.now(dt.UTC), min_cell_m=dec.min_cell_m, max_cell_m=dec.max_cell_m,
-                zone_bounds=dec.zone_bounds, bound=dec.bound,  # type: ignore[arg-type]
-            )  # fmt: skip
+                self.city,
+                at=dt.datetime.now(dt.UTC),
+                min_cell_m=dec.min_cell_m,
+                max_cell_m=dec.max_cell_m,
+                zone_bounds=dec.zone_bounds,
+                bound=dec.bound,  # type: ignore[arg-type]
+            )
             log.info(
                 "live airspace ready in %.2f s (%d leaves)",
                 time.perf_counter() - t0,

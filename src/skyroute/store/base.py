@@ -358,12 +358,17 @@ class AirspaceStore(ABC):
                 ":manager, :version, :document, :updated_s)"
             ),
             {
-                "id": plan.id, "priority": plan.priority, "state": plan.state,
-                "usage_state": plan.usage_state, "owner": plan.owner, "manager": plan.manager,
-                "version": version, "updated_s": now,
+                "id": plan.id,
+                "priority": plan.priority,
+                "state": plan.state,
+                "usage_state": plan.usage_state,
+                "owner": plan.owner,
+                "manager": plan.manager,
+                "version": version,
+                "updated_s": now,
                 "document": json.dumps(plan.document) if plan.document is not None else None,
             },
-        )  # fmt: skip
+        )
         for k, v in enumerate(plan.volumes):
             (x0, y0, x1, y1), (a0, a1), (t0, t1) = v.bbox, v.altitude_w84_m, v.time_s
             vrow = (plan.id, k, int(v.off_nominal), int(plan.counted(v)), plan.priority,
@@ -493,9 +498,17 @@ def _record(row: Sequence[Any], vols: tuple[Volume4, ...]) -> FlightPlanRecord:
     if isinstance(doc, str):
         doc = json.loads(doc)
     return FlightPlanRecord(
-        pid, vols, priority=int(prio), state=state, usage_state=usage, owner=owner, manager=manager,
-        version=int(version), document=doc, updated_s=float(updated),
-    )  # fmt: skip
+        pid,
+        vols,
+        priority=int(prio),
+        state=state,
+        usage_state=usage,
+        owner=owner,
+        manager=manager,
+        version=int(version),
+        document=doc,
+        updated_s=float(updated),
+    )
 
 
 def _replace(plan: FlightPlanRecord, **changes: Any) -> FlightPlanRecord:

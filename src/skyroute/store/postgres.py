@@ -156,8 +156,9 @@ class PostgresStore(AirspaceStore):
             if have > len(MIGRATIONS["postgresql"]):
                 raise StoreUnavailableError(
                     f"store {self._safe_dsn()}: schema version {have} is newer than this skyroute's "
-                    f"({len(MIGRATIONS['postgresql'])}): upgrade skyroute", backend="postgresql",
-                )  # fmt: skip
+                    f"({len(MIGRATIONS['postgresql'])}): upgrade skyroute",
+                    backend="postgresql",
+                )
             for k, statements in enumerate(MIGRATIONS["postgresql"], start=1):
                 if k > have:
                     for stmt in statements:

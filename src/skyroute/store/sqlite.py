@@ -71,8 +71,9 @@ class SQLiteStore(AirspaceStore):
             if have > len(MIGRATIONS["sqlite"]):
                 raise StoreUnavailableError(
                     f"store {self.path}: schema version {have} is newer than this skyroute's "
-                    f"({len(MIGRATIONS['sqlite'])}): upgrade skyroute", backend="sqlite",
-                )  # fmt: skip
+                    f"({len(MIGRATIONS['sqlite'])}): upgrade skyroute",
+                    backend="sqlite",
+                )
             for k, statements in enumerate(MIGRATIONS["sqlite"], start=1):
                 if k > have:
                     for stmt in statements:
@@ -84,8 +85,9 @@ class SQLiteStore(AirspaceStore):
         c = getattr(self._local, "conn", None)
         if c is None:
             try:
-                c = sqlite3.connect(self.path, timeout=_BUSY_TIMEOUT_MS / 1000, isolation_level=None,
-                                    check_same_thread=False)  # fmt: skip
+                c = sqlite3.connect(
+                    self.path, timeout=_BUSY_TIMEOUT_MS / 1000, isolation_level=None, check_same_thread=False
+                )
                 c.execute("PRAGMA journal_mode=WAL")
                 c.execute(f"PRAGMA busy_timeout={_BUSY_TIMEOUT_MS}")
                 c.execute("PRAGMA foreign_keys=ON")
@@ -139,9 +141,18 @@ class SQLiteStore(AirspaceStore):
         cur.execute(_INSERT, row)
         cur.execute(
             "INSERT INTO volumes_rtree VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            (cur.lastrowid, row["minx"], row["maxx"], row["miny"], row["maxy"],
-             row["alt_lo"], row["alt_hi"], row["t0"], row["t1"]),
-        )  # fmt: skip
+            (
+                cur.lastrowid,
+                row["minx"],
+                row["maxx"],
+                row["miny"],
+                row["maxy"],
+                row["alt_lo"],
+                row["alt_hi"],
+                row["t0"],
+                row["t1"],
+            ),
+        )
 
     def _delete_volumes(self, cur: Any, plan_id: str) -> None:
         cur.execute(

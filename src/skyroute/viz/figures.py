@@ -227,8 +227,11 @@ def map_figure(
     """
     if paper is not None and paper not in PAPER_SIZES:
         raise InvalidInputError(f"paper must be one of {', '.join(PAPER_SIZES)} or None, got {paper!r}")
-    chosen = list(layers) if layers is not None else [
-        *(["cells"] if decomposition is not None else []), "buildings", "routes"]  # fmt: skip
+    chosen = (
+        list(layers)
+        if layers is not None
+        else [*(["cells"] if decomposition is not None else []), "buildings", "routes"]
+    )
     bad = [v for v in chosen if v not in MAP_LAYERS]
     if bad or not chosen:
         raise InvalidInputError(f"layers: unknown layer(s) {bad!r}; choose from {', '.join(MAP_LAYERS)}")

@@ -120,15 +120,23 @@ def _route_items(routes: Any, city: Any, field: skyroute.RiskField) -> list[dict
         for k in _METRIC_KEYS:
             if not isinstance(shown.get(k), int | float):
                 shown[k] = computed[k]
-        shown = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in shown.items()
-                 if not (isinstance(v, float) and not math.isfinite(v))}  # fmt: skip
+        shown = {
+            k: (round(v, 4) if isinstance(v, float) else v)
+            for k, v in shown.items()
+            if not (isinstance(v, float) and not math.isfinite(v))
+        }
         shown["waypoints"] = len(arr)
         shown["touches_obstacle"] = not report.ok
         if not report.ok:
             to_lonlat = city.to_lonlat if getattr(city, "projection", None) is not None else None
             shown["safety"] = report.violations[0].describe(to_lonlat)
-        out.append({"name": str(name or props.get("name") or f"route {i + 1}"), "waypoints": arr,
-                    "properties": shown})  # fmt: skip
+        out.append(
+            {
+                "name": str(name or props.get("name") or f"route {i + 1}"),
+                "waypoints": arr,
+                "properties": shown,
+            }
+        )
     if problems:
         raise InvalidInputError("bad routes", problems=problems)
     return out
@@ -231,8 +239,14 @@ def html_map(
         exports: dict[str, str] = {}
         if georeferenced and altitude is not None and not props["touches_obstacle"]:
             exports = _exports(lonlat, altitude, props, r["name"])
-        page_routes.append({"name": r["name"], "waypoints_lonlat": np.round(lonlat, decimals),
-                            "properties": props, "exports": exports})  # fmt: skip
+        page_routes.append(
+            {
+                "name": r["name"],
+                "waypoints_lonlat": np.round(lonlat, decimals),
+                "properties": props,
+                "exports": exports,
+            }
+        )
     note = None
     if decomposition is not None and not with_cells:
         note = f"{len(decomposition):,} cells: more than {max_cells:,}, so the cells layer is left out"
@@ -242,9 +256,14 @@ def html_map(
         extent = tuple(served.info()["extent"])
         basemap = web_basemap.basemap_for(None if source is None else str(source), extent)
     return file_page(
-        served, routes=page_routes, title=str(name), cells=with_cells, georeferenced=georeferenced,
-        cells_note=note, basemap=basemap,
-    )  # fmt: skip
+        served,
+        routes=page_routes,
+        title=str(name),
+        cells=with_cells,
+        georeferenced=georeferenced,
+        cells_note=note,
+        basemap=basemap,
+    )
 
 
 def _coarse_cell(geo: Any, field: skyroute.RiskField) -> float:

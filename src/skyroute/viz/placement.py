@@ -259,9 +259,17 @@ def _place_axes(ax: Axes, plan: _Plan) -> bool:
             item.artist.remove()
             item.artist = None
         if item.kind == "legend":
-            leg = Legend(ax, plan.handles, [h.get_label() for h in plan.handles], loc="upper left",
-                         frameon=True, framealpha=0.85, edgecolor="none", borderaxespad=0.5,
-                         fontsize=plan.legend_pt)  # fmt: skip
+            leg = Legend(
+                ax,
+                plan.handles,
+                [h.get_label() for h in plan.handles],
+                loc="upper left",
+                frameon=True,
+                framealpha=0.85,
+                edgecolor="none",
+                borderaxespad=0.5,
+                fontsize=plan.legend_pt,
+            )
             leg.set_zorder(6)
             ax.add_artist(leg)
             loc, box, covers = _choose(ax, leg, leg.set_loc, hard, soft, taken, px, item.loc)

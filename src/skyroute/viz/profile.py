@@ -62,11 +62,28 @@ def plot_profile(ax: Any, route: Route3D, airspace: LevelAirspace, *, top_m: flo
         for s0, s1 in _crossings(w, s, solids.geoms[j]):
             if kind == "building":
                 hatch = "//" if unknown else None
-                ax.bar(0.5 * (s0 + s1), hi - lo, width=max(s1 - s0, 0.5), bottom=lo, color="0.6",
-                       edgecolor="0.35", linewidth=0.4, hatch=hatch, zorder=1)  # fmt: skip
+                ax.bar(
+                    0.5 * (s0 + s1),
+                    hi - lo,
+                    width=max(s1 - s0, 0.5),
+                    bottom=lo,
+                    color="0.6",
+                    edgecolor="0.35",
+                    linewidth=0.4,
+                    hatch=hatch,
+                    zorder=1,
+                )
             else:
-                ax.bar(0.5 * (s0 + s1), hi - lo, width=max(s1 - s0, 0.5), bottom=lo, color="tab:red",
-                       alpha=0.25, linewidth=0, zorder=0)  # fmt: skip
+                ax.bar(
+                    0.5 * (s0 + s1),
+                    hi - lo,
+                    width=max(s1 - s0, 0.5),
+                    bottom=lo,
+                    color="tab:red",
+                    alpha=0.25,
+                    linewidth=0,
+                    zorder=0,
+                )
     for level in airspace.levels:
         ax.axhline(level, color="0.5", linestyle=":", linewidth=0.6, zorder=0)
     ax.plot(s, z, color="tab:blue", linewidth=1.6, zorder=3, label="route")
@@ -78,8 +95,14 @@ def plot_profile(ax: Any, route: Route3D, airspace: LevelAirspace, *, top_m: flo
     return ax
 
 
-def profile_figure(route: Route3D, airspace: LevelAirspace, *, width_in: float = 7.0, height_in: float = 2.6,
-                   title: str | None = None) -> Any:  # fmt: skip
+def profile_figure(
+    route: Route3D,
+    airspace: LevelAirspace,
+    *,
+    width_in: float = 7.0,
+    height_in: float = 2.6,
+    title: str | None = None,
+) -> Any:
     """A :class:`matplotlib.figure.Figure` holding the route's profile (:func:`plot_profile`).
 
     Examples

@@ -191,11 +191,25 @@ def _draw_buildings(ax: Axes, obj: Any, *, colorbar: bool, side: str) -> list[An
         if (src == "default").any():
             dflt = h[(src == "default") & finite]
             note = f" ({dflt[0]:g} m)" if len(dflt) and np.allclose(dflt, dflt[0]) else ""
-            key.append(Patch(facecolor="white", edgecolor="0.2", hatch="/////", linewidth=0.5,
-                             label=f"height defaulted{note}"))  # fmt: skip
+            key.append(
+                Patch(
+                    facecolor="white",
+                    edgecolor="0.2",
+                    hatch="/////",
+                    linewidth=0.5,
+                    label=f"height defaulted{note}",
+                )
+            )
         if (src == "obstacle").any():
-            key.append(Patch(facecolor=cmap(cmap.N - 1), edgecolor="0.2", hatch="xxxx", linewidth=0.5,
-                             label="height unknown: obstacle"))  # fmt: skip
+            key.append(
+                Patch(
+                    facecolor=cmap(cmap.N - 1),
+                    edgecolor="0.2",
+                    hatch="xxxx",
+                    linewidth=0.5,
+                    label="height unknown: obstacle",
+                )
+            )
         if colorbar and finite.any():
             from matplotlib.cm import ScalarMappable
 

@@ -100,11 +100,13 @@ def route_volumes(
     for shape, band, window, leg in zip(vols.shapes, vols.altitude_m, vols.time_s, vols.leg, strict=True):
         ring = np.asarray(shapely.get_coordinates(shapely.get_exterior_ring(shape)), dtype=np.float64)
         lonlat = np.round(np.asarray(to_lonlat(ring), dtype=np.float64), LONLAT_DECIMALS)
-        out.append({
-            "leg": int(leg),
-            "outline": lonlat.tolist(),
-            "altitude_m": [round(float(band[0]), 2), round(float(band[1]), 2)],
-            "start": format_time(dt.datetime.fromtimestamp(float(window[0]), dt.UTC)),
-            "end": format_time(dt.datetime.fromtimestamp(float(window[1]), dt.UTC)),
-        })  # fmt: skip
+        out.append(
+            {
+                "leg": int(leg),
+                "outline": lonlat.tolist(),
+                "altitude_m": [round(float(band[0]), 2), round(float(band[1]), 2)],
+                "start": format_time(dt.datetime.fromtimestamp(float(window[0]), dt.UTC)),
+                "end": format_time(dt.datetime.fromtimestamp(float(window[1]), dt.UTC)),
+            }
+        )
     return out

@@ -98,8 +98,16 @@ def zone_legend(dec: Decomposition) -> list[dict[str, Any]]:
             label = f"{z}: risk ≤ {hi:g}"
         else:
             label = f"{z}: {lo:g} < risk ≤ {hi:g}"
-        out.append({"zone": z, "label": label, "color": colors[z], "count": int(counts[z]),
-                    "risk_low": lo, "risk_high": hi})  # fmt: skip
+        out.append(
+            {
+                "zone": z,
+                "label": label,
+                "color": colors[z],
+                "count": int(counts[z]),
+                "risk_low": lo,
+                "risk_high": hi,
+            }
+        )
     return out
 
 
@@ -197,15 +205,21 @@ def buildings_geojson(geo: Any, field: RiskField, buildings: Any = None) -> dict
             color, note = HEIGHT_COLORS[-1], "unknown, treated as an obstacle"
         else:
             color, note = _UNKNOWN_COLOR, "unknown"
-        feats.append({
-            "type": "Feature",
-            "properties": {
-                "name": _text(names[i]), "id": _text(ids[i]),
-                "height_m": round(h, 1) if math.isfinite(h) else None, "height_note": note,
-                "blocking": bool(blocking[i]), "restriction": bool(restriction[i]), "color": color,
-            },
-            "geometry": geometry,
-        })  # fmt: skip
+        feats.append(
+            {
+                "type": "Feature",
+                "properties": {
+                    "name": _text(names[i]),
+                    "id": _text(ids[i]),
+                    "height_m": round(h, 1) if math.isfinite(h) else None,
+                    "height_note": note,
+                    "blocking": bool(blocking[i]),
+                    "restriction": bool(restriction[i]),
+                    "color": color,
+                },
+                "geometry": geometry,
+            }
+        )
     return {"type": "FeatureCollection", "features": feats}
 
 
@@ -220,8 +234,10 @@ def lonlat_bbox(geo: Any, extent_m: Sequence[float]) -> list[float]:
     xs = np.concatenate([x0 + (x1 - x0) * t, np.full(17, x1), x1 - (x1 - x0) * t, np.full(17, x0)])
     ys = np.concatenate([np.full(17, y0), y0 + (y1 - y0) * t, np.full(17, y1), y1 - (y1 - y0) * t])
     ll = np.asarray(geo.to_lonlat(np.column_stack([xs, ys])), dtype=np.float64)
-    return [round(float(v), LONLAT_DECIMALS) for v in (ll[:, 0].min(), ll[:, 1].min(),
-                                                        ll[:, 0].max(), ll[:, 1].max())]  # fmt: skip
+    return [
+        round(float(v), LONLAT_DECIMALS)
+        for v in (ll[:, 0].min(), ll[:, 1].min(), ll[:, 0].max(), ll[:, 1].max())
+    ]
 
 
 def _leaves_in(dec: Decomposition, box_m: Sequence[float] | None) -> NDArray[np.int64]:
@@ -248,8 +264,15 @@ def cells_geojson(
             f"the box holds {len(sel)} cells, more than the limit of {max_cells}; ask for a smaller box"
         )
     c, h = dec.centers[sel], 0.5 * dec.sizes[sel]
-    corners = np.stack([c + np.column_stack([-h, -h]), c + np.column_stack([h, -h]),
-                        c + np.column_stack([h, h]), c + np.column_stack([-h, h])], axis=1)  # fmt: skip
+    corners = np.stack(
+        [
+            c + np.column_stack([-h, -h]),
+            c + np.column_stack([h, -h]),
+            c + np.column_stack([h, h]),
+            c + np.column_stack([-h, h]),
+        ],
+        axis=1,
+    )
     ll = np.round(np.asarray(geo.to_lonlat(corners.reshape(-1, 2)), dtype=np.float64), LONLAT_DECIMALS)
     ll = ll.reshape(-1, 4, 2)
     zones = dec.zones[sel].astype(int).tolist()
@@ -259,9 +282,13 @@ def cells_geojson(
     for k in range(len(sel)):
         ring = ll[k].tolist()
         ring.append(ring[0])
-        feats.append({"type": "Feature", "properties": {"zone": zones[k], "size_m": sizes[k],
-                                                        "risk_high": upper[k]},
-                      "geometry": {"type": "Polygon", "coordinates": [ring]}})  # fmt: skip
+        feats.append(
+            {
+                "type": "Feature",
+                "properties": {"zone": zones[k], "size_m": sizes[k], "risk_high": upper[k]},
+                "geometry": {"type": "Polygon", "coordinates": [ring]},
+            }
+        )
     return {"type": "FeatureCollection", "features": feats}
 
 

@@ -88,12 +88,18 @@ def page_html(config: Mapping[str, Any], *, title: str, inline: bool) -> str:
             raise RuntimeError("a static script holds '</script'; it cannot be inlined")
         tail = "\n".join(f"<script>{text}</script>" for text in scripts)
     else:
-        head = ('<link rel="stylesheet" href="/static/vendor/maplibre-gl/maplibre-gl.css">\n'
-                '<link rel="stylesheet" href="/static/planner.css">')  # fmt: skip
-        tail = "\n".join(f'<script src="/static/{name}"></script>'
-                         for name in ("vendor/maplibre-gl/maplibre-gl.js", *SCRIPT_FILES))  # fmt: skip
-    notice = ("Map library: MapLibre GL JS (BSD-3-Clause), bundled; "
-              "licence text in skyroute/web/static/vendor/maplibre-gl/LICENSE.txt")  # fmt: skip
+        head = (
+            '<link rel="stylesheet" href="/static/vendor/maplibre-gl/maplibre-gl.css">\n'
+            '<link rel="stylesheet" href="/static/planner.css">'
+        )
+        tail = "\n".join(
+            f'<script src="/static/{name}"></script>'
+            for name in ("vendor/maplibre-gl/maplibre-gl.js", *SCRIPT_FILES)
+        )
+    notice = (
+        "Map library: MapLibre GL JS (BSD-3-Clause), bundled; "
+        "licence text in skyroute/web/static/vendor/maplibre-gl/LICENSE.txt"
+    )
     # one pass over the template: a placeholder inside the filled-in text is never replaced again
     parts = {"@@TITLE@@": t, "@@HEAD@@": head, "@@TAIL@@": tail, "@@DATA@@": _json_block(config),
              "@@NOTICE@@": html.escape(notice), "@@WEIGHT@@": f"{DEFAULT_RISK_WEIGHT:g}"}  # fmt: skip
@@ -171,9 +177,14 @@ def file_page(
         coords = np.round(ll, layers.LONLAT_DECIMALS).tolist()
         props = dict(r.get("properties") or {})
         props["name"] = str(r.get("name") or props.get("name") or f"route {i + 1}")
-        feats.append({"type": "Feature", "properties": props,
-                      "geometry": {"type": "LineString", "coordinates": coords},
-                      "exports": dict(r.get("exports") or {})})  # fmt: skip
+        feats.append(
+            {
+                "type": "Feature",
+                "properties": props,
+                "geometry": {"type": "LineString", "coordinates": coords},
+                "exports": dict(r.get("exports") or {}),
+            }
+        )
     config = {
         "mode": "file",
         "maps": [entry],

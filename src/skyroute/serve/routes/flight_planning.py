@@ -71,9 +71,11 @@ def store_problem(exc: StoreUnavailableError) -> ServiceProblem:
     """The 503 problem of a store that cannot be reached (logged)."""
     log.warning("airspace store unavailable: %s", exc)
     return ServiceProblem(
-        503, "store-unavailable", f"the airspace store ({exc.backend}) is unavailable; retry later",
+        503,
+        "store-unavailable",
+        f"the airspace store ({exc.backend}) is unavailable; retry later",
         headers={"Retry-After": "1"},
-    )  # fmt: skip
+    )
 
 
 def _json(model: Any, status: int = 200) -> Response:
@@ -99,10 +101,11 @@ async def _parse(request: Request, model: type) -> Any:
 async def status(who: Planner) -> Response:
     return _json(
         api.StatusResponse(
-            status=api.StatusResponseStatus.Ready, api_name="Flight Planning Automated Testing Interface",
+            status=api.StatusResponseStatus.Ready,
+            api_name="Flight Planning Automated Testing Interface",
             api_version=api.API_VERSION,
         )
-    )  # fmt: skip
+    )
 
 
 def _record(plan_id: str, body: dict[str, Any], owner: str, problems: list[str]) -> FlightPlanRecord | None:
@@ -128,9 +131,14 @@ def _record(plan_id: str, body: dict[str, Any], owner: str, problems: list[str])
         return None
     try:
         return FlightPlanRecord(
-            plan_id, tuple(vols), priority=int(prio), state=state, usage_state=usage, owner=owner,
+            plan_id,
+            tuple(vols),
+            priority=int(prio),
+            state=state,
+            usage_state=usage,
+            owner=owner,
             document=json.loads(json.dumps(fp)),
-        )  # fmt: skip
+        )
     except InvalidInputError as exc:
         problems.extend(exc.problems or (str(exc),))
         return None

@@ -83,9 +83,12 @@ def _record(pid: str, route: PlannedRoute, body: FlightRequest) -> FlightPlanRec
     if problems:  # never expected: the intent writer rounds outward, within range
         raise RuntimeError("the planned flight's intent does not read back: " + "; ".join(problems))
     return FlightPlanRecord(
-        pid, tuple(vols), priority=body.priority, owner="v1/flights",
+        pid,
+        tuple(vols),
+        priority=body.priority,
+        owner="v1/flights",
         document={"request": body.model_dump(by_alias=True), "details": route.intent},
-    )  # fmt: skip
+    )
 
 
 def _feature(
@@ -127,10 +130,15 @@ async def plan_flight(
     def plan(stored: list[FlightPlanRecord]) -> FlightPlanRecord:
         others = [r.to_intent() for r in stored if r.id != pid]  # an update never meets itself
         route = m.plan_deconflicted(
-            [body.from_, body.to], intents=others, schedule=schedule, priority=body.priority,
-            depart_within_s=body.depart_within_s, risk_weight=weight, snap_m=snap,
+            [body.from_, body.to],
+            intents=others,
+            schedule=schedule,
+            priority=body.priority,
+            depart_within_s=body.depart_within_s,
+            risk_weight=weight,
+            snap_m=snap,
             ground_wgs84_m=body.ground_wgs84_m,
-        )  # fmt: skip
+        )
         made.update(route=route, considered=len(others))
         return _record(pid, route, body)
 
@@ -142,10 +150,11 @@ async def plan_flight(
         if not result.accepted:
             ids = sorted({c.plan_id for c in result.conflicts})
             raise ServiceProblem(
-                409, "airspace-taken",
+                409,
+                "airspace-taken",
                 f"the planned flight meets stored flight plan(s) {', '.join(ids)} by the store's exact "
                 "4D test; nothing was stored",
-            )  # fmt: skip
+            )
         return _feature(made["route"], pid, result.record, made["considered"])
 
     t0 = time.perf_counter()

@@ -66,17 +66,24 @@ async def plan_route(
     pts, names = _points(body, limits)
     _refuse_same_place(m, pts, names)
     schedule = route_schedule(body)
-    if body.levels is not None or m.levels is not None:  # a 3D route over flight levels (issue 24), timed, deconflicted
+    if (
+        body.levels is not None or m.levels is not None
+    ):  # a 3D route over flight levels (issue 24), timed, deconflicted
         return await _plan_levels(m, body, pts, names, weight, snap, sub, metrics, pool, format, schedule)
     t0 = time.perf_counter()
 
     def work() -> tuple[Any, dict[str, Any] | None]:
         if body.intents is not None:  # deconflicted against others' intents, then checked as every route
             route = m.plan_deconflicted(
-                pts, intents=body.intents, schedule=schedule, priority=body.priority,
-                depart_within_s=body.depart_within_s, risk_weight=weight, snap_m=snap,
+                pts,
+                intents=body.intents,
+                schedule=schedule,
+                priority=body.priority,
+                depart_within_s=body.depart_within_s,
+                risk_weight=weight,
+                snap_m=snap,
                 ground_wgs84_m=body.ground_wgs84_m,
-            )  # fmt: skip
+            )
         else:
             route = m.plan(
                 pts, names=names, risk_weight=weight, snap_m=snap, suboptimality=sub, schedule=schedule
@@ -165,7 +172,11 @@ _EXPORT_PROPERTIES_3D = (
 
 
 async def _export_levels(
-    m: Any, coords: list[tuple[float, float]], body_props: dict[str, Any], props: dict[str, Any], pool: Any,
+    m: Any,
+    coords: list[tuple[float, float]],
+    body_props: dict[str, Any],
+    props: dict[str, Any],
+    pool: Any,
     format: str,
 ) -> Response:
     """A 3D route sent back (``properties.altitudes_m``, one per coordinate) as a file, verified in 3D."""
@@ -177,8 +188,9 @@ async def _export_levels(
     ok = ok and all(isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a) for a in alt)
     if not ok:
         msg = f"must be one finite altitude [m above ground] per coordinate ({len(coords)})"
-        raise ServiceProblem(422, "invalid-input", f"properties.altitudes_m {msg}",
-                             errors=[("properties.altitudes_m", msg)])  # fmt: skip
+        raise ServiceProblem(
+            422, "invalid-input", f"properties.altitudes_m {msg}", errors=[("properties.altitudes_m", msg)]
+        )
     for k in _EXPORT_PROPERTIES_3D:
         v = body_props.get(k)
         scalars = isinstance(v, list) and all(isinstance(x, int | float) for x in v)
@@ -204,17 +216,22 @@ async def _export_levels(
         msg = "this route comes too close to a building or a no-fly area of the map in 3D: plan it again"
         raise ServiceProblem(422, "invalid-input", f"geometry: {msg}", errors=[("geometry", msg)]) from exc
     except InvalidInputError as exc:  # e.g. altitudes the export refuses (below ground, never airborne)
-        raise ServiceProblem(422, "invalid-input", f"properties.altitudes_m: {exc}",
-                             errors=[("properties.altitudes_m", str(exc))]) from exc  # fmt: skip
+        raise ServiceProblem(
+            422,
+            "invalid-input",
+            f"properties.altitudes_m: {exc}",
+            errors=[("properties.altitudes_m", str(exc))],
+        ) from exc
     return _document_response(m, route, format)
 
 
 def _document_response(m: Any, route: Any, format: str) -> Response:
     stem = f"skyroute-{m.map_id}"
     return Response(
-        content=route.document(format).encode("utf-8"), media_type=_MEDIA_3D[format],
+        content=route.document(format).encode("utf-8"),
+        media_type=_MEDIA_3D[format],
         headers={"Content-Disposition": f'attachment; filename="{stem}.{format}"'},
-    )  # fmt: skip
+    )
 
 
 _MEDIA_3D = {
@@ -223,8 +240,17 @@ _MEDIA_3D = {
 
 
 async def _plan_levels(
-    m: Any, body: RouteRequest, pts: Any, names: Any, weight: float, snap: Any, sub: float, metrics: Any,
-    pool: Any, format: str, schedule: Any,
+    m: Any,
+    body: RouteRequest,
+    pts: Any,
+    names: Any,
+    weight: float,
+    snap: Any,
+    sub: float,
+    metrics: Any,
+    pool: Any,
+    format: str,
+    schedule: Any,
 ) -> Response:
     """The 3D route of a request with ``levels`` or on a map with levels (``serve.levels.plan_levels``)."""
     from skyroute.serve.levels import plan_levels
@@ -236,11 +262,18 @@ async def _plan_levels(
     try:
         route = await pool.run_admitted(
             lambda: plan_levels(
-                m, pts, levels=levels, names=names, risk_weight=weight, schedule=schedule,
-                intents=body.intents, priority=body.priority, depart_within_s=body.depart_within_s,
+                m,
+                pts,
+                levels=levels,
+                names=names,
+                risk_weight=weight,
+                schedule=schedule,
+                intents=body.intents,
+                priority=body.priority,
+                depart_within_s=body.depart_within_s,
                 ground_wgs84_m=body.ground_wgs84_m,
             )
-        )  # fmt: skip
+        )
     except ServiceProblem:  # shed (503): it never planned
         raise
     except Exception as exc:
@@ -253,7 +286,9 @@ async def _plan_levels(
         p = feat["properties"]
         if "times" not in p:
             p.update(schedule_properties(TimedRoute.of(route.waypoints_m, schedule)))
-        p["points"] = route_points(pts, names, route.waypoints_lonlat, route.waypoints_m[:, :2], m.geo.to_local)
+        p["points"] = route_points(
+            pts, names, route.waypoints_lonlat, route.waypoints_m[:, :2], m.geo.to_local
+        )
         p["volumes"] = _volumes(route.waypoints_m, p, m, None)
         return json_response(feat, media_type="application/geo+json")
     return _document_response(m, route, format)
@@ -368,12 +403,16 @@ def _conflicts(exc: Exception) -> list[dict[str, Any]]:
 
     return [
         {
-            "intent_id": c.intent_id, "priority": c.priority, "state": c.state, "start": format_time(c.start),
-            "end": format_time(c.end), "where": list(c.where_lonlat) if c.where_lonlat else None,
+            "intent_id": c.intent_id,
+            "priority": c.priority,
+            "state": c.state,
+            "start": format_time(c.start),
+            "end": format_time(c.end),
+            "where": list(c.where_lonlat) if c.where_lonlat else None,
             "altitude_m": [v if v == v and abs(v) != float("inf") else None for v in c.altitude_m],
         }
         for c in getattr(exc, "conflicts", ())
-    ]  # fmt: skip
+    ]
 
 
 def plan_problem(
