@@ -147,9 +147,15 @@ def test_plan_on_the_map_in_chromium(
     big = max(buildings, key=lambda u: u.geometry.area).geometry.representative_point()
     inside = [float(v) for v in served.geo.to_lonlat(np.array([big.x, big.y]))]
     page.fill("#snap", "0")
+    page.press("#snap", "Enter")  # the option plans at once (Enter), the same route without snapping
+    page.wait_for_function("document.body.dataset.planning === '0'", timeout=30_000)
+    page.click("#modes button[data-mode='B']")  # a placed plan is edited in a mode: re-place B
+    page.evaluate("c => window.skyroute.map.jumpTo({center: c})", inside)  # clear of the profile and panel
+    page.wait_for_timeout(200)
     page.mouse.click(*_pixel(page, inside))
     page.wait_for_function("document.body.dataset.routeStatus === '422'", timeout=30_000)
-    assert "inside building " in page.inner_text("#status")
+    status = page.inner_text("#status")
+    assert status.startswith("B is inside building ") and "the previous route is kept" in status, status
 
     # keyboard: + zooms in, an arrow pans; the zoom-in button is disabled at the zoom limit
     z0 = page.evaluate("window.skyroute.map.getZoom()")
@@ -253,7 +259,7 @@ def test_live_zones_are_drawn_in_chromium(browser: object) -> None:
         page.wait_for_function("!document.getElementById('tooltip').hidden", timeout=10_000)
         tip = page.inner_text("#tooltip")
         assert "no-fly zone crane" in tip and "applies now" in tip
-        assert "Live no-fly zones" in page.inner_text("#legend")
+        assert "No-fly zones" in page.inner_text("#legend")
         far = _pixel(page, _free_lonlat(served, (-180.0, 0.0)))
         assert (
             page.evaluate(
