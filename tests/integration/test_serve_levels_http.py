@@ -173,9 +173,15 @@ def test_a_shown_3d_route_exports_verified_and_a_tampered_one_is_refused(live: L
     assert code == 422 and json.loads(body)["errors"][0]["field"] == "properties.altitudes_m"
 
 
-def test_intents_are_refused_on_the_levels_map(live: LiveServer) -> None:
+def test_intents_on_the_levels_map_deconflict_the_3d_route(live: LiveServer) -> None:
     code, _, body = request(f"{live.url}/v1/maps/wall/routes", {"from": A, "to": B, "intents": []})
-    assert code == 422 and json.loads(body)["errors"][0]["field"] == "intents"
+    assert code == 200, body
+    feat = json.loads(body)
+    assert feat["properties"]["deconfliction"]["strategy"] == "none"
+    assert feat["properties"]["deconfliction"]["intents"] == 0
+    assert violates_3d(_xyz(feat), WALL, [40.0], 1.0) is None
+    code, _, body = request(f"{live.url}/v1/maps/wall/routes", {"from": A, "to": B, "intents": {"a": 1}})
+    assert code == 422 and "intents" in json.loads(body)["errors"][0]["field"]
 
 
 def _wall_file(tmp_path: Path) -> Path:

@@ -647,7 +647,9 @@ def test_cli_render_and_view(helsinki, tmp_path: Path) -> None:
 
 def test_cli_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     m = str(default_map_path())
-    assert cli_main(["render", m, "-o", str(tmp_path / "x.png")]) == 2
+    own = tmp_path / "own.geojson"  # a user's map has no default altitude (the embedded one has)
+    own.write_bytes(default_map_path().read_bytes())
+    assert cli_main(["render", str(own), "-o", str(tmp_path / "x.png")]) == 2
     assert "--altitude" in capsys.readouterr().err
     assert (
         cli_main(["render", m, "--altitude", "20", "--layers", "cells,foo", "-o", str(tmp_path / "x.png")])
