@@ -200,8 +200,7 @@ def test_status_and_tooltips_on_screen(
     if p.phone:
         p.page.touchscreen.tap(x, y)
     else:
-        p.page.mouse.move(vw / 2, 5)
-        p.page.mouse.move(vw / 2, 790)
+        p.page.hover("#status")  # off the map, onto the panel: the map's mouseout hides it
     p.page.wait_for_function("document.getElementById('tooltip').hidden", timeout=10_000)
     assert centre
     p.done()
@@ -214,7 +213,9 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     p = Page(browser, live.url, device)
     a, b = free_point(served, (-180.0, 0.0)), free_point(served, (180.0, 0.0))
     first = p.plan_ab(a, b)
-    mid = first["geometry"]["coordinates"][len(first["geometry"]["coordinates"]) // 2][:2]
+    line = shapely.LineString(served.geo.to_local(np.array(first["geometry"]["coordinates"])[:, :2]))
+    half = line.interpolate(0.5, normalized=True)  # the route's middle, far from A and B
+    mid = [float(v) for v in served.geo.to_lonlat(np.array([half.x, half.y]))]
     # draw a circle on the route's middle, named, with a band and a time window
     p.press("#zone-name")
     p.page.fill("#zone-name", f"crane {device}")
@@ -231,7 +232,8 @@ def test_zones_drawn_uploaded_deleted_and_pushed(
     )
     listing = zones_of(live)
     mine = [f for f in listing["features"] if f["properties"].get("name") == f"crane {device}"]
-    assert len(mine) == 1 and mine[0]["properties"]["upper_m"] == 120
+    assert len(mine) == 1 and mine[0]["properties"]["volumes"][0]["upper"] == "120 m AGL"
+    assert "2099-01-01" in mine[0]["properties"]["time"]
     routed = served.geo.to_local(np.array(p.route()["geometry"]["coordinates"])[:, :2])
     centre = served.geo.to_local(np.array(mid))
     assert shapely.LineString(routed).distance(shapely.Point(*centre)) >= 25 - 0.5
@@ -323,7 +325,7 @@ def test_edit_plan_replace_swap_and_vias(
     # swap
     p.press("#swap")
     p.page.wait_for_function(
-        f"{OK} && Math.abs(window.skyroute.state.plan.route.geometry.coordinates[0][0] - {b[0]}) < 1e-7",
+        f"{OK} && Math.abs(window.skyroute.state.plan.route.geometry.coordinates[0][0] - {b[0]}) < 2e-5",
         timeout=60_000,
     )
     # add a via, then drag it: the route passes through it

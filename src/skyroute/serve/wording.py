@@ -174,6 +174,8 @@ def user_message(exc: Exception, field_name: str | None, names: Sequence[str], a
     if m:
         what = m.group("what").strip()
         if m.group(1) == "inside":
+            if "restriction" in what or "zone" in what:  # snapping moves points out of buildings only
+                return f"{who} is inside {what}: move it out of the zone"
             hint = "move it into open air, or set 'snap' to move it out automatically"
             return f"{who} is inside {what}: {hint}"
         return f"{who} is too close to {what}{at}: move it a little further away"

@@ -589,7 +589,12 @@
       state.zones = fc;
       if (map.getSource("zones")) { map.getSource("zones").setData(fc); }
       document.body.dataset.zones = String(fc.features.length);
-      listZones();
+      // the list is drawn again only when what it shows changed: a poll never replaces a button
+      // under the pointer or the keyboard focus
+      var key = JSON.stringify(fc.features.map(function (f) {
+        var q = f.properties; return [q.id, q.name, q.applies];
+      }));
+      if (key !== state.zoneListKey) { state.zoneListKey = key; listZones(); }
       return changed;
     }).catch(function () { document.body.dataset.zones = "none"; $("zones-section").hidden = true; return false; });
   }
