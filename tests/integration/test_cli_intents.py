@@ -12,59 +12,33 @@ from __future__ import annotations
 import datetime as dt
 import json
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import pytest
 import shapely
 
 import skyroute
+from intent_helpers import box_outline, operational_intent, rfc3339, write_intents
 from skyroute.cli import main
 
 MAP = str(skyroute.default_map_path())
 T0 = dt.datetime(2026, 12, 22, 10, tzinfo=dt.UTC)
+
+
+def _t(s: float) -> dict:
+    return rfc3339(T0, s)
+
+
+def box(ident: str, center: tuple[float, float], half_deg: float, t0: float, t1: float, **over) -> dict:
+    return operational_intent(ident, box_outline(center, half_deg), T0, t0, t1, **over)
+
+
 DEPART = "2026-12-22T10:00:00Z"
 BASE = ["--altitude", "20", "--radius", "300", "--min-cell", "4", "--ground-wgs84", "0", "--depart", DEPART]
 ROUTE = ["--from", "60.1705,24.9405", "--to", "60.1705,24.9475", "--snap", "25"]
 
 
-def _t(s: float) -> dict:
-    return {"value": (T0 + dt.timedelta(seconds=s)).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
-
-
-def box(ident: str, center: tuple[float, float], half_deg: float, t0: float, t1: float, **over) -> dict:
-    lon, lat = center
-    ring = [(lon - half_deg, lat - half_deg / 2), (lon + half_deg, lat - half_deg / 2),
-            (lon + half_deg, lat + half_deg / 2), (lon - half_deg, lat + half_deg / 2)]  # fmt: skip
-    vol = {
-        "volume": {
-            "outline_polygon": {"vertices": [{"lng": a, "lat": b} for a, b in ring]},
-            "altitude_lower": {"value": 0.0, "reference": "W84", "units": "M"},
-            "altitude_upper": {"value": 200.0, "reference": "W84", "units": "M"},
-        },
-        "time_start": _t(t0),
-        "time_end": _t(t1),
-        **over,
-    }
-    return {
-        "reference": {
-            "id": ident,
-            "manager": "other",
-            "uss_availability": "Normal",
-            "version": 1,
-            "state": "Accepted",
-            "time_start": _t(t0),
-            "time_end": _t(t1),
-            "uss_base_url": "https://other.example",
-            "subscription_id": "s",
-        },
-        "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0},
-    }
-
-
-def write(path: Path, intents: list) -> str:
-    path.write_text(json.dumps(intents), encoding="utf-8")
-    return str(path)
+write = write_intents
 
 
 def outline(intent: dict) -> shapely.Polygon:

@@ -23,6 +23,7 @@ from skyroute.map.projection import LocalProjection
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fourd_helpers import independent_hits
+from intent_helpers import operational_intent, rfc3339, write_intents
 
 LON0, LAT0 = 24.94, 60.17
 PROJ = LocalProjection.from_center(LON0, LAT0)
@@ -63,41 +64,17 @@ def gap_wall(tmp_path: Path) -> str:
 
 
 def _t(s: float) -> dict:
-    return {"value": (T0 + dt.timedelta(seconds=s)).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
+    return rfc3339(T0, s)
 
 
 def intent(
     ident: str, box: tuple[float, float, float, float], t0: float, t1: float, *, lo=0.0, hi=300.0, **over
 ):
-    vol = {
-        "volume": {
-            "outline_polygon": {"vertices": [{"lng": a, "lat": b} for a, b in _ring(*box)[:-1]]},
-            "altitude_lower": {"value": lo, "reference": "W84", "units": "M"},
-            "altitude_upper": {"value": hi, "reference": "W84", "units": "M"},
-        },
-        "time_start": _t(t0),
-        "time_end": _t(t1),
-        **over,
-    }
-    return {
-        "reference": {
-            "id": ident,
-            "manager": "other",
-            "uss_availability": "Normal",
-            "version": 1,
-            "state": "Accepted",
-            "time_start": _t(t0),
-            "time_end": _t(t1),
-            "uss_base_url": "https://other.example",
-            "subscription_id": "s",
-        },
-        "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0},
-    }
+    outline = [(a, b) for a, b in _ring(*box)[:-1]]
+    return operational_intent(ident, outline, T0, t0, t1, lower_m=lo, upper_m=hi, **over)
 
 
-def write(path: Path, intents: list) -> str:
-    path.write_text(json.dumps(intents), encoding="utf-8")
-    return str(path)
+write = write_intents
 
 
 def args(gap_wall: str, intents: str, *extra: str) -> list[str]:

@@ -16,6 +16,7 @@ from skyroute.serve import ServedMap, ServiceLimits
 
 pytest.importorskip("uvicorn", reason="needs the serve extra (uvicorn)")
 pytest.importorskip("fastapi", reason="needs the serve extra (fastapi)")
+from intent_helpers import box_outline, operational_intent, rfc3339
 from live_helpers import LiveServer
 from skyroute.serve.app import create_app
 
@@ -25,37 +26,11 @@ T0 = dt.datetime(2026, 12, 22, 10, tzinfo=dt.UTC)
 
 
 def _t(s: float) -> dict:
-    return {"value": (T0 + dt.timedelta(seconds=s)).isoformat().replace("+00:00", "Z"), "format": "RFC3339"}
+    return rfc3339(T0, s)
 
 
 def box(ident: str, center: tuple[float, float], half_deg: float, t0: float, t1: float, **over) -> dict:
-    lon, lat = center
-    ring = [(lon - half_deg, lat - half_deg / 2), (lon + half_deg, lat - half_deg / 2),
-            (lon + half_deg, lat + half_deg / 2), (lon - half_deg, lat + half_deg / 2)]  # fmt: skip
-    vol = {
-        "volume": {
-            "outline_polygon": {"vertices": [{"lng": a, "lat": b} for a, b in ring]},
-            "altitude_lower": {"value": 0.0, "reference": "W84", "units": "M"},
-            "altitude_upper": {"value": 200.0, "reference": "W84", "units": "M"},
-        },
-        "time_start": _t(t0),
-        "time_end": _t(t1),
-        **over,
-    }
-    return {
-        "reference": {
-            "id": ident,
-            "manager": "other",
-            "uss_availability": "Normal",
-            "version": 1,
-            "state": "Accepted",
-            "time_start": _t(t0),
-            "time_end": _t(t1),
-            "uss_base_url": "https://other.example",
-            "subscription_id": "s",
-        },
-        "details": {"volumes": [vol], "off_nominal_volumes": [], "priority": 0},
-    }
+    return operational_intent(ident, box_outline(center, half_deg), T0, t0, t1, **over)
 
 
 def post(url: str, body: object) -> tuple[int, dict]:
