@@ -273,7 +273,14 @@ def test_batch_on_a_level_build_with_bad_level_columns_and_ground_z(tmp_path, ca
         "-o",
         str(out),
     )
-    assert code == 2 and "--intents" in err and len(err.strip().splitlines()) == 1
+    # with --intents the batch is a fleet: the first request flies, the same flight at the same
+    # time after it is refused (it would meet the first one's volumes), named in its status row
+    assert code == 0, err
+    assert [f["properties"]["id"] for f in json.loads(out.read_text())["features"]] == ["r0"]
+    with (tmp_path / "routes.status.csv").open(encoding="utf-8") as fh:
+        status = {r["id"]: r for r in csv.DictReader(fh)}
+    assert [status[k]["status"] for k in ("r0", "r1", "r4")] == ["ok", "no_route", "no_route"]
+    assert "fleet:r0" in status["r1"]["error"] and "fleet:r0" in status["r4"]["error"]
     code, _, err = run(
         capsys, "batch", str(req), "--map", wall, "--levels", "30,60", "--workers", "2", "-o", str(out)
     )
