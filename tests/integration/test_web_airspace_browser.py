@@ -198,7 +198,9 @@ def test_intents_from_a_file_deconflict_the_route(
     assert _meets(first, crane, *t_crane, served)  # the first route flew through the crane's volume
     assert not _meets(route, crane, *t_crane, served) and not _meets(route, later, *t_later, served)
     assert "other flight(s)" in p.page.inner_text("#status")
-    assert p.eval("window.skyroute.map.querySourceFeatures('route-volumes').length") >= 1
+    p.page.wait_for_function(
+        "window.skyroute.map.querySourceFeatures('route-volumes').length >= 1", timeout=30_000
+    )  # tiled by the map's worker
     # the time slider, by keyboard: its start shows the crane, its end the later intent
     assert p.page.locator("#timebar").is_visible()
     p.page.focus("#time-slider")
@@ -244,7 +246,9 @@ def test_stored_intents_appear_and_are_avoided(
     p.page.wait_for_function("Number(document.body.dataset.intents) >= 1", timeout=30_000)
     ident = p.eval("window.skyroute.state.intents.stored.map(i => i.reference.id)")
     assert f"north-{device}" in ident
-    assert p.eval("window.skyroute.map.querySourceFeatures('intents').length") >= 1
+    p.page.wait_for_function(
+        "window.skyroute.map.querySourceFeatures('intents').length >= 1", timeout=30_000
+    )  # tiled by the map's worker
     # a route across it, now: planned around the stored flight
     route = p.plan_ab(free_point(served, (-220.0, 0.0)), free_point(served, (220.0, 0.0)))
     assert route["properties"]["deconfliction"]["intents"] >= 1

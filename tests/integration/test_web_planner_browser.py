@@ -295,7 +295,9 @@ def test_basemap_under_the_buildings(live: LiveServer, browser: Any, device: str
     assert {"basemap-water", "basemap-park", "basemap-street"} <= set(base)
     assert max(ids.index(i) for i in base) < ids.index("buildings-fill")  # drawn under the buildings
     assert int(p.eval("document.body.dataset.basemap")) > 500
-    assert p.eval("window.skyroute.map.querySourceFeatures('basemap').length") > 100
+    p.page.wait_for_function(
+        "window.skyroute.map.querySourceFeatures('basemap').length > 100", timeout=30_000
+    )  # tiled by the map's worker
     assert "OpenStreetMap contributors" in p.page.inner_text(".maplibregl-ctrl-attrib")
     # names: places always, street names when zoomed in
     assert p.page.locator(".basemap-place", has_text="Kluuvi").count() == 1
@@ -381,11 +383,11 @@ def test_risk_colours_warning_and_checked_options(
     b = [float(v) for v in served.geo.to_lonlat(np.array([inner.x, inner.y]))]
     route = p.plan_ab(a, b)  # B snapped out of a building: the route ends next to it
     props = route["properties"]
-    segs = p.eval("window.skyroute.map.querySourceFeatures('route-risk').length")
-    assert (
-        segs >= 1
-        and len(props["risk_profile"]["segment_peak_risk"]) == len(route["geometry"]["coordinates"]) - 1
+    # the coloured segments are in the map's source once its worker has tiled the new data
+    p.page.wait_for_function(
+        "window.skyroute.map.querySourceFeatures('route-risk').length >= 1", timeout=30_000
     )
+    assert len(props["risk_profile"]["segment_peak_risk"]) == len(route["geometry"]["coordinates"]) - 1
     warn = props["peak_risk"] >= 0.6 or props["min_clearance_m"] < 5.0
     assert warn  # next to a building
     assert p.eval("document.body.dataset.routeWarning") == "1"

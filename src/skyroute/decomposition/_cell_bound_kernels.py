@@ -167,7 +167,7 @@ def ellipse_contains_box(xmin, ymin, xmax, ymax, e):  # type: ignore[no-untyped-
     return n_inside == 4
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _toward_axis_ellipse(r0, r1, e0, e1):  # type: ignore[no-untyped-def]
     """Unit vector from a point (r0, r1) outside the axis-aligned ellipse with semi-axes
     (e0, e1) to its closest point on it (Eberly's bisection on the Lagrange parameter)."""
@@ -278,7 +278,7 @@ def ellipse_box_m(xmin, ymin, xmax, ymax, e, w00, w01, w11):  # type: ignore[no-
     return max(m1, m2)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _ellipses_m(xmin, ymin, xmax, ymax, u, w, ell, unit_ell):  # type: ignore[no-untyped-def]
     """Smallest whitened d~^2 from the square to unit ``u``'s ellipses; -1 when the square meets one."""
     best = np.inf

@@ -244,7 +244,8 @@ def _add_unit(dec: Decomposition, builder: _Builder, unit: int, threads: int) ->
     threads; the result does not depend on their number.
     """
     bounds = _windows(dec, builder, unit, _WINDOWS_PER_THREAD * threads if threads > 1 else 1)
-    old = (dec.level, dec.zones, _risk(dec), dec.codes, unit)
+    # the unit as an int32, as the build passes it to the cell bounds: one kernel signature
+    old = (dec.level, dec.zones, _risk(dec), dec.codes, np.int32(unit))
 
     def run(w: int) -> tuple[NDArray[Any], ...]:
         return add_unit_kernel(*old, bounds[w], bounds[w + 1], *builder._common)  # type: ignore[no-any-return]

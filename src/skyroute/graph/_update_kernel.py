@@ -61,7 +61,7 @@ def patch_rows_kernel(  # type: ignore[no-untyped-def]
     row_at = np.full(n, -1, np.int64)
     row_len = np.zeros(n, np.int64)
     buf = np.empty(1024, np.int32)
-    used = 0
+    used = np.int64(0)  # an int64 from the start: free_neighbours' one signature (not a literal 0)
     n_dirty = 0
     for phase in range(2):
         for t in range(added.shape[0] if phase == 0 else n_todo):

@@ -134,7 +134,7 @@ def edge_weights(dec: Decomposition, adj: Adjacency, scale: NDArray[np.float64])
 
     Compiled kernel (no per-edge temporaries); float64, 8 bytes per edge.
     """
-    s = np.ascontiguousarray(scale, dtype=np.float64)
+    s = readonly(scale, np.float64)  # one kernel signature whether the caller's scale is frozen or not
     return paper_weights_kernel(adj.indptr, adj.indices, dec.centers, s)  # type: ignore[no-any-return]
 
 
