@@ -1,4 +1,4 @@
-"""CPU of one whole service route request in process, by stage: parse, plan, feature, points, risk profile, JSON.
+"""CPU of one whole service route request in process, by stage: parse, plan, feature, points, risk profile, own volumes, JSON.
 
 Run: python benchmarks/profile_service_request.py [N] [--profile [tottime|cumulative]]
 Setting: the map ``skyroute serve`` loads by default (embedded Helsinki extract, min cell 3 m),
@@ -6,7 +6,7 @@ served as the service serves it; N (default 150) random pairs of free leaves in 
 with ``snap_m`` 10 (as the web page's clicks), the first 20 as warm-up. Each request runs what
 ``POST /v1/maps/{id}/routes`` runs after the HTTP stack: the body parsed by its pydantic schema,
 :meth:`skyroute.serve.ServedMap.plan` (search, smoothing, refinement, verification, metrics),
-the Feature, the points as used, the risk profile and the JSON body. Prints the process CPU per
+the Feature, the points as used, the risk profile, the route's own 4D volumes and the JSON body. Prints the process CPU per
 request and each stage's wall-time median and mean; ``--profile`` the 45 largest entries.
 One numba thread, as a planning thread runs.
 """
@@ -27,10 +27,11 @@ from skyroute import SkyrouteError
 from skyroute.cli import _build_parser
 from skyroute.cli.serve import served_maps
 from skyroute.serve.responses import json_response
+from skyroute.serve.routes.routes import _volumes, route_schedule
 from skyroute.serve.schemas import RouteRequest
 from skyroute.serve.wording import risk_profile, route_points
 
-STAGES = ("parse", "plan", "feature", "points", "profile", "json")
+STAGES = ("parse", "plan", "feature", "points", "profile", "volumes", "json")
 
 
 def main() -> None:
@@ -60,7 +61,14 @@ def main() -> None:
         t.append(time.perf_counter())
         pts, names = [tuple(body.from_), tuple(body.to)], ["from", "to"]
         try:
-            route = m.plan(pts, names=names, risk_weight=6.0, snap_m=body.snap_m, suboptimality=0.0)
+            route = m.plan(
+                pts,
+                names=names,
+                risk_weight=6.0,
+                snap_m=body.snap_m,
+                suboptimality=0.0,
+                schedule=route_schedule(body),
+            )
         except SkyrouteError:
             return
         t.append(time.perf_counter())
@@ -73,6 +81,8 @@ def main() -> None:
         props["risk_profile"] = risk_profile(
             route.waypoints_m, view.field, view.metrics_map(m.geo), m.geo.to_lonlat
         )
+        t.append(time.perf_counter())
+        props["volumes"] = _volumes(route.waypoints_m, props, m, m.altitude_m)
         t.append(time.perf_counter())
         json_response(feat, media_type="application/geo+json")
         t.append(time.perf_counter())

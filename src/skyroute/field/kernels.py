@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _segment_foot(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
     """Paper's Euclidean foot parameter ``t`` (clamped to [0, 1]) on segment 1-2 and ``x - foot``."""
     dx = x2 - x1
@@ -48,7 +48,7 @@ def _segment_foot(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
     return t, px - (x1 + t * dx), py - (y1 + t * dy)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def segment_d2(px, py, x1, y1, x2, y2, a, b, c):  # type: ignore[no-untyped-def]
     """Paper's Line unit: vector from the Euclidean foot point, then its A^-1 norm.
 
@@ -58,7 +58,7 @@ def segment_d2(px, py, x1, y1, x2, y2, a, b, c):  # type: ignore[no-untyped-def]
     return a * vx * vx + 2.0 * b * vx * vy + c * vy * vy, vx, vy
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def ellipse_d2(px, py, e, a, b, c):  # type: ignore[no-untyped-def]
     """Ellipse unit (row ``e`` of the ellipse table): radial offset from the boundary.
 
@@ -78,7 +78,7 @@ def ellipse_d2(px, py, e, a, b, c):  # type: ignore[no-untyped-def]
     return a * vx * vx + 2.0 * b * vx * vy + c * vy * vy, vx, vy
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def point_in_part(px, py, seg, s0, s1):  # type: ignore[no-untyped-def]
     """Even-odd crossing test over the closed rings stored in ``seg[s0:s1]``."""
     inside = False
@@ -127,14 +127,14 @@ def build_grid_lists(lo, hi, gx0, gy0, h, nx, ny):  # type: ignore[no-untyped-de
     return offsets, idx
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _point_segment_d2(px, py, x1, y1, x2, y2):  # type: ignore[no-untyped-def]
     """Squared Euclidean distance from a point to the segment 1-2."""
     _, vx, vy = _segment_foot(px, py, x1, y1, x2, y2)
     return vx * vx + vy * vy
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _box_segment_d2_range(x0, y0, x1, y1, sx1, sy1, sx2, sy2):  # type: ignore[no-untyped-def]
     """(min, max) over the box [x0, x1] x [y0, y1] of the squared distance to segment s.
 
@@ -329,7 +329,7 @@ def prune_part_lists(offsets, idx, seg, part_seg, gx0, gy0, h, nx, ny):  # type:
     return new_off, new_idx
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _nearest(
     px, py, part_ids, seg_ids, ell_ids, seg, seg_unit, ainv, part_seg, part_unit, part_bbox, ell, ell_unit
 ):  # type: ignore[no-untyped-def]

@@ -96,17 +96,22 @@ def route_volumes(
     """
     timed = TimedRoute.of(waypoints_m, schedule, altitude_m=altitude_m)
     vols = own_volumes(timed, Buffers() if buffers is None else buffers)
-    out = []
-    for shape, band, window, leg in zip(vols.shapes, vols.altitude_m, vols.time_s, vols.leg, strict=True):
-        ring = np.asarray(shapely.get_coordinates(shapely.get_exterior_ring(shape)), dtype=np.float64)
-        lonlat = np.round(np.asarray(to_lonlat(ring), dtype=np.float64), LONLAT_DECIMALS)
-        out.append(
-            {
-                "leg": int(leg),
-                "outline": lonlat.tolist(),
-                "altitude_m": [round(float(band[0]), 2), round(float(band[1]), 2)],
-                "start": format_time(dt.datetime.fromtimestamp(float(window[0]), dt.UTC)),
-                "end": format_time(dt.datetime.fromtimestamp(float(window[1]), dt.UTC)),
-            }
-        )
-    return out
+    if not len(vols.shapes):
+        return []
+    # every ring projected in one call and rounded once (a call per ring cost most of the time)
+    xy, owner = shapely.get_coordinates(shapely.get_exterior_ring(vols.shapes), return_index=True)
+    lonlat = np.round(
+        np.asarray(to_lonlat(np.asarray(xy, dtype=np.float64)), dtype=np.float64), LONLAT_DECIMALS
+    )
+    rings = np.split(lonlat, np.flatnonzero(np.diff(owner)) + 1)
+    bands = np.round(np.asarray(vols.altitude_m, dtype=np.float64), 2).tolist()
+    return [
+        {
+            "leg": int(leg),
+            "outline": ring.tolist(),
+            "altitude_m": band,
+            "start": format_time(dt.datetime.fromtimestamp(float(window[0]), dt.UTC)),
+            "end": format_time(dt.datetime.fromtimestamp(float(window[1]), dt.UTC)),
+        }
+        for ring, band, window, leg in zip(rings, bands, vols.time_s, vols.leg, strict=True)
+    ]
