@@ -79,7 +79,7 @@ def classify_level(  # type: ignore[no-untyped-def]
         cy = centers[c, 1]
         zmin = safest
         for q in range(pair_off[c], pair_off[c + 1]):
-            u = pair_unit[q]
+            u = np.int32(pair_unit[q])  # an int32, as build_subtrees passes it: one bound signature
             if exact:
                 m = _unit_exact_m(cx, cy, half, u, seg, unit_seg, w, part_seg, unit_part, ell, unit_ell)
             else:
