@@ -401,27 +401,6 @@ def _thin_ticks(ax: Any, renderer: Any) -> bool:
     return changed
 
 
-def _layout_draw(fig: Figure) -> None:
-    """``fig.draw_without_rendering()`` with the collections and images that are fully clipped to
-    their axes hidden: matplotlib leaves them out of every layout computation
-    (``Artist._fully_clipped_to_axes``), and a map's tens of thousands of cell and building
-    polygons made each layout pass cost about 0.2 s (the demo's figure runs ten). Their
-    visibility is restored before anything else reads it."""
-    hidden = [
-        a
-        for ax in fig.axes
-        for a in (*ax.collections, *ax.images)
-        if a.get_visible() and a._fully_clipped_to_axes()
-    ]
-    for a in hidden:
-        a.set_visible(False)
-    try:
-        fig.draw_without_rendering()
-    finally:
-        for a in hidden:
-            a.set_visible(True)
-
-
 def place_decorations(fig: Figure) -> Figure:
     """Lay the figure out, then place legends, scale bars and north arrows where they hide nothing.
 
@@ -442,7 +421,7 @@ def place_decorations(fig: Figure) -> Figure:
     plans = [(ax, _PLANS[ax]) for ax in fig.axes if ax in _PLANS]
     _update_key(fig)  # entries may have been added since the last call
     for _round in range(4):
-        _layout_draw(fig)
+        fig.draw_without_rendering()
         renderer = _renderer(fig)
         changed = False
         for ax in [a for top in fig.axes for a in (top, *top.child_axes)]:  # colour bars too
